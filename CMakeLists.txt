@@ -1,0 +1,53 @@
+cmake_minimum_required(VERSION 3.18)
+project(voxlens VERSION 0.1.0 LANGUAGES C CXX)
+
+# Release unless told otherwise: benchmarks and the demo need optimised code.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+option(VOXLENS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(VOXLENS_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(VOXLENS_BUILD_BENCH "Build the benchmarks under bench/" ON)
+
+# Warnings as an interface target that every voxlens target links.
+add_library(voxlens_warnings INTERFACE)
+target_compile_options(voxlens_warnings INTERFACE -Wall -Wextra)
+
+if(VOXLENS_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# Dependencies: Debian 12 packages, installed by tools/setup-debian.sh.
+# TBB's own config first: VTK needs all its targets, and OpenVDB's FindTBB then reuses them.
+find_package(TBB CONFIG REQUIRED)
+find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOLegacy IOXML IOImage)
+list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+find_package(OpenVDB REQUIRED)
+find_package(GDCM REQUIRED)
+find_package(PNG REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+
+add_subdirectory(sparse)
+add_subdirectory(ingest)
+add_subdirectory(apps)
+
+if(VOXLENS_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(VOXLENS_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,199 @@
+// voxlens: one command-line tool, one subcommand per job. Each subcommand is a thin wrapper over
+// the libraries; every error reaches the user as one line and a non-zero exit.
+#include <voxlens/ingest/Ingest.h>
+#include <voxlens/ingest/Synth.h>
+#include <voxlens/sparse/Volume.h>
+
+#include <CLI/CLI.hpp>
+#include <openvdb/tools/Count.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+#include <unistd.h>
+
+namespace fs = std::filesystem;
+using namespace voxlens;
+
+namespace {
+
+/// Refuses an output path that is one of the inputs: voxlens never writes over a scan.
+void refuseOverwritingInput(const fs::path& output, const std::vector<fs::path>& inputs) {
+  std::error_code ec;
+  for (const auto& input : inputs)
+    if (fs::exists(output, ec) && fs::equivalent(output, input, ec))
+      throw errorAbout(output.string(), "is an input file; voxlens never writes over its input");
+}
+
+/// A progress bar on stderr, drawn only when stderr is a terminal.
+Progress progressBar(const std::string& label, bool quiet) {
+  if (quiet || !::isatty(STDERR_FILENO)) return {};
+  return [label](double fraction) {
+    const int width = 40, done = int(fraction * width);
+    std::fprintf(stderr, "\r%s [%s%s] %3d%%", label.c_str(), std::string(size_t(done), '#').c_str(),
+                 std::string(size_t(width - done), ' ').c_str(), int(fraction * 100));
+    if (fraction >= 1.0) std::fprintf(stderr, "\n");
+  };
+}
+
+std::string withThousands(std::uint64_t n) {
+  std::string digits = std::to_string(n), out;
+  for (size_t i = 0; i < digits.size(); ++i) {
+    if (i && (digits.size() - i) % 3 == 0) out += ',';
+    out += digits[i];
+  }
+  return out;
+}
+
+std::string mebibytes(double bytes) {
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(1) << bytes / (1024.0 * 1024.0) << " MiB";
+  return s.str();
+}
+
+void printInfo(const fs::path& path, std::ostream& out) {
+  const auto grids = listGrids(path);
+  const Volume volume = readVolume(path);
+  const VolumeInfo& info = volume.info;
+  const auto& tree = volume.grid->tree();
+  const double total = double(info.dims.x()) * info.dims.y() * info.dims.z();
+  out << std::setprecision(6);
+  out << "file       " << path.string() << " (" << mebibytes(double(fs::file_size(path))) << " on disk)\n";
+  out << "grids      ";
+  for (size_t i = 0; i < grids.size(); ++i) out << (i ? ", " : "") << grids[i].first << " [" << grids[i].second << "]";
+  out << "\n";
+  out << "dims       " << info.dims.x() << " x " << info.dims.y() << " x " << info.dims.z() << " voxels\n";
+  out << "spacing    " << info.spacing.x() << " x " << info.spacing.y() << " x " << info.spacing.z()
+      << " mm (extent " << info.spacing.x() * info.dims.x() << " x " << info.spacing.y() * info.dims.y() << " x "
+      << info.spacing.z() * info.dims.z() << " mm)\n";
+  out << "origin     " << info.origin.x() << " " << info.origin.y() << " " << info.origin.z() << " mm\n";
+  out << "axes       i (" << info.orientation[0][0] << " " << info.orientation[1][0] << " " << info.orientation[2][0]
+      << "), j (" << info.orientation[0][1] << " " << info.orientation[1][1] << " " << info.orientation[2][1]
+      << "), k (" << info.orientation[0][2] << " " << info.orientation[1][2] << " " << info.orientation[2][2] << ")\n";
+  out << "modality   " << info.modality << ", values in " << info.units << "\n";
+  out << "source     " << info.source << "\n";
+  const std::uint64_t active = tree.activeVoxelCount();
+  out << "active     " << withThousands(active) << " voxels (" << std::setprecision(3)
+      << (total > 0 ? 100.0 * double(active) / total : 0.0) << "% of " << withThousands(std::uint64_t(total))
+      << "), " << withThousands(tree.leafCount()) << " leaf blocks, " << withThousands(tree.activeTileCount())
+      << " active tiles\n" << std::setprecision(6);
+  out << "memory     " << mebibytes(double(volume.grid->memUsage())) << " in RAM (dense float would be "
+      << mebibytes(total * 4.0) << ")\n";
+  out << "values     " << info.valueMin << " .. " << info.valueMax << " " << info.units << " (air threshold "
+      << info.threshold << ", background " << info.background << ")\n";
+  const Histogram& h = info.histogram;
+  if (!h.counts.empty()) {
+    out << "histogram  " << h.counts.size() << " bins over " << h.lo << " .. " << h.hi << "; percentiles 1/50/99: "
+        << h.quantile(0.01) << " / " << h.quantile(0.5) << " / " << h.quantile(0.99) << "\n";
+    // An 8-bin summary, as in the data manifest.
+    const size_t group = (h.counts.size() + 7) / 8;
+    out << "           8 bins:";
+    for (size_t b = 0; b < h.counts.size(); b += group) {
+      std::uint64_t sum = 0;
+      for (size_t i = b; i < std::min(h.counts.size(), b + group); ++i) sum += h.counts[i];
+      out << " " << sum;
+    }
+    out << "\n";
+  }
+  if (volume.labels) {
+    out << "labels     " << volume.labelNames.size() << " objects:";
+    for (const auto& [id, name] : volume.labelNames) out << " " << id << "=" << name << (id == volume.labelNames.rbegin()->first ? "" : ",");
+    out << "\n";
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"voxlens: explore volumetric scans without being blinded by occlusion"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "voxlens 0.1.0");
+
+  // voxlens ingest
+  auto* ingestCmd = app.add_subcommand("ingest", "Turn a scan (raw, MHD, NRRD, VTK, DICOM) into a sparse .vdb");
+  std::vector<fs::path> inputs;
+  fs::path output;
+  std::vector<int> dims;
+  std::string typeName = "u8", endianName = "little";
+  std::uint64_t headerBytes = 0;
+  std::vector<double> spacing{1.0, 1.0, 1.0};
+  std::optional<float> threshold;
+  DicomOptions dicom;
+  bool quiet = false;
+  ingestCmd->add_option("inputs", inputs, "scan file(s) or DICOM folder(s)")->required();
+  ingestCmd->add_option("-o,--output", output, "output .vdb")->required();
+  ingestCmd->add_option("--dims", dims, "raw: voxels along x y z")->expected(3);
+  ingestCmd->add_option("--type", typeName, "raw: u8|i8|u16|i16|u32|i32|f32|f64")->capture_default_str();
+  ingestCmd->add_option("--endian", endianName, "raw: little|big")->check(CLI::IsMember({"little", "big"}))->capture_default_str();
+  ingestCmd->add_option("--header-bytes", headerBytes, "raw: bytes to skip before the voxels");
+  ingestCmd->add_option("--spacing", spacing, "raw: voxel size in mm along x y z")->expected(3);
+  ingestCmd->add_option("--threshold", threshold, "air cut: voxels above it are active (default from the histogram)");
+  ingestCmd->add_option("--series", dicom.series, "DICOM: series number (from the listing) or SeriesInstanceUID");
+  ingestCmd->add_flag("--resample", dicom.resample, "DICOM: resample non-uniform slice spacing to uniform");
+  ingestCmd->add_flag("-q,--quiet", quiet, "no progress bar");
+
+  // voxlens info
+  auto* infoCmd = app.add_subcommand("info", "Print the facts of a .vdb volume");
+  fs::path infoPath;
+  infoCmd->add_option("file", infoPath, ".vdb file")->required();
+
+  // voxlens synth baggage
+  auto* synthCmd = app.add_subcommand("synth", "Make a deterministic synthetic volume with ground-truth labels");
+  std::string synthKind;
+  int synthSize = 256;
+  fs::path synthOut;
+  synthCmd->add_option("kind", synthKind, "baggage")->required()->check(CLI::IsMember({"baggage"}));
+  synthCmd->add_option("--size", synthSize, "voxels along each side")->check(CLI::IsMember({256, 512, 1024}))->capture_default_str();
+  synthCmd->add_option("-o,--output", synthOut, "output .vdb")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+
+  try {
+    if (*ingestCmd) {
+      ScanOptions options;
+      options.dicom = dicom;
+      options.progress = progressBar("reading", quiet);
+      if (!dims.empty()) {
+        RawLayout raw;
+        raw.dims = openvdb::Coord(dims[0], dims[1], dims[2]);
+        raw.type = parseScalarType(typeName);
+        raw.endian = endianName == "big" ? Endian::Big : Endian::Little;
+        raw.headerBytes = headerBytes;
+        raw.spacing = openvdb::Vec3d(spacing[0], spacing[1], spacing[2]);
+        options.raw = raw;
+      }
+      refuseOverwritingInput(output, inputs);
+      Scan scan;
+      try {
+        scan = readScan(inputs, options);
+      } catch (const DicomSeriesChoice& choice) {
+        std::cerr << "series found:\n";
+        for (size_t i = 0; i < choice.series.size(); ++i) {
+          const auto& s = choice.series[i];
+          std::cerr << "  " << i + 1 << ": " << s.slices << " slices " << s.columns << "x" << s.rows << " "
+                    << s.modality << " \"" << s.description << "\" " << s.uid << "\n";
+        }
+        throw;
+      }
+      const Volume volume = ingest(scan, threshold);
+      writeVolume(volume, output);
+      if (!quiet) printInfo(output, std::cout);
+    } else if (*infoCmd) {
+      printInfo(infoPath, std::cout);
+    } else if (*synthCmd) {
+      const Volume volume = synthBaggage(synthSize);
+      writeVolume(volume, synthOut);
+      std::cout << "wrote " << synthOut.string() << "\n";
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "voxlens: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

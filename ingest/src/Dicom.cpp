@@ -1,0 +1,299 @@
+// DICOM series through GDCM: GDCM finds the files, groups nothing for us, and decodes pixel data
+// (raw, RLE, JPEG, JPEG-LS, JPEG 2000); voxlens groups by SeriesInstanceUID, orders slices along
+// the slice normal and checks the stack before building one volume from it.
+#include "Payload.h"
+
+#include <gdcmImageReader.h>
+#include <gdcmScanner.h>
+#include <gdcmTrace.h>
+
+#include <algorithm>
+#include <cstring>
+#include <cmath>
+#include <map>
+#include <sstream>
+
+namespace voxlens {
+
+namespace fs = std::filesystem;
+using namespace ingest_internal;
+
+namespace {
+
+const gdcm::Tag kSeriesUid(0x0020, 0x000e);
+const gdcm::Tag kSeriesDescription(0x0008, 0x103e);
+const gdcm::Tag kModality(0x0008, 0x0060);
+const gdcm::Tag kRows(0x0028, 0x0010);
+const gdcm::Tag kColumns(0x0028, 0x0011);
+
+std::string tagText(const gdcm::Scanner& scanner, const std::string& file, const gdcm::Tag& tag) {
+  const char* value = scanner.GetValue(file.c_str(), tag);
+  return value ? trim(value) : std::string();
+}
+
+/// Every regular file under the inputs (folders recursively), in a stable order.
+std::vector<std::string> expandInputs(const std::vector<fs::path>& inputs) {
+  std::vector<std::string> files;
+  for (const auto& input : inputs) {
+    std::error_code ec;
+    if (fs::is_directory(input, ec)) {
+      std::vector<std::string> found;
+      for (const auto& entry : fs::recursive_directory_iterator(input, ec))
+        if (entry.is_regular_file(ec) && entry.path().filename() != "DICOMDIR") found.push_back(entry.path().string());
+      if (found.empty()) throw errorAbout(input.string(), "folder holds no files");
+      std::sort(found.begin(), found.end());
+      files.insert(files.end(), found.begin(), found.end());
+    } else if (fs::is_regular_file(input, ec)) {
+      files.push_back(input.string());
+    } else {
+      throw errorAbout(input.string(), "no such file or folder");
+    }
+  }
+  return files;
+}
+
+struct Slice {
+  std::string file;
+  unsigned columns = 0, rows = 0, frames = 1;
+  openvdb::Vec3d position, rowDir, colDir;
+  double spacing[3] = {1, 1, 1};
+  double along = 0.0;  // position along the slice normal
+  std::vector<float> values;
+};
+
+template <typename T>
+void rescaleInto(const std::vector<char>& raw, std::vector<float>& out, double slope, double intercept,
+                 bool invert, double lo, double hi) {
+  const T* in = reinterpret_cast<const T*>(raw.data());
+  out.resize(raw.size() / sizeof(T));
+  for (size_t i = 0; i < out.size(); ++i) {
+    const double stored = invert ? lo + hi - double(in[i]) : double(in[i]);
+    out[i] = float(stored * slope + intercept);
+  }
+}
+
+Slice readSlice(const std::string& file) {
+  gdcm::ImageReader reader;
+  reader.SetFileName(file.c_str());
+  if (!reader.Read()) throw errorAbout(file, "not a readable DICOM image (corrupt, or no pixel data)");
+  const gdcm::Image& image = reader.GetImage();
+  const gdcm::PixelFormat& format = image.GetPixelFormat();
+  if (format.GetSamplesPerPixel() != 1)
+    throw errorAbout(file, "has " + std::to_string(format.GetSamplesPerPixel()) +
+                               " samples per pixel (colour); voxlens reads greyscale scans");
+  Slice slice;
+  slice.file = file;
+  const unsigned* dims = image.GetDimensions();
+  slice.columns = dims[0];
+  slice.rows = dims[1];
+  slice.frames = image.GetNumberOfDimensions() > 2 ? dims[2] : 1;
+  const double* origin = image.GetOrigin();
+  const double* cosines = image.GetDirectionCosines();
+  const double* spacing = image.GetSpacing();
+  slice.position = openvdb::Vec3d(origin[0], origin[1], origin[2]);
+  slice.rowDir = openvdb::Vec3d(cosines[0], cosines[1], cosines[2]);
+  slice.colDir = openvdb::Vec3d(cosines[3], cosines[4], cosines[5]);
+  for (int a = 0; a < 3; ++a) slice.spacing[a] = spacing[a];
+
+  std::vector<char> raw(image.GetBufferLength());
+  if (raw.empty() || !image.GetBuffer(raw.data()))
+    throw errorAbout(file, "pixel data cannot be decoded (transfer syntax " +
+                               std::string(image.GetTransferSyntax().GetString() ? image.GetTransferSyntax().GetString() : "?") + ")");
+  const bool invert = image.GetPhotometricInterpretation() == gdcm::PhotometricInterpretation::MONOCHROME1;
+  const double slope = image.GetSlope(), intercept = image.GetIntercept();
+  const double lo = double(format.GetMin()), hi = double(format.GetMax());
+  switch (format.GetScalarType()) {
+    case gdcm::PixelFormat::UINT8: rescaleInto<std::uint8_t>(raw, slice.values, slope, intercept, invert, lo, hi); break;
+    case gdcm::PixelFormat::INT8: rescaleInto<std::int8_t>(raw, slice.values, slope, intercept, invert, lo, hi); break;
+    case gdcm::PixelFormat::UINT12:
+    case gdcm::PixelFormat::UINT16: rescaleInto<std::uint16_t>(raw, slice.values, slope, intercept, invert, lo, hi); break;
+    case gdcm::PixelFormat::INT12:
+    case gdcm::PixelFormat::INT16: rescaleInto<std::int16_t>(raw, slice.values, slope, intercept, invert, lo, hi); break;
+    case gdcm::PixelFormat::UINT32: rescaleInto<std::uint32_t>(raw, slice.values, slope, intercept, invert, lo, hi); break;
+    case gdcm::PixelFormat::INT32: rescaleInto<std::int32_t>(raw, slice.values, slope, intercept, invert, lo, hi); break;
+    case gdcm::PixelFormat::FLOAT32: rescaleInto<float>(raw, slice.values, slope, intercept, invert, lo, hi); break;
+    case gdcm::PixelFormat::FLOAT64: rescaleInto<double>(raw, slice.values, slope, intercept, invert, lo, hi); break;
+    default: throw errorAbout(file, "pixel format " + std::string(format.GetScalarTypeAsString()) + " is not supported");
+  }
+  if (slice.values.size() != size_t(slice.columns) * slice.rows * slice.frames)
+    throw errorAbout(file, "decoded pixel data does not match its Rows x Columns x Frames");
+  return slice;
+}
+
+std::string positionText(double along) {
+  std::ostringstream s;
+  s.precision(6);
+  s << along << " mm";
+  return s.str();
+}
+
+}  // namespace
+
+std::vector<DicomSeries> findDicomSeries(const std::vector<fs::path>& inputs) {
+  gdcm::Trace::SetError(false);
+  gdcm::Trace::SetWarning(false);
+  gdcm::Trace::SetDebug(false);
+  const auto files = expandInputs(inputs);
+  gdcm::Scanner scanner;
+  for (const auto& tag : {kSeriesUid, kSeriesDescription, kModality, kRows, kColumns}) scanner.AddTag(tag);
+  scanner.Scan(files);
+
+  std::map<std::string, DicomSeries> byUid;
+  std::vector<std::string> order;
+  for (const auto& file : files) {
+    if (!scanner.IsKey(file.c_str())) {
+      if (files.size() == 1) throw errorAbout(file, "not a DICOM file");
+      continue;  // folders may hold other files (notes, thumbnails)
+    }
+    const std::string uid = tagText(scanner, file, kSeriesUid);
+    auto [it, inserted] = byUid.try_emplace(uid);
+    DicomSeries& series = it->second;
+    if (inserted) {
+      order.push_back(uid);
+      series.uid = uid;
+      series.description = tagText(scanner, file, kSeriesDescription);
+      series.modality = tagText(scanner, file, kModality);
+      series.rows = std::atoi(tagText(scanner, file, kRows).c_str());
+      series.columns = std::atoi(tagText(scanner, file, kColumns).c_str());
+    }
+    series.files.push_back(file);
+    series.slices = int(series.files.size());
+  }
+  if (byUid.empty()) throw errorAbout(inputs.front().string(), "holds no DICOM files");
+  std::vector<DicomSeries> out;
+  for (const auto& uid : order) out.push_back(byUid[uid]);
+  return out;
+}
+
+Scan readDicom(const std::vector<fs::path>& inputs, const DicomOptions& options, const Progress& progress) {
+  const auto all = findDicomSeries(inputs);
+  const std::string where = inputs.front().string();
+  const DicomSeries* chosen = nullptr;
+  if (!options.series.empty()) {
+    for (size_t i = 0; i < all.size(); ++i)
+      if (all[i].uid == options.series || options.series == std::to_string(i + 1)) chosen = &all[i];
+    if (!chosen) throw errorAbout(where, "no series " + options.series + " here (" + std::to_string(all.size()) + " series found)");
+  } else if (all.size() > 1) {
+    throw DicomSeriesChoice(where + ": holds " + std::to_string(all.size()) +
+                                " DICOM series; choose one with --series NUMBER or --series UID",
+                            all);
+  } else {
+    chosen = &all.front();
+  }
+
+  // Read and decode every slice of the series.
+  std::vector<Slice> slices;
+  for (size_t i = 0; i < chosen->files.size(); ++i) {
+    slices.push_back(readSlice(chosen->files[i]));
+    if (progress) progress(double(i + 1) / double(chosen->files.size()));
+  }
+
+  const Slice& first = slices.front();
+  for (const Slice& s : slices) {
+    if (s.columns != first.columns || s.rows != first.rows)
+      throw errorAbout(s.file, "mixed slice sizes in one series: " + std::to_string(s.columns) + "x" +
+                                   std::to_string(s.rows) + " here, " + std::to_string(first.columns) + "x" +
+                                   std::to_string(first.rows) + " in " + first.file);
+    if ((s.rowDir - first.rowDir).length() > 1e-3 || (s.colDir - first.colDir).length() > 1e-3)
+      throw errorAbout(s.file, "slice orientation differs from the rest of the series");
+  }
+  if (std::abs(first.rowDir.dot(first.colDir)) > 1e-3)
+    throw errorAbout(first.file, "non-orthogonal ImageOrientationPatient (row and column directions are not perpendicular)");
+  const openvdb::Vec3d normal = first.rowDir.cross(first.colDir).unitSafe();
+
+  Scan scan;
+  VolumeInfo& info = scan.info;
+  info.source = chosen->files.size() == 1 ? first.file : where;
+  info.modality = chosen->modality.empty() ? "unknown" : chosen->modality;
+  info.orientation = openvdb::Mat3d::identity();
+  for (int row = 0; row < 3; ++row) {
+    info.orientation[row][0] = first.rowDir[row];
+    info.orientation[row][1] = first.colDir[row];
+    info.orientation[row][2] = normal[row];
+  }
+  info.spacing = openvdb::Vec3d(first.spacing[0], first.spacing[1], first.spacing[2]);
+  const size_t sliceSize = size_t(first.columns) * first.rows;
+
+  if (slices.size() == 1) {  // one file: a single image or a multi-frame volume
+    scan.dims = openvdb::Coord(int(first.columns), int(first.rows), int(first.frames));
+    info.origin = first.position;
+    checkedArrayBytes(first.file, scan.dims, ScalarType::F32);
+    scan.type = ScalarType::F32;
+    scan.bytes.resize(first.values.size() * sizeof(float));
+    std::memcpy(scan.bytes.data(), first.values.data(), scan.bytes.size());
+  } else {
+    for (auto& s : slices) {
+      if (s.frames != 1) throw errorAbout(s.file, "multi-frame file inside a series of single slices");
+      s.along = s.position.dot(normal);
+    }
+    std::sort(slices.begin(), slices.end(), [](const Slice& a, const Slice& b) { return a.along < b.along; });
+    std::vector<double> gaps;
+    for (size_t i = 1; i < slices.size(); ++i) {
+      const double gap = slices[i].along - slices[i - 1].along;
+      if (gap < 1e-3)
+        throw errorAbout(slices[i].file, "duplicate slice position " + positionText(slices[i].along) +
+                                             " (also in " + slices[i - 1].file + ")");
+      gaps.push_back(gap);
+    }
+    // Slices must be stacked along the normal: a sideways drift between them is gantry tilt.
+    const openvdb::Vec3d stack = slices.back().position - slices.front().position;
+    const double tiltDegrees = std::acos(std::clamp(std::abs(stack.unitSafe().dot(normal)), 0.0, 1.0)) * 180.0 / M_PI;
+    if (tiltDegrees > 0.5) {
+      std::ostringstream m;
+      m.precision(3);
+      m << "gantry tilt or sheared stack: slices drift " << tiltDegrees
+        << " degrees away from the slice normal; voxlens needs an orthogonal stack";
+      throw errorAbout(where, m.str());
+    }
+    std::vector<double> sorted = gaps;
+    std::nth_element(sorted.begin(), sorted.begin() + std::ptrdiff_t(sorted.size() / 2), sorted.end());
+    const double median = sorted[sorted.size() / 2];
+    const auto [minGap, maxGap] = std::minmax_element(gaps.begin(), gaps.end());
+    bool uniform = (*maxGap - *minGap) <= 0.01 * median;
+    if (!options.resample) {
+      for (size_t i = 0; i < gaps.size(); ++i)
+        if (gaps[i] > 1.5 * median)
+          throw errorAbout(where, "missing slices: a gap of " + positionText(gaps[i]) + " between positions " +
+                                      positionText(slices[i].along) + " and " + positionText(slices[i + 1].along) +
+                                      " (median spacing " + positionText(median) + "); use --resample to interpolate");
+      if (!uniform)
+        throw errorAbout(where, "non-uniform slice spacing (" + positionText(*minGap) + " to " + positionText(*maxGap) +
+                                    "); use --resample to resample to uniform spacing");
+    }
+    const double span = slices.back().along - slices.front().along;
+    const int depth = uniform ? int(slices.size()) : int(std::lround(span / median)) + 1;
+    const double step = uniform ? span / double(slices.size() - 1) : span / double(depth - 1);
+    scan.dims = openvdb::Coord(int(first.columns), int(first.rows), depth);
+    checkedArrayBytes(where, scan.dims, ScalarType::F32);
+    scan.type = ScalarType::F32;
+    scan.bytes.resize(sliceSize * size_t(depth) * sizeof(float));
+    float* out = reinterpret_cast<float*>(scan.bytes.data());
+    size_t below = 0;
+    for (int k = 0; k < depth; ++k) {
+      float* slab = out + size_t(k) * sliceSize;
+      if (uniform) {
+        std::copy(slices[size_t(k)].values.begin(), slices[size_t(k)].values.end(), slab);
+        continue;
+      }
+      // Linear interpolation between the two acquired slices around this position.
+      const double at = slices.front().along + step * k;
+      while (below + 2 < slices.size() && slices[below + 1].along <= at) ++below;
+      const Slice& a = slices[below];
+      const Slice& b = slices[below + 1];
+      const double t = std::clamp((at - a.along) / (b.along - a.along), 0.0, 1.0);
+      for (size_t i = 0; i < sliceSize; ++i)
+        slab[i] = float((1.0 - t) * double(a.values[i]) + t * double(b.values[i]));
+    }
+    info.spacing[2] = step;
+    info.origin = slices.front().position;
+  }
+  info.dims = scan.dims;
+  // CT values count as Hounsfield units when calibrated: air then lies near -1000.
+  float minValue = 0.0f;
+  const float* values = reinterpret_cast<const float*>(scan.bytes.data());
+  if (!scan.bytes.empty()) minValue = *std::min_element(values, values + scan.bytes.size() / sizeof(float));
+  info.units = (info.modality == "CT" && minValue <= -900.0f) ? "HU" : "raw";
+  return scan;
+}
+
+}  // namespace voxlens

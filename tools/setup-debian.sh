@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# Installs every build, test and benchmark dependency of voxlens from Debian 12 packages.
+set -euo pipefail
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends \
+  build-essential cmake ninja-build ccache pkg-config git \
+  libopenvdb-dev libopenvdb-tools libtbb-dev libblosc-dev libboost-iostreams-dev zlib1g-dev \
+  libgdcm-dev libgdcm-tools libvtk9-dev \
+  libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libpng-dev \
+  libembree-dev libglfw3-dev libimgui-dev libgl-dev xvfb xauth mesa-utils libgl1-mesa-dri \
+  >/dev/null
