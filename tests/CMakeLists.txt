@@ -1,1 +1,22 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
 
+# The real scans that nobody here made live beside the repository (see ../shared/data/MANIFEST.md).
+set(VOXLENS_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "shared real test data")
+
+# voxlens_test(NAME LABEL source...): one GoogleTest binary, its tests registered with ctest.
+function(voxlens_test name label)
+  add_executable(${name} ${ARGN})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(${name} PRIVATE voxlens_ingest voxlens_sparse GTest::gtest_main voxlens_warnings)
+  target_compile_definitions(${name} PRIVATE
+    VOXLENS_SHARED_DATA="${VOXLENS_SHARED_DATA}" VOXLENS_BIN="$<TARGET_FILE:voxlens>")
+  gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+voxlens_test(test_sparse sparse sparse/test_volume.cpp)
+voxlens_test(test_ingest ingest ingest/test_raw.cpp ingest/test_formats.cpp ingest/test_dicom.cpp)
+target_link_libraries(test_ingest PRIVATE gdcmMSFF VTK::IOImage VTK::CommonDataModel ZLIB::ZLIB)
+voxlens_test(test_robustness robustness ingest/test_robustness.cpp)
+voxlens_test(test_cli apps apps/test_cli.cpp)
+add_dependencies(test_cli voxlens)

@@ -3,6 +3,8 @@
 // the slice normal and checks the stack before building one volume from it.
 #include "Payload.h"
 
+#include <voxlens/sparse/Sandbox.h>
+
 #include <gdcmImageReader.h>
 #include <gdcmScanner.h>
 #include <gdcmTrace.h>
@@ -166,8 +168,10 @@ std::vector<DicomSeries> findDicomSeries(const std::vector<fs::path>& inputs) {
 }
 
 Scan readDicom(const std::vector<fs::path>& inputs, const DicomOptions& options, const Progress& progress) {
+  // GDCM asserts on some damaged files: each GDCM pass runs once in a child process first.
+  const std::string where = inputs.empty() ? std::string("DICOM input") : inputs.front().string();
+  trialParseInChild(where, [&] { findDicomSeries(inputs); });
   const auto all = findDicomSeries(inputs);
-  const std::string where = inputs.front().string();
   const DicomSeries* chosen = nullptr;
   if (!options.series.empty()) {
     for (size_t i = 0; i < all.size(); ++i)
@@ -182,6 +186,9 @@ Scan readDicom(const std::vector<fs::path>& inputs, const DicomOptions& options,
   }
 
   // Read and decode every slice of the series.
+  trialParseInChild(where, [&] {
+    for (const auto& file : chosen->files) readSlice(file);
+  });
   std::vector<Slice> slices;
   for (size_t i = 0; i < chosen->files.size(); ++i) {
     slices.push_back(readSlice(chosen->files[i]));

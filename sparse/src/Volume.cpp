@@ -1,4 +1,5 @@
 #include <voxlens/sparse/Volume.h>
+#include <voxlens/sparse/Sandbox.h>
 
 #include <openvdb/io/File.h>
 #include <openvdb/tools/Count.h>
@@ -322,15 +323,19 @@ openvdb::GridPtrVecPtr readAllGrids(const fs::path& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw errorAbout(path.string(), "no such file");
   if (fs::is_directory(path, ec)) throw errorAbout(path.string(), "is a directory, not a .vdb file");
-  try {
-    openvdb::io::File file(path.string());
-    file.open(/*delayLoad=*/false);
-    auto grids = file.getGrids();
-    file.close();
-    return grids;
-  } catch (const std::exception& e) {
-    throw errorAbout(path.string(), std::string("not a readable OpenVDB file (") + e.what() + ")");
-  }
+  auto read = [&] {
+    try {
+      openvdb::io::File file(path.string());
+      file.open(/*delayLoad=*/false);
+      auto grids = file.getGrids();
+      file.close();
+      return grids;
+    } catch (const std::exception& e) {
+      throw errorAbout(path.string(), std::string("not a readable OpenVDB file (") + e.what() + ")");
+    }
+  };
+  trialParseInChild(path.string(), [&] { read(); });
+  return read();
 }
 
 }  // namespace

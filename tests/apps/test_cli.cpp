@@ -1,0 +1,86 @@
+// The voxlens command line: the happy path and the promise for bad input (one line naming the
+// file, non-zero exit, no output file left behind).
+#include "TestUtil.h"
+
+namespace voxlens {
+namespace {
+
+using test::runVoxlens;
+using test::TempDir;
+namespace fs = std::filesystem;
+
+void expectCleanFailure(const std::string& args, const std::string& fragment, const fs::path& output) {
+  std::string out, err;
+  EXPECT_EQ(runVoxlens(args, &out, &err), 1) << args << "\n" << err;
+  EXPECT_NE(err.find(fragment), std::string::npos) << args << "\n" << err;
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << "one line: " << err;
+  EXPECT_FALSE(fs::exists(output)) << args;
+  for (const auto& entry : fs::directory_iterator(output.parent_path()))
+    EXPECT_EQ(entry.path().string().find(".tmp."), std::string::npos) << "temporary left: " << entry.path();
+}
+
+TEST(Cli, IngestRawThenInfo) {
+  TempDir dir;
+  std::vector<std::uint16_t> values(16 * 16 * 16);
+  for (size_t n = 0; n < values.size(); ++n) values[n] = std::uint16_t(n % 977);
+  test::writeBytes(dir / "v.raw", values.data(), values.size() * 2);
+  std::string out;
+  ASSERT_EQ(runVoxlens("ingest " + (dir / "v.raw").string() + " --dims 16 16 16 --type u16 --spacing 0.5 0.5 1 -o " +
+                           (dir / "v.vdb").string() + " --threshold 100",
+                       &out), 0);
+  EXPECT_NE(out.find("dims       16 x 16 x 16 voxels"), std::string::npos) << out;
+  ASSERT_EQ(runVoxlens("info " + (dir / "v.vdb").string(), &out), 0);
+  EXPECT_NE(out.find("spacing    0.5 x 0.5 x 1 mm"), std::string::npos) << out;
+  EXPECT_NE(out.find("values     0 .. 976 raw (air threshold 100"), std::string::npos) << out;
+}
+
+TEST(Cli, BadInputEndsInOneLineAndNoOutput) {
+  TempDir dir;
+  std::vector<char> bytes(1000, 1);
+  test::writeBytes(dir / "v.raw", bytes.data(), bytes.size());
+  const auto out = dir / "out.vdb";
+  const std::string raw = "ingest " + (dir / "v.raw").string() + " -o " + out.string();
+  expectCleanFailure(raw + " --dims 10 10 11 --type u8", "truncated", out);
+  expectCleanFailure(raw + " --dims 10 10 5 --type u8", "do not match", out);
+  expectCleanFailure(raw + " --dims 100000 100000 100000 --type f64", "more than half", out);
+  expectCleanFailure(raw + " --dims 10 10 10 --type u12", "unknown voxel type", out);
+  expectCleanFailure("ingest " + (dir / "absent").string() + " -o " + out.string(), "no such file", out);
+  expectCleanFailure("info " + (dir / "v.raw").string(), "not a readable OpenVDB file", out);
+  const auto nowhere = dir / "no" / "x.vdb";
+  std::string err;
+  EXPECT_EQ(runVoxlens("ingest " + (dir / "v.raw").string() + " --dims 10 10 10 --type u8 -o " + nowhere.string(),
+                       nullptr, &err), 1);
+  EXPECT_NE(err.find(nowhere.string() + ": output directory"), std::string::npos) << err;
+  // The output may never be the input.
+  EXPECT_EQ(runVoxlens("ingest " + (dir / "v.raw").string() + " --dims 10 10 10 --type u8 -o " +
+                           (dir / "v.raw").string(), nullptr, &err), 1);
+  EXPECT_NE(err.find("never writes over its input"), std::string::npos) << err;
+  EXPECT_EQ(test::readBytes(dir / "v.raw"), bytes);
+}
+
+TEST(Cli, SeveralDicomSeriesAreListed) {
+  TempDir dir;
+  fs::create_symlink(test::sharedData("dicom/single_pydicom/CT_small.dcm"), dir / "a");
+  fs::create_symlink(test::sharedData("dicom/single_pydicom/MR_small.dcm"), dir / "b");
+  std::string err;
+  EXPECT_EQ(runVoxlens("ingest " + dir.path().string() + " -o " + (dir / "x.vdb").string(), nullptr, &err), 1);
+  EXPECT_NE(err.find("series found:\n  1: 1 slices"), std::string::npos) << err;
+  EXPECT_NE(err.find("choose one with --series"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(dir / "x.vdb"));
+}
+
+TEST(Cli, SynthBaggageWritesALabelledBag) {
+  TempDir dir;
+  ASSERT_EQ(runVoxlens("synth baggage --size 256 -o " + (dir / "a.vdb").string()), 0);
+  std::string info;
+  ASSERT_EQ(runVoxlens("info " + (dir / "a.vdb").string(), &info), 0);
+  EXPECT_NE(info.find("labels     13 objects"), std::string::npos) << info;
+  EXPECT_NE(info.find("modality   baggage-CT, values in HU"), std::string::npos) << info;
+  std::string err;
+  EXPECT_NE(runVoxlens("synth baggage --size 100 -o " + (dir / "b.vdb").string(), nullptr, &err), 0);
+  EXPECT_NE(err.find("--size"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(dir / "b.vdb"));
+}
+
+}  // namespace
+}  // namespace voxlens

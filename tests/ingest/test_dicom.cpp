@@ -1,0 +1,229 @@
+// DICOM series ingest against the files' own facts (MANIFEST.md) and the raw pixel bytes, plus
+// every defect of a series that voxlens must name: several series, gaps, non-uniform spacing,
+// tilt, mixed sizes, duplicates, corrupt and unsupported files.
+#include "TestUtil.h"
+
+#include <voxlens/ingest/Ingest.h>
+
+#include <gdcmAttribute.h>
+#include <gdcmReader.h>
+#include <gdcmWriter.h>
+
+#include <cstring>
+
+namespace voxlens {
+namespace {
+
+using test::sharedData;
+using test::TempDir;
+using openvdb::Coord;
+namespace fs = std::filesystem;
+
+std::vector<float> scanValues(const Scan& scan) {
+  std::vector<float> values(size_t(scan.dims.x()) * scan.dims.y() * scan.dims.z());
+  scan.source().fill(0, scan.dims.z(), values.data());
+  return values;
+}
+
+std::string errorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+/// Copies a DICOM file, changing its image position and optionally its series UID.
+void copyWithPosition(const fs::path& from, const fs::path& to, const openvdb::Vec3d& position,
+                      const std::string& seriesUid = "") {
+  gdcm::Reader reader;
+  reader.SetFileName(from.c_str());
+  ASSERT_TRUE(reader.Read()) << from;
+  gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+  gdcm::Attribute<0x0020, 0x0032> ipp;
+  for (unsigned i = 0; i < 3; ++i) ipp.SetValue(position[int(i)], i);
+  ds.Replace(ipp.GetAsDataElement());
+  if (!seriesUid.empty()) {
+    gdcm::Attribute<0x0020, 0x000e> uid;
+    uid.SetValue(seriesUid.c_str());
+    ds.Replace(uid.GetAsDataElement());
+  }
+  gdcm::Writer writer;
+  writer.SetFile(reader.GetFile());
+  writer.SetFileName(to.c_str());
+  ASSERT_TRUE(writer.Write()) << to;
+}
+
+fs::path ctHeadSlice(int n) { return sharedData("dicom/ct_head_64x64x93/CTHead" + std::to_string(n) + ".dcm"); }
+
+TEST(Dicom, PhilipsCtIsInHounsfieldUnitsWithTheFilesGeometry) {
+  const Scan scan = readDicom({sharedData("dicom/ct_philips_phantom_s2010")}, {});
+  EXPECT_EQ(scan.dims, Coord(512, 512, 28));
+  EXPECT_EQ(scan.info.units, "HU");
+  EXPECT_EQ(scan.info.modality, "CT");
+  EXPECT_NEAR(scan.info.spacing[0], 0.451171875, 1e-9);
+  EXPECT_NEAR(scan.info.spacing[1], 0.451171875, 1e-9);
+  EXPECT_NEAR(scan.info.spacing[2], 5.0, 1e-6);
+  EXPECT_NEAR(scan.info.origin.x(), -115.5, 0.01);
+  EXPECT_NEAR(scan.info.origin.z(), 696.21, 0.01);
+  EXPECT_TRUE(scan.info.orientation.eq(openvdb::Mat3d::identity()));
+  const auto values = scanValues(scan);
+  const auto [lo, hi] = std::minmax_element(values.begin(), values.end());
+  EXPECT_EQ(*lo, -1024.0f);
+  EXPECT_EQ(*hi, 782.0f);
+  double sum = 0.0;
+  for (float v : values) sum += v;
+  EXPECT_NEAR(sum / double(values.size()), -830.606, 1e-3);
+
+  // Independently of GDCM: these files are uncompressed little-endian, so the last 512x512x2
+  // bytes are the stored pixels; HU = stored - 1024. I10 is InstanceNumber 1, the lowest slice;
+  // I150 is the 15th.
+  for (const auto& [file, k] : {std::pair{"I10", 0}, std::pair{"I150", 14}}) {
+    const auto bytes = test::readBytes(sharedData(std::string("dicom/ct_philips_phantom_s2010/") + file));
+    const size_t pixels = 512 * 512;
+    ASSERT_GT(bytes.size(), pixels * 2);
+    const char* data = bytes.data() + bytes.size() - pixels * 2;
+    for (int probe = 0; probe < 50; ++probe) {
+      const int row = (probe * 97) % 512, column = (probe * 211 + 40) % 512;
+      std::uint16_t stored;
+      std::memcpy(&stored, data + 2 * (size_t(row) * 512 + size_t(column)), 2);
+      const size_t voxel = size_t(column) + 512 * (size_t(row) + 512 * size_t(k));
+      ASSERT_EQ(values[voxel], float(stored) - 1024.0f) << file << " row " << row << " column " << column;
+    }
+  }
+}
+
+TEST(Dicom, UncalibratedCtHeadKeepsRawUnits) {
+  const Scan scan = readDicom({sharedData("dicom/ct_head_64x64x93")}, {});
+  EXPECT_EQ(scan.dims, Coord(64, 64, 93));
+  EXPECT_EQ(scan.info.units, "raw");
+  EXPECT_NEAR(scan.info.spacing[0], 3.2, 1e-6);
+  EXPECT_NEAR(scan.info.spacing[2], 1.5, 1e-6);
+  const auto values = scanValues(scan);
+  double sum = 0.0;
+  for (float v : values) sum += v;
+  EXPECT_NEAR(sum / double(values.size()), 507.687, 1e-3);
+}
+
+TEST(Dicom, EveryTransferSyntaxDecodesToTheSamePixels) {
+  const auto reference = scanValues(readDicom({sharedData("dicom/transfer_syntax_mr/1.dcm")}, {}));
+  ASSERT_EQ(reference.size(), 384u * 384u);
+  EXPECT_EQ(*std::max_element(reference.begin(), reference.end()), 2362.0f);
+  for (int n = 2; n <= 9; ++n) {
+    const auto path = sharedData("dicom/transfer_syntax_mr/" + std::to_string(n) + ".dcm");
+    EXPECT_EQ(scanValues(readDicom({path}, {})), reference) << path;
+  }
+  const auto mr = scanValues(readDicom({sharedData("dicom/single_pydicom/MR_small.dcm")}, {}));
+  for (const char* name : {"MR_small_implicit.dcm", "MR_small_bigendian.dcm", "MR_small_RLE.dcm",
+                           "MR_small_jpeg_ls_lossless.dcm", "MR_small_jp2klossless.dcm"})
+    EXPECT_EQ(scanValues(readDicom({sharedData(std::string("dicom/single_pydicom/") + name)}, {})), mr) << name;
+}
+
+TEST(Dicom, MultiFrameDoseGridIsOneVolume) {
+  const Scan scan = readDicom({sharedData("dicom/single_pydicom/rtdose.dcm")}, {});
+  EXPECT_EQ(scan.dims, Coord(10, 10, 15));
+}
+
+TEST(Dicom, SeveralSeriesAreListedAndOneCanBeChosen) {
+  TempDir dir;
+  for (int n = 1; n <= 93; ++n) fs::create_symlink(ctHeadSlice(n), dir / ("head" + std::to_string(n)));
+  fs::create_symlink(sharedData("dicom/single_pydicom/CT_small.dcm"), dir / "other");
+  std::vector<DicomSeries> listed;
+  try {
+    readDicom({dir.path()}, {});
+    FAIL() << "no series choice asked";
+  } catch (const DicomSeriesChoice& choice) {
+    EXPECT_NE(std::string(choice.what()).find("choose one with --series"), std::string::npos);
+    listed = choice.series;
+  }
+  ASSERT_EQ(listed.size(), 2u);
+  const auto& head = listed[0].slices == 93 ? listed[0] : listed[1];
+  EXPECT_EQ(head.rows, 64);
+  DicomOptions options;
+  options.series = head.uid;
+  EXPECT_EQ(readDicom({dir.path()}, options).dims, Coord(64, 64, 93));
+  options.series = "7";
+  EXPECT_NE(errorOf([&] { readDicom({dir.path()}, options); }).find("no series 7"), std::string::npos);
+}
+
+TEST(Dicom, MissingSliceIsNamedAndCanBeResampled) {
+  TempDir dir;
+  for (int n = 1; n <= 93; ++n)
+    if (n != 50) fs::create_symlink(ctHeadSlice(n), dir / ("s" + std::to_string(n)));
+  const std::string message = errorOf([&] { readDicom({dir.path()}, {}); });
+  EXPECT_NE(message.find("missing slices: a gap of 3 mm"), std::string::npos) << message;
+  DicomOptions resample;
+  resample.resample = true;
+  const Scan scan = readDicom({dir.path()}, resample);
+  EXPECT_EQ(scan.dims.z(), 93);
+  EXPECT_NEAR(scan.info.spacing[2], 1.5, 1e-9);
+  // The bridged slice is the mean of its neighbours; the others are the acquired ones.
+  const Scan full = readDicom({sharedData("dicom/ct_head_64x64x93")}, {});
+  const auto a = scanValues(scan), b = scanValues(full);
+  const size_t slice = 64 * 64;
+  for (size_t i = 0; i < slice; ++i) {
+    ASSERT_EQ(a[48 * slice + i], b[48 * slice + i]);
+    ASSERT_NEAR(a[49 * slice + i], 0.5f * (b[48 * slice + i] + b[50 * slice + i]), 1e-3);
+  }
+}
+
+TEST(Dicom, DuplicatePositionsAreRefused) {
+  TempDir dir;
+  for (int n = 1; n <= 10; ++n) fs::create_symlink(ctHeadSlice(n), dir / ("s" + std::to_string(n)));
+  fs::copy_file(ctHeadSlice(5), dir / "copy-of-5");
+  EXPECT_NE(errorOf([&] { readDicom({dir.path()}, {}); }).find("duplicate slice position 6 mm"), std::string::npos);
+}
+
+TEST(Dicom, NonUniformSpacingIsRefusedUnlessResampled) {
+  TempDir dir;
+  for (int n = 0; n < 20; ++n)
+    copyWithPosition(ctHeadSlice(n + 1), dir / ("s" + std::to_string(n)),
+                     openvdb::Vec3d(0, 0, n < 10 ? 1.5 * n : 13.5 + 2.0 * (n - 9)));
+  const std::string message = errorOf([&] { readDicom({dir.path()}, {}); });
+  EXPECT_NE(message.find("non-uniform slice spacing (1.5 mm to 2 mm)"), std::string::npos) << message;
+  DicomOptions resample;
+  resample.resample = true;
+  const Scan scan = readDicom({dir.path()}, resample);
+  EXPECT_NEAR(scan.info.spacing[2] * (scan.dims.z() - 1), 13.5 + 20.0, 1e-9);
+}
+
+TEST(Dicom, GantryTiltIsRefused) {
+  TempDir dir;
+  for (int n = 0; n < 10; ++n)
+    copyWithPosition(ctHeadSlice(n + 1), dir / ("s" + std::to_string(n)), openvdb::Vec3d(0, 0.15 * n, 1.5 * n));
+  const std::string message = errorOf([&] { readDicom({dir.path()}, {}); });
+  EXPECT_NE(message.find("gantry tilt"), std::string::npos) << message;
+}
+
+TEST(Dicom, MixedSliceSizesAreRefused) {
+  TempDir dir;
+  for (int n = 1; n <= 10; ++n) fs::create_symlink(ctHeadSlice(n), dir / ("s" + std::to_string(n)));
+  gdcm::Reader reader;
+  reader.SetFileName(ctHeadSlice(1).c_str());
+  ASSERT_TRUE(reader.Read());
+  gdcm::Attribute<0x0020, 0x000e> uid;
+  uid.SetFromDataSet(reader.GetFile().GetDataSet());
+  copyWithPosition(sharedData("dicom/single_pydicom/CT_small.dcm"), dir / "s11", openvdb::Vec3d(0, 0, 15),
+                   std::string(uid.GetValue()));
+  EXPECT_NE(errorOf([&] { readDicom({dir.path()}, {}); }).find("mixed slice sizes"), std::string::npos);
+}
+
+TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
+  TempDir dir;
+  test::writeText(dir / "noise.dcm", std::string(4000, '\x5a'));
+  const std::string noise = errorOf([&] { readDicom({dir / "noise.dcm"}, {}); });
+  EXPECT_NE(noise.find((dir / "noise.dcm").string() + ": not a DICOM file"), std::string::npos) << noise;
+  const auto bytes = test::readBytes(sharedData("dicom/ct_philips_phantom_s2010/I10"));
+  test::writeBytes(dir / "cut.dcm", bytes.data(), 3000);
+  const std::string cut = errorOf([&] { readDicom({dir / "cut.dcm"}, {}); });
+  EXPECT_NE(cut.find("cut.dcm"), std::string::npos) << cut;
+  EXPECT_NE(cut.find("no error"), 0u) << cut;
+  const std::string rgb = errorOf([&] { readDicom({sharedData("dicom/single_pydicom/ExplVR_BigEnd.dcm")}, {}); });
+  EXPECT_NE(rgb.find("samples per pixel"), std::string::npos) << rgb;
+  fs::create_directories(dir / "empty");
+  EXPECT_NE(errorOf([&] { readDicom({dir / "empty"}, {}); }).find("folder holds no files"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace voxlens

@@ -1,0 +1,186 @@
+// MetaImage, NRRD and VTK image ingest, checked against VTK's readers and the data manifest.
+#include "TestUtil.h"
+
+#include <voxlens/ingest/Ingest.h>
+
+#include <vtkImageData.h>
+#include <vtkMetaImageReader.h>
+#include <vtkNew.h>
+
+#include <zlib.h>
+
+#include <cstring>
+#include <map>
+
+namespace voxlens {
+namespace {
+
+using test::sharedData;
+using test::TempDir;
+using openvdb::Coord;
+
+std::vector<float> scanValues(const Scan& scan) {
+  std::vector<float> values(size_t(scan.dims.x()) * scan.dims.y() * scan.dims.z());
+  scan.source().fill(0, scan.dims.z(), values.data());
+  return values;
+}
+
+double mean(const std::vector<float>& v) {
+  double sum = 0.0;
+  for (float x : v) sum += x;
+  return sum / double(v.size());
+}
+
+std::string errorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+TEST(MetaImage, DetachedRawEqualsVtkMetaImageReader) {
+  const auto path = sharedData("volumes/HeadMRVolume.mhd");
+  const Scan scan = readMetaImage(path);
+  EXPECT_EQ(scan.dims, Coord(48, 62, 42));
+  EXPECT_EQ(scan.type, ScalarType::U8);
+  EXPECT_EQ(scan.info.spacing, openvdb::Vec3d(4.0));
+  vtkNew<vtkMetaImageReader> peer;
+  peer->SetFileName(path.c_str());
+  peer->Update();
+  const auto* peerValues = static_cast<const std::uint8_t*>(peer->GetOutput()->GetScalarPointer());
+  const auto ours = scanValues(scan);
+  for (size_t n = 0; n < ours.size(); ++n) ASSERT_EQ(ours[n], float(peerValues[n])) << n;
+  EXPECT_NEAR(mean(ours), 24.468, 1e-3);  // MANIFEST.md
+}
+
+TEST(MetaImage, CompressedLabelsHaveTheManifestCounts) {
+  const Scan scan = readMetaImage(sharedData("volumes/frogtissue.mhd"));
+  EXPECT_EQ(scan.dims, Coord(500, 470, 136));
+  EXPECT_EQ(scan.info.spacing, openvdb::Vec3d(1, 1, 1.5));
+  std::map<int, size_t> counts;
+  for (float v : scanValues(scan)) ++counts[int(v)];
+  EXPECT_EQ(counts[0], 30803043u);
+  EXPECT_EQ(counts[10], 204672u);
+  EXPECT_EQ(counts[13], 440722u);
+  EXPECT_EQ(counts[21], 4u);
+}
+
+TEST(MetaImage, AttachedDataAndBigEndian) {
+  TempDir dir;
+  const std::uint16_t values[2 * 3 * 2] = {1, 2, 300, 4, 5, 6, 7, 8, 9, 1000, 11, 65535};
+  std::string text = "ObjectType = Image\nNDims = 3\nDimSize = 2 3 2\nElementType = MET_USHORT\n"
+                     "ElementSpacing = 0.5 0.25 3\nOffset = 10 20 30\nElementByteOrderMSB = True\n"
+                     "ElementDataFile = LOCAL\n";
+  for (auto v : values) text += char(v >> 8), text += char(v & 0xff);
+  test::writeText(dir / "a.mha", text);
+  const Scan scan = readMetaImage(dir / "a.mha");
+  const auto ours = scanValues(scan);
+  for (size_t n = 0; n < 12; ++n) EXPECT_EQ(ours[n], float(values[n]));
+  EXPECT_EQ(scan.info.origin, openvdb::Vec3d(10, 20, 30));
+  EXPECT_EQ(scan.info.spacing, openvdb::Vec3d(0.5, 0.25, 3));
+}
+
+TEST(MetaImage, MalformedHeadersAreRefused) {
+  TempDir dir;
+  test::writeText(dir / "nodims.mhd", "NDims = 3\nElementType = MET_UCHAR\nElementDataFile = x.raw\n");
+  EXPECT_NE(errorOf([&] { readMetaImage(dir / "nodims.mhd"); }).find("no DimSize"), std::string::npos);
+  test::writeText(dir / "nodata.mhd", "NDims = 3\nDimSize = 2 2 2\nElementType = MET_UCHAR\nElementDataFile = gone.raw\n");
+  const std::string missing = errorOf([&] { readMetaImage(dir / "nodata.mhd"); });
+  EXPECT_NE(missing.find("gone.raw: no such file"), std::string::npos) << missing;
+  test::writeText(dir / "badtype.mhd", "NDims = 3\nDimSize = 2 2 2\nElementType = MET_FANCY\nElementDataFile = LOCAL\n");
+  EXPECT_NE(errorOf([&] { readMetaImage(dir / "badtype.mhd"); }).find("MET_FANCY"), std::string::npos);
+  test::writeText(dir / "baddims.mhd", "NDims = 3\nDimSize = 2 two 2\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n");
+  EXPECT_NE(errorOf([&] { readMetaImage(dir / "baddims.mhd"); }).find("not a list of numbers"), std::string::npos);
+  test::writeText(dir / "short.mha", "NDims = 3\nDimSize = 4 4 4\nElementType = MET_UCHAR\nElementDataFile = LOCAL\nabc");
+  EXPECT_NE(errorOf([&] { readMetaImage(dir / "short.mha"); }).find("truncated"), std::string::npos);
+}
+
+TEST(Nrrd, GzipObliqueScanHasManifestFacts) {
+  const Scan scan = readNrrd(sharedData("volumes/FLAIR.nrrd"));
+  EXPECT_EQ(scan.dims, Coord(124, 160, 140));
+  EXPECT_NEAR(mean(scanValues(scan)), 41.49, 0.01);
+  // space directions (-0.99359,0.04970,-0.10151) ... in left-posterior-superior: kept as LPS.
+  EXPECT_NEAR(scan.info.orientation[0][0], -0.99359, 1e-4);
+  EXPECT_NEAR(scan.info.orientation[1][0], 0.04970, 1e-4);
+  EXPECT_NEAR(scan.info.orientation[2][2], 0.94564, 1e-4);
+  EXPECT_NEAR(scan.info.spacing[0], 1.0, 1e-3);
+  EXPECT_NEAR(scan.info.origin.x(), 64.898, 1e-3);
+}
+
+TEST(Nrrd, DetachedRawAsciiAndGzipAgree) {
+  TempDir dir;
+  const std::int16_t values[3 * 2 * 2] = {-5, 0, 7, 300, -32768, 32767, 1, 2, 3, 4, 5, 6};
+  std::string big;
+  for (auto v : values) big += char(std::uint16_t(v) >> 8), big += char(std::uint16_t(v) & 0xff);
+  test::writeText(dir / "d.raw", big);
+  const std::string common = "type: short\ndimension: 3\nsizes: 3 2 2\nspacings: 1 2 3\n";
+  test::writeText(dir / "raw.nhdr", "NRRD0004\n# comment\n" + common + "endian: big\nencoding: raw\ndata file: d.raw\n\n");
+  std::string ascii;
+  for (auto v : values) ascii += std::to_string(v) + " ";
+  test::writeText(dir / "ascii.nrrd", "NRRD0004\n" + common + "encoding: ascii\n\n" + ascii);
+  // gzip payload of the little-endian values
+  std::vector<unsigned char> packed(256);
+  z_stream zs{};
+  deflateInit2(&zs, 6, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY);
+  zs.next_in = reinterpret_cast<Bytef*>(const_cast<std::int16_t*>(values));
+  zs.avail_in = sizeof(values);
+  zs.next_out = packed.data();
+  zs.avail_out = uInt(packed.size());
+  deflate(&zs, Z_FINISH);
+  packed.resize(zs.total_out);
+  deflateEnd(&zs);
+  test::writeText(dir / "gz.nrrd", "NRRD0004\n" + common + "endian: little\nencoding: gzip\n\n" +
+                                       std::string(packed.begin(), packed.end()));
+  for (const char* name : {"raw.nhdr", "ascii.nrrd", "gz.nrrd"}) {
+    const Scan scan = readNrrd(dir / name);
+    const auto ours = scanValues(scan);
+    for (size_t n = 0; n < 12; ++n) EXPECT_EQ(ours[n], float(values[n])) << name << " " << n;
+    EXPECT_EQ(scan.info.spacing, openvdb::Vec3d(1, 2, 3)) << name;
+  }
+  // A gzip stream cut short is an error, not silent zeros.
+  test::writeText(dir / "cut.nrrd", "NRRD0004\n" + common + "encoding: gzip\n\n" +
+                                        std::string(packed.begin(), packed.begin() + 10));
+  EXPECT_NE(errorOf([&] { readNrrd(dir / "cut.nrrd"); }).find("truncated"), std::string::npos);
+  test::writeText(dir / "magic.nrrd", "PNG\n");
+  EXPECT_NE(errorOf([&] { readNrrd(dir / "magic.nrrd"); }).find("not a NRRD file"), std::string::npos);
+  test::writeText(dir / "enc.nrrd", "NRRD0004\n" + common + "encoding: bzip2\n\n");
+  EXPECT_NE(errorOf([&] { readNrrd(dir / "enc.nrrd"); }).find("bzip2"), std::string::npos);
+}
+
+TEST(VtkImage, ClassicVolumesMatchTheManifest) {
+  struct Case { const char* path; Coord dims; double mean; float max; };
+  for (const Case& c : {Case{"volumes/ironProt.vtk", Coord(68), 13.138, 255.0f},
+                        Case{"volumes/neghip.slc", Coord(66), 16.78, 255.0f},
+                        Case{"volumes/hydrogen.vti", Coord(64), 0.019, 1.0f}}) {
+    const Scan scan = readVtkImage(sharedData(c.path));
+    EXPECT_EQ(scan.dims, c.dims) << c.path;
+    const auto values = scanValues(scan);
+    EXPECT_NEAR(mean(values), c.mean, 5e-4 * std::max(1.0, c.mean)) << c.path;
+    EXPECT_NEAR(*std::max_element(values.begin(), values.end()), c.max, 1e-6) << c.path;
+  }
+}
+
+TEST(VtkImage, NonImageAndBrokenFilesAreRefused) {
+  const auto tract = sharedData("streamlines/tract.FAT_R.vtk");
+  EXPECT_NE(errorOf([&] { readVtkImage(tract); }).find("not STRUCTURED_POINTS"), std::string::npos);
+  TempDir dir;
+  test::writeText(dir / "x.vti", "<VTKFile type=\"ImageData\"><broken");
+  const std::string broken = errorOf([&] { readVtkImage(dir / "x.vti"); });
+  EXPECT_NE(broken.find((dir / "x.vti").string()), std::string::npos) << broken;
+  test::writeText(dir / "x.slc", "not slc");
+  EXPECT_NE(errorOf([&] { readVtkImage(dir / "x.slc"); }).find("not an SLC file"), std::string::npos);
+}
+
+TEST(ReadScan, PicksTheReaderFromThePath) {
+  EXPECT_EQ(readScan({sharedData("volumes/ironProt.vtk")}, {}).dims, Coord(68));
+  EXPECT_EQ(readScan({sharedData("volumes/HeadMRVolume.mhd")}, {}).dims, Coord(48, 62, 42));
+  TempDir dir;
+  test::writeText(dir / "data.raw", "1234");
+  EXPECT_NE(errorOf([&] { readScan({dir / "data.raw"}, {}); }).find("give --dims and --type"), std::string::npos);
+  EXPECT_NE(errorOf([&] { readScan({dir / "nothing"}, {}); }).find("no such file"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace voxlens

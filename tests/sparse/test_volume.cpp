@@ -1,0 +1,213 @@
+// The volume model: sparse build semantics, statistics, metadata and file round trips, bad files.
+#include "TestUtil.h"
+
+#include <voxlens/sparse/Volume.h>
+
+#include <tbb/global_control.h>
+
+#include <cmath>
+
+namespace voxlens {
+namespace {
+
+using test::TempDir;
+using openvdb::Coord;
+
+/// A dense test field with structure (a ball of rising values in a corner) and empty space.
+struct Field {
+  Coord dims{37, 21, 19};
+  std::vector<float> values;
+  Field() {
+    values.resize(size_t(dims.x()) * dims.y() * dims.z());
+    for (int k = 0; k < dims.z(); ++k)
+      for (int j = 0; j < dims.y(); ++j)
+        for (int i = 0; i < dims.x(); ++i) {
+          const double r = std::sqrt(double(i * i + j * j + k * k));
+          values[index(i, j, k)] = r < 14.0 ? float(100.0 - 5.0 * r) : -10.0f + float((i + j + k) % 3);
+        }
+  }
+  size_t index(int i, int j, int k) const { return size_t(i) + size_t(dims.x()) * (size_t(j) + size_t(dims.y()) * size_t(k)); }
+  DenseSource source() const {
+    return {dims, [this](int z0, int z1, float* out) {
+              std::copy(values.begin() + std::ptrdiff_t(index(0, 0, z0)), values.begin() + std::ptrdiff_t(index(0, 0, z1)), out);
+            }};
+  }
+};
+
+TEST(SparseBuild, ActiveIffAboveThresholdAndStoredBlocksKeepOriginalValues) {
+  const Field field;
+  const float threshold = 20.0f, background = -10.0f;
+  const auto grid = buildSparseGrid(field.source(), threshold, background);
+  const auto acc = grid->getConstAccessor();
+  size_t active = 0;
+  for (int k = 0; k < field.dims.z(); ++k)
+    for (int j = 0; j < field.dims.y(); ++j)
+      for (int i = 0; i < field.dims.x(); ++i) {
+        const Coord c(i, j, k);
+        const float v = field.values[field.index(i, j, k)];
+        EXPECT_EQ(acc.isValueOn(c), v > threshold) << c;
+        active += v > threshold;
+        // A block is stored iff one of its voxels is active; stored blocks hold every value.
+        bool blockActive = false;
+        const Coord origin(i & ~7, j & ~7, k & ~7);
+        for (int dz = 0; dz < 8; ++dz)
+          for (int dy = 0; dy < 8; ++dy)
+            for (int dx = 0; dx < 8; ++dx) {
+              const Coord b = origin + Coord(dx, dy, dz);
+              if (b.x() < field.dims.x() && b.y() < field.dims.y() && b.z() < field.dims.z())
+                blockActive |= field.values[field.index(b.x(), b.y(), b.z())] > threshold;
+            }
+        EXPECT_EQ(acc.getValue(c), blockActive ? v : background) << c;
+      }
+  EXPECT_EQ(grid->activeVoxelCount(), active);
+  EXPECT_GT(active, 100u);
+  EXPECT_LT(grid->tree().leafCount(), size_t(5 * 3 * 3));  // empty blocks are not stored
+}
+
+TEST(SparseBuild, UniformBlocksArePrunedToTiles) {
+  const Coord dims(32, 32, 32);
+  DenseSource source{dims, [](int z0, int z1, float* out) { std::fill(out, out + 32 * 32 * (z1 - z0), 7.0f); }};
+  const auto grid = buildSparseGrid(source, 0.0f, 0.0f);
+  EXPECT_EQ(grid->tree().leafCount(), 0u);
+  EXPECT_GT(grid->tree().activeTileCount(), 0u);
+  EXPECT_EQ(grid->activeVoxelCount(), 32u * 32u * 32u);
+  EXPECT_EQ(grid->getConstAccessor().getValue(Coord(17, 3, 30)), 7.0f);
+}
+
+TEST(Statistics, MatchBruteForceAndDoNotDependOnThreadCount) {
+  const Field field;
+  ValueStatistics one, many;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one = computeStatistics(field.source(), 16);
+  }
+  many = computeStatistics(field.source(), 16);
+  const auto [lo, hi] = std::minmax_element(field.values.begin(), field.values.end());
+  double sum = 0.0;
+  for (float v : field.values) sum += v;
+  EXPECT_EQ(many.min, *lo);
+  EXPECT_EQ(many.max, *hi);
+  EXPECT_NEAR(many.mean, sum / double(field.values.size()), 1e-9);
+  EXPECT_EQ(many.histogram.total(), field.values.size());
+  EXPECT_EQ(one.histogram.counts, many.histogram.counts);
+  EXPECT_EQ(one.mean, many.mean);
+  // The top bin holds the maximum.
+  EXPECT_GE(many.histogram.counts.back(), 1u);
+}
+
+TEST(Statistics, DefaultThresholdSeparatesBackgroundPeakFromObject) {
+  Histogram h;
+  h.lo = 0.0;
+  h.hi = 256.0;
+  h.counts.assign(256, 0);
+  for (int i = 0; i < 6; ++i) h.counts[size_t(i)] = 100000 >> i;  // noisy background peak
+  for (int i = 120; i < 160; ++i) h.counts[size_t(i)] = 2000;      // the object
+  const float t = defaultThreshold(h, "MR", "raw");
+  EXPECT_GT(t, 5.0f);
+  EXPECT_LT(t, 120.0f);
+  EXPECT_EQ(defaultThreshold(h, "CT", "HU"), 0.0f);  // -900 HU clamped into this range
+  h.lo = -1024;
+  h.hi = 3000;
+  EXPECT_EQ(defaultThreshold(h, "CT", "HU"), -900.0f);
+}
+
+TEST(Volume, RefusesNonFiniteValues) {
+  const Coord dims(8, 8, 8);
+  DenseSource source{dims, [](int z0, int z1, float* out) {
+                       std::fill(out, out + 64 * (z1 - z0), 1.0f);
+                       if (z0 == 0) out[5] = std::nanf("");
+                     }};
+  VolumeInfo info;
+  info.source = "nan.raw";
+  try {
+    makeVolume(source, info);
+    FAIL() << "NaN accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("nan.raw: 1 voxels are NaN"), std::string::npos) << e.what();
+  }
+}
+
+TEST(VolumeFile, RoundTripKeepsValuesAndFacts) {
+  TempDir dir;
+  const Field field;
+  VolumeInfo info;
+  info.spacing = openvdb::Vec3d(0.5, 0.75, 2.0);
+  info.origin = openvdb::Vec3d(-10, 4, 100);
+  info.orientation = openvdb::math::rotation<openvdb::Mat3d>(openvdb::Vec3d(0, 0, 1), 0.3);
+  info.modality = "CT";
+  info.units = "HU";
+  info.source = "field";
+  const float threshold = 20.0f;
+  const Volume volume = makeVolume(field.source(), info, &threshold);
+  const auto path = dir / "v.vdb";
+  writeVolume(volume, path);
+  for (const auto& entry : std::filesystem::directory_iterator(dir.path()))
+    EXPECT_EQ(entry.path(), path) << "left a temporary file";
+
+  const Volume back = readVolume(path);
+  EXPECT_EQ(back.info.dims, field.dims);
+  EXPECT_EQ(back.info.spacing, info.spacing);
+  EXPECT_EQ(back.info.origin, info.origin);
+  EXPECT_TRUE(back.info.orientation.eq(info.orientation));
+  EXPECT_EQ(back.info.modality, "CT");
+  EXPECT_EQ(back.info.units, "HU");
+  EXPECT_EQ(back.info.threshold, 20.0f);
+  EXPECT_EQ(back.info.valueMin, volume.info.valueMin);
+  EXPECT_EQ(back.info.valueMax, volume.info.valueMax);
+  EXPECT_EQ(back.info.histogram.counts, volume.info.histogram.counts);
+  EXPECT_EQ(toDense(*back.grid, field.dims), toDense(*volume.grid, field.dims));
+  // Index-to-world follows spacing, orientation and origin.
+  const openvdb::Vec3d world = back.grid->indexToWorld(openvdb::Vec3d(2, 0, 0));
+  EXPECT_TRUE(world.eq(info.origin + info.orientation * openvdb::Vec3d(1.0, 0, 0), 1e-9)) << world;
+}
+
+TEST(VolumeFile, WriteToMissingDirectoryFailsCleanly) {
+  TempDir dir;
+  const Field field;
+  const Volume volume = makeVolume(field.source(), VolumeInfo{});
+  const auto path = dir / "missing" / "v.vdb";
+  try {
+    writeVolume(volume, path);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("does not exist"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir / "missing"));
+}
+
+void expectReadError(const std::filesystem::path& path, const std::string& fragment) {
+  try {
+    readVolume(path);
+    FAIL() << "read " << path;
+  } catch (const Error& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find(path.string()), std::string::npos) << message;
+    EXPECT_NE(message.find(fragment), std::string::npos) << message;
+    EXPECT_EQ(message.find('\n'), std::string::npos) << "one line: " << message;
+  }
+}
+
+TEST(VolumeFile, BadFilesGiveOneLineErrorsNamingTheFile) {
+  TempDir dir;
+  expectReadError(dir / "none.vdb", "no such file");
+  test::writeText(dir / "text.vdb", "this is not a vdb file at all");
+  expectReadError(dir / "text.vdb", "not a readable OpenVDB file");
+  // A real file cut short.
+  const Field field;
+  writeVolume(makeVolume(field.source(), VolumeInfo{}), dir / "whole.vdb");
+  const auto bytes = test::readBytes(dir / "whole.vdb");
+  test::writeBytes(dir / "cut.vdb", bytes.data(), bytes.size() / 2);
+  expectReadError(dir / "cut.vdb", "not a readable OpenVDB file");
+  // A foreign file: Houdini's point data grid holds no float volume.
+  expectReadError(test::sharedData("volumes/sphere_points.vdb"), "no float grid");
+}
+
+TEST(VolumeFile, ListsGridsOfForeignFiles) {
+  const auto grids = listGrids(test::sharedData("volumes/sphere_points.vdb"));
+  ASSERT_EQ(grids.size(), 1u);
+  EXPECT_EQ(grids[0].first, "points");
+  EXPECT_NE(grids[0].second.find("ptdataidx32"), std::string::npos) << grids[0].second;
+}
+
+}  // namespace
+}  // namespace voxlens
