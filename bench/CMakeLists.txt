@@ -1,1 +1,2 @@
-
+add_executable(voxlens_bench_ingest ingest_bench.cpp)
+target_link_libraries(voxlens_bench_ingest PRIVATE voxlens_ingest voxlens_warnings)
