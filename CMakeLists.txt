@@ -42,6 +42,7 @@ find_package(CLI11 REQUIRED)
 
 add_subdirectory(sparse)
 add_subdirectory(ingest)
+add_subdirectory(render)
 add_subdirectory(apps)
 
 if(VOXLENS_BUILD_TESTS)

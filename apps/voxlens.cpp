@@ -2,6 +2,8 @@
 // the libraries; every error reaches the user as one line and a non-zero exit.
 #include <voxlens/ingest/Ingest.h>
 #include <voxlens/ingest/Synth.h>
+#include <voxlens/render/Raycaster.h>
+#include <voxlens/render/Slice.h>
 #include <voxlens/sparse/Volume.h>
 
 #include <CLI/CLI.hpp>
@@ -148,6 +150,44 @@ int main(int argc, char** argv) {
   synthCmd->add_option("--size", synthSize, "voxels along each side")->check(CLI::IsMember({256, 512, 1024}))->capture_default_str();
   synthCmd->add_option("-o,--output", synthOut, "output .vdb")->required();
 
+  // voxlens render
+  auto* renderCmd = app.add_subcommand("render", "Direct volume rendering of a .vdb to a PNG");
+  fs::path renderIn, renderOut, cameraPath, tfPath;
+  std::string sizeText = "1280x720", tfName = "baggage", shadingText = "on";
+  double preset = 2.0, azimuth = 30.0, elevation = 20.0, zoom = 1.0, eyeSeparation = 0.0;
+  RenderSettings settings;
+  bool stereo = false, jitter = false;
+  renderCmd->add_option("input", renderIn, ".vdb volume")->required();
+  renderCmd->add_option("-o,--output", renderOut, "output .png")->required();
+  renderCmd->add_option("--size", sizeText, "WIDTHxHEIGHT")->capture_default_str();
+  renderCmd->add_option("--tf", tfName, "baggage | ct:bone | ct:soft-tissue | ct:lung | density | FILE.json")->capture_default_str();
+  renderCmd->add_option("--preset", preset, "baggage preset position 0..5 (fractions blend)")->capture_default_str();
+  renderCmd->add_option("--camera", cameraPath, "camera JSON (instead of azimuth/elevation/zoom)");
+  renderCmd->add_option("--azimuth", azimuth, "degrees about the vertical")->capture_default_str();
+  renderCmd->add_option("--elevation", elevation, "degrees above the horizon")->capture_default_str();
+  renderCmd->add_option("--zoom", zoom, "> 1 moves closer")->capture_default_str();
+  renderCmd->add_option("--step", settings.step, "sample step in voxels")->capture_default_str();
+  renderCmd->add_option("--shading", shadingText, "on|off")->check(CLI::IsMember({"on", "off"}))->capture_default_str();
+  renderCmd->add_flag("--jitter", jitter, "jitter each ray's first sample");
+  renderCmd->add_flag("--stereo", stereo, "side-by-side stereo pair");
+  renderCmd->add_option("--eye-separation", eyeSeparation, "stereo eye separation in mm (default 1/30 of the view distance)");
+
+  // voxlens slice
+  auto* sliceCmd = app.add_subcommand("slice", "A 2D slice of a .vdb with window/level, to a PNG");
+  fs::path sliceIn, sliceOut;
+  std::string axisName = "axial";
+  int sliceIndex = -1;
+  std::vector<double> point, normal;
+  WindowLevel windowLevel;
+  sliceCmd->add_option("input", sliceIn, ".vdb volume")->required();
+  sliceCmd->add_option("-o,--output", sliceOut, "output .png")->required();
+  sliceCmd->add_option("--axis", axisName, "axial|coronal|sagittal")->capture_default_str();
+  sliceCmd->add_option("--index", sliceIndex, "slice number along the axis (default: the middle)");
+  sliceCmd->add_option("--point", point, "oblique plane: a world point (mm)")->expected(3);
+  sliceCmd->add_option("--normal", normal, "oblique plane: its normal")->expected(3);
+  sliceCmd->add_option("--window", windowLevel.window, "window width")->capture_default_str();
+  sliceCmd->add_option("--level", windowLevel.level, "window centre")->capture_default_str();
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -186,6 +226,52 @@ int main(int argc, char** argv) {
       if (!quiet) printInfo(output, std::cout);
     } else if (*infoCmd) {
       printInfo(infoPath, std::cout);
+    } else if (*renderCmd) {
+      int width = 0, height = 0;
+      char x = 0;
+      std::istringstream sizeIn(sizeText);
+      if (!(sizeIn >> width >> x >> height) || x != 'x' || !sizeIn.eof())
+        throw Error("--size " + sizeText + ": expected WIDTHxHEIGHT, e.g. 1280x720");
+      settings.width = width;
+      settings.height = height;
+      settings.shading.enabled = shadingText == "on";
+      settings.jitter = jitter;
+      validateRenderSettings(settings);
+      refuseOverwritingInput(renderOut, {renderIn});
+      const Volume volume = readVolume(renderIn);
+      TransferFunction tf;
+      if (tfName == "baggage") tf = baggagePreset(preset);
+      else if (tfName.rfind("ct:", 0) == 0) tf = ctPreset(tfName.substr(3));
+      else if (tfName == "density") tf = densityPreset(volume.info.valueMin, volume.info.valueMax);
+      else if (fs::path(tfName).extension() == ".json") tf = TransferFunction::load(tfName);
+      else throw Error("--tf " + tfName + ": unknown (baggage, ct:bone, ct:soft-tissue, ct:lung, density or a .json file)");
+      Raycaster raycaster(volume);
+      raycaster.setTransferFunction(tf);
+      const Camera camera = cameraPath.empty() ? Camera::fitted(raycaster.worldBounds(), azimuth, elevation, zoom)
+                                               : Camera::load(cameraPath);
+      Image image;
+      if (stereo) {
+        const double separation = eyeSeparation > 0.0 ? eyeSeparation : camera.distance / 30.0;
+        image = sideBySide(raycaster.render(camera.shiftedSideways(-separation / 2), settings),
+                           raycaster.render(camera.shiftedSideways(separation / 2), settings));
+      } else {
+        image = raycaster.render(camera, settings);
+      }
+      writePng(image, renderOut);
+    } else if (*sliceCmd) {
+      refuseOverwritingInput(sliceOut, {sliceIn});
+      const Volume volume = readVolume(sliceIn);
+      Image image;
+      if (!point.empty() || !normal.empty()) {
+        if (point.size() != 3 || normal.size() != 3) throw Error("an oblique slice needs both --point and --normal");
+        image = obliqueSlice(volume, openvdb::Vec3d(point[0], point[1], point[2]),
+                             openvdb::Vec3d(normal[0], normal[1], normal[2]), windowLevel);
+      } else {
+        const SliceAxis axis = parseSliceAxis(axisName);
+        const int a = axis == SliceAxis::Axial ? 2 : axis == SliceAxis::Coronal ? 1 : 0;
+        image = axisSlice(volume, axis, sliceIndex >= 0 ? sliceIndex : volume.info.dims[a] / 2, windowLevel);
+      }
+      writePng(image, sliceOut);
     } else if (*synthCmd) {
       const Volume volume = synthBaggage(synthSize);
       writeVolume(volume, synthOut);

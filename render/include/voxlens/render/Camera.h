@@ -1,0 +1,54 @@
+/// @file Camera.h
+/// @brief A pinhole or orthographic camera orbiting a target, saved and loaded as JSON.
+#pragma once
+
+#include <openvdb/openvdb.h>
+#include <openvdb/math/Quat.h>
+
+#include <filesystem>
+#include <string>
+
+namespace voxlens {
+
+struct Ray {
+  openvdb::Vec3d origin;
+  openvdb::Vec3d direction;  ///< unit length, world space
+};
+
+/// The camera looks at `target` from `distance`, rotated by `orientation` from the default view
+/// (eye on +z looking down -z, y up). Azimuth turns about y, elevation about the camera's x.
+struct Camera {
+  openvdb::Vec3d target{0.0, 0.0, 0.0};
+  double distance = 1.0;
+  openvdb::math::Quatd orientation = openvdb::math::Quatd::identity();
+  double fovYDegrees = 30.0;
+  bool orthographic = false;
+  double orthoHeight = 1.0;  ///< world height of the view in orthographic mode
+  openvdb::Vec2d pan{0.0, 0.0};  ///< image-plane offset of the target, world units
+
+  /// A camera that frames the box from the given azimuth/elevation (degrees), zoom > 1 closer.
+  static Camera fitted(const openvdb::BBoxd& worldBounds, double azimuthDeg = 0.0, double elevationDeg = 0.0,
+                       double zoom = 1.0);
+
+  openvdb::Vec3d forward() const;  ///< unit view direction
+  openvdb::Vec3d up() const;
+  openvdb::Vec3d right() const;
+  openvdb::Vec3d eye() const;
+
+  /// Ray through the centre of pixel (x, y) of a width x height image (y down).
+  Ray rayThrough(double x, double y, int width, int height) const;
+
+  /// Rotates about the target (orbit), by angles in degrees.
+  void orbit(double azimuthDeg, double elevationDeg);
+
+  /// The same camera moved sideways by `offset` (stereo eyes), keeping the same target.
+  Camera shiftedSideways(double offset) const;
+
+  std::string toJson() const;
+  /// @throw Error naming `what` for malformed JSON or missing fields.
+  static Camera fromJson(const std::string& json, const std::string& what);
+  static Camera load(const std::filesystem::path& path);
+  void save(const std::filesystem::path& path) const;
+};
+
+}  // namespace voxlens

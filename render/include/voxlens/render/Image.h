@@ -1,0 +1,38 @@
+/// @file Image.h
+/// @brief RGBA float images with per-pixel depth, and PNG output.
+#pragma once
+
+#include <filesystem>
+#include <limits>
+#include <vector>
+
+namespace voxlens {
+
+struct Rgba {
+  float r = 0, g = 0, b = 0, a = 0;
+};
+
+/// A rendered frame: premultiplied RGBA in [0,1] and the depth (world distance from the eye)
+/// of each pixel's first visible sample, infinity where nothing is visible.
+struct Image {
+  int width = 0;
+  int height = 0;
+  std::vector<Rgba> pixels;
+  std::vector<float> depth;
+
+  Image() = default;
+  Image(int w, int h)
+      : width(w), height(h), pixels(size_t(w) * size_t(h)),
+        depth(size_t(w) * size_t(h), std::numeric_limits<float>::infinity()) {}
+  Rgba& at(int x, int y) { return pixels[size_t(y) * size_t(width) + size_t(x)]; }
+  const Rgba& at(int x, int y) const { return pixels[size_t(y) * size_t(width) + size_t(x)]; }
+};
+
+/// Composites the image over a background colour and writes an 8-bit RGB PNG, atomically.
+/// @throw Error naming the path if it cannot be written.
+void writePng(const Image& image, const std::filesystem::path& path, const Rgba& background = {0, 0, 0, 1});
+
+/// Two images side by side (left, right), for stereo pairs.
+Image sideBySide(const Image& left, const Image& right);
+
+}  // namespace voxlens

@@ -1,0 +1,86 @@
+/// @file Raycaster.h
+/// @brief The sparse-aware direct volume raycaster.
+///
+/// Front-to-back emission-absorption with trilinear samples on a lattice fixed by the ray's entry
+/// into the volume, opacity corrected for the step, early ray termination and Blinn-Phong shading
+/// from the gradient. Empty space is skipped with OpenVDB's hierarchical DDA
+/// (tools::VolumeRayIntersector) over a mask of the 8^3 blocks that can be visible under the
+/// current transfer function. A block's mask bit comes from the value range of every voxel its
+/// samples interpolate (the block and its upper neighbours, precomputed once per volume), so
+/// skipping is exact: it drops only samples whose opacity is zero. Parallel over 16x16 screen
+/// tiles with TBB; each pixel depends only on its own ray, so the image does not depend on the
+/// thread count.
+#pragma once
+
+#include <voxlens/render/Camera.h>
+#include <voxlens/render/Image.h>
+#include <voxlens/render/TransferFunction.h>
+#include <voxlens/sparse/Volume.h>
+
+#include <atomic>
+#include <memory>
+#include <optional>
+
+namespace voxlens {
+
+struct Shading {
+  bool enabled = true;
+  float ambient = 0.35f;
+  float diffuse = 0.65f;
+  float specular = 0.25f;
+  float shininess = 24.0f;
+  std::optional<openvdb::Vec3d> lightDirection;  ///< world direction towards the light; none: headlight
+};
+
+struct RenderSettings {
+  int width = 640;
+  int height = 360;
+  double step = 0.5;                 ///< sample spacing in voxels
+  float earlyTermination = 0.99f;    ///< stop a ray once its opacity reaches this
+  bool jitter = false;               ///< per-pixel (deterministic) offset of the first sample
+  Shading shading;
+  double resolutionScale = 1.0;      ///< render at this fraction of width x height (interactive drags)
+  bool skipEmptySpace = true;        ///< off: march every sample (for measurements)
+};
+
+struct RenderStats {
+  std::uint64_t samples = 0;         ///< trilinear value samples taken (not counting gradients)
+  bool cancelled = false;
+};
+
+/// @throw Error for sizes that are zero, negative or absurd (more than 16384 on a side).
+void validateRenderSettings(const RenderSettings& settings);
+
+class Raycaster {
+ public:
+  /// Precomputes what does not depend on the transfer function (block value ranges).
+  explicit Raycaster(const Volume& volume);
+  ~Raycaster();
+
+  /// Rebuilds the skip mask for a new transfer function (milliseconds, see lastMaskBuildMs).
+  void setTransferFunction(const TransferFunction& tf);
+  const TransferFunction& transferFunction() const { return tf_; }
+
+  /// Renders a frame. A set cancel flag stops the work between tiles (stats->cancelled).
+  Image render(const Camera& camera, const RenderSettings& settings, const std::atomic<bool>* cancel = nullptr,
+               RenderStats* stats = nullptr) const;
+
+  /// World-space bounds of the active voxels (for fitting cameras).
+  openvdb::BBoxd worldBounds() const;
+  double lastMaskBuildMs() const { return maskBuildMs_; }
+  std::size_t visibleBlocks() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  TransferFunction tf_;
+  double maskBuildMs_ = 0.0;
+};
+
+/// @brief The brute-force reference for tests: the same lattice, compositing and shading over a
+/// dense copy of the values (x fastest), with its own trilinear interpolation and no skipping.
+Image renderReference(const std::vector<float>& dense, const openvdb::Coord& dims, float background,
+                      const openvdb::math::Transform& transform, const TransferFunction& tf, const Camera& camera,
+                      const RenderSettings& settings);
+
+}  // namespace voxlens

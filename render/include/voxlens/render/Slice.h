@@ -1,0 +1,32 @@
+/// @file Slice.h
+/// @brief Planar slices through a volume with window/level, for comparing 3D views with 2D.
+#pragma once
+
+#include <voxlens/render/Image.h>
+#include <voxlens/sparse/Volume.h>
+
+#include <string>
+
+namespace voxlens {
+
+enum class SliceAxis { Axial, Coronal, Sagittal };
+
+/// "axial" (k), "coronal" (j), "sagittal" (i). @throw Error for other names.
+SliceAxis parseSliceAxis(const std::string& name);
+
+/// Grey levels (v - (level - window/2)) / window, clamped, from trilinear samples.
+struct WindowLevel {
+  float window = 400.0f;
+  float level = 40.0f;
+};
+
+/// The voxels of slice `index` along an index axis, at one pixel per voxel.
+/// @throw Error if the index is outside the volume.
+Image axisSlice(const Volume& volume, SliceAxis axis, int index, const WindowLevel& wl);
+
+/// An oblique plane through a world point with a normal: size x size pixels spanning the
+/// volume's diagonal. @throw Error for a zero normal.
+Image obliqueSlice(const Volume& volume, const openvdb::Vec3d& point, const openvdb::Vec3d& normal,
+                   const WindowLevel& wl, int size = 512);
+
+}  // namespace voxlens

@@ -1,0 +1,57 @@
+/// @file TransferFunction.h
+/// @brief 1D piecewise-linear colour and opacity over a volume's values, and the built-in presets.
+#pragma once
+
+#include <voxlens/render/Image.h>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace voxlens {
+
+/// Colour and opacity as piecewise-linear functions of the value (in the volume's units).
+/// Opacity is per voxel of path length; the raycaster corrects it for its step.
+class TransferFunction {
+ public:
+  struct ColorPoint { float value; float r, g, b; };
+  struct OpacityPoint { float value; float alpha; };
+
+  TransferFunction() = default;
+  TransferFunction(std::vector<ColorPoint> colors, std::vector<OpacityPoint> opacities);
+
+  /// Colour (r,g,b) and opacity at a value; constant beyond the first and last points.
+  Rgba evaluate(float value) const;
+  float opacity(float value) const;
+  /// The largest opacity over [lo, hi]: exact for a piecewise-linear function.
+  float maxOpacity(float lo, float hi) const;
+
+  const std::vector<ColorPoint>& colors() const { return colors_; }
+  const std::vector<OpacityPoint>& opacities() const { return opacities_; }
+
+  /// Linear blend of two functions that share colour points (the baggage presets).
+  static TransferFunction blend(const TransferFunction& a, const TransferFunction& b, float t);
+
+  /// {"colors": [[v, r, g, b], ...], "opacities": [[v, a], ...]}. @throw Error naming what.
+  static TransferFunction fromJson(const std::string& json, const std::string& what);
+  static TransferFunction load(const std::filesystem::path& path);
+  std::string toJson() const;
+
+ private:
+  std::vector<ColorPoint> colors_;
+  std::vector<OpacityPoint> opacities_;
+};
+
+/// @brief Baggage preset at continuous position p in [0, 5] (HU-like values): one colour map
+/// (orange organic / low density, green medium or mixed, blue metal) and six opacity curves,
+/// from 0 (every density) to 5 (metal only); fractional p blends the neighbouring presets.
+/// @throw Error if p is outside [0, 5].
+TransferFunction baggagePreset(double p);
+
+/// CT presets in HU: "bone", "soft-tissue", "lung". @throw Error for other names.
+TransferFunction ctPreset(const std::string& name);
+
+/// A perceptual (viridis-like) map over [lo, hi] with opacity rising with density.
+TransferFunction densityPreset(float lo, float hi);
+
+}  // namespace voxlens

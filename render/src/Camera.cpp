@@ -1,0 +1,112 @@
+#include <voxlens/render/Camera.h>
+#include <voxlens/sparse/Volume.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+namespace voxlens {
+
+using openvdb::Vec3d;
+using openvdb::math::Quatd;
+
+namespace {
+double radians(double degrees) { return degrees * M_PI / 180.0; }
+}  // namespace
+
+Camera Camera::fitted(const openvdb::BBoxd& bounds, double azimuthDeg, double elevationDeg, double zoom) {
+  Camera c;
+  c.target = bounds.getCenter();
+  const double radius = 0.5 * bounds.extents().length();
+  c.distance = radius / std::sin(radians(c.fovYDegrees) / 2.0) / std::max(zoom, 1e-3);
+  c.orthoHeight = 2.0 * radius / std::max(zoom, 1e-3);
+  c.orbit(azimuthDeg, elevationDeg);
+  return c;
+}
+
+Vec3d Camera::forward() const { return orientation.rotateVector(Vec3d(0, 0, -1)); }
+Vec3d Camera::up() const { return orientation.rotateVector(Vec3d(0, 1, 0)); }
+Vec3d Camera::right() const { return orientation.rotateVector(Vec3d(1, 0, 0)); }
+Vec3d Camera::eye() const { return target - forward() * distance + right() * pan.x() + up() * pan.y(); }
+
+Ray Camera::rayThrough(double x, double y, int width, int height) const {
+  // Image-plane coordinates in [-aspect, aspect] x [-1, 1], y up.
+  const double aspect = double(width) / double(height);
+  const double u = (2.0 * x / width - 1.0) * aspect, v = 1.0 - 2.0 * y / height;
+  Ray ray;
+  if (orthographic) {
+    const double half = orthoHeight / 2.0;
+    ray.origin = eye() + right() * (u * half) + up() * (v * half);
+    ray.direction = forward();
+  } else {
+    const double tanHalf = std::tan(radians(fovYDegrees) / 2.0);
+    ray.origin = eye();
+    ray.direction = (forward() + right() * (u * tanHalf) + up() * (v * tanHalf)).unitSafe();
+  }
+  return ray;
+}
+
+void Camera::orbit(double azimuthDeg, double elevationDeg) {
+  const Quatd yaw(Vec3d(0, 1, 0), radians(azimuthDeg));
+  const Quatd pitch(right(), -radians(elevationDeg));
+  orientation = (pitch * yaw * orientation).unit();
+}
+
+Camera Camera::shiftedSideways(double offset) const {
+  Camera c = *this;  // parallel eyes: eye and target move together
+  c.target = target + right() * offset;
+  return c;
+}
+
+std::string Camera::toJson() const {
+  nlohmann::json j;
+  j["target"] = {target.x(), target.y(), target.z()};
+  j["distance"] = distance;
+  j["orientation"] = {orientation.x(), orientation.y(), orientation.z(), orientation.w()};
+  j["fov_y_degrees"] = fovYDegrees;
+  j["orthographic"] = orthographic;
+  j["ortho_height"] = orthoHeight;
+  j["pan"] = {pan.x(), pan.y()};
+  return j.dump(2);
+}
+
+Camera Camera::fromJson(const std::string& text, const std::string& what) {
+  try {
+    const auto j = nlohmann::json::parse(text);
+    Camera c;
+    const auto& t = j.at("target");
+    c.target = Vec3d(t.at(0), t.at(1), t.at(2));
+    c.distance = j.at("distance");
+    const auto& q = j.at("orientation");
+    c.orientation = Quatd(q.at(0).get<double>(), q.at(1).get<double>(), q.at(2).get<double>(), q.at(3).get<double>()).unit();
+    c.fovYDegrees = j.value("fov_y_degrees", 30.0);
+    c.orthographic = j.value("orthographic", false);
+    c.orthoHeight = j.value("ortho_height", 1.0);
+    if (j.contains("pan")) c.pan = openvdb::Vec2d(j["pan"].at(0), j["pan"].at(1));
+    if (!(c.distance > 0.0) || !(c.fovYDegrees > 0.0 && c.fovYDegrees < 180.0))
+      throw errorAbout(what, "camera needs distance > 0 and fov_y_degrees in (0, 180)");
+    return c;
+  } catch (const nlohmann::json::exception& e) {
+    throw errorAbout(what, std::string("malformed camera JSON (") + e.what() + ")");
+  }
+}
+
+Camera Camera::load(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) throw errorAbout(path.string(), "cannot open camera file");
+  std::stringstream text;
+  text << in.rdbuf();
+  return fromJson(text.str(), path.string());
+}
+
+void Camera::save(const std::filesystem::path& path) const {
+  writeFileAtomically(path, [&](const std::filesystem::path& tmp) {
+    std::ofstream out(tmp);
+    out << toJson();
+    if (!out) throw errorAbout(path.string(), "cannot write camera file");
+  });
+}
+
+}  // namespace voxlens

@@ -1,0 +1,55 @@
+#include <voxlens/render/Image.h>
+#include <voxlens/sparse/Volume.h>
+
+#include <png.h>
+
+#include <algorithm>
+#include <cstdio>
+
+namespace voxlens {
+
+void writePng(const Image& image, const std::filesystem::path& path, const Rgba& background) {
+  if (image.width <= 0 || image.height <= 0) throw errorAbout(path.string(), "empty image");
+  std::vector<png_byte> rgb(size_t(image.width) * size_t(image.height) * 3);
+  auto to8 = [](float v) { return png_byte(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f)); };
+  for (size_t n = 0; n < image.pixels.size(); ++n) {
+    const Rgba& p = image.pixels[n];  // premultiplied: over the background
+    rgb[3 * n + 0] = to8(p.r + (1.0f - p.a) * background.r);
+    rgb[3 * n + 1] = to8(p.g + (1.0f - p.a) * background.g);
+    rgb[3 * n + 2] = to8(p.b + (1.0f - p.a) * background.b);
+  }
+  writeFileAtomically(path, [&](const std::filesystem::path& tmp) {
+    FILE* file = std::fopen(tmp.c_str(), "wb");
+    if (!file) throw errorAbout(path.string(), "cannot open for writing");
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+    png_infop info = png ? png_create_info_struct(png) : nullptr;
+    if (!png || !info || setjmp(png_jmpbuf(png))) {
+      png_destroy_write_struct(&png, &info);
+      std::fclose(file);
+      throw errorAbout(path.string(), "PNG encoding failed");
+    }
+    png_init_io(png, file);
+    png_set_IHDR(png, info, png_uint_32(image.width), png_uint_32(image.height), 8, PNG_COLOR_TYPE_RGB,
+                 PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_write_info(png, info);
+    for (int y = 0; y < image.height; ++y) png_write_row(png, rgb.data() + size_t(y) * size_t(image.width) * 3);
+    png_write_end(png, nullptr);
+    png_destroy_write_struct(&png, &info);
+    if (std::fclose(file) != 0) throw errorAbout(path.string(), "cannot write");
+  });
+}
+
+Image sideBySide(const Image& left, const Image& right) {
+  Image out(left.width + right.width, std::max(left.height, right.height));
+  for (int y = 0; y < out.height; ++y)
+    for (int x = 0; x < out.width; ++x) {
+      const Image& src = x < left.width ? left : right;
+      const int sx = x < left.width ? x : x - left.width;
+      if (y >= src.height) continue;
+      out.at(x, y) = src.at(sx, y);
+      out.depth[size_t(y) * size_t(out.width) + size_t(x)] = src.depth[size_t(y) * size_t(src.width) + size_t(sx)];
+    }
+  return out;
+}
+
+}  // namespace voxlens

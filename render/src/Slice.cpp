@@ -1,0 +1,71 @@
+#include <voxlens/render/Slice.h>
+
+#include <openvdb/tools/Interpolation.h>
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+
+namespace voxlens {
+
+using openvdb::Vec3d;
+
+SliceAxis parseSliceAxis(const std::string& name) {
+  if (name == "axial") return SliceAxis::Axial;
+  if (name == "coronal") return SliceAxis::Coronal;
+  if (name == "sagittal") return SliceAxis::Sagittal;
+  throw Error("--axis " + name + ": use axial, coronal or sagittal");
+}
+
+namespace {
+
+Rgba grey(float value, const WindowLevel& wl) {
+  const float g = std::clamp((value - (wl.level - wl.window / 2.0f)) / std::max(wl.window, 1e-6f), 0.0f, 1.0f);
+  return {g, g, g, 1.0f};
+}
+
+/// Fills an image from index-space positions: position(x, y) -> ijk.
+template <typename Position>
+Image sampleImage(const Volume& volume, int width, int height, const WindowLevel& wl, const Position& position) {
+  Image image(width, height);
+  tbb::parallel_for(0, height, [&](int y) {
+    auto acc = volume.grid->getConstAccessor();
+    for (int x = 0; x < width; ++x)
+      image.at(x, y) = grey(openvdb::tools::BoxSampler::sample(acc, position(x, y)), wl);
+  });
+  return image;
+}
+
+}  // namespace
+
+Image axisSlice(const Volume& volume, SliceAxis axis, int index, const WindowLevel& wl) {
+  const openvdb::Coord d = volume.info.dims;
+  const int a = axis == SliceAxis::Axial ? 2 : axis == SliceAxis::Coronal ? 1 : 0;
+  if (index < 0 || index >= d[a])
+    throw Error("--index " + std::to_string(index) + ": outside 0.." + std::to_string(d[a] - 1));
+  // Radiological layout: axial shows i across and j down; coronal i across, k up; sagittal j across, k up.
+  const int u = a == 0 ? 1 : 0, v = a == 2 ? 1 : 2;
+  return sampleImage(volume, d[u], d[v], wl, [&](int x, int y) {
+    Vec3d p;
+    p[a] = index;
+    p[u] = x;
+    p[v] = a == 2 ? y : d[v] - 1 - y;
+    return p;
+  });
+}
+
+Image obliqueSlice(const Volume& volume, const Vec3d& point, const Vec3d& normal, const WindowLevel& wl, int size) {
+  if (normal.length() < 1e-9) throw Error("--normal: must not be the zero vector");
+  const Vec3d n = normal.unitSafe();
+  const Vec3d helper = std::abs(n.z()) < 0.9 ? Vec3d(0, 0, 1) : Vec3d(0, 1, 0);
+  const Vec3d u = helper.cross(n).unitSafe(), v = n.cross(u);
+  const Vec3d extent = volume.info.spacing * Vec3d(volume.info.dims.asVec3d());
+  const double span = extent.length(), pixel = span / size;
+  const auto& xform = volume.grid->transform();
+  return sampleImage(volume, size, size, wl, [&](int x, int y) {
+    const Vec3d world = point + u * ((x + 0.5 - size / 2.0) * pixel) - v * ((y + 0.5 - size / 2.0) * pixel);
+    return xform.worldToIndex(world);
+  });
+}
+
+}  // namespace voxlens

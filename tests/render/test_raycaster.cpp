@@ -1,0 +1,220 @@
+// The raycaster against a brute-force dense reference, analytic cases, preset order on the
+// labelled bag, thread-count determinism and bad settings.
+#include "TestUtil.h"
+
+#include <voxlens/ingest/Synth.h>
+#include <voxlens/render/Raycaster.h>
+
+#include <tbb/global_control.h>
+
+#include <cmath>
+
+namespace voxlens {
+namespace {
+
+using openvdb::Coord;
+using openvdb::Vec3d;
+
+const Volume& smallBag() {
+  static const Volume bag = synthBaggage(96);
+  return bag;
+}
+
+float maxDifference(const Image& a, const Image& b) {
+  EXPECT_EQ(a.width, b.width);
+  float worst = 0.0f;
+  for (size_t n = 0; n < a.pixels.size(); ++n) {
+    const Rgba &p = a.pixels[n], &q = b.pixels[n];
+    worst = std::max({worst, std::abs(p.r - q.r), std::abs(p.g - q.g), std::abs(p.b - q.b), std::abs(p.a - q.a)});
+  }
+  return worst;
+}
+
+TEST(Raycaster, SkippingMatchesTheBruteForceReferenceWithinOneLevel) {
+  const Volume& bag = smallBag();
+  const auto dense = toDense(*bag.grid, bag.info.dims);
+  Raycaster raycaster(bag);
+  RenderSettings settings;
+  settings.width = 96;
+  settings.height = 64;
+  int compared = 0;
+  for (double preset : {0.0, 2.0, 3.5, 5.0})
+    for (const auto& [azimuth, elevation] : {std::pair{0.0, 0.0}, std::pair{35.0, 20.0}, std::pair{200.0, -40.0}}) {
+      const TransferFunction tf = baggagePreset(preset);
+      raycaster.setTransferFunction(tf);
+      const Camera camera = Camera::fitted(raycaster.worldBounds(), azimuth, elevation, 1.3);
+      RenderStats stats;
+      const Image fast = raycaster.render(camera, settings, nullptr, &stats);
+      const Image reference = renderReference(dense, bag.info.dims, bag.grid->background(), bag.grid->transform(),
+                                              tf, camera, settings);
+      EXPECT_LE(maxDifference(fast, reference), 1.0f / 255.0f) << "preset " << preset << " azimuth " << azimuth;
+      ++compared;
+    }
+  EXPECT_EQ(compared, 12);
+}
+
+TEST(Raycaster, SkippingReallySkips) {
+  const Volume& bag = smallBag();
+  Raycaster raycaster(bag);
+  raycaster.setTransferFunction(baggagePreset(5.0));
+  RenderSettings settings;
+  settings.width = 96;
+  settings.height = 64;
+  const Camera camera = Camera::fitted(raycaster.worldBounds(), 30, 20);
+  RenderStats skipped, all;
+  const Image a = raycaster.render(camera, settings, nullptr, &skipped);
+  settings.skipEmptySpace = false;
+  const Image b = raycaster.render(camera, settings, nullptr, &all);
+  EXPECT_LE(maxDifference(a, b), 1.0f / 255.0f);
+  EXPECT_LT(skipped.samples * 5, all.samples) << skipped.samples << " vs " << all.samples;
+}
+
+/// A homogeneous slab of constant value, seen face-on: its opacity is 1 - (1-a)^L.
+TEST(Raycaster, SlabTransmittanceIsAnalytic) {
+  const Coord dims(32, 32, 32);
+  const int thickness = 10;  // voxels z in [11, 20] hold 1, the rest 0
+  DenseSource source{dims, [&](int z0, int z1, float* out) {
+                       for (int z = z0; z < z1; ++z)
+                         std::fill(out + size_t(z - z0) * 32 * 32, out + size_t(z - z0 + 1) * 32 * 32,
+                                   (z >= 11 && z < 11 + thickness) ? 1.0f : 0.0f);
+                     }};
+  const float threshold = 0.5f;
+  Volume slab = makeVolume(source, VolumeInfo{}, &threshold);
+  Raycaster raycaster(slab);
+  const float alpha = 0.1f;
+  // Opacity 0 below 0.999 and `alpha` at 1: only samples whose interpolated value is 1 count.
+  raycaster.setTransferFunction(TransferFunction({{0, 1, 1, 1}, {1, 1, 1, 1}}, {{0.999f, 0.0f}, {1.0f, alpha}}));
+  RenderSettings settings;
+  settings.width = settings.height = 9;
+  settings.step = 0.25;
+  settings.shading.enabled = false;
+  Camera camera;
+  camera.orthographic = true;
+  camera.orthoHeight = 8.0;
+  camera.target = Vec3d(15.5, 15.5, 15.5);
+  camera.distance = 100.0;
+  const Image image = raycaster.render(camera, settings);
+  // Samples with value exactly 1 lie in z in [11, 11 + thickness - 1]: (thickness-1)/step + 1 of them.
+  const int samples = int((thickness - 1) / settings.step) + 1;
+  const double expected = 1.0 - std::pow(1.0 - alpha, settings.step * samples);
+  EXPECT_NEAR(image.at(4, 4).a, expected, 1e-5);
+  EXPECT_NEAR(image.at(4, 4).r, expected, 1e-5);
+}
+
+TEST(Raycaster, SphereSilhouetteRadiusMatchesTheProjection) {
+  const Coord dims(64, 64, 64);
+  const double radius = 20.0;
+  DenseSource source{dims, [&](int z0, int z1, float* out) {
+                       size_t n = 0;
+                       for (int z = z0; z < z1; ++z)
+                         for (int y = 0; y < 64; ++y)
+                           for (int x = 0; x < 64; ++x)
+                             out[n++] = float(std::clamp(radius + 0.5 - Vec3d(x - 31.5, y - 31.5, z - 31.5).length(), 0.0, 1.0));
+                     }};
+  const float threshold = 0.0f;
+  Volume sphere = makeVolume(source, VolumeInfo{}, &threshold);
+  Raycaster raycaster(sphere);
+  raycaster.setTransferFunction(TransferFunction({{0, 1, 1, 1}, {1, 1, 1, 1}}, {{0.5f, 0.0f}, {0.5001f, 1.0f}}));
+  RenderSettings settings;
+  settings.width = settings.height = 201;
+  settings.step = 0.25;
+  settings.shading.enabled = false;
+  Camera camera;
+  camera.target = Vec3d(31.5, 31.5, 31.5);
+  camera.distance = 200.0;
+  camera.fovYDegrees = 20.0;
+  const Image image = raycaster.render(camera, settings);
+  // Perspective: the silhouette's angular radius is asin(r / d).
+  const double expected = std::tan(std::asin(radius / camera.distance)) / std::tan(10.0 * M_PI / 180.0) * 100.5;
+  int covered = 0;
+  for (const Rgba& p : image.pixels) covered += p.a > 0.5f;
+  EXPECT_NEAR(std::sqrt(covered / M_PI), expected, 1.0);
+}
+
+TEST(Raycaster, PresetsFilterMoreAndPresetFiveShowsOnlyMetal) {
+  const Volume& bag = smallBag();
+  Raycaster raycaster(bag);
+  RenderSettings settings;
+  settings.width = 120;
+  settings.height = 80;
+  const Camera camera = Camera::fitted(raycaster.worldBounds(), 30, 20);
+  size_t previous = SIZE_MAX;
+  for (int preset = 0; preset <= 5; ++preset) {
+    raycaster.setTransferFunction(baggagePreset(preset));
+    const Image image = raycaster.render(camera, settings);
+    size_t visible = 0;
+    for (const Rgba& p : image.pixels) visible += p.a > 0.02f;
+    EXPECT_LE(visible, previous) << "preset " << preset;
+    previous = visible;
+  }
+  // Preset 5: every visible pixel's first visible sample lies on a metal object.
+  raycaster.setTransferFunction(baggagePreset(5));
+  const Image image = raycaster.render(camera, settings);
+  auto labels = bag.labels->getConstAccessor();
+  int metal = 0, other = 0;
+  for (int y = 0; y < image.height; ++y)
+    for (int x = 0; x < image.width; ++x) {
+      const float depth = image.depth[size_t(y) * image.width + x];
+      if (std::isinf(depth)) continue;
+      const Ray ray = camera.rayThrough(x + 0.5, y + 0.5, image.width, image.height);
+      // The label at or just behind the first visible sample.
+      int label = 0;
+      for (double ahead = 0.0; ahead < 4.0 * bag.info.spacing.x() && label == 0; ahead += 0.5)
+        label = labels.getValue(bag.grid->transform().worldToIndexCellCentered(ray.origin + ray.direction * (depth + ahead)));
+      const bool isMetal = label == kBagHandleRods || label == kBagBottle || label == kBagEngine || label == kBagScissors;
+      (isMetal ? metal : other)++;
+      EXPECT_NE(label, kBagClothes);
+    }
+  EXPECT_GT(metal, 200);
+  EXPECT_LT(other, metal / 20) << "metal " << metal << " other " << other;
+}
+
+TEST(Raycaster, TheImageDoesNotDependOnTheThreadCount) {
+  const Volume& bag = smallBag();
+  Raycaster raycaster(bag);
+  raycaster.setTransferFunction(baggagePreset(1.5));
+  RenderSettings settings;
+  settings.width = 80;
+  settings.height = 60;
+  settings.jitter = true;
+  const Camera camera = Camera::fitted(raycaster.worldBounds(), 60, 10);
+  Image one;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one = raycaster.render(camera, settings);
+  }
+  const Image many = raycaster.render(camera, settings);
+  EXPECT_EQ(maxDifference(one, many), 0.0f);
+}
+
+TEST(Raycaster, CancelledFramesStopAndSettingsAreChecked) {
+  const Volume& bag = smallBag();
+  Raycaster raycaster(bag);
+  std::atomic<bool> cancel{true};
+  RenderStats stats;
+  RenderSettings settings;
+  raycaster.render(Camera::fitted(raycaster.worldBounds()), settings, &cancel, &stats);
+  EXPECT_TRUE(stats.cancelled);
+  EXPECT_EQ(stats.samples, 0u);
+  settings.resolutionScale = 0.25;
+  EXPECT_EQ(raycaster.render(Camera::fitted(raycaster.worldBounds()), settings).width, 160);
+  settings.width = 0;
+  EXPECT_THROW(validateRenderSettings(settings), Error);
+  settings.width = 100000;
+  EXPECT_THROW(validateRenderSettings(settings), Error);
+  EXPECT_THROW(baggagePreset(5.5), Error);
+  EXPECT_THROW(TransferFunction::fromJson("{\"colors\": [1,2", "tf.json"), Error);
+  EXPECT_THROW(Camera::fromJson("{}", "cam.json"), Error);
+}
+
+TEST(Camera, JsonRoundTrip) {
+  Camera c = Camera::fitted(openvdb::BBoxd(Vec3d(0), Vec3d(10, 20, 30)), 40, 15, 2);
+  c.orthographic = true;
+  const Camera back = Camera::fromJson(c.toJson(), "cam");
+  EXPECT_TRUE(back.eye().eq(c.eye(), 1e-9));
+  EXPECT_TRUE(back.forward().eq(c.forward(), 1e-9));
+  EXPECT_TRUE(back.orthographic);
+}
+
+}  // namespace
+}  // namespace voxlens
