@@ -31,7 +31,9 @@ endif()
 # Dependencies: Debian 12 packages, installed by tools/setup-debian.sh.
 # TBB's own config first: VTK needs all its targets, and OpenVDB's FindTBB then reuses them.
 find_package(TBB CONFIG REQUIRED)
-find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOLegacy IOXML IOImage)
+# VTK: readers for ingest; its CPU ray caster is the peer in bench/render.
+find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOLegacy IOXML IOImage
+  RenderingVolume RenderingVolumeOpenGL2 RenderingOpenGL2 InteractionStyle)
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 find_package(OpenVDB REQUIRED)
 find_package(GDCM REQUIRED)

@@ -1,2 +1,8 @@
 add_executable(voxlens_bench_ingest ingest_bench.cpp)
 target_link_libraries(voxlens_bench_ingest PRIVATE voxlens_ingest voxlens_warnings)
+
+add_executable(voxlens_bench_render render_bench.cpp)
+target_link_libraries(voxlens_bench_render PRIVATE voxlens_render voxlens_ingest voxlens_warnings
+  VTK::RenderingVolume VTK::RenderingVolumeOpenGL2 VTK::RenderingOpenGL2 VTK::IOImage VTK::InteractionStyle)
+target_compile_definitions(voxlens_bench_render PRIVATE VOXLENS_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
+vtk_module_autoinit(TARGETS voxlens_bench_render MODULES VTK::RenderingVolumeOpenGL2 VTK::RenderingOpenGL2 VTK::InteractionStyle)

@@ -1,6 +1,5 @@
 #include <voxlens/render/Raycaster.h>
 
-#include <openvdb/tools/Interpolation.h>
 #include <openvdb/tools/RayIntersector.h>
 
 #include <tbb/enumerable_thread_specific.h>
@@ -75,6 +74,44 @@ double pixelJitter(int x, int y) {
   return double(h & 0xffffff) / double(0x1000000);
 }
 
+/// Trilinear value and its exact gradient from the 8 corners of a cell (bit 0: +x, 1: +y, 2: +z).
+/// The gradient comes with the value at no extra lookup, where central differences need six
+/// more samples.
+float trilinear(const float v[8], const Vec3d& u, Vec3d& gradient) {
+  const float ux = float(u.x()), uy = float(u.y()), uz = float(u.z());
+  auto lerp = [](float a, float b, float t) { return a + (b - a) * t; };
+  const float c00 = lerp(v[0], v[1], ux), c10 = lerp(v[2], v[3], ux);
+  const float c01 = lerp(v[4], v[5], ux), c11 = lerp(v[6], v[7], ux);
+  const float c0 = lerp(c00, c10, uy), c1 = lerp(c01, c11, uy);
+  gradient = Vec3d(lerp(lerp(v[1] - v[0], v[3] - v[2], uy), lerp(v[5] - v[4], v[7] - v[6], uy), uz),
+                   lerp(c10 - c00, c11 - c01, uz), c1 - c0);
+  return lerp(c0, c1, uz);
+}
+
+/// Trilinear samples of the sparse grid: one leaf lookup when the cell lies inside a leaf.
+class GridSampler {
+ public:
+  using LeafT = openvdb::FloatTree::LeafNodeType;
+  explicit GridSampler(const openvdb::FloatTree& tree) : acc_(tree) {}
+  float operator()(const Vec3d& p, Vec3d& gradient) {
+    const Coord ijk = Coord::floor(p);
+    float v[8];
+    const LeafT* leaf = acc_.probeConstLeaf(ijk);
+    if (leaf && (ijk.x() & 7) < 7 && (ijk.y() & 7) < 7 && (ijk.z() & 7) < 7) {
+      const float* data = leaf->buffer().data() + LeafT::coordToOffset(ijk);
+      static constexpr int kCorner[8] = {0, 64, 8, 72, 1, 65, 9, 73};  // leaf strides: x 64, y 8, z 1
+      for (int c = 0; c < 8; ++c) v[c] = data[kCorner[c]];
+    } else {
+      for (int c = 0; c < 8; ++c) v[c] = acc_.getValue(ijk.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1));
+    }
+    return trilinear(v, p - ijk.asVec3d(), gradient);
+  }
+
+ private:
+  // Unregistered accessor: registering one with the tree per ray costs a lock and an allocation.
+  openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> acc_;
+};
+
 struct ShadingFrame {
   openvdb::Mat3d gradientToWorld;  // index-space gradient -> world-space gradient
   Vec3d light, halfway;            // world, unit
@@ -101,16 +138,14 @@ Rgba marchRay(const RayFrame& f, double tStart, const TransferFunction& tf, cons
       const double t = tStart + double(k) * s.step;
       if (t > f.tExit + 1e-9) return out;
       const Vec3d p = f.origin + f.direction * t;
-      const float value = sampler(p);
+      Vec3d g;
+      const float value = sampler(p, g);
       ++samples;
       Rgba c = tf.evaluate(value);
       if (c.a <= 0.0f) continue;
       const float alpha = 1.0f - std::pow(1.0f - std::min(c.a, 0.999999f), float(s.step));
       if (std::isinf(depth)) depth = float(t * f.worldPerIndex);
       if (s.shading.enabled) {
-        const Vec3d g(sampler(p + Vec3d(1, 0, 0)) - sampler(p - Vec3d(1, 0, 0)),
-                      sampler(p + Vec3d(0, 1, 0)) - sampler(p - Vec3d(0, 1, 0)),
-                      sampler(p + Vec3d(0, 0, 1)) - sampler(p - Vec3d(0, 0, 1)));
         const Vec3d n = light.gradientToWorld * g;
         const double length = n.length();
         if (length > 1e-6) {
@@ -134,11 +169,15 @@ Rgba marchRay(const RayFrame& f, double tStart, const TransferFunction& tf, cons
   return out;
 }
 
-ShadingFrame shadingFrame(const openvdb::math::Transform& xform, const Vec3d& rayDirection, const Shading& shading) {
-  ShadingFrame frame;
-  // World gradient = (index-to-world Jacobian)^-T * index gradient.
+/// World gradient = (index-to-world Jacobian)^-T * index gradient.
+openvdb::Mat3d gradientToWorld(const openvdb::math::Transform& xform) {
   const openvdb::Mat4d m = xform.baseMap()->getAffineMap()->getMat4();
-  frame.gradientToWorld = m.getMat3().inverse();  // row-vector convention: this is J^-T
+  return m.getMat3().inverse();  // OpenVDB's row-vector convention: this is J^-T
+}
+
+ShadingFrame shadingFrame(const openvdb::Mat3d& toWorld, const Vec3d& rayDirection, const Shading& shading) {
+  ShadingFrame frame;
+  frame.gradientToWorld = toWorld;
   const Vec3d view = -rayDirection;
   frame.light = shading.lightDirection ? shading.lightDirection->unitSafe() : view;
   frame.halfway = (frame.light + view).unitSafe();
@@ -234,8 +273,9 @@ void Raycaster::setTransferFunction(const TransferFunction& tf) {
   const auto start = std::chrono::steady_clock::now();
   tf_ = tf;
   impl_->skipNone = tf.opacity(impl_->background) > 0.0f;
+  // The mask keeps the default unit transform: rays reach it in index space, and OpenVDB's
+  // intersector refuses non-uniform voxels (CT slices are often thicker than their pixels).
   impl_->mask = openvdb::MaskGrid::create(false);
-  impl_->mask->setTransform(impl_->grid->transform().copy());
   auto& tree = impl_->mask->tree();
   openvdb::MaskGrid::Accessor acc = impl_->mask->getAccessor();
   for (const auto& [origin, range] : impl_->candidates)
@@ -268,6 +308,7 @@ Image Raycaster::render(const Camera& camera, const RenderSettings& settings, co
   Image image(width, height);
   const auto& xform = impl_->grid->transform();
   std::atomic<std::uint64_t> samples{0};
+  const openvdb::Mat3d toWorld = gradientToWorld(xform);
   std::unique_ptr<tbb::enumerable_thread_specific<Impl::Intersector>> intersectors;
   if (impl_->intersector) intersectors = std::make_unique<tbb::enumerable_thread_specific<Impl::Intersector>>(*impl_->intersector);
   const bool done = forEachTile(width, height, cancel, [&](int x, int y) {
@@ -277,9 +318,8 @@ Image Raycaster::render(const Camera& camera, const RenderSettings& settings, co
     thread_local std::uint64_t counted = 0;
     counted = 0;
     const double tStart = f.tEnter + (settings.jitter ? pixelJitter(x, y) * settings.step : 0.0);
-    const ShadingFrame light = shadingFrame(xform, ray.direction, settings.shading);
-    auto acc = impl_->grid->getConstAccessor();
-    auto sampler = [&](const Vec3d& p) { return openvdb::tools::BoxSampler::sample(acc, p); };
+    const ShadingFrame light = shadingFrame(toWorld, ray.direction, settings.shading);
+    GridSampler sampler(impl_->grid->tree());
     float& depth = image.depth[size_t(y) * size_t(width) + size_t(x)];
     Rgba& out = image.at(x, y);
     if (!settings.skipEmptySpace || impl_->skipNone) {
@@ -314,22 +354,19 @@ Image renderReference(const std::vector<float>& dense, const Coord& dims, float 
     if (i < 0 || j < 0 || k < 0 || i >= dims.x() || j >= dims.y() || k >= dims.z()) return background;
     return dense[size_t(i) + size_t(dims.x()) * (size_t(j) + size_t(dims.y()) * size_t(k))];
   };
-  auto sampler = [&](const Vec3d& p) {
+  auto sampler = [&](const Vec3d& p, Vec3d& gradient) {
     const int i = int(std::floor(p.x())), j = int(std::floor(p.y())), k = int(std::floor(p.z()));
-    const double u = p.x() - i, v = p.y() - j, w = p.z() - k;
-    double sum = 0.0;
-    for (int c = 0; c < 8; ++c) {
-      const int di = c & 1, dj = (c >> 1) & 1, dk = (c >> 2) & 1;
-      sum += (di ? u : 1 - u) * (dj ? v : 1 - v) * (dk ? w : 1 - w) * voxel(i + di, j + dj, k + dk);
-    }
-    return float(sum);
+    float v[8];
+    for (int c = 0; c < 8; ++c) v[c] = voxel(i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1));
+    return trilinear(v, p - Vec3d(i, j, k), gradient);
   };
+  const openvdb::Mat3d toWorld = gradientToWorld(xform);
   forEachTile(width, height, nullptr, [&](int x, int y) {
     const Ray ray = camera.rayThrough(x + 0.5, y + 0.5, width, height);
     const RayFrame f = toIndexSpace(ray, xform, dims);
     if (f.tExit < f.tEnter) return;
     const double tStart = f.tEnter + (settings.jitter ? pixelJitter(x, y) * settings.step : 0.0);
-    const ShadingFrame light = shadingFrame(xform, ray.direction, settings.shading);
+    const ShadingFrame light = shadingFrame(toWorld, ray.direction, settings.shading);
     std::uint64_t samples = 0;
     bool once = true;
     image.at(x, y) = marchRay(f, tStart, tf, settings, light, sampler, [&](double& t0, double& t1) {

@@ -1,0 +1,183 @@
+// bench/render: voxlens frames beside VTK's CPU ray caster (vtkFixedPointVolumeRayCastMapper) at
+// the same step, transfer function, shading, camera and image size, offscreen. Needs a display:
+// run through tools/bench-render.sh (xvfb-run). Saves both images of each case for a look.
+// Usage: voxlens_bench_render [bag sizes, e.g. 256,512] [runs=5] [outdir=bench-out]
+#include "BenchUtil.h"
+
+#include <voxlens/ingest/Ingest.h>
+#include <voxlens/ingest/Synth.h>
+#include <voxlens/render/Raycaster.h>
+
+#include <vtkCamera.h>
+#include <vtkColorTransferFunction.h>
+#include <vtkFixedPointVolumeRayCastMapper.h>
+#include <vtkFloatArray.h>
+#include <vtkImageData.h>
+#include <vtkNew.h>
+#include <vtkPNGWriter.h>
+#include <vtkPiecewiseFunction.h>
+#include <vtkPointData.h>
+#include <vtkRenderWindow.h>
+#include <vtkRenderer.h>
+#include <vtkVolume.h>
+#include <vtkVolumeProperty.h>
+#include <vtkWindowToImageFilter.h>
+
+#include <chrono>
+#include <cstring>
+#include <filesystem>
+#include <sstream>
+
+using namespace voxlens;
+namespace fs = std::filesystem;
+
+namespace {
+
+double seconds(const std::function<void()>& f) {
+  const auto start = std::chrono::steady_clock::now();
+  f();
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+struct Row {
+  std::string volume, size, renderer;
+  bench::Measurement m;
+  double samplesPerSecond = 0.0;
+};
+
+/// The same scene in VTK: dense copy of the values, same TF points, same shading and camera.
+std::vector<double> timeVtk(const Volume& volume, const TransferFunction& tf, const Camera& camera,
+                            const RenderSettings& s, int runs, const fs::path& png) {
+  const auto dense = toDense(*volume.grid, volume.info.dims);
+  vtkNew<vtkImageData> image;
+  image->SetDimensions(volume.info.dims.x(), volume.info.dims.y(), volume.info.dims.z());
+  image->SetSpacing(volume.info.spacing.x(), volume.info.spacing.y(), volume.info.spacing.z());
+  image->SetOrigin(volume.info.origin.x(), volume.info.origin.y(), volume.info.origin.z());
+  vtkNew<vtkFloatArray> values;
+  values->SetNumberOfValues(vtkIdType(dense.size()));
+  std::memcpy(values->GetPointer(0), dense.data(), dense.size() * sizeof(float));
+  image->GetPointData()->SetScalars(values);
+
+  vtkNew<vtkColorTransferFunction> color;
+  for (const auto& c : tf.colors()) color->AddRGBPoint(c.value, c.r, c.g, c.b);
+  vtkNew<vtkPiecewiseFunction> opacity;
+  for (const auto& o : tf.opacities()) opacity->AddPoint(o.value, o.alpha);
+  vtkNew<vtkVolumeProperty> property;
+  property->SetColor(color);
+  property->SetScalarOpacity(opacity);
+  property->SetScalarOpacityUnitDistance(volume.info.spacing.x());  // opacity per voxel, as voxlens
+  property->SetInterpolationTypeToLinear();
+  if (s.shading.enabled) {
+    property->ShadeOn();
+    property->SetAmbient(s.shading.ambient);
+    property->SetDiffuse(s.shading.diffuse);
+    property->SetSpecular(s.shading.specular);
+    property->SetSpecularPower(s.shading.shininess);
+  }
+  vtkNew<vtkFixedPointVolumeRayCastMapper> mapper;
+  mapper->SetInputData(image);
+  mapper->SetSampleDistance(float(s.step * volume.info.spacing.x()));
+  mapper->SetImageSampleDistance(1.0f);
+  mapper->AutoAdjustSampleDistancesOff();
+  mapper->SetNumberOfThreads(2);
+  vtkNew<vtkVolume> actor;
+  actor->SetMapper(mapper);
+  actor->SetProperty(property);
+  vtkNew<vtkRenderer> renderer;
+  renderer->AddVolume(actor);
+  renderer->SetBackground(0, 0, 0);
+  vtkNew<vtkRenderWindow> window;
+  window->SetOffScreenRendering(1);
+  window->AddRenderer(renderer);
+  window->SetSize(s.width, s.height);
+  vtkCamera* vc = renderer->GetActiveCamera();
+  const auto eye = camera.eye(), target = camera.eye() + camera.forward() * camera.distance, up = camera.up();
+  vc->SetPosition(eye.x(), eye.y(), eye.z());
+  vc->SetFocalPoint(target.x(), target.y(), target.z());
+  vc->SetViewUp(up.x(), up.y(), up.z());
+  vc->SetViewAngle(camera.fovYDegrees);
+  renderer->ResetCameraClippingRange();
+  window->Render();  // warm-up: builds VTK's own acceleration structures
+  std::vector<double> times;
+  for (int r = 0; r < runs; ++r) times.push_back(seconds([&] { window->Render(); }));
+  vtkNew<vtkWindowToImageFilter> grab;
+  grab->SetInput(window);
+  grab->Update();
+  vtkNew<vtkPNGWriter> writer;
+  writer->SetFileName(png.c_str());
+  writer->SetInputConnection(grab->GetOutputPort());
+  writer->Write();
+  return times;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<int> bagSizes{256, 512};
+  if (argc > 1) {
+    bagSizes.clear();
+    std::istringstream in(argv[1]);
+    for (std::string item; std::getline(in, item, ',');) bagSizes.push_back(std::stoi(item));
+  }
+  const int runs = argc > 2 ? std::atoi(argv[2]) : 5;
+  const fs::path out = argc > 3 ? fs::path(argv[3]) : fs::path("bench-out");
+  fs::create_directories(out);
+
+  struct Case { std::string name; Volume volume; TransferFunction tf; double azimuth, elevation, zoom; };
+  std::vector<Case> cases;
+  for (int size : bagSizes)
+    cases.push_back({"bag" + std::to_string(size), synthBaggage(size), baggagePreset(2.0), 20, 25, 1.3});
+  const fs::path ct = fs::path(VOXLENS_SHARED_DATA) / "dicom/ct_philips_phantom_s2010";
+  if (fs::exists(ct))
+    cases.push_back({"ct_philips 512x512x28", ingest(readDicom({ct}, {})), ctPreset("bone"), 0, 70, 1.0});
+
+  std::vector<Row> rows;
+  for (auto& c : cases) {
+    Raycaster raycaster(c.volume);
+    double maskMs = 1e9;
+    for (int r = 0; r < 5; ++r) {
+      raycaster.setTransferFunction(c.tf);
+      maskMs = std::min(maskMs, raycaster.lastMaskBuildMs());
+    }
+    std::printf("%s: %zu visible blocks, transfer-function mask rebuilt in %.2f ms (min of 5)\n", c.name.c_str(),
+                raycaster.visibleBlocks(), maskMs);
+    const Camera camera = Camera::fitted(raycaster.worldBounds(), c.azimuth, c.elevation, c.zoom);
+    for (const auto& [w, h] : {std::pair{1280, 720}, std::pair{640, 360}}) {
+      RenderSettings s;
+      s.width = w;
+      s.height = h;
+      s.step = 1.0;  // VTK's peer at equal step
+      const std::string size = std::to_string(w) + "x" + std::to_string(h);
+      for (double step : {1.0, 0.5}) {
+        s.step = step;
+        Row row{c.name, size, "voxlens step " + std::to_string(step).substr(0, 3), {}, 0.0};
+        RenderStats stats;
+        Image image;
+        raycaster.render(camera, s, nullptr, &stats);  // warm-up
+        for (int r = 0; r < runs; ++r) row.m.seconds.push_back(seconds([&] { image = raycaster.render(camera, s, nullptr, &stats); }));
+        row.samplesPerSecond = double(stats.samples) / row.m.median();
+        rows.push_back(row);
+        if (w == 1280 && step == 1.0) writePng(image, out / (c.name.substr(0, c.name.find(' ')) + "-voxlens.png"));
+      }
+      s.step = 1.0;
+      Row vtk{c.name, size, "VTK FixedPoint step 1", {}, 0.0};
+      vtk.m.seconds = timeVtk(c.volume, c.tf, camera, s, runs,
+                              out / (c.name.substr(0, c.name.find(' ')) + "-vtk-" + size + ".png"));
+      rows.push_back(vtk);
+    }
+  }
+  std::printf("\n%-22s %-10s %-22s %9s %9s %12s %14s\n", "volume", "size", "renderer", "min ms", "median ms",
+              "Msamples/s", "VTK/voxlens");
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const Row& r = rows[i];
+    // The VTK row of this volume and size, for the ratio at equal step.
+    double vtkMedian = 0.0;
+    for (const Row& o : rows)
+      if (o.volume == r.volume && o.size == r.size && o.renderer.rfind("VTK", 0) == 0) vtkMedian = o.m.median();
+    std::printf("%-22s %-10s %-22s %9.1f %9.1f %12.1f %14.2f\n", r.volume.c_str(), r.size.c_str(), r.renderer.c_str(),
+                r.m.min() * 1e3, r.m.median() * 1e3, r.samplesPerSecond / 1e6, vtkMedian / r.m.median());
+  }
+  std::printf("targets (2 cores): >= 5x faster than VTK at equal step and size; 512^3 bag at 640x360 >= 10 frames/s; "
+              "1280x720 <= 250 ms\n");
+  return 0;
+}
