@@ -1,7 +1,11 @@
 // Helpers shared by the tests: temporary folders, the shared data path, running the CLI.
 #pragma once
 
+#include <voxlens/sparse/Error.h>
+
 #include <gtest/gtest.h>
+
+#include <functional>
 
 #include <cstdio>
 #include <cstdlib>
@@ -50,6 +54,16 @@ inline void writeText(const fs::path& path, const std::string& text) { writeByte
 inline std::vector<char> readBytes(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);
   return std::vector<char>(std::istreambuf_iterator<char>(in), {});
+}
+
+/// The message of the voxlens::Error that f throws, or "no error".
+inline std::string errorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "no error";
 }
 
 /// Runs the voxlens CLI with arguments; returns the exit code, fills stdout and stderr.

@@ -16,6 +16,7 @@ namespace {
 
 using test::sharedData;
 using test::TempDir;
+using test::errorOf;
 using openvdb::Coord;
 namespace fs = std::filesystem;
 
@@ -23,15 +24,6 @@ std::vector<float> scanValues(const Scan& scan) {
   std::vector<float> values(size_t(scan.dims.x()) * scan.dims.y() * scan.dims.z());
   scan.source().fill(0, scan.dims.z(), values.data());
   return values;
-}
-
-std::string errorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "no error";
 }
 
 /// Copies a DICOM file, changing its image position and optionally its series UID.

@@ -17,6 +17,7 @@ namespace {
 
 using test::sharedData;
 using test::TempDir;
+using test::errorOf;
 using openvdb::Coord;
 
 std::vector<float> scanValues(const Scan& scan) {
@@ -29,15 +30,6 @@ double mean(const std::vector<float>& v) {
   double sum = 0.0;
   for (float x : v) sum += x;
   return sum / double(v.size());
-}
-
-std::string errorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "no error";
 }
 
 TEST(MetaImage, DetachedRawEqualsVtkMetaImageReader) {
