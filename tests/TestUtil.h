@@ -1,6 +1,7 @@
 // Helpers shared by the tests: temporary folders, the shared data path, running the CLI.
 #pragma once
 
+#include <voxlens/ingest/Ingest.h>
 #include <voxlens/sparse/Error.h>
 
 #include <gtest/gtest.h>
@@ -54,6 +55,13 @@ inline void writeText(const fs::path& path, const std::string& text) { writeByte
 inline std::vector<char> readBytes(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);
   return std::vector<char>(std::istreambuf_iterator<char>(in), {});
+}
+
+/// Every voxel of a decoded scan as floats, x fastest.
+inline std::vector<float> scanValues(const Scan& scan) {
+  std::vector<float> values(size_t(scan.dims.x()) * scan.dims.y() * scan.dims.z());
+  scan.source().fill(0, scan.dims.z(), values.data());
+  return values;
 }
 
 /// The message of the voxlens::Error that f throws, or "no error".

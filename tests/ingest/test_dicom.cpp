@@ -17,14 +17,9 @@ namespace {
 using test::sharedData;
 using test::TempDir;
 using test::errorOf;
+using test::scanValues;
 using openvdb::Coord;
 namespace fs = std::filesystem;
-
-std::vector<float> scanValues(const Scan& scan) {
-  std::vector<float> values(size_t(scan.dims.x()) * scan.dims.y() * scan.dims.z());
-  scan.source().fill(0, scan.dims.z(), values.data());
-  return values;
-}
 
 /// Copies a DICOM file, changing its image position and optionally its series UID.
 void copyWithPosition(const fs::path& from, const fs::path& to, const openvdb::Vec3d& position,

@@ -18,13 +18,8 @@ namespace {
 using test::sharedData;
 using test::TempDir;
 using test::errorOf;
+using test::scanValues;
 using openvdb::Coord;
-
-std::vector<float> scanValues(const Scan& scan) {
-  std::vector<float> values(size_t(scan.dims.x()) * scan.dims.y() * scan.dims.z());
-  scan.source().fill(0, scan.dims.z(), values.data());
-  return values;
-}
 
 double mean(const std::vector<float>& v) {
   double sum = 0.0;
