@@ -5,7 +5,6 @@
 
 #include <cmath>
 #include <fstream>
-#include <sstream>
 
 namespace voxlens {
 
@@ -94,11 +93,7 @@ Camera Camera::fromJson(const std::string& text, const std::string& what) {
 }
 
 Camera Camera::load(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) throw errorAbout(path.string(), "cannot open camera file");
-  std::stringstream text;
-  text << in.rdbuf();
-  return fromJson(text.str(), path.string());
+  return fromJson(readTextFile(path, "camera file"), path.string());
 }
 
 void Camera::save(const std::filesystem::path& path) const {

@@ -1,12 +1,10 @@
 #include <voxlens/render/TransferFunction.h>
-#include <voxlens/sparse/Error.h>
+#include <voxlens/sparse/Volume.h>
 
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
-#include <sstream>
 
 namespace voxlens {
 
@@ -89,11 +87,7 @@ TransferFunction TransferFunction::fromJson(const std::string& text, const std::
 }
 
 TransferFunction TransferFunction::load(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) throw errorAbout(path.string(), "cannot open transfer function");
-  std::stringstream text;
-  text << in.rdbuf();
-  return fromJson(text.str(), path.string());
+  return fromJson(readTextFile(path, "transfer function"), path.string());
 }
 
 std::string TransferFunction::toJson() const {

@@ -13,6 +13,7 @@
 #include <atomic>
 #include <cmath>
 #include <limits>
+#include <fstream>
 #include <mutex>
 #include <sstream>
 #include <unistd.h>
@@ -339,6 +340,14 @@ openvdb::GridPtrVecPtr readAllGrids(const fs::path& path) {
 }
 
 }  // namespace
+
+std::string readTextFile(const fs::path& path, const std::string& what) {
+  std::ifstream in(path);
+  if (!in) throw errorAbout(path.string(), "cannot open " + what);
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
 
 void writeFileAtomically(const fs::path& path,
                          const std::function<void(const fs::path& tmp)>& write) {

@@ -119,6 +119,9 @@ std::vector<std::pair<std::string, std::string>> listGrids(const std::filesystem
 /// Copies a grid's values in [0,dims) to a dense array, x fastest (tests and reference paths).
 std::vector<float> toDense(const openvdb::FloatGrid& grid, const openvdb::Coord& dims);
 
+/// The whole content of a small text file (JSON settings). @throw Error "<path>: cannot open <what>".
+std::string readTextFile(const std::filesystem::path& path, const std::string& what);
+
 /// @brief Atomically replaces path with what write() puts in a temporary file beside it.
 /// Refuses a missing directory; removes the temporary on any failure.
 void writeFileAtomically(const std::filesystem::path& path,
