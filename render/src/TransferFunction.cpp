@@ -26,7 +26,7 @@ template <typename Point>
 void requireSorted(const std::vector<Point>& points, const std::string& what) {
   for (size_t i = 1; i < points.size(); ++i)
     if (!(points[i].value > points[i - 1].value))
-      throw errorAbout(what, "transfer function points must have increasing values");
+      throw Error(what + " points must have increasing values");
 }
 
 }  // namespace
@@ -80,7 +80,11 @@ TransferFunction TransferFunction::fromJson(const std::string& text, const std::
     if (colors.empty() || opacities.empty()) throw errorAbout(what, "transfer function needs colors and opacities");
     for (const auto& o : opacities)
       if (!(o.alpha >= 0.0f && o.alpha <= 1.0f)) throw errorAbout(what, "opacities must lie in [0, 1]");
-    return TransferFunction(colors, opacities);
+    try {
+      return TransferFunction(colors, opacities);
+    } catch (const Error& e) {
+      throw errorAbout(what, e.what());
+    }
   } catch (const nlohmann::json::exception& e) {
     throw errorAbout(what, std::string("malformed transfer function JSON (") + e.what() + ")");
   }

@@ -82,5 +82,34 @@ TEST(Cli, SynthBaggageWritesALabelledBag) {
   EXPECT_FALSE(fs::exists(dir / "b.vdb"));
 }
 
+TEST(Cli, RenderAndSliceWritePngsAndRefuseBadArguments) {
+  TempDir dir;
+  const auto bag = dir / "bag.vdb";
+  ASSERT_EQ(runVoxlens("synth baggage --size 256 -o " + bag.string()), 0);
+  const auto png = dir / "out.png";
+  ASSERT_EQ(runVoxlens("render " + bag.string() + " --size 64x48 --preset 2.5 -o " + png.string()), 0);
+  const auto bytes = test::readBytes(png);
+  ASSERT_GT(bytes.size(), 8u);
+  EXPECT_EQ(std::string(bytes.begin() + 1, bytes.begin() + 4), "PNG");
+  fs::remove(png);
+  ASSERT_EQ(runVoxlens("slice " + bag.string() + " --axis coronal -o " + png.string()), 0);
+  fs::remove(png);
+
+  const std::string render = "render " + bag.string() + " -o " + png.string();
+  expectCleanFailure(render + " --size 0x10", "image sides must be 1..16384", png);
+  expectCleanFailure(render + " --size 640by480", "expected WIDTHxHEIGHT", png);
+  expectCleanFailure(render + " --preset 7", "baggage presets run from 0 to 5", png);
+  expectCleanFailure(render + " --tf ct:brain", "unknown CT preset", png);
+  test::writeText(dir / "cam.json", "{\"target\": [1, 2");
+  expectCleanFailure(render + " --camera " + (dir / "cam.json").string(), "malformed camera JSON", png);
+  test::writeText(dir / "tf.json", "{\"colors\": [[0, 1, 1, 1]], \"opacities\": [[1, 0.5], [0, 0.2]]}");
+  expectCleanFailure(render + " --tf " + (dir / "tf.json").string(),
+                     (dir / "tf.json").string() + ": transfer function points must have increasing values", png);
+  expectCleanFailure("render " + (dir / "absent.vdb").string() + " -o " + png.string(), "no such file", png);
+  expectCleanFailure("slice " + bag.string() + " --index 999 -o " + png.string(), "outside 0..255", png);
+  expectCleanFailure("slice " + bag.string() + " --point 1 2 3 --normal 0 0 0 -o " + png.string(),
+                     "must not be the zero vector", png);
+}
+
 }  // namespace
 }  // namespace voxlens
