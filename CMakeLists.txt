@@ -19,6 +19,13 @@ option(VOXLENS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSaniti
 option(VOXLENS_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(VOXLENS_BUILD_BENCH "Build the benchmarks under bench/" ON)
 
+# Built from source on the machine that runs it: use its vector units (the inner loops of the
+# raycaster gain from SSE4.1 rounding and FMA). Turn off for binaries meant for other machines.
+option(VOXLENS_NATIVE "Optimise for this machine's processor (-march=native)" ON)
+if(VOXLENS_NATIVE)
+  add_compile_options(-march=native)
+endif()
+
 # Warnings as an interface target that every voxlens target links.
 add_library(voxlens_warnings INTERFACE)
 target_compile_options(voxlens_warnings INTERFACE -Wall -Wextra)

@@ -1,7 +1,7 @@
 // bench/render: voxlens frames beside VTK's CPU ray caster (vtkFixedPointVolumeRayCastMapper) at
 // the same step, transfer function, shading, camera and image size, offscreen. Needs a display:
 // run through tools/bench-render.sh (xvfb-run). Saves both images of each case for a look.
-// Usage: voxlens_bench_render [bag sizes, e.g. 256,512] [runs=5] [outdir=bench-out]
+// Usage: voxlens_bench_render [bag sizes, e.g. 256,512] [runs=5] [outdir=bench-out] [no-vtk]
 #include "BenchUtil.h"
 
 #include <voxlens/ingest/Ingest.h>
@@ -121,6 +121,7 @@ int main(int argc, char** argv) {
   }
   const int runs = argc > 2 ? std::atoi(argv[2]) : 5;
   const fs::path out = argc > 3 ? fs::path(argv[3]) : fs::path("bench-out");
+  const bool withVtk = !(argc > 4 && std::string(argv[4]) == "no-vtk");  // quick loops on voxlens alone
   fs::create_directories(out);
 
   struct Case { std::string name; Volume volume; TransferFunction tf; double azimuth, elevation, zoom; };
@@ -159,6 +160,7 @@ int main(int argc, char** argv) {
         rows.push_back(row);
         if (w == 1280 && step == 1.0) writePng(image, out / (c.name.substr(0, c.name.find(' ')) + "-voxlens.png"));
       }
+      if (!withVtk) continue;
       s.step = 1.0;
       Row vtk{c.name, size, "VTK FixedPoint step 1", {}, 0.0};
       vtk.m.seconds = timeVtk(c.volume, c.tf, camera, s, runs,

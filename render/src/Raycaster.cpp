@@ -1,5 +1,7 @@
 #include <voxlens/render/Raycaster.h>
 
+#include "TransferTable.h"
+
 #include <openvdb/tools/RayIntersector.h>
 
 #include <tbb/enumerable_thread_specific.h>
@@ -13,6 +15,7 @@
 namespace voxlens {
 
 using openvdb::Coord;
+using render_internal::TransferTable;
 using openvdb::Vec3d;
 
 namespace {
@@ -94,20 +97,27 @@ class GridSampler {
   using LeafT = openvdb::FloatTree::LeafNodeType;
   explicit GridSampler(const openvdb::FloatTree& tree) : acc_(tree) {}
   float operator()(const Vec3d& p, Vec3d& gradient) {
-    const Coord ijk = Coord::floor(p);
-    float v[8];
-    const LeafT* leaf = acc_.probeConstLeaf(ijk);
-    if (leaf && (ijk.x() & 7) < 7 && (ijk.y() & 7) < 7 && (ijk.z() & 7) < 7) {
-      const float* data = leaf->buffer().data() + LeafT::coordToOffset(ijk);
-      static constexpr int kCorner[8] = {0, 64, 8, 72, 1, 65, 9, 73};  // leaf strides: x 64, y 8, z 1
-      for (int c = 0; c < 8; ++c) v[c] = data[kCorner[c]];
-    } else {
-      for (int c = 0; c < 8; ++c) v[c] = acc_.getValue(ijk.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1));
+    const int i = int(std::floor(p.x())), j = int(std::floor(p.y())), k = int(std::floor(p.z()));
+    if (i != cell_[0] || j != cell_[1] || k != cell_[2]) {  // consecutive samples often share a cell
+      cell_[0] = i;
+      cell_[1] = j;
+      cell_[2] = k;
+      const Coord ijk(i, j, k);
+      const LeafT* leaf = acc_.probeConstLeaf(ijk);
+      if (leaf && (ijk.x() & 7) < 7 && (ijk.y() & 7) < 7 && (ijk.z() & 7) < 7) {
+        const float* data = leaf->buffer().data() + LeafT::coordToOffset(ijk);
+        static constexpr int kCorner[8] = {0, 64, 8, 72, 1, 65, 9, 73};  // leaf strides: x 64, y 8, z 1
+        for (int c = 0; c < 8; ++c) corners_[c] = data[kCorner[c]];
+      } else {
+        for (int c = 0; c < 8; ++c) corners_[c] = acc_.getValue(ijk.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1));
+      }
     }
-    return trilinear(v, p - ijk.asVec3d(), gradient);
+    return trilinear(corners_, p - Vec3d(i, j, k), gradient);
   }
 
  private:
+  int cell_[3] = {std::numeric_limits<int>::min(), 0, 0};
+  float corners_[8];
   // Unregistered accessor: registering one with the tree per ray costs a lock and an allocation.
   openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> acc_;
 };
@@ -120,7 +130,7 @@ struct ShadingFrame {
 /// Front-to-back compositing of one ray over the samples k whose positions lie in the
 /// intervals produced by nextInterval(t0, t1); sampler(p) is the value at index position p.
 template <typename Sampler, typename Intervals>
-Rgba marchRay(const RayFrame& f, double tStart, const TransferFunction& tf, const RenderSettings& s,
+Rgba marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const RenderSettings& s,
               const ShadingFrame& light, Sampler& sampler, Intervals&& nextInterval, float& depth,
               std::uint64_t& samples) {
   Rgba out;
@@ -141,9 +151,9 @@ Rgba marchRay(const RayFrame& f, double tStart, const TransferFunction& tf, cons
       Vec3d g;
       const float value = sampler(p, g);
       ++samples;
-      Rgba c = tf.evaluate(value);
+      Rgba c = tf(value);
       if (c.a <= 0.0f) continue;
-      const float alpha = 1.0f - std::pow(1.0f - std::min(c.a, 0.999999f), float(s.step));
+      const float alpha = c.a;
       if (std::isinf(depth)) depth = float(t * f.worldPerIndex);
       if (s.shading.enabled) {
         const Vec3d n = light.gradientToWorld * g;
@@ -218,6 +228,7 @@ struct Raycaster::Impl {
   openvdb::FloatGrid::ConstPtr grid;
   Coord dims;
   float background;
+  float valueLo, valueHi;  // range of every value a sample can interpolate
   /// Every block whose samples can see a stored value, with the range of values they interpolate.
   std::vector<std::pair<Coord, Range>> candidates;
   openvdb::MaskGrid::Ptr mask;  // blocks visible under the current transfer function
@@ -261,6 +272,11 @@ Raycaster::Raycaster(const Volume& volume) : impl_(std::make_unique<Impl>()) {
           if (it != blocks.end()) hull.add(it->second);
           else hull.add(impl_->background);
         }
+  Range all;
+  all.add(impl_->background);
+  for (const auto& [origin, range] : blocks) all.add(range);
+  impl_->valueLo = all.lo;
+  impl_->valueHi = all.hi;
   impl_->candidates.assign(hulls.begin(), hulls.end());
   std::sort(impl_->candidates.begin(), impl_->candidates.end(),
             [](const auto& a, const auto& b) { return a.first < b.first; });
@@ -272,14 +288,15 @@ Raycaster::~Raycaster() = default;
 void Raycaster::setTransferFunction(const TransferFunction& tf) {
   const auto start = std::chrono::steady_clock::now();
   tf_ = tf;
-  impl_->skipNone = tf.opacity(impl_->background) > 0.0f;
+  const TransferTable table(tf, impl_->valueLo, impl_->valueHi, 1.0);  // zero opacity does not depend on the step
+  impl_->skipNone = table(impl_->background).a > 0.0f;
   // The mask keeps the default unit transform: rays reach it in index space, and OpenVDB's
   // intersector refuses non-uniform voxels (CT slices are often thicker than their pixels).
   impl_->mask = openvdb::MaskGrid::create(false);
   auto& tree = impl_->mask->tree();
   openvdb::MaskGrid::Accessor acc = impl_->mask->getAccessor();
   for (const auto& [origin, range] : impl_->candidates)
-    if (tf.maxOpacity(range.lo, range.hi) > 0.0f) acc.addTile(1, origin, true, true);
+    if (table.maxOpacity(range.lo, range.hi) > 0.0f) acc.addTile(1, origin, true, true);
   impl_->skipAll = !impl_->skipNone && tree.activeTileCount() == 0 && tree.leafCount() == 0;
   impl_->intersector = impl_->skipAll ? nullptr : std::make_unique<Impl::Intersector>(*impl_->mask);
   maskBuildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
@@ -309,6 +326,7 @@ Image Raycaster::render(const Camera& camera, const RenderSettings& settings, co
   const auto& xform = impl_->grid->transform();
   std::atomic<std::uint64_t> samples{0};
   const openvdb::Mat3d toWorld = gradientToWorld(xform);
+  const TransferTable table(tf_, impl_->valueLo, impl_->valueHi, settings.step);
   std::unique_ptr<tbb::enumerable_thread_specific<Impl::Intersector>> intersectors;
   if (impl_->intersector) intersectors = std::make_unique<tbb::enumerable_thread_specific<Impl::Intersector>>(*impl_->intersector);
   const bool done = forEachTile(width, height, cancel, [&](int x, int y) {
@@ -324,14 +342,14 @@ Image Raycaster::render(const Camera& camera, const RenderSettings& settings, co
     Rgba& out = image.at(x, y);
     if (!settings.skipEmptySpace || impl_->skipNone) {
       bool once = true;
-      out = marchRay(f, tStart, tf_, settings, light, sampler, [&](double& t0, double& t1) {
+      out = marchRay(f, tStart, table, settings, light, sampler, [&](double& t0, double& t1) {
         t0 = f.tEnter; t1 = f.tExit; return std::exchange(once, false);
       }, depth, counted);
     } else {
       auto& intersector = intersectors->local();
       const openvdb::math::Ray<double> iray(f.origin, f.direction);
       if (!intersector.setIndexRay(iray)) return;
-      out = marchRay(f, tStart, tf_, settings, light, sampler,
+      out = marchRay(f, tStart, table, settings, light, sampler,
                      [&](double& t0, double& t1) { return intersector.march(t0, t1); }, depth, counted);
     }
     samples += counted;
@@ -350,6 +368,8 @@ Image renderReference(const std::vector<float>& dense, const Coord& dims, float 
   const int width = scaled(settings.width, settings.resolutionScale);
   const int height = scaled(settings.height, settings.resolutionScale);
   Image image(width, height);
+  const auto [lo, hi] = std::minmax_element(dense.begin(), dense.end());
+  const TransferTable table(tf, std::min(*lo, background), std::max(*hi, background), settings.step);
   auto voxel = [&](int i, int j, int k) {
     if (i < 0 || j < 0 || k < 0 || i >= dims.x() || j >= dims.y() || k >= dims.z()) return background;
     return dense[size_t(i) + size_t(dims.x()) * (size_t(j) + size_t(dims.y()) * size_t(k))];
@@ -369,7 +389,7 @@ Image renderReference(const std::vector<float>& dense, const Coord& dims, float 
     const ShadingFrame light = shadingFrame(toWorld, ray.direction, settings.shading);
     std::uint64_t samples = 0;
     bool once = true;
-    image.at(x, y) = marchRay(f, tStart, tf, settings, light, sampler, [&](double& t0, double& t1) {
+    image.at(x, y) = marchRay(f, tStart, table, settings, light, sampler, [&](double& t0, double& t1) {
       t0 = f.tEnter; t1 = f.tExit; return std::exchange(once, false);
     }, image.depth[size_t(y) * size_t(width) + size_t(x)], samples);
   });
