@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <thread>
 #include <unordered_map>
 
 namespace voxlens {
@@ -77,49 +78,37 @@ double pixelJitter(int x, int y) {
   return double(h & 0xffffff) / double(0x1000000);
 }
 
-/// Trilinear value and its exact gradient from the 8 corners of a cell (bit 0: +x, 1: +y, 2: +z).
-/// The gradient comes with the value at no extra lookup, where central differences need six
-/// more samples.
-float trilinear(const float v[8], const Vec3d& u, Vec3d& gradient) {
-  const float ux = float(u.x()), uy = float(u.y()), uz = float(u.z());
-  auto lerp = [](float a, float b, float t) { return a + (b - a) * t; };
-  const float c00 = lerp(v[0], v[1], ux), c10 = lerp(v[2], v[3], ux);
-  const float c01 = lerp(v[4], v[5], ux), c11 = lerp(v[6], v[7], ux);
-  const float c0 = lerp(c00, c10, uy), c1 = lerp(c01, c11, uy);
-  gradient = Vec3d(lerp(lerp(v[1] - v[0], v[3] - v[2], uy), lerp(v[5] - v[4], v[7] - v[6], uy), uz),
-                   lerp(c10 - c00, c11 - c01, uz), c1 - c0);
-  return lerp(c0, c1, uz);
-}
+/// The 8 corner values of a trilinear cell (bit 0: +x, 1: +y, 2: +z) and a position in it.
+struct Cell {
+  float v[8];
+  float ux = 0, uy = 0, uz = 0;
 
-/// Trilinear samples of the sparse grid: one leaf lookup when the cell lies inside a leaf.
-class GridSampler {
- public:
-  using LeafT = openvdb::FloatTree::LeafNodeType;
-  explicit GridSampler(const openvdb::FloatTree& tree) : acc_(tree) {}
-  float operator()(const Vec3d& p, Vec3d& gradient) {
-    const int i = int(std::floor(p.x())), j = int(std::floor(p.y())), k = int(std::floor(p.z()));
-    if (i != cell_[0] || j != cell_[1] || k != cell_[2]) {  // consecutive samples often share a cell
-      cell_[0] = i;
-      cell_[1] = j;
-      cell_[2] = k;
-      const Coord ijk(i, j, k);
-      const LeafT* leaf = acc_.probeConstLeaf(ijk);
-      if (leaf && (ijk.x() & 7) < 7 && (ijk.y() & 7) < 7 && (ijk.z() & 7) < 7) {
-        const float* data = leaf->buffer().data() + LeafT::coordToOffset(ijk);
-        static constexpr int kCorner[8] = {0, 64, 8, 72, 1, 65, 9, 73};  // leaf strides: x 64, y 8, z 1
-        for (int c = 0; c < 8; ++c) corners_[c] = data[kCorner[c]];
-      } else {
-        for (int c = 0; c < 8; ++c) corners_[c] = acc_.getValue(ijk.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1));
-      }
-    }
-    return trilinear(corners_, p - Vec3d(i, j, k), gradient);
+  static float lerp(float a, float b, float t) { return a + (b - a) * t; }
+  float value() const {
+    const float c00 = lerp(v[0], v[1], ux), c10 = lerp(v[2], v[3], ux);
+    const float c01 = lerp(v[4], v[5], ux), c11 = lerp(v[6], v[7], ux);
+    return lerp(lerp(c00, c10, uy), lerp(c01, c11, uy), uz);
   }
+  /// The exact gradient of the trilinear interpolant (index space): it comes with the corners the
+  /// value used, where central differences would need six more samples.
+  Vec3d gradient() const {
+    const float c00 = lerp(v[0], v[1], ux), c10 = lerp(v[2], v[3], ux);
+    const float c01 = lerp(v[4], v[5], ux), c11 = lerp(v[6], v[7], ux);
+    return Vec3d(lerp(lerp(v[1] - v[0], v[3] - v[2], uy), lerp(v[5] - v[4], v[7] - v[6], uy), uz),
+                 lerp(c10 - c00, c11 - c01, uz), lerp(c01, c11, uy) - lerp(c00, c10, uy));
+  }
+  void setPosition(const Vec3d& p, int i, int j, int k) {
+    ux = float(p.x() - i);
+    uy = float(p.y() - j);
+    uz = float(p.z() - k);
+  }
+};
 
- private:
-  int cell_[3] = {std::numeric_limits<int>::min(), 0, 0};
-  float corners_[8];
-  // Unregistered accessor: registering one with the tree per ray costs a lock and an allocation.
-  openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> acc_;
+/// Which of the 512 cells of a visible block can be visible: bit (y*8 + z) of word x.
+struct CellMask {
+  std::atomic<int> state{0};  // 0 empty, 1 being filled, 2 ready
+  std::uint64_t bits[8] = {};
+  bool visible(int x, int y, int z) const { return (bits[x] >> ((y << 3) | z)) & 1u; }
 };
 
 struct ShadingFrame {
@@ -128,7 +117,8 @@ struct ShadingFrame {
 };
 
 /// Front-to-back compositing of one ray over the samples k whose positions lie in the
-/// intervals produced by nextInterval(t0, t1); sampler(p) is the value at index position p.
+/// intervals produced by nextInterval(t0, t1). sampler.at(p, value) gives the value at index
+/// position p, or false for a cell known to be invisible; sampler.gradient() its gradient.
 template <typename Sampler, typename Intervals>
 Rgba marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const RenderSettings& s,
               const ShadingFrame& light, Sampler& sampler, Intervals&& nextInterval, float& depth,
@@ -147,28 +137,26 @@ Rgba marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const R
       kDone = k;
       const double t = tStart + double(k) * s.step;
       if (t > f.tExit + 1e-9) return out;
-      const Vec3d p = f.origin + f.direction * t;
-      Vec3d g;
-      const float value = sampler(p, g);
+      float value;
+      if (!sampler.at(f.origin + f.direction * t, value)) continue;
       ++samples;
       Rgba c = tf(value);
       if (c.a <= 0.0f) continue;
-      const float alpha = c.a;
       if (std::isinf(depth)) depth = float(t * f.worldPerIndex);
       if (s.shading.enabled) {
-        const Vec3d n = light.gradientToWorld * g;
+        const Vec3d n = light.gradientToWorld * sampler.gradient();
         const double length = n.length();
         if (length > 1e-6) {
           const Vec3d unit = n / length;
           const float diffuse = float(std::abs(unit.dot(light.light)));
-          const float spec = s.shading.specular * float(std::pow(std::abs(unit.dot(light.halfway)), s.shading.shininess));
+          const float spec = s.shading.specular * std::pow(float(std::abs(unit.dot(light.halfway))), s.shading.shininess);
           const float shade = s.shading.ambient + s.shading.diffuse * diffuse;
           c.r = c.r * shade + spec;
           c.g = c.g * shade + spec;
           c.b = c.b * shade + spec;
         }
       }
-      const float w = (1.0f - out.a) * alpha;
+      const float w = (1.0f - out.a) * c.a;
       out.r += w * c.r;
       out.g += w * c.g;
       out.b += w * c.b;
@@ -231,12 +219,139 @@ struct Raycaster::Impl {
   float valueLo, valueHi;  // range of every value a sample can interpolate
   /// Every block whose samples can see a stored value, with the range of values they interpolate.
   std::vector<std::pair<Coord, Range>> candidates;
-  openvdb::MaskGrid::Ptr mask;  // blocks visible under the current transfer function
-  using Intersector = openvdb::tools::VolumeRayIntersector<openvdb::MaskGrid>;
-  std::unique_ptr<Intersector> intersector;  // built once per mask; threads use copies
-  bool skipAll = false;         // nothing visible at all
-  bool skipNone = false;        // the background itself is visible: march everything
+
+  // Built for each transfer function:
+  std::unique_ptr<TransferTable> visibility;  // step 1: whether an opacity is zero does not depend on the step
+  openvdb::Int32Grid::Ptr blocks;             // visible 8^3 blocks, as tiles holding their slot
+  std::unique_ptr<CellMask[]> cellMasks;      // per slot, filled when a ray first needs it
+  using Intersector = openvdb::tools::VolumeRayIntersector<openvdb::Int32Grid>;
+  std::unique_ptr<Intersector> intersector;   // built once per transfer function; threads use copies
+  bool skipAll = false;                       // nothing visible at all
+  bool skipNone = false;                      // the background itself is visible: march everything
+
+  /// The cell mask of a visible block: a cell is visible iff the table gives some opacity to the
+  /// range of its 8 corners, which holds every value interpolated in it.
+  const CellMask& cellMask(int slot, const Coord& origin) const {
+    CellMask& mask = cellMasks[size_t(slot)];
+    if (mask.state.load(std::memory_order_acquire) == 2) return mask;
+    int expected = 0;
+    if (!mask.state.compare_exchange_strong(expected, 1)) {
+      while (mask.state.load(std::memory_order_acquire) != 2) std::this_thread::yield();
+      return mask;
+    }
+    openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> acc(grid->tree());
+    float v[9][9][9];
+    for (int x = 0; x <= 8; ++x)
+      for (int y = 0; y <= 8; ++y)
+        for (int z = 0; z <= 8; ++z) v[x][y][z] = acc.getValue(origin.offsetBy(x, y, z));
+    for (int x = 0; x < 8; ++x)
+      for (int y = 0; y < 8; ++y)
+        for (int z = 0; z < 8; ++z) {
+          Range r;
+          for (int c = 0; c < 8; ++c) r.add(v[x + (c & 1)][y + ((c >> 1) & 1)][z + ((c >> 2) & 1)]);
+          if (visibility->maxOpacity(r.lo, r.hi) > 0.0f) mask.bits[x] |= std::uint64_t(1) << ((y << 3) | z);
+        }
+    mask.state.store(2, std::memory_order_release);
+    return mask;
+  }
 };
+
+namespace {
+
+/// Trilinear samples of the sparse grid that skip cells the cell masks rule out. Corners come
+/// from one leaf lookup when the cell lies inside a leaf, and are kept while samples stay in it.
+class GridSampler {
+ public:
+  using LeafT = openvdb::FloatTree::LeafNodeType;
+  GridSampler(const Raycaster::Impl& impl, bool useMasks)
+      : impl_(impl), useMasks_(useMasks), values_(impl.grid->tree()), blocks_(impl.blocks->tree()) {}
+
+  bool at(const Vec3d& p, float& value) {
+    const int i = int(std::floor(p.x())), j = int(std::floor(p.y())), k = int(std::floor(p.z()));
+    if (i != cellIjk_[0] || j != cellIjk_[1] || k != cellIjk_[2]) {
+      cellIjk_[0] = i;
+      cellIjk_[1] = j;
+      cellIjk_[2] = k;
+      visible_ = !useMasks_ || maskOf(i, j, k);
+      if (visible_) fetchCorners(Coord(i, j, k));
+    }
+    if (!visible_) return false;
+    cell_.setPosition(p, i, j, k);
+    value = cell_.value();
+    return true;
+  }
+  Vec3d gradient() const { return cell_.gradient(); }
+
+ private:
+  bool maskOf(int i, int j, int k) {
+    const Coord block(i & ~7, j & ~7, k & ~7);
+    if (block != block_) {
+      block_ = block;
+      const int slot = blocks_.getValue(block);
+      mask_ = slot >= 0 ? &impl_.cellMask(slot, block) : nullptr;
+    }
+    return mask_ && mask_->visible(i & 7, j & 7, k & 7);
+  }
+  void fetchCorners(const Coord& ijk) {
+    const LeafT* leaf = values_.probeConstLeaf(ijk);
+    if (leaf && (ijk.x() & 7) < 7 && (ijk.y() & 7) < 7 && (ijk.z() & 7) < 7) {
+      const float* data = leaf->buffer().data() + LeafT::coordToOffset(ijk);
+      static constexpr int kCorner[8] = {0, 64, 8, 72, 1, 65, 9, 73};  // leaf strides: x 64, y 8, z 1
+      for (int c = 0; c < 8; ++c) cell_.v[c] = data[kCorner[c]];
+    } else {
+      for (int c = 0; c < 8; ++c) cell_.v[c] = values_.getValue(ijk.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1));
+    }
+  }
+
+  const Raycaster::Impl& impl_;
+  bool useMasks_;
+  // Unregistered accessors: registering one with the tree per ray costs a lock and an allocation.
+  openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> values_;
+  openvdb::tree::ValueAccessor<const openvdb::Int32Tree, false> blocks_;
+  int cellIjk_[3] = {std::numeric_limits<int>::min(), 0, 0};
+  bool visible_ = false;
+  Cell cell_;
+  Coord block_{std::numeric_limits<int>::min()};
+  const CellMask* mask_ = nullptr;
+};
+
+/// Trilinear samples of a dense array (x fastest), the brute-force reference.
+class DenseSampler {
+ public:
+  DenseSampler(const std::vector<float>& dense, const Coord& dims, float background)
+      : dense_(dense), dims_(dims), background_(background) {}
+  bool at(const Vec3d& p, float& value) {
+    const int i = int(std::floor(p.x())), j = int(std::floor(p.y())), k = int(std::floor(p.z()));
+    for (int c = 0; c < 8; ++c) cell_.v[c] = voxel(i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1));
+    cell_.setPosition(p, i, j, k);
+    value = cell_.value();
+    return true;
+  }
+  Vec3d gradient() const { return cell_.gradient(); }
+
+ private:
+  float voxel(int i, int j, int k) const {
+    if (i < 0 || j < 0 || k < 0 || i >= dims_.x() || j >= dims_.y() || k >= dims_.z()) return background_;
+    return dense_[size_t(i) + size_t(dims_.x()) * (size_t(j) + size_t(dims_.y()) * size_t(k))];
+  }
+  const std::vector<float>& dense_;
+  Coord dims_;
+  float background_;
+  Cell cell_;
+};
+
+/// One interval covering the whole ray inside the volume: marching without skipping.
+struct WholeRay {
+  const RayFrame& f;
+  bool done = false;
+  bool operator()(double& t0, double& t1) {
+    t0 = f.tEnter;
+    t1 = f.tExit;
+    return !std::exchange(done, true);
+  }
+};
+
+}  // namespace
 
 Raycaster::Raycaster(const Volume& volume) : impl_(std::make_unique<Impl>()) {
   impl_->grid = volume.grid;
@@ -288,21 +403,22 @@ Raycaster::~Raycaster() = default;
 void Raycaster::setTransferFunction(const TransferFunction& tf) {
   const auto start = std::chrono::steady_clock::now();
   tf_ = tf;
-  const TransferTable table(tf, impl_->valueLo, impl_->valueHi, 1.0);  // zero opacity does not depend on the step
-  impl_->skipNone = table(impl_->background).a > 0.0f;
-  // The mask keeps the default unit transform: rays reach it in index space, and OpenVDB's
+  impl_->visibility = std::make_unique<TransferTable>(tf, impl_->valueLo, impl_->valueHi, 1.0);
+  impl_->skipNone = (*impl_->visibility)(impl_->background).a > 0.0f;
+  // The block grid keeps the default unit transform: rays reach it in index space, and OpenVDB's
   // intersector refuses non-uniform voxels (CT slices are often thicker than their pixels).
-  impl_->mask = openvdb::MaskGrid::create(false);
-  auto& tree = impl_->mask->tree();
-  openvdb::MaskGrid::Accessor acc = impl_->mask->getAccessor();
+  impl_->blocks = openvdb::Int32Grid::create(-1);
+  auto acc = impl_->blocks->getAccessor();
+  int slots = 0;
   for (const auto& [origin, range] : impl_->candidates)
-    if (table.maxOpacity(range.lo, range.hi) > 0.0f) acc.addTile(1, origin, true, true);
-  impl_->skipAll = !impl_->skipNone && tree.activeTileCount() == 0 && tree.leafCount() == 0;
-  impl_->intersector = impl_->skipAll ? nullptr : std::make_unique<Impl::Intersector>(*impl_->mask);
+    if (impl_->visibility->maxOpacity(range.lo, range.hi) > 0.0f) acc.addTile(1, origin, slots++, true);
+  impl_->cellMasks = std::make_unique<CellMask[]>(size_t(slots));
+  impl_->skipAll = !impl_->skipNone && slots == 0;
+  impl_->intersector = impl_->skipAll ? nullptr : std::make_unique<Impl::Intersector>(*impl_->blocks);
   maskBuildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }
 
-std::size_t Raycaster::visibleBlocks() const { return std::size_t(impl_->mask->tree().activeTileCount()); }
+std::size_t Raycaster::visibleBlocks() const { return std::size_t(impl_->blocks->tree().activeTileCount()); }
 
 openvdb::BBoxd Raycaster::worldBounds() const {
   // The active voxels (what can be seen), or the whole volume when none is active.
@@ -323,39 +439,36 @@ Image Raycaster::render(const Camera& camera, const RenderSettings& settings, co
   const int width = scaled(settings.width, settings.resolutionScale);
   const int height = scaled(settings.height, settings.resolutionScale);
   Image image(width, height);
+  if (impl_->skipAll) {
+    if (stats) *stats = RenderStats{};
+    return image;
+  }
   const auto& xform = impl_->grid->transform();
-  std::atomic<std::uint64_t> samples{0};
   const openvdb::Mat3d toWorld = gradientToWorld(xform);
   const TransferTable table(tf_, impl_->valueLo, impl_->valueHi, settings.step);
-  std::unique_ptr<tbb::enumerable_thread_specific<Impl::Intersector>> intersectors;
-  if (impl_->intersector) intersectors = std::make_unique<tbb::enumerable_thread_specific<Impl::Intersector>>(*impl_->intersector);
+  const bool skip = settings.skipEmptySpace && !impl_->skipNone;
+  tbb::enumerable_thread_specific<Impl::Intersector> intersectors(*impl_->intersector);
+  tbb::enumerable_thread_specific<std::uint64_t> samples(0);
   const bool done = forEachTile(width, height, cancel, [&](int x, int y) {
     const Ray ray = camera.rayThrough(x + 0.5, y + 0.5, width, height);
     const RayFrame f = toIndexSpace(ray, xform, impl_->dims);
-    if (f.tExit < f.tEnter || impl_->skipAll) return;
-    thread_local std::uint64_t counted = 0;
-    counted = 0;
+    if (f.tExit < f.tEnter) return;
     const double tStart = f.tEnter + (settings.jitter ? pixelJitter(x, y) * settings.step : 0.0);
     const ShadingFrame light = shadingFrame(toWorld, ray.direction, settings.shading);
-    GridSampler sampler(impl_->grid->tree());
+    GridSampler sampler(*impl_, skip);
     float& depth = image.depth[size_t(y) * size_t(width) + size_t(x)];
-    Rgba& out = image.at(x, y);
-    if (!settings.skipEmptySpace || impl_->skipNone) {
-      bool once = true;
-      out = marchRay(f, tStart, table, settings, light, sampler, [&](double& t0, double& t1) {
-        t0 = f.tEnter; t1 = f.tExit; return std::exchange(once, false);
-      }, depth, counted);
-    } else {
-      auto& intersector = intersectors->local();
-      const openvdb::math::Ray<double> iray(f.origin, f.direction);
-      if (!intersector.setIndexRay(iray)) return;
-      out = marchRay(f, tStart, table, settings, light, sampler,
-                     [&](double& t0, double& t1) { return intersector.march(t0, t1); }, depth, counted);
+    if (!skip) {
+      image.at(x, y) = marchRay(f, tStart, table, settings, light, sampler, WholeRay{f}, depth, samples.local());
+      return;
     }
-    samples += counted;
+    auto& intersector = intersectors.local();
+    if (!intersector.setIndexRay(openvdb::math::Ray<double>(f.origin, f.direction))) return;
+    image.at(x, y) = marchRay(f, tStart, table, settings, light, sampler,
+                              [&](double& t0, double& t1) { return intersector.march(t0, t1); }, depth,
+                              samples.local());
   });
   if (stats) {
-    stats->samples = samples;
+    stats->samples = samples.combine(std::plus<std::uint64_t>());
     stats->cancelled = !done;
   }
   return image;
@@ -370,16 +483,6 @@ Image renderReference(const std::vector<float>& dense, const Coord& dims, float 
   Image image(width, height);
   const auto [lo, hi] = std::minmax_element(dense.begin(), dense.end());
   const TransferTable table(tf, std::min(*lo, background), std::max(*hi, background), settings.step);
-  auto voxel = [&](int i, int j, int k) {
-    if (i < 0 || j < 0 || k < 0 || i >= dims.x() || j >= dims.y() || k >= dims.z()) return background;
-    return dense[size_t(i) + size_t(dims.x()) * (size_t(j) + size_t(dims.y()) * size_t(k))];
-  };
-  auto sampler = [&](const Vec3d& p, Vec3d& gradient) {
-    const int i = int(std::floor(p.x())), j = int(std::floor(p.y())), k = int(std::floor(p.z()));
-    float v[8];
-    for (int c = 0; c < 8; ++c) v[c] = voxel(i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1));
-    return trilinear(v, p - Vec3d(i, j, k), gradient);
-  };
   const openvdb::Mat3d toWorld = gradientToWorld(xform);
   forEachTile(width, height, nullptr, [&](int x, int y) {
     const Ray ray = camera.rayThrough(x + 0.5, y + 0.5, width, height);
@@ -387,11 +490,10 @@ Image renderReference(const std::vector<float>& dense, const Coord& dims, float 
     if (f.tExit < f.tEnter) return;
     const double tStart = f.tEnter + (settings.jitter ? pixelJitter(x, y) * settings.step : 0.0);
     const ShadingFrame light = shadingFrame(toWorld, ray.direction, settings.shading);
+    DenseSampler sampler(dense, dims, background);
     std::uint64_t samples = 0;
-    bool once = true;
-    image.at(x, y) = marchRay(f, tStart, table, settings, light, sampler, [&](double& t0, double& t1) {
-      t0 = f.tEnter; t1 = f.tExit; return std::exchange(once, false);
-    }, image.depth[size_t(y) * size_t(width) + size_t(x)], samples);
+    image.at(x, y) = marchRay(f, tStart, table, settings, light, sampler, WholeRay{f},
+                              image.depth[size_t(y) * size_t(width) + size_t(x)], samples);
   });
   return image;
 }

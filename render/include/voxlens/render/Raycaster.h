@@ -4,10 +4,11 @@
 /// Front-to-back emission-absorption with trilinear samples on a lattice fixed by the ray's entry
 /// into the volume, opacity corrected for the step, early ray termination and Blinn-Phong shading
 /// from the gradient. Empty space is skipped with OpenVDB's hierarchical DDA
-/// (tools::VolumeRayIntersector) over a mask of the 8^3 blocks that can be visible under the
-/// current transfer function. A block's mask bit comes from the value range of every voxel its
-/// samples interpolate (the block and its upper neighbours, precomputed once per volume), so
-/// skipping is exact: it drops only samples whose opacity is zero. Parallel over 16x16 screen
+/// (tools::VolumeRayIntersector) over the 8^3 blocks that can be visible under the current
+/// transfer function; a block can be visible if the value range of every voxel its samples
+/// interpolate (the block and its upper neighbours, precomputed once per volume) meets non-zero
+/// opacity. Inside a visible block, a 512-bit mask built on first use rules out cells whose 8
+/// corners span only zero opacity. Skipping is exact: it drops only samples of zero opacity. Parallel over 16x16 screen
 /// tiles with TBB; each pixel depends only on its own ray, so the image does not depend on the
 /// thread count.
 #pragma once
@@ -70,8 +71,9 @@ class Raycaster {
   double lastMaskBuildMs() const { return maskBuildMs_; }
   std::size_t visibleBlocks() const;
 
+  struct Impl;  ///< the volume's skip structures (opaque; defined in Raycaster.cpp)
+
  private:
-  struct Impl;
   std::unique_ptr<Impl> impl_;
   TransferFunction tf_;
   double maskBuildMs_ = 0.0;
