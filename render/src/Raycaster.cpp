@@ -104,11 +104,16 @@ struct Cell {
   }
 };
 
-/// Which of the 512 cells of a visible block can be visible: bit (y*8 + z) of word x.
-struct CellMask {
+/// What rays need of a visible 8^3 block, built on first use: which of its 512 cells can be
+/// visible (bit y*8 + z of word x), and a copy of the 9^3 values its cells interpolate (the
+/// block and the first layer of its upper neighbours), so samples need no tree lookups.
+struct VisibleBlock {
+  static constexpr int kSide = 9;
   std::atomic<int> state{0};  // 0 empty, 1 being filled, 2 ready
   std::uint64_t bits[8] = {};
+  std::unique_ptr<float[]> values;  // index (x * 9 + y) * 9 + z
   bool visible(int x, int y, int z) const { return (bits[x] >> ((y << 3) | z)) & 1u; }
+  const float* at(int x, int y, int z) const { return values.get() + (x * kSide + y) * kSide + z; }
 };
 
 struct ShadingFrame {
@@ -223,43 +228,49 @@ struct Raycaster::Impl {
   // Built for each transfer function:
   std::unique_ptr<TransferTable> visibility;  // step 1: whether an opacity is zero does not depend on the step
   openvdb::Int32Grid::Ptr blocks;             // visible 8^3 blocks, as tiles holding their slot
-  std::unique_ptr<CellMask[]> cellMasks;      // per slot, filled when a ray first needs it
+  std::unique_ptr<VisibleBlock[]> visibleBlocks;  // per slot, filled when a ray first needs it
   using Intersector = openvdb::tools::VolumeRayIntersector<openvdb::Int32Grid>;
   std::unique_ptr<Intersector> intersector;   // built once per transfer function; threads use copies
   bool skipAll = false;                       // nothing visible at all
   bool skipNone = false;                      // the background itself is visible: march everything
 
-  /// The cell mask of a visible block: a cell is visible iff the table gives some opacity to the
-  /// range of its 8 corners, which holds every value interpolated in it.
-  const CellMask& cellMask(int slot, const Coord& origin) const {
-    CellMask& mask = cellMasks[size_t(slot)];
-    if (mask.state.load(std::memory_order_acquire) == 2) return mask;
+  /// A visible block's cells and values: a cell is visible iff the table gives some opacity to
+  /// the range of its 8 corners, which holds every value interpolated in it.
+  const VisibleBlock& visibleBlock(int slot, const Coord& origin) const {
+    VisibleBlock& block = visibleBlocks[size_t(slot)];
+    if (block.state.load(std::memory_order_acquire) == 2) return block;
     int expected = 0;
-    if (!mask.state.compare_exchange_strong(expected, 1)) {
-      while (mask.state.load(std::memory_order_acquire) != 2) std::this_thread::yield();
-      return mask;
+    if (!block.state.compare_exchange_strong(expected, 1)) {
+      while (block.state.load(std::memory_order_acquire) != 2) std::this_thread::yield();
+      return block;
     }
+    constexpr int n = VisibleBlock::kSide;
+    block.values = std::make_unique<float[]>(n * n * n);
     openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> acc(grid->tree());
-    float v[9][9][9];
-    for (int x = 0; x <= 8; ++x)
-      for (int y = 0; y <= 8; ++y)
-        for (int z = 0; z <= 8; ++z) v[x][y][z] = acc.getValue(origin.offsetBy(x, y, z));
+    float* v = block.values.get();
+    for (int x = 0; x < n; ++x)
+      for (int y = 0; y < n; ++y)
+        for (int z = 0; z < n; ++z) v[(x * n + y) * n + z] = acc.getValue(origin.offsetBy(x, y, z));
     for (int x = 0; x < 8; ++x)
       for (int y = 0; y < 8; ++y)
         for (int z = 0; z < 8; ++z) {
           Range r;
-          for (int c = 0; c < 8; ++c) r.add(v[x + (c & 1)][y + ((c >> 1) & 1)][z + ((c >> 2) & 1)]);
-          if (visibility->maxOpacity(r.lo, r.hi) > 0.0f) mask.bits[x] |= std::uint64_t(1) << ((y << 3) | z);
+          const float* corner = block.at(x, y, z);
+          for (int c = 0; c < 8; ++c) r.add(corner[kBrickCorner[c]]);
+          if (visibility->maxOpacity(r.lo, r.hi) > 0.0f) block.bits[x] |= std::uint64_t(1) << ((y << 3) | z);
         }
-    mask.state.store(2, std::memory_order_release);
-    return mask;
+    block.state.store(2, std::memory_order_release);
+    return block;
   }
+  /// Offsets of a cell's corners (bit 0: +x, 1: +y, 2: +z) in a block's 9^3 values.
+  static constexpr int kBrickCorner[8] = {0, 81, 9, 90, 1, 82, 10, 91};
 };
 
 namespace {
 
-/// Trilinear samples of the sparse grid that skip cells the cell masks rule out. Corners come
-/// from one leaf lookup when the cell lies inside a leaf, and are kept while samples stay in it.
+/// Trilinear samples of the sparse grid. With masks, cells the visible blocks rule out are
+/// skipped and corners come from the blocks' copies; without, from one leaf lookup when the cell
+/// lies inside a leaf. Corners are kept while samples stay in the same cell.
 class GridSampler {
  public:
   using LeafT = openvdb::FloatTree::LeafNodeType;
@@ -272,8 +283,16 @@ class GridSampler {
       cellIjk_[0] = i;
       cellIjk_[1] = j;
       cellIjk_[2] = k;
-      visible_ = !useMasks_ || maskOf(i, j, k);
-      if (visible_) fetchCorners(Coord(i, j, k));
+      if (useMasks_) {
+        visible_ = maskOf(i, j, k);
+        if (visible_) {
+          const float* corner = block_->at(i & 7, j & 7, k & 7);
+          for (int c = 0; c < 8; ++c) cell_.v[c] = corner[Raycaster::Impl::kBrickCorner[c]];
+        }
+      } else {
+        visible_ = true;
+        fetchCorners(Coord(i, j, k));
+      }
     }
     if (!visible_) return false;
     cell_.setPosition(p, i, j, k);
@@ -284,13 +303,13 @@ class GridSampler {
 
  private:
   bool maskOf(int i, int j, int k) {
-    const Coord block(i & ~7, j & ~7, k & ~7);
-    if (block != block_) {
-      block_ = block;
-      const int slot = blocks_.getValue(block);
-      mask_ = slot >= 0 ? &impl_.cellMask(slot, block) : nullptr;
+    const Coord origin(i & ~7, j & ~7, k & ~7);
+    if (origin != blockOrigin_) {
+      blockOrigin_ = origin;
+      const int slot = blocks_.getValue(origin);
+      block_ = slot >= 0 ? &impl_.visibleBlock(slot, origin) : nullptr;
     }
-    return mask_ && mask_->visible(i & 7, j & 7, k & 7);
+    return block_ && block_->visible(i & 7, j & 7, k & 7);
   }
   void fetchCorners(const Coord& ijk) {
     const LeafT* leaf = values_.probeConstLeaf(ijk);
@@ -311,8 +330,8 @@ class GridSampler {
   int cellIjk_[3] = {std::numeric_limits<int>::min(), 0, 0};
   bool visible_ = false;
   Cell cell_;
-  Coord block_{std::numeric_limits<int>::min()};
-  const CellMask* mask_ = nullptr;
+  Coord blockOrigin_{std::numeric_limits<int>::min()};
+  const VisibleBlock* block_ = nullptr;
 };
 
 /// Trilinear samples of a dense array (x fastest), the brute-force reference.
@@ -412,7 +431,7 @@ void Raycaster::setTransferFunction(const TransferFunction& tf) {
   int slots = 0;
   for (const auto& [origin, range] : impl_->candidates)
     if (impl_->visibility->maxOpacity(range.lo, range.hi) > 0.0f) acc.addTile(1, origin, slots++, true);
-  impl_->cellMasks = std::make_unique<CellMask[]>(size_t(slots));
+  impl_->visibleBlocks = std::make_unique<VisibleBlock[]>(size_t(slots));
   impl_->skipAll = !impl_->skipNone && slots == 0;
   impl_->intersector = impl_->skipAll ? nullptr : std::make_unique<Impl::Intersector>(*impl_->blocks);
   maskBuildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
