@@ -41,6 +41,7 @@ struct CoordHash {
 /// [0, dims-1]^3, and the linear map taking index-space gradients to world-space normals.
 struct RayFrame {
   Vec3d origin, direction;  // index space, unit direction
+  Vec3d inverseDirection;   // 1 / direction per axis (infinite along axes the ray does not move)
   double worldPerIndex = 1.0;
   double tEnter = 0.0, tExit = -1.0;
 };
@@ -51,6 +52,7 @@ RayFrame toIndexSpace(const Ray& world, const openvdb::math::Transform& xform, c
   const Vec3d ahead = xform.worldToIndex(world.origin + world.direction) - f.origin;
   const double length = ahead.length();
   f.direction = ahead / length;
+  for (int a = 0; a < 3; ++a) f.inverseDirection[a] = 1.0 / f.direction[a];
   f.worldPerIndex = 1.0 / length;
   double t0 = 0.0, t1 = std::numeric_limits<double>::infinity();
   for (int a = 0; a < 3; ++a) {
@@ -113,8 +115,24 @@ struct VisibleBlock {
   std::uint64_t bits[8] = {};
   std::unique_ptr<float[]> values;  // index (x * 9 + y) * 9 + z
   bool visible(int x, int y, int z) const { return (bits[x] >> ((y << 3) | z)) & 1u; }
+  bool empty() const {
+    std::uint64_t any = 0;
+    for (auto b : bits) any |= b;
+    return any == 0;
+  }
   const float* at(int x, int y, int z) const { return values.get() + (x * kSide + y) * kSide + z; }
 };
+
+/// Ray parameter at which the ray leaves the box [lo, lo + size)^3 it is in.
+double exitOfBox(const RayFrame& f, const Coord& lo, int size) {
+  double exit = std::numeric_limits<double>::infinity();
+  for (int a = 0; a < 3; ++a) {
+    if (f.direction[a] == 0.0) continue;
+    const double plane = f.direction[a] > 0.0 ? double(lo[a] + size) : double(lo[a]);
+    exit = std::min(exit, (plane - f.origin[a]) * f.inverseDirection[a]);
+  }
+  return exit;
+}
 
 struct ShadingFrame {
   openvdb::Mat3d gradientToWorld;  // index-space gradient -> world-space gradient
@@ -143,7 +161,12 @@ Rgba marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const R
       const double t = tStart + double(k) * s.step;
       if (t > f.tExit + 1e-9) return out;
       float value;
-      if (!sampler.at(f.origin + f.direction * t, value)) continue;
+      if (!sampler.at(f.origin + f.direction * t, value)) {
+        // Whole blocks without a visible cell are left in one leap: every sample before the
+        // first one past the block's exit lies inside it.
+        if (sampler.inEmptyBlock()) k = std::max(k, long(std::ceil((sampler.blockExit(f) - tStart) / s.step - 1e-9)) - 1);
+        continue;
+      }
       ++samples;
       Rgba c = tf(value);
       if (c.a <= 0.0f) continue;
@@ -300,6 +323,10 @@ class GridSampler {
     return true;
   }
   Vec3d gradient() const { return cell_.gradient(); }
+  /// After at() returned false: whether the whole block around that cell is empty, and where
+  /// the ray leaves it.
+  bool inEmptyBlock() const { return useMasks_ && (!block_ || block_->empty()); }
+  double blockExit(const RayFrame& f) const { return exitOfBox(f, blockOrigin_, 8); }
 
  private:
   bool maskOf(int i, int j, int k) {
@@ -347,6 +374,8 @@ class DenseSampler {
     return true;
   }
   Vec3d gradient() const { return cell_.gradient(); }
+  bool inEmptyBlock() const { return false; }  // the reference never skips
+  double blockExit(const RayFrame&) const { return 0.0; }
 
  private:
   float voxel(int i, int j, int k) const {
