@@ -179,6 +179,10 @@ int main(int argc, char** argv) {
     std::printf("%-22s %-10s %-22s %9.1f %9.1f %12.1f %14.2f\n", r.volume.c_str(), r.size.c_str(), r.renderer.c_str(),
                 r.m.min() * 1e3, r.m.median() * 1e3, r.samplesPerSecond / 1e6, vtkMedian / r.m.median());
   }
+  rusage usage{};
+  ::getrusage(RUSAGE_SELF, &usage);
+  std::printf("peak RSS of this run: %.0f MiB%s\n", double(usage.ru_maxrss) / 1024.0,
+              withVtk ? " (includes VTK's dense copies)" : " (voxlens only: sparse grids, labels and render buffers)");
   std::printf("targets (2 cores): >= 5x faster than VTK at equal step and size; 512^3 bag at 640x360 >= 10 frames/s; "
               "1280x720 <= 250 ms\n");
   return 0;

@@ -46,10 +46,18 @@ struct RayFrame {
   double tEnter = 0.0, tExit = -1.0;
 };
 
-RayFrame toIndexSpace(const Ray& world, const openvdb::math::Transform& xform, const Coord& dims) {
+/// The world-to-index map as one matrix, applied inline (the Transform's virtual maps cost more
+/// per ray than the rest of the ray setup).
+struct IndexMap {
+  openvdb::Mat4d worldToIndex;
+  explicit IndexMap(const openvdb::math::Transform& xform)
+      : worldToIndex(xform.baseMap()->getAffineMap()->getMat4().inverse()) {}
+};
+
+RayFrame toIndexSpace(const Ray& world, const IndexMap& map, const Coord& dims) {
   RayFrame f;
-  f.origin = xform.worldToIndex(world.origin);
-  const Vec3d ahead = xform.worldToIndex(world.origin + world.direction) - f.origin;
+  f.origin = map.worldToIndex.transform(world.origin);
+  const Vec3d ahead = map.worldToIndex.transform3x3(world.direction);
   const double length = ahead.length();
   f.direction = ahead / length;
   for (int a = 0; a < 3; ++a) f.inverseDirection[a] = 1.0 / f.direction[a];
@@ -61,7 +69,7 @@ RayFrame toIndexSpace(const Ray& world, const openvdb::math::Transform& xform, c
       if (f.origin[a] < lo || f.origin[a] > hi) return f;
       continue;
     }
-    double ta = (lo - f.origin[a]) / f.direction[a], tb = (hi - f.origin[a]) / f.direction[a];
+    double ta = (lo - f.origin[a]) * f.inverseDirection[a], tb = (hi - f.origin[a]) * f.inverseDirection[a];
     if (ta > tb) std::swap(ta, tb);
     t0 = std::max(t0, ta);
     t1 = std::min(t1, tb);
@@ -300,7 +308,7 @@ class GridSampler {
   GridSampler(const Raycaster::Impl& impl, bool useMasks)
       : impl_(impl), useMasks_(useMasks), values_(impl.grid->tree()), blocks_(impl.blocks->tree()) {}
 
-  bool at(const Vec3d& p, float& value) {
+  [[gnu::always_inline]] bool at(const Vec3d& p, float& value) {
     const int i = int(std::floor(p.x())), j = int(std::floor(p.y())), k = int(std::floor(p.z()));
     if (i != cellIjk_[0] || j != cellIjk_[1] || k != cellIjk_[2]) {
       cellIjk_[0] = i;
@@ -493,13 +501,14 @@ Image Raycaster::render(const Camera& camera, const RenderSettings& settings, co
   }
   const auto& xform = impl_->grid->transform();
   const openvdb::Mat3d toWorld = gradientToWorld(xform);
+  const IndexMap indexMap(xform);
   const TransferTable table(tf_, impl_->valueLo, impl_->valueHi, settings.step);
   const bool skip = settings.skipEmptySpace && !impl_->skipNone;
   tbb::enumerable_thread_specific<Impl::Intersector> intersectors(*impl_->intersector);
   tbb::enumerable_thread_specific<std::uint64_t> samples(0);
   const bool done = forEachTile(width, height, cancel, [&](int x, int y) {
     const Ray ray = camera.rayThrough(x + 0.5, y + 0.5, width, height);
-    const RayFrame f = toIndexSpace(ray, xform, impl_->dims);
+    const RayFrame f = toIndexSpace(ray, indexMap, impl_->dims);
     if (f.tExit < f.tEnter) return;
     const double tStart = f.tEnter + (settings.jitter ? pixelJitter(x, y) * settings.step : 0.0);
     const ShadingFrame light = shadingFrame(toWorld, ray.direction, settings.shading);
@@ -532,9 +541,10 @@ Image renderReference(const std::vector<float>& dense, const Coord& dims, float 
   const auto [lo, hi] = std::minmax_element(dense.begin(), dense.end());
   const TransferTable table(tf, std::min(*lo, background), std::max(*hi, background), settings.step);
   const openvdb::Mat3d toWorld = gradientToWorld(xform);
+  const IndexMap indexMap(xform);
   forEachTile(width, height, nullptr, [&](int x, int y) {
     const Ray ray = camera.rayThrough(x + 0.5, y + 0.5, width, height);
-    const RayFrame f = toIndexSpace(ray, xform, dims);
+    const RayFrame f = toIndexSpace(ray, indexMap, dims);
     if (f.tExit < f.tEnter) return;
     const double tStart = f.tEnter + (settings.jitter ? pixelJitter(x, y) * settings.step : 0.0);
     const ShadingFrame light = shadingFrame(toWorld, ray.direction, settings.shading);
