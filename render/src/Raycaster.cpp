@@ -123,6 +123,8 @@ struct VisibleBlock {
   std::uint64_t bits[8] = {};
   std::unique_ptr<float[]> values;  // index (x * 9 + y) * 9 + z
   bool visible(int x, int y, int z) const { return (bits[x] >> ((y << 3) | z)) & 1u; }
+  std::uint8_t groups = 0;  // bit (x/4)*4 + (y/4)*2 + z/4: some cell of that 4^3 group is visible
+  bool groupEmpty(int x, int y, int z) const { return !((groups >> (((x >> 2) << 2) | ((y >> 2) << 1) | (z >> 2))) & 1u); }
   bool empty() const {
     std::uint64_t any = 0;
     for (auto b : bits) any |= b;
@@ -170,9 +172,10 @@ Rgba marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const R
       if (t > f.tExit + 1e-9) return out;
       float value;
       if (!sampler.at(f.origin + f.direction * t, value)) {
-        // Whole blocks without a visible cell are left in one leap: every sample before the
-        // first one past the block's exit lies inside it.
-        if (sampler.inEmptyBlock()) k = std::max(k, long(std::ceil((sampler.blockExit(f) - tStart) / s.step - 1e-9)) - 1);
+        // Empty blocks and empty 4^3 groups are left in one leap: every sample before the first
+        // one past the region's exit lies inside it.
+        const double exit = sampler.emptyRegionExit(f);
+        if (exit > t) k = std::max(k, long(std::ceil((exit - tStart) / s.step - 1e-9)) - 1);
         continue;
       }
       ++samples;
@@ -288,7 +291,10 @@ struct Raycaster::Impl {
           Range r;
           const float* corner = block.at(x, y, z);
           for (int c = 0; c < 8; ++c) r.add(corner[kBrickCorner[c]]);
-          if (visibility->maxOpacity(r.lo, r.hi) > 0.0f) block.bits[x] |= std::uint64_t(1) << ((y << 3) | z);
+          if (visibility->maxOpacity(r.lo, r.hi) > 0.0f) {
+            block.bits[x] |= std::uint64_t(1) << ((y << 3) | z);
+            block.groups |= std::uint8_t(1u << (((x >> 2) << 2) | ((y >> 2) << 1) | (z >> 2)));
+          }
         }
     block.state.store(2, std::memory_order_release);
     return block;
@@ -333,8 +339,14 @@ class GridSampler {
   Vec3d gradient() const { return cell_.gradient(); }
   /// After at() returned false: whether the whole block around that cell is empty, and where
   /// the ray leaves it.
-  bool inEmptyBlock() const { return useMasks_ && (!block_ || block_->empty()); }
-  double blockExit(const RayFrame& f) const { return exitOfBox(f, blockOrigin_, 8); }
+  double emptyRegionExit(const RayFrame& f) const {
+    if (!useMasks_) return -1.0;
+    if (!block_ || block_->empty()) return exitOfBox(f, blockOrigin_, 8);
+    const int x = cellIjk_[0] & 7, y = cellIjk_[1] & 7, z = cellIjk_[2] & 7;
+    if (block_->groupEmpty(x, y, z))
+      return exitOfBox(f, Coord(cellIjk_[0] & ~3, cellIjk_[1] & ~3, cellIjk_[2] & ~3), 4);
+    return -1.0;  // a lone empty cell: stepping over it is cheaper than computing its exit
+  }
 
  private:
   bool maskOf(int i, int j, int k) {
@@ -382,8 +394,7 @@ class DenseSampler {
     return true;
   }
   Vec3d gradient() const { return cell_.gradient(); }
-  bool inEmptyBlock() const { return false; }  // the reference never skips
-  double blockExit(const RayFrame&) const { return 0.0; }
+  double emptyRegionExit(const RayFrame&) const { return -1.0; }  // the reference never skips
 
  private:
   float voxel(int i, int j, int k) const {
