@@ -31,18 +31,29 @@ Vec3d Camera::right() const { return orientation.rotateVector(Vec3d(1, 0, 0)); }
 Vec3d Camera::eye() const { return target - forward() * distance + right() * pan.x() + up() * pan.y(); }
 
 Ray Camera::rayThrough(double x, double y, int width, int height) const {
-  // Image-plane coordinates in [-aspect, aspect] x [-1, 1], y up.
+  return RayGenerator(*this, width, height)(x, y);
+}
+
+RayGenerator::RayGenerator(const Camera& camera, int width, int height)
+    : eye_(camera.eye()), forward_(camera.forward()), right_(camera.right()), up_(camera.up()),
+      width_(width), height_(height), orthographic_(camera.orthographic) {
   const double aspect = double(width) / double(height);
-  const double u = (2.0 * x / width - 1.0) * aspect, v = 1.0 - 2.0 * y / height;
+  const double half = orthographic_ ? camera.orthoHeight / 2.0 : std::tan(radians(camera.fovYDegrees) / 2.0);
+  scaleX_ = half * aspect;
+  scaleY_ = half;
+}
+
+Ray RayGenerator::operator()(double x, double y) const {
+  // Image-plane coordinates in [-1, 1]^2, y up.
+  const double u = 2.0 * x / width_ - 1.0, v = 1.0 - 2.0 * y / height_;
+  const Vec3d offset = right_ * (u * scaleX_) + up_ * (v * scaleY_);
   Ray ray;
-  if (orthographic) {
-    const double half = orthoHeight / 2.0;
-    ray.origin = eye() + right() * (u * half) + up() * (v * half);
-    ray.direction = forward();
+  if (orthographic_) {
+    ray.origin = eye_ + offset;
+    ray.direction = forward_;
   } else {
-    const double tanHalf = std::tan(radians(fovYDegrees) / 2.0);
-    ray.origin = eye();
-    ray.direction = (forward() + right() * (u * tanHalf) + up() * (v * tanHalf)).unitSafe();
+    ray.origin = eye_;
+    ray.direction = (forward_ + offset).unitSafe();
   }
   return ray;
 }

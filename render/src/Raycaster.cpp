@@ -513,12 +513,13 @@ Image Raycaster::render(const Camera& camera, const RenderSettings& settings, co
   const auto& xform = impl_->grid->transform();
   const openvdb::Mat3d toWorld = gradientToWorld(xform);
   const IndexMap indexMap(xform);
+  const RayGenerator rays(camera, width, height);
   const TransferTable table(tf_, impl_->valueLo, impl_->valueHi, settings.step);
   const bool skip = settings.skipEmptySpace && !impl_->skipNone;
   tbb::enumerable_thread_specific<Impl::Intersector> intersectors(*impl_->intersector);
   tbb::enumerable_thread_specific<std::uint64_t> samples(0);
   const bool done = forEachTile(width, height, cancel, [&](int x, int y) {
-    const Ray ray = camera.rayThrough(x + 0.5, y + 0.5, width, height);
+    const Ray ray = rays(x + 0.5, y + 0.5);
     const RayFrame f = toIndexSpace(ray, indexMap, impl_->dims);
     if (f.tExit < f.tEnter) return;
     const double tStart = f.tEnter + (settings.jitter ? pixelJitter(x, y) * settings.step : 0.0);
@@ -553,8 +554,9 @@ Image renderReference(const std::vector<float>& dense, const Coord& dims, float 
   const TransferTable table(tf, std::min(*lo, background), std::max(*hi, background), settings.step);
   const openvdb::Mat3d toWorld = gradientToWorld(xform);
   const IndexMap indexMap(xform);
+  const RayGenerator rays(camera, width, height);
   forEachTile(width, height, nullptr, [&](int x, int y) {
-    const Ray ray = camera.rayThrough(x + 0.5, y + 0.5, width, height);
+    const Ray ray = rays(x + 0.5, y + 0.5);
     const RayFrame f = toIndexSpace(ray, indexMap, dims);
     if (f.tExit < f.tEnter) return;
     const double tStart = f.tEnter + (settings.jitter ? pixelJitter(x, y) * settings.step : 0.0);

@@ -35,7 +35,7 @@ struct Camera {
   openvdb::Vec3d right() const;
   openvdb::Vec3d eye() const;
 
-  /// Ray through the centre of pixel (x, y) of a width x height image (y down).
+  /// Ray through the point (x, y) of a width x height image (pixel centres at +0.5, y down).
   Ray rayThrough(double x, double y, int width, int height) const;
 
   /// Rotates about the target (orbit), by angles in degrees.
@@ -49,6 +49,19 @@ struct Camera {
   static Camera fromJson(const std::string& json, const std::string& what);
   static Camera load(const std::filesystem::path& path);
   void save(const std::filesystem::path& path) const;
+};
+
+/// The rays of one image: the camera's frame computed once rather than for every ray.
+class RayGenerator {
+ public:
+  RayGenerator(const Camera& camera, int width, int height);
+  Ray operator()(double x, double y) const;
+
+ private:
+  openvdb::Vec3d eye_, forward_, right_, up_;
+  double scaleX_, scaleY_;  // image-plane half extents at unit distance (or in world units, orthographic)
+  double width_, height_;
+  bool orthographic_;
 };
 
 }  // namespace voxlens
