@@ -37,8 +37,7 @@ struct CoordHash {
   }
 };
 
-/// What a ray needs of the volume, in index space: where it enters and leaves the sampled box
-/// [0, dims-1]^3, and the linear map taking index-space gradients to world-space normals.
+/// A ray in the volume's index space, and where it enters and leaves the sampled box [0, dims-1]^3.
 struct RayFrame {
   Vec3d origin, direction;  // index space, unit direction
   Vec3d inverseDirection;   // 1 / direction per axis (infinite along axes the ray does not move)
@@ -221,9 +220,12 @@ ShadingFrame shadingFrame(const openvdb::Mat3d& toWorld, const Vec3d& rayDirecti
   return frame;
 }
 
-/// Renders every pixel by calling shadePixel(x, y, image) over screen tiles in parallel.
-template <typename ShadePixel>
-bool forEachTile(int width, int height, const std::atomic<bool>* cancel, const ShadePixel& shadePixel) {
+/// Renders every pixel over 16x16 screen tiles in parallel: each tile makes its own state once
+/// (samplers, accessors, counters) and calls shadePixel(state, x, y) for its pixels, so that
+/// neighbouring rays share warm accessor caches.
+template <typename MakeState, typename ShadePixel>
+bool forEachTile(int width, int height, const std::atomic<bool>* cancel, const MakeState& makeState,
+                 const ShadePixel& shadePixel) {
   const int tilesX = (width + kTile - 1) / kTile, tilesY = (height + kTile - 1) / kTile;
   std::atomic<bool> stopped{false};
   tbb::parallel_for(0, tilesX * tilesY, [&](int tile) {
@@ -231,9 +233,10 @@ bool forEachTile(int width, int height, const std::atomic<bool>* cancel, const S
       stopped = true;
       return;
     }
+    auto state = makeState();
     const int x0 = (tile % tilesX) * kTile, y0 = (tile / tilesX) * kTile;
     for (int y = y0; y < std::min(y0 + kTile, height); ++y)
-      for (int x = x0; x < std::min(x0 + kTile, width); ++x) shadePixel(x, y);
+      for (int x = x0; x < std::min(x0 + kTile, width); ++x) shadePixel(state, x, y);
   });
   return !stopped;
 }
@@ -518,23 +521,27 @@ Image Raycaster::render(const Camera& camera, const RenderSettings& settings, co
   const bool skip = settings.skipEmptySpace && !impl_->skipNone;
   tbb::enumerable_thread_specific<Impl::Intersector> intersectors(*impl_->intersector);
   tbb::enumerable_thread_specific<std::uint64_t> samples(0);
-  const bool done = forEachTile(width, height, cancel, [&](int x, int y) {
+  struct TileState {
+    GridSampler sampler;
+    Impl::Intersector& intersector;
+    std::uint64_t& samples;
+  };
+  const auto makeState = [&] { return TileState{GridSampler(*impl_, skip), intersectors.local(), samples.local()}; };
+  const bool done = forEachTile(width, height, cancel, makeState, [&](TileState& tile, int x, int y) {
     const Ray ray = rays(x + 0.5, y + 0.5);
     const RayFrame f = toIndexSpace(ray, indexMap, impl_->dims);
     if (f.tExit < f.tEnter) return;
     const double tStart = f.tEnter + (settings.jitter ? pixelJitter(x, y) * settings.step : 0.0);
     const ShadingFrame light = shadingFrame(toWorld, ray.direction, settings.shading);
-    GridSampler sampler(*impl_, skip);
     float& depth = image.depth[size_t(y) * size_t(width) + size_t(x)];
     if (!skip) {
-      image.at(x, y) = marchRay(f, tStart, table, settings, light, sampler, WholeRay{f}, depth, samples.local());
+      image.at(x, y) = marchRay(f, tStart, table, settings, light, tile.sampler, WholeRay{f}, depth, tile.samples);
       return;
     }
-    auto& intersector = intersectors.local();
-    if (!intersector.setIndexRay(openvdb::math::Ray<double>(f.origin, f.direction))) return;
-    image.at(x, y) = marchRay(f, tStart, table, settings, light, sampler,
-                              [&](double& t0, double& t1) { return intersector.march(t0, t1); }, depth,
-                              samples.local());
+    if (!tile.intersector.setIndexRay(openvdb::math::Ray<double>(f.origin, f.direction))) return;
+    image.at(x, y) = marchRay(f, tStart, table, settings, light, tile.sampler,
+                              [&](double& t0, double& t1) { return tile.intersector.march(t0, t1); }, depth,
+                              tile.samples);
   });
   if (stats) {
     stats->samples = samples.combine(std::plus<std::uint64_t>());
@@ -555,13 +562,13 @@ Image renderReference(const std::vector<float>& dense, const Coord& dims, float 
   const openvdb::Mat3d toWorld = gradientToWorld(xform);
   const IndexMap indexMap(xform);
   const RayGenerator rays(camera, width, height);
-  forEachTile(width, height, nullptr, [&](int x, int y) {
+  const auto makeSampler = [&] { return DenseSampler(dense, dims, background); };
+  forEachTile(width, height, nullptr, makeSampler, [&](DenseSampler& sampler, int x, int y) {
     const Ray ray = rays(x + 0.5, y + 0.5);
     const RayFrame f = toIndexSpace(ray, indexMap, dims);
     if (f.tExit < f.tEnter) return;
     const double tStart = f.tEnter + (settings.jitter ? pixelJitter(x, y) * settings.step : 0.0);
     const ShadingFrame light = shadingFrame(toWorld, ray.direction, settings.shading);
-    DenseSampler sampler(dense, dims, background);
     std::uint64_t samples = 0;
     image.at(x, y) = marchRay(f, tStart, table, settings, light, sampler, WholeRay{f},
                               image.depth[size_t(y) * size_t(width) + size_t(x)], samples);
