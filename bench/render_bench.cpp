@@ -1,5 +1,6 @@
 // bench/render: voxlens frames beside VTK's CPU ray caster (vtkFixedPointVolumeRayCastMapper) at
-// the same step, transfer function, shading, camera and image size, offscreen. Needs a display:
+// the same step, transfer function, shading, camera and image size, offscreen, and one frame of
+// OpenVDB's vdb_render (volume mode, on the opacity as density) at 640x360. Needs a display:
 // run through tools/bench-render.sh (xvfb-run). Saves both images of each case for a look.
 // Usage: voxlens_bench_render [bag sizes, e.g. 256,512] [runs=5] [outdir=bench-out] [no-vtk]
 #include "BenchUtil.h"
@@ -23,9 +24,12 @@
 #include <vtkVolumeProperty.h>
 #include <vtkWindowToImageFilter.h>
 
+#include <openvdb/tools/ChangeBackground.h>
+
 #include <chrono>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <sstream>
 
 using namespace voxlens;
@@ -110,6 +114,36 @@ std::vector<double> timeVtk(const Volume& volume, const TransferFunction& tf, co
   return times;
 }
 
+/// OpenVDB's vdb_render in its dense-volume mode, one frame, as a second peer for timing. It has no
+/// transfer functions, so it renders a copy of the grid holding the transfer function's opacity
+/// as density (a different light model: absorption and single scattering with shadow rays).
+/// Returns its own "ray-tracing" time in seconds, or a negative number if it could not run.
+double timeVdbRender(const Volume& volume, const TransferFunction& tf, const Camera& camera, const RenderSettings& s,
+                     const fs::path& dir, const std::string& name) {
+  auto density = volume.grid->deepCopy();
+  for (auto it = density->tree().beginValueAll(); it; ++it) it.setValue(tf.opacity(*it));
+  openvdb::tools::changeBackground(density->tree(), tf.opacity(volume.grid->background()));
+  const fs::path vdb = dir / (name + "-opacity.vdb"), png = dir / (name + "-vdb_render.png"), log = dir / (name + "-vdb_render.log");
+  openvdb::io::File(vdb.string()).write({density});
+  const openvdb::Vec3d eye = camera.eye(), target = eye + camera.forward() * camera.distance, up = camera.up();
+  const double aspect = double(s.width) / double(s.height);
+  const double fovX = 2.0 * std::atan(std::tan(camera.fovYDegrees * M_PI / 360.0) * aspect) * 180.0 / M_PI;
+  std::ostringstream cmd;
+  cmd << "vdb_render " << vdb << " " << png << " -res " << s.width << "x" << s.height << " -step " << s.step
+      << " -cpus 2 -v -fov " << fovX << " -translate " << eye.x() << "," << eye.y() << "," << eye.z() << " -lookat "
+      << target.x() << "," << target.y() << "," << target.z() << " -up " << up.x() << "," << up.y() << "," << up.z()
+      << " > " << log << " 2>&1";
+  if (std::system(cmd.str().c_str()) != 0) return -1.0;
+  std::ifstream in(log);
+  double seconds = -1.0;
+  for (std::string line; std::getline(in, line);) {
+    const auto at = line.find("...completed in ");
+    if (at != std::string::npos) seconds = std::atof(line.c_str() + at + 16);  // the last one is the render
+  }
+  fs::remove(vdb);
+  return seconds;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -166,6 +200,14 @@ int main(int argc, char** argv) {
       vtk.m.seconds = timeVtk(c.volume, c.tf, camera, s, runs,
                               out / (c.name.substr(0, c.name.find(' ')) + "-vtk-" + size + ".png"));
       rows.push_back(vtk);
+      if (w == 640) {  // vdb_render takes seconds per frame: one frame at the smaller size
+        Row vdb{c.name, size, "vdb_render step 1 (1 run)", {}, 0.0};
+        const double t = timeVdbRender(c.volume, c.tf, camera, s, out, c.name.substr(0, c.name.find(' ')));
+        if (t > 0.0) {
+          vdb.m.seconds = {t};
+          rows.push_back(vdb);
+        }
+      }
     }
   }
   std::printf("\n%-22s %-10s %-22s %9s %9s %12s %14s\n", "volume", "size", "renderer", "min ms", "median ms",
