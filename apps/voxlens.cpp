@@ -29,6 +29,16 @@ void refuseOverwritingInput(const fs::path& output, const std::vector<fs::path>&
       throw errorAbout(output.string(), "is an input file; voxlens never writes over its input");
 }
 
+/// A rotation given as AZIMUTH ELEVATION degrees in the camera's frame (about its up, then its
+/// right axis); none: identity.
+openvdb::math::Quatd turnInView(const Camera& camera, const std::vector<double>& degrees) {
+  if (degrees.empty()) return openvdb::math::Quatd::identity();
+  const double toRadians = M_PI / 180.0;
+  const openvdb::math::Quatd azimuth(camera.up(), degrees[0] * toRadians);
+  const openvdb::math::Quatd elevation(camera.right(), degrees[1] * toRadians);
+  return elevation * azimuth;
+}
+
 /// A progress bar on stderr, drawn only when stderr is a terminal.
 Progress progressBar(const std::string& label, bool quiet) {
   if (quiet || !::isatty(STDERR_FILENO)) return {};
@@ -141,12 +151,12 @@ int main(int argc, char** argv) {
   fs::path infoPath;
   infoCmd->add_option("file", infoPath, ".vdb file")->required();
 
-  // voxlens synth baggage
+  // voxlens synth baggage|chest
   auto* synthCmd = app.add_subcommand("synth", "Make a deterministic synthetic volume with ground-truth labels");
   std::string synthKind;
   int synthSize = 256;
   fs::path synthOut;
-  synthCmd->add_option("kind", synthKind, "baggage")->required()->check(CLI::IsMember({"baggage"}));
+  synthCmd->add_option("kind", synthKind, "baggage | chest")->required()->check(CLI::IsMember({"baggage", "chest"}));
   synthCmd->add_option("--size", synthSize, "voxels along each side")->check(CLI::IsMember({256, 512, 1024}))->capture_default_str();
   synthCmd->add_option("-o,--output", synthOut, "output .vdb")->required();
 
@@ -171,6 +181,24 @@ int main(int argc, char** argv) {
   renderCmd->add_flag("--jitter", jitter, "jitter each ray's first sample");
   renderCmd->add_flag("--stereo", stereo, "side-by-side stereo pair");
   renderCmd->add_option("--eye-separation", eyeSeparation, "stereo eye separation in mm (default 1/30 of the view distance)");
+  std::vector<double> lensCenter, lensAxis, lensLight;
+  LensParams lens;
+  bool lensAuto = false;
+  std::string localLight = "on", localOpacity = "on";
+  double animFrame = -1.0, animDuration = 0.8;
+  const std::string lensGroup = "Obstruction-free lens";
+  renderCmd->add_option("--lens", lensCenter, "lens centre FX FY in pixels")->expected(2)->group(lensGroup);
+  renderCmd->add_option("--radius", lens.radius, "lens radius in pixels")->capture_default_str()->group(lensGroup);
+  renderCmd->add_option("--alpha", lens.alpha, "gathering in [0, 1]: 0 all rays follow the lens axis, 1 straight")->capture_default_str()->group(lensGroup);
+  auto* betaOpt = renderCmd->add_option("--beta", lens.beta, "scattering past t_min: rim rays spread beta per unit depth")->capture_default_str()->group(lensGroup);
+  auto* tminOpt = renderCmd->add_option("--tmin", lens.tMin, "depth (mm from the eye along the lens axis) where rays fan out")->group(lensGroup);
+  renderCmd->add_flag("--auto", lensAuto, "choose t_min and beta from the data at the lens centre")->excludes(betaOpt, tminOpt)->group(lensGroup);
+  renderCmd->add_option("--lens-axis", lensAxis, "turn the fan about the focus point: AZIMUTH ELEVATION degrees")->expected(2)->group(lensGroup);
+  renderCmd->add_option("--lens-light", lensLight, "turn the local light: AZIMUTH ELEVATION degrees")->expected(2)->group(lensGroup);
+  renderCmd->add_option("--local-light", localLight, "on|off: specular and light vector vary in the focus sphere")->check(CLI::IsMember({"on", "off"}))->capture_default_str()->group(lensGroup);
+  renderCmd->add_option("--local-opacity", localOpacity, "on|off: a Gaussian opacity pulse at the focus density")->check(CLI::IsMember({"on", "off"}))->capture_default_str()->group(lensGroup);
+  renderCmd->add_option("--anim-frame", animFrame, "render the lens T seconds into its opening animation")->group(lensGroup);
+  renderCmd->add_option("--anim-duration", animDuration, "seconds the opening animation lasts")->capture_default_str()->group(lensGroup);
 
   // voxlens slice
   auto* sliceCmd = app.add_subcommand("slice", "A 2D slice of a .vdb with window/level, to a PNG");
@@ -249,6 +277,22 @@ int main(int argc, char** argv) {
       raycaster.setTransferFunction(tf);
       const Camera camera = cameraPath.empty() ? Camera::fitted(raycaster.worldBounds(), azimuth, elevation, zoom)
                                                : Camera::load(cameraPath);
+      if (!lensCenter.empty()) {
+        lens.center = openvdb::Vec2d(lensCenter[0], lensCenter[1]);
+        lens.localLighting = localLight == "on";
+        lens.localOpacity = localOpacity == "on";
+        lens.axisRotation = turnInView(camera, lensAxis);
+        lens.lightRotation = turnInView(camera, lensLight);
+        if (lensAuto) lens = autoLens(raycaster, camera, settings, lens.center, lens);
+        else if (tminOpt->count() == 0) throw Error("--lens needs --tmin (or --auto to choose it from the data)");
+        std::cout << std::setprecision(4) << "lens: centre " << lens.center.x() << " " << lens.center.y() << ", radius "
+                  << lens.radius << " px, alpha " << lens.alpha << ", beta " << lens.beta << ", tmin " << lens.tMin
+                  << " mm\n";
+        if (animFrame >= 0.0) lens = lensAnimationFrame(lens, animFrame, animDuration);
+        settings.lens = lens;
+      } else if (lensAuto || animFrame >= 0.0 || tminOpt->count() > 0) {
+        throw Error("lens options need --lens FX FY");
+      }
       Image image;
       if (stereo) {
         const double separation = eyeSeparation > 0.0 ? eyeSeparation : camera.distance / 30.0;
@@ -273,7 +317,7 @@ int main(int argc, char** argv) {
       }
       writePng(image, sliceOut);
     } else if (*synthCmd) {
-      const Volume volume = synthBaggage(synthSize);
+      const Volume volume = synthKind == "chest" ? synthChest(synthSize) : synthBaggage(synthSize);
       writeVolume(volume, synthOut);
       std::cout << "wrote " << synthOut.string() << "\n";
     }

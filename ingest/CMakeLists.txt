@@ -1,5 +1,5 @@
 add_library(voxlens_ingest
-  src/Scan.cpp src/MetaImage.cpp src/Nrrd.cpp src/VtkImage.cpp src/Dicom.cpp src/SynthBaggage.cpp)
+  src/Scan.cpp src/MetaImage.cpp src/Nrrd.cpp src/VtkImage.cpp src/Dicom.cpp src/SynthBaggage.cpp src/SynthChest.cpp)
 target_include_directories(voxlens_ingest PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(voxlens_ingest
   PUBLIC voxlens_sparse

@@ -2,6 +2,8 @@
 // anti-aliasing (partial-volume effect, as a scanner would see them) and a little CT grain.
 #include <voxlens/ingest/Synth.h>
 
+#include "SynthScene.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -12,70 +14,9 @@ namespace voxlens {
 
 namespace {
 
-using openvdb::Vec3d;
+using namespace synth;
 
 constexpr double kCubeMm = 640.0;
-constexpr float kAir = -1000.0f;
-
-double sdBox(const Vec3d& p, const Vec3d& center, const Vec3d& half) {
-  const Vec3d q(std::abs(p.x() - center.x()) - half.x(), std::abs(p.y() - center.y()) - half.y(),
-                std::abs(p.z() - center.z()) - half.z());
-  const Vec3d outside(std::max(q.x(), 0.0), std::max(q.y(), 0.0), std::max(q.z(), 0.0));
-  return outside.length() + std::min(std::max(q.x(), std::max(q.y(), q.z())), 0.0);
-}
-
-/// Capped cylinder along one axis (0 = x, 1 = y, 2 = z) from a to b at the given radius.
-double sdCylinder(const Vec3d& p, int axis, const Vec3d& center, double radius, double halfLength) {
-  const int u = (axis + 1) % 3, v = (axis + 2) % 3;
-  const double radial = std::hypot(p[u] - center[u], p[v] - center[v]) - radius;
-  const double along = std::abs(p[axis] - center[axis]) - halfLength;
-  return std::min(std::max(radial, along), 0.0) + std::hypot(std::max(radial, 0.0), std::max(along, 0.0));
-}
-
-/// Torus whose ring lies in the plane normal to the given axis.
-double sdTorus(const Vec3d& p, int axis, const Vec3d& center, double ring, double tube) {
-  const int u = (axis + 1) % 3, v = (axis + 2) % 3;
-  const double q = std::hypot(p[u] - center[u], p[v] - center[v]) - ring;
-  return std::hypot(q, p[axis] - center[axis]) - tube;
-}
-
-/// Four-pointed star prism in the x-y plane (tips along +-x and +-y), thickness along z.
-double sdStar(const Vec3d& p, const Vec3d& center, double outer, double inner, double halfThickness) {
-  const double x = std::abs(p.x() - center.x()), y = std::abs(p.y() - center.y());
-  // In the first quadrant the star is the union of two triangles: (0,0)-(outer,0)-(0,inner)... as
-  // a polygon (outer,0) -> (inner/sqrt2, inner/sqrt2) -> (0,outer); distance by its two edges.
-  const double a = inner / std::sqrt(2.0);
-  auto edge = [&](double x0, double y0, double x1, double y1) {
-    const double ex = x1 - x0, ey = y1 - y0;
-    const double t = std::clamp(((x - x0) * ex + (y - y0) * ey) / (ex * ex + ey * ey), 0.0, 1.0);
-    const double dx = x - (x0 + t * ex), dy = y - (y0 + t * ey);
-    const double side = ex * (y - y0) - ey * (x - x0);  // > 0: towards the centre
-    return std::make_pair(std::hypot(dx, dy), side);
-  };
-  const auto [d1, s1] = edge(outer, 0.0, a, a);
-  const auto [d2, s2] = edge(a, a, 0.0, outer);
-  const bool inside = s1 >= 0.0 && s2 >= 0.0;
-  const double planar = inside ? -std::min(d1, d2) : std::min(d1, d2);
-  const double along = std::abs(p.z() - center.z()) - halfThickness;
-  return std::min(std::max(planar, along), 0.0) + std::hypot(std::max(planar, 0.0), std::max(along, 0.0));
-}
-
-/// Deterministic per-voxel grain in [-1, 1].
-float grain(int i, int j, int k) {
-  std::uint32_t h = std::uint32_t(i) * 73856093u ^ std::uint32_t(j) * 19349663u ^ std::uint32_t(k) * 83492791u;
-  h ^= h >> 13;
-  h *= 0x5bd1e995u;
-  h ^= h >> 15;
-  return float(h & 0xffff) / 32767.5f - 1.0f;
-}
-
-struct Object {
-  int label;
-  float value;  ///< HU
-  Vec3d lo, hi; ///< bounds in mm, for culling
-  std::function<double(const Vec3d&)> solid;  ///< signed distance of the material
-  std::function<double(const Vec3d&)> hull;   ///< signed distance of the outer hull (clothes stay out)
-};
 
 class BagScene {
  public:
@@ -116,8 +57,8 @@ class BagScene {
     add(kBagLiquid, 60, bottle - Vec3d(77, 33, 33), bottle + Vec3d(77, 33, 33), [=](const Vec3d& p) {
       return std::max(sdCylinder(p, 0, bottle, 32.5, 77), p.y() - (bottle.y() + 20));
     });
-    // Shuriken between the mugs, touching mugs A and B with its side tips.
-    const Vec3d star(325, 205, 328);
+    // Shuriken behind the gap between mugs A and B, its four diagonal tips touching their backs.
+    const Vec3d star(325, 205, 331);
     add(kBagShuriken, 1400, star - Vec3d(46, 46, 4), star + Vec3d(46, 46, 4),
         [=](const Vec3d& p) { return sdStar(p, star, 45, 14, 3); });
     // Ceramic mugs standing on the bottom of the bag, each with a handle.
@@ -205,37 +146,15 @@ class BagScene {
 
 Volume synthBaggage(int size) {
   if (size < 32 || size > 1024) throw Error("synth baggage --size " + std::to_string(size) + ": must be in 32..1024");
-  const BagScene scene(size);
-  const openvdb::Coord dims(size, size, size);
-  auto forEachVoxel = [size](int z0, int z1, auto&& body) {
-    size_t n = 0;
-    for (int k = z0; k < z1; ++k)
-      for (int j = 0; j < size; ++j)
-        for (int i = 0; i < size; ++i) body(i, j, k, n++);
-  };
-  DenseSource values{dims, [&](int z0, int z1, float* out) {
-    forEachVoxel(z0, z1, [&](int i, int j, int k, size_t n) { std::int32_t l; scene.sample(i, j, k, out[n], l); });
-  }};
-  LabelSource labels{dims, [&](int z0, int z1, std::int32_t* out) {
-    forEachVoxel(z0, z1, [&](int i, int j, int k, size_t n) { float v; scene.sample(i, j, k, v, out[n]); });
-  }};
-
   VolumeInfo info;
-  info.spacing = openvdb::Vec3d(kCubeMm / size);
   info.modality = "baggage-CT";
   info.units = "HU";
   info.source = "voxlens synth baggage --size " + std::to_string(size);
-  const float threshold = -900.0f;
-  Volume volume = makeVolume(values, info, &threshold);
-  volume.labels = buildLabelGrid(labels);
-  volume.labels->setName("labels");
-  volume.labels->setTransform(volume.grid->transform().copy());
-  volume.labelNames = {{kBagShell, "shell"},   {kBagFrame, "frame"},      {kBagWheels, "wheels"},
-                       {kBagHandleRods, "handle rods"}, {kBagClothes, "clothes"}, {kBagMugA, "mug A"},
-                       {kBagMugB, "mug B"},     {kBagMugC, "mug C"},       {kBagShuriken, "shuriken"},
-                       {kBagBottle, "metal bottle"}, {kBagLiquid, "liquid"}, {kBagEngine, "engine block"},
-                       {kBagScissors, "scissors"}};
-  return volume;
+  return voxelise(BagScene(size), size, kCubeMm, info, -900.0f,
+                  {{kBagShell, "shell"}, {kBagFrame, "frame"}, {kBagWheels, "wheels"}, {kBagHandleRods, "handle rods"},
+                   {kBagClothes, "clothes"}, {kBagMugA, "mug A"}, {kBagMugB, "mug B"}, {kBagMugC, "mug C"},
+                   {kBagShuriken, "shuriken"}, {kBagBottle, "metal bottle"}, {kBagLiquid, "liquid"},
+                   {kBagEngine, "engine block"}, {kBagScissors, "scissors"}});
 }
 
 }  // namespace voxlens

@@ -43,20 +43,25 @@ RayGenerator::RayGenerator(const Camera& camera, int width, int height)
   scaleY_ = half;
 }
 
-Ray RayGenerator::operator()(double x, double y) const {
+Vec3d RayGenerator::planeOffset(double x, double y) const {
   // Image-plane coordinates in [-1, 1]^2, y up.
   const double u = 2.0 * x / width_ - 1.0, v = 1.0 - 2.0 * y / height_;
-  const Vec3d offset = right_ * (u * scaleX_) + up_ * (v * scaleY_);
+  return right_ * (u * scaleX_) + up_ * (v * scaleY_);
+}
+
+Ray RayGenerator::operator()(double x, double y) const {
   Ray ray;
   if (orthographic_) {
-    ray.origin = eye_ + offset;
+    ray.origin = eye_ + planeOffset(x, y);
     ray.direction = forward_;
   } else {
     ray.origin = eye_;
-    ray.direction = (forward_ + offset).unitSafe();
+    ray.direction = planePoint(x, y).unitSafe();
   }
   return ray;
 }
+
+Vec3d RayGenerator::planePoint(double x, double y) const { return forward_ + planeOffset(x, y); }
 
 void Camera::orbit(double azimuthDeg, double elevationDeg) {
   const Quatd yaw(Vec3d(0, 1, 0), radians(azimuthDeg));

@@ -2,6 +2,7 @@
 
 #include "TransferTable.h"
 
+#include <openvdb/tools/Interpolation.h>
 #include <openvdb/tools/RayIntersector.h>
 
 #include <tbb/enumerable_thread_specific.h>
@@ -10,7 +11,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <optional>
+#include <random>
 #include <thread>
+#include <tuple>
 #include <unordered_map>
 
 namespace voxlens {
@@ -37,11 +41,15 @@ struct CoordHash {
   }
 };
 
-/// A ray in the volume's index space, and where it enters and leaves the sampled box [0, dims-1]^3.
+/// A straight ray, or a straight piece of a bent one, in the volume's index space: positions
+/// origin + direction * t for t in [tEnter, tExit], where it is inside the sampled box
+/// [0, dims-1]^3 (and inside its piece). t is index-space arc length along the whole ray, so
+/// one sample lattice runs across the pieces; depthOffset + t * worldPerIndex is the depth.
 struct RayFrame {
   Vec3d origin, direction;  // index space, unit direction
   Vec3d inverseDirection;   // 1 / direction per axis (infinite along axes the ray does not move)
   double worldPerIndex = 1.0;
+  double depthOffset = 0.0;
   double tEnter = 0.0, tExit = -1.0;
 };
 
@@ -53,15 +61,14 @@ struct IndexMap {
       : worldToIndex(xform.baseMap()->getAffineMap()->getMat4().inverse()) {}
 };
 
-RayFrame toIndexSpace(const Ray& world, const IndexMap& map, const Coord& dims) {
+/// The frame of the straight line origin + direction * t (index space, unit direction), clipped
+/// to the box and to t in [tBegin, tEnd].
+RayFrame clippedFrame(const Vec3d& origin, const Vec3d& direction, double tBegin, double tEnd, const Coord& dims) {
   RayFrame f;
-  f.origin = map.worldToIndex.transform(world.origin);
-  const Vec3d ahead = map.worldToIndex.transform3x3(world.direction);
-  const double length = ahead.length();
-  f.direction = ahead / length;
+  f.origin = origin;
+  f.direction = direction;
   for (int a = 0; a < 3; ++a) f.inverseDirection[a] = 1.0 / f.direction[a];
-  f.worldPerIndex = 1.0 / length;
-  double t0 = 0.0, t1 = std::numeric_limits<double>::infinity();
+  double t0 = tBegin, t1 = tEnd;
   for (int a = 0; a < 3; ++a) {
     const double lo = 0.0, hi = double(dims[a] - 1);
     if (std::abs(f.direction[a]) < 1e-12) {
@@ -77,6 +84,44 @@ RayFrame toIndexSpace(const Ray& world, const IndexMap& map, const Coord& dims) 
   f.tExit = t1;
   return f;
 }
+
+/// A ray as the pieces render() marches: the straight ray of a pixel, or a lens ray bent at
+/// t_min. Piece i holds the world points start + direction * (t - tFrom) for world parameter t
+/// in [tFrom, tTo]; directions need not be unit.
+struct RayPath {
+  struct Piece {
+    Vec3d start, direction;
+    double tFrom, tTo;
+  };
+  Piece pieces[2];
+  int count = 1;
+  static RayPath straight(const Ray& ray) {
+    RayPath path;
+    path.pieces[0] = {ray.origin, ray.direction, 0.0, std::numeric_limits<double>::infinity()};
+    return path;
+  }
+};
+
+/// The index-space frames of a path's pieces, with one arc-length parameter over the whole path.
+struct IndexPath {
+  RayFrame frames[2];
+  int count = 0;
+  IndexPath(const RayPath& path, const IndexMap& map, const Coord& dims) : count(path.count) {
+    double arc = 0.0;  // index arc length at the start of the piece
+    for (int i = 0; i < count; ++i) {
+      const RayPath::Piece& piece = path.pieces[i];
+      const Vec3d start = map.worldToIndex.transform(piece.start);
+      const Vec3d ahead = map.worldToIndex.transform3x3(piece.direction);
+      const double length = ahead.length();  // index arc length per unit of t
+      const Vec3d unit = ahead / length;
+      const double arcEnd = arc + (piece.tTo - piece.tFrom) * length;
+      frames[i] = clippedFrame(start - unit * arc, unit, arc, arcEnd, dims);
+      frames[i].worldPerIndex = 1.0 / length;
+      frames[i].depthOffset = piece.tFrom - arc / length;
+      arc = arcEnd;
+    }
+  }
+};
 
 /// Deterministic per-pixel offset in [0, 1) for jittered first samples.
 double pixelJitter(int x, int y) {
@@ -145,64 +190,131 @@ double exitOfBox(const RayFrame& f, const Coord& lo, int size) {
 
 struct ShadingFrame {
   openvdb::Mat3d gradientToWorld;  // index-space gradient -> world-space gradient
+  Vec3d view;                      // world, unit, towards the eye
   Vec3d light, halfway;            // world, unit
 };
 
-/// Front-to-back compositing of one ray over the samples k whose positions lie in the
-/// intervals produced by nextInterval(t0, t1). sampler.at(p, value) gives the value at index
-/// position p, or false for a cell known to be invisible; sampler.gradient() its gradient.
-template <typename Sampler, typename Intervals>
-Rgba marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const RenderSettings& s,
-              const ShadingFrame& light, Sampler& sampler, Intervals&& nextInterval, float& depth,
-              std::uint64_t& samples) {
+/// Blinn-Phong with a two-sided normal, on a straight colour.
+void shade(Rgba& c, const Vec3d& worldGradient, const Vec3d& light, const Vec3d& halfway, float specular,
+           const Shading& shading) {
+  const double length = worldGradient.length();
+  if (length <= 1e-6) return;
+  const Vec3d unit = worldGradient / length;
+  const float diffuse = float(std::abs(unit.dot(light)));
+  const float spec = specular * std::pow(float(std::abs(unit.dot(halfway))), shading.shininess);
+  const float lit = shading.ambient + shading.diffuse * diffuse;
+  c.r = c.r * lit + spec;
+  c.g = c.g * lit + spec;
+  c.b = c.b * lit + spec;
+}
+
+/// What a ray has composited so far; it carries over from one piece of a ray to the next.
+struct Composite {
   Rgba out;
-  long kDone = -1;
+  float depth = std::numeric_limits<float>::infinity();
+  long lastSample = -1;  // lattice index of the last sample taken
+  bool done = false;     // early termination
+  std::uint64_t samples = 0;
+};
+
+/// Samples outside the lens' focus sphere: the transfer function and shading as they are.
+struct NoFocus {
+  static constexpr bool kActive = false;
+};
+
+/// The lens' local lighting and opacity inside its focus sphere B(c, R_w) (Lens.h).
+struct FocusEffects {
+  static constexpr bool kActive = true;
+  openvdb::Mat4d indexToWorld;
+  Vec3d center;
+  double radius = 0.0;
+  float openness = 1.0f;
+  bool opacity = false, lighting = false;
+  const TransferTable* unitTable = nullptr;  // opacity per voxel, before step correction
+  float step = 1.0f;
+  float mean = 0.0f, sigma = 1.0f;           // the Gaussian pulse Gamma
+  double opacityFrom = 0.0;                  // depth t_min: in front of it rays pass occluders
+  float phi = 1.0f, globalSpecular = 0.0f;
+  Vec3d lensLight;                           // world, unit, towards the light
+
+  /// (1 - d_s) * openness: how much of the lens' local look a sample at index position p gets.
+  float nearness(const Vec3d& p) const {
+    const double ds = (indexToWorld.transform(p) - center).length() / radius;
+    return ds < 1.0 ? float((1.0 - ds) * openness) : 0.0f;
+  }
+  float gamma(float value) const {
+    const float z = (value - mean) / sigma;
+    return std::abs(z) < 3.0f ? std::exp(-0.5f * z * z) : 0.0f;
+  }
+};
+
+/// Observes each composited sample: index position, depth, value, opacity and its weight.
+struct NoObserver {
+  void operator()(const Vec3d&, double, float, float, float) {}
+};
+
+/// Front-to-back compositing into acc of the lattice samples tStart + k * step whose positions
+/// lie in the intervals produced by nextInterval(t0, t1), clipped to the frame.
+/// sampler.at(p, value) gives the value at index position p, or false for a cell known to be
+/// invisible; sampler.gradient() its gradient.
+template <typename Sampler, typename Intervals, typename Focus, typename Observer>
+void marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const RenderSettings& s,
+              const ShadingFrame& light, Sampler& sampler, Intervals&& nextInterval, const Focus& focus,
+              Observer& observe, Composite& acc) {
   double t0, t1;
-  while (nextInterval(t0, t1)) {
+  while (!acc.done && nextInterval(t0, t1)) {
     t0 = std::max(t0, f.tEnter);
     t1 = std::min(t1, f.tExit);
     if (t1 < t0) continue;
     // Interval ends are widened by a hair: an extra sample is exact, a lost one is not.
-    const long kBegin = std::max(kDone + 1, long(std::ceil((t0 - tStart) / s.step - 1e-6)));
+    const long kBegin = std::max(acc.lastSample + 1, long(std::ceil((t0 - tStart) / s.step - 1e-6)));
     const long kEnd = long(std::floor((t1 - tStart) / s.step + 1e-6));
     for (long k = std::max(0L, kBegin); k <= kEnd; ++k) {
-      kDone = k;
       const double t = tStart + double(k) * s.step;
-      if (t > f.tExit + 1e-9) return out;
+      if (t > f.tExit + 1e-9) return;
+      acc.lastSample = k;
+      const Vec3d p = f.origin + f.direction * t;
       float value;
-      if (!sampler.at(f.origin + f.direction * t, value)) {
+      if (!sampler.at(p, value)) {
         // Empty blocks and empty 4^3 groups are left in one leap: every sample before the first
         // one past the region's exit lies inside it.
         const double exit = sampler.emptyRegionExit(f);
         if (exit > t) k = std::max(k, long(std::ceil((exit - tStart) / s.step - 1e-9)) - 1);
         continue;
       }
-      ++samples;
+      ++acc.samples;
       Rgba c = tf(value);
-      if (c.a <= 0.0f) continue;
-      if (std::isinf(depth)) depth = float(t * f.worldPerIndex);
-      if (s.shading.enabled) {
-        const Vec3d n = light.gradientToWorld * sampler.gradient();
-        const double length = n.length();
-        if (length > 1e-6) {
-          const Vec3d unit = n / length;
-          const float diffuse = float(std::abs(unit.dot(light.light)));
-          const float spec = s.shading.specular * std::pow(float(std::abs(unit.dot(light.halfway))), s.shading.shininess);
-          const float shade = s.shading.ambient + s.shading.diffuse * diffuse;
-          c.r = c.r * shade + spec;
-          c.g = c.g * shade + spec;
-          c.b = c.b * shade + spec;
+      float specular = s.shading.specular;
+      Vec3d lightDirection = light.light, halfway = light.halfway;
+      if constexpr (Focus::kActive) {
+        const float near = focus.nearness(p);
+        if (near > 0.0f) {
+          if (focus.opacity && f.depthOffset + t * f.worldPerIndex >= focus.opacityFrom) {
+            const float a = std::min(focus.unitTable->operator()(value).a + near * focus.gamma(value), 0.999999f);
+            c.a = a > 0.0f ? 1.0f - std::pow(1.0f - a, focus.step) : 0.0f;
+          }
+          if (focus.lighting) {
+            specular = s.shading.specular + (focus.phi - s.shading.specular) * near;
+            lightDirection = (focus.lensLight * near + light.light * (1.0f - near)).unitSafe();
+            halfway = (lightDirection + light.view).unitSafe();
+          }
         }
       }
-      const float w = (1.0f - out.a) * c.a;
-      out.r += w * c.r;
-      out.g += w * c.g;
-      out.b += w * c.b;
-      out.a += w;
-      if (out.a >= s.earlyTermination) return out;
+      if (c.a <= 0.0f) continue;
+      if (std::isinf(acc.depth)) acc.depth = float(f.depthOffset + t * f.worldPerIndex);
+      if (s.shading.enabled) shade(c, light.gradientToWorld * sampler.gradient(), lightDirection, halfway, specular, s.shading);
+      const float w = (1.0f - acc.out.a) * c.a;
+      observe(p, f.depthOffset + t * f.worldPerIndex, value, c.a, w);
+      acc.out.r += w * c.r;
+      acc.out.g += w * c.g;
+      acc.out.b += w * c.b;
+      acc.out.a += w;
+      if (acc.out.a >= s.earlyTermination) {
+        acc.done = true;
+        return;
+      }
     }
   }
-  return out;
 }
 
 /// World gradient = (index-to-world Jacobian)^-T * index gradient.
@@ -214,9 +326,9 @@ openvdb::Mat3d gradientToWorld(const openvdb::math::Transform& xform) {
 ShadingFrame shadingFrame(const openvdb::Mat3d& toWorld, const Vec3d& rayDirection, const Shading& shading) {
   ShadingFrame frame;
   frame.gradientToWorld = toWorld;
-  const Vec3d view = -rayDirection;
-  frame.light = shading.lightDirection ? shading.lightDirection->unitSafe() : view;
-  frame.halfway = (frame.light + view).unitSafe();
+  frame.view = -rayDirection;
+  frame.light = shading.lightDirection ? shading.lightDirection->unitSafe() : frame.view;
+  frame.halfway = (frame.light + frame.view).unitSafe();
   return frame;
 }
 
@@ -421,6 +533,202 @@ struct WholeRay {
   }
 };
 
+/// The lens for one frame (Lens.h): the bent rays of its disc and its focus sphere.
+class LensFrame {
+ public:
+  LensFrame(const LensParams& lens, const RayGenerator& rays, const Vec3d& eye, double pixelScale)
+      : rays_(rays), eye_(eye), alpha_(lens.alpha), beta_(lens.beta), tMin_(lens.tMin), rotation_(lens.axisRotation) {
+    planeCenter_ = rays.planePoint(lens.center.x() * pixelScale, lens.center.y() * pixelScale);
+    axis_ = planeCenter_.unitSafe();
+    radius_ = lens.radius * pixelScale * rays.planeUnitsPerPixel();
+    focusCenter = eye + axis_ * tMin_;
+    focusRadius = tMin_ * radius_ / planeCenter_.length();  // the lens radius carried to depth t_min
+  }
+
+  const Vec3d& axis() const { return axis_; }
+
+  RayPath path(const Ray& straight, double px, double py) const {
+    const Vec3d w = (rays_.planePoint(px, py) - planeCenter_) / radius_;  // unit length at the rim
+    const double g = w.lengthSqr();                                      // s^2, the border blend
+    if (g >= 1.0) return RayPath::straight(straight);
+    const Vec3d& d = straight.direction;
+    const Vec3d gathered = axis_ * (1.0 - alpha_) + d * alpha_;
+    const Vec3d before = gathered * (1.0 - g) + d * g;
+    const Vec3d fan = rotation_.rotateVector(gathered + w * beta_);
+    const Vec3d after = fan * (1.0 - g) + d * g;
+    RayPath path;
+    path.count = 2;
+    path.pieces[0] = {eye_, before, 0.0, tMin_};
+    path.pieces[1] = {eye_ + before * tMin_, after, tMin_, std::numeric_limits<double>::infinity()};
+    return path;
+  }
+
+  Vec3d focusCenter;
+  double focusRadius = 0.0;
+
+ private:
+  const RayGenerator& rays_;
+  Vec3d eye_, planeCenter_, axis_;
+  double radius_ = 0.0;  // on the image plane at unit distance
+  double alpha_, beta_, tMin_;
+  openvdb::math::Quatd rotation_;
+};
+
+/// Mean and standard deviation of the values at 150 random points (fixed seed) of the half of a
+/// world sphere that lies beyond its centre along `axis`, over the points visible under
+/// `visibility`; none when no point is visible.
+std::optional<std::pair<float, float>> focusStatistics(const openvdb::FloatGrid& grid, const TransferTable& visibility,
+                                                       const Vec3d& center, double radius, const Vec3d& axis,
+                                                       float valueSpan) {
+  std::mt19937 random(150);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  openvdb::tools::GridSampler<openvdb::FloatGrid::ConstAccessor, openvdb::tools::BoxSampler> sampler(
+      grid.getConstAccessor(), grid.transform());
+  std::vector<float> visible;
+  for (int taken = 0; taken < 150;) {
+    Vec3d q(unit(random), unit(random), unit(random));
+    if (q.lengthSqr() > 1.0) continue;
+    if (q.dot(axis) < 0.0) q = -q;
+    ++taken;
+    const float v = sampler.wsSample(center + q * radius);
+    if (visibility(v).a > 0.0f) visible.push_back(v);
+  }
+  if (visible.empty()) return std::nullopt;
+  double sum = 0.0, squares = 0.0;
+  for (float v : visible) sum += v;
+  const double mean = sum / double(visible.size());
+  for (float v : visible) squares += (v - mean) * (v - mean);
+  const double sigma = std::sqrt(squares / double(visible.size()));
+  return std::pair{float(mean), float(std::max(sigma, 1e-3 * double(valueSpan)))};
+}
+
+/// Everything one frame's rays share, and the tracing of one pixel's ray: its pieces (bent
+/// inside the lens), each split where it crosses the lens' focus sphere, whose part is marched
+/// without skipping because local opacity can make skipped cells visible.
+class FrameTracer {
+  const Raycaster::Impl& impl_;
+  const RenderSettings& settings_;
+
+ public:
+  using Intersector = Raycaster::Impl::Intersector;
+  const int width, height;  // of the image, after the resolution scale
+
+  FrameTracer(const Raycaster::Impl& impl, const TransferFunction& tf, const Camera& camera,
+              const RenderSettings& settings)
+      : impl_(impl), settings_(settings), width(scaled(settings.width, settings.resolutionScale)),
+        height(scaled(settings.height, settings.resolutionScale)), rays_(camera, width, height),
+        indexMap_(impl.grid->transform()), toWorld_(gradientToWorld(impl.grid->transform())),
+        table_(tf, impl.valueLo, impl.valueHi, settings.step),
+        skip_(settings.skipEmptySpace && !impl.skipNone) {
+    if (impl.intersector) intersectors_.emplace(*impl.intersector);
+    if (!settings.lens || settings.lens->openness <= 0.0) return;
+    if (camera.orthographic) throw Error("the lens needs a perspective camera");
+    validateLens(*settings.lens, settings.width, settings.height);
+    const LensParams& lens = *settings.lens;
+    lens_.emplace(lens, rays_, camera.eye(), double(width) / double(settings.width));
+    if (lens_->focusRadius <= 0.0 || !(lens.localLighting || lens.localOpacity)) return;
+    FocusEffects& focus = focus_.emplace();
+    focus.indexToWorld = impl.grid->transform().baseMap()->getAffineMap()->getMat4();
+    focus.center = lens_->focusCenter;
+    focus.radius = lens_->focusRadius;
+    focus.openness = float(lens.openness);
+    focus.opacity = lens.localOpacity;
+    focus.lighting = lens.localLighting && settings.shading.enabled;
+    focus.unitTable = impl.visibility.get();
+    focus.step = float(settings.step);
+    focus.opacityFrom = lens.tMin;
+    if (const auto pulse = focusStatistics(*impl.grid, *impl.visibility, focus.center, focus.radius, lens_->axis(),
+                                           impl.valueHi - impl.valueLo))
+      std::tie(focus.mean, focus.sigma) = *pulse;
+    else
+      focus.opacity = false;  // nothing in focus to make more opaque
+    focus.phi = float(lens.focusSpecular);
+    focus.globalSpecular = settings.shading.specular;
+    const Vec3d headlight = -lens_->axis();
+    const Vec3d lensLight = settings.shading.lightDirection ? settings.shading.lightDirection->unitSafe() : headlight;
+    focus.lensLight = lens.lightRotation.rotateVector(lensLight).unitSafe();
+  }
+
+  /// Whether no ray can see anything (nothing visible, no focus sphere to make it so).
+  bool blank() const { return impl_.skipAll && !(focus_ && focus_->opacity); }
+
+  struct Tile {
+    GridSampler masked, unmasked;
+    Intersector* intersector;
+  };
+  Tile makeTile() {
+    return Tile{GridSampler(impl_, true), GridSampler(impl_, false), intersectors_ ? &intersectors_->local() : nullptr};
+  }
+
+  template <typename Observer>
+  Composite trace(Tile& tile, double px, double py, double jitter, Observer& observe) const {
+    Composite acc;
+    const Ray ray = rays_(px, py);
+    const IndexPath path(lens_ ? lens_->path(ray, px, py) : RayPath::straight(ray), indexMap_, impl_.dims);
+    const ShadingFrame light = shadingFrame(toWorld_, ray.direction, settings_.shading);
+    double tStart = std::numeric_limits<double>::quiet_NaN();  // the lattice starts where the ray enters
+    for (int i = 0; i < path.count && !acc.done; ++i) {
+      const RayFrame& f = path.frames[i];
+      if (f.tExit < f.tEnter) continue;
+      if (std::isnan(tStart)) tStart = f.tEnter + jitter * settings_.step;
+      double b0, b1;
+      if (focus_ && focusInterval(f, b0, b1)) {
+        marchOutsideFocus(tile, f, f.tEnter, b0, tStart, light, observe, acc);
+        RayFrame inside = f;
+        inside.tEnter = std::max(f.tEnter, b0);
+        inside.tExit = std::min(f.tExit, b1);
+        marchRay(inside, tStart, table_, settings_, light, tile.unmasked, WholeRay{inside}, *focus_, observe, acc);
+        marchOutsideFocus(tile, f, b1, f.tExit, tStart, light, observe, acc);
+      } else {
+        marchOutsideFocus(tile, f, f.tEnter, f.tExit, tStart, light, observe, acc);
+      }
+    }
+    return acc;
+  }
+
+ private:
+  /// Where the frame's line crosses the focus sphere (world space), within the frame.
+  bool focusInterval(const RayFrame& f, double& b0, double& b1) const {
+    const Vec3d origin = focus_->indexToWorld.transform(f.origin) - focus_->center;
+    const Vec3d direction = focus_->indexToWorld.transform3x3(f.direction);
+    const double a = direction.lengthSqr(), b = origin.dot(direction), c = origin.lengthSqr() - focus_->radius * focus_->radius;
+    const double discriminant = b * b - a * c;
+    if (discriminant <= 0.0) return false;
+    const double root = std::sqrt(discriminant);
+    b0 = (-b - root) / a;
+    b1 = (-b + root) / a;
+    return b1 >= f.tEnter && b0 <= f.tExit;
+  }
+
+  template <typename Observer>
+  void marchOutsideFocus(Tile& tile, const RayFrame& f, double t0, double t1, double tStart,
+                         const ShadingFrame& light, Observer& observe, Composite& acc) const {
+    RayFrame piece = f;
+    piece.tEnter = std::max(f.tEnter, t0);
+    piece.tExit = std::min(f.tExit, t1);
+    if (acc.done || piece.tExit < piece.tEnter || impl_.skipAll) return;
+    if (!skip_) {
+      marchRay(piece, tStart, table_, settings_, light, tile.unmasked, WholeRay{piece}, NoFocus{}, observe, acc);
+      return;
+    }
+    const openvdb::math::Ray<double> indexRay(piece.origin, piece.direction,
+                                              std::max(piece.tEnter, openvdb::math::Delta<double>::value()),
+                                              std::max(piece.tExit, 2.0 * openvdb::math::Delta<double>::value()));
+    if (!tile.intersector->setIndexRay(indexRay)) return;
+    marchRay(piece, tStart, table_, settings_, light, tile.masked,
+             [&](double& a, double& b) { return tile.intersector->march(a, b); }, NoFocus{}, observe, acc);
+  }
+
+  const RayGenerator rays_;
+  const IndexMap indexMap_;
+  const openvdb::Mat3d toWorld_;
+  const TransferTable table_;
+  const bool skip_;
+  std::optional<tbb::enumerable_thread_specific<Intersector>> intersectors_;
+  std::optional<LensFrame> lens_;
+  std::optional<FocusEffects> focus_;
+};
+
 }  // namespace
 
 Raycaster::Raycaster(const Volume& volume) : impl_(std::make_unique<Impl>()) {
@@ -506,42 +814,24 @@ openvdb::BBoxd Raycaster::worldBounds() const {
 Image Raycaster::render(const Camera& camera, const RenderSettings& settings, const std::atomic<bool>* cancel,
                         RenderStats* stats) const {
   validateRenderSettings(settings);
-  const int width = scaled(settings.width, settings.resolutionScale);
-  const int height = scaled(settings.height, settings.resolutionScale);
-  Image image(width, height);
-  if (impl_->skipAll) {
+  FrameTracer tracer(*impl_, tf_, camera, settings);
+  Image image(tracer.width, tracer.height);
+  if (tracer.blank()) {
     if (stats) *stats = RenderStats{};
     return image;
   }
-  const auto& xform = impl_->grid->transform();
-  const openvdb::Mat3d toWorld = gradientToWorld(xform);
-  const IndexMap indexMap(xform);
-  const RayGenerator rays(camera, width, height);
-  const TransferTable table(tf_, impl_->valueLo, impl_->valueHi, settings.step);
-  const bool skip = settings.skipEmptySpace && !impl_->skipNone;
-  tbb::enumerable_thread_specific<Impl::Intersector> intersectors(*impl_->intersector);
   tbb::enumerable_thread_specific<std::uint64_t> samples(0);
   struct TileState {
-    GridSampler sampler;
-    Impl::Intersector& intersector;
+    FrameTracer::Tile rays;
     std::uint64_t& samples;
   };
-  const auto makeState = [&] { return TileState{GridSampler(*impl_, skip), intersectors.local(), samples.local()}; };
-  const bool done = forEachTile(width, height, cancel, makeState, [&](TileState& tile, int x, int y) {
-    const Ray ray = rays(x + 0.5, y + 0.5);
-    const RayFrame f = toIndexSpace(ray, indexMap, impl_->dims);
-    if (f.tExit < f.tEnter) return;
-    const double tStart = f.tEnter + (settings.jitter ? pixelJitter(x, y) * settings.step : 0.0);
-    const ShadingFrame light = shadingFrame(toWorld, ray.direction, settings.shading);
-    float& depth = image.depth[size_t(y) * size_t(width) + size_t(x)];
-    if (!skip) {
-      image.at(x, y) = marchRay(f, tStart, table, settings, light, tile.sampler, WholeRay{f}, depth, tile.samples);
-      return;
-    }
-    if (!tile.intersector.setIndexRay(openvdb::math::Ray<double>(f.origin, f.direction))) return;
-    image.at(x, y) = marchRay(f, tStart, table, settings, light, tile.sampler,
-                              [&](double& t0, double& t1) { return tile.intersector.march(t0, t1); }, depth,
-                              tile.samples);
+  const auto makeState = [&] { return TileState{tracer.makeTile(), samples.local()}; };
+  const bool done = forEachTile(image.width, image.height, cancel, makeState, [&](TileState& tile, int x, int y) {
+    NoObserver none;
+    const Composite acc = tracer.trace(tile.rays, x + 0.5, y + 0.5, settings.jitter ? pixelJitter(x, y) : 0.0, none);
+    image.at(x, y) = acc.out;
+    image.depth[size_t(y) * size_t(image.width) + size_t(x)] = acc.depth;
+    tile.samples += acc.samples;
   });
   if (stats) {
     stats->samples = samples.combine(std::plus<std::uint64_t>());
@@ -549,6 +839,46 @@ Image Raycaster::render(const Camera& camera, const RenderSettings& settings, co
   }
   return image;
 }
+
+std::vector<RaySample> Raycaster::probe(const Camera& camera, const RenderSettings& settings, double x, double y) const {
+  validateRenderSettings(settings);
+  FrameTracer tracer(*impl_, tf_, camera, settings);
+  std::vector<RaySample> samples;
+  if (tracer.blank()) return samples;
+  const double scale = double(tracer.width) / double(settings.width);
+  const openvdb::math::Transform& xform = impl_->grid->transform();
+  auto record = [&](const Vec3d& p, double depth, float value, float alpha, float weight) {
+    samples.push_back({xform.indexToWorld(p), depth, value, alpha, weight});
+  };
+  FrameTracer::Tile tile = tracer.makeTile();
+  const double jitter = settings.jitter ? pixelJitter(int(x * scale), int(y * scale)) : 0.0;
+  tracer.trace(tile, x * scale, y * scale, jitter, record);
+  return samples;
+}
+
+std::vector<float> Raycaster::maskShare(const Camera& camera, const RenderSettings& settings,
+                                        const openvdb::MaskGrid& mask) const {
+  validateRenderSettings(settings);
+  FrameTracer tracer(*impl_, tf_, camera, settings);
+  std::vector<float> share(size_t(tracer.width) * size_t(tracer.height), 0.0f);
+  if (tracer.blank()) return share;
+  struct TileState {
+    FrameTracer::Tile rays;
+    openvdb::MaskGrid::ConstAccessor mask;
+  };
+  const auto makeState = [&] { return TileState{tracer.makeTile(), mask.getConstAccessor()}; };
+  forEachTile(tracer.width, tracer.height, nullptr, makeState, [&](TileState& tile, int x, int y) {
+    float inside = 0.0f;
+    auto count = [&](const Vec3d& p, double, float, float, float weight) {
+      if (tile.mask.isValueOn(Coord::round(p))) inside += weight;
+    };
+    const Composite acc = tracer.trace(tile.rays, x + 0.5, y + 0.5, settings.jitter ? pixelJitter(x, y) : 0.0, count);
+    if (acc.out.a > 0.0f) share[size_t(y) * size_t(tracer.width) + size_t(x)] = inside / acc.out.a;
+  });
+  return share;
+}
+
+const openvdb::FloatGrid& Raycaster::grid() const { return *impl_->grid; }
 
 Image renderReference(const std::vector<float>& dense, const Coord& dims, float background,
                       const openvdb::math::Transform& xform, const TransferFunction& tf, const Camera& camera,
@@ -565,13 +895,16 @@ Image renderReference(const std::vector<float>& dense, const Coord& dims, float 
   const auto makeSampler = [&] { return DenseSampler(dense, dims, background); };
   forEachTile(width, height, nullptr, makeSampler, [&](DenseSampler& sampler, int x, int y) {
     const Ray ray = rays(x + 0.5, y + 0.5);
-    const RayFrame f = toIndexSpace(ray, indexMap, dims);
+    const IndexPath path(RayPath::straight(ray), indexMap, dims);
+    const RayFrame& f = path.frames[0];
     if (f.tExit < f.tEnter) return;
     const double tStart = f.tEnter + (settings.jitter ? pixelJitter(x, y) * settings.step : 0.0);
     const ShadingFrame light = shadingFrame(toWorld, ray.direction, settings.shading);
-    std::uint64_t samples = 0;
-    image.at(x, y) = marchRay(f, tStart, table, settings, light, sampler, WholeRay{f},
-                              image.depth[size_t(y) * size_t(width) + size_t(x)], samples);
+    Composite acc;
+    NoObserver none;
+    marchRay(f, tStart, table, settings, light, sampler, WholeRay{f}, NoFocus{}, none, acc);
+    image.at(x, y) = acc.out;
+    image.depth[size_t(y) * size_t(width) + size_t(x)] = acc.depth;
   });
   return image;
 }

@@ -20,4 +20,17 @@ enum BaggageLabel : int {
 /// The same size always gives the same voxels. @throw Error for size outside [32, 1024].
 Volume synthBaggage(int size);
 
+/// Label ids of the synthetic chest (documented in data/chest.md).
+enum ChestLabel : int {
+  kChestAir = 0, kChestFat = 1, kChestMuscle = 2, kChestLungs = 3, kChestHeart = 4, kChestSpine = 5, kChestRibs = 6,
+  kChestTumour = 7
+};
+
+/// @brief A chest-like CT phantom (HU) of size^3 voxels over a 400 mm cube, the body along y and
+/// its front towards +z: skin and fat, a muscle wall with rib hoops 20 mm tall and 5 mm apart,
+/// lungs filling the thorax, heart, spine, and a 44 mm tumour of muscle density in the right
+/// lung just behind a rib: the thesis' hard-to-see tumour (section 4.6.3).
+/// @throw Error for size outside [32, 1024].
+Volume synthChest(int size);
+
 }  // namespace voxlens

@@ -56,8 +56,13 @@ class RayGenerator {
  public:
   RayGenerator(const Camera& camera, int width, int height);
   Ray operator()(double x, double y) const;
+  /// Perspective: the point of the image plane at unit distance through (x, y), from the eye.
+  openvdb::Vec3d planePoint(double x, double y) const;
+  /// Perspective: the image plane's units (at unit distance) per pixel.
+  double planeUnitsPerPixel() const { return 2.0 * scaleY_ / height_; }
 
  private:
+  openvdb::Vec3d planeOffset(double x, double y) const;  ///< from the image centre, along right and up
   openvdb::Vec3d eye_, forward_, right_, up_;
   double scaleX_, scaleY_;  // image-plane half extents at unit distance (or in world units, orthographic)
   double width_, height_;

@@ -15,6 +15,7 @@
 
 #include <voxlens/render/Camera.h>
 #include <voxlens/render/Image.h>
+#include <voxlens/render/Lens.h>
 #include <voxlens/render/TransferFunction.h>
 #include <voxlens/sparse/Volume.h>
 
@@ -42,6 +43,16 @@ struct RenderSettings {
   Shading shading;
   double resolutionScale = 1.0;      ///< render at this fraction of width x height (interactive drags)
   bool skipEmptySpace = true;        ///< off: march every sample (for measurements)
+  std::optional<LensParams> lens;    ///< the obstruction-free lens (Lens.h), in full-size pixels
+};
+
+/// One composited sample of a pixel's ray (front to back).
+struct RaySample {
+  openvdb::Vec3d world;  ///< position
+  double depth;          ///< ray parameter in world units: distance from the eye (lens: the model's t)
+  float value;           ///< interpolated value, in the volume's units
+  float alpha;           ///< opacity for the step
+  float weight;          ///< share of the pixel it adds: (1 - opacity so far) * alpha
 };
 
 struct RenderStats {
@@ -49,7 +60,8 @@ struct RenderStats {
   bool cancelled = false;
 };
 
-/// @throw Error for sizes that are zero, negative or absurd (more than 16384 on a side).
+/// @throw Error for sizes that are zero, negative or absurd (more than 16384 on a side), and for
+/// a bad lens (validateLens) or a lens on an orthographic camera.
 void validateRenderSettings(const RenderSettings& settings);
 
 class Raycaster {
@@ -66,6 +78,16 @@ class Raycaster {
   Image render(const Camera& camera, const RenderSettings& settings, const std::atomic<bool>* cancel = nullptr,
                RenderStats* stats = nullptr) const;
 
+  /// The composited samples of the ray through pixel (x, y) of the full-size image, as render()
+  /// marches it (with the lens when settings.lens is set), up to early termination.
+  std::vector<RaySample> probe(const Camera& camera, const RenderSettings& settings, double x, double y) const;
+
+  /// Per pixel (row-major), the share of the pixel's opacity that comes from samples whose
+  /// nearest voxel is on in `mask` (0 where nothing is seen): which object the pixel shows.
+  std::vector<float> maskShare(const Camera& camera, const RenderSettings& settings, const openvdb::MaskGrid& mask) const;
+
+  const openvdb::FloatGrid& grid() const;
+
   /// World-space bounds of the active voxels (for fitting cameras).
   openvdb::BBoxd worldBounds() const;
   double lastMaskBuildMs() const { return maskBuildMs_; }
@@ -80,7 +102,8 @@ class Raycaster {
 };
 
 /// @brief The brute-force reference for tests: the same lattice, compositing and shading over a
-/// dense copy of the values (x fastest), with its own trilinear interpolation and no skipping.
+/// dense copy of the values (x fastest), with its own trilinear interpolation and no skipping
+/// (straight rays: it ignores settings.lens).
 Image renderReference(const std::vector<float>& dense, const openvdb::Coord& dims, float background,
                       const openvdb::math::Transform& transform, const TransferFunction& tf, const Camera& camera,
                       const RenderSettings& settings);
