@@ -6,3 +6,7 @@ target_link_libraries(voxlens_bench_render PRIVATE voxlens_render voxlens_ingest
   VTK::RenderingVolume VTK::RenderingVolumeOpenGL2 VTK::RenderingOpenGL2 VTK::IOImage VTK::InteractionStyle)
 target_compile_definitions(voxlens_bench_render PRIVATE VOXLENS_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
 vtk_module_autoinit(TARGETS voxlens_bench_render MODULES VTK::RenderingVolumeOpenGL2 VTK::RenderingOpenGL2 VTK::InteractionStyle)
+
+add_executable(voxlens_bench_lens lens_bench.cpp)
+target_link_libraries(voxlens_bench_lens PRIVATE voxlens_render voxlens_ingest voxlens_warnings)
+target_compile_definitions(voxlens_bench_lens PRIVATE VOXLENS_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")

@@ -34,6 +34,21 @@ Ray Camera::rayThrough(double x, double y, int width, int height) const {
   return RayGenerator(*this, width, height)(x, y);
 }
 
+openvdb::Vec2d Camera::project(const Vec3d& world, int width, int height) const {
+  const Vec3d to = world - eye();
+  const double aspect = double(width) / double(height);
+  double u, v;
+  if (orthographic) {
+    u = to.dot(right()) / (orthoHeight / 2.0 * aspect);
+    v = to.dot(up()) / (orthoHeight / 2.0);
+  } else {
+    const double depth = to.dot(forward()), half = std::tan(radians(fovYDegrees) / 2.0);
+    u = to.dot(right()) / depth / (half * aspect);
+    v = to.dot(up()) / depth / half;
+  }
+  return openvdb::Vec2d((u + 1.0) * 0.5 * width, (1.0 - v) * 0.5 * height);
+}
+
 RayGenerator::RayGenerator(const Camera& camera, int width, int height)
     : eye_(camera.eye()), forward_(camera.forward()), right_(camera.right()), up_(camera.up()),
       width_(width), height_(height), orthographic_(camera.orthographic) {

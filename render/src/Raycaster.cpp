@@ -642,6 +642,8 @@ class FrameTracer {
       std::tie(focus.mean, focus.sigma) = *pulse;
     else
       focus.opacity = false;  // nothing in focus to make more opaque
+    // The skip masks stay exact if the pulse only lifts values the transfer function already shows.
+    focusNeedsEveryCell_ = focus.opacity && !impl.visibility->visibleThroughout(focus.mean - 3.0f * focus.sigma, focus.mean + 3.0f * focus.sigma);
     focus.phi = float(lens.focusSpecular);
     focus.globalSpecular = settings.shading.specular;
     const Vec3d headlight = -lens_->axis();
@@ -673,14 +675,21 @@ class FrameTracer {
       if (std::isnan(tStart)) tStart = f.tEnter + jitter * settings_.step;
       double b0, b1;
       if (focus_ && focusInterval(f, b0, b1)) {
-        marchOutsideFocus(tile, f, f.tEnter, b0, tStart, light, observe, acc);
-        RayFrame inside = f;
-        inside.tEnter = std::max(f.tEnter, b0);
-        inside.tExit = std::min(f.tExit, b1);
-        marchRay(inside, tStart, table_, settings_, light, tile.unmasked, WholeRay{inside}, *focus_, observe, acc);
-        marchOutsideFocus(tile, f, b1, f.tExit, tStart, light, observe, acc);
+        march(tile, f, f.tEnter, b0, tStart, light, NoFocus{}, observe, acc);
+        // Local opacity acts from t_min on; where it can lift cells the skip masks rule out,
+        // that part of the sphere is marched cell by cell.
+        const double opacityFrom = focusNeedsEveryCell_ ? (focus_->opacityFrom - f.depthOffset) / f.worldPerIndex : b1;
+        march(tile, f, b0, std::min(b1, opacityFrom), tStart, light, *focus_, observe, acc);
+        if (opacityFrom < b1) {
+          RayFrame inside = f;
+          inside.tEnter = std::max({f.tEnter, b0, opacityFrom});
+          inside.tExit = std::min(f.tExit, b1);
+          if (!acc.done && inside.tEnter <= inside.tExit)
+            marchRay(inside, tStart, table_, settings_, light, tile.unmasked, WholeRay{inside}, *focus_, observe, acc);
+        }
+        march(tile, f, b1, f.tExit, tStart, light, NoFocus{}, observe, acc);
       } else {
-        marchOutsideFocus(tile, f, f.tEnter, f.tExit, tStart, light, observe, acc);
+        march(tile, f, f.tEnter, f.tExit, tStart, light, NoFocus{}, observe, acc);
       }
     }
     return acc;
@@ -700,15 +709,16 @@ class FrameTracer {
     return b1 >= f.tEnter && b0 <= f.tExit;
   }
 
-  template <typename Observer>
-  void marchOutsideFocus(Tile& tile, const RayFrame& f, double t0, double t1, double tStart,
-                         const ShadingFrame& light, Observer& observe, Composite& acc) const {
+  /// Marches the frame's piece [t0, t1] with empty-space skipping (when on).
+  template <typename Focus, typename Observer>
+  void march(Tile& tile, const RayFrame& f, double t0, double t1, double tStart, const ShadingFrame& light,
+             const Focus& focus, Observer& observe, Composite& acc) const {
     RayFrame piece = f;
     piece.tEnter = std::max(f.tEnter, t0);
     piece.tExit = std::min(f.tExit, t1);
     if (acc.done || piece.tExit < piece.tEnter || impl_.skipAll) return;
     if (!skip_) {
-      marchRay(piece, tStart, table_, settings_, light, tile.unmasked, WholeRay{piece}, NoFocus{}, observe, acc);
+      marchRay(piece, tStart, table_, settings_, light, tile.unmasked, WholeRay{piece}, focus, observe, acc);
       return;
     }
     const openvdb::math::Ray<double> indexRay(piece.origin, piece.direction,
@@ -716,7 +726,7 @@ class FrameTracer {
                                               std::max(piece.tExit, 2.0 * openvdb::math::Delta<double>::value()));
     if (!tile.intersector->setIndexRay(indexRay)) return;
     marchRay(piece, tStart, table_, settings_, light, tile.masked,
-             [&](double& a, double& b) { return tile.intersector->march(a, b); }, NoFocus{}, observe, acc);
+             [&](double& a, double& b) { return tile.intersector->march(a, b); }, focus, observe, acc);
   }
 
   const RayGenerator rays_;
@@ -727,6 +737,7 @@ class FrameTracer {
   std::optional<tbb::enumerable_thread_specific<Intersector>> intersectors_;
   std::optional<LensFrame> lens_;
   std::optional<FocusEffects> focus_;
+  bool focusNeedsEveryCell_ = false;
 };
 
 }  // namespace

@@ -44,6 +44,13 @@ class TransferTable {
   }
   const Rgba& operator()(float value) const { return entries_[size_t(index(value))]; }
 
+  /// Whether every value in [lo, hi] gets some opacity (a linear scan: once per frame at most).
+  bool visibleThroughout(float lo, float hi) const {
+    for (int i = index(lo); i <= index(hi); ++i)
+      if (!(entries_[size_t(i)].a > 0.0f)) return false;
+    return true;
+  }
+
   /// The largest opacity the table gives to any value in [lo, hi].
   float maxOpacity(float lo, float hi) const {
     const int a = index(lo), b = index(hi);

@@ -111,5 +111,31 @@ TEST(Cli, RenderAndSliceWritePngsAndRefuseBadArguments) {
                      "must not be the zero vector", png);
 }
 
+TEST(Cli, RenderWithTheLensAndRefuseBadLensParameters) {
+  TempDir dir;
+  const auto chest = dir / "chest.vdb";
+  std::string out;
+  ASSERT_EQ(runVoxlens("synth chest --size 256 -o " + chest.string()), 0);
+  ASSERT_EQ(runVoxlens("info " + chest.string(), &out), 0);
+  EXPECT_NE(out.find("7=tumour"), std::string::npos) << out;
+  const auto png = dir / "lens.png";
+  const std::string render = "render " + chest.string() + " --size 160x90 --tf ct:soft-tissue --azimuth 0 --elevation 0 -o " + png.string();
+  ASSERT_EQ(runVoxlens(render + " --lens 67 39 --radius 15 --auto --anim-frame 0.4", &out), 0);
+  EXPECT_NE(out.find("lens: centre 67 39, radius 15 px, alpha 0, beta "), std::string::npos) << out;
+  EXPECT_TRUE(fs::exists(png));
+  fs::remove(png);
+  ASSERT_EQ(runVoxlens(render + " --lens 67 39 --tmin 900 --beta 2 --alpha 0.2 --lens-axis 10 5 --lens-light 30 0 "
+                                "--local-light off --local-opacity on"), 0);
+  fs::remove(png);
+
+  expectCleanFailure(render + " --lens 67 39 --tmin 900 --radius 0", "--radius must be in (0, 16384] pixels", png);
+  expectCleanFailure(render + " --lens 67 39 --tmin 900 --alpha 2", "--alpha (gathering) must be in [0, 1]", png);
+  expectCleanFailure(render + " --lens 67 39 --tmin 900 --beta -1", "--beta (scattering) must be 0 or more", png);
+  expectCleanFailure(render + " --lens 200 39 --tmin 900", "centre (200, 39) is off the 160x90 image", png);
+  expectCleanFailure(render + " --lens 67 39", "--lens needs --tmin (or --auto", png);
+  expectCleanFailure(render + " --auto", "lens options need --lens FX FY", png);
+  expectCleanFailure(render + " --lens 2 2 --auto", "meets nothing visible", png);
+}
+
 }  // namespace
 }  // namespace voxlens

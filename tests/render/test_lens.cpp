@@ -22,15 +22,6 @@ const Volume& bag256() {
   return bag;
 }
 
-/// Where a world point lands in a width x height image of the camera (pixels, y down).
-Vec2d projectToPixel(const Camera& camera, const Vec3d& world, int width, int height) {
-  const Vec3d to = world - camera.eye();
-  const double depth = to.dot(camera.forward());
-  const double half = std::tan(camera.fovYDegrees * M_PI / 360.0);
-  const double u = to.dot(camera.right()) / depth / (half * width / height), v = to.dot(camera.up()) / depth / half;
-  return Vec2d((u + 1.0) * 0.5 * width, (1.0 - v) * 0.5 * height);
-}
-
 /// The object's voxels and the one-voxel rim around them: samples on its partial-volume edge
 /// count for it (a very opaque transfer function stops rays right there).
 openvdb::MaskGrid::Ptr maskOfLabel(const Volume& volume, int label) {
@@ -101,7 +92,7 @@ ShurikenView shurikenView(const Raycaster& raycaster) {
   view.settings.width = 640;
   view.settings.height = 360;
   // The gap between the mugs at the height of the shuriken's centre, at the mugs' front.
-  view.glimpse = projectToPixel(view.camera, Vec3d(325.0, 205.0, 372.0) - Vec3d(1.25), 640, 360);
+  view.glimpse = view.camera.project(Vec3d(325.0, 205.0, 372.0) - Vec3d(1.25), 640, 360);
   return view;
 }
 
@@ -160,7 +151,7 @@ TEST(Lens, NoCtPresetRevealsTheChestTumourButTheAutoLensDoes) {
   std::vector<std::pair<std::string, TransferFunction>> presets;
   for (const char* name : {"bone", "soft-tissue", "lung"}) presets.emplace_back(name, ctPreset(name));
   // The gap between the ribs in front of the tumour's upper half, at the chest wall.
-  const Vec2d glimpse = projectToPixel(camera, Vec3d(135.0, 232.5, 296.0) - Vec3d(200.0 / 256.0), 640, 360);
+  const Vec2d glimpse = camera.project(Vec3d(135.0, 232.5, 296.0) - Vec3d(200.0 / 256.0), 640, 360);
   const Revealed r = revealed(chest, kChestTumour, camera, settings, presets, ctPreset("soft-tissue"), glimpse, 60.0);
   EXPECT_GT(r.lens.footprint, 100);
   EXPECT_LT(r.bestPreset, 0.15);

@@ -207,6 +207,17 @@ TEST(Raycaster, CancelledFramesStopAndSettingsAreChecked) {
   EXPECT_THROW(Camera::fromJson("{}", "cam.json"), Error);
 }
 
+TEST(Camera, ProjectIsTheInverseOfRayThrough) {
+  for (bool orthographic : {false, true}) {
+    Camera c = Camera::fitted(openvdb::BBoxd(Vec3d(0), Vec3d(10, 20, 30)), 40, 15, 2);
+    c.orthographic = orthographic;
+    const Ray ray = c.rayThrough(123.25, 45.5, 320, 200);
+    const openvdb::Vec2d back = c.project(ray.origin + ray.direction * 17.0, 320, 200);
+    EXPECT_NEAR(back.x(), 123.25, 1e-9);
+    EXPECT_NEAR(back.y(), 45.5, 1e-9);
+  }
+}
+
 TEST(Camera, JsonRoundTrip) {
   Camera c = Camera::fitted(openvdb::BBoxd(Vec3d(0), Vec3d(10, 20, 30)), 40, 15, 2);
   c.orthographic = true;

@@ -38,6 +38,9 @@ struct Camera {
   /// Ray through the point (x, y) of a width x height image (pixel centres at +0.5, y down).
   Ray rayThrough(double x, double y, int width, int height) const;
 
+  /// Where a world point lands in a width x height image (pixels, y down; the inverse of rayThrough).
+  openvdb::Vec2d project(const openvdb::Vec3d& world, int width, int height) const;
+
   /// Rotates about the target (orbit), by angles in degrees.
   void orbit(double azimuthDeg, double elevationDeg);
 
