@@ -621,7 +621,10 @@ class FrameTracer {
         table_(tf, impl.valueLo, impl.valueHi, settings.step),
         skip_(settings.skipEmptySpace && !impl.skipNone) {
     if (impl.intersector) intersectors_.emplace(*impl.intersector);
+    if (settings.behind && (settings.behind->width != width || settings.behind->height != height))
+      throw Error("the layer behind the volume must have the frame's size");
     if (!settings.lens || settings.lens->openness <= 0.0) return;
+    if (settings.behind) throw Error("the lens cannot be combined with a surface layer yet");
     if (camera.orthographic) throw Error("the lens needs a perspective camera");
     validateLens(*settings.lens, settings.width, settings.height);
     const LensParams& lens = *settings.lens;
@@ -652,7 +655,7 @@ class FrameTracer {
   }
 
   /// Whether no ray can see anything (nothing visible, no focus sphere to make it so).
-  bool blank() const { return impl_.skipAll && !(focus_ && focus_->opacity); }
+  bool blank() const { return impl_.skipAll && !(focus_ && focus_->opacity) && !settings_.behind; }
 
   struct Tile {
     GridSampler masked, unmasked;
@@ -669,8 +672,12 @@ class FrameTracer {
     const IndexPath path(lens_ ? lens_->path(ray, px, py) : RayPath::straight(ray), indexMap_, impl_.dims);
     const ShadingFrame light = shadingFrame(toWorld_, ray.direction, settings_.shading);
     double tStart = std::numeric_limits<double>::quiet_NaN();  // the lattice starts where the ray enters
+    const bool onLayer = settings_.behind && px >= 0.0 && py >= 0.0 && px < width && py < height;
+    const size_t pixel = onLayer ? size_t(py) * size_t(width) + size_t(px) : 0;
+    const float surfaceDepth = onLayer ? settings_.behind->depth[pixel] : std::numeric_limits<float>::infinity();
     for (int i = 0; i < path.count && !acc.done; ++i) {
-      const RayFrame& f = path.frames[i];
+      RayFrame f = path.frames[i];
+      f.tExit = std::min(f.tExit, (double(surfaceDepth) - f.depthOffset) / f.worldPerIndex);
       if (f.tExit < f.tEnter) continue;
       if (std::isnan(tStart)) tStart = f.tEnter + jitter * settings_.step;
       double b0, b1;
@@ -691,6 +698,12 @@ class FrameTracer {
       } else {
         march(tile, f, f.tEnter, f.tExit, tStart, light, NoFocus{}, observe, acc);
       }
+    }
+    if (onLayer && !acc.done && std::isfinite(surfaceDepth)) {
+      const Rgba& surface = settings_.behind->pixels[pixel];
+      const float w = 1.0f - acc.out.a;
+      acc.out = Rgba{acc.out.r + w * surface.r, acc.out.g + w * surface.g, acc.out.b + w * surface.b, acc.out.a + w * surface.a};
+      if (std::isinf(acc.depth)) acc.depth = surfaceDepth;
     }
     return acc;
   }

@@ -44,6 +44,9 @@ struct RenderSettings {
   double resolutionScale = 1.0;      ///< render at this fraction of width x height (interactive drags)
   bool skipEmptySpace = true;        ///< off: march every sample (for measurements)
   std::optional<LensParams> lens;    ///< the obstruction-free lens (Lens.h), in full-size pixels
+  /// An opaque layer the volume is drawn into (a ray-traced surface, Surface.h), of the frame's
+  /// size: each ray stops at its depth and composites over its colour. Not with the lens.
+  const Image* behind = nullptr;
 };
 
 /// One composited sample of a pixel's ray (front to back).

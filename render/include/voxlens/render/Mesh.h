@@ -1,0 +1,49 @@
+/// @file Mesh.h
+/// @brief Isosurfaces of sparse grids by marching cubes, their facts, and mesh files.
+///
+/// Marching cubes visits only the cells around active voxels (the active topology dilated by
+/// one voxel), leaf by leaf in parallel with TBB, with the 256-case triangle table of VTK
+/// (vtkMarchingCubesTriangleCases, which resolves each ambiguous face the same way from both of
+/// its cells, so closed objects give closed meshes). Each edge crossing is one vertex shared by
+/// the triangles around it; normals come from the grid's gradient; positions are world (mm).
+#pragma once
+
+#include <openvdb/openvdb.h>
+
+#include <filesystem>
+#include <optional>
+#include <vector>
+
+namespace voxlens {
+
+struct Mesh {
+  std::vector<openvdb::Vec3f> points;     ///< world coordinates (mm)
+  std::vector<openvdb::Vec3f> normals;    ///< unit, pointing out of the object (towards lower values)
+  std::vector<openvdb::Vec3I> triangles;  ///< counter-clockwise seen from outside
+};
+
+struct IsosurfaceOptions {
+  const openvdb::MaskGrid* mask = nullptr;  ///< one object: values outside the mask count as background
+  std::optional<openvdb::CoordBBox> region; ///< only cells whose lower corner lies in this index box
+};
+
+/// @brief The surface where the grid crosses `iso`, the object being the values at or above it.
+/// @throw Error if iso is not above the grid's background (the surface would wrap all space).
+Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const IsosurfaceOptions& options = {});
+
+struct MeshFacts {
+  std::size_t points = 0, triangles = 0;
+  double area = 0.0;          ///< mm^2
+  double volume = 0.0;        ///< mm^3 enclosed (divergence theorem; meaningful when closed)
+  bool closed = false;        ///< every edge is shared by exactly two triangles
+  std::size_t openEdges = 0;  ///< edges with one triangle
+  openvdb::BBoxd bounds;
+};
+MeshFacts meshFacts(const Mesh& mesh);
+
+/// Writes the mesh by the file's extension: .ply (binary little-endian, with normals), .obj
+/// (with normals), .stl (binary) or .vtp (VTK XML PolyData), to a temporary file then renamed.
+/// @throw Error naming the file for other extensions or when it cannot be written.
+void writeMesh(const Mesh& mesh, const std::filesystem::path& path);
+
+}  // namespace voxlens

@@ -1,0 +1,202 @@
+// Marching cubes on sparse grids: analytic sphere and torus, VTK's marching cubes and flying
+// edges on the same dense volume, export round trips through VTK's readers, bad input.
+#include "TestUtil.h"
+
+#include <voxlens/ingest/Synth.h>
+#include <voxlens/render/Mesh.h>
+
+#include <vtkFlyingEdges3D.h>
+#include <vtkFloatArray.h>
+#include <vtkImageData.h>
+#include <vtkMarchingCubes.h>
+#include <vtkMassProperties.h>
+#include <vtkNew.h>
+#include <vtkOBJReader.h>
+#include <vtkPLYReader.h>
+#include <vtkPointData.h>
+#include <vtkPolyData.h>
+#include <vtkSTLReader.h>
+#include <vtkTriangleFilter.h>
+#include <vtkXMLPolyDataReader.h>
+
+#include <cmath>
+#include <cstring>
+
+namespace voxlens {
+namespace {
+
+using openvdb::Coord;
+using openvdb::Vec3d;
+
+/// A volume whose value at each voxel is field(world position); voxels below -3 are left out.
+template <typename Field>
+Volume fieldVolume(const Coord& dims, const Vec3d& spacing, Field&& field) {
+  DenseSource source{dims, [&](int z0, int z1, float* out) {
+                       size_t n = 0;
+                       for (int z = z0; z < z1; ++z)
+                         for (int y = 0; y < dims.y(); ++y)
+                           for (int x = 0; x < dims.x(); ++x)
+                             out[n++] = float(field(Vec3d(x * spacing.x(), y * spacing.y(), z * spacing.z())));
+                     }};
+  VolumeInfo info;
+  info.spacing = spacing;
+  const float threshold = -3.0f;
+  return makeVolume(source, info, &threshold);
+}
+
+double smallestTriangleArea(const Mesh& mesh) {
+  double smallest = 1e30;
+  for (const auto& t : mesh.triangles) {
+    const Vec3d a(mesh.points[t[0]]), b(mesh.points[t[1]]), c(mesh.points[t[2]]);
+    smallest = std::min(smallest, 0.5 * (b - a).cross(c - a).length());
+  }
+  return smallest;
+}
+
+TEST(Mesh, SphereIsClosedAndHasTheAnalyticAreaAndVolume) {
+  const Vec3d center(25.1, 24.7, 25.3);
+  const double radius = 20.3;
+  const Vec3d spacing(0.5, 0.5, 0.6);  // non-uniform: areas and volumes must be in mm all the same
+  const Volume sphere = fieldVolume(Coord(100, 100, 86), spacing, [&](const Vec3d& p) { return radius - (p - center).length(); });
+  const Mesh mesh = extractIsosurface(*sphere.grid, 0.0f);
+  const MeshFacts facts = meshFacts(mesh);
+  EXPECT_TRUE(facts.closed) << facts.openEdges << " open edges";
+  double worst = 0.0;
+  for (const auto& p : mesh.points) worst = std::max(worst, std::abs((Vec3d(p) - center).length() - radius));
+  EXPECT_LT(worst, 0.01) << "mm off the sphere";
+  EXPECT_NEAR(facts.area, 4.0 * M_PI * radius * radius, 0.01 * 4.0 * M_PI * radius * radius);
+  EXPECT_NEAR(facts.volume, 4.0 / 3.0 * M_PI * std::pow(radius, 3), 0.01 * 4.0 / 3.0 * M_PI * std::pow(radius, 3));
+  EXPECT_GT(smallestTriangleArea(mesh), 1e-9);
+  // Normals point outwards.
+  for (size_t i = 0; i < mesh.points.size(); i += 97)
+    EXPECT_GT(Vec3d(mesh.normals[i]).dot((Vec3d(mesh.points[i]) - center).unitSafe()), 0.99);
+  EXPECT_TRUE(facts.bounds.min().eq(center - Vec3d(radius), 0.05));
+}
+
+TEST(Mesh, TorusIsClosedAndHasTheAnalyticAreaAndVolume) {
+  const Vec3d center(30.2, 29.9, 15.1);
+  const double ring = 20.0, tube = 7.7;
+  const Volume torus = fieldVolume(Coord(121, 121, 61), Vec3d(0.5), [&](const Vec3d& p) {
+    const Vec3d d = p - center;
+    return tube - std::hypot(std::hypot(d.x(), d.y()) - ring, d.z());
+  });
+  const Mesh mesh = extractIsosurface(*torus.grid, 0.0f);
+  const MeshFacts facts = meshFacts(mesh);
+  EXPECT_TRUE(facts.closed) << facts.openEdges << " open edges";
+  const double area = 4.0 * M_PI * M_PI * ring * tube, volume = 2.0 * M_PI * M_PI * ring * tube * tube;
+  EXPECT_NEAR(facts.area, area, 0.01 * area);
+  EXPECT_NEAR(facts.volume, volume, 0.01 * volume);
+  EXPECT_GT(smallestTriangleArea(mesh), 1e-9);
+}
+
+/// The dense copy of a volume as VTK image data (x fastest, spacing and origin as the grid).
+vtkNew<vtkImageData> asVtkImage(const Volume& volume) {
+  const auto dense = toDense(*volume.grid, volume.info.dims);
+  vtkNew<vtkImageData> image;
+  image->SetDimensions(volume.info.dims.x(), volume.info.dims.y(), volume.info.dims.z());
+  image->SetSpacing(volume.info.spacing.x(), volume.info.spacing.y(), volume.info.spacing.z());
+  vtkNew<vtkFloatArray> values;
+  values->SetNumberOfValues(vtkIdType(dense.size()));
+  std::memcpy(values->GetPointer(0), dense.data(), dense.size() * sizeof(float));
+  image->GetPointData()->SetScalars(values);
+  return image;
+}
+
+double vtkArea(vtkPolyData* poly) {
+  vtkNew<vtkTriangleFilter> triangles;
+  triangles->SetInputData(poly);
+  vtkNew<vtkMassProperties> mass;
+  mass->SetInputConnection(triangles->GetOutputPort());
+  mass->Update();
+  return mass->GetSurfaceArea();
+}
+
+TEST(Mesh, MatchesVtkOnTheSameDenseVolume) {
+  // The bag's metal and ceramic (1000 HU) at 128^3: many objects, thin walls, sharp corners.
+  const Volume bag = synthBaggage(128);
+  const Mesh mesh = extractIsosurface(*bag.grid, 1000.0f);
+  const MeshFacts facts = meshFacts(mesh);
+  auto image = asVtkImage(bag);
+  vtkNew<vtkMarchingCubes> marching;
+  marching->SetInputData(image);
+  marching->SetValue(0, 1000.0);
+  marching->ComputeNormalsOff();
+  marching->Update();
+  vtkNew<vtkFlyingEdges3D> flying;
+  flying->SetInputData(image);
+  flying->SetValue(0, 1000.0);
+  flying->Update();
+  for (vtkPolyData* peer : {marching->GetOutput(), flying->GetOutput()}) {
+    const double area = vtkArea(peer);
+    std::printf("voxlens %zu triangles, %.1f mm^2; VTK %lld triangles, %.1f mm^2\n", facts.triangles, facts.area,
+                static_cast<long long>(peer->GetNumberOfPolys()), area);
+    EXPECT_NEAR(facts.area, area, 0.005 * area);
+    EXPECT_NEAR(double(facts.triangles), double(peer->GetNumberOfPolys()), 0.01 * double(peer->GetNumberOfPolys()));
+  }
+}
+
+TEST(Mesh, EveryFormatReadsBackWithTheSameCounts) {
+  const Volume sphere = fieldVolume(Coord(40, 40, 40), Vec3d(1.0), [](const Vec3d& p) { return 12.2 - (p - Vec3d(19.6)).length(); });
+  const Mesh mesh = extractIsosurface(*sphere.grid, 0.0f);
+  test::TempDir dir;
+  auto counts = [](auto& reader, const std::string& path) {
+    reader->SetFileName(path.c_str());
+    reader->Update();
+    return std::pair{reader->GetOutput()->GetNumberOfPoints(), reader->GetOutput()->GetNumberOfPolys()};
+  };
+  const std::pair expected{vtkIdType(mesh.points.size()), vtkIdType(mesh.triangles.size())};
+  writeMesh(mesh, dir / "s.ply");
+  vtkNew<vtkPLYReader> ply;
+  EXPECT_EQ(counts(ply, (dir / "s.ply").string()), expected);
+  writeMesh(mesh, dir / "s.obj");
+  vtkNew<vtkOBJReader> obj;
+  EXPECT_EQ(counts(obj, (dir / "s.obj").string()).second, expected.second);
+  writeMesh(mesh, dir / "s.stl");
+  vtkNew<vtkSTLReader> stl;  // merges the three corners of each facet back into shared points
+  EXPECT_EQ(counts(stl, (dir / "s.stl").string()), expected);
+  writeMesh(mesh, dir / "s.vtp");
+  vtkNew<vtkXMLPolyDataReader> vtp;
+  EXPECT_EQ(counts(vtp, (dir / "s.vtp").string()), expected);
+  EXPECT_NE(vtp->GetOutput()->GetPointData()->GetNormals(), nullptr);
+}
+
+TEST(Mesh, BadInputGetsClearErrors) {
+  const Volume sphere = fieldVolume(Coord(24, 24, 24), Vec3d(1.0), [](const Vec3d& p) { return 8.3 - (p - Vec3d(11.5)).length(); });
+  EXPECT_TRUE(extractIsosurface(*sphere.grid, 100.0f).triangles.empty());  // above every value: nothing
+  EXPECT_NE(test::errorOf([&] { extractIsosurface(*sphere.grid, -50.0f); }).find("not above the background"),
+            std::string::npos);
+  const Mesh mesh = extractIsosurface(*sphere.grid, 0.0f);
+  test::TempDir dir;
+  EXPECT_NE(test::errorOf([&] { writeMesh(mesh, dir / "s.dae"); }).find("unknown mesh format"), std::string::npos);
+  EXPECT_NE(test::errorOf([&] { writeMesh(mesh, dir / "missing" / "s.ply"); }).find("does not exist"), std::string::npos);
+  EXPECT_FALSE(std::filesystem::exists(dir / "s.dae"));
+}
+
+TEST(Mesh, MaskAndRegionLimitTheSurface) {
+  // Two spheres; the mask holds one of them.
+  const Volume two = fieldVolume(Coord(60, 30, 30), Vec3d(1.0), [](const Vec3d& p) {
+    return std::max(8.1 - (p - Vec3d(14.5, 14.5, 14.5)).length(), 8.1 - (p - Vec3d(44.5, 14.5, 14.5)).length());
+  });
+  const MeshFacts both = meshFacts(extractIsosurface(*two.grid, 0.0f));
+  openvdb::MaskGrid mask;
+  mask.topologyUnion(*two.grid);
+  mask.clip(openvdb::CoordBBox(Coord(0), Coord(29, 29, 29)));
+  IsosurfaceOptions options;
+  options.mask = &mask;
+  const MeshFacts one = meshFacts(extractIsosurface(*two.grid, 0.0f, options));
+
+  EXPECT_TRUE(one.closed);
+  EXPECT_NEAR(one.area, both.area / 2.0, 1e-6 * both.area);
+  EXPECT_LT(one.bounds.max().x(), 30.0);
+  IsosurfaceOptions region;
+  // Cells with lower corners x <= 14 reach x = 15: the first sphere (centre x 14.5, radius 8.1)
+  // up to 0.5 past its equator, a zone of area 2 pi R (R + 0.5).
+  region.region = openvdb::CoordBBox(Coord(0), Coord(14, 29, 29));
+  const MeshFacts zone = meshFacts(extractIsosurface(*two.grid, 0.0f, region));
+  EXPECT_FALSE(zone.closed);
+  const double expected = both.area / 2.0 * (8.1 + 0.5) / (2.0 * 8.1);
+  EXPECT_NEAR(zone.area, expected, 0.01 * expected);
+}
+
+}  // namespace
+}  // namespace voxlens
