@@ -2,7 +2,9 @@
 // the libraries; every error reaches the user as one line and a non-zero exit.
 #include <voxlens/ingest/Ingest.h>
 #include <voxlens/ingest/Synth.h>
+#include <voxlens/render/Mesh.h>
 #include <voxlens/render/Raycaster.h>
+#include <voxlens/render/Surface.h>
 #include <voxlens/render/Slice.h>
 #include <voxlens/sparse/Volume.h>
 
@@ -37,6 +39,14 @@ openvdb::math::Quatd turnInView(const Camera& camera, const std::vector<double>&
   const openvdb::math::Quatd azimuth(camera.up(), degrees[0] * toRadians);
   const openvdb::math::Quatd elevation(camera.right(), degrees[1] * toRadians);
   return elevation * azimuth;
+}
+
+/// Why an isosurface came out empty, with the range the volume's values span.
+std::string noSurfaceMessage(const Volume& volume, float iso) {
+  std::ostringstream out;
+  out << "empty mesh: no surface at iso-value " << iso << " (values span " << volume.info.valueMin << " .. "
+      << volume.info.valueMax << " " << volume.info.units << ")";
+  return out.str();
 }
 
 /// A progress bar on stderr, drawn only when stderr is a terminal.
@@ -198,6 +208,10 @@ int main(int argc, char** argv) {
   renderCmd->add_option("--local-light", localLight, "on|off: specular and light vector vary in the focus sphere")->check(CLI::IsMember({"on", "off"}))->capture_default_str()->group(lensGroup);
   renderCmd->add_option("--local-opacity", localOpacity, "on|off: a Gaussian opacity pulse at the focus density")->check(CLI::IsMember({"on", "off"}))->capture_default_str()->group(lensGroup);
   renderCmd->add_option("--anim-frame", animFrame, "render the lens T seconds into its opening animation")->group(lensGroup);
+  float surfaceIso = 0.0f;
+  bool surfaceOnly = false;
+  auto* surfaceOpt = renderCmd->add_option("--surface", surfaceIso, "also draw the isosurface at this value (Embree), volume rays stop at it");
+  renderCmd->add_flag("--surface-only", surfaceOnly, "draw the isosurface alone")->needs(surfaceOpt);
   renderCmd->add_option("--anim-duration", animDuration, "seconds the opening animation lasts")->capture_default_str()->group(lensGroup);
 
   // voxlens slice
@@ -215,6 +229,17 @@ int main(int argc, char** argv) {
   sliceCmd->add_option("--normal", normal, "oblique plane: its normal")->expected(3);
   sliceCmd->add_option("--window", windowLevel.window, "window width")->capture_default_str();
   sliceCmd->add_option("--level", windowLevel.level, "window centre")->capture_default_str();
+
+  // voxlens mesh
+  auto* meshCmd = app.add_subcommand("mesh", "Marching-cubes isosurface of a .vdb to a mesh file");
+  fs::path meshIn, meshOut, meshMask;
+  float meshIso = 0.0f;
+  std::vector<int> meshRegion;
+  meshCmd->add_option("input", meshIn, ".vdb volume")->required();
+  meshCmd->add_option("--iso", meshIso, "iso-value, in the volume's units")->required();
+  meshCmd->add_option("--mask", meshMask, "a .vdb selection: only the object under its active voxels");
+  meshCmd->add_option("--region", meshRegion, "index box X0 Y0 Z0 X1 Y1 Z1")->expected(6);
+  meshCmd->add_option("-o,--output", meshOut, "output .ply | .obj | .stl | .vtp")->required();
 
   try {
     app.parse(argc, argv);
@@ -293,13 +318,30 @@ int main(int argc, char** argv) {
       } else if (lensAuto || animFrame >= 0.0 || tminOpt->count() > 0) {
         throw Error("lens options need --lens FX FY");
       }
+      std::optional<Mesh> mesh;
+      std::optional<SurfaceRenderer> surface;
+      if (surfaceOpt->count() > 0) {
+        if (settings.lens) throw Error("--surface cannot be combined with --lens yet");
+        mesh = extractIsosurface(*volume.grid, surfaceIso);
+        if (mesh->triangles.empty()) throw Error(noSurfaceMessage(volume, surfaceIso));
+        surface.emplace(*mesh);
+      }
+      // One view: the volume, the surface alone, or the volume drawn into the surface.
+      const auto view = [&](const Camera& eye) {
+        if (!surface) return raycaster.render(eye, settings);
+        const Rgba colour = tf.evaluate(surfaceIso);
+        const Image layer = surface->render(eye, settings, Rgba{colour.r, colour.g, colour.b, 1.0f});
+        if (surfaceOnly) return layer;
+        RenderSettings hybrid = settings;
+        hybrid.behind = &layer;
+        return raycaster.render(eye, hybrid);
+      };
       Image image;
       if (stereo) {
         const double separation = eyeSeparation > 0.0 ? eyeSeparation : camera.distance / 30.0;
-        image = sideBySide(raycaster.render(camera.shiftedSideways(-separation / 2), settings),
-                           raycaster.render(camera.shiftedSideways(separation / 2), settings));
+        image = sideBySide(view(camera.shiftedSideways(-separation / 2)), view(camera.shiftedSideways(separation / 2)));
       } else {
-        image = raycaster.render(camera, settings);
+        image = view(camera);
       }
       writePng(image, renderOut);
     } else if (*sliceCmd) {
@@ -316,6 +358,29 @@ int main(int argc, char** argv) {
         image = axisSlice(volume, axis, sliceIndex >= 0 ? sliceIndex : volume.info.dims[a] / 2, windowLevel);
       }
       writePng(image, sliceOut);
+    } else if (*meshCmd) {
+      refuseOverwritingInput(meshOut, {meshIn, meshMask});
+      const Volume volume = readVolume(meshIn);
+      IsosurfaceOptions options;
+      openvdb::MaskGrid::Ptr mask;
+      if (!meshMask.empty()) {
+        mask = readMask(meshMask);
+        options.mask = mask.get();
+      }
+      if (!meshRegion.empty())
+        options.region = openvdb::CoordBBox(openvdb::Coord(meshRegion[0], meshRegion[1], meshRegion[2]),
+                                            openvdb::Coord(meshRegion[3], meshRegion[4], meshRegion[5]));
+      const Mesh mesh = extractIsosurface(*volume.grid, meshIso, options);
+      if (mesh.triangles.empty()) throw Error(noSurfaceMessage(volume, meshIso));
+      writeMesh(mesh, meshOut);
+      const MeshFacts facts = meshFacts(mesh);
+      std::cout << std::setprecision(6) << "wrote " << meshOut.string() << "\n"
+                << "points     " << withThousands(facts.points) << "\n"
+                << "triangles  " << withThousands(facts.triangles) << "\n"
+                << "area       " << facts.area << " mm^2\n";
+      if (facts.closed) std::cout << "volume     " << facts.volume << " mm^3 (" << facts.volume / 1000.0 << " ml), closed\n";
+      else std::cout << "volume     open surface (" << withThousands(facts.openEdges) << " open edges)\n";
+      std::cout << "bounds     " << facts.bounds.min() << " .. " << facts.bounds.max() << " mm\n";
     } else if (*synthCmd) {
       const Volume volume = synthKind == "chest" ? synthChest(synthSize) : synthBaggage(synthSize);
       writeVolume(volume, synthOut);

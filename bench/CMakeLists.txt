@@ -10,3 +10,7 @@ vtk_module_autoinit(TARGETS voxlens_bench_render MODULES VTK::RenderingVolumeOpe
 add_executable(voxlens_bench_lens lens_bench.cpp)
 target_link_libraries(voxlens_bench_lens PRIVATE voxlens_render voxlens_ingest voxlens_warnings)
 target_compile_definitions(voxlens_bench_lens PRIVATE VOXLENS_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
+
+add_executable(voxlens_bench_mesh mesh_bench.cpp)
+target_link_libraries(voxlens_bench_mesh PRIVATE voxlens_render voxlens_ingest voxlens_warnings VTK::FiltersCore VTK::CommonDataModel)
+target_compile_definitions(voxlens_bench_mesh PRIVATE VOXLENS_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")

@@ -3,15 +3,15 @@
 #include <voxlens/sparse/Error.h>
 #include <voxlens/sparse/Volume.h>
 
-#include <openvdb/tools/Morphology.h>
-#include <openvdb/tree/LeafManager.h>
 
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <vtkMarchingCubesTriangleCases.h>
 
 #include <algorithm>
 #include <cstdint>
+#include <memory>
 #include <unordered_map>
 
 namespace voxlens {
@@ -37,40 +37,124 @@ struct CoordHash {
   }
 };
 
-using CellTree = openvdb::MaskTree;
-using CellLeaf = CellTree::LeafNodeType;
+constexpr int kBlock = 8;       // cells of one block: those whose lower corner lies in an 8^3 leaf
+constexpr int kSide = kBlock + 3;  // the values one block needs: from -1 (gradients) to 9
 
-/// The edge crossings whose lower end lies in one leaf of the cell topology, in the order of
-/// their keys (voxel offset * 3 + axis), and the triangles of the leaf's cells.
-struct LeafPart {
+/// The edge crossings whose lower end lies in one block, in the order of their keys (voxel
+/// offset * 3 + axis), and the triangles of the block's cells.
+struct BlockPart {
   std::vector<std::uint16_t> keys;
   std::vector<Vec3f> points, normals;
   std::vector<openvdb::Vec3I> triangles;
-  std::uint32_t base = 0;  // index of this leaf's first point in the whole mesh
+  std::uint32_t base = 0;  // index of this block's first point in the whole mesh
 };
 
-/// Values as the surface sees them: the grid's, or the background outside the object's mask.
-class Field {
+/// The values a block of cells reads, copied from the (up to 27) leaves around it: the grid's
+/// values, or the background outside the object's mask.
+class BlockValues {
  public:
-  Field(const openvdb::FloatGrid& grid, const openvdb::MaskGrid* mask)
+  BlockValues(const openvdb::FloatGrid& grid, const openvdb::MaskGrid* mask)
       : values_(grid.getConstAccessor()), background_(grid.background()) {
     if (mask) mask_.emplace(mask->getConstAccessor());
   }
-  float operator()(const Coord& c) const {
-    if (mask_ && !mask_->isValueOn(c)) return background_;
-    return values_.getValue(c);
+
+  void fill(const Coord& origin) {
+    using Leaf = openvdb::FloatTree::LeafNodeType;
+    for (int i = -1; i <= 1; ++i)
+      for (int j = -1; j <= 1; ++j)
+        for (int k = -1; k <= 1; ++k) {
+          const Coord neighbour = origin.offsetBy(i * kBlock, j * kBlock, k * kBlock);
+          // The part of this neighbour the block reads, in block coordinates.
+          const int x0 = i < 0 ? -1 : i * kBlock, x1 = i < 0 ? -1 : (i == 0 ? kBlock - 1 : kBlock + 1);
+          const int y0 = j < 0 ? -1 : j * kBlock, y1 = j < 0 ? -1 : (j == 0 ? kBlock - 1 : kBlock + 1);
+          const int z0 = k < 0 ? -1 : k * kBlock, z1 = k < 0 ? -1 : (k == 0 ? kBlock - 1 : kBlock + 1);
+          const Leaf* leaf = values_.probeConstLeaf(neighbour);
+          const float* data = leaf ? leaf->buffer().data() : nullptr;
+          const float constant = leaf ? 0.0f : values_.getValue(neighbour);
+          for (int x = x0; x <= x1; ++x)
+            for (int y = y0; y <= y1; ++y) {
+              const int row = ((x - i * kBlock) << 6) | ((y - j * kBlock) << 3);  // the leaf's x * 64 + y * 8
+              for (int z = z0; z <= z1; ++z) at(x, y, z) = data ? data[row | (z - k * kBlock)] : constant;
+            }
+        }
+    if (!mask_) return;
+    for (int x = -1; x <= kBlock + 1; ++x)
+      for (int y = -1; y <= kBlock + 1; ++y)
+        for (int z = -1; z <= kBlock + 1; ++z)
+          if (!mask_->isValueOn(origin.offsetBy(x, y, z))) at(x, y, z) = background_;
   }
-  Vec3d gradient(const Coord& c) const {  // central differences, index space
-    return Vec3d((*this)(c.offsetBy(1, 0, 0)) - (*this)(c.offsetBy(-1, 0, 0)),
-                 (*this)(c.offsetBy(0, 1, 0)) - (*this)(c.offsetBy(0, -1, 0)),
-                 (*this)(c.offsetBy(0, 0, 1)) - (*this)(c.offsetBy(0, 0, -1))) * 0.5;
+
+  float& at(int x, int y, int z) { return block_[((x + 1) * kSide + (y + 1)) * kSide + (z + 1)]; }
+  float at(int x, int y, int z) const { return block_[((x + 1) * kSide + (y + 1)) * kSide + (z + 1)]; }
+  Vec3d gradient(int x, int y, int z) const {  // central differences, index space
+    return Vec3d(at(x + 1, y, z) - at(x - 1, y, z), at(x, y + 1, z) - at(x, y - 1, z), at(x, y, z + 1) - at(x, y, z - 1)) * 0.5;
+  }
+  /// How many edges starting in the block cross iso.
+  size_t crossings(float iso) const {
+    size_t count = 0;
+    for (int x = 0; x < kBlock; ++x)
+      for (int y = 0; y < kBlock; ++y)
+        for (int z = 0; z < kBlock; ++z) {
+          const bool above = at(x, y, z) >= iso;
+          count += ((at(x + 1, y, z) >= iso) != above) + ((at(x, y + 1, z) >= iso) != above) +
+                   ((at(x, y, z + 1) >= iso) != above);
+        }
+    return count;
+  }
+  /// Whether some cell of the block has corners on both sides of iso.
+  bool straddles(float iso) const {
+    bool below = false, above = false;
+    for (int x = 0; x <= kBlock; ++x)
+      for (int y = 0; y <= kBlock; ++y)
+        for (int z = 0; z <= kBlock; ++z) (at(x, y, z) >= iso ? above : below) = true;
+    return below && above;
   }
 
  private:
   openvdb::FloatGrid::ConstAccessor values_;
   std::optional<openvdb::MaskGrid::ConstAccessor> mask_;
   float background_;
+  float block_[kSide * kSide * kSide];
 };
+
+/// Origins of the blocks whose cells can straddle iso: below and behind every stored block that
+/// holds a value at or above iso (a cell reads its own block and its upper neighbours), in a
+/// fixed order. With a mask, every block of the mask's.
+std::vector<Coord> candidateBlocks(const openvdb::FloatGrid& grid, float iso, const openvdb::MaskGrid* mask) {
+  std::vector<Coord> reaching;
+  auto addBlocksOf = [&](const auto& tree, auto&& reachesIso) {
+    for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf)
+      if (reachesIso(*leaf)) reaching.push_back(leaf->origin());
+    for (auto tile = tree.cbeginValueOn(); tile; ++tile) {
+      if (tile.isVoxelValue()) continue;
+      const openvdb::CoordBBox box = tile.getBoundingBox();
+      for (int x = box.min().x(); x <= box.max().x(); x += kBlock)
+        for (int y = box.min().y(); y <= box.max().y(); y += kBlock)
+          for (int z = box.min().z(); z <= box.max().z(); z += kBlock) reaching.emplace_back(x, y, z);
+    }
+  };
+  if (mask) {
+    addBlocksOf(mask->tree(), [](const auto&) { return true; });
+  } else {
+    addBlocksOf(grid.tree(), [iso](const openvdb::FloatTree::LeafNodeType& leaf) {
+      const float* v = leaf.buffer().data();
+      return *std::max_element(v, v + leaf.SIZE) >= iso;
+    });
+    // Tiles of the grid below iso were added above too: drop the blocks of those.
+    reaching.erase(std::remove_if(reaching.begin(), reaching.end(),
+                                  [&](const Coord& o) {
+                                    return !grid.tree().probeConstLeaf(o) && !(grid.tree().getValue(o) >= iso);
+                                  }),
+                   reaching.end());
+  }
+  std::vector<Coord> blocks;
+  blocks.reserve(reaching.size() * 8);
+  for (const Coord& origin : reaching)
+    for (int d = 0; d < 8; ++d) blocks.push_back(origin.offsetBy(-(d & 1) * kBlock, -((d >> 1) & 1) * kBlock, -((d >> 2) & 1) * kBlock));
+  std::sort(blocks.begin(), blocks.end());
+  blocks.erase(std::unique(blocks.begin(), blocks.end()), blocks.end());
+  return blocks;
+}
 
 }  // namespace
 
@@ -78,96 +162,134 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
   if (!(iso > grid.background()))
     throw Error("iso-value " + std::to_string(iso) + " is not above the background " +
                 std::to_string(grid.background()) + ": the surface would wrap all space");
-  // Cells whose corners can straddle iso: around the voxels that can be at or above it.
-  openvdb::MaskGrid cells;
-  if (options.mask) {
-    cells.topologyUnion(*options.mask);
-    cells.topologyIntersection(grid);
-  } else {
-    cells.topologyUnion(grid);
-  }
-  cells.tree().voxelizeActiveTiles();
-  openvdb::tools::dilateActiveValues(cells.tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX, openvdb::tools::IGNORE_TILES);
+  std::vector<Coord> blocks = candidateBlocks(grid, iso, options.mask);
   if (options.region) {
     // Edges of the region's cells start up to one voxel past its upper faces.
     openvdb::CoordBBox withEdges = *options.region;
     withEdges.max().offset(1);
-    cells.clip(withEdges);
+    blocks.erase(std::remove_if(blocks.begin(), blocks.end(),
+                                [&](const Coord& o) {
+                                  return !withEdges.hasOverlap(openvdb::CoordBBox::createCube(o, kBlock));
+                                }),
+                 blocks.end());
   }
-  cells.tree().voxelizeActiveTiles();  // dilation and clipping may leave full blocks as tiles
-  openvdb::tree::LeafManager<const CellTree> leaves(cells.tree());
-  std::unordered_map<Coord, size_t, CoordHash> leafOf;
-  for (size_t n = 0; n < leaves.leafCount(); ++n) leafOf[leaves.leaf(n).origin()] = n;
-  std::vector<LeafPart> parts(leaves.leafCount());
+  std::unordered_map<Coord, size_t, CoordHash> blockOf;
+  for (size_t n = 0; n < blocks.size(); ++n) blockOf[blocks[n]] = n;
+  std::vector<BlockPart> parts(blocks.size());
 
-  const openvdb::math::Transform& xform = grid.transform();
-  const openvdb::Mat3d gradientToWorld = xform.baseMap()->getAffineMap()->getMat4().getMat3().inverse();
-  const auto above = [iso](float v) { return v >= iso; };
+  // The index-to-world map as one matrix (the Transform's virtual maps cost more per vertex).
+  const openvdb::Mat4d indexToWorld = grid.transform().baseMap()->getAffineMap()->getMat4();
+  const openvdb::Mat3d gradientToWorld = indexToWorld.getMat3().inverse();
+  const auto inRegion = [&](const Coord& c) { return !options.region || options.region->isInside(c); };
+  const auto edgeInRegion = [&](const Coord& c) {
+    return !options.region || (c.x() >= options.region->min().x() && c.y() >= options.region->min().y() &&
+                               c.z() >= options.region->min().z() && c.x() <= options.region->max().x() + 1 &&
+                               c.y() <= options.region->max().y() + 1 && c.z() <= options.region->max().z() + 1);
+  };
 
-  // Pass 1: one vertex per edge crossing, owned by the leaf of the edge's lower end.
-  tbb::parallel_for(size_t(0), leaves.leafCount(), [&](size_t n) {
-    const Field field(grid, options.mask);
-    LeafPart& part = parts[n];
-    for (auto voxel = leaves.leaf(n).cbeginValueOn(); voxel; ++voxel) {
-      const Coord c = voxel.getCoord();
-      const float v0 = field(c);
-      for (int axis = 0; axis < 3; ++axis) {
-        Coord next = c;
-        next[axis] += 1;
-        const float v1 = field(next);
-        if (above(v0) == above(v1)) continue;
-        // Kept off the corners so that crossings on different edges never coincide.
-        const double t = std::clamp(double(iso - v0) / double(v1 - v0), 1e-4, 1.0 - 1e-4);
-        Vec3d p(c.x(), c.y(), c.z());
-        p[axis] += t;
-        const Vec3d g = field.gradient(c) * (1.0 - t) + field.gradient(next) * t;
-        part.keys.push_back(std::uint16_t(voxel.pos() * 3 + unsigned(axis)));
-        part.points.push_back(Vec3f(xform.indexToWorld(p)));
-        part.normals.push_back(Vec3f(-(gradientToWorld * g).unitSafe()));
-      }
-    }
+  tbb::enumerable_thread_specific<std::unique_ptr<BlockValues>> scratch(
+      [&] { return std::make_unique<BlockValues>(grid, options.mask); });
+
+  // Pass 1: one vertex per edge crossing, owned by the block of the edge's lower end.
+  tbb::parallel_for(size_t(0), blocks.size(), [&](size_t n) {
+    BlockValues* values = scratch.local().get();
+    values->fill(blocks[n]);
+    if (!values->straddles(iso)) return;
+    BlockPart& part = parts[n];
+    const size_t crossings = values->crossings(iso);
+    part.keys.reserve(crossings);
+    part.points.reserve(crossings);
+    part.normals.reserve(crossings);
+    for (int x = 0; x < kBlock; ++x)
+      for (int y = 0; y < kBlock; ++y)
+        for (int z = 0; z < kBlock; ++z) {
+          const Coord c = blocks[n].offsetBy(x, y, z);
+          if (!edgeInRegion(c)) continue;
+          const float v0 = values->at(x, y, z);
+          for (int axis = 0; axis < 3; ++axis) {
+            const int nx = x + (axis == 0), ny = y + (axis == 1), nz = z + (axis == 2);
+            const float v1 = values->at(nx, ny, nz);
+            if ((v0 >= iso) == (v1 >= iso)) continue;
+            // Kept off the corners so that crossings on different edges never coincide.
+            const double t = std::clamp(double(iso - v0) / double(v1 - v0), 1e-4, 1.0 - 1e-4);
+            Vec3d p(c.x(), c.y(), c.z());
+            p[axis] += t;
+            const Vec3d g = values->gradient(x, y, z) * (1.0 - t) + values->gradient(nx, ny, nz) * t;
+            part.keys.push_back(std::uint16_t(((x * kBlock + y) * kBlock + z) * 3 + axis));
+            part.points.push_back(Vec3f(indexToWorld.transform(p)));
+            part.normals.push_back(Vec3f(-(gradientToWorld * g).unitSafe()));
+          }
+        }
   });
   std::uint32_t total = 0;
-  for (LeafPart& part : parts) {
+  for (BlockPart& part : parts) {
     part.base = total;
     total += std::uint32_t(part.points.size());
   }
 
   // Pass 2: the triangles of each cell from the table, on the vertices of its crossed edges.
   const vtkMarchingCubesTriangleCases* cases = vtkMarchingCubesTriangleCases::GetCases();
-  tbb::parallel_for(size_t(0), leaves.leafCount(), [&](size_t n) {
-    const Field field(grid, options.mask);
-    LeafPart& part = parts[n];
-    auto vertexOf = [&](const Coord& c, int axis) {
-      const LeafPart& owner = parts[leafOf.at(c & ~(CellLeaf::DIM - 1))];
-      const auto key = std::uint16_t(CellLeaf::coordToOffset(c) * 3 + unsigned(axis));
-      const auto at = std::lower_bound(owner.keys.begin(), owner.keys.end(), key);
-      return owner.base + std::uint32_t(at - owner.keys.begin());
-    };
-    for (auto voxel = leaves.leaf(n).cbeginValueOn(); voxel; ++voxel) {
-      const Coord c = voxel.getCoord();
-      if (options.region && !options.region->isInside(c)) continue;
-      int index = 0;
-      for (int v = 0; v < 8; ++v)
-        if (above(field(c.offsetBy(kCorner[v][0], kCorner[v][1], kCorner[v][2])))) index |= 1 << v;
-      if (index == 0 || index == 255) continue;
-      const int* edges = cases[index].edges;
-      for (int e = 0; edges[e] >= 0; e += 3) {
-        std::uint32_t corner[3];
-        for (int k = 0; k < 3; ++k) {
-          const CubeEdge& edge = kEdge[edges[e + k]];
-          corner[k] = vertexOf(c.offsetBy(edge.dx, edge.dy, edge.dz), edge.axis);
-        }
-        // VTK's table winds triangles counter-clockwise seen from outside (from lower values).
-        part.triangles.emplace_back(corner[0], corner[1], corner[2]);
+  tbb::parallel_for(size_t(0), blocks.size(), [&](size_t n) {
+    if (parts[n].points.empty()) {
+      // A block with no crossing of its own can still hold a cell whose crossed edges all start
+      // in upper neighbours (an edge-corner cell whose only odd corner is beyond two faces).
+      bool neighbourCrossed = false;
+      for (int d = 1; d < 8 && !neighbourCrossed; ++d) {
+        const auto it = blockOf.find(blocks[n].offsetBy((d & 1) * kBlock, ((d >> 1) & 1) * kBlock, ((d >> 2) & 1) * kBlock));
+        neighbourCrossed = it != blockOf.end() && !parts[it->second].points.empty();
       }
+      if (!neighbourCrossed) return;
     }
+    BlockValues* values = scratch.local().get();
+    values->fill(blocks[n]);
+    BlockPart& part = parts[n];
+    auto vertexOf = [&](const Coord& c, int axis) {
+      const Coord local(c.x() & (kBlock - 1), c.y() & (kBlock - 1), c.z() & (kBlock - 1));
+      const Coord ownerOrigin = c - local;
+      const BlockPart& owner = ownerOrigin == blocks[n] ? part : parts[blockOf.at(ownerOrigin)];
+      const auto key = std::uint16_t(((local.x() * kBlock + local.y()) * kBlock + local.z()) * 3 + axis);
+      return owner.base + std::uint32_t(std::lower_bound(owner.keys.begin(), owner.keys.end(), key) - owner.keys.begin());
+    };
+    // The cube case of every cell first, to size the block's triangles once.
+    std::uint8_t caseOf[kBlock * kBlock * kBlock];
+    size_t triangles = 0;
+    for (int x = 0, cell = 0; x < kBlock; ++x)
+      for (int y = 0; y < kBlock; ++y)
+        for (int z = 0; z < kBlock; ++z, ++cell) {
+          int index = 0;
+          for (int v = 0; v < 8; ++v)
+            if (values->at(x + kCorner[v][0], y + kCorner[v][1], z + kCorner[v][2]) >= iso) index |= 1 << v;
+          caseOf[cell] = std::uint8_t(index);
+          for (const int* e = cases[index].edges; *e >= 0; e += 3) ++triangles;
+        }
+    part.triangles.reserve(triangles);
+    for (int x = 0, cell = 0; x < kBlock; ++x)
+      for (int y = 0; y < kBlock; ++y)
+        for (int z = 0; z < kBlock; ++z, ++cell) {
+          const int index = caseOf[cell];
+          if (index == 0 || index == 255) continue;
+          const Coord c = blocks[n].offsetBy(x, y, z);
+          if (!inRegion(c)) continue;
+          const int* edges = cases[index].edges;
+          for (int e = 0; edges[e] >= 0; e += 3) {
+            std::uint32_t corner[3];
+            for (int k = 0; k < 3; ++k) {
+              const CubeEdge& edge = kEdge[edges[e + k]];
+              corner[k] = vertexOf(c.offsetBy(edge.dx, edge.dy, edge.dz), edge.axis);
+            }
+            // VTK's table winds triangles counter-clockwise seen from outside (from lower values).
+            part.triangles.emplace_back(corner[0], corner[1], corner[2]);
+          }
+        }
   });
 
   Mesh mesh;
   mesh.points.reserve(total);
   mesh.normals.reserve(total);
-  for (const LeafPart& part : parts) {
+  size_t triangles = 0;
+  for (const BlockPart& part : parts) triangles += part.triangles.size();
+  mesh.triangles.reserve(triangles);
+  for (const BlockPart& part : parts) {
     mesh.points.insert(mesh.points.end(), part.points.begin(), part.points.end());
     mesh.normals.insert(mesh.normals.end(), part.normals.begin(), part.normals.end());
     mesh.triangles.insert(mesh.triangles.end(), part.triangles.begin(), part.triangles.end());

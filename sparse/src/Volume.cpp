@@ -428,6 +428,21 @@ Volume readVolume(const fs::path& path) {
   return volume;
 }
 
+openvdb::MaskGrid::Ptr readMask(const fs::path& path) {
+  const auto grids = readAllGrids(path);
+  if (grids->empty()) throw errorAbout(path.string(), "holds no grid to use as a mask");
+  openvdb::GridBase::Ptr chosen = grids->front();
+  for (const auto& grid : *grids)
+    if (grid->getName() == "mask") chosen = grid;
+  auto mask = openvdb::MaskGrid::create();
+  auto addTopology = [&](const auto& typed) { mask->topologyUnion(typed); };
+  if (!chosen->apply<openvdb::GridTypes>(addTopology))
+    throw errorAbout(path.string(), "grid '" + chosen->getName() + "' is of a type a mask cannot be made of");
+  mask->setTransform(chosen->transform().copy());
+  if (mask->empty()) throw errorAbout(path.string(), "the mask has no active voxel");
+  return mask;
+}
+
 std::vector<std::pair<std::string, std::string>> listGrids(const fs::path& path) {
   std::vector<std::pair<std::string, std::string>> out;
   const auto grids = readAllGrids(path);

@@ -137,5 +137,31 @@ TEST(Cli, RenderWithTheLensAndRefuseBadLensParameters) {
   expectCleanFailure(render + " --lens 2 2 --auto", "meets nothing visible", png);
 }
 
+TEST(Cli, MeshWritesASurfaceAndRefusesBadInput) {
+  TempDir dir;
+  const auto bag = dir / "bag.vdb";
+  ASSERT_EQ(runVoxlens("synth baggage --size 256 -o " + bag.string()), 0);
+  std::string out;
+  ASSERT_EQ(runVoxlens("mesh " + bag.string() + " --iso 2000 -o " + (dir / "metal.stl").string(), &out), 0);
+  EXPECT_NE(out.find("triangles  "), std::string::npos) << out;
+  EXPECT_NE(out.find("closed"), std::string::npos) << out;
+  EXPECT_TRUE(fs::exists(dir / "metal.stl"));
+  ASSERT_EQ(runVoxlens("render " + bag.string() + " --size 64x48 --surface 2000 -o " + (dir / "s.png").string()), 0);
+  EXPECT_TRUE(fs::exists(dir / "s.png"));
+
+  const auto ply = dir / "m.ply";
+  expectCleanFailure("mesh " + bag.string() + " --iso 5000 -o " + ply.string(),
+                     "empty mesh: no surface at iso-value 5000 (values span", ply);
+  expectCleanFailure("mesh " + bag.string() + " --iso -2000 -o " + ply.string(), "is not above the background", ply);
+  expectCleanFailure("mesh " + bag.string() + " --iso 2000 -o " + (dir / "m.dae").string(), "unknown mesh format",
+                     dir / "m.dae");
+  expectCleanFailure("mesh " + bag.string() + " --iso 2000 -o " + (dir / "no" / "m.ply").string(), "does not exist",
+                     ply);
+  expectCleanFailure("mesh " + bag.string() + " --iso 2000 --mask " + (dir / "absent.vdb").string() + " -o " +
+                         ply.string(),
+                     "absent.vdb: no such file", ply);
+  expectCleanFailure("mesh " + bag.string() + " --iso 2000 -o " + bag.string(), "never writes over its input", ply);
+}
+
 }  // namespace
 }  // namespace voxlens

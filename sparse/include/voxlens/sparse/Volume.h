@@ -116,6 +116,10 @@ Volume readVolume(const std::filesystem::path& path);
 /// Names and types of every grid in a .vdb file. @throw Error for unreadable files.
 std::vector<std::pair<std::string, std::string>> listGrids(const std::filesystem::path& path);
 
+/// The active voxels of a .vdb file's grid (a selection: any grid type; the one named "mask" if
+/// there is one, else the first) as a mask. @throw Error naming the file.
+openvdb::MaskGrid::Ptr readMask(const std::filesystem::path& path);
+
 /// Copies a grid's values in [0,dims) to a dense array, x fastest (tests and reference paths).
 std::vector<float> toDense(const openvdb::FloatGrid& grid, const openvdb::Coord& dims);
 

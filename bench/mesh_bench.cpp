@@ -1,0 +1,126 @@
+// bench/mesh: marching cubes on the sparse grid beside OpenVDB's tools::volumeToMesh on the same
+// grid and VTK's vtkFlyingEdges3D and vtkMarchingCubes on its dense copy, in the same run (each
+// timed run in a forked child: min/median seconds, triangles, peak RSS); then Embree's BVH build
+// and a 1280x720 surface frame. Cases: the synthetic bag (metal) and a real CT (bone).
+// Usage: voxlens_bench_mesh [bag size=512] [runs=3] [outdir=bench-out]
+#include "BenchUtil.h"
+
+#include <voxlens/ingest/Ingest.h>
+#include <voxlens/ingest/Synth.h>
+#include <voxlens/render/Mesh.h>
+#include <voxlens/render/Surface.h>
+
+#include <openvdb/tools/VolumeToMesh.h>
+
+#include <vtkFlyingEdges3D.h>
+#include <vtkFloatArray.h>
+#include <vtkImageData.h>
+#include <vtkMarchingCubes.h>
+#include <vtkNew.h>
+#include <vtkPointData.h>
+#include <vtkPolyData.h>
+
+#include <chrono>
+#include <cstring>
+#include <filesystem>
+
+using namespace voxlens;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Row {
+  std::string volume, method;
+  bench::Measurement m;
+  std::size_t triangles = 0;
+};
+
+/// Runs a mesher in children; the triangle count comes back from one run in this process.
+template <typename Mesher>
+Row timeMesher(const std::string& volume, const std::string& method, int runs, Mesher&& mesher) {
+  Row row{volume, method, bench::measure(method, runs, [&] { mesher(); }), 0};
+  row.triangles = mesher();
+  return row;
+}
+
+template <typename Filter>
+std::size_t vtkTriangles(vtkImageData* image, float iso) {
+  vtkNew<Filter> filter;
+  filter->SetInputData(image);
+  filter->SetValue(0, iso);
+  filter->ComputeNormalsOn();
+  filter->Update();
+  return std::size_t(filter->GetOutput()->GetNumberOfPolys());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const int bagSize = argc > 1 ? std::atoi(argv[1]) : 512;
+  const int runs = argc > 2 ? std::atoi(argv[2]) : 3;
+  const fs::path out = argc > 3 ? fs::path(argv[3]) : fs::path("bench-out");
+  fs::create_directories(out);
+  struct Case { std::string name; Volume volume; float iso; };
+  std::vector<Case> cases;
+  cases.push_back({"bag" + std::to_string(bagSize) + " metal 2000", synthBaggage(bagSize), 2000.0f});
+  const fs::path ct = fs::path(VOXLENS_SHARED_DATA) / "dicom/ct_philips_phantom_s2010";
+  if (fs::exists(ct)) cases.push_back({"ct_philips bone 300", ingest(readDicom({ct}, {})), 300.0f});
+
+  std::vector<Row> rows;
+  for (const Case& c : cases) {
+    const auto& grid = *c.volume.grid;
+    rows.push_back(timeMesher(c.name, "voxlens marching cubes", runs,
+                              [&] { return extractIsosurface(grid, c.iso).triangles.size(); }));
+    rows.push_back(timeMesher(c.name, "OpenVDB volumeToMesh", runs, [&] {
+      std::vector<openvdb::Vec3s> points;
+      std::vector<openvdb::Vec3I> triangles;
+      std::vector<openvdb::Vec4I> quads;
+      openvdb::tools::volumeToMesh(grid, points, triangles, quads, double(c.iso));
+      return triangles.size() + 2 * quads.size();
+    }));
+    {
+      // VTK works on the dense array (made once, here, outside the timed runs).
+      const auto dense = toDense(grid, c.volume.info.dims);
+      vtkNew<vtkImageData> image;
+      image->SetDimensions(c.volume.info.dims.x(), c.volume.info.dims.y(), c.volume.info.dims.z());
+      image->SetSpacing(c.volume.info.spacing.x(), c.volume.info.spacing.y(), c.volume.info.spacing.z());
+      vtkNew<vtkFloatArray> values;
+      values->SetNumberOfValues(vtkIdType(dense.size()));
+      std::memcpy(values->GetPointer(0), dense.data(), dense.size() * sizeof(float));
+      image->GetPointData()->SetScalars(values);
+      rows.push_back(timeMesher(c.name, "VTK vtkFlyingEdges3D", runs, [&] { return vtkTriangles<vtkFlyingEdges3D>(image, c.iso); }));
+      rows.push_back(timeMesher(c.name, "VTK vtkMarchingCubes", runs, [&] { return vtkTriangles<vtkMarchingCubes>(image, c.iso); }));
+    }
+    // Embree: BVH build and one 1280x720 frame of the voxlens mesh.
+    const Mesh mesh = extractIsosurface(grid, c.iso);
+    std::vector<double> builds, frames;
+    RenderSettings s;
+    s.width = 1280;
+    s.height = 720;
+    Image image;
+    for (int r = 0; r < runs; ++r) {
+      const SurfaceRenderer surface(mesh);
+      builds.push_back(surface.buildMs() / 1e3);
+      const Camera camera = Camera::fitted(mesh.points.empty() ? openvdb::BBoxd(openvdb::Vec3d(0), openvdb::Vec3d(1))
+                                                               : meshFacts(mesh).bounds, 30, 20, 1.0);
+      const auto start = std::chrono::steady_clock::now();
+      image = surface.render(camera, s, Rgba{0.85f, 0.8f, 0.7f, 1.0f});
+      frames.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    }
+    writePng(image, out / (c.name.substr(0, c.name.find(' ')) + "-surface.png"));
+    rows.push_back({c.name, "Embree BVH build", bench::Measurement{"", builds, 0.0}, mesh.triangles.size()});
+    rows.push_back({c.name, "Embree 1280x720 frame", bench::Measurement{"", frames, 0.0}, mesh.triangles.size()});
+  }
+  std::printf("\n%-24s %-24s %10s %10s %11s %10s %16s\n", "volume", "method", "min s", "median s", "triangles",
+              "peak MiB", "time / voxlens");
+  for (const Row& r : rows) {
+    double voxlens = 0.0;
+    for (const Row& o : rows)
+      if (o.volume == r.volume && o.method == "voxlens marching cubes") voxlens = o.m.median();
+    std::printf("%-24s %-24s %10.4f %10.4f %11zu %10.0f %16.2f\n", r.volume.c_str(), r.method.c_str(), r.m.min(),
+                r.m.median(), r.triangles, r.m.peakRssMiB, r.m.median() / voxlens);
+  }
+  std::printf("peak RSS is each child's: it includes the volume (and for VTK its dense copy) made before it.\n"
+              "target: at least as fast as volumeToMesh on the sparse bag, so >= 3x faster than vtkFlyingEdges3D\n");
+  return 0;
+}
