@@ -7,21 +7,19 @@
 
 #include <voxlens/ingest/Ingest.h>
 #include <voxlens/ingest/Synth.h>
+#include <voxlens/ingest/VtkImage.h>
 #include <voxlens/render/Mesh.h>
 #include <voxlens/render/Surface.h>
 
 #include <openvdb/tools/VolumeToMesh.h>
 
 #include <vtkFlyingEdges3D.h>
-#include <vtkFloatArray.h>
 #include <vtkImageData.h>
 #include <vtkMarchingCubes.h>
 #include <vtkNew.h>
-#include <vtkPointData.h>
 #include <vtkPolyData.h>
 
 #include <chrono>
-#include <cstring>
 #include <filesystem>
 
 using namespace voxlens;
@@ -80,14 +78,7 @@ int main(int argc, char** argv) {
     }));
     {
       // VTK works on the dense array (made once, here, outside the timed runs).
-      const auto dense = toDense(grid, c.volume.info.dims);
-      vtkNew<vtkImageData> image;
-      image->SetDimensions(c.volume.info.dims.x(), c.volume.info.dims.y(), c.volume.info.dims.z());
-      image->SetSpacing(c.volume.info.spacing.x(), c.volume.info.spacing.y(), c.volume.info.spacing.z());
-      vtkNew<vtkFloatArray> values;
-      values->SetNumberOfValues(vtkIdType(dense.size()));
-      std::memcpy(values->GetPointer(0), dense.data(), dense.size() * sizeof(float));
-      image->GetPointData()->SetScalars(values);
+      const vtkSmartPointer<vtkImageData> image = toVtkImage(c.volume);
       rows.push_back(timeMesher(c.name, "VTK vtkFlyingEdges3D", runs, [&] { return vtkTriangles<vtkFlyingEdges3D>(image, c.iso); }));
       rows.push_back(timeMesher(c.name, "VTK vtkMarchingCubes", runs, [&] { return vtkTriangles<vtkMarchingCubes>(image, c.iso); }));
     }

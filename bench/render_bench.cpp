@@ -7,6 +7,7 @@
 
 #include <voxlens/ingest/Ingest.h>
 #include <voxlens/ingest/Synth.h>
+#include <voxlens/ingest/VtkImage.h>
 #include <voxlens/render/Raycaster.h>
 
 #include <vtkCamera.h>
@@ -52,15 +53,7 @@ struct Row {
 /// The same scene in VTK: dense copy of the values, same TF points, same shading and camera.
 std::vector<double> timeVtk(const Volume& volume, const TransferFunction& tf, const Camera& camera,
                             const RenderSettings& s, int runs, const fs::path& png) {
-  const auto dense = toDense(*volume.grid, volume.info.dims);
-  vtkNew<vtkImageData> image;
-  image->SetDimensions(volume.info.dims.x(), volume.info.dims.y(), volume.info.dims.z());
-  image->SetSpacing(volume.info.spacing.x(), volume.info.spacing.y(), volume.info.spacing.z());
-  image->SetOrigin(volume.info.origin.x(), volume.info.origin.y(), volume.info.origin.z());
-  vtkNew<vtkFloatArray> values;
-  values->SetNumberOfValues(vtkIdType(dense.size()));
-  std::memcpy(values->GetPointer(0), dense.data(), dense.size() * sizeof(float));
-  image->GetPointData()->SetScalars(values);
+  const vtkSmartPointer<vtkImageData> image = toVtkImage(volume);
 
   vtkNew<vtkColorTransferFunction> color;
   for (const auto& c : tf.colors()) color->AddRGBPoint(c.value, c.r, c.g, c.b);

@@ -1,9 +1,13 @@
-// Image formats users bring from VTK-based tools, read through VTK's own readers:
-// legacy .vtk STRUCTURED_POINTS, XML .vti, and VolVis .slc.
+// Image formats users bring from VTK-based tools, read through VTK's own readers (legacy .vtk
+// STRUCTURED_POINTS, XML .vti, VolVis .slc), and the way back for VTK's algorithms as peers.
+#include <voxlens/ingest/VtkImage.h>
+
 #include "Payload.h"
 
 #include <vtkCallbackCommand.h>
 #include <vtkDataArray.h>
+#include <vtkFloatArray.h>
+#include <vtkNew.h>
 #include <vtkImageData.h>
 #include <vtkPointData.h>
 #include <vtkSLCReader.h>
@@ -128,6 +132,19 @@ Scan readVtkImage(const fs::path& path) {
                                     origin[2] + extent[4] * spacing[2]);
   scan.info.source = file;
   return scan;
+}
+
+vtkSmartPointer<vtkImageData> toVtkImage(const Volume& volume) {
+  const auto dense = toDense(*volume.grid, volume.info.dims);
+  auto image = vtkSmartPointer<vtkImageData>::New();
+  image->SetDimensions(volume.info.dims.x(), volume.info.dims.y(), volume.info.dims.z());
+  image->SetSpacing(volume.info.spacing.x(), volume.info.spacing.y(), volume.info.spacing.z());
+  image->SetOrigin(volume.info.origin.x(), volume.info.origin.y(), volume.info.origin.z());
+  vtkNew<vtkFloatArray> values;
+  values->SetNumberOfValues(vtkIdType(dense.size()));
+  std::copy(dense.begin(), dense.end(), values->GetPointer(0));
+  image->GetPointData()->SetScalars(values);
+  return image;
 }
 
 }  // namespace voxlens

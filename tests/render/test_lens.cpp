@@ -1,6 +1,7 @@
 // The obstruction-free lens: context kept outside the disc (R3), the hidden target revealed (R4)
 // on the labelled bag and chest phantom, no seam at the rim, the opening animation, exact
 // skipping, and bad parameters.
+#include "RenderTestUtil.h"
 #include "TestUtil.h"
 
 #include <voxlens/ingest/Synth.h>
@@ -13,6 +14,8 @@
 
 namespace voxlens {
 namespace {
+
+using test::maxDifference;
 
 using openvdb::Vec2d;
 using openvdb::Vec3d;
@@ -67,15 +70,6 @@ Visibility visibilityOf(const Raycaster& raycaster, const Volume& volume, int la
     v.visible += shares[n] >= 0.5f;
   }
   return v;
-}
-
-float maxDifference(const Image& a, const Image& b) {
-  float worst = 0.0f;
-  for (size_t n = 0; n < a.pixels.size(); ++n) {
-    const Rgba &p = a.pixels[n], &q = b.pixels[n];
-    worst = std::max({worst, std::abs(p.r - q.r), std::abs(p.g - q.g), std::abs(p.b - q.b), std::abs(p.a - q.a)});
-  }
-  return worst;
 }
 
 /// The bag seen from the front, where the shuriken shows only through the gap between mugs A

@@ -3,10 +3,10 @@
 #include "TestUtil.h"
 
 #include <voxlens/ingest/Synth.h>
+#include <voxlens/ingest/VtkImage.h>
 #include <voxlens/render/Mesh.h>
 
 #include <vtkFlyingEdges3D.h>
-#include <vtkFloatArray.h>
 #include <vtkImageData.h>
 #include <vtkMarchingCubes.h>
 #include <vtkMassProperties.h>
@@ -20,7 +20,6 @@
 #include <vtkXMLPolyDataReader.h>
 
 #include <cmath>
-#include <cstring>
 
 namespace voxlens {
 namespace {
@@ -89,19 +88,6 @@ TEST(Mesh, TorusIsClosedAndHasTheAnalyticAreaAndVolume) {
   EXPECT_GT(smallestTriangleArea(mesh), 1e-9);
 }
 
-/// The dense copy of a volume as VTK image data (x fastest, spacing and origin as the grid).
-vtkNew<vtkImageData> asVtkImage(const Volume& volume) {
-  const auto dense = toDense(*volume.grid, volume.info.dims);
-  vtkNew<vtkImageData> image;
-  image->SetDimensions(volume.info.dims.x(), volume.info.dims.y(), volume.info.dims.z());
-  image->SetSpacing(volume.info.spacing.x(), volume.info.spacing.y(), volume.info.spacing.z());
-  vtkNew<vtkFloatArray> values;
-  values->SetNumberOfValues(vtkIdType(dense.size()));
-  std::memcpy(values->GetPointer(0), dense.data(), dense.size() * sizeof(float));
-  image->GetPointData()->SetScalars(values);
-  return image;
-}
-
 double vtkArea(vtkPolyData* poly) {
   vtkNew<vtkTriangleFilter> triangles;
   triangles->SetInputData(poly);
@@ -116,7 +102,7 @@ TEST(Mesh, MatchesVtkOnTheSameDenseVolume) {
   const Volume bag = synthBaggage(128);
   const Mesh mesh = extractIsosurface(*bag.grid, 1000.0f);
   const MeshFacts facts = meshFacts(mesh);
-  auto image = asVtkImage(bag);
+  const vtkSmartPointer<vtkImageData> image = toVtkImage(bag);
   vtkNew<vtkMarchingCubes> marching;
   marching->SetInputData(image);
   marching->SetValue(0, 1000.0);

@@ -1,5 +1,6 @@
 // The raycaster against a brute-force dense reference, analytic cases, preset order on the
 // labelled bag, thread-count determinism and bad settings.
+#include "RenderTestUtil.h"
 #include "TestUtil.h"
 
 #include <voxlens/ingest/Synth.h>
@@ -12,22 +13,14 @@
 namespace voxlens {
 namespace {
 
+using test::maxDifference;
+
 using openvdb::Coord;
 using openvdb::Vec3d;
 
 const Volume& smallBag() {
   static const Volume bag = synthBaggage(96);
   return bag;
-}
-
-float maxDifference(const Image& a, const Image& b) {
-  EXPECT_EQ(a.width, b.width);
-  float worst = 0.0f;
-  for (size_t n = 0; n < a.pixels.size(); ++n) {
-    const Rgba &p = a.pixels[n], &q = b.pixels[n];
-    worst = std::max({worst, std::abs(p.r - q.r), std::abs(p.g - q.g), std::abs(p.b - q.b), std::abs(p.a - q.a)});
-  }
-  return worst;
 }
 
 TEST(Raycaster, SkippingMatchesTheBruteForceReferenceWithinOneLevel) {
