@@ -12,7 +12,6 @@
 #include <algorithm>
 #include <cstdint>
 #include <memory>
-#include <unordered_map>
 
 namespace voxlens {
 
@@ -30,12 +29,6 @@ struct CubeEdge {
 };
 constexpr CubeEdge kEdge[12] = {{0, 0, 0, 0}, {1, 0, 0, 1}, {0, 1, 0, 0}, {0, 0, 0, 1}, {0, 0, 1, 0}, {1, 0, 1, 1},
                                 {0, 1, 1, 0}, {0, 0, 1, 1}, {0, 0, 0, 2}, {1, 0, 0, 2}, {0, 1, 0, 2}, {1, 1, 0, 2}};
-
-struct CoordHash {
-  size_t operator()(const Coord& c) const {
-    return size_t(c.x()) * 73856093u ^ size_t(c.y()) * 19349663u ^ size_t(c.z()) * 83492791u;
-  }
-};
 
 constexpr int kBlock = 8;       // cells of one block: those whose lower corner lies in an 8^3 leaf
 constexpr int kSide = kBlock + 3;  // the values one block needs: from -1 (gradients) to 9
@@ -125,8 +118,9 @@ std::vector<Coord> candidateBlocks(const openvdb::FloatGrid& grid, float iso, co
   auto addBlocksOf = [&](const auto& tree, auto&& reachesIso) {
     for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf)
       if (reachesIso(*leaf)) reaching.push_back(leaf->origin());
-    for (auto tile = tree.cbeginValueOn(); tile; ++tile) {
-      if (tile.isVoxelValue()) continue;
+    auto tile = tree.cbeginValueOn();
+    tile.setMaxDepth(tile.getLeafDepth() - 1);  // tiles only: not every active voxel
+    for (; tile; ++tile) {
       const openvdb::CoordBBox box = tile.getBoundingBox();
       for (int x = box.min().x(); x <= box.max().x(); x += kBlock)
         for (int y = box.min().y(); y <= box.max().y(); y += kBlock)
@@ -173,9 +167,12 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
                                 }),
                  blocks.end());
   }
-  std::unordered_map<Coord, size_t, CoordHash> blockOf;
-  for (size_t n = 0; n < blocks.size(); ++n) blockOf[blocks[n]] = n;
   std::vector<BlockPart> parts(blocks.size());
+  // The blocks are sorted: a block's index is found by binary search (no hash map to build).
+  const auto blockOf = [&](const Coord& origin) -> const BlockPart* {
+    const auto at = std::lower_bound(blocks.begin(), blocks.end(), origin);
+    return at != blocks.end() && *at == origin ? &parts[size_t(at - blocks.begin())] : nullptr;
+  };
 
   // The index-to-world map as one matrix (the Transform's virtual maps cost more per vertex).
   const openvdb::Mat4d indexToWorld = grid.transform().baseMap()->getAffineMap()->getMat4();
@@ -235,8 +232,8 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
       // in upper neighbours (an edge-corner cell whose only odd corner is beyond two faces).
       bool neighbourCrossed = false;
       for (int d = 1; d < 8 && !neighbourCrossed; ++d) {
-        const auto it = blockOf.find(blocks[n].offsetBy((d & 1) * kBlock, ((d >> 1) & 1) * kBlock, ((d >> 2) & 1) * kBlock));
-        neighbourCrossed = it != blockOf.end() && !parts[it->second].points.empty();
+        const BlockPart* upper = blockOf(blocks[n].offsetBy((d & 1) * kBlock, ((d >> 1) & 1) * kBlock, ((d >> 2) & 1) * kBlock));
+        neighbourCrossed = upper && !upper->points.empty();
       }
       if (!neighbourCrossed) return;
     }
@@ -246,7 +243,7 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
     auto vertexOf = [&](const Coord& c, int axis) {
       const Coord local(c.x() & (kBlock - 1), c.y() & (kBlock - 1), c.z() & (kBlock - 1));
       const Coord ownerOrigin = c - local;
-      const BlockPart& owner = ownerOrigin == blocks[n] ? part : parts[blockOf.at(ownerOrigin)];
+      const BlockPart& owner = ownerOrigin == blocks[n] ? part : *blockOf(ownerOrigin);  // exists: see candidateBlocks
       const auto key = std::uint16_t(((local.x() * kBlock + local.y()) * kBlock + local.z()) * 3 + axis);
       return owner.base + std::uint32_t(std::lower_bound(owner.keys.begin(), owner.keys.end(), key) - owner.keys.begin());
     };

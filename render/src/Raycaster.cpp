@@ -767,8 +767,9 @@ Raycaster::Raycaster(const Volume& volume) : impl_(std::make_unique<Impl>()) {
     for (auto v = leaf->cbeginValueAll(); v; ++v) r.add(*v);
     blocks[leaf->origin()] = r;
   }
-  for (auto tile = tree.cbeginValueOn(); tile; ++tile) {
-    if (tile.isVoxelValue()) continue;
+  auto tile = tree.cbeginValueOn();
+  tile.setMaxDepth(tile.getLeafDepth() - 1);  // tiles only: not every active voxel
+  for (; tile; ++tile) {
     const openvdb::CoordBBox box = tile.getBoundingBox();
     for (int z = box.min().z(); z <= box.max().z(); z += kBlock)
       for (int y = box.min().y(); y <= box.max().y(); y += kBlock)
