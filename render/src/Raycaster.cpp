@@ -260,7 +260,15 @@ struct NoObserver {
 template <typename Sampler, typename Intervals, typename Focus, typename Observer>
 void marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const RenderSettings& s,
               const ShadingFrame& light, Sampler& sampler, Intervals&& nextInterval, const Focus& focus,
-              Observer& observe, Composite& acc) {
+              Observer& observe, Composite& result) {
+  // A local copy the compiler can keep in registers (through the reference, every sample's
+  // stores would have to reach memory: the sampler's writes might alias it).
+  Composite acc = result;
+  struct WriteBack {
+    Composite& to;
+    const Composite& from;
+    ~WriteBack() { to = from; }
+  } writeBack{result, acc};
   double t0, t1;
   while (!acc.done && nextInterval(t0, t1)) {
     t0 = std::max(t0, f.tEnter);

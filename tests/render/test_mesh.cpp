@@ -136,7 +136,7 @@ TEST(Mesh, EveryFormatReadsBackWithTheSameCounts) {
   EXPECT_EQ(counts(ply, (dir / "s.ply").string()), expected);
   writeMesh(mesh, dir / "s.obj");
   vtkNew<vtkOBJReader> obj;
-  EXPECT_EQ(counts(obj, (dir / "s.obj").string()).second, expected.second);
+  EXPECT_EQ(counts(obj, (dir / "s.obj").string()), expected);
   writeMesh(mesh, dir / "s.stl");
   vtkNew<vtkSTLReader> stl;  // merges the three corners of each facet back into shared points
   EXPECT_EQ(counts(stl, (dir / "s.stl").string()), expected);
