@@ -63,8 +63,7 @@ struct RenderStats {
   bool cancelled = false;
 };
 
-/// @throw Error for sizes that are zero, negative or absurd (more than 16384 on a side), and for
-/// a bad lens (validateLens) or a lens on an orthographic camera.
+/// @throw Error for sizes that are zero, negative or absurd (more than 16384 on a side).
 void validateRenderSettings(const RenderSettings& settings);
 
 class Raycaster {
@@ -78,6 +77,8 @@ class Raycaster {
   const TransferFunction& transferFunction() const { return tf_; }
 
   /// Renders a frame. A set cancel flag stops the work between tiles (stats->cancelled).
+  /// @throw Error for bad settings, a bad lens (validateLens), a lens on an orthographic camera,
+  /// or a layer behind of another size than the frame.
   Image render(const Camera& camera, const RenderSettings& settings, const std::atomic<bool>* cancel = nullptr,
                RenderStats* stats = nullptr) const;
 
