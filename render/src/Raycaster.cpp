@@ -195,7 +195,7 @@ struct ShadingFrame {
 };
 
 /// Blinn-Phong with a two-sided normal, on a straight colour.
-void shade(Rgba& c, const Vec3d& worldGradient, const Vec3d& light, const Vec3d& halfway, float specular,
+[[gnu::always_inline]] inline void shade(Rgba& c, const Vec3d& worldGradient, const Vec3d& light, const Vec3d& halfway, float specular,
            const Shading& shading) {
   const double length = worldGradient.length();
   if (length <= 1e-6) return;
@@ -257,18 +257,12 @@ struct NoObserver {
 /// lie in the intervals produced by nextInterval(t0, t1), clipped to the frame.
 /// sampler.at(p, value) gives the value at index position p, or false for a cell known to be
 /// invisible; sampler.gradient() its gradient.
+/// (acc is taken and returned by value: a local the compiler can keep in registers, where
+/// through a reference every sample's stores would have to reach memory.)
 template <typename Sampler, typename Intervals, typename Focus, typename Observer>
-void marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const RenderSettings& s,
-              const ShadingFrame& light, Sampler& sampler, Intervals&& nextInterval, const Focus& focus,
-              Observer& observe, Composite& result) {
-  // A local copy the compiler can keep in registers (through the reference, every sample's
-  // stores would have to reach memory: the sampler's writes might alias it).
-  Composite acc = result;
-  struct WriteBack {
-    Composite& to;
-    const Composite& from;
-    ~WriteBack() { to = from; }
-  } writeBack{result, acc};
+Composite composite(const RayFrame& f, double tStart, const TransferTable& tf, const RenderSettings& s,
+                    const ShadingFrame& light, Sampler& sampler, Intervals&& nextInterval, const Focus& focus,
+                    Observer& observe, Composite acc) {
   double t0, t1;
   while (!acc.done && nextInterval(t0, t1)) {
     t0 = std::max(t0, f.tEnter);
@@ -279,7 +273,7 @@ void marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const R
     const long kEnd = long(std::floor((t1 - tStart) / s.step + 1e-6));
     for (long k = std::max(0L, kBegin); k <= kEnd; ++k) {
       const double t = tStart + double(k) * s.step;
-      if (t > f.tExit + 1e-9) return;
+      if (t > f.tExit + 1e-9) return acc;
       acc.lastSample = k;
       const Vec3d p = f.origin + f.direction * t;
       float value;
@@ -292,9 +286,12 @@ void marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const R
       }
       ++acc.samples;
       Rgba c = tf(value);
-      float specular = s.shading.specular;
-      Vec3d lightDirection = light.light, halfway = light.halfway;
+      // Outside the focus sphere these stay the frame's; plain rays never copy them.
+      [[maybe_unused]] float specular = s.shading.specular;
+      [[maybe_unused]] Vec3d lightDirection, halfway;
       if constexpr (Focus::kActive) {
+        lightDirection = light.light;
+        halfway = light.halfway;
         const float near = focus.nearness(p);
         if (near > 0.0f) {
           if (focus.opacity && f.depthOffset + t * f.worldPerIndex >= focus.opacityFrom) {
@@ -310,7 +307,12 @@ void marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const R
       }
       if (c.a <= 0.0f) continue;
       if (std::isinf(acc.depth)) acc.depth = float(f.depthOffset + t * f.worldPerIndex);
-      if (s.shading.enabled) shade(c, light.gradientToWorld * sampler.gradient(), lightDirection, halfway, specular, s.shading);
+      if (s.shading.enabled) {
+        if constexpr (Focus::kActive)
+          shade(c, light.gradientToWorld * sampler.gradient(), lightDirection, halfway, specular, s.shading);
+        else
+          shade(c, light.gradientToWorld * sampler.gradient(), light.light, light.halfway, s.shading.specular, s.shading);
+      }
       const float w = (1.0f - acc.out.a) * c.a;
       observe(p, f.depthOffset + t * f.worldPerIndex, value, c.a, w);
       acc.out.r += w * c.r;
@@ -319,10 +321,18 @@ void marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const R
       acc.out.a += w;
       if (acc.out.a >= s.earlyTermination) {
         acc.done = true;
-        return;
+        return acc;
       }
     }
   }
+  return acc;
+}
+
+template <typename Sampler, typename Intervals, typename Focus, typename Observer>
+void marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const RenderSettings& s,
+              const ShadingFrame& light, Sampler& sampler, Intervals&& nextInterval, const Focus& focus,
+              Observer& observe, Composite& acc) {
+  acc = composite(f, tStart, tf, s, light, sampler, std::forward<Intervals>(nextInterval), focus, observe, acc);
 }
 
 /// World gradient = (index-to-world Jacobian)^-T * index gradient.
