@@ -115,31 +115,17 @@ class BlockValues {
 /// fixed order. With a mask, every block of the mask's.
 std::vector<Coord> candidateBlocks(const openvdb::FloatGrid& grid, float iso, const openvdb::MaskGrid* mask) {
   std::vector<Coord> reaching;
-  auto addBlocksOf = [&](const auto& tree, auto&& reachesIso) {
-    for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf)
-      if (reachesIso(*leaf)) reaching.push_back(leaf->origin());
-    auto tile = tree.cbeginValueOn();
-    tile.setMaxDepth(tile.getLeafDepth() - 1);  // tiles only: not every active voxel
-    for (; tile; ++tile) {
-      const openvdb::CoordBBox box = tile.getBoundingBox();
-      for (int x = box.min().x(); x <= box.max().x(); x += kBlock)
-        for (int y = box.min().y(); y <= box.max().y(); y += kBlock)
-          for (int z = box.min().z(); z <= box.max().z(); z += kBlock) reaching.emplace_back(x, y, z);
-    }
-  };
   if (mask) {
-    addBlocksOf(mask->tree(), [](const auto&) { return true; });
+    for (auto leaf = mask->tree().cbeginLeaf(); leaf; ++leaf) reaching.push_back(leaf->origin());
+    forEachTileBlock(mask->tree(), [&](const Coord& origin, bool) { reaching.push_back(origin); });
   } else {
-    addBlocksOf(grid.tree(), [iso](const openvdb::FloatTree::LeafNodeType& leaf) {
-      const float* v = leaf.buffer().data();
-      return *std::max_element(v, v + leaf.SIZE) >= iso;
+    for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) {
+      const float* v = leaf->buffer().data();
+      if (*std::max_element(v, v + leaf->SIZE) >= iso) reaching.push_back(leaf->origin());
+    }
+    forEachTileBlock(grid.tree(), [&](const Coord& origin, float value) {
+      if (value >= iso) reaching.push_back(origin);
     });
-    // Tiles of the grid below iso were added above too: drop the blocks of those.
-    reaching.erase(std::remove_if(reaching.begin(), reaching.end(),
-                                  [&](const Coord& o) {
-                                    return !grid.tree().probeConstLeaf(o) && !(grid.tree().getValue(o) >= iso);
-                                  }),
-                   reaching.end());
   }
   std::vector<Coord> blocks;
   blocks.reserve(reaching.size() * 8);

@@ -785,14 +785,7 @@ Raycaster::Raycaster(const Volume& volume) : impl_(std::make_unique<Impl>()) {
     for (auto v = leaf->cbeginValueAll(); v; ++v) r.add(*v);
     blocks[leaf->origin()] = r;
   }
-  auto tile = tree.cbeginValueOn();
-  tile.setMaxDepth(tile.getLeafDepth() - 1);  // tiles only: not every active voxel
-  for (; tile; ++tile) {
-    const openvdb::CoordBBox box = tile.getBoundingBox();
-    for (int z = box.min().z(); z <= box.max().z(); z += kBlock)
-      for (int y = box.min().y(); y <= box.max().y(); y += kBlock)
-        for (int x = box.min().x(); x <= box.max().x(); x += kBlock) blocks[Coord(x, y, z)].add(*tile);
-  }
+  forEachTileBlock(tree, [&](const Coord& origin, float value) { blocks[origin].add(value); });
   // A sample in block B interpolates voxels of B and of its upper neighbours; so every block
   // whose upper neighbourhood holds a stored block is a candidate, with the union of ranges.
   std::unordered_map<Coord, Range, CoordHash> hulls;

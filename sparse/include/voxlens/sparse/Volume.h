@@ -116,6 +116,20 @@ Volume readVolume(const std::filesystem::path& path);
 /// Names and types of every grid in a .vdb file. @throw Error for unreadable files.
 std::vector<std::pair<std::string, std::string>> listGrids(const std::filesystem::path& path);
 
+/// Calls visit(origin, value) for every 8^3 block covered by an active tile above the leaf level,
+/// walking the tiles only (an iterator over active values would also walk every active voxel).
+template <typename TreeT, typename Visit>
+void forEachTileBlock(const TreeT& tree, Visit&& visit) {
+  auto tile = tree.cbeginValueOn();
+  tile.setMaxDepth(tile.getLeafDepth() - 1);
+  for (; tile; ++tile) {
+    const openvdb::CoordBBox box = tile.getBoundingBox();
+    for (int x = box.min().x(); x <= box.max().x(); x += 8)
+      for (int y = box.min().y(); y <= box.max().y(); y += 8)
+        for (int z = box.min().z(); z <= box.max().z(); z += 8) visit(openvdb::Coord(x, y, z), *tile);
+  }
+}
+
 /// The active voxels of a .vdb file's grid (a selection: any grid type; the one named "mask" if
 /// there is one, else the first) as a mask. @throw Error naming the file.
 openvdb::MaskGrid::Ptr readMask(const std::filesystem::path& path);
