@@ -237,9 +237,23 @@ struct FocusEffects {
   float phi = 1.0f, globalSpecular = 0.0f;
   Vec3d lensLight;                           // world, unit, towards the light
 
-  /// (1 - d_s) * openness: how much of the lens' local look a sample at index position p gets.
-  float nearness(const Vec3d& p) const {
-    const double ds = (indexToWorld.transform(p) - center).length() / radius;
+  // Along one frame: |world(origin + direction t) - center|^2 = qa t^2 + qb t + qc (along()).
+  double qa = 0.0, qb = 0.0, qc = 0.0;
+
+  /// These effects along a frame's line, so that a sample's distance to the centre costs a
+  /// quadratic instead of a transform.
+  FocusEffects along(const RayFrame& f) const {
+    FocusEffects on = *this;
+    const Vec3d origin = indexToWorld.transform(f.origin) - center;
+    const Vec3d direction = indexToWorld.transform3x3(f.direction);
+    on.qa = direction.lengthSqr();
+    on.qb = 2.0 * origin.dot(direction);
+    on.qc = origin.lengthSqr();
+    return on;
+  }
+  /// (1 - d_s) * openness: how much of the lens' local look the sample at parameter t gets.
+  float nearness(double t) const {
+    const double ds = std::sqrt(std::max(0.0, (qa * t + qb) * t + qc)) / radius;
     return ds < 1.0 ? float((1.0 - ds) * openness) : 0.0f;
   }
   float gamma(float value) const {
@@ -292,7 +306,7 @@ Composite composite(const RayFrame& f, double tStart, const TransferTable& tf, c
       if constexpr (Focus::kActive) {
         lightDirection = light.light;
         halfway = light.halfway;
-        const float near = focus.nearness(p);
+        const float near = focus.nearness(t);
         if (near > 0.0f) {
           if (focus.opacity && f.depthOffset + t * f.worldPerIndex >= focus.opacityFrom) {
             const float a = std::min(focus.unitTable->operator()(value).a + near * focus.gamma(value), 0.999999f);
@@ -704,13 +718,13 @@ class FrameTracer {
         // Local opacity acts from t_min on; where it can lift cells the skip masks rule out,
         // that part of the sphere is marched cell by cell.
         const double opacityFrom = focusNeedsEveryCell_ ? (focus_->opacityFrom - f.depthOffset) / f.worldPerIndex : b1;
-        march(tile, f, b0, std::min(b1, opacityFrom), tStart, light, *focus_, observe, acc);
+        march(tile, f, b0, std::min(b1, opacityFrom), tStart, light, focus_->along(f), observe, acc);
         if (opacityFrom < b1) {
           RayFrame inside = f;
           inside.tEnter = std::max({f.tEnter, b0, opacityFrom});
           inside.tExit = std::min(f.tExit, b1);
           if (!acc.done && inside.tEnter <= inside.tExit)
-            marchRay(inside, tStart, table_, settings_, light, tile.unmasked, WholeRay{inside}, *focus_, observe, acc);
+            marchRay(inside, tStart, table_, settings_, light, tile.unmasked, WholeRay{inside}, focus_->along(f), observe, acc);
         }
         march(tile, f, b1, f.tExit, tStart, light, NoFocus{}, observe, acc);
       } else {
