@@ -113,13 +113,15 @@ class BagScene {
     }
     value = under;
     label = underLabel;
-    for (const Object& object : objects_) {
-      if (!inBox(p, object.lo, object.hi, h)) continue;
-      const double coverage = std::clamp(0.5 - object.solid(p) / h, 0.0, 1.0);
+    // Objects are painted over what lies beneath them by their coverage, the first listed last:
+    // where two overlap or touch (the scissors' blades, the bottle and its liquid), a voxel
+    // blends the two materials instead of one material with air.
+    for (auto object = objects_.rbegin(); object != objects_.rend(); ++object) {
+      if (!inBox(p, object->lo, object->hi, h)) continue;
+      const double coverage = std::clamp(0.5 - object->solid(p) / h, 0.0, 1.0);
       if (coverage <= 0.0) continue;
-      value = float(under + coverage * (object.value - under));
-      label = coverage >= 0.5 ? object.label : underLabel;
-      break;
+      value = float(value + coverage * (object->value - value));
+      if (coverage >= 0.5) label = object->label;
     }
     if (value > kAir) value += 12.0f * grain(i, j, k);
   }

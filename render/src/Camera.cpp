@@ -80,7 +80,7 @@ Vec3d RayGenerator::planePoint(double x, double y) const { return forward_ + pla
 
 void Camera::orbit(double azimuthDeg, double elevationDeg) {
   const Quatd yaw(Vec3d(0, 1, 0), radians(azimuthDeg));
-  const Quatd pitch(right(), -radians(elevationDeg));
+  const Quatd pitch(yaw.rotateVector(right()), -radians(elevationDeg));  // about the turned camera's x
   orientation = (pitch * yaw * orientation).unit();
 }
 

@@ -262,9 +262,10 @@ struct FocusEffects {
   }
 };
 
-/// Observes each composited sample: index position, depth, value, opacity and its weight.
+/// Observes each visible sample (index position, depth, value, opacity, the weight it would add)
+/// and says what to do with it.
 struct NoObserver {
-  void operator()(const Vec3d&, double, float, float, float) {}
+  SampleUse operator()(const Vec3d&, double, float, float, float) { return SampleUse::Composite; }
 };
 
 /// Front-to-back compositing into acc of the lattice samples tStart + k * step whose positions
@@ -328,7 +329,12 @@ Composite composite(const RayFrame& f, double tStart, const TransferTable& tf, c
           shade(c, light.gradientToWorld * sampler.gradient(), light.light, light.halfway, s.shading.specular, s.shading);
       }
       const float w = (1.0f - acc.out.a) * c.a;
-      observe(p, f.depthOffset + t * f.worldPerIndex, value, c.a, w);
+      const SampleUse use = observe(p, f.depthOffset + t * f.worldPerIndex, value, c.a, w);
+      if (use == SampleUse::Pass) continue;
+      if (use == SampleUse::Stop) {
+        acc.done = true;
+        return acc;
+      }
       acc.out.r += w * c.r;
       acc.out.g += w * c.g;
       acc.out.b += w * c.b;
@@ -458,8 +464,13 @@ namespace {
 class GridSampler {
  public:
   using LeafT = openvdb::FloatTree::LeafNodeType;
-  GridSampler(const Raycaster::Impl& impl, bool useMasks)
-      : impl_(impl), useMasks_(useMasks), values_(impl.grid->tree()), blocks_(impl.blocks->tree()) {}
+  GridSampler(const Raycaster::Impl& impl, bool useMasks, const VoxelView& view)
+      : impl_(impl), useMasks_(useMasks), values_(impl.grid->tree()), blocks_(impl.blocks->tree()) {
+    if (view.mask) {
+      view_.emplace(view.mask->tree());
+      viewOnly_ = view.only;
+    }
+  }
 
   [[gnu::always_inline]] bool at(const Vec3d& p, float& value) {
     const int i = int(std::floor(p.x())), j = int(std::floor(p.y())), k = int(std::floor(p.z()));
@@ -477,9 +488,15 @@ class GridSampler {
         visible_ = true;
         fetchCorners(Coord(i, j, k));
       }
+      if (visible_ && view_) visible_ = (shownCorners_ = shownCornersOf(Coord(i, j, k))) != 0;
     }
     if (!visible_) return false;
     cell_.setPosition(p, i, j, k);
+    if (view_ && shownCorners_ != 0xff) {
+      // The view keeps or drops a sample with its nearest voxel, a corner of the cell.
+      const int nearest = (cell_.ux >= 0.5f ? 1 : 0) | (cell_.uy >= 0.5f ? 2 : 0) | (cell_.uz >= 0.5f ? 4 : 0);
+      if (!((shownCorners_ >> nearest) & 1u)) return false;
+    }
     value = cell_.value();
     return true;
   }
@@ -505,6 +522,13 @@ class GridSampler {
     }
     return block_ && block_->visible(i & 7, j & 7, k & 7);
   }
+  /// Bit c: whether the view shows corner c of the cell at ijk.
+  std::uint8_t shownCornersOf(const Coord& ijk) {
+    std::uint8_t shown = 0;
+    for (int c = 0; c < 8; ++c)
+      if (view_->isValueOn(ijk.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1)) == viewOnly_) shown |= std::uint8_t(1u << c);
+    return shown;
+  }
   void fetchCorners(const Coord& ijk) {
     const LeafT* leaf = values_.probeConstLeaf(ijk);
     if (leaf && (ijk.x() & 7) < 7 && (ijk.y() & 7) < 7 && (ijk.z() & 7) < 7) {
@@ -526,6 +550,9 @@ class GridSampler {
   Cell cell_;
   Coord blockOrigin_{std::numeric_limits<int>::min()};
   const VisibleBlock* block_ = nullptr;
+  std::optional<openvdb::tree::ValueAccessor<const openvdb::MaskTree, false>> view_;
+  bool viewOnly_ = false;
+  std::uint8_t shownCorners_ = 0xff;
 };
 
 /// Trilinear samples of a dense array (x fastest), the brute-force reference.
@@ -694,7 +721,8 @@ class FrameTracer {
     Intersector* intersector;
   };
   Tile makeTile() {
-    return Tile{GridSampler(impl_, true), GridSampler(impl_, false), intersectors_ ? &intersectors_->local() : nullptr};
+    return Tile{GridSampler(impl_, true, settings_.view), GridSampler(impl_, false, settings_.view),
+                intersectors_ ? &intersectors_->local() : nullptr};
   }
 
   template <typename Observer>
@@ -899,6 +927,7 @@ std::vector<RaySample> Raycaster::probe(const Camera& camera, const RenderSettin
   const openvdb::math::Transform& xform = impl_->grid->transform();
   auto record = [&](const Vec3d& p, double depth, float value, float alpha, float weight) {
     samples.push_back({xform.indexToWorld(p), depth, value, alpha, weight});
+    return SampleUse::Composite;
   };
   FrameTracer::Tile tile = tracer.makeTile();
   const double jitter = settings.jitter ? pixelJitter(int(x * scale), int(y * scale)) : 0.0;
@@ -921,11 +950,31 @@ std::vector<float> Raycaster::maskShare(const Camera& camera, const RenderSettin
     float inside = 0.0f;
     auto count = [&](const Vec3d& p, double, float, float, float weight) {
       if (tile.mask.isValueOn(Coord::round(p))) inside += weight;
+      return SampleUse::Composite;
     };
     const Composite acc = tracer.trace(tile.rays, x + 0.5, y + 0.5, settings.jitter ? pixelJitter(x, y) : 0.0, count);
     if (acc.out.a > 0.0f) share[size_t(y) * size_t(tracer.width) + size_t(x)] = inside / acc.out.a;
   });
   return share;
+}
+
+void Raycaster::traceRays(const Camera& camera, const RenderSettings& settings, const std::vector<openvdb::Vec2d>& pixels,
+                          const SampleVisitor& visit) const {
+  validateRenderSettings(settings);
+  FrameTracer tracer(*impl_, tf_, camera, settings);
+  if (tracer.blank()) return;
+  const double scale = double(tracer.width) / double(settings.width);
+  const openvdb::math::Transform& xform = impl_->grid->transform();
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, pixels.size(), 64), [&](const tbb::blocked_range<size_t>& range) {
+    FrameTracer::Tile tile = tracer.makeTile();
+    for (size_t ray = range.begin(); ray != range.end(); ++ray) {
+      const double x = pixels[ray].x() * scale, y = pixels[ray].y() * scale;
+      auto observe = [&](const Vec3d& p, double depth, float value, float alpha, float weight) {
+        return visit(ray, RaySample{xform.indexToWorld(p), depth, value, alpha, weight}, Coord::round(p));
+      };
+      tracer.trace(tile, x, y, settings.jitter ? pixelJitter(int(x), int(y)) : 0.0, observe);
+    }
+  });
 }
 
 const openvdb::FloatGrid& Raycaster::grid() const { return *impl_->grid; }

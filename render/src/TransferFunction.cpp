@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <limits>
 #include <cmath>
 
 namespace voxlens {
@@ -56,6 +57,29 @@ float TransferFunction::maxOpacity(float lo, float hi) const {
   for (const auto& p : opacities_)
     if (p.value > lo && p.value < hi) best = std::max(best, p.alpha);
   return best;
+}
+
+ValueIntervals TransferFunction::visibleValues() const {
+  ValueIntervals visible;
+  if (opacities_.empty()) return visible;
+  constexpr float kInfinity = std::numeric_limits<float>::infinity();
+  auto add = [&](float lo, float hi) {
+    if (lo > hi) return;
+    if (!visible.intervals.empty() && visible.intervals.back().second >= lo)
+      visible.intervals.back().second = std::max(visible.intervals.back().second, hi);
+    else
+      visible.intervals.emplace_back(lo, hi);
+  };
+  if (opacities_.front().alpha > 0.0f) add(-kInfinity, opacities_.front().value);
+  for (size_t i = 0; i + 1 < opacities_.size(); ++i) {
+    const OpacityPoint &a = opacities_[i], &b = opacities_[i + 1];
+    if (a.alpha <= 0.0f && b.alpha <= 0.0f) continue;
+    // A segment from or to zero opacity is visible strictly inside, up to its non-zero end.
+    add(a.alpha > 0.0f ? a.value : std::nextafter(a.value, kInfinity),
+        b.alpha > 0.0f ? b.value : std::nextafter(b.value, -kInfinity));
+  }
+  if (opacities_.back().alpha > 0.0f) add(opacities_.back().value, kInfinity);
+  return visible;
 }
 
 TransferFunction TransferFunction::blend(const TransferFunction& a, const TransferFunction& b, float t) {

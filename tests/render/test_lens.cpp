@@ -28,10 +28,7 @@ const Volume& bag256() {
 /// The object's voxels and the one-voxel rim around them: samples on its partial-volume edge
 /// count for it (a very opaque transfer function stops rays right there).
 openvdb::MaskGrid::Ptr maskOfLabel(const Volume& volume, int label) {
-  auto mask = openvdb::MaskGrid::create();
-  auto acc = mask->getAccessor();
-  for (auto v = volume.labels->cbeginValueOn(); v; ++v)
-    if (*v == label) acc.setValueOn(v.getCoord());
+  auto mask = test::labelMask(volume, label);
   openvdb::tools::dilateActiveValues(mask->tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX);
   return mask;
 }
@@ -43,8 +40,7 @@ Volume indicatorOf(const Volume& volume, int label) {
   indicator.grid = openvdb::FloatGrid::create(0.0f);
   indicator.grid->setTransform(volume.grid->transform().copy());
   auto acc = indicator.grid->getAccessor();
-  for (auto v = volume.labels->cbeginValueOn(); v; ++v)
-    if (*v == label) acc.setValueOn(v.getCoord(), 1.0f);
+  for (auto v = test::labelMask(volume, label)->cbeginValueOn(); v; ++v) acc.setValueOn(v.getCoord(), 1.0f);
   return indicator;
 }
 

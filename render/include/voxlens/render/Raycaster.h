@@ -17,9 +17,10 @@
 #include <voxlens/render/Image.h>
 #include <voxlens/render/Lens.h>
 #include <voxlens/render/TransferFunction.h>
-#include <voxlens/sparse/Volume.h>
+#include <voxlens/sparse/Selection.h>
 
 #include <atomic>
+#include <functional>
 #include <memory>
 #include <optional>
 
@@ -47,6 +48,9 @@ struct RenderSettings {
   /// An opaque layer the volume is drawn into (a ray-traced surface, Surface.h), of the frame's
   /// size: each ray stops at its depth and composites over its colour. Not with the lens.
   const Image* behind = nullptr;
+  /// Which voxels the frame shows (the eraser's two views, isolating a selection): a sample is
+  /// composited only if the view keeps its nearest voxel.
+  VoxelView view;
 };
 
 /// One composited sample of a pixel's ray (front to back).
@@ -57,6 +61,10 @@ struct RaySample {
   float alpha;           ///< opacity for the step
   float weight;          ///< share of the pixel it adds: (1 - opacity so far) * alpha
 };
+
+/// What a ray visitor does with a visible sample: composite it (it counts towards the pixel and
+/// early termination), pass through it as if it were clear, or end the ray there.
+enum class SampleUse { Composite, Pass, Stop };
 
 struct RenderStats {
   std::uint64_t samples = 0;         ///< trilinear value samples taken (not counting gradients)
@@ -89,6 +97,13 @@ class Raycaster {
   /// Per pixel (row-major), the share of the pixel's opacity that comes from samples whose
   /// nearest voxel is on in `mask` (0 where nothing is seen): which object the pixel shows.
   std::vector<float> maskShare(const Camera& camera, const RenderSettings& settings, const openvdb::MaskGrid& mask) const;
+
+  /// Marches the rays through the given full-size pixels as render() does, in parallel, calling
+  /// visit(ray, sample, nearest voxel) for every sample of non-zero opacity, front to back, from
+  /// several threads at once. The visitor's answer decides what happens to the sample.
+  using SampleVisitor = std::function<SampleUse(std::size_t ray, const RaySample&, const openvdb::Coord& voxel)>;
+  void traceRays(const Camera& camera, const RenderSettings& settings, const std::vector<openvdb::Vec2d>& pixels,
+                 const SampleVisitor& visit) const;
 
   const openvdb::FloatGrid& grid() const;
 

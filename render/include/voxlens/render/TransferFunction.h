@@ -3,6 +3,7 @@
 #pragma once
 
 #include <voxlens/render/Image.h>
+#include <voxlens/sparse/Selection.h>
 
 #include <filesystem>
 #include <string>
@@ -25,6 +26,8 @@ class TransferFunction {
   float opacity(float value) const;
   /// The largest opacity over [lo, hi]: exact for a piecewise-linear function.
   float maxOpacity(float lo, float hi) const;
+  /// The values of non-zero opacity, as closed intervals (selections grow through these).
+  ValueIntervals visibleValues() const;
 
   const std::vector<ColorPoint>& colors() const { return colors_; }
   const std::vector<OpacityPoint>& opacities() const { return opacities_; }
