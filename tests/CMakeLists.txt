@@ -14,7 +14,7 @@ function(voxlens_test name label)
   gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
 endfunction()
 
-voxlens_test(test_sparse sparse sparse/test_volume.cpp)
+voxlens_test(test_sparse sparse sparse/test_volume.cpp sparse/test_selection.cpp)
 voxlens_test(test_ingest ingest ingest/test_raw.cpp ingest/test_formats.cpp ingest/test_dicom.cpp)
 target_link_libraries(test_ingest PRIVATE gdcmMSFF VTK::IOImage VTK::CommonDataModel ZLIB::ZLIB)
 voxlens_test(test_robustness robustness ingest/test_robustness.cpp)

@@ -12,6 +12,8 @@
 
 #include <chrono>
 #include <cstdio>
+#include <mutex>
+#include <set>
 #include <map>
 
 namespace voxlens {
@@ -20,6 +22,11 @@ namespace {
 using openvdb::Coord;
 using openvdb::Vec2d;
 using openvdb::Vec3d;
+
+const Volume& bag256() {
+  static const Volume bag = synthBaggage(256);
+  return bag;
+}
 
 /// At 512^3 (1.25 mm voxels) the bottle's wall is two voxels and the shuriken four thick: at
 /// 256^3 they are thinner than the partial-volume blur, and no local rule can follow them.
@@ -133,18 +140,183 @@ TEST(Selection, PickingEachObjectSelectsItAndNothingElse) {
     std::optional<PickHit> hit;
     GrowOptions options = GrowOptions::forValueRange(bag.info.valueMin, bag.info.valueMax);
     options.erosionSteps = shot.erosionSteps;
-    const auto start = std::chrono::steady_clock::now();
     auto selection = selectAt(raycaster, framing.camera, s, framing.pixel.x(), framing.pixel.y(), options, &hit);
-    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     ASSERT_TRUE(hit) << bag.labelNames.at(shot.label);
-    auto truth = truthAt(bag, shot.label, raycaster.transferFunction().visibleValues(), hit->voxel);
+    auto truth = truthAt(bag, shot.label, raycaster.transferFunction().visibleValues(), hit->shown.front());
     truth->tree().topologyDifference(erased->tree());
     const double iou = test::intersectionOverUnion(*selection, *truth);
-    std::printf("%-14s preset %.0f  hit label %2d value %7.1f  voxels %8llu truth %8llu  IoU %.3f  %.1f ms\n",
+    std::printf("%-14s preset %.0f  first hit label %2d value %7.1f  voxels %8llu truth %8llu  IoU %.3f\n",
                 bag.labelNames.at(shot.label).c_str(), shot.preset, bag.labels->tree().getValue(hit->voxel), hit->value,
-                (unsigned long long)selection->activeVoxelCount(), (unsigned long long)truth->activeVoxelCount(), iou, ms);
+                (unsigned long long)selection->activeVoxelCount(), (unsigned long long)truth->activeVoxelCount(), iou);
     EXPECT_GE(iou, 0.9) << bag.labelNames.at(shot.label);
+    // No leak into what touches it: the mugs and the shuriken, the bottle and its liquid.
+    for (const auto& [object, touching] : std::vector<std::pair<int, int>>{
+             {kBagShuriken, kBagMugA}, {kBagShuriken, kBagMugB}, {kBagMugA, kBagShuriken}, {kBagMugB, kBagShuriken},
+             {kBagBottle, kBagLiquid}, {kBagLiquid, kBagBottle}})
+      if (object == shot.label)
+        EXPECT_LE(overlap(*selection, *test::labelMask(bag, touching)), selection->activeVoxelCount() / 100)
+            << bag.labelNames.at(object) << " leaks into " << bag.labelNames.at(touching);
   }
+}
+
+TEST(Eraser, TheTwoViewsShareEverySampleWithoutOverlap) {
+  const Volume& bag = bag256();
+  Raycaster raycaster(bag);
+  raycaster.setTransferFunction(baggagePreset(1));
+  auto erased = test::labelMask(bag, kBagShell);
+  erased->topologyUnion(*test::labelMask(bag, kBagMugA));
+  RenderSettings settings;
+  settings.width = 96;
+  settings.height = 64;
+  const Camera camera = Camera::fitted(raycaster.worldBounds(), 25, 15);
+  std::vector<Vec2d> pixels;
+  for (int y = 0; y < settings.height; y += 3)
+    for (int x = 0; x < settings.width; x += 3) pixels.emplace_back(x + 0.5, y + 0.5);
+  // Every visible sample of every ray, passed through so that nothing ends a ray.
+  auto samplesOf = [&](const VoxelView& view) {
+    RenderSettings s = settings;
+    s.view = view;
+    std::vector<std::set<long>> samples(pixels.size());
+    std::mutex lock;
+    raycaster.traceRays(camera, s, pixels, [&](std::size_t ray, const RaySample& sample, const Coord&) {
+      std::lock_guard<std::mutex> guard(lock);
+      samples[ray].insert(std::lround(sample.depth * 1000.0));
+      return SampleUse::Pass;
+    });
+    return samples;
+  };
+  const auto all = samplesOf(VoxelView{});
+  const auto main = samplesOf(VoxelView{erased.get(), false});
+  const auto second = samplesOf(VoxelView{erased.get(), true});
+  std::size_t total = 0, inSecond = 0;
+  for (size_t ray = 0; ray < pixels.size(); ++ray) {
+    std::set<long> together = main[ray];
+    for (long d : second[ray]) EXPECT_TRUE(together.insert(d).second) << "a sample shown in both views";
+    EXPECT_EQ(together, all[ray]) << "ray " << ray;
+    total += all[ray].size();
+    inSecond += second[ray].size();
+  }
+  EXPECT_GT(inSecond, total / 20);  // the shell and mug are a fair share of what rays meet
+  EXPECT_LT(inSecond, total);
+}
+
+/// A stroke of dabs over the metal bottle's footprint in the front view.
+BrushStroke strokeOverBottle(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
+                             const Volume& bag) {
+  const auto bottle = test::labelMask(bag, kBagBottle);
+  const std::vector<float> share = raycaster.maskShare(camera, settings, *bottle);
+  Vec2d lo(1e9), hi(-1e9);
+  for (int y = 0; y < settings.height; ++y)
+    for (int x = 0; x < settings.width; ++x)
+      if (share[size_t(y) * settings.width + size_t(x)] > 0.0f) {
+        lo = Vec2d(std::min(lo.x(), double(x)), std::min(lo.y(), double(y)));
+        hi = Vec2d(std::max(hi.x(), double(x)), std::max(hi.y(), double(y)));
+      }
+  BrushStroke stroke;
+  stroke.radius = 6.0;
+  for (double y = lo.y(); y <= hi.y() + 6.0; y += 4.0)
+    for (double x = lo.x(); x <= hi.x() + 6.0; x += 4.0) stroke.dabs.emplace_back(x, y);
+  return stroke;
+}
+
+TEST(Brush, RangeBrushStopsAtTheBottleAndRestorePutsBackExactlyWhatItTook) {
+  const Volume& bag = bag256();
+  Raycaster raycaster(bag);
+  raycaster.setTransferFunction(baggagePreset(1));
+  RenderSettings settings;
+  settings.width = settings.height = 160;
+  const Camera camera = Camera::fitted(raycaster.worldBounds());
+  auto shell = test::labelMask(bag, kBagShell);  // already erased: the clothes are in front
+  BrushStroke stroke = strokeOverBottle(raycaster, camera, settings, bag);
+  stroke.mode = BrushMode::Range;
+  stroke.lo = -400.0f;  // clothes (-210..-130) and the liquid (60) are in range; the bottle
+  stroke.hi = 100.0f;   // and the erased shell (150) are not
+  std::vector<double> dabMs;
+  const auto removed = brushStroke(raycaster, camera, settings, *shell, stroke, &dabMs);
+  EXPECT_EQ(dabMs.size(), stroke.dabs.size());
+  EXPECT_GT(overlap(*removed, *test::labelMask(bag, kBagClothes)), 1000u);
+  EXPECT_EQ(overlap(*removed, *test::labelMask(bag, kBagLiquid)), 0u) << "the bottle shields its liquid";
+  EXPECT_EQ(overlap(*removed, *test::labelMask(bag, kBagBottle)), 0u);
+  auto values = bag.grid->getConstAccessor();
+  for (auto v = removed->cbeginValueOn(); v; ++v) {
+    EXPECT_GE(values.getValue(v.getCoord()), stroke.lo);
+    EXPECT_LE(values.getValue(v.getCoord()), stroke.hi);
+  }
+
+  // Restore, with the same range and dabs, sees only removed voxels and brings back every one in
+  // range under its dabs: all the stroke took, and the erased shell's in-range edge voxels.
+  auto nowRemoved = shell->deepCopy();
+  nowRemoved->topologyUnion(*removed);
+  BrushStroke restore = stroke;
+  restore.mode = BrushMode::Restore;
+  const auto restored = brushStroke(raycaster, camera, settings, *nowRemoved, restore);
+  EXPECT_EQ(overlap(*restored, *removed), removed->activeVoxelCount());
+  auto extra = restored->deepCopy();
+  extra->topologyDifference(*removed);
+  EXPECT_EQ(overlap(*extra, *shell), extra->activeVoxelCount());
+  for (auto v = extra->cbeginValueOn(); v; ++v) {
+    EXPECT_GE(values.getValue(v.getCoord()), stroke.lo);
+    EXPECT_LE(values.getValue(v.getCoord()), stroke.hi);
+  }
+}
+
+TEST(Brush, MagicBrushTakesTheDensityOfWhatItFirstMeets) {
+  const Volume& bag = bag256();
+  Raycaster raycaster(bag);
+  raycaster.setTransferFunction(baggagePreset(1));
+  RenderSettings settings;
+  settings.width = settings.height = 160;
+  const Camera camera = Camera::fitted(raycaster.worldBounds());
+  auto shell = test::labelMask(bag, kBagShell);
+  BrushStroke stroke = strokeOverBottle(raycaster, camera, settings, bag);
+  stroke.mode = BrushMode::Magic;
+  const auto removed = brushStroke(raycaster, camera, settings, *shell, stroke);
+  EXPECT_GT(overlap(*removed, *test::labelMask(bag, kBagClothes)), 1000u);
+  EXPECT_EQ(overlap(*removed, *test::labelMask(bag, kBagBottle)), 0u);
+  EXPECT_EQ(overlap(*removed, *test::labelMask(bag, kBagLiquid)), 0u);
+}
+
+TEST(Brush, BadStrokesAreRefused) {
+  EXPECT_THROW(BrushStroke::fromJson(R"({"mode": "range", "dabs": [[1, 2]]})", "s.json"), Error);  // no range
+  EXPECT_THROW(BrushStroke::fromJson(R"({"mode": "smudge", "range": [0, 1], "dabs": [[1, 2]]})", "s.json"), Error);
+  EXPECT_THROW(BrushStroke::fromJson(R"({"mode": "range", "range": [5, 1], "dabs": [[1, 2]]})", "s.json"), Error);
+  EXPECT_THROW(BrushStroke::fromJson(R"({"mode": "magic", "radius": -3, "dabs": [[1, 2]]})", "s.json"), Error);
+  EXPECT_THROW(BrushStroke::fromJson(R"({"mode": "magic", "dabs": []})", "s.json"), Error);
+  EXPECT_THROW(BrushStroke::fromJson("{not json", "s.json"), Error);
+  const BrushStroke ok = BrushStroke::fromJson(R"({"mode": "restore", "range": [-5, 7], "radius": 9, "dabs": [[1, 2], [3, 4]]})", "s.json");
+  EXPECT_EQ(ok.mode, BrushMode::Restore);
+  EXPECT_EQ(ok.dabs.size(), 2u);
+  EXPECT_EQ(ok.radius, 9.0);
+}
+
+TEST(BestViewpoint, FindsTheSideThatShowsAHiddenObject) {
+  // The shuriken hides between three mugs: from the front and the back only slivers show.
+  const Volume& bag = bag256();
+  Raycaster raycaster(bag);
+  raycaster.setTransferFunction(baggagePreset(3));
+  const auto shuriken = test::labelMask(bag, kBagShuriken);
+  RenderSettings settings;
+  const Camera front = Camera::fitted(raycaster.worldBounds());
+  const int resolution = 48;
+  const std::vector<Viewpoint> ranked = rankViewpoints(raycaster, *shuriken, front, settings, 26, resolution);
+  ASSERT_EQ(ranked.size(), 27u);
+  for (size_t i = 1; i < ranked.size(); ++i) EXPECT_GE(ranked[i - 1].visiblePixels, ranked[i].visiblePixels);
+  const auto current = std::find_if(ranked.begin(), ranked.end(), [&](const Viewpoint& v) {
+    return (v.direction + front.forward()).length() < 1e-9;
+  });
+  ASSERT_NE(current, ranked.end());
+  EXPECT_GT(ranked.front().visiblePixels, current->visiblePixels + current->visiblePixels / 2);
+  // The count is what a first-hit probe of each pixel sees, checked pixel by pixel.
+  RenderSettings small = settings;
+  small.width = small.height = resolution;
+  std::uint64_t seen = 0;
+  auto inShuriken = shuriken->getConstAccessor();
+  for (int y = 0; y < resolution; ++y)
+    for (int x = 0; x < resolution; ++x) {
+      const auto hit = pick(raycaster, ranked.front().camera, small, x + 0.5, y + 0.5);
+      if (hit && inShuriken.isValueOn(hit->voxel)) ++seen;
+    }
+  EXPECT_EQ(seen, ranked.front().visiblePixels);
 }
 
 }  // namespace
