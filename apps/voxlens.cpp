@@ -2,6 +2,7 @@
 // the libraries; every error reaches the user as one line and a non-zero exit.
 #include <voxlens/ingest/Ingest.h>
 #include <voxlens/ingest/Synth.h>
+#include <voxlens/render/Editing.h>
 #include <voxlens/render/Mesh.h>
 #include <voxlens/render/Raycaster.h>
 #include <voxlens/render/Surface.h>
@@ -9,8 +10,10 @@
 #include <voxlens/sparse/Volume.h>
 
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 #include <openvdb/tools/Count.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <iomanip>
@@ -74,6 +77,112 @@ std::string mebibytes(double bytes) {
   s << std::fixed << std::setprecision(1) << bytes / (1024.0 * 1024.0) << " MiB";
   return s.str();
 }
+
+/// A selection's facts as text or JSON, with the pick that started it.
+void printSelection(const openvdb::Coord& voxel, float value, double depth, const SelectionFacts& f,
+                    const std::string& units, bool json, std::ostream& out) {
+  const openvdb::CoordBBox& b = f.boundsVoxels;
+  if (json) {
+    auto vec = [](const openvdb::Vec3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); };
+    auto coord = [](const openvdb::Coord& c) { return nlohmann::json::array({c.x(), c.y(), c.z()}); };
+    const nlohmann::json j = {
+        {"pick", {{"voxel", coord(voxel)}, {"value", value}, {"depth_mm", depth}}},
+        {"voxels", f.voxels},
+        {"volume_mm3", f.volumeMm3},
+        {"volume_ml", f.volumeMl()},
+        {"units", units},
+        {"min", f.min}, {"mean", f.mean}, {"max", f.max}, {"std", f.standardDeviation},
+        {"bounds_voxels", {coord(b.min()), coord(b.max())}},
+        {"bounds_mm", {vec(f.boundsMm.min()), vec(f.boundsMm.max())}},
+        {"centroid_mm", vec(f.centroidMm)}};
+    out << j.dump(2) << "\n";
+    return;
+  }
+  out << std::setprecision(6);
+  out << "pick       voxel " << voxel.x() << " " << voxel.y() << " " << voxel.z() << ", value " << value << " " << units
+      << ", depth " << depth << " mm\n";
+  out << "voxels     " << withThousands(f.voxels) << "\n";
+  out << "volume     " << f.volumeMm3 << " mm^3 (" << f.volumeMl() << " ml)\n";
+  out << "values     min " << f.min << ", mean " << f.mean << ", max " << f.max << ", std " << f.standardDeviation << " "
+      << units << "\n";
+  out << "bounds     voxels " << b.min() << " .. " << b.max() << ", mm " << f.boundsMm.min() << " .. " << f.boundsMm.max() << "\n";
+  out << "centroid   " << f.centroidMm << " mm\n";
+}
+
+/// What a view shows, shared by the commands that render or query one (render, select): image
+/// size, transfer function, camera, sampling, and which voxels it hides or shows alone.
+struct ViewOptions {
+  std::string size = "1280x720", tf = "baggage", shading = "on";
+  double preset = 2.0, azimuth = 30.0, elevation = 20.0, zoom = 1.0, step = 0.5;
+  fs::path camera;
+  bool jitter = false;
+  std::vector<fs::path> hide, only;
+
+  void addTo(CLI::App* cmd) {
+    cmd->add_option("--size", size, "WIDTHxHEIGHT")->capture_default_str();
+    cmd->add_option("--tf", tf, "baggage | ct:bone | ct:soft-tissue | ct:lung | density | FILE.json")->capture_default_str();
+    cmd->add_option("--preset", preset, "baggage preset position 0..5 (fractions blend)")->capture_default_str();
+    cmd->add_option("--camera", camera, "camera JSON (instead of azimuth/elevation/zoom)");
+    cmd->add_option("--azimuth", azimuth, "degrees about the vertical")->capture_default_str();
+    cmd->add_option("--elevation", elevation, "degrees above the horizon")->capture_default_str();
+    cmd->add_option("--zoom", zoom, "> 1 moves closer")->capture_default_str();
+    cmd->add_option("--step", step, "sample step in voxels")->capture_default_str();
+    cmd->add_option("--shading", shading, "on|off")->check(CLI::IsMember({"on", "off"}))->capture_default_str();
+    cmd->add_flag("--jitter", jitter, "jitter each ray's first sample");
+    cmd->add_option("--hide", hide, "selection .vdb files whose voxels the view leaves out (erased)");
+    cmd->add_option("--only", only, "selection .vdb files: the view shows only their voxels (isolate)");
+  }
+
+  RenderSettings settings() const {
+    RenderSettings s;
+    int width = 0, height = 0;
+    char x = 0;
+    std::istringstream in(size);
+    if (!(in >> width >> x >> height) || x != 'x' || !in.eof())
+      throw Error("--size " + size + ": expected WIDTHxHEIGHT, e.g. 1280x720");
+    s.width = width;
+    s.height = height;
+    s.step = step;
+    s.shading.enabled = shading == "on";
+    s.jitter = jitter;
+    validateRenderSettings(s);
+    return s;
+  }
+
+  TransferFunction transferFunction(const Volume& volume) const {
+    if (tf == "baggage") return baggagePreset(preset);
+    if (tf.rfind("ct:", 0) == 0) return ctPreset(tf.substr(3));
+    if (tf == "density") return densityPreset(volume.info.valueMin, volume.info.valueMax);
+    if (fs::path(tf).extension() == ".json") return TransferFunction::load(tf);
+    throw Error("--tf " + tf + ": unknown (baggage, ct:bone, ct:soft-tissue, ct:lung, density or a .json file)");
+  }
+
+  Camera makeCamera(const Raycaster& raycaster) const {
+    return camera.empty() ? Camera::fitted(raycaster.worldBounds(), azimuth, elevation, zoom) : Camera::load(camera);
+  }
+
+  /// The voxels --hide leaves out (a fresh mask, empty without --hide).
+  openvdb::MaskGrid::Ptr hidden() const { return unionOf(hide); }
+  /// What --only keeps (none without --only), less what --hide leaves out.
+  openvdb::MaskGrid::Ptr kept() const {
+    if (only.empty()) return nullptr;
+    auto mask = unionOf(only);
+    mask->topologyDifference(*hidden());
+    return mask;
+  }
+  std::vector<fs::path> inputs() const {
+    std::vector<fs::path> all = hide;
+    all.insert(all.end(), only.begin(), only.end());
+    return all;
+  }
+
+ private:
+  static openvdb::MaskGrid::Ptr unionOf(const std::vector<fs::path>& paths) {
+    auto mask = openvdb::MaskGrid::create();
+    for (const auto& path : paths) mask->topologyUnion(*readMask(path));
+    return mask;
+  }
+};
 
 void printInfo(const fs::path& path, std::ostream& out) {
   const auto grids = listGrids(path);
@@ -172,23 +281,16 @@ int main(int argc, char** argv) {
 
   // voxlens render
   auto* renderCmd = app.add_subcommand("render", "Direct volume rendering of a .vdb to a PNG");
-  fs::path renderIn, renderOut, cameraPath, tfPath;
-  std::string sizeText = "1280x720", tfName = "baggage", shadingText = "on";
-  double preset = 2.0, azimuth = 30.0, elevation = 20.0, zoom = 1.0, eyeSeparation = 0.0;
-  RenderSettings settings;
-  bool stereo = false, jitter = false;
+  fs::path renderIn, renderOut, bestViewOf;
+  ViewOptions renderView;
+  double eyeSeparation = 0.0;
+  bool stereo = false;
+  std::vector<fs::path> brushFiles;
   renderCmd->add_option("input", renderIn, ".vdb volume")->required();
   renderCmd->add_option("-o,--output", renderOut, "output .png")->required();
-  renderCmd->add_option("--size", sizeText, "WIDTHxHEIGHT")->capture_default_str();
-  renderCmd->add_option("--tf", tfName, "baggage | ct:bone | ct:soft-tissue | ct:lung | density | FILE.json")->capture_default_str();
-  renderCmd->add_option("--preset", preset, "baggage preset position 0..5 (fractions blend)")->capture_default_str();
-  renderCmd->add_option("--camera", cameraPath, "camera JSON (instead of azimuth/elevation/zoom)");
-  renderCmd->add_option("--azimuth", azimuth, "degrees about the vertical")->capture_default_str();
-  renderCmd->add_option("--elevation", elevation, "degrees above the horizon")->capture_default_str();
-  renderCmd->add_option("--zoom", zoom, "> 1 moves closer")->capture_default_str();
-  renderCmd->add_option("--step", settings.step, "sample step in voxels")->capture_default_str();
-  renderCmd->add_option("--shading", shadingText, "on|off")->check(CLI::IsMember({"on", "off"}))->capture_default_str();
-  renderCmd->add_flag("--jitter", jitter, "jitter each ray's first sample");
+  renderView.addTo(renderCmd);
+  renderCmd->add_option("--brush", brushFiles, "brush stroke .json files, applied in order (range, magic or restore)");
+  renderCmd->add_option("--best-view", bestViewOf, "a selection .vdb: render from the viewpoint that shows it best");
   renderCmd->add_flag("--stereo", stereo, "side-by-side stereo pair");
   renderCmd->add_option("--eye-separation", eyeSeparation, "stereo eye separation in mm (default 1/30 of the view distance)");
   std::vector<double> lensCenter, lensAxis, lensLight;
@@ -241,6 +343,23 @@ int main(int argc, char** argv) {
   meshCmd->add_option("--region", meshRegion, "index box X0 Y0 Z0 X1 Y1 Z1")->expected(6);
   meshCmd->add_option("-o,--output", meshOut, "output .ply | .obj | .stl | .vtp")->required();
 
+  // voxlens select
+  auto* selectCmd = app.add_subcommand("select", "Pick the object a pixel shows, grow it, and write it as a selection");
+  fs::path selectIn, selectOut;
+  ViewOptions selectView;
+  std::vector<double> pixel;
+  bool selectJson = false;
+  std::optional<float> maxGradient, tolerance;
+  int separate = 1;
+  selectCmd->add_option("input", selectIn, ".vdb volume")->required();
+  selectCmd->add_option("--pixel", pixel, "X Y in pixels of the view (--size)")->expected(2)->required();
+  selectCmd->add_option("-o,--output", selectOut, "output .vdb: the values under the selection, and its mask")->required();
+  selectView.addTo(selectCmd);
+  selectCmd->add_option("--max-gradient", maxGradient, "largest value step between neighbours (default 2.5% of the value range)");
+  selectCmd->add_option("--tolerance", tolerance, "largest distance from the picked value (default 2.5% of the value range)");
+  selectCmd->add_option("--separate", separate, "erosion steps that split touching objects of one density (0: off)")->capture_default_str();
+  selectCmd->add_flag("--json", selectJson, "print the facts as JSON");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -280,28 +399,41 @@ int main(int argc, char** argv) {
     } else if (*infoCmd) {
       printInfo(infoPath, std::cout);
     } else if (*renderCmd) {
-      int width = 0, height = 0;
-      char x = 0;
-      std::istringstream sizeIn(sizeText);
-      if (!(sizeIn >> width >> x >> height) || x != 'x' || !sizeIn.eof())
-        throw Error("--size " + sizeText + ": expected WIDTHxHEIGHT, e.g. 1280x720");
-      settings.width = width;
-      settings.height = height;
-      settings.shading.enabled = shadingText == "on";
-      settings.jitter = jitter;
-      validateRenderSettings(settings);
-      refuseOverwritingInput(renderOut, {renderIn});
+      RenderSettings settings = renderView.settings();
+      std::vector<fs::path> renderInputs = renderView.inputs();
+      renderInputs.push_back(renderIn);
+      if (!bestViewOf.empty()) renderInputs.push_back(bestViewOf);
+      refuseOverwritingInput(renderOut, renderInputs);
       const Volume volume = readVolume(renderIn);
-      TransferFunction tf;
-      if (tfName == "baggage") tf = baggagePreset(preset);
-      else if (tfName.rfind("ct:", 0) == 0) tf = ctPreset(tfName.substr(3));
-      else if (tfName == "density") tf = densityPreset(volume.info.valueMin, volume.info.valueMax);
-      else if (fs::path(tfName).extension() == ".json") tf = TransferFunction::load(tfName);
-      else throw Error("--tf " + tfName + ": unknown (baggage, ct:bone, ct:soft-tissue, ct:lung, density or a .json file)");
+      const TransferFunction tf = renderView.transferFunction(volume);
       Raycaster raycaster(volume);
       raycaster.setTransferFunction(tf);
-      const Camera camera = cameraPath.empty() ? Camera::fitted(raycaster.worldBounds(), azimuth, elevation, zoom)
-                                               : Camera::load(cameraPath);
+      Camera camera = renderView.makeCamera(raycaster);
+      // The view's voxels: --hide and brush strokes leave voxels out, --only keeps some alone.
+      const openvdb::MaskGrid::Ptr kept = renderView.kept();
+      openvdb::MaskGrid::Ptr removed = renderView.hidden();
+      for (const auto& file : brushFiles) {
+        if (kept) throw Error("--brush works on the main view; it cannot be combined with --only");
+        const BrushStroke stroke = BrushStroke::load(file);
+        const auto changed = brushStroke(raycaster, camera, settings, *removed, stroke);
+        if (stroke.mode == BrushMode::Restore) removed->topologyDifference(*changed);
+        else removed->topologyUnion(*changed);
+        std::cout << file.string() << ": " << (stroke.mode == BrushMode::Restore ? "restored " : "removed ")
+                  << withThousands(changed->activeVoxelCount()) << " voxels\n";
+      }
+      settings.view = kept ? VoxelView{kept.get(), true} : VoxelView{removed.get(), false};
+      if (!bestViewOf.empty()) {
+        const auto selection = readMask(bestViewOf);
+        const std::vector<Viewpoint> ranked = rankViewpoints(raycaster, *selection, camera, settings);
+        const auto current = std::find_if(ranked.begin(), ranked.end(), [&](const Viewpoint& v) {
+          return (v.direction + camera.forward()).length() < 1e-9;
+        });
+        const openvdb::Vec3d& d = ranked.front().direction;
+        std::cout << std::setprecision(3) << "best view: from direction (" << d.x() << ", " << d.y() << ", " << d.z()
+                  << "), " << ranked.front().visiblePixels << " of " << 64 * 64 << " pixels show the selection first ("
+                  << current->visiblePixels << " from the current direction)\n";
+        camera = ranked.front().camera;
+      }
       if (!lensCenter.empty()) {
         lens.center = openvdb::Vec2d(lensCenter[0], lensCenter[1]);
         lens.localLighting = localLight == "on";
@@ -358,6 +490,38 @@ int main(int argc, char** argv) {
         image = axisSlice(volume, axis, sliceIndex >= 0 ? sliceIndex : volume.info.dims[a] / 2, windowLevel);
       }
       writePng(image, sliceOut);
+    } else if (*selectCmd) {
+      RenderSettings settings = selectView.settings();
+      std::vector<fs::path> selectInputs = selectView.inputs();
+      selectInputs.push_back(selectIn);
+      refuseOverwritingInput(selectOut, selectInputs);
+      if (!(pixel[0] >= 0.0 && pixel[0] < settings.width && pixel[1] >= 0.0 && pixel[1] < settings.height))
+        throw Error("--pixel " + std::to_string(pixel[0]) + " " + std::to_string(pixel[1]) + ": outside the " +
+                    selectView.size + " view");
+      if (separate < 0) throw Error("--separate must be 0 or more");
+      Volume volume = readVolume(selectIn);
+      Raycaster raycaster(volume);
+      raycaster.setTransferFunction(selectView.transferFunction(volume));
+      const Camera camera = selectView.makeCamera(raycaster);
+      const openvdb::MaskGrid::Ptr kept = selectView.kept(), hidden = selectView.hidden();
+      settings.view = kept ? VoxelView{kept.get(), true} : VoxelView{hidden.get(), false};
+      GrowOptions options = GrowOptions::forValueRange(volume.info.valueMin, volume.info.valueMax);
+      if (maxGradient) options.maxGradient = *maxGradient;
+      if (tolerance) options.valueTolerance = *tolerance;
+      options.erosionSteps = separate;
+      std::optional<PickHit> hit;
+      const auto selection = selectAt(raycaster, camera, settings, pixel[0], pixel[1], options, &hit);
+      if (!hit) throw Error("--pixel " + std::to_string(pixel[0]) + " " + std::to_string(pixel[1]) + ": the ray meets nothing visible");
+      if (selection->activeVoxelCount() == 0)
+        throw Error("--pixel: the ray meets value " + std::to_string(hit->value) + " but no object grows there");
+      const SelectionFacts facts = selectionFacts(*volume.grid, *selection);
+      Volume cut;
+      cut.grid = valuesUnder(*volume.grid, *selection);
+      cut.info = volume.info;
+      cut.info.source = "selection of " + selectIn.string();
+      cut.mask = selection;
+      writeVolume(cut, selectOut);
+      printSelection(hit->voxel, hit->value, hit->depth, facts, volume.info.units, selectJson, std::cout);
     } else if (*meshCmd) {
       refuseOverwritingInput(meshOut, {meshIn, meshMask});
       const Volume volume = readVolume(meshIn);

@@ -58,7 +58,7 @@ std::optional<PickHit> pick(const Raycaster& raycaster, const Camera& camera, co
   });
   if (samples.empty()) return std::nullopt;
   const Sample& first = samples.front();
-  PickHit hit{first.voxel, raycaster.grid().tree().getValue(first.voxel), first.sample.world, first.sample.depth, {}};
+  PickHit hit{first.voxel, first.sample.value, first.sample.world, first.sample.depth, {}};
   const auto strongest = std::max_element(samples.begin(), samples.end(),
                                           [](const Sample& a, const Sample& b) { return a.sample.weight < b.sample.weight; });
   const Vec3d voxel = raycaster.grid().voxelSize();

@@ -390,6 +390,12 @@ void writeVolume(const Volume& volume, const fs::path& path) {
     labels->insertMeta(key("label_names"), openvdb::StringMetadata(names.str()));
     grids.push_back(labels);
   }
+  if (volume.mask) {
+    auto mask = volume.mask->copyGrid();
+    mask->setName("mask");
+    mask->setTransform(makeTransform(volume.info));
+    grids.push_back(mask);
+  }
   writeFileAtomically(path, [&](const fs::path& tmp) {
     openvdb::io::File file(tmp.string());
     file.setCompression(openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK);
@@ -421,6 +427,8 @@ Volume readVolume(const fs::path& path) {
     }
   }
   if (!volume.grid) volume.grid = firstFloat;
+  for (const auto& base : *grids)
+    if (auto m = openvdb::gridPtrCast<openvdb::MaskGrid>(base); m && m->getName() == "mask") volume.mask = m;
   if (!volume.grid)
     throw errorAbout(path.string(), "holds no float grid to use as a volume (grids: " +
                                         (found.empty() ? std::string("none") : found) + ")");

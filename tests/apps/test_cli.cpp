@@ -2,6 +2,8 @@
 // file, non-zero exit, no output file left behind).
 #include "TestUtil.h"
 
+#include <fstream>
+
 namespace voxlens {
 namespace {
 
@@ -161,6 +163,49 @@ TEST(Cli, MeshWritesASurfaceAndRefusesBadInput) {
                          ply.string(),
                      "absent.vdb: no such file", ply);
   expectCleanFailure("mesh " + bag.string() + " --iso 2000 -o " + bag.string(), "never writes over its input", ply);
+}
+
+TEST(Cli, SelectEraseIsolateBrushAndBestView) {
+  TempDir dir;
+  const auto bag = dir / "bag.vdb";
+  ASSERT_EQ(runVoxlens("synth baggage --size 256 -o " + bag.string()), 0);
+  // The engine block fills pixel (250, 190) of the front view with only metal shown.
+  const std::string view = " --preset 3 --azimuth 0 --elevation 0 --size 640x360";
+  const auto sel = dir / "engine.vdb";
+  std::string out;
+  ASSERT_EQ(runVoxlens("select " + bag.string() + view + " --pixel 250 190 -o " + sel.string(), &out), 0);
+  EXPECT_NE(out.find("voxels     "), std::string::npos) << out;
+  EXPECT_NE(out.find("values     min"), std::string::npos) << out;
+  EXPECT_NE(out.find("centroid   [138."), std::string::npos) << "the engine block is centred at x = 140 mm\n" << out;
+  ASSERT_EQ(runVoxlens("info " + sel.string(), &out), 0);
+  EXPECT_NE(out.find("density [Tree_float_5_4_3], mask [Tree_mask_5_4_3]"), std::string::npos) << out;
+  ASSERT_EQ(runVoxlens("select " + bag.string() + view + " --pixel 250 190 --json -o " + (dir / "e2.vdb").string(), &out), 0);
+  EXPECT_NE(out.find("\"volume_ml\""), std::string::npos) << out;
+  EXPECT_NE(out.find("\"pick\""), std::string::npos) << out;
+
+  const auto png = dir / "v.png";
+  ASSERT_EQ(runVoxlens("render " + bag.string() + view + " --hide " + sel.string() + " -o " + png.string()), 0);
+  ASSERT_EQ(runVoxlens("render " + bag.string() + view + " --only " + sel.string() + " -o " + png.string()), 0);
+  ASSERT_EQ(runVoxlens("render " + bag.string() + " --size 160x90 --best-view " + sel.string() + " -o " + png.string(), &out), 0);
+  EXPECT_NE(out.find("best view: from direction"), std::string::npos) << out;
+  const auto stroke = dir / "stroke.json";
+  std::ofstream(stroke) << R"({"mode": "range", "range": [2000, 3000], "radius": 20, "dabs": [[250, 190], [260, 190]]})";
+  ASSERT_EQ(runVoxlens("render " + bag.string() + view + " --brush " + stroke.string() + " -o " + png.string(), &out), 0);
+  EXPECT_NE(out.find("stroke.json: removed "), std::string::npos) << out;
+  fs::remove(png);
+
+  const auto none = dir / "none.vdb";
+  expectCleanFailure("select " + bag.string() + view + " --pixel 5 5 -o " + none.string(), "the ray meets nothing visible", none);
+  expectCleanFailure("select " + bag.string() + view + " --pixel 900 5 -o " + none.string(), "outside the 640x360 view", none);
+  expectCleanFailure("select " + bag.string() + view + " --pixel 250 190 --separate -1 -o " + none.string(), "--separate must be 0 or more", none);
+  expectCleanFailure("select " + bag.string() + view + " --pixel 250 190 -o " + bag.string(), "never writes over its input", none);
+  expectCleanFailure("select " + bag.string() + view + " --pixel 250 190 --hide " + (dir / "absent.vdb").string() + " -o " + none.string(),
+                     "absent.vdb: no such file", none);
+  std::ofstream(dir / "bad.json") << R"({"mode": "range", "dabs": [[1, 2]]})";
+  expectCleanFailure("render " + bag.string() + view + " --brush " + (dir / "bad.json").string() + " -o " + png.string(),
+                     "bad.json: a range brush needs", png);
+  expectCleanFailure("render " + bag.string() + view + " --only " + sel.string() + " --brush " + stroke.string() + " -o " + png.string(),
+                     "cannot be combined with --only", png);
 }
 
 }  // namespace

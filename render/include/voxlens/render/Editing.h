@@ -23,7 +23,7 @@ namespace voxlens {
 /// the pixel most of its colour, with the voxels behind it (where a selection grows from).
 struct PickHit {
   openvdb::Coord voxel;   ///< nearest voxel of the first sample of opacity > 0
-  float value = 0.0f;     ///< that voxel's stored value, in the volume's units (HU for CT)
+  float value = 0.0f;     ///< the sample's (interpolated) value, in the volume's units (HU for CT)
   openvdb::Vec3d world;   ///< the sample's position (mm)
   double depth = 0.0;     ///< its distance from the eye along the ray (mm)
   /// The voxels of the sample with the largest compositing weight and of the visible samples

@@ -58,6 +58,7 @@ struct Volume {
   VolumeInfo info;
   openvdb::Int32Grid::Ptr labels;             ///< optional: one id per object (synthetic data)
   std::map<int, std::string> labelNames;      ///< id -> object name, for labels
+  openvdb::MaskGrid::Ptr mask;                ///< optional: the selection it was cut out with (a selection's file)
 };
 
 /// Index-to-world transform of a scan: world = origin + orientation * (spacing * ijk).
