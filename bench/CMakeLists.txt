@@ -14,3 +14,6 @@ target_compile_definitions(voxlens_bench_lens PRIVATE VOXLENS_SHARED_DATA="${CMA
 add_executable(voxlens_bench_mesh mesh_bench.cpp)
 target_link_libraries(voxlens_bench_mesh PRIVATE voxlens_render voxlens_ingest voxlens_warnings VTK::FiltersCore VTK::CommonDataModel)
 target_compile_definitions(voxlens_bench_mesh PRIVATE VOXLENS_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
+
+add_executable(voxlens_bench_selection selection_bench.cpp)
+target_link_libraries(voxlens_bench_selection PRIVATE voxlens_render voxlens_ingest voxlens_warnings)

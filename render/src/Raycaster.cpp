@@ -964,13 +964,14 @@ void Raycaster::traceRays(const Camera& camera, const RenderSettings& settings, 
   FrameTracer tracer(*impl_, tf_, camera, settings);
   if (tracer.blank()) return;
   const double scale = double(tracer.width) / double(settings.width);
-  const openvdb::math::Transform& xform = impl_->grid->transform();
+  // One matrix instead of the transform's virtual map: it runs for every visible sample.
+  const openvdb::Mat4d indexToWorld = impl_->grid->transform().baseMap()->getAffineMap()->getMat4();
   tbb::parallel_for(tbb::blocked_range<size_t>(0, pixels.size(), 64), [&](const tbb::blocked_range<size_t>& range) {
     FrameTracer::Tile tile = tracer.makeTile();
     for (size_t ray = range.begin(); ray != range.end(); ++ray) {
       const double x = pixels[ray].x() * scale, y = pixels[ray].y() * scale;
       auto observe = [&](const Vec3d& p, double depth, float value, float alpha, float weight) {
-        return visit(ray, RaySample{xform.indexToWorld(p), depth, value, alpha, weight}, Coord::round(p));
+        return visit(ray, RaySample{indexToWorld.transform(p), depth, value, alpha, weight}, Coord::round(p));
       };
       tracer.trace(tile, x, y, settings.jitter ? pixelJitter(int(x), int(y)) : 0.0, observe);
     }

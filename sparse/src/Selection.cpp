@@ -185,14 +185,31 @@ class ObjectVoxels {
       for (size_t w = 0; w < 8; ++w) bits[w] &= view.only ? inMask[w] : ~inMask[w];
     }
     if (!std::isfinite(options_.maxGradient)) return;
+    // The block and the six face layers around it (steps never use the edges or corners), each
+    // layer read from its neighbouring leaf's buffer: one lookup per neighbour, not per voxel.
     float padded[10][10][10];
-    for (int x = 0; x < 10; ++x)
-      for (int y = 0; y < 10; ++y)
-        for (int z = 0; z < 10; ++z) {
-          const bool inside = x > 0 && x < 9 && y > 0 && y < 9 && z > 0 && z < 9;
-          const Coord ijk = origin.offsetBy(x - 1, y - 1, z - 1);
-          padded[x][y][z] = inside && leaf ? leaf->getValue(LeafT::coordToOffset(ijk)) : acc.getValue(ijk);
+    for (int x = 0; x < 8; ++x)
+      for (int y = 0; y < 8; ++y)
+        for (int z = 0; z < 8; ++z)
+          padded[x + 1][y + 1][z + 1] = leaf ? leaf->getValue(LeafT::coordToOffset(origin.offsetBy(x, y, z))) : tileValue;
+    for (int face = 0; face < 6; ++face) {
+      const Coord& d = kFaceSteps[face];
+      const Coord neighbourOrigin = origin + kFaceOffsets[face];
+      const LeafT* neighbour = grid_.tree().probeConstLeaf(neighbourOrigin);
+      const float uniform = neighbour ? 0.0f : acc.getValue(neighbourOrigin);
+      for (int u = 0; u < 8; ++u)
+        for (int v = 0; v < 8; ++v) {
+          // The layer's voxel (index space, within the block's frame) and where it goes in padded.
+          int local[3];
+          const int axis = d.x() ? 0 : d.y() ? 1 : 2, a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+          local[axis] = d[axis] > 0 ? 8 : -1;
+          local[a1] = u;
+          local[a2] = v;
+          const Coord ijk = origin.offsetBy(local[0], local[1], local[2]);
+          padded[local[0] + 1][local[1] + 1][local[2] + 1] =
+              neighbour ? neighbour->getValue(LeafT::coordToOffset(ijk)) : uniform;
         }
+    }
     for (auto& e : passage.exits) e = {};
     for (int x = 0; x < 8; ++x)
       for (int y = 0; y < 8; ++y)
@@ -296,15 +313,6 @@ void regrowCompeting(openvdb::MaskGrid& part, openvdb::MaskGrid& others, const o
   }
 }
 
-/// The mean value of the voxels of a mask.
-float meanValue(const openvdb::FloatGrid& grid, const openvdb::MaskGrid& mask) {
-  auto values = grid.getConstAccessor();
-  double sum = 0.0;
-  std::uint64_t count = 0;
-  for (auto v = mask.cbeginValueOn(); v; ++v, ++count) sum += values.getValue(v.getCoord());
-  return count ? float(sum / double(count)) : 0.0f;
-}
-
 }  // namespace
 
 /// Components smaller than this, from a seed on an object's edge, are taken for fragments of
@@ -369,7 +377,7 @@ openvdb::MaskGrid::Ptr growSelection(const openvdb::FloatGrid& grid, const std::
       }
     }  // else too thin to split: the whole object
   }
-  growRim(*object, meanValue(grid, *object), grid, options, options.rimSteps);
+  growRim(*object, float(selectionFacts(grid, *object).mean), grid, options, options.rimSteps);
   object->setTransform(grid.transform().copy());
   return object;
 }
