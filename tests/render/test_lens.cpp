@@ -40,7 +40,8 @@ Volume indicatorOf(const Volume& volume, int label) {
   indicator.grid = openvdb::FloatGrid::create(0.0f);
   indicator.grid->setTransform(volume.grid->transform().copy());
   auto acc = indicator.grid->getAccessor();
-  for (auto v = test::labelMask(volume, label)->cbeginValueOn(); v; ++v) acc.setValueOn(v.getCoord(), 1.0f);
+  const auto object = test::labelMask(volume, label);
+  for (auto v = object->cbeginValueOn(); v; ++v) acc.setValueOn(v.getCoord(), 1.0f);
   return indicator;
 }
 
