@@ -219,14 +219,24 @@ BrushStroke strokeOverBottle(const Raycaster& raycaster, const Camera& camera, c
   return stroke;
 }
 
-TEST(Brush, RangeBrushStopsAtTheBottleAndRestorePutsBackExactlyWhatItTook) {
+/// The front view of the bag with every density shown and the shell already erased, so the
+/// clothes are in front of the bottle.
+struct BrushScene {
   const Volume& bag = bag256();
-  Raycaster raycaster(bag);
-  raycaster.setTransferFunction(baggagePreset(1));
+  Raycaster raycaster{bag};
   RenderSettings settings;
-  settings.width = settings.height = 160;
-  const Camera camera = Camera::fitted(raycaster.worldBounds());
-  auto shell = test::labelMask(bag, kBagShell);  // already erased: the clothes are in front
+  Camera camera;
+  openvdb::MaskGrid::Ptr shell = test::labelMask(bag, kBagShell);
+  BrushScene() {
+    raycaster.setTransferFunction(baggagePreset(1));
+    settings.width = settings.height = 160;
+    camera = Camera::fitted(raycaster.worldBounds());
+  }
+};
+
+TEST(Brush, RangeBrushStopsAtTheBottleAndRestorePutsBackExactlyWhatItTook) {
+  BrushScene scene;
+  const auto& [bag, raycaster, settings, camera, shell] = scene;
   BrushStroke stroke = strokeOverBottle(raycaster, camera, settings, bag);
   stroke.mode = BrushMode::Range;
   stroke.lo = -400.0f;  // clothes (-210..-130) and the liquid (60) are in range; the bottle
@@ -261,13 +271,8 @@ TEST(Brush, RangeBrushStopsAtTheBottleAndRestorePutsBackExactlyWhatItTook) {
 }
 
 TEST(Brush, MagicBrushTakesTheDensityOfWhatItFirstMeets) {
-  const Volume& bag = bag256();
-  Raycaster raycaster(bag);
-  raycaster.setTransferFunction(baggagePreset(1));
-  RenderSettings settings;
-  settings.width = settings.height = 160;
-  const Camera camera = Camera::fitted(raycaster.worldBounds());
-  auto shell = test::labelMask(bag, kBagShell);
+  BrushScene scene;
+  const auto& [bag, raycaster, settings, camera, shell] = scene;
   BrushStroke stroke = strokeOverBottle(raycaster, camera, settings, bag);
   stroke.mode = BrushMode::Magic;
   const auto removed = brushStroke(raycaster, camera, settings, *shell, stroke);
