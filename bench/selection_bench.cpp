@@ -21,17 +21,6 @@ using openvdb::Vec2d;
 
 namespace {
 
-openvdb::MaskGrid::Ptr labelMask(const Volume& volume, int label) {
-  auto mask = openvdb::MaskGrid::create();
-  for (auto v = volume.labels->cbeginValueOn(); v; ++v) {
-    if (*v != label) continue;
-    if (v.isVoxelValue()) mask->tree().setValueOn(v.getCoord());
-    else mask->tree().fill(v.getBoundingBox(), true, true);
-  }
-  mask->tree().voxelizeActiveTiles();
-  return mask;
-}
-
 /// The pixel where the object gives the largest share of the opacity over its 3x3 neighbourhood
 /// (a pixel well inside the object's image, not on its silhouette).
 Vec2d clearestPixel(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,

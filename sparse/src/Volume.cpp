@@ -458,6 +458,20 @@ std::vector<std::pair<std::string, std::string>> listGrids(const fs::path& path)
   return out;
 }
 
+openvdb::MaskGrid::Ptr labelMask(const Volume& volume, int label) {
+  auto mask = openvdb::MaskGrid::create();
+  if (volume.grid) mask->setTransform(volume.grid->transform().copy());
+  if (!volume.labels) return mask;
+  auto acc = mask->getAccessor();
+  for (auto v = volume.labels->cbeginValueOn(); v; ++v) {
+    if (*v != label) continue;
+    if (v.isVoxelValue()) acc.setValueOn(v.getCoord());
+    else mask->tree().fill(v.getBoundingBox(), true, true);  // a tile: every voxel it covers
+  }
+  mask->tree().voxelizeActiveTiles();  // so that iterating the mask visits voxels only
+  return mask;
+}
+
 std::vector<float> toDense(const openvdb::FloatGrid& grid, const Coord& dims) {
   std::vector<float> values(size_t(dims.x()) * size_t(dims.y()) * size_t(dims.z()));
   openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(

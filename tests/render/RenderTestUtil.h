@@ -23,20 +23,6 @@ inline float maxDifference(const Image& a, const Image& b) {
   return worst;
 }
 
-/// The voxels of a labelled volume that carry `label`.
-inline openvdb::MaskGrid::Ptr labelMask(const Volume& volume, int label) {
-  auto mask = openvdb::MaskGrid::create();
-  mask->setTransform(volume.grid->transform().copy());
-  auto acc = mask->getAccessor();
-  for (auto v = volume.labels->cbeginValueOn(); v; ++v) {
-    if (*v != label) continue;
-    if (v.isVoxelValue()) acc.setValueOn(v.getCoord());
-    else mask->tree().fill(v.getBoundingBox(), true, true);  // a tile: every voxel it covers
-  }
-  mask->tree().voxelizeActiveTiles();  // so that iterating the mask visits voxels only
-  return mask;
-}
-
 /// |A and B| / |A or B| of two masks' active voxels.
 inline double intersectionOverUnion(const openvdb::MaskGrid& a, const openvdb::MaskGrid& b) {
   auto both = a.deepCopy(), either = a.deepCopy();

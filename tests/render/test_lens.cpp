@@ -28,7 +28,7 @@ const Volume& bag256() {
 /// The object's voxels and the one-voxel rim around them: samples on its partial-volume edge
 /// count for it (a very opaque transfer function stops rays right there).
 openvdb::MaskGrid::Ptr maskOfLabel(const Volume& volume, int label) {
-  auto mask = test::labelMask(volume, label);
+  auto mask = labelMask(volume, label);
   openvdb::tools::dilateActiveValues(mask->tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX);
   return mask;
 }
@@ -40,7 +40,7 @@ Volume indicatorOf(const Volume& volume, int label) {
   indicator.grid = openvdb::FloatGrid::create(0.0f);
   indicator.grid->setTransform(volume.grid->transform().copy());
   auto acc = indicator.grid->getAccessor();
-  const auto object = test::labelMask(volume, label);
+  const auto object = labelMask(volume, label);
   for (auto v = object->cbeginValueOn(); v; ++v) acc.setValueOn(v.getCoord(), 1.0f);
   return indicator;
 }

@@ -38,7 +38,7 @@ const Volume& bag512() {
 /// Which voxels of a mask are on in a labelled volume's label set.
 openvdb::MaskGrid::Ptr labelsMask(const Volume& volume, const std::vector<int>& labels) {
   auto mask = openvdb::MaskGrid::create();
-  for (int label : labels) mask->topologyUnion(*test::labelMask(volume, label));
+  for (int label : labels) mask->topologyUnion(*labelMask(volume, label));
   return mask;
 }
 
@@ -91,7 +91,7 @@ Framing frame(const Raycaster& raycaster, const openvdb::MaskGrid& object, const
 /// object's voxels that the transfer function shows (four wheels are four objects; the
 /// scissors' plastic rings are not seen when only metal is).
 openvdb::MaskGrid::Ptr truthAt(const Volume& volume, int label, const ValueIntervals& visible, const Coord& seed) {
-  auto shown = test::labelMask(volume, label);
+  auto shown = labelMask(volume, label);
   auto values = volume.grid->getConstAccessor();
   auto kept = openvdb::MaskGrid::create();
   for (auto v = shown->cbeginValueOn(); v; ++v)
@@ -136,7 +136,7 @@ TEST(Selection, PickingEachObjectSelectsItAndNothingElse) {
     openvdb::tools::dilateActiveValues(erased->tree(), 2, openvdb::tools::NN_FACE);
     RenderSettings s = settings;
     s.view = VoxelView{erased.get(), false};
-    const Framing framing = frame(raycaster, *test::labelMask(bag, shot.label), s);
+    const Framing framing = frame(raycaster, *labelMask(bag, shot.label), s);
     std::optional<PickHit> hit;
     GrowOptions options = GrowOptions::forValueRange(bag.info.valueMin, bag.info.valueMax);
     options.erosionSteps = shot.erosionSteps;
@@ -154,7 +154,7 @@ TEST(Selection, PickingEachObjectSelectsItAndNothingElse) {
              {kBagShuriken, kBagMugA}, {kBagShuriken, kBagMugB}, {kBagMugA, kBagShuriken}, {kBagMugB, kBagShuriken},
              {kBagBottle, kBagLiquid}, {kBagLiquid, kBagBottle}})
       if (object == shot.label)
-        EXPECT_LE(overlap(*selection, *test::labelMask(bag, touching)), selection->activeVoxelCount() / 100)
+        EXPECT_LE(overlap(*selection, *labelMask(bag, touching)), selection->activeVoxelCount() / 100)
             << bag.labelNames.at(object) << " leaks into " << bag.labelNames.at(touching);
   }
 }
@@ -163,8 +163,8 @@ TEST(Eraser, TheTwoViewsShareEverySampleWithoutOverlap) {
   const Volume& bag = bag256();
   Raycaster raycaster(bag);
   raycaster.setTransferFunction(baggagePreset(1));
-  auto erased = test::labelMask(bag, kBagShell);
-  erased->topologyUnion(*test::labelMask(bag, kBagMugA));
+  auto erased = labelMask(bag, kBagShell);
+  erased->topologyUnion(*labelMask(bag, kBagMugA));
   RenderSettings settings;
   settings.width = 96;
   settings.height = 64;
@@ -203,7 +203,7 @@ TEST(Eraser, TheTwoViewsShareEverySampleWithoutOverlap) {
 /// A stroke of dabs over the metal bottle's footprint in the front view.
 BrushStroke strokeOverBottle(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
                              const Volume& bag) {
-  const auto bottle = test::labelMask(bag, kBagBottle);
+  const auto bottle = labelMask(bag, kBagBottle);
   const std::vector<float> share = raycaster.maskShare(camera, settings, *bottle);
   Vec2d lo(1e9), hi(-1e9);
   for (int y = 0; y < settings.height; ++y)
@@ -226,7 +226,7 @@ struct BrushScene {
   Raycaster raycaster{bag};
   RenderSettings settings;
   Camera camera;
-  openvdb::MaskGrid::Ptr shell = test::labelMask(bag, kBagShell);
+  openvdb::MaskGrid::Ptr shell = labelMask(bag, kBagShell);
   BrushScene() {
     raycaster.setTransferFunction(baggagePreset(1));
     settings.width = settings.height = 160;
@@ -244,9 +244,9 @@ TEST(Brush, RangeBrushStopsAtTheBottleAndRestorePutsBackExactlyWhatItTook) {
   std::vector<double> dabMs;
   const auto removed = brushStroke(raycaster, camera, settings, *shell, stroke, &dabMs);
   EXPECT_EQ(dabMs.size(), stroke.dabs.size());
-  EXPECT_GT(overlap(*removed, *test::labelMask(bag, kBagClothes)), 1000u);
-  EXPECT_EQ(overlap(*removed, *test::labelMask(bag, kBagLiquid)), 0u) << "the bottle shields its liquid";
-  EXPECT_EQ(overlap(*removed, *test::labelMask(bag, kBagBottle)), 0u);
+  EXPECT_GT(overlap(*removed, *labelMask(bag, kBagClothes)), 1000u);
+  EXPECT_EQ(overlap(*removed, *labelMask(bag, kBagLiquid)), 0u) << "the bottle shields its liquid";
+  EXPECT_EQ(overlap(*removed, *labelMask(bag, kBagBottle)), 0u);
   auto values = bag.grid->getConstAccessor();
   for (auto v = removed->cbeginValueOn(); v; ++v) {
     EXPECT_GE(values.getValue(v.getCoord()), stroke.lo);
@@ -276,9 +276,9 @@ TEST(Brush, MagicBrushTakesTheDensityOfWhatItFirstMeets) {
   BrushStroke stroke = strokeOverBottle(raycaster, camera, settings, bag);
   stroke.mode = BrushMode::Magic;
   const auto removed = brushStroke(raycaster, camera, settings, *shell, stroke);
-  EXPECT_GT(overlap(*removed, *test::labelMask(bag, kBagClothes)), 1000u);
-  EXPECT_EQ(overlap(*removed, *test::labelMask(bag, kBagBottle)), 0u);
-  EXPECT_EQ(overlap(*removed, *test::labelMask(bag, kBagLiquid)), 0u);
+  EXPECT_GT(overlap(*removed, *labelMask(bag, kBagClothes)), 1000u);
+  EXPECT_EQ(overlap(*removed, *labelMask(bag, kBagBottle)), 0u);
+  EXPECT_EQ(overlap(*removed, *labelMask(bag, kBagLiquid)), 0u);
 }
 
 TEST(Brush, BadStrokesAreRefused) {
@@ -299,7 +299,7 @@ TEST(BestViewpoint, FindsTheSideThatShowsAHiddenObject) {
   const Volume& bag = bag256();
   Raycaster raycaster(bag);
   raycaster.setTransferFunction(baggagePreset(3));
-  const auto shuriken = test::labelMask(bag, kBagShuriken);
+  const auto shuriken = labelMask(bag, kBagShuriken);
   RenderSettings settings;
   const Camera front = Camera::fitted(raycaster.worldBounds());
   const int resolution = 48;

@@ -135,6 +135,10 @@ void forEachTileBlock(const TreeT& tree, Visit&& visit) {
 /// there is one, else the first) as a mask. @throw Error naming the file.
 openvdb::MaskGrid::Ptr readMask(const std::filesystem::path& path);
 
+/// The voxels of a labelled volume that carry `label` (ground truth for tests and benchmarks),
+/// as a mask of voxels only (tiles voxelized). Empty when the volume has no labels.
+openvdb::MaskGrid::Ptr labelMask(const Volume& volume, int label);
+
 /// Copies a grid's values in [0,dims) to a dense array, x fastest (tests and reference paths).
 std::vector<float> toDense(const openvdb::FloatGrid& grid, const openvdb::Coord& dims);
 
