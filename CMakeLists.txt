@@ -40,7 +40,7 @@ endif()
 find_package(TBB CONFIG REQUIRED)
 # VTK: readers for ingest; its CPU ray caster is the peer in bench/render.
 find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOLegacy IOXML IOImage IOPLY IOGeometry
-  FiltersCore RenderingVolume RenderingVolumeOpenGL2 RenderingOpenGL2 InteractionStyle)
+  FiltersCore FiltersFlowPaths RenderingVolume RenderingVolumeOpenGL2 RenderingOpenGL2 InteractionStyle)
 find_package(embree 3 REQUIRED CONFIG)
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 find_package(OpenVDB REQUIRED)

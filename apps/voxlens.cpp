@@ -1,6 +1,8 @@
 // voxlens: one command-line tool, one subcommand per job. Each subcommand is a thin wrapper over
 // the libraries; every error reaches the user as one line and a non-zero exit.
+#include <voxlens/ingest/Density.h>
 #include <voxlens/ingest/Ingest.h>
+#include <voxlens/ingest/Polylines.h>
 #include <voxlens/ingest/Synth.h>
 #include <voxlens/render/Editing.h>
 #include <voxlens/render/Mesh.h>
@@ -109,6 +111,73 @@ void printSelection(const openvdb::Coord& voxel, float value, double depth, cons
   out << "centroid   " << f.centroidMm << " mm\n";
 }
 
+/// How `ingest --kde` reads polylines (streamlines, tracts, trajectories) and estimates their density.
+struct PolylineIngestOptions {
+  bool kde = false;
+  KdeOptions kde_;
+  std::string kernel = "gaussian", normalise = "count", weight = "length";
+  double minLength = 0.0;
+  std::vector<double> bbox;
+  std::vector<std::string> timeWindow, fields;
+  PolylineReadOptions read;
+
+  void addTo(CLI::App* cmd) {
+    cmd->add_flag("--kde", kde, "polylines to a density volume (implied for .trk .tck .vtp .csv .json; needed for .vtk lines or flow fields)");
+    cmd->add_option("--resolution", kde_.resolution, "KDE: voxels along the longest side")->capture_default_str();
+    cmd->add_option("--radius", kde_.radius, "KDE: kernel radius in voxels")->capture_default_str();
+    cmd->add_option("--kernel", kernel, "KDE: gaussian | epanechnikov")->check(CLI::IsMember({"gaussian", "epanechnikov"}))->capture_default_str();
+    cmd->add_option("--normalise", normalise, "KDE: count (weight per voxel) | peak (maximum 1)")->check(CLI::IsMember({"count", "peak"}))->capture_default_str();
+    cmd->add_option("--weight", weight, "KDE: length (by segment length) | segments (each segment 1)")->check(CLI::IsMember({"length", "segments"}))->capture_default_str();
+    cmd->add_option("--min-length", minLength, "polylines: drop those shorter than this (their units)");
+    cmd->add_option("--bbox", bbox, "polylines: keep those inside X0 Y0 Z0 X1 Y1 Z1")->expected(6);
+    cmd->add_option("--time-window", timeWindow, "trajectories: keep reports between FROM TO (epoch seconds or ISO 8601 UTC)")->expected(2);
+    cmd->add_option("--field", fields, "trajectories: NAME=COLUMN for timestamp, id, callsign, latitude, longitude, altitude");
+    cmd->add_option("--max-gap", read.trajectories.maxGapSeconds, "trajectories: seconds of silence that start a new flight")->capture_default_str();
+    cmd->add_option("--altitude-scale", read.trajectories.altitudeScale, "trajectories: height multiplier")->capture_default_str();
+    cmd->add_option("--seeds", read.seeding.seeds, "flow fields: streamlines to trace")->capture_default_str();
+    cmd->add_option("--random-seed", read.seeding.randomSeed, "flow fields: seed of the pseudo-random seeding")->capture_default_str();
+  }
+
+  bool appliesTo(const std::vector<fs::path>& inputs) const { return kde || (inputs.size() == 1 && isPolylineFile(inputs[0])); }
+
+  KdeOptions kdeOptions() const {
+    KdeOptions k = kde_;
+    k.kernel = kernel == "epanechnikov" ? Kernel::Epanechnikov : Kernel::Gaussian;
+    k.normalisation = normalise == "peak" ? Normalisation::Peak : Normalisation::Count;
+    k.weightByLength = weight == "length";
+    return k;
+  }
+
+  PolylineReadOptions readOptions() const {
+    PolylineReadOptions r = read;
+    TrajectoryOptions& t = r.trajectories;
+    for (const auto& field : fields) {
+      const auto eq = field.find('=');
+      const std::string name = field.substr(0, eq), column = eq == std::string::npos ? "" : field.substr(eq + 1);
+      std::string* target = name == "timestamp" ? &t.timestamp : name == "id" ? &t.id : name == "callsign" ? &t.callsign
+                          : name == "latitude" ? &t.latitude : name == "longitude" ? &t.longitude
+                          : name == "altitude" ? &t.altitude : nullptr;
+      if (!target || eq == std::string::npos)
+        throw Error("--field " + field + ": expected NAME=COLUMN with NAME one of timestamp, id, callsign, latitude, longitude, altitude");
+      *target = column;
+    }
+    if (!timeWindow.empty()) {
+      const double from = parseTime(timeWindow[0]), to = parseTime(timeWindow[1]);
+      if (std::isnan(from) || std::isnan(to) || from > to)
+        throw Error("--time-window " + timeWindow[0] + " " + timeWindow[1] + ": expected FROM <= TO as epoch seconds or ISO 8601 times");
+      t.timeWindow = std::make_pair(from, to);
+    }
+    return r;
+  }
+
+  PolylineFilter filter() const {
+    PolylineFilter f;
+    f.minLength = minLength;
+    if (!bbox.empty()) f.bounds = openvdb::BBoxd(openvdb::Vec3d(bbox[0], bbox[1], bbox[2]), openvdb::Vec3d(bbox[3], bbox[4], bbox[5]));
+    return f;
+  }
+};
+
 /// What a view shows, shared by the commands that render or query one (render, select): image
 /// size, transfer function, camera, sampling, and which voxels it hides or shows alone.
 struct ViewOptions {
@@ -196,15 +265,18 @@ void printInfo(const fs::path& path, std::ostream& out) {
   for (size_t i = 0; i < grids.size(); ++i) out << (i ? ", " : "") << grids[i].first << " [" << grids[i].second << "]";
   out << "\n";
   out << "dims       " << info.dims.x() << " x " << info.dims.y() << " x " << info.dims.z() << " voxels\n";
+  const auto lengthUnit = info.attributes.find("length_unit");
+  const std::string unit = lengthUnit == info.attributes.end() ? "mm" : lengthUnit->second;
   out << "spacing    " << info.spacing.x() << " x " << info.spacing.y() << " x " << info.spacing.z()
-      << " mm (extent " << info.spacing.x() * info.dims.x() << " x " << info.spacing.y() * info.dims.y() << " x "
-      << info.spacing.z() * info.dims.z() << " mm)\n";
-  out << "origin     " << info.origin.x() << " " << info.origin.y() << " " << info.origin.z() << " mm\n";
+      << " " << unit << " (extent " << info.spacing.x() * info.dims.x() << " x " << info.spacing.y() * info.dims.y() << " x "
+      << info.spacing.z() * info.dims.z() << " " << unit << ")\n";
+  out << "origin     " << info.origin.x() << " " << info.origin.y() << " " << info.origin.z() << " " << unit << "\n";
   out << "axes       i (" << info.orientation[0][0] << " " << info.orientation[1][0] << " " << info.orientation[2][0]
       << "), j (" << info.orientation[0][1] << " " << info.orientation[1][1] << " " << info.orientation[2][1]
       << "), k (" << info.orientation[0][2] << " " << info.orientation[1][2] << " " << info.orientation[2][2] << ")\n";
   out << "modality   " << info.modality << ", values in " << info.units << "\n";
   out << "source     " << info.source << "\n";
+  for (const auto& [name, value] : info.attributes) out << std::left << std::setw(10) << name << " " << value << "\n" << std::right;
   const std::uint64_t active = tree.activeVoxelCount();
   out << "active     " << withThousands(active) << " voxels (" << std::setprecision(3)
       << (total > 0 ? 100.0 * double(active) / total : 0.0) << "% of " << withThousands(std::uint64_t(total))
@@ -233,6 +305,13 @@ void printInfo(const fs::path& path, std::ostream& out) {
     for (const auto& [id, name] : volume.labelNames) out << " " << id << "=" << name << (id == volume.labelNames.rbegin()->first ? "" : ",");
     out << "\n";
   }
+}
+
+/// A synthetic case by name: scans with labels, or a polyline case's density with its hidden structure.
+Volume synthVolume(const std::string& kind, int size, const Progress& progress) {
+  if (kind == "baggage") return synthBaggage(size);
+  if (kind == "chest") return synthChest(size);
+  return synthPolylineVolume(kind, size, progress);
 }
 
 }  // namespace
@@ -264,6 +343,8 @@ int main(int argc, char** argv) {
   ingestCmd->add_option("--series", dicom.series, "DICOM: series number (from the listing) or SeriesInstanceUID");
   ingestCmd->add_flag("--resample", dicom.resample, "DICOM: resample non-uniform slice spacing to uniform");
   ingestCmd->add_flag("-q,--quiet", quiet, "no progress bar");
+  PolylineIngestOptions polylines;
+  polylines.addTo(ingestCmd);
 
   // voxlens info
   auto* infoCmd = app.add_subcommand("info", "Print the facts of a .vdb volume");
@@ -275,8 +356,10 @@ int main(int argc, char** argv) {
   std::string synthKind;
   int synthSize = 256;
   fs::path synthOut;
-  synthCmd->add_option("kind", synthKind, "baggage | chest")->required()->check(CLI::IsMember({"baggage", "chest"}));
-  synthCmd->add_option("--size", synthSize, "voxels along each side")->check(CLI::IsMember({256, 512, 1024}))->capture_default_str();
+  synthCmd->add_option("kind", synthKind, "baggage | chest (scans) | flow | flights | fibres (polyline densities)")
+      ->required()->check(CLI::IsMember({"baggage", "chest", "flow", "flights", "fibres"}));
+  synthCmd->add_option("--size", synthSize, "voxels along each side (the longest side for polyline densities)")
+      ->check(CLI::IsMember({128, 256, 512, 1024}))->capture_default_str();
   synthCmd->add_option("-o,--output", synthOut, "output .vdb")->required();
 
   // voxlens render
@@ -367,7 +450,16 @@ int main(int argc, char** argv) {
   }
 
   try {
-    if (*ingestCmd) {
+    if (*ingestCmd && polylines.appliesTo(inputs)) {
+      if (inputs.size() != 1) throw Error("ingest --kde reads one polyline file, " + std::to_string(inputs.size()) + " were given");
+      refuseOverwritingInput(output, inputs);
+      PolylineSet set = readPolylines(inputs[0], polylines.readOptions());
+      if (polylines.minLength > 0.0 || !polylines.bbox.empty()) set = filterPolylines(set, polylines.filter());
+      if (set.count() == 0) throw errorAbout(inputs[0].string(), "no polyline is left after --min-length / --bbox");
+      const Volume volume = densityVolume(set, polylines.kdeOptions(), progressBar("density", quiet));
+      writeVolume(volume, output);
+      if (!quiet) printInfo(output, std::cout);
+    } else if (*ingestCmd) {
       ScanOptions options;
       options.dicom = dicom;
       options.progress = progressBar("reading", quiet);
@@ -546,7 +638,7 @@ int main(int argc, char** argv) {
       else std::cout << "volume     open surface (" << withThousands(facts.openEdges) << " open edges)\n";
       std::cout << "bounds     " << facts.bounds.min() << " .. " << facts.bounds.max() << " mm\n";
     } else if (*synthCmd) {
-      const Volume volume = synthKind == "chest" ? synthChest(synthSize) : synthBaggage(synthSize);
+      const Volume volume = synthVolume(synthKind, synthSize, progressBar("density", false));
       writeVolume(volume, synthOut);
       std::cout << "wrote " << synthOut.string() << "\n";
     }

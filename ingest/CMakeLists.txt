@@ -1,7 +1,8 @@
 add_library(voxlens_ingest
-  src/Scan.cpp src/MetaImage.cpp src/Nrrd.cpp src/VtkImage.cpp src/Dicom.cpp src/SynthBaggage.cpp src/SynthChest.cpp)
+  src/Scan.cpp src/MetaImage.cpp src/Nrrd.cpp src/VtkImage.cpp src/Dicom.cpp src/SynthBaggage.cpp src/SynthChest.cpp
+  src/TextFile.cpp src/Polylines.cpp src/Trajectories.cpp src/Density.cpp src/SynthPolylines.cpp)
 target_include_directories(voxlens_ingest PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(voxlens_ingest
   PUBLIC voxlens_sparse
-  PRIVATE voxlens_warnings ZLIB::ZLIB gdcmMSFF
-          VTK::CommonCore VTK::CommonDataModel VTK::IOLegacy VTK::IOXML VTK::IOImage)
+  PRIVATE voxlens_warnings ZLIB::ZLIB gdcmMSFF nlohmann_json::nlohmann_json
+          VTK::CommonCore VTK::CommonDataModel VTK::IOLegacy VTK::IOXML VTK::IOImage VTK::FiltersFlowPaths)

@@ -3,8 +3,8 @@
 #include <voxlens/ingest/VtkImage.h>
 
 #include "Payload.h"
+#include "VtkErrors.h"
 
-#include <vtkCallbackCommand.h>
 #include <vtkDataArray.h>
 #include <vtkFloatArray.h>
 #include <vtkNew.h>
@@ -25,31 +25,6 @@ using namespace ingest_internal;
 
 namespace {
 
-/// Collects the first error a VTK algorithm reports instead of letting it print to stderr.
-struct VtkErrorCatcher {
-  std::string message;
-  vtkSmartPointer<vtkCallbackCommand> command = vtkSmartPointer<vtkCallbackCommand>::New();
-
-  explicit VtkErrorCatcher(vtkObject* watched) {
-    command->SetClientData(this);
-    command->SetCallback([](vtkObject*, unsigned long, void* self, void* text) {
-      auto* catcher = static_cast<VtkErrorCatcher*>(self);
-      if (catcher->message.empty() && text) catcher->message = static_cast<const char*>(text);
-    });
-    watched->AddObserver(vtkCommand::ErrorEvent, command);
-    watched->AddObserver(vtkCommand::WarningEvent, command);
-  }
-};
-
-/// First line of a VTK message, without VTK's "ERROR: In file, line N" prefix.
-std::string shortVtkMessage(const std::string& message) {
-  std::string text = message;
-  const auto tail = text.find("): ");
-  if (tail != std::string::npos) text = text.substr(tail + 3);
-  const auto newline = text.find('\n');
-  return trim(newline == std::string::npos ? text : text.substr(0, newline));
-}
-
 ScalarType fromVtkType(const std::string& file, int vtkType) {
   switch (vtkType) {
     case VTK_UNSIGNED_CHAR: return ScalarType::U8;
@@ -67,10 +42,8 @@ ScalarType fromVtkType(const std::string& file, int vtkType) {
 
 template <typename Reader>
 vtkSmartPointer<vtkImageData> runReader(const std::string& file, vtkSmartPointer<Reader> reader) {
-  VtkErrorCatcher errors(reader);
   reader->SetFileName(file.c_str());
-  reader->Update();
-  if (!errors.message.empty()) throw errorAbout(file, "VTK cannot read it: " + shortVtkMessage(errors.message));
+  updateOrThrow(file, "VTK cannot read it", reader);
   vtkSmartPointer<vtkImageData> image = reader->GetOutput();
   if (!image) throw errorAbout(file, "VTK reader produced no image");
   return image;

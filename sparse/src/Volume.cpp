@@ -242,6 +242,7 @@ Volume makeVolume(const DenseSource& source, VolumeInfo info, const float* thres
 namespace {
 
 const char* kMetaPrefix = "voxlens_";
+const char* kAttributePrefix = "attr_";
 
 std::string key(const char* name) { return std::string(kMetaPrefix) + name; }
 
@@ -266,6 +267,8 @@ void storeInfo(openvdb::GridBase& grid, const VolumeInfo& info) {
   std::ostringstream counts;
   for (auto c : info.histogram.counts) counts << c << ' ';
   grid.insertMeta(key("histogram_counts"), openvdb::StringMetadata(counts.str()));
+  for (const auto& [name, value] : info.attributes)
+    grid.insertMeta(key(kAttributePrefix) + name, openvdb::StringMetadata(value));
 }
 
 template <typename T>
@@ -305,6 +308,10 @@ VolumeInfo loadInfo(const openvdb::FloatGrid& grid, const fs::path& path) {
       std::istringstream in(counts);
       for (std::uint64_t c; in >> c;) info.histogram.counts.push_back(c);
     }
+    const std::string attributeKey = key(kAttributePrefix);
+    for (auto meta = grid.beginMeta(); meta != grid.endMeta(); ++meta)
+      if (meta->first.rfind(attributeKey, 0) == 0)
+        info.attributes[meta->first.substr(attributeKey.size())] = meta->second->str();
     return info;
   }
   // A float grid from another tool: take what the grid itself can tell.

@@ -2,6 +2,8 @@
 /// @brief Deterministic synthetic scans with ground-truth labels, for demos, tests and benchmarks.
 #pragma once
 
+#include <voxlens/ingest/Density.h>
+#include <voxlens/ingest/Polylines.h>
 #include <voxlens/sparse/Volume.h>
 
 namespace voxlens {
@@ -32,5 +34,35 @@ enum ChestLabel : int {
 /// lung just behind a rib: the thesis' hard-to-see tumour (section 4.6.3).
 /// @throw Error for size outside [32, 1024].
 Volume synthChest(int size);
+
+/// Tags of the synthetic polyline sets (PolylineSet::tags): the hidden structure is 1, and it is
+/// label 1 of the density volume's labels grid.
+enum PolylineTag : int { kContextLines = 0, kHiddenLines = 1 };
+
+/// @brief The thesis' flow case: streamlines through a 128 x 85 x 42 basin along +x, bent around
+/// a buried spherical vortex of radius 8 at the centre, made of slow, tightly turning lines
+/// (1 in 32 of the lines). The default count gives about 183K points, like the thesis' set.
+PolylineSet synthFlowLines(int lines = 4595);
+
+/// @brief The thesis' flight case (metres, heights x 10 as readTrajectories makes them): trails
+/// crossing an 800 km square at cruise levels, plus one eight-shaped holding pattern flown
+/// three times at 15000 ft under them.
+PolylineSet synthFlightTrails(int trails = 3000);
+
+/// @brief The thesis' DTI case (mm): a compact arch bundle (one fibre in eight) crossing
+/// left-right under a fan of terminal fibres that rise around and over it to a 60 mm cortex.
+/// 120593 fibres of 53 points give the thesis' 6.4M points.
+PolylineSet synthFibreTracts(int fibres = 20000, int pointsPerFibre = 53);
+
+/// The density volume of a tagged set with its ground truth: labels grid 1 (named hiddenName)
+/// where the hidden lines give at least half of the density and at least 5% of their own peak.
+Volume synthDensity(const PolylineSet& set, const KdeOptions& options, const std::string& hiddenName,
+                    const Progress& progress = {});
+
+/// A polyline case as its density volume with ground truth, size voxels along the longest side:
+/// "flow" (hidden "vortex", kernel radius size / 64), "flights" ("holding pattern", size / 64) or
+/// "fibres" ("bridge bundle", 15 voxels at 512 as in the thesis, scaled with size).
+/// @throw Error for other kinds.
+Volume synthPolylineVolume(const std::string& kind, int size, const Progress& progress = {});
 
 }  // namespace voxlens

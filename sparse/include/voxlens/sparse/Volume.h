@@ -50,6 +50,7 @@ struct VolumeInfo {
   float valueMin = 0.0f;                               ///< original range, before the air cut
   float valueMax = 0.0f;
   Histogram histogram;                                 ///< of the original values
+  std::map<std::string, std::string> attributes;       ///< other facts of the source (projection, counts)
 };
 
 /// A scan as voxlens holds it: the sparse grid, its facts, and optional ground-truth labels.

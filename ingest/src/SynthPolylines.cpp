@@ -1,0 +1,224 @@
+// The thesis' three polyline use-cases as deterministic synthetic sets, each with its hidden
+// structure tagged: a vortex buried in a streamline bundle, an eight-shaped holding pattern
+// among cruising trails, and a bridge-like bundle under a fan of terminal fibres.
+#include <voxlens/ingest/Synth.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+namespace voxlens {
+
+using openvdb::Vec3d;
+using openvdb::Vec3f;
+
+namespace {
+
+void checkCount(const char* what, int count, int lo, int hi) {
+  if (count < lo || count > hi)
+    throw Error(std::string(what) + ": " + std::to_string(count) + " is out of range [" + std::to_string(lo) + ", " +
+                std::to_string(hi) + "]");
+}
+
+}  // namespace
+
+PolylineSet synthFlowLines(int lines) {
+  checkCount("synthetic flow streamline count", lines, 100, 2'000'000);
+  // A basin of 128 x 85 x 42 (the thesis' grid) with the flow along +x; a vortex of radius 8
+  // sits at its centre. Bundle lines bend around it (potential flow past a sphere keeps them
+  // out of it); vortex lines circle tightly inside it.
+  const Vec3d size(128.0, 85.0, 42.0), centre = size * 0.5;
+  const double vortexRadius = 8.0;
+  std::mt19937 random(4595);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  PolylineSet set;
+  set.source = "synthetic flow (" + std::to_string(lines) + " streamlines)";
+  set.attributes["hidden"] = "tag 1: a spherical vortex of radius 8 at the basin's centre (64, 42.5, 21)";
+  const int vortexLines = std::max(10, lines / 32);
+  std::vector<Vec3f> line;
+  for (int n = 0; n < lines - vortexLines; ++n) {
+    line.clear();
+    const double y0 = unit(random) * size.y(), z0 = unit(random) * size.z();
+    const double phase = unit(random) * 2.0 * M_PI, amplitude = 1.0 + 2.0 * unit(random);
+    const int points = 37;
+    for (int k = 0; k < points; ++k) {
+      const double x = size.x() * k / (points - 1);
+      Vec3d p(x, y0 + amplitude * std::sin(2.0 * M_PI * x / 64.0 + phase), z0 + 0.5 * amplitude * std::cos(2.0 * M_PI * x / 48.0 + phase));
+      // Pushed radially out of the vortex: a sphere of radius a displaces lines at distance
+      // r to about (r^3 + a^3)^(1/3) across the flow.
+      Vec3d across = p - centre;
+      across.x() = 0.0;
+      const double along = (p.x() - centre.x()) / (2.0 * vortexRadius);
+      const double r = std::max(across.length(), 1e-3);
+      const double pushed = std::cbrt(r * r * r + std::pow(1.3 * vortexRadius, 3) * std::exp(-along * along));
+      p = Vec3d(p.x(), centre.y(), centre.z()) + across * (pushed / r);
+      line.emplace_back(float(p.x()), float(std::clamp(p.y(), 0.0, size.y())), float(std::clamp(p.z(), 0.0, size.z())));
+    }
+    set.add(line, kContextLines);
+  }
+  for (int n = 0; n < vortexLines; ++n) {
+    line.clear();
+    // A tight helix about a random axis through the centre: slow, turning many times.
+    Vec3d axis(unit(random) - 0.5, unit(random) - 0.5, unit(random) - 0.5);
+    axis.normalize();
+    Vec3d u = axis.cross(std::abs(axis.x()) < 0.9 ? Vec3d(1, 0, 0) : Vec3d(0, 1, 0));
+    u.normalize();
+    const Vec3d v = axis.cross(u);
+    const double radius = vortexRadius * (0.3 + 0.6 * unit(random)), phase = unit(random) * 2.0 * M_PI;
+    const double height = std::sqrt(std::max(0.0, vortexRadius * vortexRadius - radius * radius)) * (unit(random) * 2.0 - 1.0);
+    const int points = 120, turns = 3;
+    for (int k = 0; k < points; ++k) {
+      const double angle = phase + 2.0 * M_PI * turns * k / (points - 1);
+      const double drift = height * (1.0 - 2.0 * double(k) / (points - 1)) * 0.3;
+      const Vec3d p = centre + u * (radius * std::cos(angle)) + v * (radius * std::sin(angle)) + axis * (height + drift);
+      line.emplace_back(float(p.x()), float(p.y()), float(p.z()));
+    }
+    set.add(line, kHiddenLines);
+  }
+  return set;
+}
+
+PolylineSet synthFlightTrails(int trails) {
+  checkCount("synthetic flight trail count", trails, 100, 1'000'000);
+  // 800 km square, heights as the trajectory reader makes them (altitude in m x 10). Cruising
+  // trails cross it at 30000..40000 ft on gently bent tracks; one aircraft flies an eight-shaped
+  // holding pattern three times at 15000 ft near the centre, under the cruise levels.
+  const double half = 400e3, scale = 10.0, feet = 0.3048;
+  std::mt19937 random(1981);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  PolylineSet set;
+  set.source = "synthetic flights (" + std::to_string(trails) + " trails)";
+  set.lengthUnit = "m";
+  set.attributes["height"] = "z = altitude in m x 10";
+  set.attributes["hidden"] = "tag 1: an eight-shaped holding pattern (two 25 km loops) at 15000 ft about (30 km, -20 km)";
+  std::vector<Vec3f> line;
+  auto boundaryPoint = [&](double t) {  // t in [0, 4): around the square
+    const double s = (t - std::floor(t)) * 2.0 * half - half;
+    switch (int(t)) {
+      case 0: return openvdb::Vec2d(s, -half);
+      case 1: return openvdb::Vec2d(half, s);
+      case 2: return openvdb::Vec2d(-s, half);
+      default: return openvdb::Vec2d(-half, -s);
+    }
+  };
+  for (int n = 0; n < trails; ++n) {
+    line.clear();
+    const double t0 = unit(random) * 4.0;
+    const double t1 = std::fmod(t0 + 1.0 + 2.0 * unit(random), 4.0);  // the exit is on another side
+    const openvdb::Vec2d a = boundaryPoint(t0), b = boundaryPoint(t1);
+    openvdb::Vec2d normal(a.y() - b.y(), b.x() - a.x());
+    normal.normalize();
+    const double bend = (unit(random) - 0.5) * 60e3;
+    const double level = (30000.0 + 1000.0 * std::floor(unit(random) * 11.0)) * feet * scale;
+    const int points = 60;
+    for (int k = 0; k < points; ++k) {
+      const double s = double(k) / (points - 1);
+      const openvdb::Vec2d p = a + (b - a) * s + normal * (bend * 4.0 * s * (1.0 - s));
+      line.emplace_back(float(p.x()), float(p.y()), float(level));
+    }
+    set.add(line, kContextLines);
+  }
+  line.clear();
+  const openvdb::Vec2d centre(30e3, -20e3);
+  const double loop = 25e3, height = 15000.0 * feet * scale;
+  for (int k = 0; k <= 3 * 400; ++k) {  // a lemniscate of Gerono, flown three times
+    const double angle = 2.0 * M_PI * k / 400.0;
+    line.emplace_back(float(centre.x() + 2.0 * loop * std::sin(angle)), float(centre.y() + loop * std::sin(2.0 * angle)),
+                      float(height));
+  }
+  set.add(line, kHiddenLines);
+  return set;
+}
+
+PolylineSet synthFibreTracts(int fibres, int pointsPerFibre) {
+  checkCount("synthetic fibre count", fibres, 100, 10'000'000);
+  checkCount("synthetic points per fibre", pointsPerFibre, 8, 1000);
+  // A 140 mm brain-like box, RAS mm about its centre. The bridge: a compact arch of fibres
+  // crossing left-right (x) 8 mm thick and 12 mm tall, 20 mm above the centre. The fan: terminal
+  // fibres from the deep grey matter on both sides, radiating up and out to a 60 mm cortex,
+  // around and over the bridge.
+  std::mt19937 random(120593);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  PolylineSet set;
+  set.source = "synthetic fibres (" + std::to_string(fibres) + " tracts)";
+  set.attributes["hidden"] = "tag 1: a bridge-like arch bundle across x in [-35, 35] mm, 20 mm above the centre";
+  const int bridge = std::max(10, fibres / 8);
+  std::vector<Vec3f> line;
+  for (int n = 0; n < bridge; ++n) {
+    line.clear();
+    const double dy = 3.0 * normal(random), dz = 4.0 * normal(random), reach = 30.0 + 10.0 * unit(random);
+    for (int k = 0; k < pointsPerFibre; ++k) {
+      const double x = -reach + 2.0 * reach * k / (pointsPerFibre - 1);
+      const double arch = 20.0 + 6.0 * std::cos(M_PI * x / 80.0);
+      line.emplace_back(float(x), float(std::clamp(dy, -6.0, 6.0)), float(arch + std::clamp(dz, -8.0, 8.0) * 0.75));
+    }
+    set.add(line, kHiddenLines);
+  }
+  for (int n = bridge; n < fibres; ++n) {
+    line.clear();
+    const double side = n % 2 ? 1.0 : -1.0;
+    const Vec3d root(side * (14.0 + 4.0 * unit(random)), 10.0 * normal(random) * 0.5, 4.0 * normal(random));
+    // Up and outward over the upper half sphere, biased to its own side.
+    Vec3d direction(side * (0.2 + unit(random)), 1.6 * (unit(random) - 0.5), 0.3 + unit(random));
+    direction.normalize();
+    const Vec3d end = direction * (52.0 + 8.0 * unit(random));
+    // Curving over the bridge: the path first rises, then turns out.
+    const Vec3d bow(0.0, 0.0, 16.0 + 8.0 * unit(random));
+    for (int k = 0; k < pointsPerFibre; ++k) {
+      const double s = double(k) / (pointsPerFibre - 1);
+      const Vec3d p = root * (1.0 - s) + end * s + bow * (4.0 * s * (1.0 - s));
+      line.emplace_back(float(p.x()), float(p.y()), float(p.z()));
+    }
+    set.add(line, kContextLines);
+  }
+  return set;
+}
+
+Volume synthDensity(const PolylineSet& set, const KdeOptions& options, const std::string& hiddenName,
+                    const Progress& progress) {
+  const KdeFrame frame = kdeFrame(set, options);
+  const auto total = densityGrid(set, frame, options, progress);
+  PolylineSet hidden;
+  for (std::size_t i = 0; i < set.count(); ++i)
+    if (!set.tags.empty() && set.tags[i] == kHiddenLines) hidden.add(std::vector<Vec3f>(set.begin(i), set.begin(i) + set.size(i)));
+
+  // Ground truth: voxels where the hidden lines give at least half of the density, leaving out
+  // the faint tails of their kernel (under 5% of their own peak).
+  auto labels = openvdb::Int32Grid::create(0);
+  labels->setName("labels");
+  if (hidden.count() > 0) {
+    const auto own = densityGrid(hidden, frame, options, {});
+    float ownPeak = 0.0f;
+    for (auto v = own->cbeginValueOn(); v; ++v) ownPeak = std::max(ownPeak, *v);
+    auto label = labels->getAccessor();
+    const auto totals = total->getConstAccessor();
+    for (auto v = own->cbeginValueOn(); v; ++v)
+      if (*v >= 0.05f * ownPeak && *v >= 0.5f * totals.getValue(v.getCoord())) label.setValueOn(v.getCoord(), kHiddenLines);
+  }
+  Volume volume = densityVolume(total, frame, set, options);
+  labels->setTransform(volume.grid->transform().copy());
+  volume.labels = labels;
+  volume.labelNames = {{kHiddenLines, hiddenName}};
+  return volume;
+}
+
+Volume synthPolylineVolume(const std::string& kind, int size, const Progress& progress) {
+  KdeOptions options;
+  options.resolution = size;
+  if (kind == "flow") {
+    options.radius = size / 64.0;
+    return synthDensity(synthFlowLines(), options, "vortex", progress);
+  }
+  if (kind == "flights") {
+    options.radius = size / 64.0;
+    return synthDensity(synthFlightTrails(), options, "holding pattern", progress);
+  }
+  if (kind == "fibres") {
+    options.radius = 15.0 * size / 512.0;
+    return synthDensity(synthFibreTracts(), options, "bridge bundle", progress);
+  }
+  throw Error("synthetic polyline case '" + kind + "' is unknown (flow, flights, fibres)");
+}
+
+}  // namespace voxlens

@@ -1,0 +1,319 @@
+// Polyline readers on the real files of ../shared/data (counts and bounds from MANIFEST.md,
+// verified there with nibabel and VTK), trajectories and their projection, filters, and the
+// one-line errors for malformed inputs.
+#include "TestUtil.h"
+
+#include <voxlens/ingest/Polylines.h>
+
+#include <vtkCellArray.h>
+#include <vtkNew.h>
+#include <vtkPoints.h>
+#include <vtkPolyData.h>
+#include <vtkXMLPolyDataWriter.h>
+
+#include <zlib.h>
+
+#include <cstring>
+
+namespace voxlens {
+namespace {
+
+using openvdb::Vec3d;
+using openvdb::Vec3f;
+using test::errorOf;
+using test::sharedData;
+using test::TempDir;
+namespace fs = std::filesystem;
+
+void expectBounds(const PolylineSet& set, const Vec3d& lo, const Vec3d& hi, double tolerance) {
+  const openvdb::BBoxd b = set.bounds();
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_NEAR(b.min()[a], lo[a], tolerance) << "min axis " << a;
+    EXPECT_NEAR(b.max()[a], hi[a], tolerance) << "max axis " << a;
+  }
+}
+
+// MANIFEST.md: 36763 streamlines, 237468 points, voxel order LAS, RAS bbox
+// [-65.6, -105.5, -77.1] .. [64.7, 71.8, 75.1] (nibabel).
+TEST(Polylines, GzippedTrackVisWholeBrainTractogram) {
+  const PolylineSet set = readPolylines(sharedData("streamlines/stroke.trk.gz"));
+  EXPECT_EQ(set.count(), 36763u);
+  EXPECT_EQ(set.points.size(), 237468u);
+  expectBounds(set, Vec3d(-65.6, -105.5, -77.1), Vec3d(64.7, 71.8, 75.1), 0.06);
+}
+
+TEST(Polylines, TrackVisAndMrtrixTracts) {
+  const PolylineSet ifof = readTrackVis(sharedData("streamlines/tract.IFOF_R.trk"));
+  EXPECT_EQ(ifof.count(), 14u);
+  EXPECT_EQ(ifof.points.size(), 168u);
+  expectBounds(ifof, Vec3d(15.3, -97.5, -17.5), Vec3d(41.8, 66.7, 48.4), 0.06);
+  const PolylineSet slf = readTck(sharedData("streamlines/tract.SLF1_R.tck"));
+  EXPECT_EQ(slf.count(), 13u);
+  EXPECT_EQ(slf.points.size(), 156u);
+  expectBounds(slf, Vec3d(2.3, -52.3, 34.9), Vec3d(18.2, 42.2, 76.0), 0.06);
+  // dipy bundles: header dims 1 x 1 x 1, 50 streamlines of 20 points.
+  const PolylineSet af = readPolylines(sharedData("streamlines/dipy_minimal_bundles_sub_1/AF_L.trk"));
+  EXPECT_EQ(af.count(), 50u);
+  EXPECT_EQ(af.points.size(), 1000u);
+  expectBounds(af, Vec3d(-59.7, -34.0, -44.8), Vec3d(-22.7, 46.0, 24.7), 0.06);
+}
+
+TEST(Polylines, VtkLegacyAndXmlPolydata) {
+  const PolylineSet fat = readPolylines(sharedData("streamlines/tract.FAT_R.vtk"));
+  EXPECT_EQ(fat.count(), 5u);
+  EXPECT_EQ(fat.points.size(), 60u);
+  expectBounds(fat, Vec3d(16.5191, -2.9113, 9.2624), Vec3d(61.1723, 35.5938, 71.785), 1e-3);
+
+  // The same lines through VTK's XML writer and back.
+  TempDir dir;
+  vtkNew<vtkPoints> points;
+  vtkNew<vtkCellArray> lines;
+  for (std::size_t i = 0; i < fat.count(); ++i) {
+    lines->InsertNextCell(vtkIdType(fat.size(i)));
+    for (std::size_t s = 0; s < fat.size(i); ++s) {
+      const Vec3f& p = fat.begin(i)[s];
+      lines->InsertCellPoint(points->InsertNextPoint(p.x(), p.y(), p.z()));
+    }
+  }
+  vtkNew<vtkPolyData> poly;
+  poly->SetPoints(points);
+  poly->SetLines(lines);
+  vtkNew<vtkXMLPolyDataWriter> writer;
+  writer->SetFileName((dir / "fat.vtp").c_str());
+  writer->SetInputData(poly);
+  ASSERT_EQ(writer->Write(), 1);
+  const PolylineSet back = readPolylines(dir / "fat.vtp");
+  EXPECT_EQ(back.points, fat.points);
+  EXPECT_EQ(back.starts, fat.starts);
+}
+
+TEST(Polylines, StreamlinesTracedInTheCarotidFlowField) {
+  PolylineReadOptions options;
+  options.seeding.seeds = 100;
+  const PolylineSet set = readPolylines(sharedData("streamlines/carotid.vtk"), options);
+  // Both directions from each seed: at most two lines per seed, inside the field's box
+  // (DIMENSIONS 76 49 45, ORIGIN 100 80 1, SPACING 1) up to the last step, which may end just
+  // past the boundary.
+  EXPECT_GE(set.count(), 100u);
+  EXPECT_LE(set.count(), 200u);
+  EXPECT_GT(set.points.size(), 20 * set.count());
+  const openvdb::BBoxd b = set.bounds();
+  EXPECT_GE(b.min().x(), 100.0 - 0.1);
+  EXPECT_LE(b.max().x(), 175.0 + 0.1);
+  EXPECT_GE(b.min().z(), 1.0 - 0.1);
+  EXPECT_LE(b.max().z(), 45.0 + 0.1);
+  EXPECT_NE(set.attributes.at("streamlines").find("100 pseudo-random seeds"), std::string::npos);
+  // Deterministic: the same seed gives the same lines.
+  EXPECT_EQ(readPolylines(sharedData("streamlines/carotid.vtk"), options).points, set.points);
+}
+
+TEST(Polylines, StructuredGridFlowFieldIsTracedToo) {
+  PolylineReadOptions options;
+  options.seeding.seeds = 50;
+  const PolylineSet set = readPolylines(sharedData("streamlines/office.binary.vtk"), options);
+  EXPECT_GE(set.count(), 50u);
+  const openvdb::BBoxd b = set.bounds();
+  EXPECT_GE(b.min().x(), 0.0);
+  EXPECT_LE(b.max().x(), 4.5 + 1e-3);
+  EXPECT_LE(b.max().z(), 2.5 + 1e-3);
+}
+
+// MANIFEST.md: 16005 points of one aircraft, lat [51.7416485285, 53.3423937781],
+// altitude [-59, 18025] ft.
+TEST(Polylines, AdsbRecordsAreProjectedAboutTheirCentre) {
+  const PolylineSet set = readPolylines(sharedData("trajectories/belevingsvlucht.json.gz"));
+  EXPECT_EQ(set.points.size(), 16005u);
+  EXPECT_EQ(set.count(), 1u);
+  EXPECT_EQ(set.lengthUnit, "m");
+  const openvdb::BBoxd b = set.bounds();
+  // North-south extent along the central meridian: the arc length of the latitude span.
+  const double arc = (53.3423937781 - 51.7416485285) * M_PI / 180.0 * 6371008.8;
+  EXPECT_NEAR(b.extents().y(), arc, 0.01 * arc);
+  EXPECT_NEAR(b.max().z(), 18025.0 * 0.3048 * 10.0, 1.0);
+  EXPECT_NEAR(b.min().z(), -59.0 * 0.3048 * 10.0, 1.0);
+  EXPECT_NE(set.attributes.at("projection").find("azimuthal equidistant"), std::string::npos);
+}
+
+TEST(Polylines, ReadsbTraceDropsGroundReports) {
+  // MANIFEST.md: 2500 rows, 394 with altitude "ground".
+  const PolylineSet set = readPolylines(sharedData("trajectories/trace_full_ac671b.json"));
+  EXPECT_EQ(set.points.size(), 2500u - 394u);
+  EXPECT_NE(set.attributes.at("dropped").find("394 on the ground"), std::string::npos);
+  EXPECT_GT(set.count(), 1u);  // several legs, split at the gaps on the ground
+}
+
+TEST(Polylines, ManyAircraftAreSplitIntoFlights) {
+  // MANIFEST.md: 17132 reports of 10 aircraft with an onground column.
+  const PolylineSet set = readPolylines(sharedData("trajectories/zurich_airport.json.gz"));
+  EXPECT_GE(set.count(), 10u);
+  EXPECT_NE(set.attributes.at("flights").find("of 10 aircraft from 17132 reports"), std::string::npos);
+  EXPECT_LT(set.points.size(), 17132u);
+}
+
+TEST(Polylines, AzimuthalEquidistantKeepsDistancesFromTheCentre) {
+  const double metresPerDegree = M_PI / 180.0 * 6371008.8;
+  const openvdb::Vec2d north = azimuthalEquidistant(46.0, 7.0, 45.0, 7.0);
+  EXPECT_NEAR(north.x(), 0.0, 1e-6);
+  EXPECT_NEAR(north.y(), metresPerDegree, 1e-3);
+  // Along any direction the distance is the great-circle distance (haversine).
+  const double lat = 47.3, lon = 9.1, lat0 = 45.0, lon0 = 7.0, r = M_PI / 180.0;
+  const double h = std::pow(std::sin((lat - lat0) * r / 2), 2) + std::cos(lat * r) * std::cos(lat0 * r) * std::pow(std::sin((lon - lon0) * r / 2), 2);
+  const double great = 2.0 * 6371008.8 * std::asin(std::sqrt(h));
+  EXPECT_NEAR(azimuthalEquidistant(lat, lon, lat0, lon0).length(), great, 1e-3);
+  EXPECT_GT(azimuthalEquidistant(45.0, 8.0, 45.0, 7.0).x(), 0.0);  // east is +x
+}
+
+const char* kCsv =
+    "time,hex,lat,lon,alt_ft,callsign\n"
+    "2020-01-01 10:00:00,aaa,45.0,7.0,30000,A1\n"
+    "2020-01-01T10:00:10Z,aaa,45.01,7.0,30100,A1\n"
+    "2020-01-01 10:00:20+00:00,aaa,45.02,7.0,,A1\n"          // no altitude: dropped
+    "2020-01-01 10:00:30,aaa,95.0,7.0,30200,A1\n"            // impossible latitude: dropped
+    "2020-01-01 10:00:40,aaa,45.03,7.0,30300,A1\n"
+    "2020-01-01 11:00:00,aaa,45.5,7.5,31000,A1\n"            // an hour later: a new flight
+    "2020-01-01 11:00:10,aaa,45.51,7.5,31000,A1\n"
+    "2020-01-01 10:00:00,bbb,44.0,6.0,20000,B2\n"
+    "2020-01-01 10:00:05,bbb,44.0,6.01,20000,B2\n";
+
+TrajectoryOptions csvFields() {
+  TrajectoryOptions o;
+  o.timestamp = "time";
+  o.id = "hex";
+  o.latitude = "lat";
+  o.longitude = "lon";
+  o.altitude = "alt_ft";
+  return o;
+}
+
+TEST(Polylines, CsvWithNamedFieldsGapsAndTimeWindow) {
+  TempDir dir;
+  test::writeText(dir / "flights.csv", kCsv);
+  const PolylineSet set = readTrajectories(dir / "flights.csv", csvFields());
+  EXPECT_EQ(set.count(), 3u);  // aaa twice (the hour's gap), bbb once
+  EXPECT_EQ(set.points.size(), 7u);
+  EXPECT_NE(set.attributes.at("dropped").find("1 without a valid position"), std::string::npos);
+  EXPECT_NE(set.attributes.at("dropped").find("1 without a possible altitude"), std::string::npos);
+
+  TrajectoryOptions window = csvFields();
+  window.timeWindow = std::make_pair(parseTime("2020-01-01T09:59:00Z"), parseTime("2020-01-01 10:30:00"));
+  const PolylineSet early = readTrajectories(dir / "flights.csv", window);
+  EXPECT_EQ(early.count(), 2u);
+  EXPECT_EQ(early.points.size(), 5u);
+
+  // The same reports gzip-compressed.
+  gzFile gz = gzopen((dir / "flights.csv.gz").c_str(), "wb");
+  gzwrite(gz, kCsv, unsigned(std::strlen(kCsv)));
+  gzclose(gz);
+  PolylineReadOptions options;
+  options.trajectories = csvFields();
+  EXPECT_EQ(readPolylines(dir / "flights.csv.gz", options).points, set.points);
+}
+
+TEST(Polylines, JsonColumnsEqualJsonRecords) {
+  TempDir dir;
+  test::writeText(dir / "records.json",
+                  R"([{"timestamp":1000,"icao24":"a","latitude":45.0,"longitude":7.0,"altitude":1000},
+                      {"timestamp":1010,"icao24":"a","latitude":45.1,"longitude":7.1,"altitude":null},
+                      {"timestamp":1020,"icao24":"a","latitude":45.2,"longitude":7.2,"altitude":1200}])");
+  test::writeText(dir / "columns.json",
+                  R"({"timestamp":{"0":1000,"1":1010,"2":1020},"icao24":{"0":"a","1":"a","2":"a"},
+                      "latitude":{"0":45.0,"1":45.1,"2":45.2},"longitude":{"0":7.0,"1":7.1,"2":7.2},
+                      "altitude":{"0":1000,"1":null,"2":1200}})");
+  test::writeText(dir / "lists.json",
+                  R"({"timestamp":[1000,1010,1020],"icao24":["a","a","a"],"latitude":[45.0,45.1,45.2],
+                      "longitude":[7.0,7.1,7.2],"altitude":[1000,null,1200]})");
+  const PolylineSet records = readPolylines(dir / "records.json");
+  EXPECT_EQ(records.points.size(), 2u);
+  EXPECT_EQ(readPolylines(dir / "columns.json").points, records.points);
+  EXPECT_EQ(readPolylines(dir / "lists.json").points, records.points);
+}
+
+TEST(Polylines, FilterByLengthAndBounds) {
+  PolylineSet set;
+  set.add({Vec3f(0, 0, 0), Vec3f(1, 0, 0)});
+  set.add({Vec3f(0, 0, 0), Vec3f(5, 0, 0)});
+  set.add({Vec3f(0, 0, 0), Vec3f(0, 30, 0)});
+  PolylineFilter filter;
+  filter.minLength = 2.0;
+  EXPECT_EQ(filterPolylines(set, filter).count(), 2u);
+  filter.bounds = openvdb::BBoxd(Vec3d(-1), Vec3d(10));
+  const PolylineSet kept = filterPolylines(set, filter);
+  ASSERT_EQ(kept.count(), 1u);
+  EXPECT_DOUBLE_EQ(kept.length(0), 5.0);
+  EXPECT_EQ(kept.attributes.at("dropped_outside_bounds"), "1");
+}
+
+/// A minimal TrackVis header for n_count tracks, then raw track bytes.
+std::string trackVisHeader(std::int32_t count) {
+  std::string h(1000, '\0');
+  std::memcpy(h.data(), "TRACK", 5);
+  const std::int16_t dims[3] = {10, 10, 10};
+  const float voxel[3] = {1, 1, 1};
+  std::memcpy(h.data() + 6, dims, 6);
+  std::memcpy(h.data() + 12, voxel, 12);
+  std::memcpy(h.data() + 948, "RAS", 3);
+  const std::int32_t version = 2, size = 1000;
+  std::memcpy(h.data() + 988, &count, 4);
+  std::memcpy(h.data() + 992, &version, 4);
+  std::memcpy(h.data() + 996, &size, 4);
+  return h;
+}
+
+std::string track(const std::vector<float>& xyz) {
+  std::string t(4 + 4 * xyz.size(), '\0');
+  const std::int32_t n = std::int32_t(xyz.size() / 3);
+  std::memcpy(t.data(), &n, 4);
+  std::memcpy(t.data() + 4, xyz.data(), 4 * xyz.size());
+  return t;
+}
+
+TEST(Polylines, MalformedInputsGetOneLineErrors) {
+  TempDir dir;
+  auto write = [&](const std::string& name, const std::string& text) {
+    test::writeText(dir / name, text);
+    return dir / name;
+  };
+  auto expectError = [](const fs::path& path, const std::string& part, const PolylineReadOptions& options = {}) {
+    const std::string message = errorOf([&] { readPolylines(path, options); });
+    EXPECT_NE(message.find(path.string() + ": "), std::string::npos) << message;
+    EXPECT_NE(message.find(part), std::string::npos) << message;
+    EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+  };
+  // Empty and missing files, unknown formats.
+  expectError(write("empty.trk", ""), "is empty");
+  expectError(dir / "missing.tck", "no such file");
+  expectError(write("lines.obj", "v 0 0 0\n"), "not a polyline format");
+  // TrackVis: bad magic, truncated track, NaN point, wrong declared count, header only.
+  expectError(write("bad.trk", std::string(1000, 'x')), "not a TrackVis file");
+  expectError(write("cut.trk", trackVisHeader(1) + track({0, 0, 0, 1, 1, 1}).substr(0, 20)), "truncated");
+  expectError(write("nan.trk", trackVisHeader(1) + track({0, 0, 0, NAN, 1, 1})), "NaN");
+  expectError(write("count.trk", trackVisHeader(3) + track({0, 0, 0, 1, 1, 1})), "header declares 3 tracks");
+  expectError(write("none.trk", trackVisHeader(0)), "holds no tracks");
+  // MRtrix: bad header, bad datatype, no end marker, NaN inside a point.
+  expectError(write("bad.tck", "not mrtrix\n"), "not an MRtrix .tck file");
+  expectError(write("type.tck", "mrtrix tracks\ndatatype: Int16LE\nfile: . 60\nEND\n"), "datatype 'Int16LE'");
+  {
+    std::string tck = "mrtrix tracks\ndatatype: Float32LE\nfile: . 64\ncount: 1\nEND\n";
+    tck.resize(64, '\0');
+    const float data[] = {0, 0, 0, 1, NAN, 1};
+    tck.append(reinterpret_cast<const char*>(data), sizeof(data));
+    expectError(write("nan.tck", tck), "NaN");
+  }
+  // VTK: not VTK, polydata without lines, a scalar image without vectors.
+  expectError(write("text.vtk", "hello\n"), "not a VTK legacy file");
+  expectError(write("points.vtk", "# vtk DataFile Version 3.0\nx\nASCII\nDATASET POLYDATA\nPOINTS 2 float\n0 0 0 1 1 1\n"),
+              "holds no lines");
+  expectError(sharedData("volumes/ironProt.vtk"), "holds neither lines nor a vector field");
+  // Trajectories: CSV and JSON without the named fields, invalid JSON, corrupt gzip.
+  expectError(write("nofield.csv", "time,lat,lon\n1,2,3\n"), "CSV has no column 'timestamp'");
+  expectError(write("nofield.json", R"([{"timestamp": 1, "latitude": 2}])"), "no JSON record has the field 'longitude'");
+  expectError(write("broken.json", R"([{"timestamp": 1,)"), "not valid JSON");
+  expectError(write("columns.json", R"({"timestamp": [1, 2]})"), "JSON has no column 'latitude'");
+  expectError(write("ragged.csv", "timestamp,icao24,latitude,longitude,altitude\n1,a,2,3\n"), "CSV row 2 has 4 cells");
+  expectError(write("allbad.csv", "timestamp,icao24,latitude,longitude,altitude\n1,a,200,3,1000\n2,a,1,3,1000\n"),
+              "fewer than two usable positions");
+  expectError(write("corrupt.json.gz", std::string("\x1f\x8b\x08\x00garbage-garbage", 19)), "gzip");
+}
+
+}  // namespace
+}  // namespace voxlens
