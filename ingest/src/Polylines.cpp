@@ -5,6 +5,7 @@
 #include "Payload.h"
 #include "TextFile.h"
 #include "VtkErrors.h"
+#include "VtkLegacyLayout.h"
 
 #include <vtkCellArray.h>
 #include <vtkDataArray.h>
@@ -367,6 +368,7 @@ PolylineSet readVtkPolylines(const fs::path& path, const StreamlineSeeding& seed
   reader->SetFileName(file.c_str());
   if (!reader->OpenVTKFile() || !reader->ReadHeader()) throw errorAbout(file, "not a VTK legacy file");
   reader->CloseVTKFile();
+  checkLegacyVtkLayout(path);
   reader->ReadAllVectorsOn();
   updateOrThrow(file, "VTK cannot read it", reader);
   if (auto* poly = vtkPolyData::SafeDownCast(reader->GetOutput())) return linesOf(poly, file);

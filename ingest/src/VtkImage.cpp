@@ -4,6 +4,7 @@
 
 #include "Payload.h"
 #include "VtkErrors.h"
+#include "VtkLegacyLayout.h"
 
 #include <vtkDataArray.h>
 #include <vtkFloatArray.h>
@@ -75,6 +76,7 @@ Scan readVtkImage(const fs::path& path) {
     reader->CloseVTKFile();
     if (!reader->IsFileStructuredPoints())
       throw errorAbout(file, "is a VTK legacy file but not STRUCTURED_POINTS image data");
+    checkLegacyVtkLayout(path);
     image = runReader(file, reader);
   }
 

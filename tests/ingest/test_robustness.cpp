@@ -2,7 +2,9 @@
 // never crash, hang or throw anything else. Run under ASan+UBSan in CI (label "robustness").
 #include "TestUtil.h"
 
+#include <voxlens/ingest/Density.h>
 #include <voxlens/ingest/Ingest.h>
+#include <voxlens/ingest/Polylines.h>
 
 #include <random>
 
@@ -71,6 +73,24 @@ TEST(Robustness, DamagedMetaImageAndNrrd) {
                            ingestScan(raw.parent_path() / "frogtissue.mhd");
                          }, 8);
   expectReadOrCleanError(test::sharedData("volumes/FLAIR.nrrd"), ingestScan, 16);
+  expectReadOrCleanError(test::sharedData("volumes/ironProt.vtk"), ingestScan, 16);  // VTK legacy binary
+}
+
+/// Reads polylines and estimates their density at a small resolution: damaged coordinates
+/// must not break the KDE either.
+auto ingestPolylines = [](const fs::path& path) {
+  KdeOptions options;
+  options.resolution = 48;
+  options.radius = 2.0;
+  densityVolume(readPolylines(path), options);
+};
+
+TEST(Robustness, DamagedTractsAndTrajectories) {
+  expectReadOrCleanError(test::sharedData("streamlines/tract.IFOF_R.trk"), ingestPolylines, 24);
+  expectReadOrCleanError(test::sharedData("streamlines/tract.SLF1_R.tck"), ingestPolylines, 24);
+  expectReadOrCleanError(test::sharedData("streamlines/tract.FAT_R.vtk"), ingestPolylines, 16);
+  expectReadOrCleanError(test::sharedData("trajectories/ajaccio.json.gz"), ingestPolylines, 16);
+  expectReadOrCleanError(test::sharedData("trajectories/trace_full_ac671b.json"), ingestPolylines, 16);
 }
 
 TEST(Robustness, DamagedDicom) {
