@@ -36,6 +36,43 @@ TEST(Cli, IngestRawThenInfo) {
   EXPECT_NE(out.find("values     0 .. 976 raw (air threshold 100"), std::string::npos) << out;
 }
 
+TEST(Cli, PolylinesBecomeDensityVolumes) {
+  TempDir dir;
+  std::string out;
+  // A .tck implies --kde; a .vtk flow field needs it.
+  ASSERT_EQ(runVoxlens("ingest " + test::sharedData("streamlines/tract.SLF1_R.tck").string() + " --resolution 96 --radius 3 -o " +
+                           (dir / "slf.vdb").string(), &out), 0) << out;
+  EXPECT_NE(out.find("modality   density, values in mm/voxel"), std::string::npos) << out;
+  EXPECT_NE(out.find("gaussian kernel, radius 3 voxels, weighted by length, 13 polylines, 156 points"), std::string::npos) << out;
+  ASSERT_EQ(runVoxlens("ingest " + test::sharedData("streamlines/carotid.vtk").string() +
+                           " --kde --seeds 40 --resolution 64 --radius 2 --kernel epanechnikov --normalise peak -o " +
+                           (dir / "carotid.vdb").string(), &out), 0) << out;
+  EXPECT_NE(out.find("values     0 .. 1 peak=1"), std::string::npos) << out;
+  EXPECT_NE(out.find("from 40 pseudo-random seeds"), std::string::npos) << out;
+  ASSERT_EQ(runVoxlens("ingest " + test::sharedData("trajectories/ajaccio.json.gz").string() +
+                           " --resolution 64 --radius 2 --altitude-scale 5 -o " + (dir / "ajaccio.vdb").string(), &out), 0) << out;
+  EXPECT_NE(out.find("spacing"), std::string::npos);
+  EXPECT_NE(out.find(" m (extent"), std::string::npos) << out;
+  EXPECT_NE(out.find("z = altitude in m x 5"), std::string::npos) << out;
+  ASSERT_EQ(runVoxlens("synth flow --size 128 -o " + (dir / "flow.vdb").string(), &out), 0) << out;
+  ASSERT_EQ(runVoxlens("info " + (dir / "flow.vdb").string(), &out), 0);
+  EXPECT_NE(out.find("labels     1 objects: 1=vortex"), std::string::npos) << out;
+
+  // Bad polyline input and options: one line, no output.
+  const auto output = dir / "bad.vdb";
+  test::writeText(dir / "flights.csv", "time,lat,lon\n1,2,3\n");
+  expectCleanFailure("ingest " + (dir / "flights.csv").string() + " -o " + output.string(), "CSV has no column 'timestamp'", output);
+  expectCleanFailure("ingest " + (dir / "flights.csv").string() + " --field speed=x -o " + output.string(),
+                     "--field speed=x: expected NAME=COLUMN", output);
+  expectCleanFailure("ingest " + (dir / "flights.csv").string() + " --time-window soon later -o " + output.string(),
+                     "--time-window soon later", output);
+  const std::string tck = test::sharedData("streamlines/tract.SLF1_R.tck").string();
+  expectCleanFailure("ingest " + tck + " --radius 0 -o " + output.string(), "kernel radius", output);
+  expectCleanFailure("ingest " + tck + " --min-length 1000 -o " + output.string(), "no polyline is left", output);
+  expectCleanFailure("ingest " + test::sharedData("volumes/HeadMRVolume.mhd").string() + " --kde -o " + output.string(),
+                     "not a polyline format", output);
+}
+
 TEST(Cli, BadInputEndsInOneLineAndNoOutput) {
   TempDir dir;
   std::vector<char> bytes(1000, 1);
