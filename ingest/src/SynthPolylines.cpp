@@ -133,38 +133,39 @@ PolylineSet synthFlightTrails(int trails) {
 PolylineSet synthFibreTracts(int fibres, int pointsPerFibre) {
   checkCount("synthetic fibre count", fibres, 100, 10'000'000);
   checkCount("synthetic points per fibre", pointsPerFibre, 8, 1000);
-  // A 140 mm brain-like box, RAS mm about its centre. The bridge: a compact arch of fibres
-  // crossing left-right (x) 8 mm thick and 12 mm tall, 20 mm above the centre. The fan: terminal
-  // fibres from the deep grey matter on both sides, radiating up and out to a 60 mm cortex,
-  // around and over the bridge.
+  // RAS mm about the brain's centre (x left-right, y back-front, z up). The bridge: a compact
+  // slab of fibres crossing left-right, 60 mm long front to back and 6 mm thick, arching to
+  // 20 mm above the centre. The fan: terminal fibres from deep roots in each hemisphere, rising
+  // around and over the bridge to a cortex 55..65 mm from the centre.
   std::mt19937 random(120593);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   std::normal_distribution<double> normal(0.0, 1.0);
   PolylineSet set;
   set.source = "synthetic fibres (" + std::to_string(fibres) + " tracts)";
-  set.attributes["hidden"] = "tag 1: a bridge-like arch bundle across x in [-35, 35] mm, 20 mm above the centre";
+  set.attributes["hidden"] = "tag 1: a bridge-like slab of fibres across x in [-35, 35] mm, y in [-30, 30], arching to z = 20";
   const int bridge = std::max(10, fibres / 8);
   std::vector<Vec3f> line;
   for (int n = 0; n < bridge; ++n) {
     line.clear();
-    const double dy = 3.0 * normal(random), dz = 4.0 * normal(random), reach = 30.0 + 10.0 * unit(random);
+    const double y = -30.0 + 60.0 * unit(random), dz = std::clamp(1.5 * normal(random), -3.0, 3.0);
+    const double reach = 30.0 + 5.0 * unit(random);
     for (int k = 0; k < pointsPerFibre; ++k) {
       const double x = -reach + 2.0 * reach * k / (pointsPerFibre - 1);
-      const double arch = 20.0 + 6.0 * std::cos(M_PI * x / 80.0);
-      line.emplace_back(float(x), float(std::clamp(dy, -6.0, 6.0)), float(arch + std::clamp(dz, -8.0, 8.0) * 0.75));
+      const double arch = 12.0 + 8.0 * std::cos(M_PI * x / (2.0 * reach));
+      line.emplace_back(float(x), float(y), float(arch + dz));
     }
     set.add(line, kHiddenLines);
   }
   for (int n = bridge; n < fibres; ++n) {
     line.clear();
     const double side = n % 2 ? 1.0 : -1.0;
-    const Vec3d root(side * (14.0 + 4.0 * unit(random)), 10.0 * normal(random) * 0.5, 4.0 * normal(random));
-    // Up and outward over the upper half sphere, biased to its own side.
-    Vec3d direction(side * (0.2 + unit(random)), 1.6 * (unit(random) - 0.5), 0.3 + unit(random));
+    const Vec3d root(side * (6.0 + 26.0 * unit(random)), -50.0 + 100.0 * unit(random), -25.0 + 30.0 * unit(random));
+    // Towards the cortex over the upper half: out on its own side, or up across the top.
+    Vec3d direction(side * (1.3 * unit(random) - 0.3), 1.2 * (unit(random) - 0.5) + root.y() / 80.0, 0.3 + unit(random));
     direction.normalize();
-    const Vec3d end = direction * (52.0 + 8.0 * unit(random));
-    // Curving over the bridge: the path first rises, then turns out.
-    const Vec3d bow(0.0, 0.0, 16.0 + 8.0 * unit(random));
+    const Vec3d end = direction * (55.0 + 10.0 * unit(random));
+    // Bowed upwards: the fibres rise over the bridge before they turn out.
+    const Vec3d bow(0.0, 0.0, 10.0 + 15.0 * unit(random));
     for (int k = 0; k < pointsPerFibre; ++k) {
       const double s = double(k) / (pointsPerFibre - 1);
       const Vec3d p = root * (1.0 - s) + end * s + bow * (4.0 * s * (1.0 - s));

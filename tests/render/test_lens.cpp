@@ -149,6 +149,112 @@ TEST(Lens, NoCtPresetRevealsTheChestTumourButTheAutoLensDoes) {
   EXPECT_GT(r.lens.share(), 0.5);
 }
 
+bool outsideDisc(const LensParams& lens, int x, int y) {
+  return (Vec2d(x + 0.5, y + 0.5) - lens.center).length() > lens.radius;
+}
+
+/// The polyline cases (section 4.6): the density volume of a synthetic set, seen from where its
+/// hidden structure lies behind the rest, with the lens aimed at the structure's centre. In the
+/// thesis the user then tunes t_min ("since we don't know the trail's height"): here t_min is
+/// where the axis enters the structure's ground-truth bounds, and the fan spreads half a lens
+/// radius per unit depth. Measured: how many pixels of the disc meet the structure at all
+/// (magnification), and the mean share of the disc's opacity it gives, for density presets from
+/// transparent to opaque.
+struct DensityCase {
+  int footprintPlain = 0, footprintLens = 0;
+  double bestPlainShare = 0.0, bestLensShare = 0.0;
+};
+
+/// Distance along a ray to where it enters a box (0 if it starts inside; infinity if it misses).
+double entryDistance(const Ray& ray, const openvdb::BBoxd& box) {
+  double near = 0.0, far = std::numeric_limits<double>::infinity();
+  for (int a = 0; a < 3; ++a) {
+    const double inverse = 1.0 / ray.direction[a];
+    double t0 = (box.min()[a] - ray.origin[a]) * inverse, t1 = (box.max()[a] - ray.origin[a]) * inverse;
+    if (t0 > t1) std::swap(t0, t1);
+    near = std::max(near, t0), far = std::min(far, t1);
+  }
+  return near <= far ? near : std::numeric_limits<double>::infinity();
+}
+
+DensityCase lensOnHiddenStructure(const char* kind, double azimuth, double elevation) {
+  const Volume volume = synthPolylineVolume(kind, 256);
+  Raycaster raycaster(volume);
+  const Camera camera = Camera::fitted(raycaster.worldBounds(), azimuth, elevation, 1.0);
+  RenderSettings settings;
+  settings.width = 640;
+  settings.height = 360;
+  const auto hidden = maskOfLabel(volume, kHiddenLines);
+  const openvdb::BBoxd target = volume.grid->transform().indexToWorld(hidden->evalActiveVoxelBoundingBox());
+  LensParams lens;
+  lens.center = camera.project(target.getCenter(), settings.width, settings.height);
+  lens.radius = 60.0;
+  const RayGenerator rays(camera, settings.width, settings.height);
+  lens.tMin = std::max(0.0, entryDistance(rays(lens.center.x(), lens.center.y()), target) - 1.5 * volume.info.spacing.x());
+  lens.beta = 0.5;
+  RenderSettings withLens = settings;
+  withLens.lens = lens;
+
+  auto inDisc = [&](const std::vector<float>& perPixel, auto&& count) {
+    for (int y = 0; y < settings.height; ++y)
+      for (int x = 0; x < settings.width; ++x)
+        if (!outsideDisc(lens, x, y)) count(perPixel[size_t(y) * size_t(settings.width) + size_t(x)]);
+  };
+  // Footprint: the structure alone, opaque, with the rays' geometry only.
+  Raycaster geometry(indicatorOf(volume, kHiddenLines));
+  geometry.setTransferFunction(TransferFunction({{0, 1, 1, 1}, {1, 1, 1, 1}}, {{0.499f, 0.0f}, {0.5f, 1.0f}}));
+  DensityCase result;
+  for (RenderSettings* s : {&settings, &withLens}) {
+    RenderSettings plainRays = *s;
+    if (plainRays.lens) plainRays.lens->localLighting = plainRays.lens->localOpacity = false;
+    const Image image = geometry.render(camera, plainRays);
+    std::vector<float> alpha;
+    for (const Rgba& p : image.pixels) alpha.push_back(p.a);
+    int& footprint = s->lens ? result.footprintLens : result.footprintPlain;
+    inDisc(alpha, [&](float a) { footprint += a > 0.0f; });
+  }
+  std::printf("%s from azimuth %.0f, elevation %.0f; lens at (%.1f, %.1f), t_min %.1f: %s meets %d of the disc's pixels, "
+              "%d with the lens\n", kind, azimuth, elevation, lens.center.x(), lens.center.y(), lens.tMin,
+              volume.labelNames.at(kHiddenLines).c_str(), result.footprintPlain, result.footprintLens);
+  const float peak = volume.info.valueMax;
+  for (float top : {2.0f, 1.0f, 0.5f, 0.25f}) {
+    raycaster.setTransferFunction(densityPreset(0.0f, top * peak));
+    double plain = 0.0, lensed = 0.0;
+    int pixels = 0;
+    inDisc(raycaster.maskShare(camera, settings, *hidden), [&](float share) { plain += share, ++pixels; });
+    inDisc(raycaster.maskShare(camera, withLens, *hidden), [&](float share) { lensed += share; });
+    plain /= pixels, lensed /= pixels;
+    std::printf("  density preset 0..%.2f of the peak: it gives %.3f of the disc's opacity, %.3f with the lens\n", top,
+                plain, lensed);
+    result.bestPlainShare = std::max(result.bestPlainShare, plain);
+    result.bestLensShare = std::max(result.bestLensShare, lensed);
+  }
+  return result;
+}
+
+// Measured (256^3, 640x360, lens radius 60 px): the vortex meets 1103 of the disc's pixels
+// plainly and 4512 through the lens; the holding pattern 452 and 3282. The share of the disc's
+// opacity they give does not rise with the lens on these continuous densities (0.033 -> 0.006
+// for the vortex under the full-range preset): see the closing note of the polyline issue.
+TEST(Lens, TheLensMagnifiesTheVortexBuriedInTheStreamlines) {
+  const DensityCase r = lensOnHiddenStructure("flow", 0.0, 0.0);
+  EXPECT_GT(r.footprintLens, 3 * r.footprintPlain);
+}
+
+TEST(Lens, TheLensMagnifiesTheHoldingPatternUnderTheTrails) {
+  const DensityCase r = lensOnHiddenStructure("flights", 0.0, 0.0);
+  EXPECT_GT(r.footprintLens, 3 * r.footprintPlain);
+}
+
+// From above, the fan hides the bridge ("we cannot see anything inside the volume"): it gives
+// 0.156 of the disc's opacity under the most transparent preset, 0.013 or less under the others.
+// It is wider than the disc (10513 of its 11310 pixels), so the lens has nothing to magnify.
+TEST(Lens, TheTerminalFibresHideTheBridge) {
+  const DensityCase r = lensOnHiddenStructure("fibres", 0.0, 0.0);
+  EXPECT_GT(r.footprintPlain, 10000);
+  EXPECT_LT(r.bestPlainShare, 0.2);
+}
+
 /// A lens on the bag's gap at t_min and beta from the auto choice, for the tests below.
 struct BagLens {
   Raycaster raycaster{bag256()};
@@ -170,10 +276,6 @@ struct BagLens {
     return raycaster.render(view.camera, settings);
   }
 };
-
-bool outsideDisc(const LensParams& lens, int x, int y) {
-  return (Vec2d(x + 0.5, y + 0.5) - lens.center).length() > lens.radius;
-}
 
 TEST(Lens, PixelsOutsideTheLensKeepTheirContext) {
   BagLens bag;

@@ -49,8 +49,9 @@ PolylineSet synthFlowLines(int lines = 4595);
 /// three times at 15000 ft under them.
 PolylineSet synthFlightTrails(int trails = 3000);
 
-/// @brief The thesis' DTI case (mm): a compact arch bundle (one fibre in eight) crossing
-/// left-right under a fan of terminal fibres that rise around and over it to a 60 mm cortex.
+/// @brief The thesis' DTI case (RAS mm): a compact bridge-like slab of fibres (one in eight)
+/// crossing left-right, under a fan of terminal fibres that rise around and over it to a cortex
+/// 55..65 mm from the centre.
 /// 120593 fibres of 53 points give the thesis' 6.4M points.
 PolylineSet synthFibreTracts(int fibres = 20000, int pointsPerFibre = 53);
 
