@@ -17,3 +17,6 @@ target_compile_definitions(voxlens_bench_mesh PRIVATE VOXLENS_SHARED_DATA="${CMA
 
 add_executable(voxlens_bench_selection selection_bench.cpp)
 target_link_libraries(voxlens_bench_selection PRIVATE voxlens_render voxlens_ingest voxlens_warnings)
+
+add_executable(voxlens_bench_kde kde_bench.cpp)
+target_link_libraries(voxlens_bench_kde PRIVATE voxlens_ingest voxlens_warnings)
