@@ -20,6 +20,15 @@ void checkCount(const char* what, int count, int lo, int hi) {
                 std::to_string(hi) + "]");
 }
 
+/// An empty set that says what it is and where its hidden structure lies.
+PolylineSet describedSet(const std::string& source, const std::string& hidden, const std::string& lengthUnit = "mm") {
+  PolylineSet set;
+  set.source = source;
+  set.lengthUnit = lengthUnit;
+  set.attributes["hidden"] = "tag 1: " + hidden;
+  return set;
+}
+
 }  // namespace
 
 PolylineSet synthFlowLines(int lines) {
@@ -31,9 +40,8 @@ PolylineSet synthFlowLines(int lines) {
   const double vortexRadius = 8.0;
   std::mt19937 random(4595);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
-  PolylineSet set;
-  set.source = "synthetic flow (" + std::to_string(lines) + " streamlines)";
-  set.attributes["hidden"] = "tag 1: a spherical vortex of radius 8 at the basin's centre (64, 42.5, 21)";
+  PolylineSet set = describedSet("synthetic flow (" + std::to_string(lines) + " streamlines)",
+                                 "a spherical vortex of radius 8 at the basin's centre (64, 42.5, 21)");
   const int vortexLines = std::max(10, lines / 32);
   std::vector<Vec3f> line;
   for (int n = 0; n < lines - vortexLines; ++n) {
@@ -86,11 +94,9 @@ PolylineSet synthFlightTrails(int trails) {
   const double half = 400e3, scale = 10.0, feet = 0.3048;
   std::mt19937 random(1981);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
-  PolylineSet set;
-  set.source = "synthetic flights (" + std::to_string(trails) + " trails)";
-  set.lengthUnit = "m";
+  PolylineSet set = describedSet("synthetic flights (" + std::to_string(trails) + " trails)",
+                                 "an eight-shaped holding pattern (two 25 km loops) at 15000 ft about (30 km, -20 km)", "m");
   set.attributes["height"] = "z = altitude in m x 10";
-  set.attributes["hidden"] = "tag 1: an eight-shaped holding pattern (two 25 km loops) at 15000 ft about (30 km, -20 km)";
   std::vector<Vec3f> line;
   auto boundaryPoint = [&](double t) {  // t in [0, 4): around the square
     const double s = (t - std::floor(t)) * 2.0 * half - half;
@@ -140,9 +146,8 @@ PolylineSet synthFibreTracts(int fibres, int pointsPerFibre) {
   std::mt19937 random(120593);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   std::normal_distribution<double> normal(0.0, 1.0);
-  PolylineSet set;
-  set.source = "synthetic fibres (" + std::to_string(fibres) + " tracts)";
-  set.attributes["hidden"] = "tag 1: a bridge-like slab of fibres across x in [-35, 35] mm, y in [-30, 30], arching to z = 20";
+  PolylineSet set = describedSet("synthetic fibres (" + std::to_string(fibres) + " tracts)",
+                                 "a bridge-like slab of fibres across x in [-35, 35] mm, y in [-30, 30], arching to z = 20");
   const int bridge = std::max(10, fibres / 8);
   std::vector<Vec3f> line;
   for (int n = 0; n < bridge; ++n) {
