@@ -6,10 +6,18 @@
 #include <voxlens/ingest/Ingest.h>
 #include <voxlens/ingest/Polylines.h>
 
+#include <tbb/global_control.h>
+
 #include <random>
 
 namespace voxlens {
 namespace {
+
+// The DICOM and .vdb readers parse first in a forked child (sparse/Sandbox.h). Under the GCC 12
+// AddressSanitizer, a fork while a TBB worker holds ASan's allocator lock leaves the child waiting
+// on that lock forever (glibc's own malloc resets its locks at fork; ASan's does not): seen as a
+// hung DamagedDicom. One thread here: no worker exists when the tests fork.
+const tbb::global_control oneThread(tbb::global_control::max_allowed_parallelism, 1);
 
 using test::TempDir;
 namespace fs = std::filesystem;
