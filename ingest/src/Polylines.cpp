@@ -377,17 +377,24 @@ PolylineSet readVtkPolylines(const fs::path& path, const StreamlineSeeding& seed
   return traceStreamlines(field, file, seeding);
 }
 
-bool isPolylineFile(const fs::path& path) {
+namespace {
+
+/// The lower-case extension under an optional ".gz": "tracts.TRK.gz" -> ".trk".
+std::string extensionUnderGzip(const fs::path& path) {
   std::string name = lower(path.filename().string());
   if (name.size() > 3 && name.compare(name.size() - 3, 3, ".gz") == 0) name.resize(name.size() - 3);
-  const std::string ext = fs::path(name).extension().string();
+  return fs::path(name).extension().string();
+}
+
+}  // namespace
+
+bool isPolylineFile(const fs::path& path) {
+  const std::string ext = extensionUnderGzip(path);
   return ext == ".trk" || ext == ".tck" || ext == ".vtp" || ext == ".csv" || ext == ".json";
 }
 
 PolylineSet readPolylines(const fs::path& path, const PolylineReadOptions& options) {
-  std::string name = lower(path.filename().string());
-  if (name.size() > 3 && name.compare(name.size() - 3, 3, ".gz") == 0) name.resize(name.size() - 3);
-  const std::string ext = fs::path(name).extension().string();
+  const std::string ext = extensionUnderGzip(path);
   if (ext == ".trk") return readTrackVis(path);
   if (ext == ".tck") return readTck(path);
   if (ext == ".vtk" || ext == ".vtp") return readVtkPolylines(path, options.seeding);
