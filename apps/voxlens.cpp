@@ -11,6 +11,8 @@
 #include <voxlens/render/Slice.h>
 #include <voxlens/sparse/Volume.h>
 
+#include "ViewerWindow.h"
+
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 #include <openvdb/tools/Count.h>
@@ -362,6 +364,18 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({128, 256, 512, 1024}))->capture_default_str();
   synthCmd->add_option("-o,--output", synthOut, "output .vdb")->required();
 
+  // voxlens view
+  auto* viewCmd = app.add_subcommand("view", "The interactive lens viewer (a window; under xvfb-run without a display)");
+  ViewerOptions viewer;
+  std::string viewSize = "1280x720";
+  viewCmd->add_option("file", viewer.file, ".vdb volume, or a scan ingest reads")->required();
+  viewCmd->add_option("--size", viewSize, "main view WIDTHxHEIGHT")->capture_default_str();
+  viewCmd->add_option("--replay", viewer.replay, "replay the input events of a JSON script");
+  viewCmd->add_option("--record", viewer.record, "save this session's input events as a JSON script");
+  viewCmd->add_option("--screenshot", viewer.screenshot, "PNG of the window once the replay has run");
+  viewCmd->add_option("--state", viewer.stateOut, "JSON of the session state at exit");
+  viewCmd->add_flag("--exit-after", viewer.exitAfter, "leave once the replay and the screenshot are done");
+
   // voxlens render
   auto* renderCmd = app.add_subcommand("render", "Direct volume rendering of a .vdb to a PNG");
   fs::path renderIn, renderOut, bestViewOf;
@@ -488,6 +502,18 @@ int main(int argc, char** argv) {
       const Volume volume = ingest(scan, threshold);
       writeVolume(volume, output);
       if (!quiet) printInfo(output, std::cout);
+    } else if (*viewCmd) {
+      int width = 0, height = 0;
+      char x = 0;
+      std::istringstream in(viewSize);
+      if (!(in >> width >> x >> height) || x != 'x') throw Error("--size " + viewSize + ": expected WIDTHxHEIGHT");
+      viewer.width = width;
+      viewer.height = height;
+      std::vector<fs::path> viewInputs{viewer.file};
+      if (!viewer.replay.empty()) viewInputs.push_back(viewer.replay);
+      for (const fs::path& out : {viewer.screenshot, viewer.stateOut, viewer.record})
+        if (!out.empty()) refuseOverwritingInput(out, viewInputs);
+      return runViewer(viewer);
     } else if (*infoCmd) {
       printInfo(infoPath, std::cout);
     } else if (*renderCmd) {

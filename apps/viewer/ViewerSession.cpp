@@ -1,0 +1,367 @@
+#include "ViewerSession.h"
+
+#include <voxlens/render/Editing.h>
+#include <voxlens/render/TransferFunction.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+namespace voxlens {
+
+using openvdb::Vec2d;
+using openvdb::Vec3d;
+using openvdb::math::Quatd;
+
+namespace {
+
+constexpr double kPresetSeconds = 1.0, kLensSeconds = 0.8, kCameraSeconds = 1.0;
+constexpr double kDegreesPerPixel = 0.4;
+
+const std::vector<std::pair<Tool, const char*>> kTools = {
+    {Tool::Navigate, "navigate"}, {Tool::Select, "select"}, {Tool::Eraser, "eraser"},
+    {Tool::Lens, "lens"},         {Tool::DensityPicker, "density"}};
+
+bool isBaggage(const VolumeInfo& info) { return info.units == "HU" && info.modality == "baggage-CT"; }
+bool isCt(const VolumeInfo& info) { return info.units == "HU" && !isBaggage(info); }
+const std::vector<std::string> kCtPresets = {"bone", "soft-tissue", "lung"};
+const std::vector<float> kDensityTops = {1.0f, 0.5f, 0.25f, 0.1f};
+
+double eased(double start, double duration, double now) {
+  return slowInSlowOut(std::clamp((now - start) / duration, 0.0, 1.0));
+}
+
+}  // namespace
+
+const char* toolName(Tool tool) {
+  for (const auto& [t, name] : kTools)
+    if (t == tool) return name;
+  return "?";
+}
+
+nlohmann::json InputEvent::toJson() const {
+  nlohmann::json j = {{"type", type}, {"time", time}};
+  if (type == "press" || type == "release" || type == "move" || type == "double" || type == "wheel") {
+    j["x"] = x;
+    j["y"] = y;
+  }
+  if (type == "press" || type == "release" || type == "double") j["button"] = button;
+  if (mods) j["mods"] = mods;
+  if (type == "wheel") j["wheel"] = wheel;
+  if (!value.empty()) j["value"] = value;
+  return j;
+}
+
+InputEvent InputEvent::fromJson(const nlohmann::json& j, const std::string& what) {
+  static const std::vector<std::string> types = {"press", "release", "move",   "double", "wheel",
+                                                 "key",   "tool",    "preset", "restore"};
+  if (!j.is_object() || !j.contains("type") || !j["type"].is_string())
+    throw errorAbout(what, "an event is not an object with a \"type\"");
+  InputEvent e;
+  e.type = j["type"].get<std::string>();
+  if (std::find(types.begin(), types.end(), e.type) == types.end())
+    throw errorAbout(what, "unknown event type '" + e.type + "'");
+  try {
+    e.time = j.value("time", 0.0);
+    e.x = j.value("x", 0.0);
+    e.y = j.value("y", 0.0);
+    e.button = j.value("button", 0);
+    e.mods = j.value("mods", 0);
+    e.wheel = j.value("wheel", 0.0);
+    e.value = j.contains("value") ? (j["value"].is_string() ? j["value"].get<std::string>() : j["value"].dump()) : "";
+  } catch (const nlohmann::json::exception& ex) {
+    throw errorAbout(what, std::string("malformed '") + e.type + "' event: " + ex.what());
+  }
+  return e;
+}
+
+std::vector<InputEvent> loadEvents(const std::filesystem::path& path) {
+  const std::string what = path.string();
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(readTextFile(path, "event script"));
+  } catch (const nlohmann::json::exception& e) {
+    throw errorAbout(what, std::string("not valid JSON: ") + e.what());
+  }
+  const nlohmann::json& list = j.is_object() && j.contains("events") ? j["events"] : j;
+  if (!list.is_array()) throw errorAbout(what, "expected a list of events (or {\"events\": [...]})");
+  std::vector<InputEvent> events;
+  double previous = 0.0;
+  for (const auto& item : list) {
+    events.push_back(InputEvent::fromJson(item, what));
+    if (events.back().time < previous) throw errorAbout(what, "event times go backwards at event " + std::to_string(events.size()));
+    previous = events.back().time;
+  }
+  return events;
+}
+
+void saveEvents(const std::vector<InputEvent>& events, const std::filesystem::path& path) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const auto& e : events) list.push_back(e.toJson());
+  const std::string text = nlohmann::json{{"events", list}}.dump(1) + "\n";
+  writeFileAtomically(path, [&](const std::filesystem::path& tmp) {
+    std::ofstream out(tmp);
+    out << text;
+    if (!out) throw errorAbout(path.string(), "cannot write the event script");
+  });
+}
+
+ViewerSession::ViewerSession(Volume volume, int width, int height)
+    : volume_(std::move(volume)), raycaster_(volume_), width_(width), height_(height) {
+  home_ = camera_ = Camera::fitted(raycaster_.worldBounds(), 30.0, 20.0, 1.0);
+  blendingPresets_ = isBaggage(volume_.info);
+  preset_ = isBaggage(volume_.info) ? 2.0 : isCt(volume_.info) ? 1.0 : 0.0;
+  raycaster_.setTransferFunction(transferFunction());
+  status_ = std::string("tool: ") + toolName(tool_);
+}
+
+std::vector<std::string> ViewerSession::presetNames() const {
+  if (isBaggage(volume_.info)) return {"all", "organic", "default", "dense", "metal+", "metal"};
+  if (isCt(volume_.info)) return kCtPresets;
+  std::vector<std::string> names;
+  for (float top : kDensityTops) {
+    std::ostringstream s;
+    s << "0.." << top << " of peak";
+    names.push_back(s.str());
+  }
+  return names;
+}
+
+TransferFunction ViewerSession::transferFunction() const {
+  if (isBaggage(volume_.info)) return baggagePreset(preset_);
+  const int n = int(presetNames().size());
+  const int index = std::clamp(int(std::lround(preset_)), 0, n - 1);
+  if (isCt(volume_.info)) return ctPreset(kCtPresets[size_t(index)]);
+  const float lo = volume_.info.valueMin, hi = volume_.info.valueMax;
+  return densityPreset(lo, lo + kDensityTops[size_t(index)] * (hi - lo));
+}
+
+RenderSettings ViewerSession::settings(double resolutionScale) const {
+  RenderSettings s;
+  s.width = width_;
+  s.height = height_;
+  s.resolutionScale = resolutionScale;
+  s.lens = lens_;
+  const auto& removed = edits_.state().removed;
+  if (removed && removed->activeVoxelCount() > 0) s.view.mask = removed.get();
+  return s;
+}
+
+bool ViewerSession::animating() const { return presetTransition_ || lensAnimation_ || cameraTransition_; }
+
+void ViewerSession::advance(double now) {
+  now_ = std::max(now_, now);
+  if (presetTransition_) {
+    const auto& t = *presetTransition_;
+    const double u = eased(t.start, t.duration, now_);
+    const double previous = preset_;
+    preset_ = t.from + (t.to - t.from) * u;
+    if (u >= 1.0) presetTransition_.reset();
+    if (preset_ != previous) raycaster_.setTransferFunction(transferFunction());
+  }
+  if (lensAnimation_) {
+    const auto& a = *lensAnimation_;
+    const double seconds = now_ - a.start;
+    if (seconds >= kLensSeconds) {
+      if (a.closing) lens_.reset();
+      else lens_ = a.target;
+      lensAnimation_.reset();
+    } else {
+      lens_ = lensAnimationFrame(a.target, seconds, kLensSeconds, a.closing);
+    }
+  }
+  if (cameraTransition_) {
+    const auto& c = *cameraTransition_;
+    const double u = eased(c.start, c.duration, now_);
+    camera_ = c.to;
+    camera_.target = c.from.target + (c.to.target - c.from.target) * u;
+    camera_.distance = c.from.distance + (c.to.distance - c.from.distance) * u;
+    camera_.pan = c.from.pan + (c.to.pan - c.from.pan) * u;
+    camera_.orientation = openvdb::math::slerp(c.from.orientation, c.to.orientation, u);
+    if (u >= 1.0) cameraTransition_.reset();
+  }
+}
+
+void ViewerSession::handle(const InputEvent& e) {
+  advance(e.time);
+  if (e.type == "tool") {
+    const auto it = std::find_if(kTools.begin(), kTools.end(), [&](const auto& t) { return e.value == t.second; });
+    if (it == kTools.end()) throw Error("tool '" + e.value + "' is unknown (navigate, select, eraser, lens, density)");
+    tool_ = it->first;
+    status_ = std::string("tool: ") + toolName(tool_);
+  } else if (e.type == "preset") {
+    const double to = std::clamp(std::atof(e.value.c_str()), 0.0, double(presetNames().size() - 1));
+    presetTransition_ = PresetTransition{preset_, blendingPresets_ ? to : std::round(to), now_, kPresetSeconds};
+  } else if (e.type == "press") {
+    press(e);
+  } else if (e.type == "release") {
+    drag_.reset();
+  } else if (e.type == "move") {
+    move(e);
+  } else if (e.type == "double") {
+    doubleClick(e);
+  } else if (e.type == "wheel") {
+    wheel(e);
+  } else if (e.type == "key") {
+    key(e);
+  } else if (e.type == "restore") {
+    const int index = std::atoi(e.value.c_str());
+    if (index < 0 || index >= int(snapshots_.size())) throw Error("restore: no snapshot " + e.value);
+    const Snapshot& s = snapshots_[size_t(index)];
+    cameraTransition_ = CameraTransition{camera_, s.camera, now_, kCameraSeconds};
+    presetTransition_ = PresetTransition{preset_, s.preset, now_, kCameraSeconds};
+    lens_ = s.lens;
+    message_ = "restored " + s.name;
+  }
+}
+
+void ViewerSession::press(const InputEvent& e) { drag_ = Drag{e.button, e.mods, e.x, e.y}; }
+
+void ViewerSession::move(const InputEvent& e) {
+  if (!drag_) {
+    pickUnder(e.x, e.y);
+    return;
+  }
+  const double dx = e.x - drag_->x, dy = e.y - drag_->y;
+  drag_->x = e.x;
+  drag_->y = e.y;
+  cameraTransition_.reset();
+  if (drag_->button == 0) {
+    camera_.orbit(-dx * kDegreesPerPixel, dy * kDegreesPerPixel);
+  } else if (drag_->button == 2) {
+    const RayGenerator rays(camera_, width_, height_);
+    const double worldPerPixel = rays.planeUnitsPerPixel() * camera_.distance;
+    camera_.pan += Vec2d(-dx, dy) * worldPerPixel;
+  } else if (drag_->button == 1 && lens_) {
+    // Right drag turns the lens axis (alt: the local light) as a trackball about the focus point.
+    const Quatd turn = Quatd(camera_.up(), dx * kDegreesPerPixel * M_PI / 180.0) *
+                       Quatd(camera_.right(), dy * kDegreesPerPixel * M_PI / 180.0);
+    if (drag_->mods & InputEvent::kAlt) lens_->lightRotation = turn * lens_->lightRotation;
+    else lens_->axisRotation = turn * lens_->axisRotation;
+  }
+}
+
+void ViewerSession::pickUnder(double x, double y) {
+  std::ostringstream s;
+  s.precision(5);
+  s << "(" << int(x) << ", " << int(y) << ") ";
+  if (x < 0 || y < 0 || x >= width_ || y >= height_) {
+    s << "outside the view";
+  } else if (const auto hit = pick(raycaster_, camera_, settings(), x, y)) {
+    s << hit->value << " " << volume_.info.units << " at voxel " << hit->voxel.x() << " " << hit->voxel.y() << " "
+      << hit->voxel.z() << ", depth " << std::lround(hit->depth);
+  } else {
+    s << "nothing visible";
+  }
+  status_ = s.str();
+}
+
+void ViewerSession::doubleClick(const InputEvent& e) {
+  if (tool_ == Tool::Lens) {
+    if (lens_ && !lensAnimation_) lensAnimation_ = LensAnimation{*lens_, now_, true};
+    else openLens(e.x, e.y, now_);
+    return;
+  }
+  if (tool_ != Tool::Select && tool_ != Tool::Eraser) return;
+  std::optional<PickHit> hit;
+  openvdb::MaskGrid::Ptr mask;
+  try {
+    mask = selectAt(raycaster_, camera_, settings(), e.x, e.y,
+                    GrowOptions::forValueRange(volume_.info.valueMin, volume_.info.valueMax), &hit);
+  } catch (const Error& error) {
+    message_ = error.what();
+    return;
+  }
+  if (!mask || mask->activeVoxelCount() == 0) {
+    message_ = "nothing to select there";
+    return;
+  }
+  const SelectionFacts facts = selectionFacts(*volume_.grid, *mask);
+  std::ostringstream s;
+  s.precision(4);
+  if (tool_ == Tool::Eraser) {
+    edits_.removeVoxels(*mask);
+    s << "erased " << facts.voxels << " voxels (" << facts.volumeMl() << " ml)";
+  } else {
+    const int id = edits_.addSelection("object " + std::to_string(edits_.state().nextId), mask);
+    s << "object " << id << ": " << facts.voxels << " voxels, " << facts.volumeMl() << " ml, mean " << facts.mean << " "
+      << volume_.info.units << " (" << facts.min << " .. " << facts.max << ")";
+    // The camera moves to the viewpoint that shows the new selection best.
+    const auto ranked = rankViewpoints(raycaster_, *mask, camera_, settings(), 26, 64);
+    if (!ranked.empty()) cameraTransition_ = CameraTransition{camera_, ranked.front().camera, now_, kCameraSeconds};
+  }
+  message_ = s.str();
+}
+
+void ViewerSession::openLens(double x, double y, double now) {
+  LensParams base;
+  base.radius = std::min(width_, height_) / 6.0;
+  try {
+    lensAnimation_ = LensAnimation{autoLens(raycaster_, camera_, settings(), Vec2d(x, y), base), now, false};
+    lens_ = lensAnimationFrame(lensAnimation_->target, 0.0, kLensSeconds, false);
+    message_ = "lens opened";
+  } catch (const Error& error) {
+    message_ = error.what();
+  }
+}
+
+void ViewerSession::wheel(const InputEvent& e) {
+  if (lens_ && tool_ == Tool::Lens) {
+    if (e.mods & InputEvent::kCtrl) lens_->alpha = std::clamp(lens_->alpha + 0.05 * e.wheel, 0.0, 1.0);
+    else if (e.mods & InputEvent::kShift) lens_->beta = std::max(0.0, lens_->beta * std::pow(1.1, e.wheel));
+    else lens_->radius = std::clamp(lens_->radius * std::pow(1.1, e.wheel), 4.0, double(std::max(width_, height_)));
+    return;
+  }
+  // Zoom about the pointer: the point of the target plane under it stays where it is.
+  const RayGenerator rays(camera_, width_, height_);
+  const Vec3d offset = rays.planePoint(e.x, e.y) - camera_.forward();
+  const Vec2d along(offset.dot(camera_.right()), offset.dot(camera_.up()));
+  const double factor = std::pow(0.9, e.wheel);
+  cameraTransition_.reset();
+  camera_.pan += along * camera_.distance * (1.0 - factor);
+  camera_.distance *= factor;
+}
+
+void ViewerSession::key(const InputEvent& e) {
+  if (e.value == "space") {
+    Snapshot s;
+    s.name = "snapshot " + std::to_string(snapshots_.size() + 1);
+    s.camera = camera_;
+    s.preset = preset_;
+    s.lens = lens_;
+    s.edits = edits_.state();
+    snapshots_.push_back(s);
+    message_ = "saved " + s.name;
+  } else if (e.value == "escape") {
+    if (lens_ && !lensAnimation_) lensAnimation_ = LensAnimation{*lens_, now_, true};
+  } else if ((e.value == "up" || e.value == "down") && lens_) {
+    lens_->tMin *= e.value == "up" ? 1.02 : 1.0 / 1.02;
+  } else if (e.value == "z" && (e.mods & InputEvent::kCtrl)) {
+    message_ = edits_.undo() ? "undone" : "nothing to undo";
+  } else if (e.value == "y" && (e.mods & InputEvent::kCtrl)) {
+    message_ = edits_.redo() ? "redone" : "nothing to redo";
+  } else if (e.value == "home") {
+    cameraTransition_ = CameraTransition{camera_, home_, now_, kCameraSeconds};
+  }
+}
+
+nlohmann::json ViewerSession::state() const {
+  nlohmann::json selections = nlohmann::json::array();
+  for (const auto& s : edits_.state().selections)
+    selections.push_back({{"id", s.id}, {"name", s.name}, {"voxels", s.mask ? s.mask->activeVoxelCount() : 0}});
+  nlohmann::json j = {{"tool", toolName(tool_)},
+                      {"camera", nlohmann::json::parse(camera_.toJson())},
+                      {"preset", preset_},
+                      {"selections", selections},
+                      {"erased_voxels", edits_.state().removed ? edits_.state().removed->activeVoxelCount() : 0},
+                      {"snapshots", snapshots_.size()},
+                      {"status", status_},
+                      {"message", message_}};
+  if (lens_)
+    j["lens"] = {{"center", {lens_->center.x(), lens_->center.y()}}, {"radius", lens_->radius}, {"alpha", lens_->alpha},
+                 {"beta", lens_->beta}, {"t_min", lens_->tMin}, {"openness", lens_->openness}};
+  return j;
+}
+
+}  // namespace voxlens

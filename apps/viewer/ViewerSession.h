@@ -1,0 +1,129 @@
+/// @file ViewerSession.h
+/// @brief What the lens viewer knows and does, without a window: the volume, the camera, the
+/// transfer-function preset, the tool, selections and erased voxels (undoable), the lens and
+/// its animation, snapshots, and the status line. Every user action arrives as an InputEvent,
+/// from the window or from a recorded script, so a replay reproduces a session exactly.
+#pragma once
+
+#include <voxlens/render/Camera.h>
+#include <voxlens/render/Lens.h>
+#include <voxlens/render/Raycaster.h>
+#include <voxlens/sparse/Selection.h>
+#include <voxlens/sparse/Volume.h>
+
+#include <nlohmann/json.hpp>
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace voxlens {
+
+enum class Tool { Navigate, Select, Eraser, Lens, DensityPicker };
+const char* toolName(Tool tool);
+
+/// One user action. Pointer positions are in main-view pixels (x right, y down); time in
+/// seconds since the session started.
+///   press/release/move/double: button 0 left, 1 right, 2 middle; mods: kShift | kCtrl | kAlt
+///   wheel: wheel > 0 away from the user
+///   key: "space", "escape", "up", "down", "z" (with kCtrl: undo), "y" (with kCtrl: redo)
+///   tool: value = a tool name; preset: value = a preset position; restore: value = snapshot index
+struct InputEvent {
+  std::string type;
+  double time = 0.0;
+  double x = 0.0, y = 0.0;
+  int button = 0, mods = 0;
+  double wheel = 0.0;
+  std::string value;
+
+  static constexpr int kShift = 1, kCtrl = 2, kAlt = 4;
+  nlohmann::json toJson() const;
+  /// @throw Error naming `what` for malformed events.
+  static InputEvent fromJson(const nlohmann::json& j, const std::string& what);
+};
+
+/// A saved view: everything that sets what the main view shows.
+struct Snapshot {
+  std::string name;
+  Camera camera;
+  double preset = 2.0;
+  std::optional<LensParams> lens;
+  EditState edits;
+};
+
+class ViewerSession {
+ public:
+  ViewerSession(Volume volume, int width, int height);
+
+  void handle(const InputEvent& event);
+  /// Moves animations (preset transitions, the lens opening or closing, snapshot restores) to `now`.
+  void advance(double now);
+  bool animating() const;
+  /// Whether the user is dragging (frames render at reduced resolution meanwhile).
+  bool dragging() const { return drag_.has_value(); }
+
+  /// The frame for the current state: camera, transfer function and settings to render with.
+  const Camera& camera() const { return camera_; }
+  double presetPosition() const { return preset_; }
+  TransferFunction transferFunction() const;
+  RenderSettings settings(double resolutionScale = 1.0) const;
+  const Raycaster& raycaster() const { return raycaster_; }
+  Raycaster& raycaster() { return raycaster_; }
+
+  Tool tool() const { return tool_; }
+  const EditSession& edits() const { return edits_; }
+  const std::vector<Snapshot>& snapshots() const { return snapshots_; }
+  const std::optional<LensParams>& lens() const { return lens_; }
+  const std::string& status() const { return status_; }
+  const std::string& message() const { return message_; }
+  /// Names of the preset strip's entries, and whether positions between them blend.
+  std::vector<std::string> presetNames() const;
+  const VolumeInfo& info() const { return volume_.info; }
+
+  /// The state tests and the session file read: tool, camera, preset, lens, selections, erased
+  /// voxel count, snapshots.
+  nlohmann::json state() const;
+
+ private:
+  void press(const InputEvent& e);
+  void move(const InputEvent& e);
+  void doubleClick(const InputEvent& e);
+  void wheel(const InputEvent& e);
+  void key(const InputEvent& e);
+  void pickUnder(double x, double y);
+  void openLens(double x, double y, double now);
+
+  Volume volume_;
+  Raycaster raycaster_;
+  int width_, height_;
+  Camera camera_, home_;
+  double preset_ = 2.0;
+  bool blendingPresets_ = true;
+  Tool tool_ = Tool::Navigate;
+  EditSession edits_;
+  std::optional<LensParams> lens_;
+  std::vector<Snapshot> snapshots_;
+  std::string status_, message_;
+
+  struct Drag {
+    int button;
+    int mods;
+    double x, y;
+  };
+  std::optional<Drag> drag_;
+
+  // Animations run from a start state to an end state over a duration, eased.
+  struct PresetTransition { double from, to, start, duration; };
+  std::optional<PresetTransition> presetTransition_;
+  struct LensAnimation { LensParams target; double start; bool closing; };
+  std::optional<LensAnimation> lensAnimation_;
+  struct CameraTransition { Camera from, to; double start, duration; };
+  std::optional<CameraTransition> cameraTransition_;
+  double now_ = 0.0;
+};
+
+/// The replay script: {"events": [...]} or a bare list. @throw Error naming the file.
+std::vector<InputEvent> loadEvents(const std::filesystem::path& path);
+void saveEvents(const std::vector<InputEvent>& events, const std::filesystem::path& path);
+
+}  // namespace voxlens

@@ -1,0 +1,449 @@
+// The viewer's window: input becomes InputEvents for the session (or comes from a replay), the
+// frame is rendered on a background thread at reduced resolution while the user drags and at
+// full resolution once idle, and ImGui draws the few widgets around the main view.
+#include "ViewerWindow.h"
+
+#include "ViewerSession.h"
+
+#include <voxlens/ingest/Ingest.h>
+#include <voxlens/render/Image.h>
+
+#include <GLFW/glfw3.h>
+#include <imgui.h>
+#include <backends/imgui_impl_glfw.h>
+#include <backends/imgui_impl_opengl3.h>
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <fstream>
+#include <mutex>
+#include <thread>
+
+namespace voxlens {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr int kToolbarHeight = 34, kStatusHeight = 26;
+constexpr double kDoubleClickSeconds = 0.3, kIdleSeconds = 0.15;
+
+Volume openVolume(const fs::path& file) {
+  std::string ext = file.extension().string();
+  if (ext == ".vdb") return readVolume(file);
+  return ingest(readScan({file}, {}));
+}
+
+/// What one frame shows, handed to the render thread.
+struct FrameRequest {
+  Camera camera;
+  RenderSettings settings;
+  TransferFunction tf;
+  openvdb::MaskGrid::ConstPtr removed;  // keeps settings.view.mask alive
+  std::uint64_t serial = 0;
+};
+
+/// Renders the latest request on its own thread with its own raycaster over the same grid.
+class RenderThread {
+ public:
+  explicit RenderThread(const Volume& volume) : raycaster_(volume), thread_([this] { loop(); }) {}
+  ~RenderThread() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    thread_.join();
+  }
+  void request(FrameRequest r) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      pending_ = std::move(r);
+    }
+    wake_.notify_all();
+  }
+  /// The newest finished frame, if it is newer than `serial`.
+  bool take(std::uint64_t& serial, Image& image, double& milliseconds, double& scale) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!done_ || doneSerial_ <= serial) return false;
+    serial = doneSerial_;
+    image = *done_;
+    milliseconds = doneMs_;
+    scale = doneScale_;
+    return true;
+  }
+  /// Blocks until the frame of `serial` (or a newer one) is done.
+  void wait(std::uint64_t serial) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    finished_.wait(lock, [&] { return doneSerial_ >= serial; });
+  }
+
+ private:
+  void loop() {
+    for (;;) {
+      FrameRequest r;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        wake_.wait(lock, [&] { return stop_ || pending_; });
+        if (stop_) return;
+        r = std::move(*pending_);
+        pending_.reset();
+      }
+      raycaster_.setTransferFunction(r.tf);
+      const auto start = std::chrono::steady_clock::now();
+      Image image = raycaster_.render(r.camera, r.settings);
+      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        done_ = std::move(image);
+        doneSerial_ = r.serial;
+        doneMs_ = ms;
+        doneScale_ = r.settings.resolutionScale;
+      }
+      finished_.notify_all();
+    }
+  }
+
+  Raycaster raycaster_;
+  std::mutex mutex_;
+  std::condition_variable wake_, finished_;
+  std::optional<FrameRequest> pending_;
+  std::optional<Image> done_;
+  std::uint64_t doneSerial_ = 0;
+  double doneMs_ = 0.0, doneScale_ = 1.0;
+  bool stop_ = false;
+  std::thread thread_;
+};
+
+/// An OpenGL texture holding a frame composited over black.
+struct FrameTexture {
+  GLuint id = 0;
+  int width = 0, height = 0;
+  void upload(const Image& image) {
+    std::vector<unsigned char> rgba(size_t(image.width) * size_t(image.height) * 4);
+    for (size_t i = 0; i < image.pixels.size(); ++i) {
+      const Rgba& p = image.pixels[i];  // premultiplied: over black is the colour itself
+      rgba[4 * i + 0] = (unsigned char)std::lround(std::clamp(p.r, 0.0f, 1.0f) * 255.0f);
+      rgba[4 * i + 1] = (unsigned char)std::lround(std::clamp(p.g, 0.0f, 1.0f) * 255.0f);
+      rgba[4 * i + 2] = (unsigned char)std::lround(std::clamp(p.b, 0.0f, 1.0f) * 255.0f);
+      rgba[4 * i + 3] = 255;
+    }
+    if (!id) glGenTextures(1, &id);
+    glBindTexture(GL_TEXTURE_2D, id);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA, image.width, image.height, 0, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
+    width = image.width;
+    height = image.height;
+  }
+  ImTextureID handle() const { return (ImTextureID)(intptr_t)id; }
+};
+
+/// The window's framebuffer as an image (for --screenshot).
+Image readFramebuffer(int width, int height) {
+  std::vector<unsigned char> rgb(size_t(width) * size_t(height) * 3);
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glReadPixels(0, 0, width, height, GL_RGB, GL_UNSIGNED_BYTE, rgb.data());
+  Image image(width, height);
+  for (int y = 0; y < height; ++y)
+    for (int x = 0; x < width; ++x) {
+      const unsigned char* p = &rgb[(size_t(height - 1 - y) * size_t(width) + size_t(x)) * 3];
+      image.at(x, y) = Rgba{p[0] / 255.0f, p[1] / 255.0f, p[2] / 255.0f, 1.0f};
+    }
+  return image;
+}
+
+/// Everything the GLFW callbacks need.
+struct WindowInput {
+  ViewerSession* session = nullptr;
+  std::vector<InputEvent>* recorded = nullptr;
+  std::chrono::steady_clock::time_point start;
+  double lastPressTime = -1.0, lastPressX = 0.0, lastPressY = 0.0;
+  double lastInput = 0.0;
+  double x = 0.0, y = 0.0;
+  int mods = 0;
+
+  double now() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); }
+  void send(InputEvent e) {
+    e.time = now();
+    lastInput = e.time;
+    try {
+      session->handle(e);
+    } catch (const Error&) {
+      // A refused action (an unknown snapshot, a tool name) leaves the session as it was.
+    }
+    if (recorded) recorded->push_back(e);
+  }
+};
+
+int modsOf(int glfwMods) {
+  return (glfwMods & GLFW_MOD_SHIFT ? InputEvent::kShift : 0) | (glfwMods & GLFW_MOD_CONTROL ? InputEvent::kCtrl : 0) |
+         (glfwMods & GLFW_MOD_ALT ? InputEvent::kAlt : 0);
+}
+
+WindowInput& inputOf(GLFWwindow* window) { return *static_cast<WindowInput*>(glfwGetWindowUserPointer(window)); }
+
+void installCallbacks(GLFWwindow* window) {
+  glfwSetCursorPosCallback(window, [](GLFWwindow* w, double x, double y) {
+    WindowInput& in = inputOf(w);
+    in.x = x, in.y = y - kToolbarHeight;
+    if (ImGui::GetIO().WantCaptureMouse && !in.session->dragging()) return;
+    InputEvent e;
+    e.type = "move";
+    e.x = in.x, e.y = in.y, e.mods = in.mods;
+    in.send(e);
+  });
+  glfwSetMouseButtonCallback(window, [](GLFWwindow* w, int button, int action, int mods) {
+    ImGui_ImplGlfw_MouseButtonCallback(w, button, action, mods);
+    WindowInput& in = inputOf(w);
+    if (ImGui::GetIO().WantCaptureMouse && action == GLFW_PRESS) return;
+    InputEvent e;
+    e.type = action == GLFW_PRESS ? "press" : "release";
+    e.button = button == GLFW_MOUSE_BUTTON_RIGHT ? 1 : button == GLFW_MOUSE_BUTTON_MIDDLE ? 2 : 0;
+    e.x = in.x, e.y = in.y, e.mods = in.mods = modsOf(mods);
+    in.send(e);
+    if (action == GLFW_PRESS && e.button == 0) {
+      const double t = in.now();
+      if (t - in.lastPressTime < kDoubleClickSeconds && std::abs(in.x - in.lastPressX) < 4 && std::abs(in.y - in.lastPressY) < 4) {
+        e.type = "double";
+        in.send(e);
+        in.lastPressTime = -1.0;
+      } else {
+        in.lastPressTime = t, in.lastPressX = in.x, in.lastPressY = in.y;
+      }
+    }
+  });
+  glfwSetScrollCallback(window, [](GLFWwindow* w, double dx, double dy) {
+    ImGui_ImplGlfw_ScrollCallback(w, dx, dy);
+    WindowInput& in = inputOf(w);
+    if (ImGui::GetIO().WantCaptureMouse) return;
+    InputEvent e;
+    e.type = "wheel";
+    e.x = in.x, e.y = in.y, e.wheel = dy, e.mods = in.mods;
+    in.send(e);
+  });
+  glfwSetKeyCallback(window, [](GLFWwindow* w, int key, int scancode, int action, int mods) {
+    ImGui_ImplGlfw_KeyCallback(w, key, scancode, action, mods);
+    WindowInput& in = inputOf(w);
+    in.mods = modsOf(mods);
+    if (action != GLFW_PRESS || ImGui::GetIO().WantCaptureKeyboard) return;
+    const char* name = key == GLFW_KEY_SPACE ? "space" : key == GLFW_KEY_ESCAPE ? "escape" : key == GLFW_KEY_UP ? "up"
+                     : key == GLFW_KEY_DOWN ? "down" : key == GLFW_KEY_Z ? "z" : key == GLFW_KEY_Y ? "y"
+                     : key == GLFW_KEY_HOME ? "home" : nullptr;
+    if (!name) return;
+    InputEvent e;
+    e.type = "key";
+    e.value = name;
+    e.mods = in.mods;
+    in.send(e);
+  });
+}
+
+/// The toolbar (tools and presets), the snapshot list and the status line, around the main view.
+void drawWidgets(ViewerSession& session, WindowInput& input, int width, int height, const std::string& frameInfo,
+                 const FrameTexture& overview) {
+  ImGui::SetNextWindowPos(ImVec2(0, 0));
+  ImGui::SetNextWindowSize(ImVec2(float(width), float(kToolbarHeight)));
+  ImGui::Begin("toolbar", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoSavedSettings);
+  for (const char* name : {"navigate", "select", "eraser", "lens", "density"}) {
+    const bool current = std::string(toolName(session.tool())) == name;
+    if (current) ImGui::PushStyleColor(ImGuiCol_Button, ImVec4(0.8f, 0.45f, 0.1f, 1.0f));
+    if (ImGui::Button(name)) {
+      InputEvent e;
+      e.type = "tool";
+      e.value = name;
+      input.send(e);
+    }
+    if (current) ImGui::PopStyleColor();
+    ImGui::SameLine();
+  }
+  ImGui::TextUnformatted("  |  presets:");
+  const auto names = session.presetNames();
+  for (size_t p = 0; p < names.size(); ++p) {
+    ImGui::SameLine();
+    if (ImGui::Button(names[p].c_str())) {
+      InputEvent e;
+      e.type = "preset";
+      e.value = std::to_string(p);
+      input.send(e);
+    }
+  }
+  ImGui::End();
+
+  if (!session.snapshots().empty()) {
+    ImGui::SetNextWindowPos(ImVec2(4, float(kToolbarHeight + 4)), ImGuiCond_Always);
+    ImGui::Begin("snapshots", nullptr, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings);
+    for (size_t s = 0; s < session.snapshots().size(); ++s)
+      if (ImGui::Button(session.snapshots()[s].name.c_str())) {
+        InputEvent e;
+        e.type = "restore";
+        e.value = std::to_string(s);
+        input.send(e);
+      }
+    ImGui::End();
+  }
+
+  // The overview: the whole volume from the opening view, one-eighth of the main view, bottom right.
+  if (overview.id) {
+    const float w = float(width) / 8.0f, h = float(height) / 8.0f;
+    const ImVec2 at(float(width) - w - 6.0f, float(kToolbarHeight + height) - h - 6.0f);
+    ImDrawList* draw = ImGui::GetForegroundDrawList();
+    draw->AddImage(overview.handle(), at, ImVec2(at.x + w, at.y + h));
+    draw->AddRect(at, ImVec2(at.x + w, at.y + h), IM_COL32(200, 200, 200, 255));
+  }
+
+  ImGui::SetNextWindowPos(ImVec2(0, float(kToolbarHeight + height)));
+  ImGui::SetNextWindowSize(ImVec2(float(width), float(kStatusHeight)));
+  ImGui::Begin("status", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoSavedSettings);
+  ImGui::Text("%s  |  %s  |  %s", session.status().c_str(), session.message().c_str(), frameInfo.c_str());
+  ImGui::End();
+}
+
+}  // namespace
+
+int runViewer(const ViewerOptions& options) {
+  if (options.width < 64 || options.height < 64 || options.width > 8192 || options.height > 8192)
+    throw Error("view size " + std::to_string(options.width) + "x" + std::to_string(options.height) + " is out of range");
+  std::vector<InputEvent> script;
+  if (!options.replay.empty()) script = loadEvents(options.replay);
+  Volume volume = openVolume(options.file);
+
+  if (!glfwInit()) throw Error("voxlens view: no display (set DISPLAY, or run under xvfb-run)");
+  glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 3);
+  glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 0);
+  glfwWindowHint(GLFW_RESIZABLE, GLFW_FALSE);
+  const int windowHeight = options.height + kToolbarHeight + kStatusHeight;
+  GLFWwindow* window = glfwCreateWindow(options.width, windowHeight, ("voxlens - " + options.file.filename().string()).c_str(),
+                                        nullptr, nullptr);
+  if (!window) {
+    glfwTerminate();
+    throw Error("voxlens view: cannot open an OpenGL 3.0 window");
+  }
+  glfwMakeContextCurrent(window);
+  glfwSwapInterval(1);
+  IMGUI_CHECKVERSION();
+  ImGui::CreateContext();
+  ImGui::GetIO().IniFilename = nullptr;
+  ImGui::StyleColorsDark();
+  ImGui_ImplGlfw_InitForOpenGL(window, false);
+  ImGui_ImplOpenGL3_Init("#version 130");
+
+  int result = 0;
+  {
+    ViewerSession session(volume, options.width, options.height);
+    RenderThread renderer(volume);
+    std::vector<InputEvent> recorded;
+    WindowInput input;
+    input.session = &session;
+    input.recorded = options.record.empty() ? nullptr : &recorded;
+    input.start = std::chrono::steady_clock::now();
+    glfwSetWindowUserPointer(window, &input);
+    installCallbacks(window);
+
+    FrameTexture frame, overview;
+    std::uint64_t requested = 0, shown = 0;
+    std::string requestedKey, frameInfo = "rendering...";
+    double lastMs = 0.0, lastScale = 1.0;
+    bool replayDone = script.empty(), shotTaken = options.screenshot.empty();
+    int framesAfterReplay = 0;
+
+    auto frameKey = [&](double scale) {
+      return session.camera().toJson() + std::to_string(session.presetPosition()) + session.state().dump() +
+             std::to_string(scale);
+    };
+    auto requestFrame = [&](double scale) {
+      const std::string key = frameKey(scale);
+      if (key == requestedKey) return;
+      requestedKey = key;
+      FrameRequest r;
+      r.camera = session.camera();
+      r.settings = session.settings(scale);
+      r.tf = session.transferFunction();
+      r.removed = session.edits().state().removed;
+      r.serial = ++requested;
+      renderer.request(std::move(r));
+    };
+    {
+      // The overview, once: the whole volume from the opening view.
+      RenderSettings small = session.settings();
+      small.width = std::max(8, options.width / 8);
+      small.height = std::max(8, options.height / 8);
+      small.lens.reset();
+      Raycaster overviewCaster(volume);
+      overviewCaster.setTransferFunction(session.transferFunction());
+      overview.upload(overviewCaster.render(session.camera(), small));
+    }
+
+    while (!glfwWindowShouldClose(window)) {
+      glfwPollEvents();
+      if (!replayDone) {
+        // Replay: every event in order at its recorded time, then the animations run to their end;
+        // the frame is rendered in full and waited for, so the result does not depend on timing.
+        for (const InputEvent& e : script) {
+          session.handle(e);
+          if (input.recorded) recorded.push_back(e);
+        }
+        session.advance(script.back().time + 5.0);
+        requestFrame(1.0);
+        renderer.wait(requested);
+        replayDone = true;
+      } else {
+        session.advance(input.now());
+        const bool interactive = session.dragging() || session.animating() || input.now() - input.lastInput < kIdleSeconds;
+        // Progressive: a quarter of the pixels while the view moves, all of them once it rests.
+        requestFrame(interactive && lastMs > 60.0 ? 0.5 : 1.0);
+      }
+      Image image;
+      if (renderer.take(shown, image, lastMs, lastScale)) {
+        frame.upload(image);
+        char info[96];
+        std::snprintf(info, sizeof info, "frame %.0f ms at %.0f%% resolution", lastMs, lastScale * 100.0);
+        frameInfo = info;
+      }
+
+      ImGui_ImplOpenGL3_NewFrame();
+      ImGui_ImplGlfw_NewFrame();
+      ImGui::NewFrame();
+      if (frame.id)
+        ImGui::GetBackgroundDrawList()->AddImage(frame.handle(), ImVec2(0, float(kToolbarHeight)),
+                                                 ImVec2(float(options.width), float(kToolbarHeight + options.height)));
+      drawWidgets(session, input, options.width, options.height, frameInfo, overview);
+      ImGui::Render();
+      int fbWidth = 0, fbHeight = 0;
+      glfwGetFramebufferSize(window, &fbWidth, &fbHeight);
+      glViewport(0, 0, fbWidth, fbHeight);
+      glClearColor(0.0f, 0.0f, 0.0f, 1.0f);
+      glClear(GL_COLOR_BUFFER_BIT);
+      ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+
+      if (replayDone && !script.empty() && shown >= requested && ++framesAfterReplay >= 3) {
+        if (!shotTaken) {
+          writePng(readFramebuffer(fbWidth, fbHeight), options.screenshot);
+          shotTaken = true;
+        }
+        if (options.exitAfter) glfwSetWindowShouldClose(window, GLFW_TRUE);
+      }
+      glfwSwapBuffers(window);
+    }
+    if (!options.record.empty()) saveEvents(recorded, options.record);
+    if (!options.stateOut.empty()) {
+      const std::string text = session.state().dump(2) + "\n";
+      writeFileAtomically(options.stateOut, [&](const fs::path& tmp) {
+        std::ofstream out(tmp);
+        out << text;
+        if (!out) throw errorAbout(options.stateOut.string(), "cannot write the session state");
+      });
+    }
+  }
+  ImGui_ImplOpenGL3_Shutdown();
+  ImGui_ImplGlfw_Shutdown();
+  ImGui::DestroyContext();
+  glfwDestroyWindow(window);
+  glfwTerminate();
+  return result;
+}
+
+}  // namespace voxlens

@@ -1,0 +1,24 @@
+/// @file ViewerWindow.h
+/// @brief `voxlens view`: the lens viewer's window (GLFW + Dear ImGui over OpenGL), showing
+/// frames of the CPU raycaster rendered on a background thread.
+#pragma once
+
+#include <filesystem>
+
+namespace voxlens {
+
+struct ViewerOptions {
+  std::filesystem::path file;        ///< .vdb, or a scan ingest reads
+  int width = 1280, height = 720;    ///< main view, pixels
+  std::filesystem::path replay;      ///< events to replay instead of waiting for input
+  std::filesystem::path record;      ///< where to save the events of this session
+  std::filesystem::path screenshot;  ///< PNG of the window once the replay has run
+  std::filesystem::path stateOut;    ///< JSON of the session state at exit
+  bool exitAfter = false;            ///< leave once the replay (and screenshot) are done
+};
+
+/// Opens the window and runs until it is closed (or the replay ends with exitAfter).
+/// @throw Error for files it cannot read and when no display is available.
+int runViewer(const ViewerOptions& options);
+
+}  // namespace voxlens
