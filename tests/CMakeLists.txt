@@ -24,3 +24,7 @@ add_dependencies(test_cli voxlens)
 voxlens_test(test_render render render/test_raycaster.cpp render/test_lens.cpp render/test_selection.cpp render/test_mesh.cpp render/test_surface.cpp)
 target_link_libraries(test_render PRIVATE voxlens_render
   VTK::FiltersCore VTK::IOPLY VTK::IOGeometry VTK::IOXML VTK::CommonDataModel)
+# The viewer: its session model, and its window under Xvfb (xvfb-run from tools/setup-debian.sh).
+voxlens_test(test_viewer apps apps/test_viewer.cpp)
+target_link_libraries(test_viewer PRIVATE voxlens_viewer VTK::IOImage VTK::CommonDataModel)
+add_dependencies(test_viewer voxlens)

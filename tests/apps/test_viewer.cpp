@@ -1,0 +1,306 @@
+// The lens viewer: the session model driven by events (selection against ground-truth labels,
+// eraser, lens controls, snapshots, presets, undo), the event scripts, and the window itself
+// under Xvfb replaying a script (state and screenshot).
+#include "TestUtil.h"
+
+#include "ViewerSession.h"
+
+#include <voxlens/ingest/Synth.h>
+#include <voxlens/render/Editing.h>
+#include <voxlens/render/Image.h>
+
+#include <openvdb/tools/Morphology.h>
+
+#include <vtkImageData.h>
+#include <vtkNew.h>
+#include <vtkPNGReader.h>
+
+#include <fstream>
+
+namespace voxlens {
+namespace {
+
+using test::TempDir;
+namespace fs = std::filesystem;
+
+constexpr int kWidth = 640, kHeight = 360;
+constexpr int kToolbarHeightForTests = 34, kStatusHeightForTests = 26;  // ViewerWindow.cpp's layout
+
+const Volume& bag() {
+  static const Volume volume = synthBaggage(256);
+  return volume;
+}
+
+InputEvent event(const std::string& type, double time, double x = 0, double y = 0, const std::string& value = "", int mods = 0) {
+  InputEvent e;
+  e.type = type;
+  e.time = time;
+  e.x = x;
+  e.y = y;
+  e.value = value;
+  e.mods = mods;
+  return e;
+}
+
+/// The pixel of the session's current frame where `label` gives the largest share of the colour.
+openvdb::Vec2d clearestPixel(const ViewerSession& session, int label) {
+  const auto shares = session.raycaster().maskShare(session.camera(), session.settings(), *labelMask(bag(), label));
+  const size_t best = size_t(std::max_element(shares.begin(), shares.end()) - shares.begin());
+  EXPECT_GT(shares[best], 0.9f) << "label " << label << " is not visible in the opening view";
+  return {double(best % kWidth) + 0.5, double(best / kWidth) + 0.5};
+}
+
+/// Share of `mask`'s voxels that carry `label` (one voxel of rim allowed).
+double shareInLabel(const openvdb::MaskGrid& mask, int label) {
+  auto object = labelMask(bag(), label);
+  openvdb::tools::dilateActiveValues(object->tree(), 1);
+  std::uint64_t inside = 0;
+  const auto acc = object->getConstAccessor();
+  for (auto v = mask.cbeginValueOn(); v; ++v) inside += acc.isValueOn(v.getCoord());
+  return double(inside) / double(std::max<std::uint64_t>(1, mask.activeVoxelCount()));
+}
+
+TEST(Viewer, DoubleClickSelectsTheObjectAndTheEraserRemovesOne) {
+  ViewerSession session(bag(), kWidth, kHeight);
+  const auto mugA = clearestPixel(session, kBagMugA), mugB = clearestPixel(session, kBagMugB);
+  session.handle(event("tool", 0.1, 0, 0, "select"));
+  session.handle(event("double", 0.2, mugA.x(), mugA.y()));
+  ASSERT_EQ(session.edits().state().selections.size(), 1u);
+  const auto& selected = *session.edits().state().selections[0].mask;
+  EXPECT_GT(shareInLabel(selected, kBagMugA), 0.97);
+  EXPECT_GT(double(selected.activeVoxelCount()), 0.8 * double(labelMask(bag(), kBagMugA)->activeVoxelCount()));
+  EXPECT_NE(session.message().find("object 1:"), std::string::npos) << session.message();
+  EXPECT_NE(session.message().find(" ml, mean "), std::string::npos) << session.message();
+  // The camera moves to the best viewpoint of the selection, animated.
+  const Camera before = session.camera();
+  EXPECT_TRUE(session.animating());
+  session.advance(5.0);
+  EXPECT_FALSE(session.animating());
+  EXPECT_GT((session.camera().eye() - before.eye()).length(), 1.0);
+
+  // Erase mug B from the opening view: its voxels leave the main view; undo brings them back.
+  ViewerSession eraser(bag(), kWidth, kHeight);
+  eraser.handle(event("tool", 0.1, 0, 0, "eraser"));
+  eraser.handle(event("double", 0.2, mugB.x(), mugB.y()));
+  const auto& removed = *eraser.edits().state().removed;
+  EXPECT_GT(shareInLabel(removed, kBagMugB), 0.97);
+  const auto shares = eraser.raycaster().maskShare(eraser.camera(), eraser.settings(), *labelMask(bag(), kBagMugB));
+  EXPECT_LT(*std::max_element(shares.begin(), shares.end()), 0.05f);
+  eraser.handle(event("key", 0.3, 0, 0, "z", InputEvent::kCtrl));
+  EXPECT_EQ(eraser.edits().state().removed->activeVoxelCount(), 0u);
+}
+
+TEST(Viewer, LensOpensAnimatedAndFollowsWheelKeysAndEscape) {
+  ViewerSession session(bag(), kWidth, kHeight);
+  session.handle(event("tool", 0.0, 0, 0, "lens"));
+  session.handle(event("double", 1.0, kWidth / 2.0, kHeight / 2.0));
+  ASSERT_TRUE(session.lens());
+  EXPECT_LT(session.lens()->openness, 1.0);  // the opening animation starts from plain DVR
+  session.advance(1.4);
+  EXPECT_GT(session.lens()->openness, 0.0);
+  EXPECT_LT(session.lens()->openness, 1.0);
+  session.advance(2.0);
+  ASSERT_TRUE(session.lens());
+  EXPECT_DOUBLE_EQ(session.lens()->openness, 1.0);
+  EXPECT_DOUBLE_EQ(session.lens()->radius, kHeight / 6.0);
+  const LensParams opened = *session.lens();
+  InputEvent wheel = event("wheel", 2.1, 320, 180);
+  wheel.wheel = 1.0;
+  session.handle(wheel);
+  EXPECT_NEAR(session.lens()->radius, opened.radius * 1.1, 1e-9);
+  wheel.mods = InputEvent::kCtrl;
+  session.handle(wheel);
+  EXPECT_NEAR(session.lens()->alpha, opened.alpha + 0.05, 1e-9);
+  wheel.mods = InputEvent::kShift;
+  session.handle(wheel);
+  EXPECT_NEAR(session.lens()->beta, opened.beta * 1.1, 1e-9);
+  session.handle(event("key", 2.2, 0, 0, "up"));
+  EXPECT_NEAR(session.lens()->tMin, opened.tMin * 1.02, 1e-6);
+  // Right drag turns the lens axis.
+  InputEvent press = event("press", 2.3, 300, 180);
+  press.button = 1;
+  session.handle(press);
+  session.handle(event("move", 2.4, 340, 180));
+  session.handle(event("release", 2.5, 340, 180));
+  EXPECT_GT(std::abs(session.lens()->axisRotation.w()), 0.0);
+  EXPECT_LT(std::abs(session.lens()->axisRotation.w()), 1.0 - 1e-6);
+  // Escape closes it with the reverse animation.
+  session.handle(event("key", 3.0, 0, 0, "escape"));
+  EXPECT_TRUE(session.lens());
+  session.advance(4.0);
+  EXPECT_FALSE(session.lens());
+}
+
+TEST(Viewer, PresetsSnapshotsAndNavigation) {
+  ViewerSession session(bag(), kWidth, kHeight);
+  EXPECT_EQ(session.presetNames().size(), 6u);
+  session.handle(event("preset", 1.0, 0, 0, "4"));
+  session.advance(1.5);
+  EXPECT_GT(session.presetPosition(), 2.0);  // in between: a continuous transition
+  EXPECT_LT(session.presetPosition(), 4.0);
+  session.advance(2.5);
+  EXPECT_DOUBLE_EQ(session.presetPosition(), 4.0);
+
+  session.handle(event("key", 3.0, 0, 0, "space"));
+  ASSERT_EQ(session.snapshots().size(), 1u);
+  const Camera saved = session.camera();
+  // Rotate (left drag), pan (middle drag), zoom (wheel): the camera moves.
+  session.handle(event("press", 3.1, 100, 100));
+  session.handle(event("move", 3.2, 200, 120));
+  session.handle(event("release", 3.3, 200, 120));
+  InputEvent pan = event("press", 3.4, 100, 100);
+  pan.button = 2;
+  session.handle(pan);
+  session.handle(event("move", 3.5, 150, 100));
+  session.handle(event("release", 3.6, 150, 100));
+  InputEvent zoom = event("wheel", 3.7, 500, 100);
+  zoom.wheel = 2.0;
+  // The point of the target plane under the pointer stays under it.
+  const Camera unzoomed = session.camera();
+  const Ray ray = unzoomed.rayThrough(500, 100, kWidth, kHeight);
+  const openvdb::Vec3d onPlane = ray.origin + ray.direction * ((unzoomed.target + unzoomed.right() * unzoomed.pan.x() +
+                                                                unzoomed.up() * unzoomed.pan.y() - ray.origin)
+                                                                   .dot(unzoomed.forward()) /
+                                                               ray.direction.dot(unzoomed.forward()));
+  session.handle(zoom);
+  const openvdb::Vec2d stays = session.camera().project(onPlane, kWidth, kHeight);
+  EXPECT_NEAR(stays.x(), 500.0, 0.5);
+  EXPECT_NEAR(stays.y(), 100.0, 0.5);
+  EXPECT_LT(session.camera().distance, saved.distance * 0.85);
+  EXPECT_GT((session.camera().eye() - saved.eye()).length(), 10.0);
+  // Restoring the snapshot animates back to its camera.
+  session.handle(event("restore", 4.0, 0, 0, "0"));
+  session.advance(6.0);
+  EXPECT_LT((session.camera().eye() - saved.eye()).length(), 1e-6);
+  EXPECT_THROW(session.handle(event("restore", 6.1, 0, 0, "3")), Error);
+  // The density under the pointer is always in the status line (preset 4 shows the metal).
+  const auto engine = clearestPixel(session, kBagEngine);
+  session.handle(event("move", 6.2, engine.x(), engine.y()));
+  EXPECT_NE(session.status().find(" HU at voxel "), std::string::npos) << session.status();
+}
+
+TEST(Viewer, EventScriptsRoundTripAndBadScriptsAreRefused) {
+  TempDir dir;
+  std::vector<InputEvent> events{event("tool", 0.0, 0, 0, "lens"), event("double", 0.5, 10, 20), event("key", 1.0, 0, 0, "space")};
+  saveEvents(events, dir / "events.json");
+  const auto back = loadEvents(dir / "events.json");
+  ASSERT_EQ(back.size(), 3u);
+  EXPECT_EQ(back[1].type, "double");
+  EXPECT_DOUBLE_EQ(back[1].x, 10.0);
+  EXPECT_EQ(back[2].value, "space");
+  test::writeText(dir / "bad.json", R"([{"type": "teleport"}])");
+  EXPECT_NE(test::errorOf([&] { loadEvents(dir / "bad.json"); }).find("unknown event type 'teleport'"), std::string::npos);
+  test::writeText(dir / "back.json", R"([{"type": "key", "time": 2}, {"type": "key", "time": 1}])");
+  EXPECT_NE(test::errorOf([&] { loadEvents(dir / "back.json"); }).find("event times go backwards"), std::string::npos);
+  test::writeText(dir / "broken.json", "[{");
+  EXPECT_NE(test::errorOf([&] { loadEvents(dir / "broken.json"); }).find("not valid JSON"), std::string::npos);
+}
+
+/// Runs the viewer under Xvfb on a script; returns its exit status.
+int replayInWindow(const fs::path& volume, const std::vector<InputEvent>& events, const TempDir& dir, const std::string& name) {
+  saveEvents(events, dir / (name + ".json"));
+  const std::string cmd = "xvfb-run -a -s '-screen 0 1280x800x24' " + std::string(VOXLENS_BIN) + " view " + volume.string() +
+                          " --size 640x360 --replay " + (dir / (name + ".json")).string() + " --screenshot " +
+                          (dir / (name + ".png")).string() + " --state " + (dir / (name + ".state.json")).string() +
+                          " --exit-after >" + (dir / (name + ".log")).string() + " 2>&1";
+  const int status = std::system(cmd.c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+/// A PNG's pixels as 8-bit RGB rows (VTK's reader), top row first.
+struct Png {
+  int width = 0, height = 0;
+  std::vector<unsigned char> rgb;
+  const unsigned char* at(int x, int y) const { return &rgb[(size_t(y) * size_t(width) + size_t(x)) * 3]; }
+};
+
+Png readPng(const fs::path& path) {
+  vtkNew<vtkPNGReader> reader;
+  reader->SetFileName(path.c_str());
+  reader->Update();
+  vtkImageData* image = reader->GetOutput();
+  int dims[3];
+  image->GetDimensions(dims);
+  Png png;
+  png.width = dims[0];
+  png.height = dims[1];
+  const int components = image->GetNumberOfScalarComponents();
+  png.rgb.resize(size_t(dims[0]) * size_t(dims[1]) * 3);
+  for (int y = 0; y < dims[1]; ++y)
+    for (int x = 0; x < dims[0]; ++x)
+      for (int c = 0; c < std::min(3, components); ++c)  // VTK's rows run bottom to top
+        png.rgb[(size_t(y) * size_t(dims[0]) + size_t(x)) * 3 + size_t(c)] =
+            static_cast<unsigned char*>(image->GetScalarPointer(x, dims[1] - 1 - y, 0))[c];
+  return png;
+}
+
+/// Mean absolute difference of two screenshots over the pixels `keep` accepts.
+template <typename Keep>
+double meanDifference(const Png& a, const Png& b, Keep&& keep) {
+  double sum = 0.0;
+  int n = 0;
+  for (int y = 0; y < a.height; ++y)
+    for (int x = 0; x < a.width; ++x)
+      if (keep(x, y)) {
+        for (int c = 0; c < 3; ++c) sum += std::abs(int(a.at(x, y)[c]) - int(b.at(x, y)[c]));
+        ++n;
+      }
+  return sum / std::max(1, 3 * n);
+}
+
+TEST(Viewer, TheWindowReplaysASessionUnderXvfb) {
+  TempDir dir;
+  writeVolume(bag(), dir / "bag.vdb");
+  ViewerSession model(bag(), kWidth, kHeight);
+  const auto mugA = clearestPixel(model, kBagMugA), mugB = clearestPixel(model, kBagMugB);
+  // Erase mug B, snapshot, select mug A (the camera flies to its best view), back to the
+  // snapshot, then (second script only) the lens on the centre of the view.
+  std::vector<InputEvent> plain{event("tool", 0.0, 0, 0, "eraser"), event("double", 0.2, mugB.x(), mugB.y()),
+                                event("key", 0.25, 0, 0, "space"),  event("tool", 0.3, 0, 0, "select"),
+                                event("double", 0.4, mugA.x(), mugA.y()), event("restore", 2.0, 0, 0, "0")};
+  std::vector<InputEvent> withLens = plain;
+  withLens.push_back(event("tool", 4.0, 0, 0, "lens"));
+  withLens.push_back(event("double", 4.1, kWidth / 2.0, kHeight / 2.0));
+  ASSERT_EQ(replayInWindow(dir / "bag.vdb", withLens, dir, "lens"), 0) << test::readBytes(dir / "lens.log").data();
+  ASSERT_EQ(replayInWindow(dir / "bag.vdb", plain, dir, "plain"), 0) << test::readBytes(dir / "plain.log").data();
+
+  std::ifstream stateFile(dir / "lens.state.json");
+  const nlohmann::json state = nlohmann::json::parse(stateFile);
+  EXPECT_EQ(state["tool"], "lens");
+  EXPECT_EQ(state["snapshots"], 1);
+  ASSERT_EQ(state["selections"].size(), 1u);
+  EXPECT_EQ(state["selections"][0]["id"], 1);
+  EXPECT_GT(state["erased_voxels"].get<std::uint64_t>(), 1000u);
+  ASSERT_TRUE(state.contains("lens"));
+  EXPECT_DOUBLE_EQ(state["lens"]["openness"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(state["lens"]["radius"].get<double>(), kHeight / 6.0);
+
+  // Screenshots: the window is the toolbar, the main view and the status line.
+  const Png lens = readPng(dir / "lens.png"), without = readPng(dir / "plain.png");
+  ASSERT_EQ(lens.width, kWidth);
+  ASSERT_EQ(lens.height, kToolbarHeightForTests + kHeight + kStatusHeightForTests);
+  const double cx = kWidth / 2.0, cy = kToolbarHeightForTests + kHeight / 2.0, radius = kHeight / 6.0;
+  auto inDisc = [&](int x, int y) { return std::hypot(x + 0.5 - cx, y + 0.5 - cy) < radius * 0.8; };
+  const double disc = meanDifference(lens, without, inDisc);
+  const double corner = meanDifference(lens, without, [&](int x, int y) {
+    return x > 120 && x < 300 && y > kToolbarHeightForTests + 260 && y < kToolbarHeightForTests + kHeight - 10;
+  });
+  std::printf("screenshots differ by %.1f levels inside the lens disc, %.2f in a corner of the view\n", disc, corner);
+  EXPECT_GT(disc, 10.0);
+  EXPECT_LT(corner, 1.0);
+  // The overview sits in the bottom-right corner of the main view, framed, showing the bag.
+  const int ow = kWidth / 8, oh = kHeight / 8, ox = kWidth - ow - 6, oy = kToolbarHeightForTests + kHeight - oh - 6;
+  int lit = 0;
+  for (int y = oy + 2; y < oy + oh - 2; ++y)
+    for (int x = ox + 2; x < ox + ow - 2; ++x) lit += lens.at(x, y)[0] + lens.at(x, y)[1] + lens.at(x, y)[2] > 60;
+  EXPECT_GT(lit, ow * oh / 10);
+  EXPECT_GT(int(lens.at(ox, oy + oh / 2)[0]), 150);  // the frame's left edge
+
+  // A script that restores a snapshot never taken fails cleanly.
+  ASSERT_EQ(replayInWindow(dir / "bag.vdb", {event("restore", 0.0, 0, 0, "2")}, dir, "bad"), 1);
+  const auto log = test::readBytes(dir / "bad.log");
+  EXPECT_NE(std::string(log.begin(), log.end()).find("restore: no snapshot 2"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace voxlens
