@@ -20,3 +20,6 @@ target_link_libraries(voxlens_bench_selection PRIVATE voxlens_render voxlens_ing
 
 add_executable(voxlens_bench_kde kde_bench.cpp)
 target_link_libraries(voxlens_bench_kde PRIVATE voxlens_ingest voxlens_warnings)
+
+add_executable(voxlens_bench_viewer viewer_bench.cpp)
+target_link_libraries(voxlens_bench_viewer PRIVATE voxlens_viewer voxlens_ingest voxlens_warnings)

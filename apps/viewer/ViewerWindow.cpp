@@ -28,7 +28,17 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr int kToolbarHeight = 34, kStatusHeight = 26;
-constexpr double kDoubleClickSeconds = 0.3, kIdleSeconds = 0.15;
+constexpr double kDoubleClickSeconds = 0.3, kIdleSeconds = 0.15, kInteractiveFrameMs = 90.0;
+
+}  // namespace
+
+double interactiveScale(double msPerPixel, int width, int height) {
+  if (!(msPerPixel > 0.0)) return 0.5;
+  const double fullMs = msPerPixel * double(width) * double(height);
+  return std::clamp(std::sqrt(kInteractiveFrameMs / fullMs), 0.1, 1.0);
+}
+
+namespace {
 
 Volume openVolume(const fs::path& file) {
   std::string ext = file.extension().string();
@@ -346,7 +356,7 @@ int runViewer(const ViewerOptions& options) {
     FrameTexture frame, overview;
     std::uint64_t requested = 0, shown = 0;
     std::string requestedKey, frameInfo = "rendering...";
-    double lastMs = 0.0, lastScale = 1.0;
+    double lastMs = 0.0, lastScale = 1.0, msPerPixel = 0.0;
     bool replayDone = script.empty(), shotTaken = options.screenshot.empty();
     int framesAfterReplay = 0;
 
@@ -393,11 +403,13 @@ int runViewer(const ViewerOptions& options) {
       } else {
         session.advance(input.now());
         const bool interactive = session.dragging() || session.animating() || input.now() - input.lastInput < kIdleSeconds;
-        // Progressive: a quarter of the pixels while the view moves, all of them once it rests.
-        requestFrame(interactive && lastMs > 60.0 ? 0.5 : 1.0);
+        // Progressive: while the view moves, as many pixels as the last frames say fit in a tenth
+        // of a second; all of them once it rests.
+        requestFrame(interactive ? interactiveScale(msPerPixel, options.width, options.height) : 1.0);
       }
       Image image;
       if (renderer.take(shown, image, lastMs, lastScale)) {
+        msPerPixel = lastMs / std::max(1.0, double(image.width) * double(image.height));
         frame.upload(image);
         char info[96];
         std::snprintf(info, sizeof info, "frame %.0f ms at %.0f%% resolution", lastMs, lastScale * 100.0);

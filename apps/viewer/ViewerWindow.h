@@ -17,6 +17,10 @@ struct ViewerOptions {
   bool exitAfter = false;            ///< leave once the replay (and screenshot) are done
 };
 
+/// The resolution scale of frames while the view moves: the fraction of each side that renders
+/// in about 90 ms at the measured cost per pixel (0.5 before anything is measured), in [0.1, 1].
+double interactiveScale(double msPerPixel, int width, int height);
+
 /// Opens the window and runs until it is closed (or the replay ends with exitAfter).
 /// @throw Error for files it cannot read and when no display is available.
 int runViewer(const ViewerOptions& options);
