@@ -1,10 +1,10 @@
 #include "ViewerSession.h"
 
-#include <voxlens/render/Editing.h>
 #include <voxlens/render/TransferFunction.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 
@@ -20,8 +20,10 @@ constexpr double kPresetSeconds = 1.0, kLensSeconds = 0.8, kCameraSeconds = 1.0;
 constexpr double kDegreesPerPixel = 0.4;
 
 const std::vector<std::pair<Tool, const char*>> kTools = {
-    {Tool::Navigate, "navigate"}, {Tool::Select, "select"}, {Tool::Eraser, "eraser"},
-    {Tool::Lens, "lens"},         {Tool::DensityPicker, "density"}};
+    {Tool::Navigate, "navigate"}, {Tool::Select, "select"},          {Tool::Eraser, "eraser"},
+    {Tool::RangeBrush, "range brush"}, {Tool::MagicBrush, "magic brush"}, {Tool::Lens, "lens"},
+    {Tool::DensityPicker, "density"}};
+constexpr double kBrushRadius = 20.0;  // pixels
 
 bool isBaggage(const VolumeInfo& info) { return info.units == "HU" && info.modality == "baggage-CT"; }
 bool isCt(const VolumeInfo& info) { return info.units == "HU" && !isBaggage(info); }
@@ -54,8 +56,8 @@ nlohmann::json InputEvent::toJson() const {
 }
 
 InputEvent InputEvent::fromJson(const nlohmann::json& j, const std::string& what) {
-  static const std::vector<std::string> types = {"press", "release", "move",   "double", "wheel",
-                                                 "key",   "tool",    "preset", "restore"};
+  static const std::vector<std::string> types = {"press", "release", "move",    "double", "wheel",
+                                                 "key",   "tool",    "preset", "restore", "range"};
   if (!j.is_object() || !j.contains("type") || !j["type"].is_string())
     throw errorAbout(what, "an event is not an object with a \"type\"");
   InputEvent e;
@@ -114,6 +116,8 @@ ViewerSession::ViewerSession(Volume volume, int width, int height)
   preset_ = isBaggage(volume_.info) ? 2.0 : isCt(volume_.info) ? 1.0 : 0.0;
   raycaster_.setTransferFunction(transferFunction());
   status_ = std::string("tool: ") + toolName(tool_);
+  // The range brush starts on the lower half of the values (in a bag: organic matter, clothes).
+  brushRange_ = {volume_.info.valueMin, 0.5f * (volume_.info.valueMin + volume_.info.valueMax)};
 }
 
 std::vector<std::string> ViewerSession::presetNames() const {
@@ -196,7 +200,13 @@ void ViewerSession::handle(const InputEvent& e) {
   } else if (e.type == "press") {
     press(e);
   } else if (e.type == "release") {
+    if (stroke_) finishStroke();
     drag_.reset();
+  } else if (e.type == "range") {
+    float lo = 0.0f, hi = 0.0f;
+    if (std::sscanf(e.value.c_str(), "%f %f", &lo, &hi) != 2 || !(lo <= hi))
+      throw Error("range '" + e.value + "': expected LO HI with LO <= HI");
+    brushRange_ = {lo, hi};
   } else if (e.type == "move") {
     move(e);
   } else if (e.type == "double") {
@@ -216,7 +226,39 @@ void ViewerSession::handle(const InputEvent& e) {
   }
 }
 
-void ViewerSession::press(const InputEvent& e) { drag_ = Drag{e.button, e.mods, e.x, e.y}; }
+void ViewerSession::press(const InputEvent& e) {
+  drag_ = Drag{e.button, e.mods, e.x, e.y};
+  // Right drag with a brush: a stroke (shift: restore what was removed).
+  if (e.button == 1 && (tool_ == Tool::RangeBrush || tool_ == Tool::MagicBrush)) {
+    BrushStroke stroke;
+    stroke.mode = (e.mods & InputEvent::kShift) ? BrushMode::Restore : tool_ == Tool::MagicBrush ? BrushMode::Magic : BrushMode::Range;
+    if (stroke.mode != BrushMode::Magic) stroke.lo = brushRange_.first, stroke.hi = brushRange_.second;
+    stroke.radius = kBrushRadius;
+    stroke.dabs.emplace_back(e.x, e.y);
+    stroke_ = stroke;
+  }
+}
+
+void ViewerSession::finishStroke() {
+  const BrushStroke stroke = *stroke_;
+  stroke_.reset();
+  const auto& removed = edits_.state().removed;
+  openvdb::MaskGrid::Ptr changed;
+  try {
+    changed = brushStroke(raycaster_, camera_, settings(), removed ? *removed : *openvdb::MaskGrid::create(), stroke);
+  } catch (const Error& error) {
+    message_ = error.what();
+    return;
+  }
+  const std::uint64_t voxels = changed->activeVoxelCount();
+  if (voxels == 0) {
+    message_ = "the stroke met nothing to change";
+    return;
+  }
+  if (stroke.mode == BrushMode::Restore) edits_.restoreVoxels(*changed);
+  else edits_.removeVoxels(*changed);
+  message_ = std::string(stroke.mode == BrushMode::Restore ? "restored " : "brushed away ") + std::to_string(voxels) + " voxels";
+}
 
 void ViewerSession::move(const InputEvent& e) {
   if (!drag_) {
@@ -226,6 +268,12 @@ void ViewerSession::move(const InputEvent& e) {
   const double dx = e.x - drag_->x, dy = e.y - drag_->y;
   drag_->x = e.x;
   drag_->y = e.y;
+  if (stroke_) {
+    // A dab every half radius along the drag.
+    const openvdb::Vec2d at(e.x, e.y);
+    if ((at - stroke_->dabs.back()).length() >= 0.5 * stroke_->radius) stroke_->dabs.push_back(at);
+    return;
+  }
   cameraTransition_.reset();
   if (drag_->button == 0) {
     camera_.orbit(-dx * kDegreesPerPixel, dy * kDegreesPerPixel);
@@ -356,6 +404,7 @@ nlohmann::json ViewerSession::state() const {
                       {"selections", selections},
                       {"erased_voxels", edits_.state().removed ? edits_.state().removed->activeVoxelCount() : 0},
                       {"snapshots", snapshots_.size()},
+                      {"brush_range", {brushRange_.first, brushRange_.second}},
                       {"status", status_},
                       {"message", message_}};
   if (lens_)

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <voxlens/render/Camera.h>
+#include <voxlens/render/Editing.h>
 #include <voxlens/render/Lens.h>
 #include <voxlens/render/Raycaster.h>
 #include <voxlens/sparse/Selection.h>
@@ -19,7 +20,7 @@
 
 namespace voxlens {
 
-enum class Tool { Navigate, Select, Eraser, Lens, DensityPicker };
+enum class Tool { Navigate, Select, Eraser, RangeBrush, MagicBrush, Lens, DensityPicker };
 const char* toolName(Tool tool);
 
 /// One user action. Pointer positions are in main-view pixels (x right, y down); time in
@@ -28,6 +29,7 @@ const char* toolName(Tool tool);
 ///   wheel: wheel > 0 away from the user
 ///   key: "space", "escape", "up", "down", "z" (with kCtrl: undo), "y" (with kCtrl: redo)
 ///   tool: value = a tool name; preset: value = a preset position; restore: value = snapshot index
+///   range: value = "LO HI", the range brush's values
 struct InputEvent {
   std::string type;
   double time = 0.0;
@@ -74,6 +76,7 @@ class ViewerSession {
   const EditSession& edits() const { return edits_; }
   const std::vector<Snapshot>& snapshots() const { return snapshots_; }
   const std::optional<LensParams>& lens() const { return lens_; }
+  std::pair<float, float> brushRange() const { return brushRange_; }
   const std::string& status() const { return status_; }
   const std::string& message() const { return message_; }
   /// Names of the preset strip's entries, and whether positions between them blend.
@@ -92,6 +95,7 @@ class ViewerSession {
   void key(const InputEvent& e);
   void pickUnder(double x, double y);
   void openLens(double x, double y, double now);
+  void finishStroke();
 
   Volume volume_;
   Raycaster raycaster_;
@@ -111,6 +115,8 @@ class ViewerSession {
     double x, y;
   };
   std::optional<Drag> drag_;
+  std::optional<BrushStroke> stroke_;  // the dabs of a brush drag, applied when it ends
+  std::pair<float, float> brushRange_;
 
   // Animations run from a start state to an end state over a duration, eased.
   struct PresetTransition { double from, to, start, duration; };

@@ -258,7 +258,7 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
   ImGui::SetNextWindowPos(ImVec2(0, 0));
   ImGui::SetNextWindowSize(ImVec2(float(width), float(kToolbarHeight)));
   ImGui::Begin("toolbar", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoSavedSettings);
-  for (const char* name : {"navigate", "select", "eraser", "lens", "density"}) {
+  for (const char* name : {"navigate", "select", "eraser", "range brush", "magic brush", "lens", "density"}) {
     const bool current = std::string(toolName(session.tool())) == name;
     if (current) ImGui::PushStyleColor(ImGuiCol_Button, ImVec4(0.8f, 0.45f, 0.1f, 1.0f));
     if (ImGui::Button(name)) {
@@ -268,6 +268,19 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
       input.send(e);
     }
     if (current) ImGui::PopStyleColor();
+    ImGui::SameLine();
+  }
+  if (session.tool() == Tool::RangeBrush) {
+    // The range brush's values, as a two-handled slider over the volume's range.
+    auto [lo, hi] = session.brushRange();
+    ImGui::SetNextItemWidth(220.0f);
+    if (ImGui::DragFloatRange2("##range", &lo, &hi, (session.info().valueMax - session.info().valueMin) / 500.0f,
+                               session.info().valueMin, session.info().valueMax, "%.0f")) {
+      InputEvent e;
+      e.type = "range";
+      e.value = std::to_string(lo) + " " + std::to_string(hi);
+      input.send(e);
+    }
     ImGui::SameLine();
   }
   ImGui::TextUnformatted("  |  presets:");

@@ -90,6 +90,45 @@ TEST(Viewer, DoubleClickSelectsTheObjectAndTheEraserRemovesOne) {
   EXPECT_EQ(eraser.edits().state().removed->activeVoxelCount(), 0u);
 }
 
+TEST(Viewer, RightDragBrushesClothesAwayAndShiftDragRestoresThem) {
+  ViewerSession session(bag(), kWidth, kHeight);
+  session.handle(event("preset", 0.0, 0, 0, "0"));  // every density shows, clothes too
+  session.advance(2.0);
+  // The shell shields what it covers from the brush: erase it first.
+  const auto shell = clearestPixel(session, kBagShell);
+  session.handle(event("tool", 2.0, 0, 0, "eraser"));
+  session.handle(event("double", 2.1, shell.x(), shell.y()));
+  const auto erased = session.edits().state().removed;
+  const std::uint64_t shellVoxels = erased->activeVoxelCount();
+  ASSERT_GT(shellVoxels, 10000u);
+  const auto clothes = clearestPixel(session, kBagClothes);
+  session.handle(event("tool", 2.2, 0, 0, "range brush"));
+  session.handle(event("range", 2.3, 0, 0, "-300 -100"));  // the clothes' values (-210 .. -130)
+  auto stroke = [&](double t, int mods) {
+    InputEvent press = event("press", t, clothes.x() - 30, clothes.y(), "", mods);
+    press.button = 1;
+    session.handle(press);
+    for (int k = 1; k <= 6; ++k) session.handle(event("move", t + 0.01 * k, clothes.x() - 30 + 10 * k, clothes.y()));
+    InputEvent release = event("release", t + 0.1, clothes.x() + 30, clothes.y());
+    release.button = 1;
+    session.handle(release);
+  };
+  stroke(2.4, 0);
+  const auto removed = session.edits().state().removed;
+  const std::uint64_t brushed = removed->activeVoxelCount() - shellVoxels;
+  EXPECT_GT(brushed, 500u) << session.message();
+  EXPECT_NE(session.message().find("brushed away"), std::string::npos) << session.message();
+  // What the stroke removed (the session's masks are never modified: the erased one still
+  // holds only the eraser's voxels) is clothes.
+  auto brushedOnly = removed->deepCopy();
+  for (auto v = erased->cbeginValueOn(); v; ++v) brushedOnly->tree().setValueOff(v.getCoord());
+  EXPECT_GT(shareInLabel(*brushedOnly, kBagClothes), 0.97);
+  // Shift + right drag puts them back.
+  stroke(3.0, InputEvent::kShift);
+  EXPECT_LT(session.edits().state().removed->activeVoxelCount(), removed->activeVoxelCount() - brushed / 2);
+  EXPECT_NE(session.message().find("restored"), std::string::npos) << session.message();
+}
+
 TEST(Viewer, LensOpensAnimatedAndFollowsWheelKeysAndEscape) {
   ViewerSession session(bag(), kWidth, kHeight);
   session.handle(event("tool", 0.0, 0, 0, "lens"));
