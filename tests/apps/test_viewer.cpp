@@ -297,9 +297,33 @@ TEST(Viewer, TheWindowReplaysASessionUnderXvfb) {
   std::vector<InputEvent> plain{event("tool", 0.0, 0, 0, "eraser"), event("double", 0.2, mugB.x(), mugB.y()),
                                 event("key", 0.25, 0, 0, "space"),  event("tool", 0.3, 0, 0, "select"),
                                 event("double", 0.4, mugA.x(), mugA.y()), event("restore", 2.0, 0, 0, "0")};
+  // Then, with every density shown, the shell erased and the clothes brushed off where they
+  // show most (found by replaying the script so far in a window-free session).
+  plain.push_back(event("preset", 4.0, 0, 0, "0"));
+  plain.push_back(event("tool", 5.5, 0, 0, "eraser"));
+  for (const InputEvent& e : plain) model.handle(e);
+  model.advance(5.5);
+  const auto shell = clearestPixel(model, kBagShell);
+  plain.push_back(event("double", 5.6, shell.x(), shell.y()));
+  model.handle(plain.back());
+  const auto clothes = clearestPixel(model, kBagClothes);
+  plain.push_back(event("tool", 5.7, 0, 0, "range brush"));
+  plain.push_back(event("range", 5.8, 0, 0, "-300 -100"));
+  InputEvent press = event("press", 5.9, clothes.x() - 20, clothes.y());
+  press.button = 1;
+  plain.push_back(press);
+  plain.push_back(event("move", 6.0, clothes.x() + 20, clothes.y()));
+  InputEvent release = event("release", 6.1, clothes.x() + 20, clothes.y());
+  release.button = 1;
+  plain.push_back(release);
+  plain.push_back(event("preset", 6.2, 0, 0, "2"));
+  for (size_t n = plain.size() - 6; n < plain.size(); ++n) model.handle(plain[n]);
+  const std::uint64_t erasedBefore = model.edits().state().removed->activeVoxelCount();
   std::vector<InputEvent> withLens = plain;
-  withLens.push_back(event("tool", 4.0, 0, 0, "lens"));
-  withLens.push_back(event("double", 4.1, kWidth / 2.0, kHeight / 2.0));
+  model.advance(8.0);
+  const auto lensAt = clearestPixel(model, kBagMugC);
+  withLens.push_back(event("tool", 8.0, 0, 0, "lens"));
+  withLens.push_back(event("double", 8.1, lensAt.x(), lensAt.y()));
   ASSERT_EQ(replayInWindow(dir / "bag.vdb", withLens, dir, "lens"), 0) << test::readBytes(dir / "lens.log").data();
   ASSERT_EQ(replayInWindow(dir / "bag.vdb", plain, dir, "plain"), 0) << test::readBytes(dir / "plain.log").data();
 
@@ -309,16 +333,21 @@ TEST(Viewer, TheWindowReplaysASessionUnderXvfb) {
   EXPECT_EQ(state["snapshots"], 1);
   ASSERT_EQ(state["selections"].size(), 1u);
   EXPECT_EQ(state["selections"][0]["id"], 1);
-  EXPECT_GT(state["erased_voxels"].get<std::uint64_t>(), 1000u);
+  EXPECT_EQ(state["erased_voxels"].get<std::uint64_t>(), erasedBefore);  // mug B, the shell, the brushed clothes
+  EXPECT_NE(state["message"].get<std::string>().find("lens opened"), std::string::npos);
   ASSERT_TRUE(state.contains("lens"));
   EXPECT_DOUBLE_EQ(state["lens"]["openness"].get<double>(), 1.0);
   EXPECT_DOUBLE_EQ(state["lens"]["radius"].get<double>(), kHeight / 6.0);
 
-  // Screenshots: the window is the toolbar, the main view and the status line.
+  // Screenshots (VOXLENS_TEST_SCREENSHOTS=folder keeps them, to look at): the window is the
+  // toolbar, the main view and the status line.
+  if (const char* keep = std::getenv("VOXLENS_TEST_SCREENSHOTS"))
+    for (const char* name : {"lens.png", "plain.png"})
+      fs::copy_file(dir / name, fs::path(keep) / name, fs::copy_options::overwrite_existing);
   const Png lens = readPng(dir / "lens.png"), without = readPng(dir / "plain.png");
   ASSERT_EQ(lens.width, kWidth);
   ASSERT_EQ(lens.height, kToolbarHeightForTests + kHeight + kStatusHeightForTests);
-  const double cx = kWidth / 2.0, cy = kToolbarHeightForTests + kHeight / 2.0, radius = kHeight / 6.0;
+  const double cx = lensAt.x(), cy = kToolbarHeightForTests + lensAt.y(), radius = kHeight / 6.0;
   auto inDisc = [&](int x, int y) { return std::hypot(x + 0.5 - cx, y + 0.5 - cy) < radius * 0.8; };
   const double disc = meanDifference(lens, without, inDisc);
   const double corner = meanDifference(lens, without, [&](int x, int y) {
