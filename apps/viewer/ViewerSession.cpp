@@ -57,7 +57,7 @@ nlohmann::json InputEvent::toJson() const {
 
 InputEvent InputEvent::fromJson(const nlohmann::json& j, const std::string& what) {
   static const std::vector<std::string> types = {"press", "release", "move",    "double", "wheel",
-                                                 "key",   "tool",    "preset", "restore", "range"};
+                                                 "key",   "tool",    "preset", "restore", "range", "second"};
   if (!j.is_object() || !j.contains("type") || !j["type"].is_string())
     throw errorAbout(what, "an event is not an object with a \"type\"");
   InputEvent e;
@@ -116,6 +116,7 @@ ViewerSession::ViewerSession(Volume volume, int width, int height)
   preset_ = isBaggage(volume_.info) ? 2.0 : isCt(volume_.info) ? 1.0 : 0.0;
   raycaster_.setTransferFunction(transferFunction());
   status_ = std::string("tool: ") + toolName(tool_);
+  updateSelectedVoxels();
   // The range brush starts on the lower half of the values (in a bag: organic matter, clothes).
   brushRange_ = {volume_.info.valueMin, 0.5f * (volume_.info.valueMin + volume_.info.valueMax)};
 }
@@ -150,6 +151,26 @@ RenderSettings ViewerSession::settings(double resolutionScale) const {
   const auto& removed = edits_.state().removed;
   if (removed && removed->activeVoxelCount() > 0) s.view.mask = removed.get();
   return s;
+}
+
+std::optional<RenderSettings> ViewerSession::secondSettings() const {
+  if (secondView_ == "off") return std::nullopt;
+  RenderSettings s = settings();
+  s.width = std::max(16, width_ / 3);
+  s.height = std::max(16, height_ / 3);
+  s.lens.reset();
+  s.view.only = true;
+  s.view.mask = secondMask().get();
+  return s;
+}
+
+openvdb::MaskGrid::ConstPtr ViewerSession::secondMask() const {
+  return secondView_ == "erased" ? edits_.state().removed : selectedVoxels_;  // the edit state's mask always exists
+}
+
+void ViewerSession::updateSelectedVoxels() {
+  selectedVoxels_ = openvdb::MaskGrid::create();
+  for (const auto& s : edits_.state().selections) selectedVoxels_->tree().topologyUnion(s.mask->tree());
 }
 
 bool ViewerSession::animating() const { return presetTransition_ || lensAnimation_ || cameraTransition_; }
@@ -202,6 +223,11 @@ void ViewerSession::handle(const InputEvent& e) {
   } else if (e.type == "release") {
     if (stroke_) finishStroke();
     drag_.reset();
+  } else if (e.type == "second") {
+    if (e.value != "off" && e.value != "erased" && e.value != "selected")
+      throw Error("second view '" + e.value + "': expected off, erased or selected");
+    secondView_ = e.value;
+    updateSelectedVoxels();
   } else if (e.type == "range") {
     float lo = 0.0f, hi = 0.0f;
     if (std::sscanf(e.value.c_str(), "%f %f", &lo, &hi) != 2 || !(lo <= hi))
@@ -333,6 +359,7 @@ void ViewerSession::doubleClick(const InputEvent& e) {
     s << "erased " << facts.voxels << " voxels (" << facts.volumeMl() << " ml)";
   } else {
     const int id = edits_.addSelection("object " + std::to_string(edits_.state().nextId), mask);
+    updateSelectedVoxels();
     s << "object " << id << ": " << facts.voxels << " voxels, " << facts.volumeMl() << " ml, mean " << facts.mean << " "
       << volume_.info.units << " (" << facts.min << " .. " << facts.max << ")";
     // The camera moves to the viewpoint that shows the new selection best.
@@ -387,8 +414,10 @@ void ViewerSession::key(const InputEvent& e) {
     lens_->tMin *= e.value == "up" ? 1.02 : 1.0 / 1.02;
   } else if (e.value == "z" && (e.mods & InputEvent::kCtrl)) {
     message_ = edits_.undo() ? "undone" : "nothing to undo";
+    updateSelectedVoxels();
   } else if (e.value == "y" && (e.mods & InputEvent::kCtrl)) {
     message_ = edits_.redo() ? "redone" : "nothing to redo";
+    updateSelectedVoxels();
   } else if (e.value == "home") {
     cameraTransition_ = CameraTransition{camera_, home_, now_, kCameraSeconds};
   }
@@ -405,6 +434,7 @@ nlohmann::json ViewerSession::state() const {
                       {"erased_voxels", edits_.state().removed ? edits_.state().removed->activeVoxelCount() : 0},
                       {"snapshots", snapshots_.size()},
                       {"brush_range", {brushRange_.first, brushRange_.second}},
+                      {"second_view", secondView_},
                       {"status", status_},
                       {"message", message_}};
   if (lens_)

@@ -30,6 +30,7 @@ const char* toolName(Tool tool);
 ///   key: "space", "escape", "up", "down", "z" (with kCtrl: undo), "y" (with kCtrl: redo)
 ///   tool: value = a tool name; preset: value = a preset position; restore: value = snapshot index
 ///   range: value = "LO HI", the range brush's values
+///   second: value = "off", "erased" or "selected", what the second view shows
 struct InputEvent {
   std::string type;
   double time = 0.0;
@@ -69,6 +70,12 @@ class ViewerSession {
   double presetPosition() const { return preset_; }
   TransferFunction transferFunction() const;
   RenderSettings settings(double resolutionScale = 1.0) const;
+  /// The second view (a third of the main view's size, same camera): the erased voxels alone or
+  /// the selections alone; none when it is off.
+  std::optional<RenderSettings> secondSettings() const;
+  /// The mask the second view's settings point to (keep it while they are in use).
+  openvdb::MaskGrid::ConstPtr secondMask() const;
+  const std::string& secondView() const { return secondView_; }
   const Raycaster& raycaster() const { return raycaster_; }
   Raycaster& raycaster() { return raycaster_; }
 
@@ -117,6 +124,9 @@ class ViewerSession {
   std::optional<Drag> drag_;
   std::optional<BrushStroke> stroke_;  // the dabs of a brush drag, applied when it ends
   std::pair<float, float> brushRange_;
+  std::string secondView_ = "off";
+  openvdb::MaskGrid::Ptr selectedVoxels_;  // the union of the selections, for the second view
+  void updateSelectedVoxels();
 
   // Animations run from a start state to an end state over a duration, eased.
   struct PresetTransition { double from, to, start, duration; };

@@ -254,7 +254,7 @@ void installCallbacks(GLFWwindow* window) {
 
 /// The toolbar (tools and presets), the snapshot list and the status line, around the main view.
 void drawWidgets(ViewerSession& session, WindowInput& input, int width, int height, const std::string& frameInfo,
-                 const FrameTexture& overview) {
+                 const FrameTexture& overview, const FrameTexture* second) {
   ImGui::SetNextWindowPos(ImVec2(0, 0));
   ImGui::SetNextWindowSize(ImVec2(float(width), float(kToolbarHeight)));
   ImGui::Begin("toolbar", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoSavedSettings);
@@ -283,6 +283,18 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
     }
     ImGui::SameLine();
   }
+  {
+    // The second view cycles off -> erased -> selected.
+    const std::string shows = session.secondView();
+    const std::string next = shows == "off" ? "erased" : shows == "erased" ? "selected" : "off";
+    if (ImGui::Button(("2nd view: " + shows).c_str())) {
+      InputEvent e;
+      e.type = "second";
+      e.value = next;
+      input.send(e);
+    }
+    ImGui::SameLine();
+  }
   ImGui::TextUnformatted("  |  presets:");
   const auto names = session.presetNames();
   for (size_t p = 0; p < names.size(); ++p) {
@@ -307,6 +319,17 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
         input.send(e);
       }
     ImGui::End();
+  }
+
+  // The second view, top right, a third of the main view: what was erased, or the selections.
+  if (second && second->id) {
+    const float w = float(width) / 3.0f, h = float(height) / 3.0f;
+    const ImVec2 at(float(width) - w - 6.0f, float(kToolbarHeight) + 6.0f);
+    ImDrawList* draw = ImGui::GetForegroundDrawList();
+    draw->AddRectFilled(at, ImVec2(at.x + w, at.y + h), IM_COL32(0, 0, 0, 255));
+    draw->AddImage(second->handle(), at, ImVec2(at.x + w, at.y + h));
+    draw->AddRect(at, ImVec2(at.x + w, at.y + h), IM_COL32(200, 200, 200, 255));
+    draw->AddText(ImVec2(at.x + 4, at.y + 2), IM_COL32(220, 220, 220, 255), session.secondView().c_str());
   }
 
   // The overview: the whole volume from the opening view, one-eighth of the main view, bottom right.
@@ -366,7 +389,9 @@ int runViewer(const ViewerOptions& options) {
     glfwSetWindowUserPointer(window, &input);
     installCallbacks(window);
 
-    FrameTexture frame, overview;
+    RenderThread secondRenderer(volume);
+    FrameTexture frame, overview, second;
+    std::uint64_t secondRequested = 0, secondShown = 0;
     std::uint64_t requested = 0, shown = 0;
     std::string requestedKey, frameInfo = "rendering...";
     double lastMs = 0.0, lastScale = 1.0, msPerPixel = 0.0;
@@ -388,6 +413,15 @@ int runViewer(const ViewerOptions& options) {
       r.removed = session.edits().state().removed;
       r.serial = ++requested;
       renderer.request(std::move(r));
+      if (const auto secondSettings = session.secondSettings()) {
+        FrameRequest q;
+        q.camera = session.camera();
+        q.settings = *secondSettings;
+        q.tf = session.transferFunction();
+        q.removed = session.secondMask();
+        q.serial = ++secondRequested;
+        secondRenderer.request(std::move(q));
+      }
     };
     {
       // The overview, once: the whole volume from the opening view.
@@ -412,6 +446,7 @@ int runViewer(const ViewerOptions& options) {
         session.advance(script.back().time + 5.0);
         requestFrame(1.0);
         renderer.wait(requested);
+        if (secondRequested) secondRenderer.wait(secondRequested);
         replayDone = true;
       } else {
         session.advance(input.now());
@@ -421,6 +456,11 @@ int runViewer(const ViewerOptions& options) {
         requestFrame(interactive ? interactiveScale(msPerPixel, options.width, options.height) : 1.0);
       }
       Image image;
+      {
+        Image secondImage;
+        double ms = 0.0, scale = 1.0;
+        if (secondRenderer.take(secondShown, secondImage, ms, scale)) second.upload(secondImage);
+      }
       if (renderer.take(shown, image, lastMs, lastScale)) {
         msPerPixel = lastMs / std::max(1.0, double(image.width) * double(image.height));
         frame.upload(image);
@@ -435,7 +475,7 @@ int runViewer(const ViewerOptions& options) {
       if (frame.id)
         ImGui::GetBackgroundDrawList()->AddImage(frame.handle(), ImVec2(0, float(kToolbarHeight)),
                                                  ImVec2(float(options.width), float(kToolbarHeight + options.height)));
-      drawWidgets(session, input, options.width, options.height, frameInfo, overview);
+      drawWidgets(session, input, options.width, options.height, frameInfo, overview, session.secondView() == "off" ? nullptr : &second);
       ImGui::Render();
       int fbWidth = 0, fbHeight = 0;
       glfwGetFramebufferSize(window, &fbWidth, &fbHeight);

@@ -86,6 +86,16 @@ TEST(Viewer, DoubleClickSelectsTheObjectAndTheEraserRemovesOne) {
   EXPECT_GT(shareInLabel(removed, kBagMugB), 0.97);
   const auto shares = eraser.raycaster().maskShare(eraser.camera(), eraser.settings(), *labelMask(bag(), kBagMugB));
   EXPECT_LT(*std::max_element(shares.begin(), shares.end()), 0.05f);
+  // The second view shows what was erased, and only that.
+  EXPECT_FALSE(eraser.secondSettings());
+  eraser.handle(event("second", 0.25, 0, 0, "erased"));
+  ASSERT_TRUE(eraser.secondSettings());
+  const RenderSettings second = *eraser.secondSettings();
+  EXPECT_EQ(second.width, kWidth / 3);
+  const auto inSecond = eraser.raycaster().maskShare(eraser.camera(), second, *labelMask(bag(), kBagMugB));
+  EXPECT_GT(*std::max_element(inSecond.begin(), inSecond.end()), 0.9f);
+  const auto otherInSecond = eraser.raycaster().maskShare(eraser.camera(), second, *labelMask(bag(), kBagMugA));
+  EXPECT_EQ(*std::max_element(otherInSecond.begin(), otherInSecond.end()), 0.0f);
   eraser.handle(event("key", 0.3, 0, 0, "z", InputEvent::kCtrl));
   EXPECT_EQ(eraser.edits().state().removed->activeVoxelCount(), 0u);
 }
