@@ -368,13 +368,15 @@ int main(int argc, char** argv) {
   auto* viewCmd = app.add_subcommand("view", "The interactive lens viewer (a window; under xvfb-run without a display)");
   ViewerOptions viewer;
   std::string viewSize = "1280x720";
-  viewCmd->add_option("file", viewer.file, ".vdb volume, or a scan ingest reads")->required();
+  viewCmd->add_option("file", viewer.file, ".vdb volume, a scan ingest reads, or a saved FILE.voxlens.json session")->required();
   viewCmd->add_option("--size", viewSize, "main view WIDTHxHEIGHT")->capture_default_str();
   viewCmd->add_option("--replay", viewer.replay, "replay the input events of a JSON script");
   viewCmd->add_option("--record", viewer.record, "save this session's input events as a JSON script");
   viewCmd->add_option("--screenshot", viewer.screenshot, "PNG of the window once the replay has run");
   viewCmd->add_option("--state", viewer.stateOut, "JSON of the session state at exit");
   viewCmd->add_flag("--exit-after", viewer.exitAfter, "leave once the replay and the screenshot are done");
+  bool freshSession = false;
+  viewCmd->add_flag("--fresh", freshSession, "neither reopen nor save the session beside the data");
 
   // voxlens render
   auto* renderCmd = app.add_subcommand("render", "Direct volume rendering of a .vdb to a PNG");
@@ -509,6 +511,7 @@ int main(int argc, char** argv) {
       if (!(in >> width >> x >> height) || x != 'x') throw Error("--size " + viewSize + ": expected WIDTHxHEIGHT");
       viewer.width = width;
       viewer.height = height;
+      viewer.sessions = !freshSession;
       std::vector<fs::path> viewInputs{viewer.file};
       if (!viewer.replay.empty()) viewInputs.push_back(viewer.replay);
       for (const fs::path& out : {viewer.screenshot, viewer.stateOut, viewer.record})

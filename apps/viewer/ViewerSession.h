@@ -94,6 +94,16 @@ class ViewerSession {
   /// voxel count, snapshots.
   nlohmann::json state() const;
 
+  /// @brief Sessions beside the data: `<scan>.voxlens.json` (camera, preset, tool, lens, second
+  /// view, brush range, selections, snapshots, and the scan's size and time to recognise it) and
+  /// `<scan>.voxlens-masks.vdb` (erased voxels and selections). Both are written atomically; the
+  /// scan itself is never written.
+  void saveSession(const std::filesystem::path& scan) const;
+  /// Restores a session saved for this scan. Returns false (and says why in message()) when
+  /// there is none, or it was saved for another version of the scan; throws nothing for those.
+  bool restoreSession(const std::filesystem::path& scan);
+  static std::filesystem::path sessionPath(const std::filesystem::path& scan);
+
  private:
   void press(const InputEvent& e);
   void move(const InputEvent& e);

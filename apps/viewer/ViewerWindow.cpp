@@ -40,6 +40,24 @@ double interactiveScale(double msPerPixel, int width, int height) {
 
 namespace {
 
+/// The scan a path names: itself, or for a session file the scan it was saved for.
+fs::path scanOf(const fs::path& file) {
+  const std::string name = file.filename().string();
+  const std::string suffix = ".voxlens.json";
+  if (name.size() <= suffix.size() || name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0) return file;
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(readTextFile(file, "session"));
+  } catch (const nlohmann::json::exception& e) {
+    throw errorAbout(file.string(), std::string("not a readable session: ") + e.what());
+  }
+  if (!j.contains("scan") || !j["scan"].contains("path")) throw errorAbout(file.string(), "not a voxlens session (no scan path)");
+  const fs::path scan = j["scan"]["path"].get<std::string>();
+  std::error_code ec;
+  if (!fs::exists(scan, ec)) throw errorAbout(file.string(), "its scan " + scan.string() + " is missing");
+  return scan;
+}
+
 Volume openVolume(const fs::path& file) {
   std::string ext = file.extension().string();
   if (ext == ".vdb") return readVolume(file);
@@ -355,7 +373,9 @@ int runViewer(const ViewerOptions& options) {
     throw Error("view size " + std::to_string(options.width) + "x" + std::to_string(options.height) + " is out of range");
   std::vector<InputEvent> script;
   if (!options.replay.empty()) script = loadEvents(options.replay);
-  Volume volume = openVolume(options.file);
+  const fs::path scan = scanOf(options.file);
+  Volume volume = openVolume(scan);
+  const bool sessions = options.sessions && script.empty();
 
   if (!glfwInit()) throw Error("voxlens view: no display (set DISPLAY, or run under xvfb-run)");
   glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 3);
@@ -380,6 +400,19 @@ int runViewer(const ViewerOptions& options) {
   int result = 0;
   {
     ViewerSession session(volume, options.width, options.height);
+    if (sessions) session.restoreSession(scan);
+    std::string savedState = session.state().dump(), saveProblem;
+    // Autosave once the user rests, and at exit; a folder we cannot write to is said once.
+    auto save = [&] {
+      if (!sessions || !saveProblem.empty()) return;
+      try {
+        session.saveSession(scan);
+        savedState = session.state().dump();
+      } catch (const std::exception& e) {
+        saveProblem = e.what();
+        std::fprintf(stderr, "voxlens view: the session is not saved: %s\n", saveProblem.c_str());
+      }
+    };
     RenderThread renderer(volume);
     std::vector<InputEvent> recorded;
     WindowInput input;
@@ -454,6 +487,7 @@ int runViewer(const ViewerOptions& options) {
         // Progressive: while the view moves, as many pixels as the last frames say fit in a tenth
         // of a second; all of them once it rests.
         requestFrame(interactive ? interactiveScale(msPerPixel, options.width, options.height) : 1.0);
+        if (!interactive && input.now() - input.lastInput > 2.0 && session.state().dump() != savedState) save();
       }
       Image image;
       {
@@ -493,6 +527,7 @@ int runViewer(const ViewerOptions& options) {
       }
       glfwSwapBuffers(window);
     }
+    if (session.state().dump() != savedState) save();
     if (!options.record.empty()) saveEvents(recorded, options.record);
     if (!options.stateOut.empty()) {
       const std::string text = session.state().dump(2) + "\n";

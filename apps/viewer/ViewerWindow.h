@@ -15,6 +15,7 @@ struct ViewerOptions {
   std::filesystem::path screenshot;  ///< PNG of the window once the replay has run
   std::filesystem::path stateOut;    ///< JSON of the session state at exit
   bool exitAfter = false;            ///< leave once the replay (and screenshot) are done
+  bool sessions = true;              ///< reopen and autosave the session beside the data (not in replays)
 };
 
 /// The resolution scale of frames while the view moves: the fraction of each side that renders

@@ -228,6 +228,52 @@ TEST(Viewer, PresetsSnapshotsAndNavigation) {
   EXPECT_NE(session.status().find(" HU at voxel "), std::string::npos) << session.status();
 }
 
+TEST(Viewer, SessionsReopenWhereTheUserLeftOffAndNeverTouchTheScan) {
+  TempDir dir;
+  const fs::path scan = dir / "bag.vdb";
+  writeVolume(bag(), scan);
+  const auto scanBytes = test::readBytes(scan);
+  ViewerSession first(bag(), kWidth, kHeight);
+  const auto mugA = clearestPixel(first, kBagMugA), mugB = clearestPixel(first, kBagMugB);
+  first.handle(event("tool", 0.0, 0, 0, "eraser"));
+  first.handle(event("double", 0.1, mugB.x(), mugB.y()));
+  first.handle(event("tool", 0.2, 0, 0, "select"));
+  first.handle(event("double", 0.3, mugA.x(), mugA.y()));
+  first.handle(event("key", 0.4, 0, 0, "space"));
+  first.handle(event("preset", 0.5, 0, 0, "3"));
+  first.handle(event("second", 0.6, 0, 0, "selected"));
+  first.advance(5.0);
+  first.saveSession(scan);
+  EXPECT_EQ(test::readBytes(scan), scanBytes);
+
+  ViewerSession again(bag(), kWidth, kHeight);
+  ASSERT_TRUE(again.restoreSession(scan)) << again.message();
+  const nlohmann::json a = first.state(), b = again.state();
+  for (const char* key : {"tool", "preset", "selections", "erased_voxels", "snapshots", "second_view", "brush_range"})
+    EXPECT_EQ(a[key], b[key]) << key;
+  // Cameras come back to the last bits of their (normalised) orientation.
+  EXPECT_LT((again.camera().eye() - first.camera().eye()).length(), 1e-9);
+  EXPECT_LT((again.snapshots()[0].camera.eye() - first.snapshots()[0].camera.eye()).length(), 1e-9);
+
+  // A session saved for another version of the scan is reported and not applied.
+  ViewerSession stale(bag(), kWidth, kHeight);
+  fs::last_write_time(scan, fs::last_write_time(scan) + std::chrono::hours(1));
+  EXPECT_FALSE(stale.restoreSession(scan));
+  EXPECT_NE(stale.message().find("saved for another version of bag.vdb"), std::string::npos) << stale.message();
+  EXPECT_TRUE(stale.edits().state().selections.empty());
+  // A damaged session file likewise.
+  test::writeText(ViewerSession::sessionPath(scan), "{ not json");
+  EXPECT_FALSE(stale.restoreSession(scan));
+  EXPECT_NE(stale.message().find("cannot be read"), std::string::npos) << stale.message();
+
+  // Opening a session file whose scan is gone fails with one line.
+  first.saveSession(scan);
+  fs::rename(scan, dir / "moved.vdb");
+  std::string err;
+  EXPECT_EQ(test::runVoxlens("view " + ViewerSession::sessionPath(scan).string(), nullptr, &err), 1);
+  EXPECT_NE(err.find("its scan " + fs::absolute(scan).string() + " is missing"), std::string::npos) << err;
+}
+
 TEST(Viewer, EventScriptsRoundTripAndBadScriptsAreRefused) {
   TempDir dir;
   std::vector<InputEvent> events{event("tool", 0.0, 0, 0, "lens"), event("double", 0.5, 10, 20), event("key", 1.0, 0, 0, "space")};
