@@ -186,7 +186,7 @@ RenderSettings ViewerSession::settings(double resolutionScale) const {
   s.width = width_;
   s.height = height_;
   s.resolutionScale = resolutionScale;
-  s.lens = lens_;
+  s.lens = stereo_ ? std::nullopt : lens_;  // the lens is placed in the mono view's pixels
   const auto& removed = edits_.state().removed;
   if (removed && removed->activeVoxelCount() > 0) s.view.mask = removed.get();
   return s;
@@ -210,6 +210,13 @@ openvdb::MaskGrid::ConstPtr ViewerSession::secondMask() const {
 void ViewerSession::updateSelectedVoxels() {
   selectedVoxels_ = openvdb::MaskGrid::create();
   for (const auto& s : edits_.state().selections) selectedVoxels_->tree().topologyUnion(s.mask->tree());
+}
+
+std::pair<Vec3d, Vec3d> ViewerSession::slicePlane() const {
+  if (!lens_) return {camera_.target, camera_.forward()};
+  const RayGenerator rays(camera_, width_, height_);
+  const Vec3d axis = rays.planePoint(lens_->center.x(), lens_->center.y()).unitSafe();
+  return {camera_.eye() + axis * lens_->tMin, axis};
 }
 
 bool ViewerSession::animating() const { return presetTransition_ || lensAnimation_ || cameraTransition_; }
@@ -457,6 +464,11 @@ void ViewerSession::key(const InputEvent& e) {
   } else if (e.value == "y" && (e.mods & InputEvent::kCtrl)) {
     message_ = edits_.redo() ? "redone" : "nothing to redo";
     updateSelectedVoxels();
+  } else if (e.value == "s") {
+    sliceView_ = !sliceView_;
+  } else if (e.value == "3") {
+    stereo_ = !stereo_;
+    message_ = stereo_ ? "stereo side by side" : "mono";
   } else if (e.value == "home") {
     cameraTransition_ = CameraTransition{camera_, home_, now_, kCameraSeconds};
   }
@@ -474,6 +486,8 @@ nlohmann::json ViewerSession::state() const {
                       {"snapshots", snapshots_.size()},
                       {"brush_range", {brushRange_.first, brushRange_.second}},
                       {"second_view", secondView_},
+                      {"stereo", stereo_},
+                      {"slice_view", sliceView_},
                       {"status", status_},
                       {"message", message_}};
   if (lens_) {

@@ -27,7 +27,8 @@ const char* toolName(Tool tool);
 /// seconds since the session started.
 ///   press/release/move/double: button 0 left, 1 right, 2 middle; mods: kShift | kCtrl | kAlt
 ///   wheel: wheel > 0 away from the user
-///   key: "space", "escape", "up", "down", "z" (with kCtrl: undo), "y" (with kCtrl: redo)
+///   key: "space", "escape", "up", "down", "home", "s" (slice view), "3" (stereo),
+///        "z" (with kCtrl: undo), "y" (with kCtrl: redo)
 ///   tool: value = a tool name; preset: value = a preset position; restore: value = snapshot index
 ///   range: value = "LO HI", the range brush's values
 ///   second: value = "off", "erased" or "selected", what the second view shows
@@ -76,6 +77,12 @@ class ViewerSession {
   /// The mask the second view's settings point to (keep it while they are in use).
   openvdb::MaskGrid::ConstPtr secondMask() const;
   const std::string& secondView() const { return secondView_; }
+  /// Side-by-side stereo (each eye half the view's width, eyes 1/30 of the distance apart).
+  bool stereo() const { return stereo_; }
+  /// The 2D slice view: on or off, and its plane, through the lens' focus point across the lens
+  /// axis when the lens is open, else through the camera's target across the view direction.
+  bool sliceView() const { return sliceView_; }
+  std::pair<openvdb::Vec3d, openvdb::Vec3d> slicePlane() const;
   const Raycaster& raycaster() const { return raycaster_; }
   Raycaster& raycaster() { return raycaster_; }
 
@@ -135,6 +142,7 @@ class ViewerSession {
   std::optional<BrushStroke> stroke_;  // the dabs of a brush drag, applied when it ends
   std::pair<float, float> brushRange_;
   std::string secondView_ = "off";
+  bool stereo_ = false, sliceView_ = false;
   openvdb::MaskGrid::Ptr selectedVoxels_;  // the union of the selections, for the second view
   void updateSelectedVoxels();
 

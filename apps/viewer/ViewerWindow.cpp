@@ -7,6 +7,7 @@
 
 #include <voxlens/ingest/Ingest.h>
 #include <voxlens/render/Image.h>
+#include <voxlens/render/Slice.h>
 
 #include <GLFW/glfw3.h>
 #include <imgui.h>
@@ -70,6 +71,7 @@ struct FrameRequest {
   RenderSettings settings;
   TransferFunction tf;
   openvdb::MaskGrid::ConstPtr removed;  // keeps settings.view.mask alive
+  bool stereo = false;                  // a side-by-side pair, each eye half the width
   std::uint64_t serial = 0;
 };
 
@@ -121,7 +123,16 @@ class RenderThread {
       }
       raycaster_.setTransferFunction(r.tf);
       const auto start = std::chrono::steady_clock::now();
-      Image image = raycaster_.render(r.camera, r.settings);
+      Image image;
+      if (r.stereo) {
+        RenderSettings eye = r.settings;
+        eye.width = std::max(8, r.settings.width / 2);
+        const double separation = r.camera.distance / 30.0;
+        image = sideBySide(raycaster_.render(r.camera.shiftedSideways(-separation / 2), eye),
+                           raycaster_.render(r.camera.shiftedSideways(separation / 2), eye));
+      } else {
+        image = raycaster_.render(r.camera, r.settings);
+      }
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
       {
         std::lock_guard<std::mutex> lock(mutex_);
@@ -260,7 +271,7 @@ void installCallbacks(GLFWwindow* window) {
     if (action != GLFW_PRESS || ImGui::GetIO().WantCaptureKeyboard) return;
     const char* name = key == GLFW_KEY_SPACE ? "space" : key == GLFW_KEY_ESCAPE ? "escape" : key == GLFW_KEY_UP ? "up"
                      : key == GLFW_KEY_DOWN ? "down" : key == GLFW_KEY_Z ? "z" : key == GLFW_KEY_Y ? "y"
-                     : key == GLFW_KEY_HOME ? "home" : nullptr;
+                     : key == GLFW_KEY_HOME ? "home" : key == GLFW_KEY_S ? "s" : key == GLFW_KEY_3 ? "3" : nullptr;
     if (!name) return;
     InputEvent e;
     e.type = "key";
@@ -272,7 +283,7 @@ void installCallbacks(GLFWwindow* window) {
 
 /// The toolbar (tools and presets), the snapshot list and the status line, around the main view.
 void drawWidgets(ViewerSession& session, WindowInput& input, int width, int height, const std::string& frameInfo,
-                 const FrameTexture& overview, const FrameTexture* second) {
+                 const FrameTexture& overview, const FrameTexture* second, const FrameTexture* slice) {
   ImGui::SetNextWindowPos(ImVec2(0, 0));
   ImGui::SetNextWindowSize(ImVec2(float(width), float(kToolbarHeight)));
   ImGui::Begin("toolbar", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoSavedSettings);
@@ -350,6 +361,18 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
     draw->AddText(ImVec2(at.x + 4, at.y + 2), IM_COL32(220, 220, 220, 255), session.secondView().c_str());
   }
 
+  // The slice view, bottom left, half the main view's height: the plane through the lens' focus.
+  if (slice && slice->id) {
+    const float side = float(height) / 2.0f;
+    const ImVec2 at(6.0f, float(kToolbarHeight + height) - side - 6.0f);
+    ImDrawList* draw = ImGui::GetForegroundDrawList();
+    draw->AddImage(slice->handle(), at, ImVec2(at.x + side, at.y + side));
+    draw->AddRect(at, ImVec2(at.x + side, at.y + side), IM_COL32(200, 200, 200, 255));
+    draw->AddLine(ImVec2(at.x + side / 2 - 6, at.y + side / 2), ImVec2(at.x + side / 2 + 6, at.y + side / 2), IM_COL32(255, 60, 60, 255));
+    draw->AddLine(ImVec2(at.x + side / 2, at.y + side / 2 - 6), ImVec2(at.x + side / 2, at.y + side / 2 + 6), IM_COL32(255, 60, 60, 255));
+    draw->AddText(ImVec2(at.x + 4, at.y + 2), IM_COL32(220, 220, 220, 255), "slice");
+  }
+
   // The overview: the whole volume from the opening view, one-eighth of the main view, bottom right.
   if (overview.id) {
     const float w = float(width) / 8.0f, h = float(height) / 8.0f;
@@ -423,7 +446,8 @@ int runViewer(const ViewerOptions& options) {
     installCallbacks(window);
 
     RenderThread secondRenderer(volume);
-    FrameTexture frame, overview, second;
+    FrameTexture frame, overview, second, slice;
+    std::string sliceKey;
     std::uint64_t secondRequested = 0, secondShown = 0;
     std::uint64_t requested = 0, shown = 0;
     std::string requestedKey, frameInfo = "rendering...";
@@ -444,6 +468,7 @@ int runViewer(const ViewerOptions& options) {
       r.settings = session.settings(scale);
       r.tf = session.transferFunction();
       r.removed = session.edits().state().removed;
+      r.stereo = session.stereo();
       r.serial = ++requested;
       renderer.request(std::move(r));
       if (const auto secondSettings = session.secondSettings()) {
@@ -503,13 +528,27 @@ int runViewer(const ViewerOptions& options) {
         frameInfo = info;
       }
 
+      if (session.sliceView()) {
+        const auto [point, normal] = session.slicePlane();
+        const std::string key = std::to_string(point.x()) + std::to_string(point.y()) + std::to_string(point.z()) +
+                                std::to_string(normal.x()) + std::to_string(normal.y()) + std::to_string(normal.z());
+        if (key != sliceKey) {
+          const VolumeInfo& info = session.info();
+          WindowLevel wl;
+          wl.window = std::max(1e-6f, info.valueMax - info.valueMin);
+          wl.level = 0.5f * (info.valueMin + info.valueMax);
+          slice.upload(obliqueSlice(volume, point, normal, wl, 256));
+          sliceKey = key;
+        }
+      }
       ImGui_ImplOpenGL3_NewFrame();
       ImGui_ImplGlfw_NewFrame();
       ImGui::NewFrame();
       if (frame.id)
         ImGui::GetBackgroundDrawList()->AddImage(frame.handle(), ImVec2(0, float(kToolbarHeight)),
                                                  ImVec2(float(options.width), float(kToolbarHeight + options.height)));
-      drawWidgets(session, input, options.width, options.height, frameInfo, overview, session.secondView() == "off" ? nullptr : &second);
+      drawWidgets(session, input, options.width, options.height, frameInfo, overview, session.secondView() == "off" ? nullptr : &second,
+                  session.sliceView() ? &slice : nullptr);
       ImGui::Render();
       int fbWidth = 0, fbHeight = 0;
       glfwGetFramebufferSize(window, &fbWidth, &fbHeight);

@@ -173,6 +173,19 @@ TEST(Viewer, LensOpensAnimatedAndFollowsWheelKeysAndEscape) {
   session.handle(event("release", 2.5, 340, 180));
   EXPECT_GT(std::abs(session.lens()->axisRotation.w()), 0.0);
   EXPECT_LT(std::abs(session.lens()->axisRotation.w()), 1.0 - 1e-6);
+  // The slice view's plane goes through the lens' focus point, across the lens axis.
+  session.handle(event("key", 2.6, 0, 0, "s"));
+  EXPECT_TRUE(session.sliceView());
+  const auto [point, normal] = session.slicePlane();
+  const Ray axis = session.camera().rayThrough(session.lens()->center.x(), session.lens()->center.y(), kWidth, kHeight);
+  EXPECT_LT((point - (axis.origin + axis.direction * session.lens()->tMin)).length(), 1e-6);
+  EXPECT_NEAR(normal.dot(axis.direction), 1.0, 1e-9);
+  // Stereo renders side by side, without the lens (it is placed in the mono view's pixels).
+  session.handle(event("key", 2.7, 0, 0, "3"));
+  EXPECT_TRUE(session.stereo());
+  EXPECT_FALSE(session.settings().lens);
+  session.handle(event("key", 2.8, 0, 0, "3"));
+  EXPECT_TRUE(session.settings().lens);
   // Escape closes it with the reverse animation.
   session.handle(event("key", 3.0, 0, 0, "escape"));
   EXPECT_TRUE(session.lens());
