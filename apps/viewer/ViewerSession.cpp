@@ -75,6 +75,15 @@ double eased(double start, double duration, double now) {
 
 }  // namespace
 
+Camera cameraBetween(const Camera& a, const Camera& b, double u) {
+  Camera c = b;
+  c.target = a.target + (b.target - a.target) * u;
+  c.distance = a.distance + (b.distance - a.distance) * u;
+  c.pan = a.pan + (b.pan - a.pan) * u;
+  c.orientation = openvdb::math::slerp(a.orientation, b.orientation, u);
+  return c;
+}
+
 const char* toolName(Tool tool) {
   for (const auto& [t, name] : kTools)
     if (t == tool) return name;
@@ -96,7 +105,7 @@ nlohmann::json InputEvent::toJson() const {
 
 InputEvent InputEvent::fromJson(const nlohmann::json& j, const std::string& what) {
   static const std::vector<std::string> types = {"press", "release", "move",    "double", "wheel",
-                                                 "key",   "tool",    "preset", "restore", "range", "second"};
+                                                 "key",   "tool",    "preset", "restore", "range", "second", "instant"};
   if (!j.is_object() || !j.contains("type") || !j["type"].is_string())
     throw errorAbout(what, "an event is not an object with a \"type\"");
   InputEvent e;
@@ -172,10 +181,10 @@ std::vector<std::string> ViewerSession::presetNames() const {
   return names;
 }
 
-TransferFunction ViewerSession::transferFunction() const {
-  if (isBaggage(volume_.info)) return baggagePreset(preset_);
+TransferFunction ViewerSession::transferFunctionAt(double preset) const {
+  if (isBaggage(volume_.info)) return baggagePreset(preset);
   const int n = int(presetNames().size());
-  const int index = std::clamp(int(std::lround(preset_)), 0, n - 1);
+  const int index = std::clamp(int(std::lround(preset)), 0, n - 1);
   if (isCt(volume_.info)) return ctPreset(kCtPresets[size_t(index)]);
   const float lo = volume_.info.valueMin, hi = volume_.info.valueMax;
   return densityPreset(lo, lo + kDensityTops[size_t(index)] * (hi - lo));
@@ -212,6 +221,19 @@ void ViewerSession::updateSelectedVoxels() {
   for (const auto& s : edits_.state().selections) selectedVoxels_->tree().topologyUnion(s.mask->tree());
 }
 
+void ViewerSession::startCameraTransition(const Camera& to, double duration) {
+  cameraTransition_ = CameraTransition{camera_, to, now_, duration};
+}
+
+void ViewerSession::startPresetTransition(double to, double duration) {
+  presetTransition_ = PresetTransition{preset_, to, now_, duration};
+}
+
+void ViewerSession::recordInstances(const ViewInstance& after) {
+  instances_ = std::make_pair(ViewInstance{camera_, preset_}, after);
+  ++instancesSerial_;
+}
+
 std::pair<Vec3d, Vec3d> ViewerSession::slicePlane() const {
   if (!lens_) return {camera_.target, camera_.forward()};
   const RayGenerator rays(camera_, width_, height_);
@@ -245,11 +267,7 @@ void ViewerSession::advance(double now) {
   if (cameraTransition_) {
     const auto& c = *cameraTransition_;
     const double u = eased(c.start, c.duration, now_);
-    camera_ = c.to;
-    camera_.target = c.from.target + (c.to.target - c.from.target) * u;
-    camera_.distance = c.from.distance + (c.to.distance - c.from.distance) * u;
-    camera_.pan = c.from.pan + (c.to.pan - c.from.pan) * u;
-    camera_.orientation = openvdb::math::slerp(c.from.orientation, c.to.orientation, u);
+    camera_ = cameraBetween(c.from, c.to, u);
     if (u >= 1.0) cameraTransition_.reset();
   }
 }
@@ -263,12 +281,22 @@ void ViewerSession::handle(const InputEvent& e) {
     status_ = std::string("tool: ") + toolName(tool_);
   } else if (e.type == "preset") {
     const double to = std::clamp(std::atof(e.value.c_str()), 0.0, double(presetNames().size() - 1));
-    presetTransition_ = PresetTransition{preset_, blendingPresets_ ? to : std::round(to), now_, kPresetSeconds};
+    startPresetTransition(blendingPresets_ ? to : std::round(to), kPresetSeconds);
+    recordInstances({camera_, presetTransition_->to});
   } else if (e.type == "press") {
     press(e);
   } else if (e.type == "release") {
     if (stroke_) finishStroke();
     drag_.reset();
+  } else if (e.type == "instant") {
+    if (!instances_) throw Error("instant: no automatic transition to move along yet");
+    const double u = std::clamp(std::atof(e.value.c_str()), 0.0, 1.0);
+    const auto& [before, after] = *instances_;
+    cameraTransition_.reset();
+    presetTransition_.reset();
+    camera_ = cameraBetween(before.camera, after.camera, u);
+    preset_ = before.preset + (after.preset - before.preset) * u;
+    raycaster_.setTransferFunction(transferFunction());
   } else if (e.type == "second") {
     if (e.value != "off" && e.value != "erased" && e.value != "selected")
       throw Error("second view '" + e.value + "': expected off, erased or selected");
@@ -291,8 +319,9 @@ void ViewerSession::handle(const InputEvent& e) {
     const int index = std::atoi(e.value.c_str());
     if (index < 0 || index >= int(snapshots_.size())) throw Error("restore: no snapshot " + e.value);
     const Snapshot& s = snapshots_[size_t(index)];
-    cameraTransition_ = CameraTransition{camera_, s.camera, now_, kCameraSeconds};
-    presetTransition_ = PresetTransition{preset_, s.preset, now_, kCameraSeconds};
+    recordInstances({s.camera, s.preset});
+    startCameraTransition(s.camera, kCameraSeconds);
+    startPresetTransition(s.preset, kCameraSeconds);
     lens_ = s.lens;
     message_ = "restored " + s.name;
   }
@@ -410,7 +439,10 @@ void ViewerSession::doubleClick(const InputEvent& e) {
       << volume_.info.units << " (" << facts.min << " .. " << facts.max << ")";
     // The camera moves to the viewpoint that shows the new selection best.
     const auto ranked = rankViewpoints(raycaster_, *mask, camera_, settings(), 26, 64);
-    if (!ranked.empty()) cameraTransition_ = CameraTransition{camera_, ranked.front().camera, now_, kCameraSeconds};
+    if (!ranked.empty()) {
+      recordInstances({ranked.front().camera, preset_});
+      startCameraTransition(ranked.front().camera, kCameraSeconds);
+    }
   }
   message_ = s.str();
 }
@@ -470,7 +502,7 @@ void ViewerSession::key(const InputEvent& e) {
     stereo_ = !stereo_;
     message_ = stereo_ ? "stereo side by side" : "mono";
   } else if (e.value == "home") {
-    cameraTransition_ = CameraTransition{camera_, home_, now_, kCameraSeconds};
+    startCameraTransition(home_, kCameraSeconds);
   }
 }
 
@@ -488,6 +520,7 @@ nlohmann::json ViewerSession::state() const {
                       {"second_view", secondView_},
                       {"stereo", stereo_},
                       {"slice_view", sliceView_},
+                      {"instances", instancesSerial_},
                       {"status", status_},
                       {"message", message_}};
   if (lens_) {

@@ -32,6 +32,8 @@ const char* toolName(Tool tool);
 ///   tool: value = a tool name; preset: value = a preset position; restore: value = snapshot index
 ///   range: value = "LO HI", the range brush's values
 ///   second: value = "off", "erased" or "selected", what the second view shows
+///   instant: value = u in [0, 1], the view between the last automatic transition's before (0)
+///            and after (1)
 struct InputEvent {
   std::string type;
   double time = 0.0;
@@ -45,6 +47,15 @@ struct InputEvent {
   /// @throw Error naming `what` for malformed events.
   static InputEvent fromJson(const nlohmann::json& j, const std::string& what);
 };
+
+/// A view the camera and the preset make: the before and after of an automatic transition.
+struct ViewInstance {
+  Camera camera;
+  double preset = 2.0;
+};
+
+/// The camera u of the way from a to b (target, distance and pan linearly, orientation by slerp).
+Camera cameraBetween(const Camera& a, const Camera& b, double u);
 
 /// A saved view: everything that sets what the main view shows.
 struct Snapshot {
@@ -69,7 +80,8 @@ class ViewerSession {
   /// The frame for the current state: camera, transfer function and settings to render with.
   const Camera& camera() const { return camera_; }
   double presetPosition() const { return preset_; }
-  TransferFunction transferFunction() const;
+  TransferFunction transferFunction() const { return transferFunctionAt(preset_); }
+  TransferFunction transferFunctionAt(double preset) const;
   RenderSettings settings(double resolutionScale = 1.0) const;
   /// The second view (a third of the main view's size, same camera): the erased voxels alone or
   /// the selections alone; none when it is off.
@@ -82,6 +94,10 @@ class ViewerSession {
   /// The 2D slice view: on or off, and its plane, through the lens' focus point across the lens
   /// axis when the lens is open, else through the camera's target across the view direction.
   bool sliceView() const { return sliceView_; }
+  /// The before and after of the last automatic transition (best viewpoint, preset, snapshot),
+  /// and a serial number that changes with them.
+  const std::optional<std::pair<ViewInstance, ViewInstance>>& instances() const { return instances_; }
+  int instancesSerial() const { return instancesSerial_; }
   std::pair<openvdb::Vec3d, openvdb::Vec3d> slicePlane() const;
   const Raycaster& raycaster() const { return raycaster_; }
   Raycaster& raycaster() { return raycaster_; }
@@ -143,6 +159,11 @@ class ViewerSession {
   std::pair<float, float> brushRange_;
   std::string secondView_ = "off";
   bool stereo_ = false, sliceView_ = false;
+  std::optional<std::pair<ViewInstance, ViewInstance>> instances_;
+  int instancesSerial_ = 0;
+  void startCameraTransition(const Camera& to, double duration);
+  void startPresetTransition(double to, double duration);
+  void recordInstances(const ViewInstance& after);
   openvdb::MaskGrid::Ptr selectedVoxels_;  // the union of the selections, for the second view
   void updateSelectedVoxels();
 

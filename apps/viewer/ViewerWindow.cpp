@@ -283,7 +283,8 @@ void installCallbacks(GLFWwindow* window) {
 
 /// The toolbar (tools and presets), the snapshot list and the status line, around the main view.
 void drawWidgets(ViewerSession& session, WindowInput& input, int width, int height, const std::string& frameInfo,
-                 const FrameTexture& overview, const FrameTexture* second, const FrameTexture* slice) {
+                 const FrameTexture& overview, const FrameTexture* second, const FrameTexture* slice,
+                 std::pair<const FrameTexture*, const FrameTexture*> instants) {
   ImGui::SetNextWindowPos(ImVec2(0, 0));
   ImGui::SetNextWindowSize(ImVec2(float(width), float(kToolbarHeight)));
   ImGui::Begin("toolbar", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoSavedSettings);
@@ -359,6 +360,28 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
     draw->AddImage(second->handle(), at, ImVec2(at.x + w, at.y + h));
     draw->AddRect(at, ImVec2(at.x + w, at.y + h), IM_COL32(200, 200, 200, 255));
     draw->AddText(ImVec2(at.x + 4, at.y + 2), IM_COL32(220, 220, 220, 255), session.secondView().c_str());
+  }
+
+  // Temporal instances: before and after the last automatic transition; click one to jump
+  // there, drag the slider to move between them.
+  if (instants.first && instants.first->id && instants.second->id) {
+    const ImVec2 thumb(float(width) / 8.0f, float(height) / 8.0f);
+    ImGui::SetNextWindowPos(ImVec2(float(width) / 2.0f - thumb.x - 12.0f, float(kToolbarHeight + height) - thumb.y - 44.0f));
+    ImGui::Begin("before / after", nullptr, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings |
+                                                ImGuiWindowFlags_NoTitleBar);
+    auto send = [&](double u) {
+      InputEvent e;
+      e.type = "instant";
+      e.value = std::to_string(u);
+      input.send(e);
+    };
+    if (ImGui::ImageButton(instants.first->handle(), thumb)) send(0.0);
+    ImGui::SameLine();
+    if (ImGui::ImageButton(instants.second->handle(), thumb)) send(1.0);
+    static float between = 1.0f;
+    ImGui::SetNextItemWidth(2.0f * thumb.x + 16.0f);
+    if (ImGui::SliderFloat("##between", &between, 0.0f, 1.0f, "before %.2f after")) send(between);
+    ImGui::End();
   }
 
   // The slice view, bottom left, half the main view's height: the plane through the lens' focus.
@@ -446,7 +469,17 @@ int runViewer(const ViewerOptions& options) {
     installCallbacks(window);
 
     RenderThread secondRenderer(volume);
-    FrameTexture frame, overview, second, slice;
+    FrameTexture frame, overview, second, slice, beforeThumb, afterThumb;
+    int thumbsSerial = 0;
+    Raycaster thumbCaster(volume);
+    auto thumbnail = [&](const ViewInstance& view, FrameTexture& texture) {
+      RenderSettings small = session.settings();
+      small.width = std::max(8, options.width / 8);
+      small.height = std::max(8, options.height / 8);
+      small.lens.reset();
+      thumbCaster.setTransferFunction(session.transferFunctionAt(view.preset));
+      texture.upload(thumbCaster.render(view.camera, small));
+    };
     std::string sliceKey;
     std::uint64_t secondRequested = 0, secondShown = 0;
     std::uint64_t requested = 0, shown = 0;
@@ -541,6 +574,11 @@ int runViewer(const ViewerOptions& options) {
           sliceKey = key;
         }
       }
+      if (session.instances() && session.instancesSerial() != thumbsSerial) {
+        thumbnail(session.instances()->first, beforeThumb);
+        thumbnail(session.instances()->second, afterThumb);
+        thumbsSerial = session.instancesSerial();
+      }
       ImGui_ImplOpenGL3_NewFrame();
       ImGui_ImplGlfw_NewFrame();
       ImGui::NewFrame();
@@ -548,7 +586,8 @@ int runViewer(const ViewerOptions& options) {
         ImGui::GetBackgroundDrawList()->AddImage(frame.handle(), ImVec2(0, float(kToolbarHeight)),
                                                  ImVec2(float(options.width), float(kToolbarHeight + options.height)));
       drawWidgets(session, input, options.width, options.height, frameInfo, overview, session.secondView() == "off" ? nullptr : &second,
-                  session.sliceView() ? &slice : nullptr);
+                  session.sliceView() ? &slice : nullptr, session.instances() ? std::make_pair(&beforeThumb, &afterThumb)
+                                                                             : std::make_pair(nullptr, nullptr));
       ImGui::Render();
       int fbWidth = 0, fbHeight = 0;
       glfwGetFramebufferSize(window, &fbWidth, &fbHeight);

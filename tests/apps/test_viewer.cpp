@@ -202,6 +202,14 @@ TEST(Viewer, PresetsSnapshotsAndNavigation) {
   EXPECT_LT(session.presetPosition(), 4.0);
   session.advance(2.5);
   EXPECT_DOUBLE_EQ(session.presetPosition(), 4.0);
+  // The transition left a before and an after: move between them, jump back.
+  ASSERT_TRUE(session.instances());
+  EXPECT_DOUBLE_EQ(session.instances()->first.preset, 2.0);
+  EXPECT_DOUBLE_EQ(session.instances()->second.preset, 4.0);
+  session.handle(event("instant", 2.6, 0, 0, "0.5"));
+  EXPECT_DOUBLE_EQ(session.presetPosition(), 3.0);
+  session.handle(event("instant", 2.7, 0, 0, "1"));
+  EXPECT_DOUBLE_EQ(session.presetPosition(), 4.0);
 
   session.handle(event("key", 3.0, 0, 0, "space"));
   ASSERT_EQ(session.snapshots().size(), 1u);
