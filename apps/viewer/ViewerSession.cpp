@@ -105,7 +105,7 @@ nlohmann::json InputEvent::toJson() const {
 
 InputEvent InputEvent::fromJson(const nlohmann::json& j, const std::string& what) {
   static const std::vector<std::string> types = {"press", "release", "move",    "double", "wheel",
-                                                 "key",   "tool",    "preset", "restore", "range", "second", "instant"};
+                                                 "key",   "tool",    "preset", "restore", "range", "second", "instant", "blend"};
   if (!j.is_object() || !j.contains("type") || !j["type"].is_string())
     throw errorAbout(what, "an event is not an object with a \"type\"");
   InputEvent e;
@@ -283,6 +283,11 @@ void ViewerSession::handle(const InputEvent& e) {
     const double to = std::clamp(std::atof(e.value.c_str()), 0.0, double(presetNames().size() - 1));
     startPresetTransition(blendingPresets_ ? to : std::round(to), kPresetSeconds);
     recordInstances({camera_, presetTransition_->to});
+  } else if (e.type == "blend") {
+    presetTransition_.reset();
+    preset_ = std::clamp(std::atof(e.value.c_str()), 0.0, double(presetNames().size() - 1));
+    if (!blendingPresets_) preset_ = std::round(preset_);
+    raycaster_.setTransferFunction(transferFunction());
   } else if (e.type == "press") {
     press(e);
   } else if (e.type == "release") {

@@ -29,7 +29,8 @@ const char* toolName(Tool tool);
 ///   wheel: wheel > 0 away from the user
 ///   key: "space", "escape", "up", "down", "home", "s" (slice view), "3" (stereo),
 ///        "z" (with kCtrl: undo), "y" (with kCtrl: redo)
-///   tool: value = a tool name; preset: value = a preset position; restore: value = snapshot index
+///   tool: value = a tool name; preset: value = a preset position (animated); blend: value = a
+///   position set at once (dragging along the strip); restore: value = snapshot index
 ///   range: value = "LO HI", the range brush's values
 ///   second: value = "off", "erased" or "selected", what the second view shows
 ///   instant: value = u in [0, 1], the view between the last automatic transition's before (0)

@@ -336,6 +336,16 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
       input.send(e);
     }
   }
+  // Dragging along the strip: continuous in-between presets.
+  ImGui::SameLine();
+  float position = float(session.presetPosition());
+  ImGui::SetNextItemWidth(120.0f);
+  if (ImGui::SliderFloat("##strip", &position, 0.0f, float(names.size() - 1), "%.2f")) {
+    InputEvent e;
+    e.type = "blend";
+    e.value = std::to_string(position);
+    input.send(e);
+  }
   ImGui::End();
 
   if (!session.snapshots().empty()) {

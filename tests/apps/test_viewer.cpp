@@ -8,6 +8,7 @@
 #include <voxlens/ingest/Synth.h>
 #include <voxlens/render/Editing.h>
 #include <voxlens/render/Image.h>
+#include <voxlens/render/TransferFunction.h>
 
 #include <openvdb/tools/Morphology.h>
 
@@ -210,6 +211,15 @@ TEST(Viewer, PresetsSnapshotsAndNavigation) {
   EXPECT_DOUBLE_EQ(session.presetPosition(), 3.0);
   session.handle(event("instant", 2.7, 0, 0, "1"));
   EXPECT_DOUBLE_EQ(session.presetPosition(), 4.0);
+  // Dragging along the strip sets in-between presets at once.
+  session.handle(event("blend", 2.8, 0, 0, "2.4"));
+  EXPECT_DOUBLE_EQ(session.presetPosition(), 2.4);
+  for (float v : {-500.0f, 0.0f, 500.0f, 1500.0f, 2800.0f}) {
+    const Rgba shown = session.raycaster().transferFunction().evaluate(v), expected = baggagePreset(2.4).evaluate(v);
+    EXPECT_FLOAT_EQ(shown.a, expected.a) << v;
+    EXPECT_FLOAT_EQ(shown.r, expected.r) << v;
+  }
+  session.handle(event("blend", 2.9, 0, 0, "4"));
 
   session.handle(event("key", 3.0, 0, 0, "space"));
   ASSERT_EQ(session.snapshots().size(), 1u);
