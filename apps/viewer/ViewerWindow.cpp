@@ -205,8 +205,11 @@ struct WindowInput {
   double x = 0.0, y = 0.0;
   int mods = 0;
 
+  bool replaying = false;  // a replay's result must not depend on where the pointer happens to be
+
   double now() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); }
   void send(InputEvent e) {
+    if (replaying) return;
     e.time = now();
     lastInput = e.time;
     try {
@@ -475,6 +478,7 @@ int runViewer(const ViewerOptions& options) {
     input.session = &session;
     input.recorded = options.record.empty() ? nullptr : &recorded;
     input.start = std::chrono::steady_clock::now();
+    input.replaying = !script.empty();
     glfwSetWindowUserPointer(window, &input);
     installCallbacks(window);
 
