@@ -501,6 +501,25 @@ void ViewerSession::key(const InputEvent& e) {
   } else if (e.value == "y" && (e.mods & InputEvent::kCtrl)) {
     message_ = edits_.redo() ? "redone" : "nothing to redo";
     updateSelectedVoxels();
+  } else if (e.value == "l") {
+    const auto& selections = edits_.state().selections;
+    if (locked_) {
+      locked_.reset();
+      message_ = "camera unlocked";
+    } else if (selections.empty()) {
+      message_ = "select an object to lock the camera on";
+    } else {
+      // Rotation about the object's centre: the target moves there, the eye stays where it was.
+      const SelectionFacts facts = selectionFacts(*volume_.grid, *selections.back().mask);
+      locked_ = facts.boundsMm;
+      Camera to = camera_;
+      const Vec3d eye = camera_.eye();
+      to.pan = Vec2d(0.0, 0.0);
+      to.target = facts.centroidMm;
+      to.distance = (facts.centroidMm - eye).length();
+      startCameraTransition(to, kCameraSeconds);
+      message_ = "camera locked on " + selections.back().name;
+    }
   } else if (e.value == "s") {
     sliceView_ = !sliceView_;
   } else if (e.value == "3") {
@@ -525,6 +544,7 @@ nlohmann::json ViewerSession::state() const {
                       {"second_view", secondView_},
                       {"stereo", stereo_},
                       {"slice_view", sliceView_},
+                      {"locked", locked_.has_value()},
                       {"instances", instancesSerial_},
                       {"status", status_},
                       {"message", message_}};

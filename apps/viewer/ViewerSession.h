@@ -27,7 +27,8 @@ const char* toolName(Tool tool);
 /// seconds since the session started.
 ///   press/release/move/double: button 0 left, 1 right, 2 middle; mods: kShift | kCtrl | kAlt
 ///   wheel: wheel > 0 away from the user
-///   key: "space", "escape", "up", "down", "home", "s" (slice view), "3" (stereo),
+///   key: "space", "escape", "up", "down", "home", "s" (slice view), "3" (stereo), "l" (lock on
+///        the last selection),
 ///        "z" (with kCtrl: undo), "y" (with kCtrl: redo)
 ///   tool: value = a tool name; preset: value = a preset position (animated); blend: value = a
 ///   position set at once (dragging along the strip); restore: value = snapshot index
@@ -100,6 +101,8 @@ class ViewerSession {
   const std::optional<std::pair<ViewInstance, ViewInstance>>& instances() const { return instances_; }
   int instancesSerial() const { return instancesSerial_; }
   std::pair<openvdb::Vec3d, openvdb::Vec3d> slicePlane() const;
+  /// The object the camera is locked on (its world bounds): the rotation centre, framed in red.
+  const std::optional<openvdb::BBoxd>& locked() const { return locked_; }
   const Raycaster& raycaster() const { return raycaster_; }
   Raycaster& raycaster() { return raycaster_; }
 
@@ -160,6 +163,7 @@ class ViewerSession {
   std::pair<float, float> brushRange_;
   std::string secondView_ = "off";
   bool stereo_ = false, sliceView_ = false;
+  std::optional<openvdb::BBoxd> locked_;
   std::optional<std::pair<ViewInstance, ViewInstance>> instances_;
   int instancesSerial_ = 0;
   void startCameraTransition(const Camera& to, double duration);

@@ -274,7 +274,8 @@ void installCallbacks(GLFWwindow* window) {
     if (action != GLFW_PRESS || ImGui::GetIO().WantCaptureKeyboard) return;
     const char* name = key == GLFW_KEY_SPACE ? "space" : key == GLFW_KEY_ESCAPE ? "escape" : key == GLFW_KEY_UP ? "up"
                      : key == GLFW_KEY_DOWN ? "down" : key == GLFW_KEY_Z ? "z" : key == GLFW_KEY_Y ? "y"
-                     : key == GLFW_KEY_HOME ? "home" : key == GLFW_KEY_S ? "s" : key == GLFW_KEY_3 ? "3" : nullptr;
+                     : key == GLFW_KEY_HOME ? "home" : key == GLFW_KEY_S ? "s" : key == GLFW_KEY_3 ? "3"
+                     : key == GLFW_KEY_L ? "l" : nullptr;
     if (!name) return;
     InputEvent e;
     e.type = "key";
@@ -407,6 +408,19 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
     draw->AddLine(ImVec2(at.x + side / 2 - 6, at.y + side / 2), ImVec2(at.x + side / 2 + 6, at.y + side / 2), IM_COL32(255, 60, 60, 255));
     draw->AddLine(ImVec2(at.x + side / 2, at.y + side / 2 - 6), ImVec2(at.x + side / 2, at.y + side / 2 + 6), IM_COL32(255, 60, 60, 255));
     draw->AddText(ImVec2(at.x + 4, at.y + 2), IM_COL32(220, 220, 220, 255), "slice");
+  }
+
+  // The object the camera is locked on, framed in red even where other items hide it.
+  if (const auto& box = session.locked()) {
+    ImVec2 lo(1e9f, 1e9f), hi(-1e9f, -1e9f);
+    for (int corner = 0; corner < 8; ++corner) {
+      const openvdb::Vec3d p((corner & 1) ? box->max().x() : box->min().x(), (corner & 2) ? box->max().y() : box->min().y(),
+                             (corner & 4) ? box->max().z() : box->min().z());
+      const openvdb::Vec2d at = session.camera().project(p, width, height);
+      lo = ImVec2(std::min(lo.x, float(at.x())), std::min(lo.y, float(at.y()) + kToolbarHeight));
+      hi = ImVec2(std::max(hi.x, float(at.x())), std::max(hi.y, float(at.y()) + kToolbarHeight));
+    }
+    ImGui::GetForegroundDrawList()->AddRect(lo, hi, IM_COL32(230, 30, 30, 255), 0.0f, 0, 2.0f);
   }
 
   // The overview: the whole volume from the opening view, one-eighth of the main view, bottom right.

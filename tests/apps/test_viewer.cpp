@@ -79,6 +79,20 @@ TEST(Viewer, DoubleClickSelectsTheObjectAndTheEraserRemovesOne) {
   EXPECT_FALSE(session.animating());
   EXPECT_GT((session.camera().eye() - before.eye()).length(), 1.0);
 
+  // L locks the camera on the selection: it turns about the object's centre.
+  session.handle(event("key", 5.1, 0, 0, "l"));
+  ASSERT_TRUE(session.locked());
+  session.advance(7.0);
+  const SelectionFacts facts = selectionFacts(*bag().grid, selected);
+  EXPECT_LT((session.camera().target - facts.centroidMm).length(), 1e-6);
+  session.handle(event("press", 7.1, 100, 100));
+  session.handle(event("move", 7.2, 180, 140));
+  session.handle(event("release", 7.3, 180, 140));
+  EXPECT_LT((session.camera().target - facts.centroidMm).length(), 1e-6);
+  const openvdb::Vec2d centre = session.camera().project(facts.centroidMm, kWidth, kHeight);
+  EXPECT_NEAR(centre.x(), kWidth / 2.0, 1.0);
+  EXPECT_NEAR(centre.y(), kHeight / 2.0, 1.0);
+
   // Erase mug B from the opening view: its voxels leave the main view; undo brings them back.
   ViewerSession eraser(bag(), kWidth, kHeight);
   eraser.handle(event("tool", 0.1, 0, 0, "eraser"));
