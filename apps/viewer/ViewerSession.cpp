@@ -232,6 +232,7 @@ void ViewerSession::startPresetTransition(double to, double duration) {
 void ViewerSession::recordInstances(const ViewInstance& after) {
   instances_ = std::make_pair(ViewInstance{camera_, preset_}, after);
   ++instancesSerial_;
+  instantPosition_ = 1.0;
 }
 
 std::pair<Vec3d, Vec3d> ViewerSession::slicePlane() const {
@@ -299,6 +300,7 @@ void ViewerSession::handle(const InputEvent& e) {
     const auto& [before, after] = *instances_;
     cameraTransition_.reset();
     presetTransition_.reset();
+    instantPosition_ = u;
     camera_ = cameraBetween(before.camera, after.camera, u);
     preset_ = before.preset + (after.preset - before.preset) * u;
     raycaster_.setTransferFunction(transferFunction());
@@ -553,6 +555,13 @@ nlohmann::json ViewerSession::state() const {
     j["lens"]["openness"] = lens_->openness;
   }
   return j;
+}
+
+std::string ViewerSession::viewKey() const {
+  nlohmann::json j = state();
+  j.erase("status");
+  j.erase("message");
+  return j.dump();
 }
 
 std::filesystem::path ViewerSession::sessionPath(const std::filesystem::path& scan) {

@@ -120,6 +120,11 @@ class ViewerSession {
   /// The state tests and the session file read: tool, camera, preset, lens, selections, erased
   /// voxel count, snapshots.
   nlohmann::json state() const;
+  /// state() without what only the status line shows (pointer readout, messages): what a frame
+  /// and a saved session depend on, so hovering neither re-renders nor re-saves.
+  std::string viewKey() const;
+  /// Where the before/after slider stands (1 right after a transition).
+  double instantPosition() const { return instantPosition_; }
 
   /// @brief Sessions beside the data: `<scan>.voxlens.json` (camera, preset, tool, lens, second
   /// view, brush range, selections, snapshots, and the scan's size and time to recognise it) and
@@ -166,6 +171,7 @@ class ViewerSession {
   std::optional<openvdb::BBoxd> locked_;
   std::optional<std::pair<ViewInstance, ViewInstance>> instances_;
   int instancesSerial_ = 0;
+  double instantPosition_ = 1.0;
   void startCameraTransition(const Camera& to, double duration);
   void startPresetTransition(double to, double duration);
   void recordInstances(const ViewInstance& after);

@@ -392,7 +392,7 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
     if (ImGui::ImageButton(instants.first->handle(), thumb)) send(0.0);
     ImGui::SameLine();
     if (ImGui::ImageButton(instants.second->handle(), thumb)) send(1.0);
-    static float between = 1.0f;
+    float between = float(session.instantPosition());
     ImGui::SetNextItemWidth(2.0f * thumb.x + 16.0f);
     if (ImGui::SliderFloat("##between", &between, 0.0f, 1.0f, "before %.2f after")) send(between);
     ImGui::End();
@@ -474,13 +474,13 @@ int runViewer(const ViewerOptions& options) {
   {
     ViewerSession session(volume, options.width, options.height);
     if (sessions) session.restoreSession(scan);
-    std::string savedState = session.state().dump(), saveProblem;
+    std::string savedState = session.viewKey(), saveProblem;
     // Autosave once the user rests, and at exit; a folder we cannot write to is said once.
     auto save = [&] {
       if (!sessions || !saveProblem.empty()) return;
       try {
         session.saveSession(scan);
-        savedState = session.state().dump();
+        savedState = session.viewKey();
       } catch (const std::exception& e) {
         saveProblem = e.what();
         std::fprintf(stderr, "voxlens view: the session is not saved: %s\n", saveProblem.c_str());
@@ -517,8 +517,7 @@ int runViewer(const ViewerOptions& options) {
     int framesAfterReplay = 0;
 
     auto frameKey = [&](double scale) {
-      return session.camera().toJson() + std::to_string(session.presetPosition()) + session.state().dump() +
-             std::to_string(scale);
+      return session.viewKey() + std::to_string(scale);
     };
     auto requestFrame = [&](double scale) {
       const std::string key = frameKey(scale);
@@ -573,7 +572,7 @@ int runViewer(const ViewerOptions& options) {
         // Progressive: while the view moves, as many pixels as the last frames say fit in a tenth
         // of a second; all of them once it rests.
         requestFrame(interactive ? interactiveScale(msPerPixel, options.width, options.height) : 1.0);
-        if (!interactive && input.now() - input.lastInput > 2.0 && session.state().dump() != savedState) save();
+        if (!interactive && input.now() - input.lastInput > 2.0 && session.viewKey() != savedState) save();
       }
       Image image;
       {
@@ -633,7 +632,7 @@ int runViewer(const ViewerOptions& options) {
       }
       glfwSwapBuffers(window);
     }
-    if (session.state().dump() != savedState) save();
+    if (session.viewKey() != savedState) save();
     if (!options.record.empty()) saveEvents(recorded, options.record);
     if (!options.stateOut.empty()) {
       const std::string text = session.state().dump(2) + "\n";
