@@ -105,7 +105,7 @@ nlohmann::json InputEvent::toJson() const {
 
 InputEvent InputEvent::fromJson(const nlohmann::json& j, const std::string& what) {
   static const std::vector<std::string> types = {"press", "release", "move",    "double", "wheel",
-                                                 "key",   "tool",    "preset", "restore", "range", "second", "instant", "blend"};
+                                                 "key",   "tool",    "preset", "restore", "range", "second", "instant", "blend", "open"};
   if (!j.is_object() || !j.contains("type") || !j["type"].is_string())
     throw errorAbout(what, "an event is not an object with a \"type\"");
   InputEvent e;

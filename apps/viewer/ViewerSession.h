@@ -34,6 +34,7 @@ const char* toolName(Tool tool);
 ///   position set at once (dragging along the strip); restore: value = snapshot index
 ///   range: value = "LO HI", the range brush's values
 ///   second: value = "off", "erased" or "selected", what the second view shows
+///   open: value = a file to open instead (the window handles it, as a file dropped on it)
 ///   instant: value = u in [0, 1], the view between the last automatic transition's before (0)
 ///            and after (1)
 struct InputEvent {
@@ -113,6 +114,8 @@ class ViewerSession {
   std::pair<float, float> brushRange() const { return brushRange_; }
   const std::string& status() const { return status_; }
   const std::string& message() const { return message_; }
+  /// Puts a message in the status line (the window's own news: a file it cannot open).
+  void say(std::string message) { message_ = std::move(message); }
   /// Names of the preset strip's entries, and whether positions between them blend.
   std::vector<std::string> presetNames() const;
   const VolumeInfo& info() const { return volume_.info; }

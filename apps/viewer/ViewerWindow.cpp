@@ -160,6 +160,12 @@ class RenderThread {
 struct FrameTexture {
   GLuint id = 0;
   int width = 0, height = 0;
+  FrameTexture() = default;
+  FrameTexture(const FrameTexture&) = delete;
+  FrameTexture& operator=(const FrameTexture&) = delete;
+  ~FrameTexture() {
+    if (id) glDeleteTextures(1, &id);
+  }
   void upload(const Image& image) {
     std::vector<unsigned char> rgba(size_t(image.width) * size_t(image.height) * 4);
     for (size_t i = 0; i < image.pixels.size(); ++i) {
@@ -206,6 +212,7 @@ struct WindowInput {
   int mods = 0;
 
   bool replaying = false;  // a replay's result must not depend on where the pointer happens to be
+  fs::path dropped;        // a file dropped on the window, to open next
 
   double now() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); }
   void send(InputEvent e) {
@@ -229,6 +236,9 @@ int modsOf(int glfwMods) {
 WindowInput& inputOf(GLFWwindow* window) { return *static_cast<WindowInput*>(glfwGetWindowUserPointer(window)); }
 
 void installCallbacks(GLFWwindow* window) {
+  glfwSetDropCallback(window, [](GLFWwindow* w, int count, const char** paths) {
+    if (count > 0 && !inputOf(w).replaying) inputOf(w).dropped = paths[0];
+  });
   glfwSetCursorPosCallback(window, [](GLFWwindow* w, double x, double y) {
     WindowInput& in = inputOf(w);
     in.x = x, in.y = y - kToolbarHeight;
@@ -446,7 +456,7 @@ int runViewer(const ViewerOptions& options) {
     throw Error("view size " + std::to_string(options.width) + "x" + std::to_string(options.height) + " is out of range");
   std::vector<InputEvent> script;
   if (!options.replay.empty()) script = loadEvents(options.replay);
-  const fs::path scan = scanOf(options.file);
+  fs::path scan = scanOf(options.file);
   Volume volume = openVolume(scan);
   const bool sessions = options.sessions && script.empty();
 
@@ -471,177 +481,205 @@ int runViewer(const ViewerOptions& options) {
   ImGui_ImplOpenGL3_Init("#version 130");
 
   int result = 0;
-  {
-    ViewerSession session(volume, options.width, options.height);
-    if (sessions) session.restoreSession(scan);
-    std::string savedState = session.viewKey(), saveProblem;
-    // Autosave once the user rests, and at exit; a folder we cannot write to is said once.
-    auto save = [&] {
-      if (!sessions || !saveProblem.empty()) return;
-      try {
-        session.saveSession(scan);
-        savedState = session.viewKey();
-      } catch (const std::exception& e) {
-        saveProblem = e.what();
-        std::fprintf(stderr, "voxlens view: the session is not saved: %s\n", saveProblem.c_str());
-      }
-    };
-    RenderThread renderer(volume);
-    std::vector<InputEvent> recorded;
-    WindowInput input;
-    input.session = &session;
-    input.recorded = options.record.empty() ? nullptr : &recorded;
-    input.start = std::chrono::steady_clock::now();
-    input.replaying = !script.empty();
-    glfwSetWindowUserPointer(window, &input);
-    installCallbacks(window);
-
-    RenderThread secondRenderer(volume);
-    FrameTexture frame, overview, second, slice, beforeThumb, afterThumb;
-    int thumbsSerial = 0;
-    Raycaster thumbCaster(volume);
-    auto thumbnail = [&](const ViewInstance& view, FrameTexture& texture) {
-      RenderSettings small = session.settings();
-      small.width = std::max(8, options.width / 8);
-      small.height = std::max(8, options.height / 8);
-      small.lens.reset();
-      thumbCaster.setTransferFunction(session.transferFunctionAt(view.preset));
-      texture.upload(thumbCaster.render(view.camera, small));
-    };
-    std::string sliceKey;
-    std::uint64_t secondRequested = 0, secondShown = 0;
-    std::uint64_t requested = 0, shown = 0;
-    std::string requestedKey, frameInfo = "rendering...";
-    double lastMs = 0.0, lastScale = 1.0, msPerPixel = 0.0;
-    bool replayDone = script.empty(), shotTaken = options.screenshot.empty();
-    int framesAfterReplay = 0;
-
-    auto frameKey = [&](double scale) {
-      return session.viewKey() + std::to_string(scale);
-    };
-    auto requestFrame = [&](double scale) {
-      const std::string key = frameKey(scale);
-      if (key == requestedKey) return;
-      requestedKey = key;
-      FrameRequest r;
-      r.camera = session.camera();
-      r.settings = session.settings(scale);
-      r.tf = session.transferFunction();
-      r.removed = session.edits().state().removed;
-      r.stereo = session.stereo();
-      r.serial = ++requested;
-      renderer.request(std::move(r));
-      if (const auto secondSettings = session.secondSettings()) {
-        FrameRequest q;
-        q.camera = session.camera();
-        q.settings = *secondSettings;
-        q.tf = session.transferFunction();
-        q.removed = session.secondMask();
-        q.serial = ++secondRequested;
-        secondRenderer.request(std::move(q));
-      }
-    };
+  bool replayPending = !script.empty();
+  // One pass per file: a file dropped on the window (or an "open" event) that opens starts the
+  // next pass with it; one that does not is said in the status line.
+  for (std::optional<std::pair<fs::path, Volume>> next;; next.reset()) {
+    // The pass's session and render threads end before its volume is replaced.
     {
-      // The overview, once: the whole volume from the opening view.
-      RenderSettings small = session.settings();
-      small.width = std::max(8, options.width / 8);
-      small.height = std::max(8, options.height / 8);
-      small.lens.reset();
-      Raycaster overviewCaster(volume);
-      overviewCaster.setTransferFunction(session.transferFunction());
-      overview.upload(overviewCaster.render(session.camera(), small));
-    }
-
-    while (!glfwWindowShouldClose(window)) {
-      glfwPollEvents();
-      if (!replayDone) {
-        // Replay: every event in order at its recorded time, then the animations run to their end;
-        // the frame is rendered in full and waited for, so the result does not depend on timing.
-        for (const InputEvent& e : script) {
-          session.handle(e);
-          if (input.recorded) recorded.push_back(e);
+      ViewerSession session(volume, options.width, options.height);
+      if (sessions) session.restoreSession(scan);
+      std::string savedState = session.viewKey(), saveProblem;
+      // Autosave once the user rests, and at exit; a folder we cannot write to is said once.
+      auto save = [&] {
+        if (!sessions || !saveProblem.empty()) return;
+        try {
+          session.saveSession(scan);
+          savedState = session.viewKey();
+        } catch (const std::exception& e) {
+          saveProblem = e.what();
+          std::fprintf(stderr, "voxlens view: the session is not saved: %s\n", saveProblem.c_str());
         }
-        session.advance(script.back().time + 5.0);
-        requestFrame(1.0);
-        renderer.wait(requested);
-        if (secondRequested) secondRenderer.wait(secondRequested);
-        replayDone = true;
-      } else {
-        session.advance(input.now());
-        const bool interactive = session.dragging() || session.animating() || input.now() - input.lastInput < kIdleSeconds;
-        // Progressive: while the view moves, as many pixels as the last frames say fit in a tenth
-        // of a second; all of them once it rests.
-        requestFrame(interactive ? interactiveScale(msPerPixel, options.width, options.height) : 1.0);
-        if (!interactive && input.now() - input.lastInput > 2.0 && session.viewKey() != savedState) save();
-      }
-      Image image;
+      };
+      RenderThread renderer(volume);
+      std::vector<InputEvent> recorded;
+      WindowInput input;
+      input.session = &session;
+      input.recorded = options.record.empty() ? nullptr : &recorded;
+      input.start = std::chrono::steady_clock::now();
+      input.replaying = !script.empty();
+      glfwSetWindowUserPointer(window, &input);
+      installCallbacks(window);
+
+      RenderThread secondRenderer(volume);
+      FrameTexture frame, overview, second, slice, beforeThumb, afterThumb;
+      int thumbsSerial = 0;
+      Raycaster thumbCaster(volume);
+      auto thumbnail = [&](const ViewInstance& view, FrameTexture& texture) {
+        RenderSettings small = session.settings();
+        small.width = std::max(8, options.width / 8);
+        small.height = std::max(8, options.height / 8);
+        small.lens.reset();
+        thumbCaster.setTransferFunction(session.transferFunctionAt(view.preset));
+        texture.upload(thumbCaster.render(view.camera, small));
+      };
+      std::string sliceKey;
+      std::uint64_t secondRequested = 0, secondShown = 0;
+      std::uint64_t requested = 0, shown = 0;
+      std::string requestedKey, frameInfo = "rendering...";
+      double lastMs = 0.0, lastScale = 1.0, msPerPixel = 0.0;
+      bool shotTaken = options.screenshot.empty();
+      // Opens another file for the next pass; false (and the reason in the status line) if it cannot.
+      auto openNext = [&](const fs::path& path) {
+        try {
+          const fs::path nextScan = scanOf(path);
+          next.emplace(nextScan, openVolume(nextScan));
+          return true;
+        } catch (const Error& error) {
+          session.say(error.what());
+          return false;
+        }
+      };
+      int framesAfterReplay = 0;
+
+      auto frameKey = [&](double scale) {
+        return session.viewKey() + std::to_string(scale);
+      };
+      auto requestFrame = [&](double scale) {
+        const std::string key = frameKey(scale);
+        if (key == requestedKey) return;
+        requestedKey = key;
+        FrameRequest r;
+        r.camera = session.camera();
+        r.settings = session.settings(scale);
+        r.tf = session.transferFunction();
+        r.removed = session.edits().state().removed;
+        r.stereo = session.stereo();
+        r.serial = ++requested;
+        renderer.request(std::move(r));
+        if (const auto secondSettings = session.secondSettings()) {
+          FrameRequest q;
+          q.camera = session.camera();
+          q.settings = *secondSettings;
+          q.tf = session.transferFunction();
+          q.removed = session.secondMask();
+          q.serial = ++secondRequested;
+          secondRenderer.request(std::move(q));
+        }
+      };
       {
-        Image secondImage;
-        double ms = 0.0, scale = 1.0;
-        if (secondRenderer.take(secondShown, secondImage, ms, scale)) second.upload(secondImage);
-      }
-      if (renderer.take(shown, image, lastMs, lastScale)) {
-        msPerPixel = lastMs / std::max(1.0, double(image.width) * double(image.height));
-        frame.upload(image);
-        char info[96];
-        std::snprintf(info, sizeof info, "frame %.0f ms at %.0f%% resolution", lastMs, lastScale * 100.0);
-        frameInfo = info;
+        // The overview, once: the whole volume from the opening view.
+        RenderSettings small = session.settings();
+        small.width = std::max(8, options.width / 8);
+        small.height = std::max(8, options.height / 8);
+        small.lens.reset();
+        Raycaster overviewCaster(volume);
+        overviewCaster.setTransferFunction(session.transferFunction());
+        overview.upload(overviewCaster.render(session.camera(), small));
       }
 
-      if (session.sliceView()) {
-        const auto [point, normal] = session.slicePlane();
-        const std::string key = std::to_string(point.x()) + std::to_string(point.y()) + std::to_string(point.z()) +
-                                std::to_string(normal.x()) + std::to_string(normal.y()) + std::to_string(normal.z());
-        if (key != sliceKey) {
-          const VolumeInfo& info = session.info();
-          WindowLevel wl;
-          wl.window = std::max(1e-6f, info.valueMax - info.valueMin);
-          wl.level = 0.5f * (info.valueMin + info.valueMax);
-          slice.upload(obliqueSlice(volume, point, normal, wl, 256));
-          sliceKey = key;
+      while (!glfwWindowShouldClose(window)) {
+        glfwPollEvents();
+        if (!input.dropped.empty()) {
+          const fs::path dropped = input.dropped;
+          input.dropped.clear();
+          if (openNext(dropped)) break;
         }
-      }
-      if (session.instances() && session.instancesSerial() != thumbsSerial) {
-        thumbnail(session.instances()->first, beforeThumb);
-        thumbnail(session.instances()->second, afterThumb);
-        thumbsSerial = session.instancesSerial();
-      }
-      ImGui_ImplOpenGL3_NewFrame();
-      ImGui_ImplGlfw_NewFrame();
-      ImGui::NewFrame();
-      if (frame.id)
-        ImGui::GetBackgroundDrawList()->AddImage(frame.handle(), ImVec2(0, float(kToolbarHeight)),
-                                                 ImVec2(float(options.width), float(kToolbarHeight + options.height)));
-      drawWidgets(session, input, options.width, options.height, frameInfo, overview, session.secondView() == "off" ? nullptr : &second,
-                  session.sliceView() ? &slice : nullptr, session.instances() ? std::make_pair(&beforeThumb, &afterThumb)
-                                                                             : std::make_pair(nullptr, nullptr));
-      ImGui::Render();
-      int fbWidth = 0, fbHeight = 0;
-      glfwGetFramebufferSize(window, &fbWidth, &fbHeight);
-      glViewport(0, 0, fbWidth, fbHeight);
-      glClearColor(0.0f, 0.0f, 0.0f, 1.0f);
-      glClear(GL_COLOR_BUFFER_BIT);
-      ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+        if (replayPending) {
+          // Replay: every event in order at its recorded time, then the animations run to their end;
+          // the frame is rendered in full and waited for, so the result does not depend on timing.
+          // An "open" that succeeds ends the script: the next file shows in the next pass.
+          replayPending = false;
+          for (const InputEvent& e : script) {
+            if (input.recorded) recorded.push_back(e);
+            if (e.type == "open" ? openNext(e.value) : (session.handle(e), false)) break;
+          }
+          if (next) break;
+          session.advance(script.back().time + 5.0);
+          requestFrame(1.0);
+          renderer.wait(requested);
+          if (secondRequested) secondRenderer.wait(secondRequested);
+        } else {
+          session.advance(input.now());
+          const bool interactive = session.dragging() || session.animating() || input.now() - input.lastInput < kIdleSeconds;
+          // Progressive: while the view moves, as many pixels as the last frames say fit in a tenth
+          // of a second; all of them once it rests.
+          requestFrame(interactive ? interactiveScale(msPerPixel, options.width, options.height) : 1.0);
+          if (!interactive && input.now() - input.lastInput > 2.0 && session.viewKey() != savedState) save();
+        }
+        Image image;
+        {
+          Image secondImage;
+          double ms = 0.0, scale = 1.0;
+          if (secondRenderer.take(secondShown, secondImage, ms, scale)) second.upload(secondImage);
+        }
+        if (renderer.take(shown, image, lastMs, lastScale)) {
+          msPerPixel = lastMs / std::max(1.0, double(image.width) * double(image.height));
+          frame.upload(image);
+          char info[96];
+          std::snprintf(info, sizeof info, "frame %.0f ms at %.0f%% resolution", lastMs, lastScale * 100.0);
+          frameInfo = info;
+        }
 
-      if (replayDone && !script.empty() && shown >= requested && ++framesAfterReplay >= 3) {
-        if (!shotTaken) {
-          writePng(readFramebuffer(fbWidth, fbHeight), options.screenshot);
-          shotTaken = true;
+        if (session.sliceView()) {
+          const auto [point, normal] = session.slicePlane();
+          const std::string key = std::to_string(point.x()) + std::to_string(point.y()) + std::to_string(point.z()) +
+                                  std::to_string(normal.x()) + std::to_string(normal.y()) + std::to_string(normal.z());
+          if (key != sliceKey) {
+            const VolumeInfo& info = session.info();
+            WindowLevel wl;
+            wl.window = std::max(1e-6f, info.valueMax - info.valueMin);
+            wl.level = 0.5f * (info.valueMin + info.valueMax);
+            slice.upload(obliqueSlice(volume, point, normal, wl, 256));
+            sliceKey = key;
+          }
         }
-        if (options.exitAfter) glfwSetWindowShouldClose(window, GLFW_TRUE);
+        if (session.instances() && session.instancesSerial() != thumbsSerial) {
+          thumbnail(session.instances()->first, beforeThumb);
+          thumbnail(session.instances()->second, afterThumb);
+          thumbsSerial = session.instancesSerial();
+        }
+        ImGui_ImplOpenGL3_NewFrame();
+        ImGui_ImplGlfw_NewFrame();
+        ImGui::NewFrame();
+        if (frame.id)
+          ImGui::GetBackgroundDrawList()->AddImage(frame.handle(), ImVec2(0, float(kToolbarHeight)),
+                                                   ImVec2(float(options.width), float(kToolbarHeight + options.height)));
+        drawWidgets(session, input, options.width, options.height, frameInfo, overview, session.secondView() == "off" ? nullptr : &second,
+                    session.sliceView() ? &slice : nullptr, session.instances() ? std::make_pair(&beforeThumb, &afterThumb)
+                                                                               : std::make_pair(nullptr, nullptr));
+        ImGui::Render();
+        int fbWidth = 0, fbHeight = 0;
+        glfwGetFramebufferSize(window, &fbWidth, &fbHeight);
+        glViewport(0, 0, fbWidth, fbHeight);
+        glClearColor(0.0f, 0.0f, 0.0f, 1.0f);
+        glClear(GL_COLOR_BUFFER_BIT);
+        ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+
+        if (!replayPending && !script.empty() && shown >= requested && ++framesAfterReplay >= 3) {
+          if (!shotTaken) {
+            writePng(readFramebuffer(fbWidth, fbHeight), options.screenshot);
+            shotTaken = true;
+          }
+          if (options.exitAfter) glfwSetWindowShouldClose(window, GLFW_TRUE);
+        }
+        glfwSwapBuffers(window);
       }
-      glfwSwapBuffers(window);
+      if (session.viewKey() != savedState) save();
+      if (!options.record.empty()) saveEvents(recorded, options.record);
+      if (!options.stateOut.empty()) {
+        const std::string text = session.state().dump(2) + "\n";
+        writeFileAtomically(options.stateOut, [&](const fs::path& tmp) {
+          std::ofstream out(tmp);
+          out << text;
+          if (!out) throw errorAbout(options.stateOut.string(), "cannot write the session state");
+        });
+      }
     }
-    if (session.viewKey() != savedState) save();
-    if (!options.record.empty()) saveEvents(recorded, options.record);
-    if (!options.stateOut.empty()) {
-      const std::string text = session.state().dump(2) + "\n";
-      writeFileAtomically(options.stateOut, [&](const fs::path& tmp) {
-        std::ofstream out(tmp);
-        out << text;
-        if (!out) throw errorAbout(options.stateOut.string(), "cannot write the session state");
-      });
-    }
+    if (!next) break;
+    scan = next->first;
+    volume = std::move(next->second);
+    glfwSetWindowTitle(window, ("voxlens - " + scan.filename().string()).c_str());
   }
   ImGui_ImplOpenGL3_Shutdown();
   ImGui_ImplGlfw_Shutdown();

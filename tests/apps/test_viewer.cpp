@@ -465,6 +465,20 @@ TEST(Viewer, TheWindowReplaysASessionUnderXvfb) {
   EXPECT_GT(lit, ow * oh / 10);
   EXPECT_GT(int(lens.at(ox, oy + oh / 2)[0]), 150);  // the frame's left edge
 
+  // Opening another file (as when one is dropped on the window): one it cannot read is said in
+  // the status line; one it can replaces the volume.
+  ASSERT_EQ(replayInWindow(dir / "bag.vdb", {event("open", 0.0, 0, 0, (dir / "nothing.nrrd").string())}, dir, "missing"), 0);
+  std::ifstream missingState(dir / "missing.state.json");
+  const nlohmann::json afterMissing = nlohmann::json::parse(missingState);
+  EXPECT_NE(afterMissing["message"].get<std::string>().find("nothing.nrrd: no such file"), std::string::npos) << afterMissing;
+  ASSERT_EQ(replayInWindow(dir / "bag.vdb", {event("open", 0.0, 0, 0, test::sharedData("volumes/ironProt.vtk").string())}, dir,
+                           "other"), 0);
+  std::ifstream otherState(dir / "other.state.json");
+  const nlohmann::json afterOther = nlohmann::json::parse(otherState);
+  EXPECT_EQ(afterOther["preset"], 0.0);  // the density presets of a volume in raw units
+  EXPECT_LT(afterOther["camera"]["distance"].get<double>(), 1000.0);  // framing the 68^3 protein, not the bag
+  EXPECT_TRUE(fs::exists(dir / "other.png"));
+
   // A script that restores a snapshot never taken fails cleanly.
   ASSERT_EQ(replayInWindow(dir / "bag.vdb", {event("restore", 0.0, 0, 0, "2")}, dir, "bad"), 1);
   const auto log = test::readBytes(dir / "bad.log");
