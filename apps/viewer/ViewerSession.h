@@ -72,6 +72,9 @@ struct Snapshot {
 class ViewerSession {
  public:
   ViewerSession(Volume volume, int width, int height);
+  // The raycaster refers to the session's own volume: a session stays where it was made.
+  ViewerSession(const ViewerSession&) = delete;
+  ViewerSession& operator=(const ViewerSession&) = delete;
 
   void handle(const InputEvent& event);
   /// Moves animations (preset transitions, the lens opening or closing, snapshot restores) to `now`.
