@@ -105,7 +105,8 @@ nlohmann::json InputEvent::toJson() const {
 
 InputEvent InputEvent::fromJson(const nlohmann::json& j, const std::string& what) {
   static const std::vector<std::string> types = {"press", "release", "move",    "double", "wheel",
-                                                 "key",   "tool",    "preset", "restore", "range", "second", "instant", "blend", "open"};
+                                                 "key",   "tool",    "preset", "restore", "range", "second", "instant", "blend", "open",
+                                                 "rename", "forget"};
   if (!j.is_object() || !j.contains("type") || !j["type"].is_string())
     throw errorAbout(what, "an event is not an object with a \"type\"");
   InputEvent e;
@@ -322,9 +323,22 @@ void ViewerSession::handle(const InputEvent& e) {
     wheel(e);
   } else if (e.type == "key") {
     key(e);
+  } else if (e.type == "rename") {
+    const auto space = e.value.find(' ');
+    const int index = snapshotIndex(e.value.substr(0, space));
+    const std::string name = space == std::string::npos ? "" : e.value.substr(space + 1);
+    if (index < 0 || name.empty()) throw Error("rename '" + e.value + "': expected INDEX NAME of a snapshot");
+    snapshots_[size_t(index)].name = name;
+    ++snapshotsSerial_;
+  } else if (e.type == "forget") {
+    const int index = snapshotIndex(e.value);
+    if (index < 0) throw Error("forget: no snapshot " + e.value);
+    message_ = "deleted " + snapshots_[size_t(index)].name;
+    snapshots_.erase(snapshots_.begin() + index);
+    ++snapshotsSerial_;
   } else if (e.type == "restore") {
-    const int index = std::atoi(e.value.c_str());
-    if (index < 0 || index >= int(snapshots_.size())) throw Error("restore: no snapshot " + e.value);
+    const int index = snapshotIndex(e.value);
+    if (index < 0) throw Error("restore: no snapshot " + e.value);
     const Snapshot& s = snapshots_[size_t(index)];
     recordInstances({s.camera, s.preset});
     startCameraTransition(s.camera, kCameraSeconds);
@@ -332,6 +346,12 @@ void ViewerSession::handle(const InputEvent& e) {
     lens_ = s.lens;
     message_ = "restored " + s.name;
   }
+}
+
+int ViewerSession::snapshotIndex(const std::string& text) const {
+  char* end = nullptr;
+  const long index = std::strtol(text.c_str(), &end, 10);
+  return end != text.c_str() && *end == '\0' && index >= 0 && index < long(snapshots_.size()) ? int(index) : -1;
 }
 
 void ViewerSession::press(const InputEvent& e) {
@@ -492,6 +512,7 @@ void ViewerSession::key(const InputEvent& e) {
     s.lens = lens_;
     s.edits = edits_.state();
     snapshots_.push_back(s);
+    ++snapshotsSerial_;
     message_ = "saved " + s.name;
   } else if (e.value == "escape") {
     if (lens_ && !lensAnimation_) lensAnimation_ = LensAnimation{*lens_, now_, true};
@@ -634,6 +655,7 @@ bool ViewerSession::restoreSession(const std::filesystem::path& scan) {
     // Everything read: now apply it.
     edits_ = std::move(edits);
     snapshots_ = std::move(snapshots);
+    ++snapshotsSerial_;
     camera_ = camera;
     preset_ = j.at("preset").get<double>();
     raycaster_.setTransferFunction(transferFunction());

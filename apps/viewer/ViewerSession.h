@@ -34,6 +34,7 @@ const char* toolName(Tool tool);
 ///   position set at once (dragging along the strip); restore: value = snapshot index
 ///   range: value = "LO HI", the range brush's values
 ///   second: value = "off", "erased" or "selected", what the second view shows
+///   rename: value = "INDEX NAME" of a snapshot; forget: value = the index of a snapshot to delete
 ///   open: value = a file to open instead (the window handles it, as a file dropped on it)
 ///   instant: value = u in [0, 1], the view between the last automatic transition's before (0)
 ///            and after (1)
@@ -113,6 +114,8 @@ class ViewerSession {
   Tool tool() const { return tool_; }
   const EditSession& edits() const { return edits_; }
   const std::vector<Snapshot>& snapshots() const { return snapshots_; }
+  /// Changes with every snapshot taken, renamed or deleted (for the window's thumbnails).
+  int snapshotsSerial() const { return snapshotsSerial_; }
   const std::optional<LensParams>& lens() const { return lens_; }
   std::pair<float, float> brushRange() const { return brushRange_; }
   const std::string& status() const { return status_; }
@@ -162,6 +165,8 @@ class ViewerSession {
   EditSession edits_;
   std::optional<LensParams> lens_;
   std::vector<Snapshot> snapshots_;
+  int snapshotsSerial_ = 0;
+  int snapshotIndex(const std::string& text) const;
   std::string status_, message_;
 
   struct Drag {

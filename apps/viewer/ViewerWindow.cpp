@@ -17,6 +17,7 @@
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <memory>
 #include <cstdio>
 #include <fstream>
 #include <mutex>
@@ -296,9 +297,20 @@ void installCallbacks(GLFWwindow* window) {
 }
 
 /// The toolbar (tools and presets), the snapshot list and the status line, around the main view.
+/// The pictures around the main view; null where a panel is hidden.
+struct Panels {
+  const FrameTexture* overview = nullptr;
+  const FrameTexture* second = nullptr;
+  const FrameTexture* slice = nullptr;
+  std::pair<const FrameTexture*, const FrameTexture*> instants{nullptr, nullptr};
+  const std::vector<std::unique_ptr<FrameTexture>>* snapshots = nullptr;
+};
+
 void drawWidgets(ViewerSession& session, WindowInput& input, int width, int height, const std::string& frameInfo,
-                 const FrameTexture& overview, const FrameTexture* second, const FrameTexture* slice,
-                 std::pair<const FrameTexture*, const FrameTexture*> instants) {
+                 const Panels& panels) {
+  const FrameTexture* second = panels.second;
+  const FrameTexture* slice = panels.slice;
+  const auto& instants = panels.instants;
   ImGui::SetNextWindowPos(ImVec2(0, 0));
   ImGui::SetNextWindowSize(ImVec2(float(width), float(kToolbarHeight)));
   ImGui::Begin("toolbar", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoSavedSettings);
@@ -365,13 +377,30 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
   if (!session.snapshots().empty()) {
     ImGui::SetNextWindowPos(ImVec2(4, float(kToolbarHeight + 4)), ImGuiCond_Always);
     ImGui::Begin("snapshots", nullptr, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings);
-    for (size_t s = 0; s < session.snapshots().size(); ++s)
-      if (ImGui::Button(session.snapshots()[s].name.c_str())) {
-        InputEvent e;
-        e.type = "restore";
-        e.value = std::to_string(s);
-        input.send(e);
-      }
+    auto send = [&](const char* type, const std::string& value) {
+      InputEvent e;
+      e.type = type;
+      e.value = value;
+      input.send(e);
+    };
+    // Each: its thumbnail (click: fly back to it), its name (edit, Enter), and a close icon.
+    const ImVec2 thumb(float(width) / 10.0f, float(height) / 10.0f);
+    for (size_t s = 0; s < session.snapshots().size(); ++s) {
+      ImGui::PushID(int(s));
+      const FrameTexture* picture = panels.snapshots && s < panels.snapshots->size() ? (*panels.snapshots)[s].get() : nullptr;
+      if (picture && picture->id ? ImGui::ImageButton(picture->handle(), thumb) : ImGui::Button("view", thumb))
+        send("restore", std::to_string(s));
+      ImGui::SameLine();
+      ImGui::BeginGroup();
+      char name[64];
+      std::snprintf(name, sizeof name, "%s", session.snapshots()[s].name.c_str());
+      ImGui::SetNextItemWidth(120.0f);
+      if (ImGui::InputText("##name", name, sizeof name, ImGuiInputTextFlags_EnterReturnsTrue) && name[0])
+        send("rename", std::to_string(s) + " " + name);
+      if (ImGui::SmallButton("x")) send("forget", std::to_string(s));
+      ImGui::EndGroup();
+      ImGui::PopID();
+    }
     ImGui::End();
   }
 
@@ -434,11 +463,11 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
   }
 
   // The overview: the whole volume from the opening view, one-eighth of the main view, bottom right.
-  if (overview.id) {
+  if (const FrameTexture* overview = panels.overview; overview && overview->id) {
     const float w = float(width) / 8.0f, h = float(height) / 8.0f;
     const ImVec2 at(float(width) - w - 6.0f, float(kToolbarHeight + height) - h - 6.0f);
     ImDrawList* draw = ImGui::GetForegroundDrawList();
-    draw->AddImage(overview.handle(), at, ImVec2(at.x + w, at.y + h));
+    draw->AddImage(overview->handle(), at, ImVec2(at.x + w, at.y + h));
     draw->AddRect(at, ImVec2(at.x + w, at.y + h), IM_COL32(200, 200, 200, 255));
   }
 
@@ -513,7 +542,8 @@ int runViewer(const ViewerOptions& options) {
 
       RenderThread secondRenderer(volume);
       FrameTexture frame, overview, second, slice, beforeThumb, afterThumb;
-      int thumbsSerial = 0;
+      int thumbsSerial = 0, snapshotsSerial = 0;
+      std::vector<std::unique_ptr<FrameTexture>> snapshotThumbs;
       Raycaster thumbCaster(volume);
       auto thumbnail = [&](const ViewInstance& view, FrameTexture& texture) {
         RenderSettings small = session.settings();
@@ -634,6 +664,14 @@ int runViewer(const ViewerOptions& options) {
             sliceKey = key;
           }
         }
+        if (session.snapshotsSerial() != snapshotsSerial) {
+          snapshotThumbs.clear();
+          for (const Snapshot& snap : session.snapshots()) {
+            snapshotThumbs.push_back(std::make_unique<FrameTexture>());
+            thumbnail({snap.camera, snap.preset}, *snapshotThumbs.back());
+          }
+          snapshotsSerial = session.snapshotsSerial();
+        }
         if (session.instances() && session.instancesSerial() != thumbsSerial) {
           thumbnail(session.instances()->first, beforeThumb);
           thumbnail(session.instances()->second, afterThumb);
@@ -645,9 +683,13 @@ int runViewer(const ViewerOptions& options) {
         if (frame.id)
           ImGui::GetBackgroundDrawList()->AddImage(frame.handle(), ImVec2(0, float(kToolbarHeight)),
                                                    ImVec2(float(options.width), float(kToolbarHeight + options.height)));
-        drawWidgets(session, input, options.width, options.height, frameInfo, overview, session.secondView() == "off" ? nullptr : &second,
-                    session.sliceView() ? &slice : nullptr, session.instances() ? std::make_pair(&beforeThumb, &afterThumb)
-                                                                               : std::make_pair(nullptr, nullptr));
+        Panels panels;
+        panels.overview = &overview;
+        if (session.secondView() != "off") panels.second = &second;
+        if (session.sliceView()) panels.slice = &slice;
+        if (session.instances()) panels.instants = {&beforeThumb, &afterThumb};
+        panels.snapshots = &snapshotThumbs;
+        drawWidgets(session, input, options.width, options.height, frameInfo, panels);
         ImGui::Render();
         int fbWidth = 0, fbHeight = 0;
         glfwGetFramebufferSize(window, &fbWidth, &fbHeight);

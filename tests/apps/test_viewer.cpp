@@ -267,6 +267,15 @@ TEST(Viewer, PresetsSnapshotsAndNavigation) {
   session.advance(6.0);
   EXPECT_LT((session.camera().eye() - saved.eye()).length(), 1e-6);
   EXPECT_THROW(session.handle(event("restore", 6.1, 0, 0, "3")), Error);
+  // Snapshots take names and can be deleted.
+  session.handle(event("rename", 6.11, 0, 0, "0 front view"));
+  EXPECT_EQ(session.snapshots()[0].name, "front view");
+  EXPECT_THROW(session.handle(event("rename", 6.12, 0, 0, "0")), Error);
+  EXPECT_THROW(session.handle(event("forget", 6.13, 0, 0, "1")), Error);
+  session.handle(event("key", 6.14, 0, 0, "space"));
+  session.handle(event("forget", 6.15, 0, 0, "0"));
+  ASSERT_EQ(session.snapshots().size(), 1u);
+  EXPECT_EQ(session.snapshots()[0].name, "snapshot 2");
   // The density under the pointer is always in the status line (preset 4 shows the metal).
   const auto engine = clearestPixel(session, kBagEngine);
   session.handle(event("move", 6.2, engine.x(), engine.y()));
