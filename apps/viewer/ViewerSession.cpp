@@ -3,6 +3,7 @@
 #include <voxlens/render/TransferFunction.h>
 
 #include <openvdb/io/File.h>
+#include <openvdb/tools/LevelSetUtil.h>
 
 #include <algorithm>
 #include <cmath>
@@ -440,6 +441,10 @@ void ViewerSession::doubleClick(const InputEvent& e) {
     return;
   }
   if (tool_ != Tool::Select && tool_ != Tool::Eraser) return;
+  if (e.value == "second") {
+    if (tool_ == Tool::Eraser && secondView_ == "erased") moveBack(e.x, e.y);
+    return;
+  }
   std::optional<PickHit> hit;
   openvdb::MaskGrid::Ptr mask;
   try {
@@ -472,6 +477,29 @@ void ViewerSession::doubleClick(const InputEvent& e) {
     }
   }
   message_ = s.str();
+}
+
+void ViewerSession::moveBack(double x, double y) {
+  // Erased objects come back whole: the connected piece of the erased voxels under the pointer.
+  const auto hit = pick(raycaster_, camera_, *secondSettings(), x, y);
+  if (!hit) {
+    message_ = "nothing erased there";
+    return;
+  }
+  std::vector<openvdb::MaskGrid::Ptr> pieces;
+  openvdb::tools::segmentActiveVoxels(*edits_.state().removed, pieces);
+  for (const auto& piece : pieces) {
+    const auto acc = piece->getConstAccessor();
+    const bool picked = acc.isValueOn(hit->voxel) ||
+                        std::any_of(hit->shown.begin(), hit->shown.end(), [&](const openvdb::Coord& c) { return acc.isValueOn(c); });
+    if (!picked) continue;
+    const std::uint64_t voxels = piece->activeVoxelCount();
+    edits_.restoreVoxels(*piece);
+    updateSelectedVoxels();
+    message_ = "moved " + std::to_string(voxels) + " voxels back to the main view";
+    return;
+  }
+  message_ = "nothing erased there";
 }
 
 void ViewerSession::openLens(double x, double y, double now) {

@@ -25,7 +25,8 @@ const char* toolName(Tool tool);
 
 /// One user action. Pointer positions are in main-view pixels (x right, y down); time in
 /// seconds since the session started.
-///   press/release/move/double: button 0 left, 1 right, 2 middle; mods: kShift | kCtrl | kAlt
+///   press/release/move/double: button 0 left, 1 right, 2 middle; mods: kShift | kCtrl | kAlt;
+///        a double with value "second" is in the second view's pixels (the eraser moves back)
 ///   wheel: wheel > 0 away from the user
 ///   key: "space", "escape", "up", "down", "home", "s" (slice view), "3" (stereo), "l" (lock on
 ///        the last selection),
@@ -154,6 +155,7 @@ class ViewerSession {
   void pickUnder(double x, double y);
   void openLens(double x, double y, double now);
   void finishStroke();
+  void moveBack(double x, double y);
 
   Volume volume_;
   Raycaster raycaster_;

@@ -262,6 +262,16 @@ void installCallbacks(GLFWwindow* window) {
       const double t = in.now();
       if (t - in.lastPressTime < kDoubleClickSeconds && std::abs(in.x - in.lastPressX) < 4 && std::abs(in.y - in.lastPressY) < 4) {
         e.type = "double";
+        // Inside the second view (top right, a third of the main view): in its own pixels.
+        int width = 0, height = 0;
+        glfwGetWindowSize(w, &width, &height);
+        height -= kToolbarHeight + kStatusHeight;
+        const double left = width - width / 3 - 6.0, top = 6.0;
+        if (in.session->secondView() != "off" && in.x >= left && in.x < left + width / 3 && in.y >= top && in.y < top + height / 3) {
+          e.value = "second";
+          e.x -= left;
+          e.y -= top;
+        }
         in.send(e);
         in.lastPressTime = -1.0;
       } else {

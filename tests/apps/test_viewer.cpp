@@ -111,6 +111,14 @@ TEST(Viewer, DoubleClickSelectsTheObjectAndTheEraserRemovesOne) {
   EXPECT_GT(*std::max_element(inSecond.begin(), inSecond.end()), 0.9f);
   const auto otherInSecond = eraser.raycaster().maskShare(eraser.camera(), second, *labelMask(bag(), kBagMugA));
   EXPECT_EQ(*std::max_element(otherInSecond.begin(), otherInSecond.end()), 0.0f);
+  // A double-click on it in the second view moves it back.
+  const size_t inSecondBest = size_t(std::max_element(inSecond.begin(), inSecond.end()) - inSecond.begin());
+  eraser.handle(event("double", 0.26, double(inSecondBest % size_t(second.width)) + 0.5,
+                      double(inSecondBest / size_t(second.width)) + 0.5, "second"));
+  EXPECT_LT(eraser.edits().state().removed->activeVoxelCount(), removed.activeVoxelCount() / 20) << eraser.message();
+  EXPECT_NE(eraser.message().find("back to the main view"), std::string::npos) << eraser.message();
+  eraser.handle(event("key", 0.27, 0, 0, "z", InputEvent::kCtrl));  // undo the move back
+  EXPECT_EQ(eraser.edits().state().removed->activeVoxelCount(), removed.activeVoxelCount());
   eraser.handle(event("key", 0.3, 0, 0, "z", InputEvent::kCtrl));
   EXPECT_EQ(eraser.edits().state().removed->activeVoxelCount(), 0u);
 }
