@@ -151,11 +151,15 @@ std::vector<InputEvent> loadEvents(const std::filesystem::path& path) {
 void saveEvents(const std::vector<InputEvent>& events, const std::filesystem::path& path) {
   nlohmann::json list = nlohmann::json::array();
   for (const auto& e : events) list.push_back(e.toJson());
-  const std::string text = nlohmann::json{{"events", list}}.dump(1) + "\n";
+  writeJsonFile(path, nlohmann::json{{"events", list}}, "event script");
+}
+
+void writeJsonFile(const std::filesystem::path& path, const nlohmann::json& j, const std::string& what) {
+  const std::string text = j.dump(1) + "\n";
   writeFileAtomically(path, [&](const std::filesystem::path& tmp) {
     std::ofstream out(tmp);
     out << text;
-    if (!out) throw errorAbout(path.string(), "cannot write the event script");
+    if (!out) throw errorAbout(path.string(), "cannot write the " + what);
   });
 }
 
@@ -645,12 +649,7 @@ void ViewerSession::saveSession(const std::filesystem::path& scan) const {
                             {"snapshots", snapshots},
                             {"masks", masksPath(scan).filename().string()}};
   writeFileAtomically(masksPath(scan), [&](const std::filesystem::path& tmp) { openvdb::io::File(tmp.string()).write(masks); });
-  const std::string text = j.dump(1) + "\n";
-  writeFileAtomically(sessionPath(scan), [&](const std::filesystem::path& tmp) {
-    std::ofstream out(tmp);
-    out << text;
-    if (!out) throw errorAbout(sessionPath(scan).string(), "cannot write the session");
-  });
+  writeJsonFile(sessionPath(scan), j, "session");
 }
 
 bool ViewerSession::restoreSession(const std::filesystem::path& scan) {

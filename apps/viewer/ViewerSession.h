@@ -201,6 +201,9 @@ class ViewerSession {
   double now_ = 0.0;
 };
 
+/// Writes JSON (with a final newline) atomically; `what` names it in the error.
+void writeJsonFile(const std::filesystem::path& path, const nlohmann::json& j, const std::string& what);
+
 /// The replay script: {"events": [...]} or a bare list. @throw Error naming the file.
 std::vector<InputEvent> loadEvents(const std::filesystem::path& path);
 void saveEvents(const std::vector<InputEvent>& events, const std::filesystem::path& path);

@@ -19,7 +19,6 @@
 #include <condition_variable>
 #include <memory>
 #include <cstdio>
-#include <fstream>
 #include <mutex>
 #include <thread>
 
@@ -719,14 +718,7 @@ int runViewer(const ViewerOptions& options) {
       }
       if (session.viewKey() != savedState) save();
       if (!options.record.empty()) saveEvents(recorded, options.record);
-      if (!options.stateOut.empty()) {
-        const std::string text = session.state().dump(2) + "\n";
-        writeFileAtomically(options.stateOut, [&](const fs::path& tmp) {
-          std::ofstream out(tmp);
-          out << text;
-          if (!out) throw errorAbout(options.stateOut.string(), "cannot write the session state");
-        });
-      }
+      if (!options.stateOut.empty()) writeJsonFile(options.stateOut, session.state(), "session state");
     }
     if (!next) break;
     scan = next->first;
