@@ -158,23 +158,29 @@ struct Cell {
   }
 };
 
-/// What rays need of a visible 8^3 block, built on first use: which of its 512 cells can be
-/// visible (bit y*8 + z of word x), and a copy of the 9^3 values its cells interpolate (the
-/// block and the first layer of its upper neighbours), so samples need no tree lookups.
-struct VisibleBlock {
+/// A copy of the 9^3 values the cells of a candidate 8^3 block interpolate (the block and the
+/// first layer of its upper neighbours), so samples need no tree lookups. Made when a ray first
+/// needs it and kept for every later transfer function: fresh memory costs page faults, and a
+/// preset animation changes the transfer function every frame.
+struct BlockValues {
   static constexpr int kSide = 9;
   std::atomic<int> state{0};  // 0 empty, 1 being filled, 2 ready
-  std::uint64_t bits[8] = {};
   std::unique_ptr<float[]> values;  // index (x * 9 + y) * 9 + z
+};
+
+/// What rays need of a visible 8^3 block under the current transfer function, made on first
+/// use: which of its 512 cells can be visible (bit y*8 + z of word x), and its values.
+struct VisibleBlock {
+  static constexpr int kSide = BlockValues::kSide;
+  std::atomic<int> state{0};  // 0 empty, 1 being filled, 2 ready
+  int candidate = -1;         // which candidate block (Impl::candidates) it is
+  std::uint64_t bits[8] = {};
+  const float* values = nullptr;
   bool visible(int x, int y, int z) const { return (bits[x] >> ((y << 3) | z)) & 1u; }
   std::uint8_t groups = 0;  // bit (x/4)*4 + (y/4)*2 + z/4: some cell of that 4^3 group is visible
   bool groupEmpty(int x, int y, int z) const { return !((groups >> (((x >> 2) << 2) | ((y >> 2) << 1) | (z >> 2))) & 1u); }
-  bool empty() const {
-    std::uint64_t any = 0;
-    for (auto b : bits) any |= b;
-    return any == 0;
-  }
-  const float* at(int x, int y, int z) const { return values.get() + (x * kSide + y) * kSide + z; }
+  bool empty() const { return groups == 0; }
+  const float* at(int x, int y, int z) const { return values + (x * kSide + y) * kSide + z; }
 };
 
 /// Ray parameter at which the ray leaves the box [lo, lo + size)^3 it is in.
@@ -188,20 +194,48 @@ double exitOfBox(const RayFrame& f, const Coord& lo, int size) {
   return exit;
 }
 
+/// x^shininess for x in [0, 1], interpolated in a table made once per frame: a pow per shaded
+/// sample was a tenth of the frame. Its error is under 1e-4 at the default shininess (24) and
+/// 2e-3 at 128, before the specular coefficient; the reference shades through the same table.
+class SpecularPower {
+ public:
+  static constexpr int kIntervals = 1024;
+  explicit SpecularPower(float shininess) {
+    for (int i = 0; i <= kIntervals; ++i) table_[i] = std::pow(float(i) / float(kIntervals), shininess);
+    table_[kIntervals + 1] = table_[kIntervals];  // so that x = 1 interpolates inside the table
+  }
+  [[gnu::always_inline]] float operator()(float x) const {
+    const float at = std::clamp(x, 0.0f, 1.0f) * float(kIntervals);
+    const int i = int(at);
+    return table_[i] + (table_[i + 1] - table_[i]) * (at - float(i));
+  }
+
+ private:
+  float table_[kIntervals + 2];
+};
+
 struct ShadingFrame {
   openvdb::Mat3d gradientToWorld;  // index-space gradient -> world-space gradient
   Vec3d view;                      // world, unit, towards the eye
   Vec3d light, halfway;            // world, unit
+  const SpecularPower* power = nullptr;
+
+  /// gradientToWorld * g, written out: OpenVDB's operator is not inlined into the sample loop.
+  [[gnu::always_inline]] Vec3d worldGradient(const Vec3d& g) const {
+    const openvdb::Mat3d& m = gradientToWorld;
+    return Vec3d(m(0, 0) * g[0] + m(0, 1) * g[1] + m(0, 2) * g[2], m(1, 0) * g[0] + m(1, 1) * g[1] + m(1, 2) * g[2],
+                 m(2, 0) * g[0] + m(2, 1) * g[1] + m(2, 2) * g[2]);
+  }
 };
 
 /// Blinn-Phong with a two-sided normal, on a straight colour.
 [[gnu::always_inline]] inline void shade(Rgba& c, const Vec3d& worldGradient, const Vec3d& light, const Vec3d& halfway, float specular,
-           const Shading& shading) {
+           const Shading& shading, const SpecularPower& power) {
   const double length = worldGradient.length();
   if (length <= 1e-6) return;
   const Vec3d unit = worldGradient / length;
   const float diffuse = float(std::abs(unit.dot(light)));
-  const float spec = specular * std::pow(float(std::abs(unit.dot(halfway))), shading.shininess);
+  const float spec = specular * power(float(std::abs(unit.dot(halfway))));
   const float lit = shading.ambient + shading.diffuse * diffuse;
   c.r = c.r * lit + spec;
   c.g = c.g * lit + spec;
@@ -324,9 +358,10 @@ Composite composite(const RayFrame& f, double tStart, const TransferTable& tf, c
       if (std::isinf(acc.depth)) acc.depth = float(f.depthOffset + t * f.worldPerIndex);
       if (s.shading.enabled) {
         if constexpr (Focus::kActive)
-          shade(c, light.gradientToWorld * sampler.gradient(), lightDirection, halfway, specular, s.shading);
+          shade(c, light.worldGradient(sampler.gradient()), lightDirection, halfway, specular, s.shading, *light.power);
         else
-          shade(c, light.gradientToWorld * sampler.gradient(), light.light, light.halfway, s.shading.specular, s.shading);
+          shade(c, light.worldGradient(sampler.gradient()), light.light, light.halfway, s.shading.specular, s.shading,
+              *light.power);
       }
       const float w = (1.0f - acc.out.a) * c.a;
       const SampleUse use = observe(p, f.depthOffset + t * f.worldPerIndex, value, c.a, w);
@@ -361,8 +396,10 @@ openvdb::Mat3d gradientToWorld(const openvdb::math::Transform& xform) {
   return m.getMat3().inverse();  // OpenVDB's row-vector convention: this is J^-T
 }
 
-ShadingFrame shadingFrame(const openvdb::Mat3d& toWorld, const Vec3d& rayDirection, const Shading& shading) {
+ShadingFrame shadingFrame(const openvdb::Mat3d& toWorld, const Vec3d& rayDirection, const Shading& shading,
+                          const SpecularPower& power) {
   ShadingFrame frame;
+  frame.power = &power;
   frame.gradientToWorld = toWorld;
   frame.view = -rayDirection;
   frame.light = shading.lightDirection ? shading.lightDirection->unitSafe() : frame.view;
@@ -421,39 +458,88 @@ struct Raycaster::Impl {
   bool skipAll = false;                       // nothing visible at all
   bool skipNone = false;                      // the background itself is visible: march everything
 
+  /// Values of every candidate block, made on first use (BlockValues).
+  std::unique_ptr<BlockValues[]> candidateValues;
+  std::size_t visibleCapacity = 0;  // size of visibleBlocks' allocation, reused while it suffices
+
+  /// Waits for or claims the making of a lazily made record: true if the caller makes it.
+  static bool claim(std::atomic<int>& state) {
+    if (state.load(std::memory_order_acquire) == 2) return false;
+    int expected = 0;
+    if (state.compare_exchange_strong(expected, 1)) return true;
+    while (state.load(std::memory_order_acquire) != 2) std::this_thread::yield();
+    return false;
+  }
+
+  const float* valuesOf(int candidate) const {
+    BlockValues& block = candidateValues[size_t(candidate)];
+    if (claim(block.state)) {
+      constexpr int n = BlockValues::kSide;
+      block.values = std::make_unique<float[]>(n * n * n);
+      copyValues(candidates[size_t(candidate)].first, block.values.get());
+      block.state.store(2, std::memory_order_release);
+    }
+    return block.values.get();
+  }
+
   /// A visible block's cells and values: a cell is visible iff the table gives some opacity to
   /// the range of its 8 corners, which holds every value interpolated in it.
-  const VisibleBlock& visibleBlock(int slot, const Coord& origin) const {
+  [[gnu::always_inline]] const VisibleBlock& visibleBlock(int slot) const {
     VisibleBlock& block = visibleBlocks[size_t(slot)];
-    if (block.state.load(std::memory_order_acquire) == 2) return block;
-    int expected = 0;
-    if (!block.state.compare_exchange_strong(expected, 1)) {
-      while (block.state.load(std::memory_order_acquire) != 2) std::this_thread::yield();
-      return block;
-    }
+    if (block.state.load(std::memory_order_acquire) != 2) make(block);
+    return block;
+  }
+  [[gnu::noinline]] void make(VisibleBlock& block) const {
+    if (!claim(block.state)) return;
     constexpr int n = VisibleBlock::kSide;
-    block.values = std::make_unique<float[]>(n * n * n);
-    openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> acc(grid->tree());
-    float* v = block.values.get();
-    for (int x = 0; x < n; ++x)
-      for (int y = 0; y < n; ++y)
-        for (int z = 0; z < n; ++z) v[(x * n + y) * n + z] = acc.getValue(origin.offsetBy(x, y, z));
+    block.values = valuesOf(block.candidate);
+    // Corner ranges of the 8^3 cells, one axis at a time (a cell's range is that of its 2^3 corners).
+    const float* v = block.values;
+    float lo[8 * 9 * 9], hi[8 * 9 * 9];  // reduced along x: index (x * 9 + y) * 9 + z
+    for (int x = 0; x < 8; ++x)
+      for (int yz = 0; yz < n * n; ++yz) {
+        const float a = v[x * n * n + yz], b = v[(x + 1) * n * n + yz];
+        lo[x * n * n + yz] = std::min(a, b);
+        hi[x * n * n + yz] = std::max(a, b);
+      }
     for (int x = 0; x < 8; ++x)
       for (int y = 0; y < 8; ++y)
         for (int z = 0; z < 8; ++z) {
-          Range r;
-          const float* corner = block.at(x, y, z);
-          for (int c = 0; c < 8; ++c) r.add(corner[kBrickCorner[c]]);
-          if (visibility->maxOpacity(r.lo, r.hi) > 0.0f) {
+          const int at = (x * n + y) * n + z;
+          const float cellLo = std::min({lo[at], lo[at + 1], lo[at + n], lo[at + n + 1]});
+          const float cellHi = std::max({hi[at], hi[at + 1], hi[at + n], hi[at + n + 1]});
+          if (visibility->maxOpacity(cellLo, cellHi) > 0.0f) {
             block.bits[x] |= std::uint64_t(1) << ((y << 3) | z);
             block.groups |= std::uint8_t(1u << (((x >> 2) << 2) | ((y >> 2) << 1) | (z >> 2)));
           }
         }
     block.state.store(2, std::memory_order_release);
-    return block;
   }
   /// Offsets of a cell's corners (bit 0: +x, 1: +y, 2: +z) in a block's 9^3 values.
   static constexpr int kBrickCorner[8] = {0, 81, 9, 90, 1, 82, 10, 91};
+
+  /// The 9^3 values from `origin` (index (x * 9 + y) * 9 + z): the block and the first layer of
+  /// its upper neighbours, read from the 8 leaves (or tiles) they lie in.
+  void copyValues(const Coord& origin, float* values) const {
+    using LeafT = openvdb::FloatTree::LeafNodeType;
+    openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> acc(grid->tree());
+    const float* leafValues[8];
+    float tileValue[8];
+    for (int c = 0; c < 8; ++c) {
+      const Coord corner = origin.offsetBy((c & 1) * kBlock, ((c >> 1) & 1) * kBlock, ((c >> 2) & 1) * kBlock);
+      const LeafT* leaf = acc.probeConstLeaf(corner);
+      leafValues[c] = leaf ? leaf->buffer().data() : nullptr;
+      tileValue[c] = leaf ? 0.0f : acc.getValue(corner);
+    }
+    constexpr int n = VisibleBlock::kSide;
+    for (int x = 0; x < n; ++x)
+      for (int y = 0; y < n; ++y)
+        for (int z = 0; z < n; ++z) {
+          const int c = (x >> 3) | ((y >> 3) << 1) | ((z >> 3) << 2);
+          values[(x * n + y) * n + z] =
+              leafValues[c] ? leafValues[c][LeafT::coordToOffset(Coord(x & 7, y & 7, z & 7))] : tileValue[c];
+        }
+  }
 };
 
 namespace {
@@ -513,12 +599,12 @@ class GridSampler {
   }
 
  private:
-  bool maskOf(int i, int j, int k) {
+  [[gnu::always_inline]] bool maskOf(int i, int j, int k) {
     const Coord origin(i & ~7, j & ~7, k & ~7);
     if (origin != blockOrigin_) {
       blockOrigin_ = origin;
       const int slot = blocks_.getValue(origin);
-      block_ = slot >= 0 ? &impl_.visibleBlock(slot, origin) : nullptr;
+      block_ = slot >= 0 ? &impl_.visibleBlock(slot) : nullptr;
     }
     return block_ && block_->visible(i & 7, j & 7, k & 7);
   }
@@ -677,7 +763,7 @@ class FrameTracer {
       : impl_(impl), settings_(settings), width(scaled(settings.width, settings.resolutionScale)),
         height(scaled(settings.height, settings.resolutionScale)), rays_(camera, width, height),
         indexMap_(impl.grid->transform()), toWorld_(gradientToWorld(impl.grid->transform())),
-        table_(tf, impl.valueLo, impl.valueHi, settings.step),
+        table_(tf, impl.valueLo, impl.valueHi, settings.step), specularPower_(settings.shading.shininess),
         skip_(settings.skipEmptySpace && !impl.skipNone) {
     if (impl.intersector) intersectors_.emplace(*impl.intersector);
     if (settings.behind && (settings.behind->width != width || settings.behind->height != height))
@@ -730,7 +816,7 @@ class FrameTracer {
     Composite acc;
     const Ray ray = rays_(px, py);
     const IndexPath path(lens_ ? lens_->path(ray, px, py) : RayPath::straight(ray), indexMap_, impl_.dims);
-    const ShadingFrame light = shadingFrame(toWorld_, ray.direction, settings_.shading);
+    const ShadingFrame light = shadingFrame(toWorld_, ray.direction, settings_.shading, specularPower_);
     double tStart = std::numeric_limits<double>::quiet_NaN();  // the lattice starts where the ray enters
     const bool onLayer = settings_.behind && px >= 0.0 && py >= 0.0 && px < width && py < height;
     const size_t pixel = onLayer ? size_t(py) * size_t(width) + size_t(px) : 0;
@@ -806,6 +892,7 @@ class FrameTracer {
   const IndexMap indexMap_;
   const openvdb::Mat3d toWorld_;
   const TransferTable table_;
+  const SpecularPower specularPower_;
   const bool skip_;
   std::optional<tbb::enumerable_thread_specific<Intersector>> intersectors_;
   std::optional<LensFrame> lens_;
@@ -851,6 +938,7 @@ Raycaster::Raycaster(const Volume& volume) : impl_(std::make_unique<Impl>()) {
   impl_->candidates.assign(hulls.begin(), hulls.end());
   std::sort(impl_->candidates.begin(), impl_->candidates.end(),
             [](const auto& a, const auto& b) { return a.first < b.first; });
+  impl_->candidateValues = std::make_unique<BlockValues[]>(impl_->candidates.size());
   setTransferFunction(baggagePreset(0.0));
 }
 
@@ -865,10 +953,27 @@ void Raycaster::setTransferFunction(const TransferFunction& tf) {
   // intersector refuses non-uniform voxels (CT slices are often thicker than their pixels).
   impl_->blocks = openvdb::Int32Grid::create(-1);
   auto acc = impl_->blocks->getAccessor();
-  int slots = 0;
-  for (const auto& [origin, range] : impl_->candidates)
-    if (impl_->visibility->maxOpacity(range.lo, range.hi) > 0.0f) acc.addTile(1, origin, slots++, true);
-  impl_->visibleBlocks = std::make_unique<VisibleBlock[]>(size_t(slots));
+  std::vector<int> visible;
+  for (size_t i = 0; i < impl_->candidates.size(); ++i) {
+    const auto& [origin, range] = impl_->candidates[i];
+    if (impl_->visibility->maxOpacity(range.lo, range.hi) > 0.0f) {
+      acc.addTile(1, origin, int(visible.size()), true);
+      visible.push_back(int(i));
+    }
+  }
+  const int slots = int(visible.size());
+  if (visible.size() > impl_->visibleCapacity) {
+    impl_->visibleBlocks = std::make_unique<VisibleBlock[]>(visible.size());
+    impl_->visibleCapacity = visible.size();
+  }
+  for (size_t slot = 0; slot < visible.size(); ++slot) {
+    VisibleBlock& block = impl_->visibleBlocks[slot];
+    block.state.store(0, std::memory_order_relaxed);
+    block.candidate = visible[slot];
+    std::fill(std::begin(block.bits), std::end(block.bits), 0);
+    block.groups = 0;
+    block.values = nullptr;
+  }
   impl_->skipAll = !impl_->skipNone && slots == 0;
   impl_->intersector = impl_->skipAll ? nullptr : std::make_unique<Impl::Intersector>(*impl_->blocks);
   maskBuildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
@@ -891,12 +996,21 @@ openvdb::BBoxd Raycaster::worldBounds() const {
 
 Image Raycaster::render(const Camera& camera, const RenderSettings& settings, const std::atomic<bool>* cancel,
                         RenderStats* stats) const {
+  Image image;
+  render(camera, settings, image, cancel, stats);
+  return image;
+}
+
+void Raycaster::render(const Camera& camera, const RenderSettings& settings, Image& image,
+                       const std::atomic<bool>* cancel, RenderStats* stats) const {
   validateRenderSettings(settings);
   FrameTracer tracer(*impl_, tf_, camera, settings);
-  Image image(tracer.width, tracer.height);
+  if (image.width != tracer.width || image.height != tracer.height) image = Image(tracer.width, tracer.height);
   if (tracer.blank()) {
+    std::fill(image.pixels.begin(), image.pixels.end(), Rgba{});
+    std::fill(image.depth.begin(), image.depth.end(), std::numeric_limits<float>::infinity());
     if (stats) *stats = RenderStats{};
-    return image;
+    return;
   }
   tbb::enumerable_thread_specific<std::uint64_t> samples(0);
   struct TileState {
@@ -915,7 +1029,6 @@ Image Raycaster::render(const Camera& camera, const RenderSettings& settings, co
     stats->samples = samples.combine(std::plus<std::uint64_t>());
     stats->cancelled = !done;
   }
-  return image;
 }
 
 std::vector<RaySample> Raycaster::probe(const Camera& camera, const RenderSettings& settings, double x, double y) const {
@@ -992,6 +1105,7 @@ Image renderReference(const std::vector<float>& dense, const Coord& dims, float 
   const openvdb::Mat3d toWorld = gradientToWorld(xform);
   const IndexMap indexMap(xform);
   const RayGenerator rays(camera, width, height);
+  const SpecularPower specularPower(settings.shading.shininess);
   const auto makeSampler = [&] { return DenseSampler(dense, dims, background); };
   forEachTile(width, height, nullptr, makeSampler, [&](DenseSampler& sampler, int x, int y) {
     const Ray ray = rays(x + 0.5, y + 0.5);
@@ -999,7 +1113,7 @@ Image renderReference(const std::vector<float>& dense, const Coord& dims, float 
     const RayFrame& f = path.frames[0];
     if (f.tExit < f.tEnter) return;
     const double tStart = f.tEnter + (settings.jitter ? pixelJitter(x, y) * settings.step : 0.0);
-    const ShadingFrame light = shadingFrame(toWorld, ray.direction, settings.shading);
+    const ShadingFrame light = shadingFrame(toWorld, ray.direction, settings.shading, specularPower);
     Composite acc;
     NoObserver none;
     marchRay(f, tStart, table, settings, light, sampler, WholeRay{f}, NoFocus{}, none, acc);

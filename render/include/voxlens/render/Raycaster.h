@@ -89,6 +89,11 @@ class Raycaster {
   /// or a layer behind of another size than the frame.
   Image render(const Camera& camera, const RenderSettings& settings, const std::atomic<bool>* cancel = nullptr,
                RenderStats* stats = nullptr) const;
+  /// The same into `image`, reusing its memory when it already has the frame's size: the page
+  /// faults of a fresh 1280x720 frame cost about 50 ms here. After a cancel its pixels are a mix
+  /// of this frame's and what it held.
+  void render(const Camera& camera, const RenderSettings& settings, Image& image,
+              const std::atomic<bool>* cancel = nullptr, RenderStats* stats = nullptr) const;
 
   /// The composited samples of the ray through pixel (x, y) of the full-size image, as render()
   /// marches it (with the lens when settings.lens is set), up to early termination.
