@@ -42,11 +42,12 @@ openvdb::Vec2d nearestVisiblePixel(const Image& plain) {
 }
 
 std::vector<double> frameTimes(const Raycaster& raycaster, const Camera& camera, const RenderSettings& s, int runs) {
-  raycaster.render(camera, s);  // warm-up: visible blocks are filled on first use
+  Image frame;  // reused, as a viewer does
+  raycaster.render(camera, s, frame);  // warm-up: visible blocks are filled on first use
   std::vector<double> times;
   for (int r = 0; r < runs; ++r) {
     const auto start = std::chrono::steady_clock::now();
-    raycaster.render(camera, s);
+    raycaster.render(camera, s, frame);
     times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
   }
   return times;

@@ -180,9 +180,9 @@ int main(int argc, char** argv) {
         s.step = step;
         Row row{c.name, size, "voxlens step " + std::to_string(step).substr(0, 3), {}, 0.0};
         RenderStats stats;
-        Image image;
-        raycaster.render(camera, s, nullptr, &stats);  // warm-up
-        for (int r = 0; r < runs; ++r) row.m.seconds.push_back(seconds([&] { image = raycaster.render(camera, s, nullptr, &stats); }));
+        Image image;  // reused from frame to frame, as VTK reuses its buffers
+        raycaster.render(camera, s, image, nullptr, &stats);  // warm-up
+        for (int r = 0; r < runs; ++r) row.m.seconds.push_back(seconds([&] { raycaster.render(camera, s, image, nullptr, &stats); }));
         row.samplesPerSecond = double(stats.samples) / row.m.median();
         rows.push_back(row);
         if (w == 1280 && step == 1.0) writePng(image, out / (c.name.substr(0, c.name.find(' ')) + "-voxlens.png"));

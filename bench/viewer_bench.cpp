@@ -20,8 +20,9 @@ using namespace voxlens;
 namespace {
 
 double renderMs(const ViewerSession& session, double scale, int* pixels = nullptr) {
+  static Image image;  // reused, as the viewer's render thread does
   const auto start = std::chrono::steady_clock::now();
-  const Image image = session.raycaster().render(session.camera(), session.settings(scale));
+  session.raycaster().render(session.camera(), session.settings(scale), image);
   if (pixels) *pixels = image.width * image.height;
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }

@@ -204,6 +204,7 @@ RenderSettings ViewerSession::settings(double resolutionScale) const {
   s.lens = stereo_ ? std::nullopt : lens_;  // the lens is placed in the mono view's pixels
   const auto& removed = edits_.state().removed;
   if (removed && removed->activeVoxelCount() > 0) s.view.mask = removed.get();
+  if (selectedVoxels_ && selectedVoxels_->activeVoxelCount() > 0) s.grey = selectedVoxels_.get();
   return s;
 }
 
@@ -213,6 +214,7 @@ std::optional<RenderSettings> ViewerSession::secondSettings() const {
   s.width = std::max(16, width_ / 3);
   s.height = std::max(16, height_ / 3);
   s.lens.reset();
+  s.grey = nullptr;  // the second view shows the objects themselves, in their colours
   s.view.only = true;
   s.view.mask = secondMask().get();
   return s;

@@ -96,6 +96,9 @@ class ViewerSession {
   std::optional<RenderSettings> secondSettings() const;
   /// The mask the second view's settings point to (keep it while they are in use).
   openvdb::MaskGrid::ConstPtr secondMask() const;
+  /// The union of the selections, which the main view's settings draw in grey (keep it while
+  /// they are in use).
+  openvdb::MaskGrid::ConstPtr selectedVoxels() const { return selectedVoxels_; }
   const std::string& secondView() const { return secondView_; }
   /// Side-by-side stereo (each eye half the view's width, eyes 1/30 of the distance apart).
   bool stereo() const { return stereo_; }
@@ -188,7 +191,7 @@ class ViewerSession {
   void startCameraTransition(const Camera& to, double duration);
   void startPresetTransition(double to, double duration);
   void recordInstances(const ViewInstance& after);
-  openvdb::MaskGrid::Ptr selectedVoxels_;  // the union of the selections, for the second view
+  openvdb::MaskGrid::Ptr selectedVoxels_;  // the union of the selections: drawn grey, and the second view
   void updateSelectedVoxels();
 
   // Animations run from a start state to an end state over a duration, eased.

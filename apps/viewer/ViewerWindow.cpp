@@ -71,6 +71,7 @@ struct FrameRequest {
   RenderSettings settings;
   TransferFunction tf;
   openvdb::MaskGrid::ConstPtr removed;  // keeps settings.view.mask alive
+  openvdb::MaskGrid::ConstPtr grey;     // keeps settings.grey alive
   bool stereo = false;                  // a side-by-side pair, each eye half the width
   std::uint64_t serial = 0;
 };
@@ -97,9 +98,9 @@ class RenderThread {
   /// The newest finished frame, if it is newer than `serial`.
   bool take(std::uint64_t& serial, Image& image, double& milliseconds, double& scale) {
     std::lock_guard<std::mutex> lock(mutex_);
-    if (!done_ || doneSerial_ <= serial) return false;
+    if (doneSerial_ <= serial) return false;  // request serials start at 1
     serial = doneSerial_;
-    image = *done_;
+    image = done_;
     milliseconds = doneMs_;
     scale = doneScale_;
     return true;
@@ -123,20 +124,19 @@ class RenderThread {
       }
       raycaster_.setTransferFunction(r.tf);
       const auto start = std::chrono::steady_clock::now();
-      Image image;
       if (r.stereo) {
         RenderSettings eye = r.settings;
         eye.width = std::max(8, r.settings.width / 2);
         const double separation = r.camera.distance / 30.0;
-        image = sideBySide(raycaster_.render(r.camera.shiftedSideways(-separation / 2), eye),
+        back_ = sideBySide(raycaster_.render(r.camera.shiftedSideways(-separation / 2), eye),
                            raycaster_.render(r.camera.shiftedSideways(separation / 2), eye));
       } else {
-        image = raycaster_.render(r.camera, r.settings);
+        raycaster_.render(r.camera, r.settings, back_);
       }
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
       {
         std::lock_guard<std::mutex> lock(mutex_);
-        done_ = std::move(image);
+        std::swap(done_, back_);
         doneSerial_ = r.serial;
         doneMs_ = ms;
         doneScale_ = r.settings.resolutionScale;
@@ -149,8 +149,8 @@ class RenderThread {
   std::mutex mutex_;
   std::condition_variable wake_, finished_;
   std::optional<FrameRequest> pending_;
-  std::optional<Image> done_;
-  std::uint64_t doneSerial_ = 0;
+  Image done_, back_;  // the last finished frame, and the one being rendered (their memory is reused)
+  std::uint64_t doneSerial_ = 0;  // 0: no frame yet
   double doneMs_ = 0.0, doneScale_ = 1.0;
   bool stop_ = false;
   std::thread thread_;
@@ -315,6 +315,82 @@ struct Panels {
   const std::vector<std::unique_ptr<FrameTexture>>* snapshots = nullptr;
 };
 
+/// The transfer-function panel, top left (collapsible): the histogram of the scan's values with
+/// the transfer function over it (bars in its colours, its opacity as a line) and the brush
+/// range shaded, the range slider under it, then the preset strip (click: animated transition;
+/// drag the slider: in-between presets). Returns the panel's bottom edge.
+float drawTransferPanel(ViewerSession& session, WindowInput& input) {
+  auto send = [&](const char* type, const std::string& value) {
+    InputEvent e;
+    e.type = type;
+    e.value = value;
+    input.send(e);
+  };
+  constexpr float kPlotWidth = 240.0f, kPlotHeight = 40.0f;
+  ImGui::SetNextWindowPos(ImVec2(4, float(kToolbarHeight + 4)), ImGuiCond_Always);
+  const bool open = ImGui::Begin("transfer function", nullptr, ImGuiWindowFlags_NoSavedSettings | ImGuiWindowFlags_AlwaysAutoResize |
+                                                                   ImGuiWindowFlags_NoMove);
+  if (open) {
+    const VolumeInfo& info = session.info();
+    const float lo = info.valueMin, hi = std::max(info.valueMax, info.valueMin + 1e-6f);
+    const TransferFunction tf = session.transferFunction();
+    const ImVec2 at = ImGui::GetCursorScreenPos();
+    const float plotWidth = kPlotWidth;
+    ImDrawList* draw = ImGui::GetWindowDrawList();
+    draw->AddRectFilled(at, ImVec2(at.x + plotWidth, at.y + kPlotHeight), IM_COL32(20, 20, 24, 255));
+    auto xOf = [&](float value) { return at.x + plotWidth * (value - lo) / (hi - lo); };
+    const auto [brushLo, brushHi] = session.brushRange();
+    draw->AddRectFilled(ImVec2(xOf(std::max(brushLo, lo)), at.y), ImVec2(xOf(std::min(brushHi, hi)), at.y + kPlotHeight),
+                        IM_COL32(90, 90, 120, 110));
+    const Histogram& histogram = info.histogram;
+    double peak = 0.0;
+    for (auto count : histogram.counts) peak = std::max(peak, std::log1p(double(count)));
+    // Bars on a log scale (air dwarfs everything else), in the colour the transfer function gives.
+    for (size_t b = 0; b < histogram.counts.size() && peak > 0.0; ++b) {
+      const float v0 = float(histogram.lo + histogram.binWidth() * double(b)), v1 = v0 + float(histogram.binWidth());
+      const float height = kPlotHeight * float(std::log1p(double(histogram.counts[b])) / peak);
+      const Rgba c = tf.evaluate(0.5f * (v0 + v1));
+      draw->AddRectFilled(ImVec2(xOf(v0), at.y + kPlotHeight - height), ImVec2(std::max(xOf(v1), xOf(v0) + 1.0f), at.y + kPlotHeight),
+                          ImGui::GetColorU32(ImVec4(0.25f + 0.75f * c.r, 0.25f + 0.75f * c.g, 0.25f + 0.75f * c.b, 1.0f)));
+    }
+    // The opacity curve.
+    constexpr int kCurvePoints = 128;
+    ImVec2 curve[kCurvePoints];
+    for (int i = 0; i < kCurvePoints; ++i) {
+      const float v = lo + (hi - lo) * float(i) / float(kCurvePoints - 1);
+      curve[i] = ImVec2(xOf(v), at.y + kPlotHeight * (1.0f - std::clamp(tf.evaluate(v).a, 0.0f, 1.0f)));
+    }
+    draw->AddPolyline(curve, kCurvePoints, IM_COL32(255, 255, 255, 230), 0, 1.5f);
+    ImGui::Dummy(ImVec2(plotWidth, kPlotHeight));
+    // The brush range: what the range brush takes.
+    float rangeLo = brushLo, rangeHi = brushHi;
+    ImGui::SetNextItemWidth(plotWidth);
+    if (ImGui::DragFloatRange2("##range", &rangeLo, &rangeHi, (hi - lo) / 500.0f, lo, hi, "%.0f"))
+      send("range", std::to_string(rangeLo) + " " + std::to_string(rangeHi));
+    // The preset strip, wrapping to the panel's width.
+    const auto names = session.presetNames();
+    const float right = ImGui::GetCursorScreenPos().x + plotWidth;
+    for (size_t p = 0; p < names.size(); ++p) {
+      const float buttonWidth = ImGui::CalcTextSize(names[p].c_str()).x + 2.0f * ImGui::GetStyle().FramePadding.x;
+      if (p > 0) {
+        ImGui::SameLine();
+        if (ImGui::GetItemRectMax().x + ImGui::GetStyle().ItemSpacing.x + buttonWidth > right) ImGui::NewLine();
+      }
+      const bool current = std::lround(session.presetPosition()) == long(p);
+      if (current) ImGui::PushStyleColor(ImGuiCol_Button, ImVec4(0.8f, 0.45f, 0.1f, 1.0f));
+      if (ImGui::Button(names[p].c_str())) send("preset", std::to_string(p));
+      if (current) ImGui::PopStyleColor();
+    }
+    float position = float(session.presetPosition());
+    ImGui::SetNextItemWidth(plotWidth);
+    if (ImGui::SliderFloat("##strip", &position, 0.0f, float(names.size() - 1), "preset %.2f"))
+      send("blend", std::to_string(position));
+  }
+  const float bottom = ImGui::GetWindowPos().y + ImGui::GetWindowSize().y;
+  ImGui::End();
+  return bottom;
+}
+
 void drawWidgets(ViewerSession& session, WindowInput& input, int width, int height, const std::string& frameInfo,
                  const Panels& panels) {
   const FrameTexture* second = panels.second;
@@ -335,19 +411,6 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
     if (current) ImGui::PopStyleColor();
     ImGui::SameLine();
   }
-  if (session.tool() == Tool::RangeBrush) {
-    // The range brush's values, as a two-handled slider over the volume's range.
-    auto [lo, hi] = session.brushRange();
-    ImGui::SetNextItemWidth(220.0f);
-    if (ImGui::DragFloatRange2("##range", &lo, &hi, (session.info().valueMax - session.info().valueMin) / 500.0f,
-                               session.info().valueMin, session.info().valueMax, "%.0f")) {
-      InputEvent e;
-      e.type = "range";
-      e.value = std::to_string(lo) + " " + std::to_string(hi);
-      input.send(e);
-    }
-    ImGui::SameLine();
-  }
   {
     // The second view cycles off -> erased -> selected.
     const std::string shows = session.secondView();
@@ -360,31 +423,11 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
     }
     ImGui::SameLine();
   }
-  ImGui::TextUnformatted("  |  presets:");
-  const auto names = session.presetNames();
-  for (size_t p = 0; p < names.size(); ++p) {
-    ImGui::SameLine();
-    if (ImGui::Button(names[p].c_str())) {
-      InputEvent e;
-      e.type = "preset";
-      e.value = std::to_string(p);
-      input.send(e);
-    }
-  }
-  // Dragging along the strip: continuous in-between presets.
-  ImGui::SameLine();
-  float position = float(session.presetPosition());
-  ImGui::SetNextItemWidth(120.0f);
-  if (ImGui::SliderFloat("##strip", &position, 0.0f, float(names.size() - 1), "%.2f")) {
-    InputEvent e;
-    e.type = "blend";
-    e.value = std::to_string(position);
-    input.send(e);
-  }
   ImGui::End();
 
+  const float transferBottom = drawTransferPanel(session, input);
   if (!session.snapshots().empty()) {
-    ImGui::SetNextWindowPos(ImVec2(4, float(kToolbarHeight + 4)), ImGuiCond_Always);
+    ImGui::SetNextWindowPos(ImVec2(4, transferBottom + 4), ImGuiCond_Always);
     ImGui::Begin("snapshots", nullptr, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings);
     auto send = [&](const char* type, const std::string& value) {
       InputEvent e;
@@ -490,8 +533,10 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
 }  // namespace
 
 int runViewer(const ViewerOptions& options) {
-  if (options.width < 64 || options.height < 64 || options.width > 8192 || options.height > 8192)
-    throw Error("view size " + std::to_string(options.width) + "x" + std::to_string(options.height) + " is out of range");
+  // Below 640x360 the toolbar and the panels no longer fit.
+  if (options.width < 640 || options.height < 360 || options.width > 8192 || options.height > 8192)
+    throw Error("view size " + std::to_string(options.width) + "x" + std::to_string(options.height) +
+                " is out of range (640x360 to 8192x8192)");
   std::vector<InputEvent> script;
   if (!options.replay.empty()) script = loadEvents(options.replay);
   fs::path scan = scanOf(options.file);
@@ -593,6 +638,7 @@ int runViewer(const ViewerOptions& options) {
         r.settings = session.settings(scale);
         r.tf = session.transferFunction();
         r.removed = session.edits().state().removed;
+        r.grey = session.selectedVoxels();
         r.stereo = session.stereo();
         r.serial = ++requested;
         renderer.request(std::move(r));

@@ -335,6 +335,7 @@ Composite composite(const RayFrame& f, double tStart, const TransferTable& tf, c
       }
       ++acc.samples;
       Rgba c = tf(value);
+      if (sampler.grey()) c.r = c.g = c.b = kSelectionGrey;
       // Outside the focus sphere these stay the frame's; plain rays never copy them.
       [[maybe_unused]] float specular = s.shading.specular;
       [[maybe_unused]] Vec3d lightDirection, halfway;
@@ -550,12 +551,14 @@ namespace {
 class GridSampler {
  public:
   using LeafT = openvdb::FloatTree::LeafNodeType;
-  GridSampler(const Raycaster::Impl& impl, bool useMasks, const VoxelView& view)
+  using MaskAccessor = openvdb::tree::ValueAccessor<const openvdb::MaskTree, false>;
+  GridSampler(const Raycaster::Impl& impl, bool useMasks, const RenderSettings& settings)
       : impl_(impl), useMasks_(useMasks), values_(impl.grid->tree()), blocks_(impl.blocks->tree()) {
-    if (view.mask) {
-      view_.emplace(view.mask->tree());
-      viewOnly_ = view.only;
+    if (settings.view.mask) {
+      view_.emplace(settings.view.mask->tree());
+      viewOnly_ = settings.view.only;
     }
+    if (settings.grey) grey_.emplace(settings.grey->tree());
   }
 
   [[gnu::always_inline]] bool at(const Vec3d& p, float& value) {
@@ -574,19 +577,26 @@ class GridSampler {
         visible_ = true;
         fetchCorners(Coord(i, j, k));
       }
-      if (visible_ && view_) visible_ = (shownCorners_ = shownCornersOf(Coord(i, j, k))) != 0;
+      if (visible_ && view_) visible_ = (shownCorners_ = cornersOn(*view_, Coord(i, j, k), viewOnly_)) != 0;
+      if (visible_ && grey_) greyCorners_ = cornersOn(*grey_, Coord(i, j, k), true);
     }
     if (!visible_) return false;
     cell_.setPosition(p, i, j, k);
-    if (view_ && shownCorners_ != 0xff) {
-      // The view keeps or drops a sample with its nearest voxel, a corner of the cell.
+    if ((view_ && shownCorners_ != 0xff) || greyCorners_) {
+      // The view keeps or drops a sample, and the grey mask colours it, with its nearest voxel,
+      // a corner of the cell.
       const int nearest = (cell_.ux >= 0.5f ? 1 : 0) | (cell_.uy >= 0.5f ? 2 : 0) | (cell_.uz >= 0.5f ? 4 : 0);
       if (!((shownCorners_ >> nearest) & 1u)) return false;
+      greySample_ = (greyCorners_ >> nearest) & 1u;
+    } else {
+      greySample_ = false;
     }
     value = cell_.value();
     return true;
   }
   Vec3d gradient() const { return cell_.gradient(); }
+  /// Whether the last sample at() gave is drawn grey.
+  bool grey() const { return greySample_; }
   /// After at() returned false: whether the whole block around that cell is empty, and where
   /// the ray leaves it.
   double emptyRegionExit(const RayFrame& f) const {
@@ -608,12 +618,12 @@ class GridSampler {
     }
     return block_ && block_->visible(i & 7, j & 7, k & 7);
   }
-  /// Bit c: whether the view shows corner c of the cell at ijk.
-  std::uint8_t shownCornersOf(const Coord& ijk) {
-    std::uint8_t shown = 0;
+  /// Bit c: whether corner c of the cell at ijk is on (on = true) or off (on = false) in a mask.
+  static std::uint8_t cornersOn(MaskAccessor& mask, const Coord& ijk, bool on) {
+    std::uint8_t corners = 0;
     for (int c = 0; c < 8; ++c)
-      if (view_->isValueOn(ijk.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1)) == viewOnly_) shown |= std::uint8_t(1u << c);
-    return shown;
+      if (mask.isValueOn(ijk.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1)) == on) corners |= std::uint8_t(1u << c);
+    return corners;
   }
   void fetchCorners(const Coord& ijk) {
     const LeafT* leaf = values_.probeConstLeaf(ijk);
@@ -636,9 +646,10 @@ class GridSampler {
   Cell cell_;
   Coord blockOrigin_{std::numeric_limits<int>::min()};
   const VisibleBlock* block_ = nullptr;
-  std::optional<openvdb::tree::ValueAccessor<const openvdb::MaskTree, false>> view_;
+  std::optional<MaskAccessor> view_, grey_;
   bool viewOnly_ = false;
-  std::uint8_t shownCorners_ = 0xff;
+  std::uint8_t shownCorners_ = 0xff, greyCorners_ = 0;
+  bool greySample_ = false;
 };
 
 /// Trilinear samples of a dense array (x fastest), the brute-force reference.
@@ -654,6 +665,7 @@ class DenseSampler {
     return true;
   }
   Vec3d gradient() const { return cell_.gradient(); }
+  bool grey() const { return false; }
   double emptyRegionExit(const RayFrame&) const { return -1.0; }  // the reference never skips
 
  private:
@@ -807,7 +819,7 @@ class FrameTracer {
     Intersector* intersector;
   };
   Tile makeTile() {
-    return Tile{GridSampler(impl_, true, settings_.view), GridSampler(impl_, false, settings_.view),
+    return Tile{GridSampler(impl_, true, settings_), GridSampler(impl_, false, settings_),
                 intersectors_ ? &intersectors_->local() : nullptr};
   }
 

@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <mutex>
 #include <set>
+#include <tuple>
 #include <map>
 
 namespace voxlens {
@@ -233,6 +234,38 @@ struct BrushScene {
     camera = Camera::fitted(raycaster.worldBounds());
   }
 };
+
+TEST(Selection, SelectedVoxelsTurnGreyAndNothingElseChanges) {
+  const Volume& bag = bag256();
+  Raycaster raycaster(bag);
+  raycaster.setTransferFunction(baggagePreset(2));
+  const auto mug = labelMask(bag, kBagMugA);
+  const auto shell = labelMask(bag, kBagShell);
+  RenderSettings settings;
+  settings.width = 160;
+  settings.height = 100;
+  settings.view = VoxelView{shell.get(), false};  // the shell erased, so that the mug shows plainly
+  const Camera camera = Camera::fitted(raycaster.worldBounds(), 20, 25, 1.3);
+  const Image plain = raycaster.render(camera, settings);
+  RenderSettings withGrey = settings;
+  withGrey.grey = mug.get();
+  const Image grey = raycaster.render(camera, withGrey);
+  const std::vector<float> share = raycaster.maskShare(camera, settings, *mug);
+  auto chroma = [](const Rgba& p) { return std::max({p.r, p.g, p.b}) - std::min({p.r, p.g, p.b}); };
+  int mugPixels = 0;
+  for (size_t n = 0; n < plain.pixels.size(); ++n) {
+    const Rgba &p = plain.pixels[n], &q = grey.pixels[n];
+    EXPECT_NEAR(p.a, q.a, 1e-6f) << "opacity must not change, pixel " << n;
+    if (share[n] == 0.0f) {
+      EXPECT_EQ(std::make_tuple(p.r, p.g, p.b), std::make_tuple(q.r, q.g, q.b)) << "pixel " << n << " shows no mug";
+    } else if (share[n] > 0.95f && p.a > 0.5f) {
+      ++mugPixels;
+      EXPECT_GT(chroma(p), 0.15f * p.a) << "the mug is green in the plain view, pixel " << n;
+      EXPECT_LT(chroma(q), 0.05f * q.a) << "and grey with the selection, pixel " << n;
+    }
+  }
+  EXPECT_GT(mugPixels, 100);
+}
 
 TEST(Brush, RangeBrushStopsAtTheBottleAndRestorePutsBackExactlyWhatItTook) {
   BrushScene scene;

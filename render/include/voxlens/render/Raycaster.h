@@ -51,7 +51,13 @@ struct RenderSettings {
   /// Which voxels the frame shows (the eraser's two views, isolating a selection): a sample is
   /// composited only if the view keeps its nearest voxel.
   VoxelView view;
+  /// Voxels drawn in grey (the viewer's selected objects): a sample whose nearest voxel is on
+  /// in this mask keeps its opacity and shading, and its colour turns to kSelectionGrey.
+  const openvdb::MaskGrid* grey = nullptr;
 };
+
+/// The colour of samples in RenderSettings::grey.
+constexpr float kSelectionGrey = 0.72f;
 
 /// One composited sample of a pixel's ray (front to back).
 struct RaySample {
