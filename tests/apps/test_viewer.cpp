@@ -72,6 +72,19 @@ TEST(Viewer, DoubleClickSelectsTheObjectAndTheEraserRemovesOne) {
   EXPECT_GT(double(selected.activeVoxelCount()), 0.8 * double(labelMask(bag(), kBagMugA)->activeVoxelCount()));
   EXPECT_NE(session.message().find("object 1:"), std::string::npos) << session.message();
   EXPECT_NE(session.message().find(" ml, mean "), std::string::npos) << session.message();
+  // The main view draws the selection grey, and the second view (the selections) in colour.
+  ASSERT_TRUE(session.settings().grey);
+  EXPECT_EQ(session.settings().grey->activeVoxelCount(), selected.activeVoxelCount());
+  {
+    const Image frame = session.raycaster().render(session.camera(), session.settings());
+    const Rgba& atMug = frame.at(int(mugA.x()), int(mugA.y()));
+    EXPECT_NEAR(atMug.r, atMug.g, 0.02f) << "the selected mug is grey";
+    EXPECT_NEAR(atMug.g, atMug.b, 0.02f);
+  }
+  session.handle(event("second", 0.21, 0, 0, "selected"));
+  ASSERT_TRUE(session.secondSettings());
+  EXPECT_FALSE(session.secondSettings()->grey);
+  session.handle(event("second", 0.22, 0, 0, "off"));
   // The camera moves to the best viewpoint of the selection, animated.
   const Camera before = session.camera();
   EXPECT_TRUE(session.animating());
