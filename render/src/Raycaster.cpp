@@ -442,6 +442,20 @@ void validateRenderSettings(const RenderSettings& s) {
   if (!(s.earlyTermination > 0.0f) || s.earlyTermination > 1.0f) throw Error("early termination must be in (0, 1]");
 }
 
+/// Empty-space skipping under one visibility table: the 8^3 blocks that can be visible, as
+/// tiles holding their slot, each slot's cell mask (made when a ray first needs it), and the
+/// intersector that finds runs of such blocks along a ray (threads use copies).
+struct SkipMap {
+  using Intersector = openvdb::tools::VolumeRayIntersector<openvdb::Int32Grid>;
+  std::unique_ptr<TransferTable> visibility;  // step 1: whether an opacity is zero does not depend on the step
+  openvdb::Int32Grid::Ptr blocks;
+  std::unique_ptr<VisibleBlock[]> visibleBlocks;
+  std::size_t visibleCapacity = 0;  // size of visibleBlocks' allocation, reused while it suffices
+  std::unique_ptr<Intersector> intersector;
+  bool skipAll = false;   // nothing visible at all
+  bool skipNone = false;  // the background itself is visible: march everything
+};
+
 struct Raycaster::Impl {
   openvdb::FloatGrid::ConstPtr grid;
   Coord dims;
@@ -449,19 +463,45 @@ struct Raycaster::Impl {
   float valueLo, valueHi;  // range of every value a sample can interpolate
   /// Every block whose samples can see a stored value, with the range of values they interpolate.
   std::vector<std::pair<Coord, Range>> candidates;
+  SkipMap skip;  // under the current transfer function
 
-  // Built for each transfer function:
-  std::unique_ptr<TransferTable> visibility;  // step 1: whether an opacity is zero does not depend on the step
-  openvdb::Int32Grid::Ptr blocks;             // visible 8^3 blocks, as tiles holding their slot
-  std::unique_ptr<VisibleBlock[]> visibleBlocks;  // per slot, filled when a ray first needs it
-  using Intersector = openvdb::tools::VolumeRayIntersector<openvdb::Int32Grid>;
-  std::unique_ptr<Intersector> intersector;   // built once per transfer function; threads use copies
-  bool skipAll = false;                       // nothing visible at all
-  bool skipNone = false;                      // the background itself is visible: march everything
+  /// Fills a skip map for a visibility table, over the candidate blocks that meet `within`
+  /// (index space; none: all of them).
+  void buildSkipMap(SkipMap& map, std::unique_ptr<TransferTable> visibility,
+                    const std::optional<openvdb::CoordBBox>& within = std::nullopt) const {
+    map.visibility = std::move(visibility);
+    map.skipNone = (*map.visibility)(background).a > 0.0f;
+    // The block grid keeps the default unit transform: rays reach it in index space, and
+    // OpenVDB's intersector refuses non-uniform voxels (CT slices are often thicker than their pixels).
+    map.blocks = openvdb::Int32Grid::create(-1);
+    auto acc = map.blocks->getAccessor();
+    std::vector<int> visible;
+    for (size_t i = 0; i < candidates.size(); ++i) {
+      const auto& [origin, range] = candidates[i];
+      if (within && !within->hasOverlap(openvdb::CoordBBox::createCube(origin, kBlock))) continue;
+      if (map.visibility->maxOpacity(range.lo, range.hi) > 0.0f) {
+        acc.addTile(1, origin, int(visible.size()), true);
+        visible.push_back(int(i));
+      }
+    }
+    if (visible.size() > map.visibleCapacity) {
+      map.visibleBlocks = std::make_unique<VisibleBlock[]>(visible.size());
+      map.visibleCapacity = visible.size();
+    }
+    for (size_t slot = 0; slot < visible.size(); ++slot) {
+      VisibleBlock& block = map.visibleBlocks[slot];
+      block.state.store(0, std::memory_order_relaxed);
+      block.candidate = visible[slot];
+      std::fill(std::begin(block.bits), std::end(block.bits), 0);
+      block.groups = 0;
+      block.values = nullptr;
+    }
+    map.skipAll = !map.skipNone && visible.empty();
+    map.intersector = map.skipAll ? nullptr : std::make_unique<SkipMap::Intersector>(*map.blocks);
+  }
 
   /// Values of every candidate block, made on first use (BlockValues).
   std::unique_ptr<BlockValues[]> candidateValues;
-  std::size_t visibleCapacity = 0;  // size of visibleBlocks' allocation, reused while it suffices
 
   /// Waits for or claims the making of a lazily made record: true if the caller makes it.
   static bool claim(std::atomic<int>& state) {
@@ -485,12 +525,12 @@ struct Raycaster::Impl {
 
   /// A visible block's cells and values: a cell is visible iff the table gives some opacity to
   /// the range of its 8 corners, which holds every value interpolated in it.
-  [[gnu::always_inline]] const VisibleBlock& visibleBlock(int slot) const {
-    VisibleBlock& block = visibleBlocks[size_t(slot)];
-    if (block.state.load(std::memory_order_acquire) != 2) make(block);
+  [[gnu::always_inline]] const VisibleBlock& visibleBlock(const SkipMap& map, int slot) const {
+    VisibleBlock& block = map.visibleBlocks[size_t(slot)];
+    if (block.state.load(std::memory_order_acquire) != 2) make(block, *map.visibility);
     return block;
   }
-  [[gnu::noinline]] void make(VisibleBlock& block) const {
+  [[gnu::noinline]] void make(VisibleBlock& block, const TransferTable& visibility) const {
     if (!claim(block.state)) return;
     constexpr int n = VisibleBlock::kSide;
     block.values = valuesOf(block.candidate);
@@ -509,7 +549,7 @@ struct Raycaster::Impl {
           const int at = (x * n + y) * n + z;
           const float cellLo = std::min({lo[at], lo[at + 1], lo[at + n], lo[at + n + 1]});
           const float cellHi = std::max({hi[at], hi[at + 1], hi[at + n], hi[at + n + 1]});
-          if (visibility->maxOpacity(cellLo, cellHi) > 0.0f) {
+          if (visibility.maxOpacity(cellLo, cellHi) > 0.0f) {
             block.bits[x] |= std::uint64_t(1) << ((y << 3) | z);
             block.groups |= std::uint8_t(1u << (((x >> 2) << 2) | ((y >> 2) << 1) | (z >> 2)));
           }
@@ -545,15 +585,16 @@ struct Raycaster::Impl {
 
 namespace {
 
-/// Trilinear samples of the sparse grid. With masks, cells the visible blocks rule out are
+/// Trilinear samples of the sparse grid. With a skip map, cells its visible blocks rule out are
 /// skipped and corners come from the blocks' copies; without, from one leaf lookup when the cell
 /// lies inside a leaf. Corners are kept while samples stay in the same cell.
 class GridSampler {
  public:
   using LeafT = openvdb::FloatTree::LeafNodeType;
   using MaskAccessor = openvdb::tree::ValueAccessor<const openvdb::MaskTree, false>;
-  GridSampler(const Raycaster::Impl& impl, bool useMasks, const RenderSettings& settings)
-      : impl_(impl), useMasks_(useMasks), values_(impl.grid->tree()), blocks_(impl.blocks->tree()) {
+  GridSampler(const Raycaster::Impl& impl, const SkipMap* skip, const RenderSettings& settings)
+      : impl_(impl), skip_(skip), useMasks_(skip != nullptr), values_(impl.grid->tree()),
+        blocks_((skip ? skip : &impl.skip)->blocks->tree()) {
     if (settings.view.mask) {
       view_.emplace(settings.view.mask->tree());
       viewOnly_ = settings.view.only;
@@ -614,7 +655,7 @@ class GridSampler {
     if (origin != blockOrigin_) {
       blockOrigin_ = origin;
       const int slot = blocks_.getValue(origin);
-      block_ = slot >= 0 ? &impl_.visibleBlock(slot) : nullptr;
+      block_ = slot >= 0 ? &impl_.visibleBlock(*skip_, slot) : nullptr;
     }
     return block_ && block_->visible(i & 7, j & 7, k & 7);
   }
@@ -637,6 +678,7 @@ class GridSampler {
   }
 
   const Raycaster::Impl& impl_;
+  const SkipMap* skip_;
   bool useMasks_;
   // Unregistered accessors: registering one with the tree per ray costs a lock and an allocation.
   openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> values_;
@@ -767,7 +809,7 @@ class FrameTracer {
   const RenderSettings& settings_;
 
  public:
-  using Intersector = Raycaster::Impl::Intersector;
+  using Intersector = SkipMap::Intersector;
   const int width, height;  // of the image, after the resolution scale
 
   FrameTracer(const Raycaster::Impl& impl, const TransferFunction& tf, const Camera& camera,
@@ -776,8 +818,8 @@ class FrameTracer {
         height(scaled(settings.height, settings.resolutionScale)), rays_(camera, width, height),
         indexMap_(impl.grid->transform()), toWorld_(gradientToWorld(impl.grid->transform())),
         table_(tf, impl.valueLo, impl.valueHi, settings.step), specularPower_(settings.shading.shininess),
-        skip_(settings.skipEmptySpace && !impl.skipNone) {
-    if (impl.intersector) intersectors_.emplace(*impl.intersector);
+        skip_(settings.skipEmptySpace && !impl.skip.skipNone) {
+    if (impl.skip.intersector) intersectors_.emplace(*impl.skip.intersector);
     if (settings.behind && (settings.behind->width != width || settings.behind->height != height))
       throw Error("the layer behind the volume must have the frame's size");
     if (!settings.lens || settings.lens->openness <= 0.0) return;
@@ -794,16 +836,26 @@ class FrameTracer {
     focus.openness = float(lens.openness);
     focus.opacity = lens.localOpacity;
     focus.lighting = lens.localLighting && settings.shading.enabled;
-    focus.unitTable = impl.visibility.get();
+    focus.unitTable = impl.skip.visibility.get();
     focus.step = float(settings.step);
     focus.opacityFrom = lens.tMin;
-    if (const auto pulse = focusStatistics(*impl.grid, *impl.visibility, focus.center, focus.radius, lens_->axis(),
+    if (const auto pulse = focusStatistics(*impl.grid, *impl.skip.visibility, focus.center, focus.radius, lens_->axis(),
                                            impl.valueHi - impl.valueLo))
       std::tie(focus.mean, focus.sigma) = *pulse;
     else
       focus.opacity = false;  // nothing in focus to make more opaque
-    // The skip masks stay exact if the pulse only lifts values the transfer function already shows.
-    focusNeedsEveryCell_ = focus.opacity && !impl.visibility->visibleThroughout(focus.mean - 3.0f * focus.sigma, focus.mean + 3.0f * focus.sigma);
+    // The skip masks stay exact if the pulse only lifts values the transfer function already
+    // shows. Otherwise the sphere gets a skip map of its own, over the blocks near it, where the
+    // values the pulse lifts count as visible too.
+    const float pulseLo = focus.mean - 3.0f * focus.sigma, pulseHi = focus.mean + 3.0f * focus.sigma;
+    focusLifts_ = focus.opacity && !impl.skip.visibility->visibleThroughout(pulseLo, pulseHi);
+    if (focusLifts_ && skip_) {
+      focusSkip_ = std::make_unique<SkipMap>();
+      impl.buildSkipMap(*focusSkip_, std::make_unique<TransferTable>(impl.skip.visibility->liftedOver(pulseLo, pulseHi)),
+                        focusBlocks());
+      if (focusSkip_->skipNone) focusSkip_.reset();  // the background itself lifted: march every cell
+      else if (focusSkip_->intersector) focusIntersectors_.emplace(*focusSkip_->intersector);
+    }
     focus.phi = float(lens.focusSpecular);
     focus.globalSpecular = settings.shading.specular;
     const Vec3d headlight = -lens_->axis();
@@ -812,15 +864,23 @@ class FrameTracer {
   }
 
   /// Whether no ray can see anything (nothing visible, no focus sphere to make it so).
-  bool blank() const { return impl_.skipAll && !(focus_ && focus_->opacity) && !settings_.behind; }
+  bool blank() const { return impl_.skip.skipAll && !(focus_ && focus_->opacity) && !settings_.behind; }
 
-  struct Tile {
-    GridSampler masked, unmasked;
+  /// A sampler and an intersector over one skip map.
+  struct Skipper {
+    const SkipMap* map;
+    GridSampler sampler;
     Intersector* intersector;
   };
+  struct Tile {
+    Skipper plain, focus;  // focus: the focus sphere's own map, where it has one
+    GridSampler unmasked;
+  };
   Tile makeTile() {
-    return Tile{GridSampler(impl_, true, settings_), GridSampler(impl_, false, settings_),
-                intersectors_ ? &intersectors_->local() : nullptr};
+    const SkipMap* focusMap = focusSkip_.get();
+    return Tile{Skipper{&impl_.skip, GridSampler(impl_, &impl_.skip, settings_), intersectors_ ? &intersectors_->local() : nullptr},
+                Skipper{focusMap, GridSampler(impl_, focusMap, settings_), focusIntersectors_ ? &focusIntersectors_->local() : nullptr},
+                GridSampler(impl_, nullptr, settings_)};
   }
 
   template <typename Observer>
@@ -840,21 +900,16 @@ class FrameTracer {
       if (std::isnan(tStart)) tStart = f.tEnter + jitter * settings_.step;
       double b0, b1;
       if (focus_ && focusInterval(f, b0, b1)) {
-        march(tile, f, f.tEnter, b0, tStart, light, NoFocus{}, observe, acc);
+        march(tile.plain, tile, f, f.tEnter, b0, tStart, light, NoFocus{}, observe, acc);
         // Local opacity acts from t_min on; where it can lift cells the skip masks rule out,
-        // that part of the sphere is marched cell by cell.
-        const double opacityFrom = focusNeedsEveryCell_ ? (focus_->opacityFrom - f.depthOffset) / f.worldPerIndex : b1;
-        march(tile, f, b0, std::min(b1, opacityFrom), tStart, light, focus_->along(f), observe, acc);
-        if (opacityFrom < b1) {
-          RayFrame inside = f;
-          inside.tEnter = std::max({f.tEnter, b0, opacityFrom});
-          inside.tExit = std::min(f.tExit, b1);
-          if (!acc.done && inside.tEnter <= inside.tExit)
-            marchRay(inside, tStart, table_, settings_, light, tile.unmasked, WholeRay{inside}, focus_->along(f), observe, acc);
-        }
-        march(tile, f, b1, f.tExit, tStart, light, NoFocus{}, observe, acc);
+        // that part of the sphere is marched with the sphere's own skip map.
+        const double opacityFrom = focusLifts_ ? (focus_->opacityFrom - f.depthOffset) / f.worldPerIndex : b1;
+        march(tile.plain, tile, f, b0, std::min(b1, opacityFrom), tStart, light, focus_->along(f), observe, acc);
+        if (opacityFrom < b1)
+          march(tile.focus, tile, f, std::max(b0, opacityFrom), b1, tStart, light, focus_->along(f), observe, acc);
+        march(tile.plain, tile, f, b1, f.tExit, tStart, light, NoFocus{}, observe, acc);
       } else {
-        march(tile, f, f.tEnter, f.tExit, tStart, light, NoFocus{}, observe, acc);
+        march(tile.plain, tile, f, f.tEnter, f.tExit, tStart, light, NoFocus{}, observe, acc);
       }
     }
     if (onLayer && !acc.done && std::isfinite(surfaceDepth)) {
@@ -880,24 +935,36 @@ class FrameTracer {
     return b1 >= f.tEnter && b0 <= f.tExit;
   }
 
-  /// Marches the frame's piece [t0, t1] with empty-space skipping (when on).
+  /// Marches the frame's piece [t0, t1], skipping what the skipper's map rules out (without
+  /// one, or with skipping off, every sample).
   template <typename Focus, typename Observer>
-  void march(Tile& tile, const RayFrame& f, double t0, double t1, double tStart, const ShadingFrame& light,
-             const Focus& focus, Observer& observe, Composite& acc) const {
+  void march(Skipper& skipper, Tile& tile, const RayFrame& f, double t0, double t1, double tStart,
+             const ShadingFrame& light, const Focus& focus, Observer& observe, Composite& acc) const {
     RayFrame piece = f;
     piece.tEnter = std::max(f.tEnter, t0);
     piece.tExit = std::min(f.tExit, t1);
-    if (acc.done || piece.tExit < piece.tEnter || impl_.skipAll) return;
-    if (!skip_) {
+    if (acc.done || piece.tExit < piece.tEnter) return;
+    if (!skip_ || !skipper.map) {
       marchRay(piece, tStart, table_, settings_, light, tile.unmasked, WholeRay{piece}, focus, observe, acc);
       return;
     }
+    if (skipper.map->skipAll) return;
     const openvdb::math::Ray<double> indexRay(piece.origin, piece.direction,
                                               std::max(piece.tEnter, openvdb::math::Delta<double>::value()),
                                               std::max(piece.tExit, 2.0 * openvdb::math::Delta<double>::value()));
-    if (!tile.intersector->setIndexRay(indexRay)) return;
-    marchRay(piece, tStart, table_, settings_, light, tile.masked,
-             [&](double& a, double& b) { return tile.intersector->march(a, b); }, focus, observe, acc);
+    if (!skipper.intersector->setIndexRay(indexRay)) return;
+    marchRay(piece, tStart, table_, settings_, light, skipper.sampler,
+             [&](double& a, double& b) { return skipper.intersector->march(a, b); }, focus, observe, acc);
+  }
+
+  /// The candidate blocks the focus sphere can sample: those meeting its index-space bounds.
+  openvdb::CoordBBox focusBlocks() const {
+    openvdb::BBoxd box;
+    for (int corner = 0; corner < 8; ++corner) {
+      const Vec3d offset((corner & 1) ? 1.0 : -1.0, (corner & 2) ? 1.0 : -1.0, (corner & 4) ? 1.0 : -1.0);
+      box.expand(indexMap_.worldToIndex.transform(focus_->center + offset * focus_->radius));
+    }
+    return openvdb::CoordBBox(Coord::floor(box.min()).offsetBy(-1), Coord::ceil(box.max()).offsetBy(1));
   }
 
   const RayGenerator rays_;
@@ -909,7 +976,9 @@ class FrameTracer {
   std::optional<tbb::enumerable_thread_specific<Intersector>> intersectors_;
   std::optional<LensFrame> lens_;
   std::optional<FocusEffects> focus_;
-  bool focusNeedsEveryCell_ = false;
+  bool focusLifts_ = false;  // the opacity pulse lifts values the transfer function hides
+  std::unique_ptr<SkipMap> focusSkip_;
+  std::optional<tbb::enumerable_thread_specific<Intersector>> focusIntersectors_;
 };
 
 }  // namespace
@@ -959,39 +1028,11 @@ Raycaster::~Raycaster() = default;
 void Raycaster::setTransferFunction(const TransferFunction& tf) {
   const auto start = std::chrono::steady_clock::now();
   tf_ = tf;
-  impl_->visibility = std::make_unique<TransferTable>(tf, impl_->valueLo, impl_->valueHi, 1.0);
-  impl_->skipNone = (*impl_->visibility)(impl_->background).a > 0.0f;
-  // The block grid keeps the default unit transform: rays reach it in index space, and OpenVDB's
-  // intersector refuses non-uniform voxels (CT slices are often thicker than their pixels).
-  impl_->blocks = openvdb::Int32Grid::create(-1);
-  auto acc = impl_->blocks->getAccessor();
-  std::vector<int> visible;
-  for (size_t i = 0; i < impl_->candidates.size(); ++i) {
-    const auto& [origin, range] = impl_->candidates[i];
-    if (impl_->visibility->maxOpacity(range.lo, range.hi) > 0.0f) {
-      acc.addTile(1, origin, int(visible.size()), true);
-      visible.push_back(int(i));
-    }
-  }
-  const int slots = int(visible.size());
-  if (visible.size() > impl_->visibleCapacity) {
-    impl_->visibleBlocks = std::make_unique<VisibleBlock[]>(visible.size());
-    impl_->visibleCapacity = visible.size();
-  }
-  for (size_t slot = 0; slot < visible.size(); ++slot) {
-    VisibleBlock& block = impl_->visibleBlocks[slot];
-    block.state.store(0, std::memory_order_relaxed);
-    block.candidate = visible[slot];
-    std::fill(std::begin(block.bits), std::end(block.bits), 0);
-    block.groups = 0;
-    block.values = nullptr;
-  }
-  impl_->skipAll = !impl_->skipNone && slots == 0;
-  impl_->intersector = impl_->skipAll ? nullptr : std::make_unique<Impl::Intersector>(*impl_->blocks);
+  impl_->buildSkipMap(impl_->skip, std::make_unique<TransferTable>(tf, impl_->valueLo, impl_->valueHi, 1.0));
   maskBuildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }
 
-std::size_t Raycaster::visibleBlocks() const { return std::size_t(impl_->blocks->tree().activeTileCount()); }
+std::size_t Raycaster::visibleBlocks() const { return std::size_t(impl_->skip.blocks->tree().activeTileCount()); }
 
 openvdb::BBoxd Raycaster::worldBounds() const {
   // The active voxels (what can be seen), or the whole volume when none is active.

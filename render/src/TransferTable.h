@@ -27,15 +27,16 @@ class TransferTable {
       if (c.a > 0.0f) c.a = 1.0f - std::pow(1.0f - std::min(c.a, 0.999999f), float(step));
       entries_[size_t(i)] = c;
     }
-    // maxima[level][i] = max alpha over entries [i, i + 2^level).
-    maxima_.push_back({});
-    for (const Rgba& e : entries_) maxima_[0].push_back(e.a);
-    for (size_t width = 2; width <= entries_.size(); width *= 2) {
-      const auto& previous = maxima_.back();
-      std::vector<float> level(entries_.size() - width + 1);
-      for (size_t i = 0; i < level.size(); ++i) level[i] = std::max(previous[i], previous[i + width / 2]);
-      maxima_.push_back(std::move(level));
-    }
+    buildMaxima();
+  }
+
+  /// This table for empty-space skipping where opacity can also rise over the values (lo, hi):
+  /// their entries count as visible.
+  TransferTable liftedOver(float lo, float hi) const {
+    TransferTable lifted = *this;
+    for (int i = index(lo); i <= index(hi); ++i) lifted.entries_[size_t(i)].a = 1.0f;
+    lifted.buildMaxima();
+    return lifted;
   }
 
   int index(float value) const {
@@ -59,6 +60,18 @@ class TransferTable {
   }
 
  private:
+  void buildMaxima() {
+    // maxima[level][i] = max alpha over entries [i, i + 2^level).
+    maxima_.assign(1, {});
+    for (const Rgba& e : entries_) maxima_[0].push_back(e.a);
+    for (size_t width = 2; width <= entries_.size(); width *= 2) {
+      const auto& previous = maxima_.back();
+      std::vector<float> level(entries_.size() - width + 1);
+      for (size_t i = 0; i < level.size(); ++i) level[i] = std::max(previous[i], previous[i + width / 2]);
+      maxima_.push_back(std::move(level));
+    }
+  }
+
   float lo_, scale_;
   std::vector<Rgba> entries_;
   std::vector<std::vector<float>> maxima_;

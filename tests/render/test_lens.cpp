@@ -380,6 +380,9 @@ TEST(Lens, StraightLensRaysEqualPlainRays) {
 }
 
 TEST(Lens, SkippingStaysExactWithTheLens) {
+  // The auto lens' opacity pulse here reaches below the preset's threshold (into the clothes'
+  // densities): the focus sphere is marched with its own skip map, which must drop only samples
+  // of zero opacity too.
   BagLens bag;
   RenderSettings settings = bag.view.settings;
   settings.lens = bag.lens;
