@@ -107,7 +107,7 @@ nlohmann::json InputEvent::toJson() const {
 InputEvent InputEvent::fromJson(const nlohmann::json& j, const std::string& what) {
   static const std::vector<std::string> types = {"press", "release", "move",    "double", "wheel",
                                                  "key",   "tool",    "preset", "restore", "range", "second", "instant", "blend", "open",
-                                                 "rename", "forget"};
+                                                 "rename", "forget", "panel"};
   if (!j.is_object() || !j.contains("type") || !j["type"].is_string())
     throw errorAbout(what, "an event is not an object with a \"type\"");
   InputEvent e;
@@ -317,6 +317,14 @@ void ViewerSession::handle(const InputEvent& e) {
       throw Error("second view '" + e.value + "': expected off, erased or selected");
     secondView_ = e.value;
     updateSelectedVoxels();
+  } else if (e.type == "panel") {
+    const auto space = e.value.find(' ');
+    const std::string name = e.value.substr(0, space), onOff = space == std::string::npos ? "" : e.value.substr(space + 1);
+    const auto& names = panelNames();
+    if (std::find(names.begin(), names.end(), name) == names.end() || (onOff != "on" && onOff != "off"))
+      throw Error("panel '" + e.value + "': expected NAME on|off, NAME one of transfer-function, snapshots, overview, before-after");
+    hiddenPanels_.erase(std::remove(hiddenPanels_.begin(), hiddenPanels_.end(), name), hiddenPanels_.end());
+    if (onOff == "off") hiddenPanels_.insert(std::lower_bound(hiddenPanels_.begin(), hiddenPanels_.end(), name), name);
   } else if (e.type == "range") {
     float lo = 0.0f, hi = 0.0f;
     if (std::sscanf(e.value.c_str(), "%f %f", &lo, &hi) != 2 || !(lo <= hi))
@@ -587,6 +595,15 @@ void ViewerSession::key(const InputEvent& e) {
   }
 }
 
+const std::vector<std::string>& ViewerSession::panelNames() {
+  static const std::vector<std::string> names = {"transfer-function", "snapshots", "overview", "before-after"};
+  return names;
+}
+
+bool ViewerSession::panelShown(const std::string& name) const {
+  return !std::binary_search(hiddenPanels_.begin(), hiddenPanels_.end(), name);
+}
+
 nlohmann::json ViewerSession::state() const {
   nlohmann::json selections = nlohmann::json::array();
   for (const auto& s : edits_.state().selections)
@@ -599,6 +616,7 @@ nlohmann::json ViewerSession::state() const {
                       {"snapshots", snapshots_.size()},
                       {"brush_range", {brushRange_.first, brushRange_.second}},
                       {"second_view", secondView_},
+                      {"hidden_panels", hiddenPanels_},
                       {"stereo", stereo_},
                       {"slice_view", sliceView_},
                       {"locked", locked_.has_value()},
@@ -646,6 +664,7 @@ void ViewerSession::saveSession(const std::filesystem::path& scan) const {
                             {"tool", toolName(tool_)},
                             {"lens", lens_ && !lensAnimation_ ? lensJson(*lens_) : nlohmann::json(nullptr)},
                             {"second_view", secondView_},
+                            {"hidden_panels", hiddenPanels_},
                             {"brush_range", {brushRange_.first, brushRange_.second}},
                             {"selections", selections},
                             {"snapshots", snapshots},
@@ -693,6 +712,12 @@ bool ViewerSession::restoreSession(const std::filesystem::path& scan) {
     lens_.reset();
     if (!j.at("lens").is_null()) lens_ = lensOf(j.at("lens"));
     secondView_ = j.at("second_view").get<std::string>();
+    hiddenPanels_.clear();
+    // Sessions saved before panels could be hidden have none hidden; unknown names are dropped.
+    for (const auto& name : j.value("hidden_panels", nlohmann::json::array()))
+      if (name.is_string() && std::count(panelNames().begin(), panelNames().end(), name.get<std::string>()))
+        hiddenPanels_.push_back(name.get<std::string>());
+    std::sort(hiddenPanels_.begin(), hiddenPanels_.end());
     brushRange_ = {j.at("brush_range").at(0).get<float>(), j.at("brush_range").at(1).get<float>()};
     updateSelectedVoxels();
     message_ = "reopened the session of " + scan.filename().string();

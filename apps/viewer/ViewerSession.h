@@ -35,6 +35,7 @@ const char* toolName(Tool tool);
 ///   position set at once (dragging along the strip); restore: value = snapshot index
 ///   range: value = "LO HI", the range brush's values
 ///   second: value = "off", "erased" or "selected", what the second view shows
+///   panel: value = "NAME on|off", one of panelNames() shown or hidden
 ///   rename: value = "INDEX NAME" of a snapshot; forget: value = the index of a snapshot to delete
 ///   open: value = a file to open instead (the window handles it, as a file dropped on it)
 ///   instant: value = u in [0, 1], the view between the last automatic transition's before (0)
@@ -105,6 +106,9 @@ class ViewerSession {
   /// The 2D slice view: on or off, and its plane, through the lens' focus point across the lens
   /// axis when the lens is open, else through the camera's target across the view direction.
   bool sliceView() const { return sliceView_; }
+  /// The panels around the main view that can be hidden, and whether one is shown (all are at first).
+  static const std::vector<std::string>& panelNames();
+  bool panelShown(const std::string& name) const;
   /// The before and after of the last automatic transition (best viewpoint, preset, snapshot),
   /// and a serial number that changes with them.
   const std::optional<std::pair<ViewInstance, ViewInstance>>& instances() const { return instances_; }
@@ -183,6 +187,7 @@ class ViewerSession {
   std::optional<BrushStroke> stroke_;  // the dabs of a brush drag, applied when it ends
   std::pair<float, float> brushRange_;
   std::string secondView_ = "off";
+  std::vector<std::string> hiddenPanels_;  // sorted
   bool stereo_ = false, sliceView_ = false;
   std::optional<openvdb::BBoxd> locked_;
   std::optional<std::pair<ViewInstance, ViewInstance>> instances_;

@@ -320,6 +320,7 @@ struct Panels {
 /// range shaded, the range slider under it, then the preset strip (click: animated transition;
 /// drag the slider: in-between presets). Returns the panel's bottom edge.
 float drawTransferPanel(ViewerSession& session, WindowInput& input) {
+  if (!session.panelShown("transfer-function")) return float(kToolbarHeight);
   auto send = [&](const char* type, const std::string& value) {
     InputEvent e;
     e.type = type;
@@ -411,22 +412,34 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
     if (current) ImGui::PopStyleColor();
     ImGui::SameLine();
   }
-  {
-    // The second view cycles off -> erased -> selected.
-    const std::string shows = session.secondView();
-    const std::string next = shows == "off" ? "erased" : shows == "erased" ? "selected" : "off";
-    if (ImGui::Button(("2nd view: " + shows).c_str())) {
+  // The view options: which panels show, what the second view shows, the slice view, stereo.
+  if (ImGui::Button("view")) ImGui::OpenPopup("view");
+  if (ImGui::BeginPopup("view")) {
+    auto send = [&](const char* type, const std::string& value) {
       InputEvent e;
-      e.type = "second";
-      e.value = next;
+      e.type = type;
+      e.value = value;
       input.send(e);
+    };
+    for (const std::string& name : ViewerSession::panelNames()) {
+      bool shown = session.panelShown(name);
+      if (ImGui::Checkbox(name.c_str(), &shown)) send("panel", name + (shown ? " on" : " off"));
     }
-    ImGui::SameLine();
+    ImGui::Separator();
+    ImGui::TextUnformatted("second view:");
+    for (const char* shows : {"off", "erased", "selected"}) {
+      ImGui::SameLine();
+      if (ImGui::RadioButton(shows, session.secondView() == shows)) send("second", shows);
+    }
+    bool slice = session.sliceView(), stereo = session.stereo();
+    if (ImGui::Checkbox("slice through the focus (S)", &slice)) send("key", "s");
+    if (ImGui::Checkbox("stereo pair (3)", &stereo)) send("key", "3");
+    ImGui::EndPopup();
   }
   ImGui::End();
 
   const float transferBottom = drawTransferPanel(session, input);
-  if (!session.snapshots().empty()) {
+  if (!session.snapshots().empty() && session.panelShown("snapshots")) {
     ImGui::SetNextWindowPos(ImVec2(4, transferBottom + 4), ImGuiCond_Always);
     ImGui::Begin("snapshots", nullptr, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings);
     auto send = [&](const char* type, const std::string& value) {
@@ -469,7 +482,7 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
 
   // Temporal instances: before and after the last automatic transition; click one to jump
   // there, drag the slider to move between them.
-  if (instants.first && instants.first->id && instants.second->id) {
+  if (instants.first && instants.first->id && instants.second->id && session.panelShown("before-after")) {
     const ImVec2 thumb(float(width) / 8.0f, float(height) / 8.0f);
     ImGui::SetNextWindowPos(ImVec2(float(width) / 2.0f - thumb.x - 12.0f, float(kToolbarHeight + height) - thumb.y - 44.0f));
     ImGui::Begin("before / after", nullptr, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings |
@@ -515,7 +528,7 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
   }
 
   // The overview: the whole volume from the opening view, one-eighth of the main view, bottom right.
-  if (const FrameTexture* overview = panels.overview; overview && overview->id) {
+  if (const FrameTexture* overview = panels.overview; overview && overview->id && session.panelShown("overview")) {
     const float w = float(width) / 8.0f, h = float(height) / 8.0f;
     const ImVec2 at(float(width) - w - 6.0f, float(kToolbarHeight + height) - h - 6.0f);
     ImDrawList* draw = ImGui::GetForegroundDrawList();

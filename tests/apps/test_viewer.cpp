@@ -293,6 +293,17 @@ TEST(Viewer, PresetsSnapshotsAndNavigation) {
   EXPECT_EQ(session.snapshots()[0].name, "front view");
   EXPECT_THROW(session.handle(event("rename", 6.12, 0, 0, "0")), Error);
   EXPECT_THROW(session.handle(event("forget", 6.13, 0, 0, "1")), Error);
+  // Panels hide and show again; an unknown one is refused.
+  for (const std::string& panel : ViewerSession::panelNames()) {
+    EXPECT_TRUE(session.panelShown(panel));
+    session.handle(event("panel", 6.2, 0, 0, panel + " off"));
+    EXPECT_FALSE(session.panelShown(panel));
+  }
+  EXPECT_EQ(session.state()["hidden_panels"].size(), ViewerSession::panelNames().size());
+  session.handle(event("panel", 6.21, 0, 0, "overview on"));
+  EXPECT_TRUE(session.panelShown("overview"));
+  EXPECT_THROW(session.handle(event("panel", 6.22, 0, 0, "toolbar off")), Error);
+  EXPECT_THROW(session.handle(event("panel", 6.23, 0, 0, "overview maybe")), Error);
   session.handle(event("key", 6.14, 0, 0, "space"));
   session.handle(event("forget", 6.15, 0, 0, "0"));
   ASSERT_EQ(session.snapshots().size(), 1u);
@@ -317,6 +328,7 @@ TEST(Viewer, SessionsReopenWhereTheUserLeftOffAndNeverTouchTheScan) {
   first.handle(event("key", 0.4, 0, 0, "space"));
   first.handle(event("preset", 0.5, 0, 0, "3"));
   first.handle(event("second", 0.6, 0, 0, "selected"));
+  first.handle(event("panel", 0.7, 0, 0, "overview off"));
   first.advance(5.0);
   first.saveSession(scan);
   EXPECT_EQ(test::readBytes(scan), scanBytes);
@@ -324,8 +336,10 @@ TEST(Viewer, SessionsReopenWhereTheUserLeftOffAndNeverTouchTheScan) {
   ViewerSession again(bag(), kWidth, kHeight);
   ASSERT_TRUE(again.restoreSession(scan)) << again.message();
   const nlohmann::json a = first.state(), b = again.state();
-  for (const char* key : {"tool", "preset", "selections", "erased_voxels", "snapshots", "second_view", "brush_range"})
+  for (const char* key : {"tool", "preset", "selections", "erased_voxels", "snapshots", "second_view", "brush_range", "hidden_panels"})
     EXPECT_EQ(a[key], b[key]) << key;
+  EXPECT_FALSE(again.panelShown("overview"));
+  EXPECT_TRUE(again.panelShown("snapshots"));
   // Cameras come back to the last bits of their (normalised) orientation.
   EXPECT_LT((again.camera().eye() - first.camera().eye()).length(), 1e-9);
   EXPECT_LT((again.snapshots()[0].camera.eye() - first.snapshots()[0].camera.eye()).length(), 1e-9);
