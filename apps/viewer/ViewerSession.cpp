@@ -107,7 +107,7 @@ nlohmann::json InputEvent::toJson() const {
 InputEvent InputEvent::fromJson(const nlohmann::json& j, const std::string& what) {
   static const std::vector<std::string> types = {"press", "release", "move",    "double", "wheel",
                                                  "key",   "tool",    "preset", "restore", "range", "second", "instant", "blend", "open",
-                                                 "rename", "forget", "panel"};
+                                                 "rename", "forget", "panel", "link"};
   if (!j.is_object() || !j.contains("type") || !j["type"].is_string())
     throw errorAbout(what, "an event is not an object with a \"type\"");
   InputEvent e;
@@ -317,6 +317,10 @@ void ViewerSession::handle(const InputEvent& e) {
       throw Error("second view '" + e.value + "': expected off, erased or selected");
     secondView_ = e.value;
     updateSelectedVoxels();
+  } else if (e.type == "link") {
+    if (e.value != "on" && e.value != "off") throw Error("link '" + e.value + "': expected on or off");
+    if (e.value == "on") secondCamera_.reset();
+    else if (!secondCamera_) secondCamera_ = camera_;
   } else if (e.type == "panel") {
     const auto space = e.value.find(' ');
     const std::string name = e.value.substr(0, space), onOff = space == std::string::npos ? "" : e.value.substr(space + 1);
@@ -371,6 +375,12 @@ int ViewerSession::snapshotIndex(const std::string& text) const {
 
 void ViewerSession::press(const InputEvent& e) {
   drag_ = Drag{e.button, e.mods, e.x, e.y};
+  if (e.value == "second") {
+    // Only an unlinked second view has a camera of its own to turn; brushes act on the main view.
+    if (secondView_ == "off" || !secondCamera_) drag_.reset();
+    else drag_->inSecond = true;
+    return;
+  }
   // Right drag with a brush: a stroke (shift: restore what was removed).
   if (e.button == 1 && (tool_ == Tool::RangeBrush || tool_ == Tool::MagicBrush)) {
     BrushStroke stroke;
@@ -415,6 +425,15 @@ void ViewerSession::move(const InputEvent& e) {
     // A dab every half radius along the drag.
     const openvdb::Vec2d at(e.x, e.y);
     if ((at - stroke_->dabs.back()).length() >= 0.5 * stroke_->radius) stroke_->dabs.push_back(at);
+    return;
+  }
+  if (drag_->inSecond) {
+    // The second view is a third of the main view's size: the same turn per pixel there.
+    if (drag_->button == 0) secondCamera_->orbit(-dx * kDegreesPerPixel, dy * kDegreesPerPixel);
+    else if (drag_->button == 2) {
+      const RayGenerator rays(*secondCamera_, std::max(16, width_ / 3), std::max(16, height_ / 3));
+      secondCamera_->pan += Vec2d(-dx, dy) * (rays.planeUnitsPerPixel() * secondCamera_->distance);
+    }
     return;
   }
   cameraTransition_.reset();
@@ -617,6 +636,7 @@ nlohmann::json ViewerSession::state() const {
                       {"brush_range", {brushRange_.first, brushRange_.second}},
                       {"second_view", secondView_},
                       {"hidden_panels", hiddenPanels_},
+                      {"second_camera", secondCamera_ ? nlohmann::json::parse(secondCamera_->toJson()) : nlohmann::json("linked")},
                       {"stereo", stereo_},
                       {"slice_view", sliceView_},
                       {"locked", locked_.has_value()},
@@ -665,6 +685,7 @@ void ViewerSession::saveSession(const std::filesystem::path& scan) const {
                             {"lens", lens_ && !lensAnimation_ ? lensJson(*lens_) : nlohmann::json(nullptr)},
                             {"second_view", secondView_},
                             {"hidden_panels", hiddenPanels_},
+                            {"second_camera", secondCamera_ ? nlohmann::json::parse(secondCamera_->toJson()) : nlohmann::json(nullptr)},
                             {"brush_range", {brushRange_.first, brushRange_.second}},
                             {"selections", selections},
                             {"snapshots", snapshots},
@@ -699,6 +720,9 @@ bool ViewerSession::restoreSession(const std::filesystem::path& scan) {
       snapshots.push_back(s);
     }
     const Camera camera = Camera::fromJson(j.at("camera").dump(), path.string());
+    std::optional<Camera> secondCamera;  // sessions saved before it existed: linked
+    if (j.contains("second_camera") && !j.at("second_camera").is_null())
+      secondCamera = Camera::fromJson(j.at("second_camera").dump(), path.string());
     const std::string tool = j.at("tool").get<std::string>();
     // Everything read: now apply it.
     edits_ = std::move(edits);
@@ -712,6 +736,7 @@ bool ViewerSession::restoreSession(const std::filesystem::path& scan) {
     lens_.reset();
     if (!j.at("lens").is_null()) lens_ = lensOf(j.at("lens"));
     secondView_ = j.at("second_view").get<std::string>();
+    secondCamera_ = secondCamera;
     hiddenPanels_.clear();
     // Sessions saved before panels could be hidden have none hidden; unknown names are dropped.
     for (const auto& name : j.value("hidden_panels", nlohmann::json::array()))

@@ -36,6 +36,10 @@ const char* toolName(Tool tool);
 ///   range: value = "LO HI", the range brush's values
 ///   second: value = "off", "erased" or "selected", what the second view shows
 ///   panel: value = "NAME on|off", one of panelNames() shown or hidden
+///   link: value = "on" (the second view follows the main camera) or "off" (it keeps a camera of
+///        its own, starting from the main one); a press with value "second" starts a drag in the
+///        second view (its pixels; the moves and release of that drag are in them too), which
+///        turns (left) or pans (middle) the second view's own camera
 ///   rename: value = "INDEX NAME" of a snapshot; forget: value = the index of a snapshot to delete
 ///   open: value = a file to open instead (the window handles it, as a file dropped on it)
 ///   instant: value = u in [0, 1], the view between the last automatic transition's before (0)
@@ -97,6 +101,9 @@ class ViewerSession {
   std::optional<RenderSettings> secondSettings() const;
   /// The mask the second view's settings point to (keep it while they are in use).
   openvdb::MaskGrid::ConstPtr secondMask() const;
+  /// The second view's camera: the main one while linked.
+  const Camera& secondCamera() const { return secondCamera_ ? *secondCamera_ : camera_; }
+  bool secondLinked() const { return !secondCamera_; }
   /// The union of the selections, which the main view's settings draw in grey (keep it while
   /// they are in use).
   openvdb::MaskGrid::ConstPtr selectedVoxels() const { return selectedVoxels_; }
@@ -182,11 +189,13 @@ class ViewerSession {
     int button;
     int mods;
     double x, y;
+    bool inSecond = false;  // turns the second view's own camera
   };
   std::optional<Drag> drag_;
   std::optional<BrushStroke> stroke_;  // the dabs of a brush drag, applied when it ends
   std::pair<float, float> brushRange_;
   std::string secondView_ = "off";
+  std::optional<Camera> secondCamera_;     // none: linked to camera_
   std::vector<std::string> hiddenPanels_;  // sorted
   bool stereo_ = false, sliceView_ = false;
   std::optional<openvdb::BBoxd> locked_;

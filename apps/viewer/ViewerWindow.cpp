@@ -211,6 +211,7 @@ struct WindowInput {
   double x = 0.0, y = 0.0;
   int mods = 0;
 
+  bool secondDrag = false;  // a drag that started in an unlinked second view: it turns that view's camera
   bool replaying = false;  // a replay's result must not depend on where the pointer happens to be
   fs::path dropped;        // a file dropped on the window, to open next
 
@@ -235,6 +236,18 @@ int modsOf(int glfwMods) {
 
 WindowInput& inputOf(GLFWwindow* window) { return *static_cast<WindowInput*>(glfwGetWindowUserPointer(window)); }
 
+/// Whether the pointer is over the second view (top right, a third of the main view), and the
+/// pointer in its pixels.
+bool secondViewPixel(GLFWwindow* w, const WindowInput& in, double& x, double& y) {
+  int width = 0, height = 0;
+  glfwGetWindowSize(w, &width, &height);
+  height -= kToolbarHeight + kStatusHeight;
+  const double left = width - width / 3 - 6.0, top = 6.0;
+  x = in.x - left;
+  y = in.y - top;
+  return in.session->secondView() != "off" && x >= 0 && x < width / 3 && y >= 0 && y < height / 3;
+}
+
 void installCallbacks(GLFWwindow* window) {
   glfwSetDropCallback(window, [](GLFWwindow* w, int count, const char** paths) {
     if (count > 0 && !inputOf(w).replaying) inputOf(w).dropped = paths[0];
@@ -246,6 +259,10 @@ void installCallbacks(GLFWwindow* window) {
     InputEvent e;
     e.type = "move";
     e.x = in.x, e.y = in.y, e.mods = in.mods;
+    if (in.secondDrag) {
+      secondViewPixel(w, in, e.x, e.y);
+      e.value = "second";
+    }
     in.send(e);
   });
   glfwSetMouseButtonCallback(window, [](GLFWwindow* w, int button, int action, int mods) {
@@ -256,20 +273,25 @@ void installCallbacks(GLFWwindow* window) {
     e.type = action == GLFW_PRESS ? "press" : "release";
     e.button = button == GLFW_MOUSE_BUTTON_RIGHT ? 1 : button == GLFW_MOUSE_BUTTON_MIDDLE ? 2 : 0;
     e.x = in.x, e.y = in.y, e.mods = in.mods = modsOf(mods);
+    double secondX = 0.0, secondY = 0.0;
+    const bool overSecond = secondViewPixel(w, in, secondX, secondY);
+    if (action == GLFW_PRESS) in.secondDrag = overSecond && !in.session->secondLinked();
+    if (in.secondDrag) {
+      e.x = secondX, e.y = secondY;
+      e.value = "second";
+    }
     in.send(e);
+    if (action == GLFW_RELEASE) in.secondDrag = false;
     if (action == GLFW_PRESS && e.button == 0) {
       const double t = in.now();
       if (t - in.lastPressTime < kDoubleClickSeconds && std::abs(in.x - in.lastPressX) < 4 && std::abs(in.y - in.lastPressY) < 4) {
         e.type = "double";
-        // Inside the second view (top right, a third of the main view): in its own pixels.
-        int width = 0, height = 0;
-        glfwGetWindowSize(w, &width, &height);
-        height -= kToolbarHeight + kStatusHeight;
-        const double left = width - width / 3 - 6.0, top = 6.0;
-        if (in.session->secondView() != "off" && in.x >= left && in.x < left + width / 3 && in.y >= top && in.y < top + height / 3) {
+        // Inside the second view: in its own pixels.
+        e.x = in.x, e.y = in.y;
+        e.value.clear();
+        if (overSecond) {
           e.value = "second";
-          e.x -= left;
-          e.y -= top;
+          e.x = secondX, e.y = secondY;
         }
         in.send(e);
         in.lastPressTime = -1.0;
@@ -304,6 +326,7 @@ void installCallbacks(GLFWwindow* window) {
     in.send(e);
   });
 }
+
 
 /// The toolbar (tools and presets), the snapshot list and the status line, around the main view.
 /// The pictures around the main view; null where a panel is hidden.
@@ -431,6 +454,8 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
       ImGui::SameLine();
       if (ImGui::RadioButton(shows, session.secondView() == shows)) send("second", shows);
     }
+    bool linked = session.secondLinked();
+    if (ImGui::Checkbox("second view follows the main camera", &linked)) send("link", linked ? "on" : "off");
     bool slice = session.sliceView(), stereo = session.stereo();
     if (ImGui::Checkbox("slice through the focus (S)", &slice)) send("key", "s");
     if (ImGui::Checkbox("stereo pair (3)", &stereo)) send("key", "3");
@@ -657,7 +682,7 @@ int runViewer(const ViewerOptions& options) {
         renderer.request(std::move(r));
         if (const auto secondSettings = session.secondSettings()) {
           FrameRequest q;
-          q.camera = session.camera();
+          q.camera = session.secondCamera();
           q.settings = *secondSettings;
           q.tf = session.transferFunction();
           q.removed = session.secondMask();

@@ -293,6 +293,24 @@ TEST(Viewer, PresetsSnapshotsAndNavigation) {
   EXPECT_EQ(session.snapshots()[0].name, "front view");
   EXPECT_THROW(session.handle(event("rename", 6.12, 0, 0, "0")), Error);
   EXPECT_THROW(session.handle(event("forget", 6.13, 0, 0, "1")), Error);
+  // The second view's camera: linked at first; unlinked, a drag in the second view turns it and
+  // leaves the main camera alone; linked again, it follows the main one.
+  session.handle(event("second", 6.14, 0, 0, "selected"));
+  EXPECT_TRUE(session.secondLinked());
+  const Camera mainCamera = session.camera();
+  session.handle(event("link", 6.15, 0, 0, "off"));
+  EXPECT_LT((session.secondCamera().eye() - mainCamera.eye()).length(), 1e-9);
+  session.handle(event("press", 6.16, 40, 40, "second"));
+  session.handle(event("move", 6.17, 90, 60, "second"));
+  session.handle(event("release", 6.18, 90, 60, "second"));
+  EXPECT_GT((session.secondCamera().eye() - mainCamera.eye()).length(), 1.0);
+  EXPECT_LT((session.camera().eye() - mainCamera.eye()).length(), 1e-9);
+  EXPECT_TRUE(session.state()["second_camera"].is_object());
+  session.handle(event("link", 6.19, 0, 0, "on"));
+  EXPECT_TRUE(session.secondLinked());
+  EXPECT_EQ(session.state()["second_camera"], "linked");
+  EXPECT_THROW(session.handle(event("link", 6.195, 0, 0, "maybe")), Error);
+  session.handle(event("second", 6.196, 0, 0, "off"));
   // Panels hide and show again; an unknown one is refused.
   for (const std::string& panel : ViewerSession::panelNames()) {
     EXPECT_TRUE(session.panelShown(panel));
@@ -329,6 +347,10 @@ TEST(Viewer, SessionsReopenWhereTheUserLeftOffAndNeverTouchTheScan) {
   first.handle(event("preset", 0.5, 0, 0, "3"));
   first.handle(event("second", 0.6, 0, 0, "selected"));
   first.handle(event("panel", 0.7, 0, 0, "overview off"));
+  first.handle(event("link", 0.8, 0, 0, "off"));
+  first.handle(event("press", 0.9, 20, 20, "second"));
+  first.handle(event("move", 0.95, 60, 20, "second"));
+  first.handle(event("release", 0.96, 60, 20, "second"));
   first.advance(5.0);
   first.saveSession(scan);
   EXPECT_EQ(test::readBytes(scan), scanBytes);
@@ -339,6 +361,8 @@ TEST(Viewer, SessionsReopenWhereTheUserLeftOffAndNeverTouchTheScan) {
   for (const char* key : {"tool", "preset", "selections", "erased_voxels", "snapshots", "second_view", "brush_range", "hidden_panels"})
     EXPECT_EQ(a[key], b[key]) << key;
   EXPECT_FALSE(again.panelShown("overview"));
+  ASSERT_FALSE(again.secondLinked());
+  EXPECT_LT((again.secondCamera().eye() - first.secondCamera().eye()).length(), 1e-9);
   EXPECT_TRUE(again.panelShown("snapshots"));
   // Cameras come back to the last bits of their (normalised) orientation.
   EXPECT_LT((again.camera().eye() - first.camera().eye()).length(), 1e-9);
