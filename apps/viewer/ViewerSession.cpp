@@ -24,7 +24,7 @@ constexpr double kDegreesPerPixel = 0.4;
 
 const std::vector<std::pair<Tool, const char*>> kTools = {
     {Tool::Navigate, "navigate"}, {Tool::Select, "select"},          {Tool::Eraser, "eraser"},
-    {Tool::RangeBrush, "range brush"}, {Tool::MagicBrush, "magic brush"}, {Tool::Lens, "lens"},
+    {Tool::RangeBrush, "range brush"}, {Tool::MagicBrush, "magic brush"}, {Tool::Restore, "restore"}, {Tool::Lens, "lens"},
     {Tool::DensityPicker, "density"}};
 constexpr double kBrushRadius = 20.0;  // pixels
 
@@ -285,7 +285,7 @@ void ViewerSession::handle(const InputEvent& e) {
   advance(e.time);
   if (e.type == "tool") {
     const auto it = std::find_if(kTools.begin(), kTools.end(), [&](const auto& t) { return e.value == t.second; });
-    if (it == kTools.end()) throw Error("tool '" + e.value + "' is unknown (navigate, select, eraser, lens, density)");
+    if (it == kTools.end()) throw Error("tool '" + e.value + "' is unknown (navigate, select, eraser, range brush, magic brush, restore, lens, density)");
     tool_ = it->first;
     status_ = std::string("tool: ") + toolName(tool_);
   } else if (e.type == "preset") {
@@ -382,9 +382,11 @@ void ViewerSession::press(const InputEvent& e) {
     return;
   }
   // Right drag with a brush: a stroke (shift: restore what was removed).
-  if (e.button == 1 && (tool_ == Tool::RangeBrush || tool_ == Tool::MagicBrush)) {
+  if (e.button == 1 && (tool_ == Tool::RangeBrush || tool_ == Tool::MagicBrush || tool_ == Tool::Restore)) {
     BrushStroke stroke;
-    stroke.mode = (e.mods & InputEvent::kShift) ? BrushMode::Restore : tool_ == Tool::MagicBrush ? BrushMode::Magic : BrushMode::Range;
+    stroke.mode = (e.mods & InputEvent::kShift) || tool_ == Tool::Restore ? BrushMode::Restore
+                  : tool_ == Tool::MagicBrush                               ? BrushMode::Magic
+                                                                            : BrushMode::Range;
     if (stroke.mode != BrushMode::Magic) stroke.lo = brushRange_.first, stroke.hi = brushRange_.second;
     stroke.radius = kBrushRadius;
     stroke.dabs.emplace_back(e.x, e.y);

@@ -20,7 +20,8 @@
 
 namespace voxlens {
 
-enum class Tool { Navigate, Select, Eraser, RangeBrush, MagicBrush, Lens, DensityPicker };
+/// Restore: a brush whose right drag puts back what the eraser and brushes removed (as Shift does with a brush).
+enum class Tool { Navigate, Select, Eraser, RangeBrush, MagicBrush, Restore, Lens, DensityPicker };
 const char* toolName(Tool tool);
 
 /// One user action. Pointer positions are in main-view pixels (x right, y down); time in

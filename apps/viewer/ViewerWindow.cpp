@@ -423,7 +423,7 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
   ImGui::SetNextWindowPos(ImVec2(0, 0));
   ImGui::SetNextWindowSize(ImVec2(float(width), float(kToolbarHeight)));
   ImGui::Begin("toolbar", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoSavedSettings);
-  for (const char* name : {"navigate", "select", "eraser", "range brush", "magic brush", "lens", "density"}) {
+  for (const char* name : {"navigate", "select", "eraser", "range brush", "magic brush", "restore", "lens", "density"}) {
     const bool current = std::string(toolName(session.tool())) == name;
     if (current) ImGui::PushStyleColor(ImGuiCol_Button, ImVec4(0.8f, 0.45f, 0.1f, 1.0f));
     if (ImGui::Button(name)) {

@@ -169,8 +169,14 @@ TEST(Viewer, RightDragBrushesClothesAwayAndShiftDragRestoresThem) {
   auto brushedOnly = removed->deepCopy();
   for (auto v = erased->cbeginValueOn(); v; ++v) brushedOnly->tree().setValueOff(v.getCoord());
   EXPECT_GT(shareInLabel(*brushedOnly, kBagClothes), 0.97);
-  // Shift + right drag puts them back.
+  // Shift + right drag puts them back; so does a right drag with the restore tool.
   stroke(3.0, InputEvent::kShift);
+  EXPECT_LT(session.edits().state().removed->activeVoxelCount(), removed->activeVoxelCount() - brushed / 2);
+  EXPECT_NE(session.message().find("restored"), std::string::npos) << session.message();
+  session.handle(event("key", 3.5, 0, 0, "z", InputEvent::kCtrl));  // undo the restore
+  ASSERT_EQ(session.edits().state().removed->activeVoxelCount(), removed->activeVoxelCount());
+  session.handle(event("tool", 3.6, 0, 0, "restore"));
+  stroke(3.7, 0);
   EXPECT_LT(session.edits().state().removed->activeVoxelCount(), removed->activeVoxelCount() - brushed / 2);
   EXPECT_NE(session.message().find("restored"), std::string::npos) << session.message();
 }
