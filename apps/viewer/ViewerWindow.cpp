@@ -88,9 +88,12 @@ class RenderThread {
     wake_.notify_all();
     thread_.join();
   }
+  /// Replaces any request not yet started. A full-resolution request also cancels a reduced one
+  /// in progress: once the view rests, its full frame should not wait for a stale preview.
   void request(FrameRequest r) {
     {
       std::lock_guard<std::mutex> lock(mutex_);
+      if (renderingScale_ < 1.0 && r.settings.resolutionScale >= 1.0) cancel_ = true;
       pending_ = std::move(r);
     }
     wake_.notify_all();
@@ -121,21 +124,26 @@ class RenderThread {
         if (stop_) return;
         r = std::move(*pending_);
         pending_.reset();
+        cancel_ = false;
+        renderingScale_ = r.settings.resolutionScale;
       }
       raycaster_.setTransferFunction(r.tf);
       const auto start = std::chrono::steady_clock::now();
+      RenderStats stats, otherEye;
       if (r.stereo) {
         RenderSettings eye = r.settings;
         eye.width = std::max(8, r.settings.width / 2);
         const double separation = r.camera.distance / 30.0;
-        back_ = sideBySide(raycaster_.render(r.camera.shiftedSideways(-separation / 2), eye),
-                           raycaster_.render(r.camera.shiftedSideways(separation / 2), eye));
+        back_ = sideBySide(raycaster_.render(r.camera.shiftedSideways(-separation / 2), eye, &cancel_, &stats),
+                           raycaster_.render(r.camera.shiftedSideways(separation / 2), eye, &cancel_, &otherEye));
       } else {
-        raycaster_.render(r.camera, r.settings, back_);
+        raycaster_.render(r.camera, r.settings, back_, &cancel_, &stats);
       }
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
       {
         std::lock_guard<std::mutex> lock(mutex_);
+        renderingScale_ = 1.0;
+        if (stats.cancelled || otherEye.cancelled) continue;  // a newer request waits
         std::swap(done_, back_);
         doneSerial_ = r.serial;
         doneMs_ = ms;
@@ -149,6 +157,8 @@ class RenderThread {
   std::mutex mutex_;
   std::condition_variable wake_, finished_;
   std::optional<FrameRequest> pending_;
+  std::atomic<bool> cancel_{false};
+  double renderingScale_ = 1.0;  // of the frame in progress (1 when none)
   Image done_, back_;  // the last finished frame, and the one being rendered (their memory is reused)
   std::uint64_t doneSerial_ = 0;  // 0: no frame yet
   double doneMs_ = 0.0, doneScale_ = 1.0;
@@ -208,6 +218,9 @@ struct WindowInput {
   std::chrono::steady_clock::time_point start;
   double lastPressTime = -1.0, lastPressX = 0.0, lastPressY = 0.0;
   double lastInput = 0.0;
+  // When the view counts as resting: a while after most input (wheel ticks and pauses in a drag
+  // come in bursts), at once when a button is released.
+  double restsAt = 0.0;
   double x = 0.0, y = 0.0;
   int mods = 0;
 
@@ -220,6 +233,7 @@ struct WindowInput {
     if (replaying) return;
     e.time = now();
     lastInput = e.time;
+    restsAt = e.type == "release" ? e.time : e.time + kIdleSeconds;
     try {
       session->handle(e);
     } catch (const Error&) {
@@ -724,7 +738,7 @@ int runViewer(const ViewerOptions& options) {
           if (secondRequested) secondRenderer.wait(secondRequested);
         } else {
           session.advance(input.now());
-          const bool interactive = session.dragging() || session.animating() || input.now() - input.lastInput < kIdleSeconds;
+          const bool interactive = session.dragging() || session.animating() || input.now() < input.restsAt;
           // Progressive: while the view moves, as many pixels as the last frames say fit in a tenth
           // of a second; all of them once it rests.
           requestFrame(interactive ? interactiveScale(msPerPixel, options.width, options.height) : 1.0);
