@@ -1,6 +1,7 @@
 #include <voxlens/render/Lens.h>
 
 #include <voxlens/render/Raycaster.h>
+#include <voxlens/sparse/CoordHash.h>
 
 #include <algorithm>
 #include <cmath>
@@ -46,12 +47,6 @@ LensParams lensAnimationFrame(const LensParams& target, double seconds, double d
 }
 
 namespace {
-
-struct CoordHash {
-  size_t operator()(const Coord& c) const {
-    return size_t(c.x()) * 73856093u ^ size_t(c.y()) * 19349663u ^ size_t(c.z()) * 83492791u;
-  }
-};
 
 /// The visible structure around a seed voxel: 6-connected voxels of non-zero opacity within
 /// `limit` (world) of the seed. Of its voxels whose depth along the axis lies in [near, far]

@@ -1,5 +1,7 @@
 #include <voxlens/render/Raycaster.h>
 
+#include <voxlens/sparse/CoordHash.h>
+
 #include "TransferTable.h"
 
 #include <openvdb/tools/Interpolation.h>
@@ -33,12 +35,6 @@ struct Range {
   float hi = -std::numeric_limits<float>::infinity();
   void add(float v) { lo = std::min(lo, v); hi = std::max(hi, v); }
   void add(const Range& r) { lo = std::min(lo, r.lo); hi = std::max(hi, r.hi); }
-};
-
-struct CoordHash {
-  size_t operator()(const Coord& c) const {
-    return size_t(c.x()) * 73856093u ^ size_t(c.y()) * 19349663u ^ size_t(c.z()) * 83492791u;
-  }
 };
 
 /// A straight ray, or a straight piece of a bent one, in the volume's index space: positions

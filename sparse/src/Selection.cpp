@@ -1,5 +1,6 @@
 #include <voxlens/sparse/Selection.h>
 
+#include <voxlens/sparse/CoordHash.h>
 #include <openvdb/tools/Morphology.h>
 
 #include <tbb/enumerable_thread_specific.h>
@@ -57,12 +58,6 @@ std::array<BlockBits, 6> faceBits(const BlockBits& b, const std::array<BlockBits
   }
   return out;
 }
-
-struct CoordHash {
-  size_t operator()(const Coord& c) const {
-    return size_t(c.x()) * 73856093u ^ size_t(c.y()) * 19349663u ^ size_t(c.z()) * 83492791u;
-  }
-};
 
 struct FillBlock {
   BlockPassage passage;
