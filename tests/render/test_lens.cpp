@@ -118,7 +118,7 @@ Revealed revealed(const Volume& volume, int label, const Camera& camera, RenderS
 }
 
 // Measured (256^3 bag, 640x360): presets 0..5 show 0, 0, 15.3, 0, 0, 0% of the shuriken's
-// footprint; the auto lens at the gap between the mugs under preset 2 shows 94.3% of its own.
+// footprint; the auto lens at the gap between the mugs under preset 2 shows 93.2% of its own.
 TEST(Lens, NoBagPresetRevealsTheShurikenButTheAutoLensDoes) {
   const Volume& bag = bag256();
   const ShurikenView view = shurikenView(Raycaster(bag));
