@@ -658,16 +658,29 @@ class GridSampler {
   /// Bit c: whether corner c of the cell at ijk is on (on = true) or off (on = false) in a mask.
   static std::uint8_t cornersOn(MaskAccessor& mask, const Coord& ijk, bool on) {
     std::uint8_t corners = 0;
+    if ((ijk.x() & 7) < 7 && (ijk.y() & 7) < 7 && (ijk.z() & 7) < 7) {
+      // All 8 corners lie in one leaf or tile of the mask: one lookup, then its bits.
+      using MaskLeaf = openvdb::MaskTree::LeafNodeType;
+      if (const MaskLeaf* leaf = mask.probeConstLeaf(ijk)) {
+        const auto& bits = leaf->getValueMask();
+        const openvdb::Index at = MaskLeaf::coordToOffset(ijk);
+        for (int c = 0; c < 8; ++c)
+          if (bits.isOn(at + kLeafCorner[c]) == on) corners |= std::uint8_t(1u << c);
+        return corners;
+      }
+      return mask.isValueOn(ijk) == on ? 0xff : 0;
+    }
     for (int c = 0; c < 8; ++c)
       if (mask.isValueOn(ijk.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1)) == on) corners |= std::uint8_t(1u << c);
     return corners;
   }
+  /// Offsets of a cell's corners (bit 0: +x, 1: +y, 2: +z) in a leaf: strides x 64, y 8, z 1.
+  static constexpr openvdb::Index kLeafCorner[8] = {0, 64, 8, 72, 1, 65, 9, 73};
   void fetchCorners(const Coord& ijk) {
     const LeafT* leaf = values_.probeConstLeaf(ijk);
     if (leaf && (ijk.x() & 7) < 7 && (ijk.y() & 7) < 7 && (ijk.z() & 7) < 7) {
       const float* data = leaf->buffer().data() + LeafT::coordToOffset(ijk);
-      static constexpr int kCorner[8] = {0, 64, 8, 72, 1, 65, 9, 73};  // leaf strides: x 64, y 8, z 1
-      for (int c = 0; c < 8; ++c) cell_.v[c] = data[kCorner[c]];
+      for (int c = 0; c < 8; ++c) cell_.v[c] = data[kLeafCorner[c]];
     } else {
       for (int c = 0; c < 8; ++c) cell_.v[c] = values_.getValue(ijk.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1));
     }
