@@ -134,14 +134,14 @@ struct Cell {
   float ux = 0, uy = 0, uz = 0;
 
   static float lerp(float a, float b, float t) { return a + (b - a) * t; }
-  float value() const {
+  [[gnu::always_inline]] float value() const {
     const float c00 = lerp(v[0], v[1], ux), c10 = lerp(v[2], v[3], ux);
     const float c01 = lerp(v[4], v[5], ux), c11 = lerp(v[6], v[7], ux);
     return lerp(lerp(c00, c10, uy), lerp(c01, c11, uy), uz);
   }
   /// The exact gradient of the trilinear interpolant (index space): it comes with the corners the
   /// value used, where central differences would need six more samples.
-  Vec3d gradient() const {
+  [[gnu::always_inline]] Vec3d gradient() const {
     const float c00 = lerp(v[0], v[1], ux), c10 = lerp(v[2], v[3], ux);
     const float c01 = lerp(v[4], v[5], ux), c11 = lerp(v[6], v[7], ux);
     return Vec3d(lerp(lerp(v[1] - v[0], v[3] - v[2], uy), lerp(v[5] - v[4], v[7] - v[6], uy), uz),
@@ -631,7 +631,7 @@ class GridSampler {
     value = cell_.value();
     return true;
   }
-  Vec3d gradient() const { return cell_.gradient(); }
+  [[gnu::always_inline]] Vec3d gradient() const { return cell_.gradient(); }
   /// Whether the last sample at() gave is drawn grey.
   bool grey() const { return greySample_; }
   /// After at() returned false: whether the whole block around that cell is empty, and where
