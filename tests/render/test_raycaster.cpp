@@ -31,10 +31,13 @@ TEST(Raycaster, SkippingMatchesTheBruteForceReferenceWithinOneLevel) {
   settings.width = 96;
   settings.height = 64;
   int compared = 0;
-  for (double preset : {0.0, 2.0, 3.5, 5.0})
+  std::uint64_t framesWithBlocksLeftOut = 0;
+  for (double preset : {0.0, 2.0, 3.5, 5.0}) {
+    // One transfer function for the three views: the later ones march runs without the blocks
+    // the earlier ones found empty.
+    const TransferFunction tf = baggagePreset(preset);
+    raycaster.setTransferFunction(tf);
     for (const auto& [azimuth, elevation] : {std::pair{0.0, 0.0}, std::pair{35.0, 20.0}, std::pair{200.0, -40.0}}) {
-      const TransferFunction tf = baggagePreset(preset);
-      raycaster.setTransferFunction(tf);
       const Camera camera = Camera::fitted(raycaster.worldBounds(), azimuth, elevation, 1.3);
       RenderStats stats;
       const Image fast = raycaster.render(camera, settings, nullptr, &stats);
@@ -42,8 +45,28 @@ TEST(Raycaster, SkippingMatchesTheBruteForceReferenceWithinOneLevel) {
                                               tf, camera, settings);
       EXPECT_LE(maxDifference(fast, reference), 1.0f / 255.0f) << "preset " << preset << " azimuth " << azimuth;
       ++compared;
+      framesWithBlocksLeftOut += stats.blocksLeftOut > 0;
     }
+  }
   EXPECT_EQ(compared, 12);
+  EXPECT_GE(framesWithBlocksLeftOut, 2u) << "pruning empty blocks is not exercised";
+}
+
+TEST(Raycaster, FramesAfterPruningEqualTheFirst) {
+  const Volume& bag = smallBag();
+  Raycaster raycaster(bag);
+  raycaster.setTransferFunction(baggagePreset(2.0));
+  RenderSettings settings;
+  settings.width = 160;
+  settings.height = 100;
+  const Camera camera = Camera::fitted(raycaster.worldBounds(), 25, 15, 1.3);
+  RenderStats first, second;
+  const Image a = raycaster.render(camera, settings, nullptr, &first);
+  const Image b = raycaster.render(camera, settings, nullptr, &second);
+  EXPECT_EQ(first.blocksLeftOut, 0u);
+  EXPECT_GT(second.blocksLeftOut, 0u);
+  EXPECT_EQ(maxDifference(a, b), 0.0f);
+  EXPECT_EQ(second.samples, first.samples);  // the same samples: only blocks without any are left out
 }
 
 TEST(Raycaster, SkippingReallySkips) {

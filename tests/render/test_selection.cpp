@@ -154,9 +154,10 @@ TEST(Selection, PickingEachObjectSelectsItAndNothingElse) {
     for (const auto& [object, touching] : std::vector<std::pair<int, int>>{
              {kBagShuriken, kBagMugA}, {kBagShuriken, kBagMugB}, {kBagMugA, kBagShuriken}, {kBagMugB, kBagShuriken},
              {kBagBottle, kBagLiquid}, {kBagLiquid, kBagBottle}})
-      if (object == shot.label)
+      if (object == shot.label) {
         EXPECT_LE(overlap(*selection, *labelMask(bag, touching)), selection->activeVoxelCount() / 100)
             << bag.labelNames.at(object) << " leaks into " << bag.labelNames.at(touching);
+      }
   }
 }
 

@@ -8,9 +8,10 @@
 /// transfer function; a block can be visible if the value range of every voxel its samples
 /// interpolate (the block and its upper neighbours, precomputed once per volume) meets non-zero
 /// opacity. Inside a visible block, a 512-bit mask built on first use rules out cells whose 8
-/// corners span only zero opacity. Skipping is exact: it drops only samples of zero opacity. Parallel over 16x16 screen
-/// tiles with TBB; each pixel depends only on its own ray, so the image does not depend on the
-/// thread count.
+/// corners span only zero opacity; blocks whose cells all turn out invisible are left out of
+/// later frames' runs. Skipping is exact: it drops only samples of zero opacity. Parallel over
+/// 16x16 screen tiles with TBB; each pixel depends only on its own ray, so the image does not
+/// depend on the thread count.
 #pragma once
 
 #include <voxlens/render/Camera.h>
@@ -74,6 +75,9 @@ enum class SampleUse { Composite, Pass, Stop };
 
 struct RenderStats {
   std::uint64_t samples = 0;         ///< trilinear value samples taken (not counting gradients)
+  /// Blocks the value ranges let through that the frame's rays left out whole: earlier frames
+  /// under the same transfer function found no visible cell in them.
+  std::uint64_t blocksLeftOut = 0;
   bool cancelled = false;
 };
 
