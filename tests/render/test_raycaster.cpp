@@ -52,17 +52,25 @@ TEST(Raycaster, SkippingMatchesTheBruteForceReferenceWithinOneLevel) {
   EXPECT_GE(framesWithBlocksLeftOut, 2u) << "pruning empty blocks is not exercised";
 }
 
-TEST(Raycaster, FramesAfterPruningEqualTheFirst) {
-  const Volume& bag = smallBag();
-  Raycaster raycaster(bag);
-  raycaster.setTransferFunction(baggagePreset(2.0));
+/// The small bag under a baggage preset, from one view, in a small image.
+struct SmallBagShot {
+  Raycaster raycaster{smallBag()};
   RenderSettings settings;
-  settings.width = 160;
-  settings.height = 100;
-  const Camera camera = Camera::fitted(raycaster.worldBounds(), 25, 15, 1.3);
+  Camera camera;
+  SmallBagShot(double preset, int width, int height, double azimuth, double elevation, double zoom) {
+    raycaster.setTransferFunction(baggagePreset(preset));
+    settings.width = width;
+    settings.height = height;
+    camera = Camera::fitted(raycaster.worldBounds(), azimuth, elevation, zoom);
+  }
+  Image render(RenderStats& stats) const { return raycaster.render(camera, settings, nullptr, &stats); }
+};
+
+TEST(Raycaster, FramesAfterPruningEqualTheFirst) {
+  const SmallBagShot shot(2.0, 160, 100, 25, 15, 1.3);
   RenderStats first, second;
-  const Image a = raycaster.render(camera, settings, nullptr, &first);
-  const Image b = raycaster.render(camera, settings, nullptr, &second);
+  const Image a = shot.render(first);
+  const Image b = shot.render(second);
   EXPECT_EQ(first.blocksLeftOut, 0u);
   EXPECT_GT(second.blocksLeftOut, 0u);
   EXPECT_EQ(maxDifference(a, b), 0.0f);
@@ -70,17 +78,11 @@ TEST(Raycaster, FramesAfterPruningEqualTheFirst) {
 }
 
 TEST(Raycaster, SkippingReallySkips) {
-  const Volume& bag = smallBag();
-  Raycaster raycaster(bag);
-  raycaster.setTransferFunction(baggagePreset(5.0));
-  RenderSettings settings;
-  settings.width = 96;
-  settings.height = 64;
-  const Camera camera = Camera::fitted(raycaster.worldBounds(), 30, 20);
+  SmallBagShot shot(5.0, 96, 64, 30, 20, 1.0);
   RenderStats skipped, all;
-  const Image a = raycaster.render(camera, settings, nullptr, &skipped);
-  settings.skipEmptySpace = false;
-  const Image b = raycaster.render(camera, settings, nullptr, &all);
+  const Image a = shot.render(skipped);
+  shot.settings.skipEmptySpace = false;
+  const Image b = shot.render(all);
   EXPECT_LE(maxDifference(a, b), 1.0f / 255.0f);
   EXPECT_LT(skipped.samples * 5, all.samples) << skipped.samples << " vs " << all.samples;
 }
