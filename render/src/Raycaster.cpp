@@ -454,12 +454,13 @@ struct BlockRuns {
 /// tiles holding their slot, each slot's cell mask (made when a ray first needs it), and the
 /// runs rays march through. A third of the blocks the value ranges let through can turn out to
 /// have no visible cell once their masks are made; later frames march runs without them
-/// (pruneEmptyBlocks), which is exact and saved 8% of a 1280x720 frame of the bag.
+/// (Impl::runsFor), which is exact and saved 6 to 14% of a 1280x720 frame of the bag.
 struct SkipMap {
   using Intersector = BlockRuns::Intersector;
   std::unique_ptr<TransferTable> visibility;  // step 1: whether an opacity is zero does not depend on the step
   openvdb::Int32Grid::Ptr blocks;             // every block the value ranges let through: slot lookups
   std::unique_ptr<VisibleBlock[]> visibleBlocks;
+  std::size_t slots = 0;            // visible blocks: the first `slots` of visibleBlocks
   std::size_t visibleCapacity = 0;  // size of visibleBlocks' allocation, reused while it suffices
   // Changed by frames (under Impl::pruneLock, or atomically), not by what they show:
   mutable std::shared_ptr<const BlockRuns> runs;  // a frame keeps the runs it started with
@@ -509,6 +510,7 @@ struct Raycaster::Impl {
       block.groups = 0;
       block.values = nullptr;
     }
+    map.slots = visible.size();
     map.skipAll = !map.skipNone && visible.empty();
     map.runs = map.skipAll ? nullptr : std::make_shared<const BlockRuns>(map.blocks, 0);
     map.foundEmpty = 0;
@@ -520,12 +522,11 @@ struct Raycaster::Impl {
   std::shared_ptr<const BlockRuns> runsFor(const SkipMap& map) const {
     std::lock_guard<std::mutex> lock(pruneLock);
     const int found = map.foundEmpty.load(std::memory_order_acquire);
-    const size_t slots = size_t(map.blocks->tree().activeTileCount());
-    if (map.runs && found - map.prunedEmpty >= std::max(64, int(slots / 50))) {
+    if (map.runs && found - map.prunedEmpty >= std::max(64, int(map.slots / 50))) {
       auto tiles = map.blocks->deepCopy();
       auto acc = tiles->getAccessor();
       int pruned = 0;
-      for (size_t slot = 0; slot < slots; ++slot) {
+      for (size_t slot = 0; slot < map.slots; ++slot) {
         const VisibleBlock& block = map.visibleBlocks[slot];
         if (block.state.load(std::memory_order_acquire) == 2 && block.empty()) {
           acc.addTile(1, candidates[size_t(block.candidate)].first, -1, false);
@@ -1090,7 +1091,7 @@ void Raycaster::setTransferFunction(const TransferFunction& tf) {
   maskBuildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }
 
-std::size_t Raycaster::visibleBlocks() const { return std::size_t(impl_->skip.blocks->tree().activeTileCount()); }
+std::size_t Raycaster::visibleBlocks() const { return impl_->skip.slots; }
 
 openvdb::BBoxd Raycaster::worldBounds() const {
   // The active voxels (what can be seen), or the whole volume when none is active.
