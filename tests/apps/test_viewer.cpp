@@ -391,6 +391,11 @@ TEST(Viewer, SessionsReopenWhereTheUserLeftOffAndNeverTouchTheScan) {
   std::string err;
   EXPECT_EQ(test::runVoxlens("view " + ViewerSession::sessionPath(scan).string(), nullptr, &err), 1);
   EXPECT_NE(err.find("its scan " + fs::absolute(scan).string() + " is missing"), std::string::npos) << err;
+  // A view too small for the toolbar and panels is refused before any window opens.
+  fs::rename(dir / "moved.vdb", scan);
+  err.clear();
+  EXPECT_EQ(test::runVoxlens("view " + scan.string() + " --fresh --size 320x200", nullptr, &err), 1);
+  EXPECT_NE(err.find("view size 320x200 is out of range (640x360 to 8192x8192)"), std::string::npos) << err;
 }
 
 TEST(Viewer, EventScriptsRoundTripAndBadScriptsAreRefused) {
