@@ -28,6 +28,13 @@ const std::vector<std::pair<Tool, const char*>> kTools = {
     {Tool::DensityPicker, "density"}};
 constexpr double kBrushRadius = 20.0;  // pixels
 
+/// "a, b, c": the names an error message offers.
+std::string listOf(const std::vector<std::string>& names) {
+  std::string list;
+  for (const auto& name : names) list += (list.empty() ? "" : ", ") + name;
+  return list;
+}
+
 bool isBaggage(const VolumeInfo& info) { return info.units == "HU" && info.modality == "baggage-CT"; }
 bool isCt(const VolumeInfo& info) { return info.units == "HU" && !isBaggage(info); }
 const std::vector<std::string> kCtPresets = {"bone", "soft-tissue", "lung"};
@@ -285,7 +292,11 @@ void ViewerSession::handle(const InputEvent& e) {
   advance(e.time);
   if (e.type == "tool") {
     const auto it = std::find_if(kTools.begin(), kTools.end(), [&](const auto& t) { return e.value == t.second; });
-    if (it == kTools.end()) throw Error("tool '" + e.value + "' is unknown (navigate, select, eraser, range brush, magic brush, restore, lens, density)");
+    if (it == kTools.end()) {
+      std::vector<std::string> known;
+      for (const auto& [tool, name] : kTools) known.push_back(name);
+      throw Error("tool '" + e.value + "' is unknown (" + listOf(known) + ")");
+    }
     tool_ = it->first;
     status_ = std::string("tool: ") + toolName(tool_);
   } else if (e.type == "preset") {
@@ -326,7 +337,7 @@ void ViewerSession::handle(const InputEvent& e) {
     const std::string name = e.value.substr(0, space), onOff = space == std::string::npos ? "" : e.value.substr(space + 1);
     const auto& names = panelNames();
     if (std::find(names.begin(), names.end(), name) == names.end() || (onOff != "on" && onOff != "off"))
-      throw Error("panel '" + e.value + "': expected NAME on|off, NAME one of transfer-function, snapshots, overview, before-after");
+      throw Error("panel '" + e.value + "': expected NAME on|off, NAME one of " + listOf(names));
     hiddenPanels_.erase(std::remove(hiddenPanels_.begin(), hiddenPanels_.end(), name), hiddenPanels_.end());
     if (onOff == "off") hiddenPanels_.insert(std::lower_bound(hiddenPanels_.begin(), hiddenPanels_.end(), name), name);
   } else if (e.type == "range") {

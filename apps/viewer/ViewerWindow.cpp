@@ -241,6 +241,13 @@ struct WindowInput {
     }
     if (recorded) recorded->push_back(e);
   }
+  /// What a widget does: an event of a type with a value.
+  void send(const std::string& type, const std::string& value) {
+    InputEvent e;
+    e.type = type;
+    e.value = value;
+    send(std::move(e));
+  }
 };
 
 int modsOf(int glfwMods) {
@@ -358,12 +365,6 @@ struct Panels {
 /// drag the slider: in-between presets). Returns the panel's bottom edge.
 float drawTransferPanel(ViewerSession& session, WindowInput& input) {
   if (!session.panelShown("transfer-function")) return float(kToolbarHeight);
-  auto send = [&](const char* type, const std::string& value) {
-    InputEvent e;
-    e.type = type;
-    e.value = value;
-    input.send(e);
-  };
   constexpr float kPlotWidth = 240.0f, kPlotHeight = 40.0f;
   ImGui::SetNextWindowPos(ImVec2(4, float(kToolbarHeight + 4)), ImGuiCond_Always);
   const bool open = ImGui::Begin("transfer function", nullptr, ImGuiWindowFlags_NoSavedSettings | ImGuiWindowFlags_AlwaysAutoResize |
@@ -404,7 +405,7 @@ float drawTransferPanel(ViewerSession& session, WindowInput& input) {
     float rangeLo = brushLo, rangeHi = brushHi;
     ImGui::SetNextItemWidth(plotWidth);
     if (ImGui::DragFloatRange2("##range", &rangeLo, &rangeHi, (hi - lo) / 500.0f, lo, hi, "%.0f"))
-      send("range", std::to_string(rangeLo) + " " + std::to_string(rangeHi));
+      input.send("range", std::to_string(rangeLo) + " " + std::to_string(rangeHi));
     // The preset strip, wrapping to the panel's width.
     const auto names = session.presetNames();
     const float right = ImGui::GetCursorScreenPos().x + plotWidth;
@@ -416,13 +417,13 @@ float drawTransferPanel(ViewerSession& session, WindowInput& input) {
       }
       const bool current = std::lround(session.presetPosition()) == long(p);
       if (current) ImGui::PushStyleColor(ImGuiCol_Button, ImVec4(0.8f, 0.45f, 0.1f, 1.0f));
-      if (ImGui::Button(names[p].c_str())) send("preset", std::to_string(p));
+      if (ImGui::Button(names[p].c_str())) input.send("preset", std::to_string(p));
       if (current) ImGui::PopStyleColor();
     }
     float position = float(session.presetPosition());
     ImGui::SetNextItemWidth(plotWidth);
     if (ImGui::SliderFloat("##strip", &position, 0.0f, float(names.size() - 1), "preset %.2f"))
-      send("blend", std::to_string(position));
+      input.send("blend", std::to_string(position));
   }
   const float bottom = ImGui::GetWindowPos().y + ImGui::GetWindowSize().y;
   ImGui::End();
@@ -440,39 +441,28 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
   for (const char* name : {"navigate", "select", "eraser", "range brush", "magic brush", "restore", "lens", "density"}) {
     const bool current = std::string(toolName(session.tool())) == name;
     if (current) ImGui::PushStyleColor(ImGuiCol_Button, ImVec4(0.8f, 0.45f, 0.1f, 1.0f));
-    if (ImGui::Button(name)) {
-      InputEvent e;
-      e.type = "tool";
-      e.value = name;
-      input.send(e);
-    }
+    if (ImGui::Button(name)) input.send("tool", name);
     if (current) ImGui::PopStyleColor();
     ImGui::SameLine();
   }
   // The view options: which panels show, what the second view shows, the slice view, stereo.
   if (ImGui::Button("view")) ImGui::OpenPopup("view");
   if (ImGui::BeginPopup("view")) {
-    auto send = [&](const char* type, const std::string& value) {
-      InputEvent e;
-      e.type = type;
-      e.value = value;
-      input.send(e);
-    };
     for (const std::string& name : ViewerSession::panelNames()) {
       bool shown = session.panelShown(name);
-      if (ImGui::Checkbox(name.c_str(), &shown)) send("panel", name + (shown ? " on" : " off"));
+      if (ImGui::Checkbox(name.c_str(), &shown)) input.send("panel", name + (shown ? " on" : " off"));
     }
     ImGui::Separator();
     ImGui::TextUnformatted("second view:");
     for (const char* shows : {"off", "erased", "selected"}) {
       ImGui::SameLine();
-      if (ImGui::RadioButton(shows, session.secondView() == shows)) send("second", shows);
+      if (ImGui::RadioButton(shows, session.secondView() == shows)) input.send("second", shows);
     }
     bool linked = session.secondLinked();
-    if (ImGui::Checkbox("second view follows the main camera", &linked)) send("link", linked ? "on" : "off");
+    if (ImGui::Checkbox("second view follows the main camera", &linked)) input.send("link", linked ? "on" : "off");
     bool slice = session.sliceView(), stereo = session.stereo();
-    if (ImGui::Checkbox("slice through the focus (S)", &slice)) send("key", "s");
-    if (ImGui::Checkbox("stereo pair (3)", &stereo)) send("key", "3");
+    if (ImGui::Checkbox("slice through the focus (S)", &slice)) input.send("key", "s");
+    if (ImGui::Checkbox("stereo pair (3)", &stereo)) input.send("key", "3");
     ImGui::EndPopup();
   }
   ImGui::End();
@@ -481,27 +471,21 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
   if (!session.snapshots().empty() && session.panelShown("snapshots")) {
     ImGui::SetNextWindowPos(ImVec2(4, transferBottom + 4), ImGuiCond_Always);
     ImGui::Begin("snapshots", nullptr, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings);
-    auto send = [&](const char* type, const std::string& value) {
-      InputEvent e;
-      e.type = type;
-      e.value = value;
-      input.send(e);
-    };
     // Each: its thumbnail (click: fly back to it), its name (edit, Enter), and a close icon.
     const ImVec2 thumb(float(width) / 10.0f, float(height) / 10.0f);
     for (size_t s = 0; s < session.snapshots().size(); ++s) {
       ImGui::PushID(int(s));
       const FrameTexture* picture = panels.snapshots && s < panels.snapshots->size() ? (*panels.snapshots)[s].get() : nullptr;
       if (picture && picture->id ? ImGui::ImageButton(picture->handle(), thumb) : ImGui::Button("view", thumb))
-        send("restore", std::to_string(s));
+        input.send("restore", std::to_string(s));
       ImGui::SameLine();
       ImGui::BeginGroup();
       char name[64];
       std::snprintf(name, sizeof name, "%s", session.snapshots()[s].name.c_str());
       ImGui::SetNextItemWidth(120.0f);
       if (ImGui::InputText("##name", name, sizeof name, ImGuiInputTextFlags_EnterReturnsTrue) && name[0])
-        send("rename", std::to_string(s) + " " + name);
-      if (ImGui::SmallButton("x")) send("forget", std::to_string(s));
+        input.send("rename", std::to_string(s) + " " + name);
+      if (ImGui::SmallButton("x")) input.send("forget", std::to_string(s));
       ImGui::EndGroup();
       ImGui::PopID();
     }
@@ -526,12 +510,7 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
     ImGui::SetNextWindowPos(ImVec2(float(width) / 2.0f - thumb.x - 12.0f, float(kToolbarHeight + height) - thumb.y - 44.0f));
     ImGui::Begin("before / after", nullptr, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings |
                                                 ImGuiWindowFlags_NoTitleBar);
-    auto send = [&](double u) {
-      InputEvent e;
-      e.type = "instant";
-      e.value = std::to_string(u);
-      input.send(e);
-    };
+    auto send = [&](double u) { input.send("instant", std::to_string(u)); };
     if (ImGui::ImageButton(instants.first->handle(), thumb)) send(0.0);
     ImGui::SameLine();
     if (ImGui::ImageButton(instants.second->handle(), thumb)) send(1.0);
