@@ -5,7 +5,6 @@
 #include "TransferTable.h"
 
 #include <openvdb/tools/Interpolation.h>
-#include <openvdb/tools/RayIntersector.h>
 
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
@@ -13,7 +12,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <mutex>
 #include <optional>
 #include <random>
 #include <thread>
@@ -439,33 +437,153 @@ void validateRenderSettings(const RenderSettings& s) {
   if (!(s.earlyTermination > 0.0f) || s.earlyTermination > 1.0f) throw Error("early termination must be in (0, 1]");
 }
 
-/// The runs of blocks rays march through: OpenVDB's intersector over a grid of block tiles
-/// (it keeps a pointer to the grid, so both live together; threads use copies of it).
-struct BlockRuns {
-  using Intersector = openvdb::tools::VolumeRayIntersector<openvdb::Int32Grid>;
-  openvdb::Int32Grid::Ptr grid;
-  std::unique_ptr<Intersector> intersector;
-  int leftOut = 0;  // blocks of the skip map left out, their masks having no visible cell
-  BlockRuns(openvdb::Int32Grid::Ptr tiles, int pruned)
-      : grid(std::move(tiles)), intersector(std::make_unique<Intersector>(*grid)), leftOut(pruned) {}
+/// The 8^3 blocks of a skip map's box, which rays leap through. Entry e >= 0 is the slot of a
+/// block that can be visible. Entry -d (d >= 1) says that no such block lies within Chebyshev
+/// distance d - 1 of this one, so a ray in it can leap to the exit of that cube of blocks. Dense
+/// over the box of the visible blocks: 4 bytes per 512 voxels. A block later found empty
+/// becomes -1 in place; the distances around it then understate the empty space, which stays
+/// exact.
+class BlockField {
+ public:
+  /// The field of `blocks` (block coordinates: voxel / 8), block i holding slot i.
+  void build(const std::vector<Coord>& blocks) {
+    openvdb::CoordBBox box;
+    for (const Coord& b : blocks) box.expand(b);
+    lo_ = box.min();
+    size_ = blocks.empty() ? Coord(0) : box.dim();
+    const std::size_t count = std::size_t(size_.x()) * std::size_t(size_.y()) * std::size_t(size_.z());
+    distance_.assign(count, std::numeric_limits<int>::max() / 2);
+    for (const Coord& b : blocks) distance_[index(b)] = 0;
+    chessboardDistances();
+    if (count > capacity_) {  // reused: fresh memory costs page faults on every transfer function
+      entries_ = std::make_unique<std::atomic<int>[]>(count);
+      capacity_ = count;
+    }
+    for (std::size_t i = 0; i < count; ++i) entries_[i].store(-distance_[i], std::memory_order_relaxed);
+    for (std::size_t slot = 0; slot < blocks.size(); ++slot) entries_[index(blocks[slot])].store(int(slot), std::memory_order_relaxed);
+  }
+
+  /// The entry of a block; blocks outside the box are -1 (empty, nothing known beyond).
+  [[gnu::always_inline]] int entry(const Coord& block) const {
+    const Coord at = block - lo_;
+    if (unsigned(at.x()) >= unsigned(size_.x()) || unsigned(at.y()) >= unsigned(size_.y()) ||
+        unsigned(at.z()) >= unsigned(size_.z()))
+      return -1;
+    return entries_[index(block)].load(std::memory_order_relaxed);
+  }
+  /// Const: frames change what rays leap over, not what they show.
+  void markEmpty(const Coord& block) const { entries_[index(block)].store(-1, std::memory_order_relaxed); }
+
+  /// The box in index space: [lo, hi) voxels.
+  Vec3d voxelLo() const { return Vec3d(lo_.asVec3d()) * double(kBlock); }
+  Vec3d voxelHi() const { return Vec3d((lo_ + size_).asVec3d()) * double(kBlock); }
+  bool empty() const { return size_.x() == 0; }
+
+ private:
+  std::size_t index(const Coord& block) const {
+    const Coord at = block - lo_;
+    return (std::size_t(at.x()) * std::size_t(size_.y()) + std::size_t(at.y())) * std::size_t(size_.z()) + std::size_t(at.z());
+  }
+  /// Chessboard distances to the zero entries: the two-pass chamfer over the 26 neighbours is
+  /// exact for this metric. Each pass takes a row's 9 neighbours in the previous rows at once
+  /// (independent, so vectorised), then sweeps the row for its own neighbour.
+  void chessboardDistances() {
+    const int nx = size_.x(), ny = size_.y(), nz = size_.z();
+    int* d = distance_.data();
+    const auto relaxFrom = [nz](int* row, const int* from) {
+      for (int z = 0; z < nz; ++z) {
+        int nearest = from[z];
+        if (z > 0) nearest = std::min(nearest, from[z - 1]);
+        if (z + 1 < nz) nearest = std::min(nearest, from[z + 1]);
+        row[z] = std::min(row[z], nearest + 1);
+      }
+    };
+    const auto rowAt = [&](int x, int y) { return d + (std::size_t(x) * std::size_t(ny) + std::size_t(y)) * std::size_t(nz); };
+    for (int x = 0; x < nx; ++x)
+      for (int y = 0; y < ny; ++y) {
+        int* row = rowAt(x, y);
+        if (x > 0)
+          for (int dy = -1; dy <= 1; ++dy)
+            if (y + dy >= 0 && y + dy < ny) relaxFrom(row, rowAt(x - 1, y + dy));
+        if (y > 0) relaxFrom(row, rowAt(x, y - 1));
+        for (int z = 1; z < nz; ++z) row[z] = std::min(row[z], row[z - 1] + 1);
+      }
+    for (int x = nx - 1; x >= 0; --x)
+      for (int y = ny - 1; y >= 0; --y) {
+        int* row = rowAt(x, y);
+        if (x + 1 < nx)
+          for (int dy = -1; dy <= 1; ++dy)
+            if (y + dy >= 0 && y + dy < ny) relaxFrom(row, rowAt(x + 1, y + dy));
+        if (y + 1 < ny) relaxFrom(row, rowAt(x, y + 1));
+        for (int z = nz - 2; z >= 0; --z) row[z] = std::min(row[z], row[z + 1] + 1);
+      }
+  }
+
+  Coord lo_{0}, size_{0};
+  std::vector<int> distance_;  // scratch of build(), kept for its memory
+  std::unique_ptr<std::atomic<int>[]> entries_;
+  std::size_t capacity_ = 0;
 };
 
-/// Empty-space skipping under one visibility table: the 8^3 blocks that can be visible, as
-/// tiles holding their slot, each slot's cell mask (made when a ray first needs it), and the
-/// runs rays march through. A third of the blocks the value ranges let through can turn out to
-/// have no visible cell once their masks are made; later frames march runs without them
-/// (Impl::runsFor), which is exact and saved 6 to 14% of a 1280x720 frame of the bag.
+/// The parameter intervals in which a ray (one frame) crosses blocks that can be visible, one
+/// block at a time, leaping over the empty cubes of a BlockField. OpenVDB's VolumeRayIntersector
+/// did this over a tree of block tiles, but it descends from the root again for every run it
+/// returns: a quarter of a 1280x720 frame of the bag, half of it at step 16.
+class BlockLeaps {
+ public:
+  BlockLeaps(const RayFrame& f, const BlockField& field) : f_(f), field_(field), t_(f.tEnter), end_(f.tExit) {
+    const Vec3d lo = field.voxelLo(), hi = field.voxelHi();
+    for (int a = 0; a < 3; ++a) {
+      if (f.direction[a] == 0.0) {
+        if (f.origin[a] < lo[a] || f.origin[a] >= hi[a]) end_ = -1.0;
+        continue;
+      }
+      double ta = (lo[a] - f.origin[a]) * f.inverseDirection[a], tb = (hi[a] - f.origin[a]) * f.inverseDirection[a];
+      if (ta > tb) std::swap(ta, tb);
+      t_ = std::max(t_, ta);
+      end_ = std::min(end_, tb);
+    }
+  }
+
+  bool operator()(double& t0, double& t1) {
+    while (t_ <= end_) {
+      // The block just past t_: at a leap's end t_ lies on the face between two blocks.
+      const Vec3d p = f_.origin + f_.direction * (t_ + kNudge);
+      const Coord block(int(std::floor(p.x() * 0.125)), int(std::floor(p.y() * 0.125)), int(std::floor(p.z() * 0.125)));
+      const int entry = field_.entry(block);
+      const int radius = entry >= 0 ? 0 : -entry - 1;  // empty cube: the blocks within radius
+      const Coord corner = block - Coord(radius);
+      const double exit = exitOfBox(f_, Coord(corner.x() * kBlock, corner.y() * kBlock, corner.z() * kBlock), (2 * radius + 1) * kBlock);
+      const double from = t_;
+      t_ = std::max(exit, t_ + kNudge);
+      if (entry >= 0) {
+        t0 = from;
+        t1 = t_;
+        return true;
+      }
+    }
+    return false;
+  }
+
+ private:
+  static constexpr double kNudge = 1e-6;  // index units
+  const RayFrame& f_;
+  const BlockField& field_;
+  double t_, end_;
+};
+
+/// Empty-space skipping under one visibility table: the 8^3 blocks that can be visible (their
+/// field, for leaping and slot lookups) and each slot's cell mask, made when a ray first needs
+/// it. A third of the blocks the value ranges let through turn out to have no visible cell once
+/// their masks are made; they leave the field then, which saved 6 to 14% of a 1280x720 frame of
+/// the bag.
 struct SkipMap {
-  using Intersector = BlockRuns::Intersector;
   std::unique_ptr<TransferTable> visibility;  // step 1: whether an opacity is zero does not depend on the step
-  openvdb::Int32Grid::Ptr blocks;             // every block the value ranges let through: slot lookups
+  BlockField field;
   std::unique_ptr<VisibleBlock[]> visibleBlocks;
   std::size_t slots = 0;            // visible blocks: the first `slots` of visibleBlocks
   std::size_t visibleCapacity = 0;  // size of visibleBlocks' allocation, reused while it suffices
-  // Changed by frames (under Impl::pruneLock, or atomically), not by what they show:
-  mutable std::shared_ptr<const BlockRuns> runs;  // a frame keeps the runs it started with
-  mutable std::atomic<int> foundEmpty{0};         // masks made that have no visible cell
-  mutable int prunedEmpty = 0;                    // how many of those `runs` leaves out
+  mutable std::atomic<int> foundEmpty{0};  // masks made that have no visible cell
   bool skipAll = false;   // nothing visible at all
   bool skipNone = false;  // the background itself is visible: march everything
 };
@@ -485,19 +603,17 @@ struct Raycaster::Impl {
                     const std::optional<openvdb::CoordBBox>& within = std::nullopt) const {
     map.visibility = std::move(visibility);
     map.skipNone = (*map.visibility)(background).a > 0.0f;
-    // The block grid keeps the default unit transform: rays reach it in index space, and
-    // OpenVDB's intersector refuses non-uniform voxels (CT slices are often thicker than their pixels).
-    map.blocks = openvdb::Int32Grid::create(-1);
-    auto acc = map.blocks->getAccessor();
     std::vector<int> visible;
+    std::vector<Coord> visibleBlocks;
     for (size_t i = 0; i < candidates.size(); ++i) {
       const auto& [origin, range] = candidates[i];
       if (within && !within->hasOverlap(openvdb::CoordBBox::createCube(origin, kBlock))) continue;
       if (map.visibility->maxOpacity(range.lo, range.hi) > 0.0f) {
-        acc.addTile(1, origin, int(visible.size()), true);
         visible.push_back(int(i));
+        visibleBlocks.push_back(blockOf(origin));
       }
     }
+    map.field.build(visibleBlocks);
     if (visible.size() > map.visibleCapacity) {
       map.visibleBlocks = std::make_unique<VisibleBlock[]>(visible.size());
       map.visibleCapacity = visible.size();
@@ -512,33 +628,10 @@ struct Raycaster::Impl {
     }
     map.slots = visible.size();
     map.skipAll = !map.skipNone && visible.empty();
-    map.runs = map.skipAll ? nullptr : std::make_shared<const BlockRuns>(map.blocks, 0);
     map.foundEmpty = 0;
-    map.prunedEmpty = 0;
   }
-
-  /// The runs a frame marches: without the blocks found empty so far, rebuilt when enough new
-  /// ones were found (a few milliseconds, at most once or twice per transfer function).
-  std::shared_ptr<const BlockRuns> runsFor(const SkipMap& map) const {
-    std::lock_guard<std::mutex> lock(pruneLock);
-    const int found = map.foundEmpty.load(std::memory_order_acquire);
-    if (map.runs && found - map.prunedEmpty >= std::max(64, int(map.slots / 50))) {
-      auto tiles = map.blocks->deepCopy();
-      auto acc = tiles->getAccessor();
-      int pruned = 0;
-      for (size_t slot = 0; slot < map.slots; ++slot) {
-        const VisibleBlock& block = map.visibleBlocks[slot];
-        if (block.state.load(std::memory_order_acquire) == 2 && block.empty()) {
-          acc.addTile(1, candidates[size_t(block.candidate)].first, -1, false);
-          ++pruned;
-        }
-      }
-      map.runs = std::make_shared<const BlockRuns>(tiles, pruned);
-      map.prunedEmpty = pruned;
-    }
-    return map.runs;
-  }
-  mutable std::mutex pruneLock;
+  /// The block (voxel / 8) a voxel lies in.
+  static Coord blockOf(const Coord& voxel) { return Coord(voxel.x() >> 3, voxel.y() >> 3, voxel.z() >> 3); }
 
   /// Values of every candidate block, made on first use (BlockValues).
   std::unique_ptr<BlockValues[]> candidateValues;
@@ -596,7 +689,10 @@ struct Raycaster::Impl {
           }
         }
     block.state.store(2, std::memory_order_release);
-    if (block.empty()) map.foundEmpty.fetch_add(1, std::memory_order_release);
+    if (block.empty()) {
+      map.field.markEmpty(blockOf(candidates[size_t(block.candidate)].first));
+      map.foundEmpty.fetch_add(1, std::memory_order_relaxed);
+    }
   }
   /// Offsets of a cell's corners (bit 0: +x, 1: +y, 2: +z) in a block's 9^3 values.
   static constexpr int kBrickCorner[8] = {0, 81, 9, 90, 1, 82, 10, 91};
@@ -635,8 +731,7 @@ class GridSampler {
   using LeafT = openvdb::FloatTree::LeafNodeType;
   using MaskAccessor = openvdb::tree::ValueAccessor<const openvdb::MaskTree, false>;
   GridSampler(const Raycaster::Impl& impl, const SkipMap* skip, const RenderSettings& settings)
-      : impl_(impl), skip_(skip), useMasks_(skip != nullptr), values_(impl.grid->tree()),
-        blocks_((skip ? skip : &impl.skip)->blocks->tree()) {
+      : impl_(impl), skip_(skip), useMasks_(skip != nullptr), values_(impl.grid->tree()) {
     if (settings.view.mask) {
       view_.emplace(settings.view.mask->tree());
       viewOnly_ = settings.view.only;
@@ -696,7 +791,7 @@ class GridSampler {
     const Coord origin(i & ~7, j & ~7, k & ~7);
     if (origin != blockOrigin_) {
       blockOrigin_ = origin;
-      const int slot = blocks_.getValue(origin);
+      const int slot = skip_->field.entry(Raycaster::Impl::blockOf(origin));
       block_ = slot >= 0 ? &impl_.visibleBlock(*skip_, slot) : nullptr;
     }
     return block_ && block_->visible(i & 7, j & 7, k & 7);
@@ -737,7 +832,6 @@ class GridSampler {
   bool useMasks_;
   // Unregistered accessors: registering one with the tree per ray costs a lock and an allocation.
   openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> values_;
-  openvdb::tree::ValueAccessor<const openvdb::Int32Tree, false> blocks_;
   int cellIjk_[3] = {std::numeric_limits<int>::min(), 0, 0};
   bool visible_ = false;
   Cell cell_;
@@ -864,7 +958,6 @@ class FrameTracer {
   const RenderSettings& settings_;
 
  public:
-  using Intersector = SkipMap::Intersector;
   const int width, height;  // of the image, after the resolution scale
 
   FrameTracer(const Raycaster::Impl& impl, const TransferFunction& tf, const Camera& camera,
@@ -874,8 +967,7 @@ class FrameTracer {
         indexMap_(impl.grid->transform()), toWorld_(gradientToWorld(impl.grid->transform())),
         table_(tf, impl.valueLo, impl.valueHi, settings.step), specularPower_(settings.shading.shininess),
         skip_(settings.skipEmptySpace && !impl.skip.skipNone) {
-    runs_ = impl.runsFor(impl.skip);
-    if (runs_) intersectors_.emplace(*runs_->intersector);
+    blocksLeftOut_ = std::uint64_t(impl.skip.foundEmpty.load(std::memory_order_relaxed));
     if (settings.behind && (settings.behind->width != width || settings.behind->height != height))
       throw Error("the layer behind the volume must have the frame's size");
     if (!settings.lens || settings.lens->openness <= 0.0) return;
@@ -910,7 +1002,6 @@ class FrameTracer {
       impl.buildSkipMap(*focusSkip_, std::make_unique<TransferTable>(impl.skip.visibility->liftedOver(pulseLo, pulseHi)),
                         focusBlocks());
       if (focusSkip_->skipNone) focusSkip_.reset();  // the background itself lifted: march every cell
-      else if (focusSkip_->runs) focusIntersectors_.emplace(*focusSkip_->runs->intersector);
     }
     focus.phi = float(lens.focusSpecular);
     focus.globalSpecular = settings.shading.specular;
@@ -919,16 +1010,15 @@ class FrameTracer {
     focus.lensLight = lens.lightRotation.rotateVector(lensLight).unitSafe();
   }
 
-  std::uint64_t blocksLeftOut() const { return runs_ ? std::uint64_t(runs_->leftOut) : 0; }
+  std::uint64_t blocksLeftOut() const { return blocksLeftOut_; }
 
   /// Whether no ray can see anything (nothing visible, no focus sphere to make it so).
   bool blank() const { return impl_.skip.skipAll && !(focus_ && focus_->opacity) && !settings_.behind; }
 
-  /// A sampler and an intersector over one skip map.
+  /// A sampler over one skip map.
   struct Skipper {
     const SkipMap* map;
     GridSampler sampler;
-    Intersector* intersector;
   };
   struct Tile {
     Skipper plain, focus;  // focus: the focus sphere's own map, where it has one
@@ -936,8 +1026,8 @@ class FrameTracer {
   };
   Tile makeTile() {
     const SkipMap* focusMap = focusSkip_.get();
-    return Tile{Skipper{&impl_.skip, GridSampler(impl_, &impl_.skip, settings_), intersectors_ ? &intersectors_->local() : nullptr},
-                Skipper{focusMap, GridSampler(impl_, focusMap, settings_), focusIntersectors_ ? &focusIntersectors_->local() : nullptr},
+    return Tile{Skipper{&impl_.skip, GridSampler(impl_, &impl_.skip, settings_)},
+                Skipper{focusMap, GridSampler(impl_, focusMap, settings_)},
                 GridSampler(impl_, nullptr, settings_)};
   }
 
@@ -1007,12 +1097,8 @@ class FrameTracer {
       return;
     }
     if (skipper.map->skipAll) return;
-    const openvdb::math::Ray<double> indexRay(piece.origin, piece.direction,
-                                              std::max(piece.tEnter, openvdb::math::Delta<double>::value()),
-                                              std::max(piece.tExit, 2.0 * openvdb::math::Delta<double>::value()));
-    if (!skipper.intersector->setIndexRay(indexRay)) return;
-    marchRay(piece, tStart, table_, settings_, light, skipper.sampler,
-             [&](double& a, double& b) { return skipper.intersector->march(a, b); }, focus, observe, acc);
+    marchRay(piece, tStart, table_, settings_, light, skipper.sampler, BlockLeaps(piece, skipper.map->field), focus,
+             observe, acc);
   }
 
   /// The candidate blocks the focus sphere can sample: those meeting its index-space bounds.
@@ -1031,13 +1117,11 @@ class FrameTracer {
   const TransferTable table_;
   const SpecularPower specularPower_;
   const bool skip_;
-  std::shared_ptr<const BlockRuns> runs_;  // of the main skip map, kept for the frame
-  std::optional<tbb::enumerable_thread_specific<Intersector>> intersectors_;
+  std::uint64_t blocksLeftOut_ = 0;  // blocks of the main skip map found empty before this frame
   std::optional<LensFrame> lens_;
   std::optional<FocusEffects> focus_;
   bool focusLifts_ = false;  // the opacity pulse lifts values the transfer function hides
   std::unique_ptr<SkipMap> focusSkip_;
-  std::optional<tbb::enumerable_thread_specific<Intersector>> focusIntersectors_;
 };
 
 }  // namespace
