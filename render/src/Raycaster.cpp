@@ -465,11 +465,10 @@ class BlockField {
 
   /// The entry of a block; blocks outside the box are -1 (empty, nothing known beyond).
   [[gnu::always_inline]] int entry(const Coord& block) const {
-    const Coord at = block - lo_;
-    if (unsigned(at.x()) >= unsigned(size_.x()) || unsigned(at.y()) >= unsigned(size_.y()) ||
-        unsigned(at.z()) >= unsigned(size_.z()))
-      return -1;
-    return entries_[index(block)].load(std::memory_order_relaxed);
+    return inside(block) ? entries_[index(block)].load(std::memory_order_relaxed) : -1;
+  }
+  void prefetch(const Coord& block) const {
+    if (inside(block)) __builtin_prefetch(&entries_[index(block)]);
   }
   /// Const: frames change what rays leap over, not what they show.
   void markEmpty(const Coord& block) const { entries_[index(block)].store(-1, std::memory_order_relaxed); }
@@ -480,6 +479,11 @@ class BlockField {
   bool empty() const { return size_.x() == 0; }
 
  private:
+  bool inside(const Coord& block) const {
+    const Coord at = block - lo_;
+    return unsigned(at.x()) < unsigned(size_.x()) && unsigned(at.y()) < unsigned(size_.y()) &&
+           unsigned(at.z()) < unsigned(size_.z());
+  }
   std::size_t index(const Coord& block) const {
     const Coord at = block - lo_;
     return (std::size_t(at.x()) * std::size_t(size_.y()) + std::size_t(at.y())) * std::size_t(size_.z()) + std::size_t(at.z());
@@ -548,8 +552,7 @@ class BlockLeaps {
   bool operator()(double& t0, double& t1) {
     while (t_ <= end_) {
       // The block just past t_: at a leap's end t_ lies on the face between two blocks.
-      const Vec3d p = f_.origin + f_.direction * (t_ + kNudge);
-      const Coord block(int(std::floor(p.x() * 0.125)), int(std::floor(p.y() * 0.125)), int(std::floor(p.z() * 0.125)));
+      const Coord block = blockAt(f_.origin + f_.direction * (t_ + kNudge));
       const int entry = field_.entry(block);
       const int radius = entry >= 0 ? 0 : -entry - 1;  // empty cube: the blocks within radius
       const Coord corner = block - Coord(radius);
@@ -559,6 +562,9 @@ class BlockLeaps {
       if (entry >= 0) {
         t0 = from;
         t1 = t_;
+        // While this block is marched, the entry of the next one can reach the cache.
+        const Vec3d next = f_.origin + f_.direction * (t_ + kNudge);
+        field_.prefetch(blockAt(next));
         return true;
       }
     }
@@ -566,6 +572,9 @@ class BlockLeaps {
   }
 
  private:
+  static Coord blockAt(const Vec3d& p) {
+    return Coord(int(std::floor(p.x() * 0.125)), int(std::floor(p.y() * 0.125)), int(std::floor(p.z() * 0.125)));
+  }
   static constexpr double kNudge = 1e-6;  // index units
   const RayFrame& f_;
   const BlockField& field_;
