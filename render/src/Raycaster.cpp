@@ -101,6 +101,11 @@ struct RayPath {
 struct IndexPath {
   RayFrame frames[2];
   int count = 0;
+  bool missesTheBox() const {
+    for (int i = 0; i < count; ++i)
+      if (frames[i].tExit >= frames[i].tEnter) return false;
+    return true;
+  }
   IndexPath(const RayPath& path, const IndexMap& map, const Coord& dims) : count(path.count) {
     double arc = 0.0;  // index arc length at the start of the piece
     for (int i = 0; i < count; ++i) {
@@ -1045,6 +1050,7 @@ class FrameTracer {
     Composite acc;
     const Ray ray = rays_(px, py);
     const IndexPath path(lens_ ? lens_->path(ray, px, py) : RayPath::straight(ray), indexMap_, impl_.dims);
+    if (path.missesTheBox() && !settings_.behind) return acc;  // rays around the volume: no shading frame
     const ShadingFrame light = shadingFrame(toWorld_, ray.direction, settings_.shading, specularPower_);
     double tStart = std::numeric_limits<double>::quiet_NaN();  // the lattice starts where the ray enters
     const bool onLayer = settings_.behind && px >= 0.0 && py >= 0.0 && px < width && py < height;
