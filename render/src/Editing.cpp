@@ -124,7 +124,8 @@ openvdb::MaskGrid::Ptr brushStroke(const Raycaster& raycaster, const Camera& cam
   auto changed = openvdb::MaskGrid::create();
   changed->setTransform(grid.transform().copy());
   RenderSettings s = queryRays(settings);
-  s.view = VoxelView{working.get(), restore};
+  // Restore looks for the removed voxels themselves: their cells keep the values around them.
+  s.view = VoxelView{working.get(), restore, !restore};
 
   float lo = stroke.lo, hi = stroke.hi;
   if (stroke.mode == BrushMode::Magic) {

@@ -600,6 +600,9 @@ struct SkipMap {
   mutable std::atomic<int> foundEmpty{0};  // masks made that have no visible cell
   bool skipAll = false;   // nothing visible at all
   bool skipNone = false;  // the background itself is visible: march everything
+  /// Whether the cells it rules out stay clear when a view hides some of their voxels (they
+  /// then hold the background): TransferTable::clearTowards.
+  bool exactUnderViews = true;
 };
 
 struct Raycaster::Impl {
@@ -617,6 +620,7 @@ struct Raycaster::Impl {
                     const std::optional<openvdb::CoordBBox>& within = std::nullopt) const {
     map.visibility = std::move(visibility);
     map.skipNone = (*map.visibility)(background).a > 0.0f;
+    map.exactUnderViews = map.visibility->clearTowards(background);
     std::vector<int> visible;
     std::vector<Coord> visibleBlocks;
     for (size_t i = 0; i < candidates.size(); ++i) {
@@ -749,6 +753,7 @@ class GridSampler {
     if (settings.view.mask) {
       view_.emplace(settings.view.mask->tree());
       viewOnly_ = settings.view.only;
+      cutAway_ = settings.view.cutAway;
     }
     if (settings.grey) grey_.emplace(settings.grey->tree());
   }
@@ -769,7 +774,15 @@ class GridSampler {
         visible_ = true;
         fetchCorners(Coord(i, j, k));
       }
-      if (visible_ && view_) visible_ = (shownCorners_ = cornersOn(*view_, Coord(i, j, k), viewOnly_)) != 0;
+      if (visible_ && view_) {
+        shownCorners_ = cornersOn(*view_, Coord(i, j, k), viewOnly_);
+        visible_ = shownCorners_ != 0;
+        // Hidden voxels hold the background, as if cut away: with their own values, the cells
+        // round an erased object would still draw its outline.
+        if (cutAway_)
+          for (int c = 0; c < 8; ++c)
+            if (!((shownCorners_ >> c) & 1u)) cell_.v[c] = impl_.background;
+      }
       if (visible_ && grey_) greyCorners_ = cornersOn(*grey_, Coord(i, j, k), true);
     }
     if (!visible_) return false;
@@ -852,7 +865,7 @@ class GridSampler {
   Coord blockOrigin_{std::numeric_limits<int>::min()};
   const VisibleBlock* block_ = nullptr;
   std::optional<MaskAccessor> view_, grey_;
-  bool viewOnly_ = false;
+  bool viewOnly_ = false, cutAway_ = true;
   std::uint8_t shownCorners_ = 0xff, greyCorners_ = 0;
   bool greySample_ = false;
 };
@@ -980,7 +993,8 @@ class FrameTracer {
         height(scaled(settings.height, settings.resolutionScale)), rays_(camera, width, height),
         indexMap_(impl.grid->transform()), toWorld_(gradientToWorld(impl.grid->transform())),
         table_(tf, impl.valueLo, impl.valueHi, settings.step), specularPower_(settings.shading.shininess),
-        skip_(settings.skipEmptySpace && !impl.skip.skipNone) {
+        skip_(settings.skipEmptySpace && !impl.skip.skipNone &&
+              (!settings.view.mask || !settings.view.cutAway || impl.skip.exactUnderViews)) {
     blocksLeftOut_ = std::uint64_t(impl.skip.foundEmpty.load(std::memory_order_relaxed));
     if (settings.behind && (settings.behind->width != width || settings.behind->height != height))
       throw Error("the layer behind the volume must have the frame's size");
@@ -1015,7 +1029,10 @@ class FrameTracer {
       focusSkip_ = std::make_unique<SkipMap>();
       impl.buildSkipMap(*focusSkip_, std::make_unique<TransferTable>(impl.skip.visibility->liftedOver(pulseLo, pulseHi)),
                         focusBlocks());
-      if (focusSkip_->skipNone) focusSkip_.reset();  // the background itself lifted: march every cell
+      // The background itself lifted, or a view that hides voxels could make ruled-out cells
+      // visible: march every cell.
+      if (focusSkip_->skipNone || (settings.view.mask && settings.view.cutAway && !focusSkip_->exactUnderViews))
+        focusSkip_.reset();
     }
     focus.phi = float(lens.focusSpecular);
     focus.globalSpecular = settings.shading.specular;

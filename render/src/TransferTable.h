@@ -52,6 +52,22 @@ class TransferTable {
     return true;
   }
 
+  /// Whether every value the table makes clear sees only clear values on its way to `value`
+  /// (the visible values form an up-set above it and a down-set below it): then a cell whose
+  /// values are all clear stays clear when some of them are replaced by `value`.
+  bool clearTowards(float value) const {
+    const int from = index(value);
+    for (const int direction : {1, -1}) {
+      bool visibleSeen = false;
+      for (int i = from; i >= 0 && i <= kEntries; i += direction) {
+        const bool visible = entries_[size_t(i)].a > 0.0f;
+        if (visibleSeen && !visible) return false;
+        visibleSeen = visibleSeen || visible;
+      }
+    }
+    return true;
+  }
+
   /// The largest opacity the table gives to any value in [lo, hi].
   float maxOpacity(float lo, float hi) const {
     const int a = index(lo), b = index(hi);

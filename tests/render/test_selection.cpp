@@ -174,22 +174,34 @@ TEST(Eraser, TheTwoViewsShareEverySampleWithoutOverlap) {
   std::vector<Vec2d> pixels;
   for (int y = 0; y < settings.height; y += 3)
     for (int x = 0; x < settings.width; x += 3) pixels.emplace_back(x + 0.5, y + 0.5);
+  // A sample in a cell with corners on both sides of the cut interpolates the background for
+  // the corners its view hides, so its opacity depends on the view: only the other samples are
+  // the same in every view.
+  const auto erasedVoxels = erased->getConstAccessor();
+  const auto straddles = [&](const Vec3d& world) {
+    const Coord cell = Coord::floor(bag.grid->worldToIndex(world));
+    int on = 0;
+    for (int c = 0; c < 8; ++c) on += erasedVoxels.isValueOn(cell.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1));
+    return on > 0 && on < 8;
+  };
   // Every visible sample of every ray, passed through so that nothing ends a ray.
-  auto samplesOf = [&](const VoxelView& view) {
+  auto samplesOf = [&](const VoxelView& view, std::size_t& straddling) {
     RenderSettings s = settings;
     s.view = view;
     std::vector<std::set<long>> samples(pixels.size());
     std::mutex lock;
     raycaster.traceRays(camera, s, pixels, [&](std::size_t ray, const RaySample& sample, const Coord&) {
       std::lock_guard<std::mutex> guard(lock);
-      samples[ray].insert(std::lround(sample.depth * 1000.0));
+      if (straddles(sample.world)) ++straddling;
+      else samples[ray].insert(std::lround(sample.depth * 1000.0));
       return SampleUse::Pass;
     });
     return samples;
   };
-  const auto all = samplesOf(VoxelView{});
-  const auto main = samplesOf(VoxelView{erased.get(), false});
-  const auto second = samplesOf(VoxelView{erased.get(), true});
+  std::size_t straddling = 0, straddlingInViews = 0;
+  const auto all = samplesOf(VoxelView{}, straddling);
+  const auto main = samplesOf(VoxelView{erased.get(), false}, straddlingInViews);
+  const auto second = samplesOf(VoxelView{erased.get(), true}, straddlingInViews);
   std::size_t total = 0, inSecond = 0;
   for (size_t ray = 0; ray < pixels.size(); ++ray) {
     std::set<long> together = main[ray];
@@ -200,6 +212,50 @@ TEST(Eraser, TheTwoViewsShareEverySampleWithoutOverlap) {
   }
   EXPECT_GT(inSecond, total / 20);  // the shell and mug are a fair share of what rays meet
   EXPECT_LT(inSecond, total);
+  EXPECT_LT(straddling, total);  // most samples are compared (the shell is thin: many straddle)
+}
+
+TEST(Eraser, ErasingLooksLikeCuttingTheVoxelsAway) {
+  // The eraser's main view equals a render of the scan with the erased voxels set to the
+  // background: no faint outline of the erased mug stays where it stood.
+  const Volume& bag = bag256();
+  Raycaster raycaster(bag);
+  RenderSettings settings;
+  settings.width = 640;
+  settings.height = 360;
+  raycaster.setTransferFunction(baggagePreset(2));  // the viewer's opening preset and view
+  const Camera camera = Camera::fitted(raycaster.worldBounds(), 30, 20, 1.0);
+  const std::vector<float> share = raycaster.maskShare(camera, settings, *labelMask(bag, kBagMugB));
+  const size_t best = size_t(std::max_element(share.begin(), share.end()) - share.begin());
+  ASSERT_GT(share[best], 0.9f);
+  const auto erased = selectAt(raycaster, camera, settings, double(best % 640) + 0.5, double(best / 640) + 0.5,
+                               GrowOptions::forValueRange(bag.info.valueMin, bag.info.valueMax));
+  ASSERT_GT(erased->activeVoxelCount(), 1000u);
+
+  Volume cut = bag;
+  cut.grid = bag.grid->deepCopy();
+  auto voxels = cut.grid->getAccessor();
+  for (auto v = erased->cbeginValueOn(); v; ++v) voxels.setValueOff(v.getCoord(), bag.grid->background());
+  Raycaster cutRaycaster(cut);
+  cutRaycaster.setTransferFunction(raycaster.transferFunction());
+  const Image reference = cutRaycaster.render(camera, settings);
+  const Image before = raycaster.render(camera, settings);
+  RenderSettings erasing = settings;
+  erasing.view = VoxelView{erased.get(), false};
+  const Image after = raycaster.render(camera, erasing);
+
+  const auto difference = [](const Rgba& a, const Rgba& b) {
+    return std::max({std::abs(a.r - b.r), std::abs(a.g - b.g), std::abs(a.b - b.b), std::abs(a.a - b.a)});
+  };
+  int changed = 0, differing = 0;
+  for (size_t i = 0; i < reference.pixels.size(); ++i) {
+    changed += difference(before.pixels[i], reference.pixels[i]) > 2.0f / 255.0f;
+    differing += difference(after.pixels[i], reference.pixels[i]) > 2.0f / 255.0f;
+  }
+  EXPECT_GT(changed, 300) << "the mug's footprint";
+  // Where the mug touches the clothes and the shuriken, the views' rule (a sample goes with
+  // its nearest voxel) and the cut scan's interpolation differ by a few pixels.
+  EXPECT_LT(differing, changed / 100) << differing << " of " << changed << " pixels differ";
 }
 
 /// A stroke of dabs over the metal bottle's footprint in the front view.

@@ -41,6 +41,10 @@ struct ValueIntervals {
 struct VoxelView {
   const openvdb::MaskGrid* mask = nullptr;  ///< none: every voxel
   bool only = false;
+  /// For the raycaster: hidden voxels hold the background value, as if cut away, so that no
+  /// outline of what was erased stays. False: they keep their values, and only the samples
+  /// nearest to them are dropped (queries for the hidden voxels themselves, as the restore brush).
+  bool cutAway = true;
   bool keeps(bool inMask) const { return !mask || inMask == only; }
 };
 
