@@ -258,6 +258,26 @@ TEST(Eraser, ErasingLooksLikeCuttingTheVoxelsAway) {
   EXPECT_LT(differing, changed / 100) << differing << " of " << changed << " pixels differ";
 }
 
+TEST(Eraser, SkippingStaysExactWhenABandPassTransferFunctionMeetsCutVoxels) {
+  // Clothes erased round the mugs under a transfer function that shows only a band of low
+  // densities: where a mug's voxels meet cut ones, the samples between the mug's value and
+  // the background cross the band. Skipping must not miss them.
+  const Volume& bag = bag256();
+  Raycaster raycaster(bag);
+  raycaster.setTransferFunction(TransferFunction({{-1000, 1, 0.5, 0}, {2000, 1, 0.5, 0}},
+                                                 {{-700, 0}, {-600, 0.4}, {-400, 0.4}, {-300, 0}}));
+  const auto clothes = labelMask(bag, kBagClothes);
+  RenderSettings settings;
+  settings.width = 160;
+  settings.height = 100;
+  settings.view = VoxelView{clothes.get(), false};
+  const Camera camera = Camera::fitted(raycaster.worldBounds(), 30, 20, 1.3);
+  const Image skipped = raycaster.render(camera, settings);
+  settings.skipEmptySpace = false;
+  const Image marched = raycaster.render(camera, settings);
+  EXPECT_LE(test::maxDifference(skipped, marched), 1.0f / 255.0f);
+}
+
 /// A stroke of dabs over the metal bottle's footprint in the front view.
 BrushStroke strokeOverBottle(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
                              const Volume& bag) {
