@@ -481,7 +481,6 @@ class BlockField {
   /// The box in index space: [lo, hi) voxels.
   Vec3d voxelLo() const { return Vec3d(lo_.asVec3d()) * double(kBlock); }
   Vec3d voxelHi() const { return Vec3d((lo_ + size_).asVec3d()) * double(kBlock); }
-  bool empty() const { return size_.x() == 0; }
 
  private:
   bool inside(const Coord& block) const {
@@ -603,6 +602,11 @@ struct SkipMap {
   /// Whether the cells it rules out stay clear when a view hides some of their voxels (they
   /// then hold the background): TransferTable::clearTowards.
   bool exactUnderViews = true;
+
+  /// Whether skipping what it rules out is exact for a frame with these settings.
+  bool exactFor(const RenderSettings& settings) const {
+    return !skipNone && (!settings.view.mask || !settings.view.cutAway || exactUnderViews);
+  }
 };
 
 struct Raycaster::Impl {
@@ -993,8 +997,7 @@ class FrameTracer {
         height(scaled(settings.height, settings.resolutionScale)), rays_(camera, width, height),
         indexMap_(impl.grid->transform()), toWorld_(gradientToWorld(impl.grid->transform())),
         table_(tf, impl.valueLo, impl.valueHi, settings.step), specularPower_(settings.shading.shininess),
-        skip_(settings.skipEmptySpace && !impl.skip.skipNone &&
-              (!settings.view.mask || !settings.view.cutAway || impl.skip.exactUnderViews)) {
+        skip_(settings.skipEmptySpace && impl.skip.exactFor(settings)) {
     blocksLeftOut_ = std::uint64_t(impl.skip.foundEmpty.load(std::memory_order_relaxed));
     if (settings.behind && (settings.behind->width != width || settings.behind->height != height))
       throw Error("the layer behind the volume must have the frame's size");
@@ -1029,10 +1032,7 @@ class FrameTracer {
       focusSkip_ = std::make_unique<SkipMap>();
       impl.buildSkipMap(*focusSkip_, std::make_unique<TransferTable>(impl.skip.visibility->liftedOver(pulseLo, pulseHi)),
                         focusBlocks());
-      // The background itself lifted, or a view that hides voxels could make ruled-out cells
-      // visible: march every cell.
-      if (focusSkip_->skipNone || (settings.view.mask && settings.view.cutAway && !focusSkip_->exactUnderViews))
-        focusSkip_.reset();
+      if (!focusSkip_->exactFor(settings)) focusSkip_.reset();  // march every cell of the sphere
     }
     focus.phi = float(lens.focusSpecular);
     focus.globalSpecular = settings.shading.specular;
