@@ -447,9 +447,12 @@ void validateRenderSettings(const RenderSettings& s) {
 /// distance d - 1 of this one, so a ray in it can leap to the exit of that cube of blocks. Dense
 /// over the box of the visible blocks: 4 bytes per 512 voxels. A block later found empty
 /// becomes -1 in place; the distances around it then understate the empty space, which stays
-/// exact.
+/// exact. Visible blocks spread over a box of more than kMostEntries blocks (a 2048^3 voxel
+/// cube) get only a table of their slots, and rays step block by block between them.
 class BlockField {
  public:
+  static constexpr std::size_t kMostEntries = std::size_t(1) << 24;
+
   /// The field of `blocks` (block coordinates: voxel / 8), block i holding slot i.
   void build(const std::vector<Coord>& blocks) {
     openvdb::CoordBBox box;
@@ -457,6 +460,12 @@ class BlockField {
     lo_ = box.min();
     size_ = blocks.empty() ? Coord(0) : box.dim();
     const std::size_t count = std::size_t(size_.x()) * std::size_t(size_.y()) * std::size_t(size_.z());
+    sparseSlots_.clear();
+    sparse_ = count > kMostEntries;
+    if (sparse_) {
+      for (std::size_t slot = 0; slot < blocks.size(); ++slot) sparseSlots_.emplace(blocks[slot], int(slot));
+      return;
+    }
     distance_.assign(count, std::numeric_limits<int>::max() / 2);
     for (const Coord& b : blocks) distance_[index(b)] = 0;
     chessboardDistances();
@@ -470,19 +479,27 @@ class BlockField {
 
   /// The entry of a block; blocks outside the box are -1 (empty, nothing known beyond).
   [[gnu::always_inline]] int entry(const Coord& block) const {
-    return inside(block) ? entries_[index(block)].load(std::memory_order_relaxed) : -1;
+    if (!inside(block)) return -1;
+    if (sparse()) {
+      const auto it = sparseSlots_.find(block);
+      return it == sparseSlots_.end() ? -1 : it->second;
+    }
+    return entries_[index(block)].load(std::memory_order_relaxed);
   }
   void prefetch(const Coord& block) const {
-    if (inside(block)) __builtin_prefetch(&entries_[index(block)]);
+    if (inside(block) && !sparse()) __builtin_prefetch(&entries_[index(block)]);
   }
   /// Const: frames change what rays leap over, not what they show.
-  void markEmpty(const Coord& block) const { entries_[index(block)].store(-1, std::memory_order_relaxed); }
+  void markEmpty(const Coord& block) const {
+    if (!sparse()) entries_[index(block)].store(-1, std::memory_order_relaxed);
+  }
 
   /// The box in index space: [lo, hi) voxels.
   Vec3d voxelLo() const { return Vec3d(lo_.asVec3d()) * double(kBlock); }
   Vec3d voxelHi() const { return Vec3d((lo_ + size_).asVec3d()) * double(kBlock); }
 
  private:
+  bool sparse() const { return sparse_; }
   bool inside(const Coord& block) const {
     const Coord at = block - lo_;
     return unsigned(at.x()) < unsigned(size_.x()) && unsigned(at.y()) < unsigned(size_.y()) &&
@@ -528,6 +545,8 @@ class BlockField {
   }
 
   Coord lo_{0}, size_{0};
+  bool sparse_ = false;  // the box is too large: sparseSlots_ instead of the entries
+  std::unordered_map<Coord, int, CoordHash> sparseSlots_;
   std::vector<int> distance_;  // scratch of build(), kept for its memory
   std::unique_ptr<std::atomic<int>[]> entries_;
   std::size_t capacity_ = 0;

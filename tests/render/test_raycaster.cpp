@@ -87,6 +87,33 @@ TEST(Raycaster, SkippingReallySkips) {
   EXPECT_LT(skipped.samples * 5, all.samples) << skipped.samples << " vs " << all.samples;
 }
 
+TEST(Raycaster, ObjectsFarApartRenderWithoutADenseBlockField) {
+  // Two 128^3 cubes at opposite corners of a 2120^3 box: the box of their blocks is larger
+  // than a dense block field may be, so rays step between them block by block, and stay exact.
+  Volume spread;
+  spread.grid = openvdb::FloatGrid::create(0.0f);
+  for (const Coord& corner : {Coord(8), Coord(1984)})
+    spread.grid->tree().fill(openvdb::CoordBBox(corner, corner.offsetBy(127)), 1.0f, true);
+  spread.info.dims = Coord(2120);
+  spread.info.valueMax = 1.0f;
+  Raycaster raycaster(spread);
+  raycaster.setTransferFunction(TransferFunction({{0, 1, 1, 1}, {1, 1, 1, 1}}, {{0.4f, 0.0f}, {0.5f, 0.5f}}));
+  RenderSettings settings;
+  settings.width = 48;
+  settings.height = 32;
+  settings.step = 1.0;
+  const Camera camera = Camera::fitted(raycaster.worldBounds(), 0, 0, 1.0);
+  RenderStats skippedStats, allStats;
+  const Image skipped = raycaster.render(camera, settings, nullptr, &skippedStats);
+  settings.skipEmptySpace = false;
+  const Image all = raycaster.render(camera, settings, nullptr, &allStats);
+  EXPECT_LE(maxDifference(skipped, all), 1.0f / 255.0f);
+  EXPECT_LT(skippedStats.samples * 100, allStats.samples);
+  int seen = 0;
+  for (const Rgba& p : skipped.pixels) seen += p.a > 0.1f;
+  EXPECT_GE(seen, 2) << "both cubes show";
+}
+
 /// A homogeneous slab of constant value, seen face-on: its opacity is 1 - (1-a)^L.
 TEST(Raycaster, SlabTransmittanceIsAnalytic) {
   const Coord dims(32, 32, 32);
