@@ -480,10 +480,7 @@ class BlockField {
   /// The entry of a block; blocks outside the box are -1 (empty, nothing known beyond).
   [[gnu::always_inline]] int entry(const Coord& block) const {
     if (!inside(block)) return -1;
-    if (sparse()) {
-      const auto it = sparseSlots_.find(block);
-      return it == sparseSlots_.end() ? -1 : it->second;
-    }
+    if (__builtin_expect(sparse_, false)) return sparseEntry(block);
     return entries_[index(block)].load(std::memory_order_relaxed);
   }
   void prefetch(const Coord& block) const {
@@ -500,6 +497,11 @@ class BlockField {
 
  private:
   bool sparse() const { return sparse_; }
+  /// Out of line: inlined, the table's lookup slows every frame by 5 to 10%.
+  [[gnu::noinline]] int sparseEntry(const Coord& block) const {
+    const auto it = sparseSlots_.find(block);
+    return it == sparseSlots_.end() ? -1 : it->second;
+  }
   bool inside(const Coord& block) const {
     const Coord at = block - lo_;
     return unsigned(at.x()) < unsigned(size_.x()) && unsigned(at.y()) < unsigned(size_.y()) &&
