@@ -58,25 +58,29 @@ struct IndexMap {
 
 /// The frame of the straight line origin + direction * t (index space, unit direction), clipped
 /// to the box and to t in [tBegin, tEnd].
+/// Narrows [t0, t1] to the parameters where the frame's line lies in the box [lo, hi]; t1 < t0
+/// when it misses.
+void clipToBox(const RayFrame& f, const Vec3d& lo, const Vec3d& hi, double& t0, double& t1) {
+  for (int a = 0; a < 3; ++a) {
+    if (std::abs(f.direction[a]) < 1e-12) {
+      if (f.origin[a] < lo[a] || f.origin[a] > hi[a]) t1 = -std::numeric_limits<double>::infinity();
+      continue;
+    }
+    double ta = (lo[a] - f.origin[a]) * f.inverseDirection[a], tb = (hi[a] - f.origin[a]) * f.inverseDirection[a];
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+  }
+}
+
 RayFrame clippedFrame(const Vec3d& origin, const Vec3d& direction, double tBegin, double tEnd, const Coord& dims) {
   RayFrame f;
   f.origin = origin;
   f.direction = direction;
   for (int a = 0; a < 3; ++a) f.inverseDirection[a] = 1.0 / f.direction[a];
-  double t0 = tBegin, t1 = tEnd;
-  for (int a = 0; a < 3; ++a) {
-    const double lo = 0.0, hi = double(dims[a] - 1);
-    if (std::abs(f.direction[a]) < 1e-12) {
-      if (f.origin[a] < lo || f.origin[a] > hi) return f;
-      continue;
-    }
-    double ta = (lo - f.origin[a]) * f.inverseDirection[a], tb = (hi - f.origin[a]) * f.inverseDirection[a];
-    if (ta > tb) std::swap(ta, tb);
-    t0 = std::max(t0, ta);
-    t1 = std::min(t1, tb);
-  }
-  f.tEnter = t0;
-  f.tExit = t1;
+  f.tEnter = tBegin;
+  f.tExit = tEnd;
+  clipToBox(f, Vec3d(0.0), (dims - Coord(1)).asVec3d(), f.tEnter, f.tExit);
   return f;
 }
 
@@ -561,17 +565,7 @@ class BlockField {
 class BlockLeaps {
  public:
   BlockLeaps(const RayFrame& f, const BlockField& field) : f_(f), field_(field), t_(f.tEnter), end_(f.tExit) {
-    const Vec3d lo = field.voxelLo(), hi = field.voxelHi();
-    for (int a = 0; a < 3; ++a) {
-      if (f.direction[a] == 0.0) {
-        if (f.origin[a] < lo[a] || f.origin[a] >= hi[a]) end_ = -1.0;
-        continue;
-      }
-      double ta = (lo[a] - f.origin[a]) * f.inverseDirection[a], tb = (hi[a] - f.origin[a]) * f.inverseDirection[a];
-      if (ta > tb) std::swap(ta, tb);
-      t_ = std::max(t_, ta);
-      end_ = std::min(end_, tb);
-    }
+    clipToBox(f, field.voxelLo(), field.voxelHi(), t_, end_);
   }
 
   bool operator()(double& t0, double& t1) {
