@@ -306,93 +306,88 @@ struct NoObserver {
   SampleUse operator()(const Vec3d&, double, float, float, float) { return SampleUse::Composite; }
 };
 
-/// Front-to-back compositing into acc of the lattice samples tStart + k * step whose positions
-/// lie in the intervals produced by nextInterval(t0, t1), clipped to the frame.
-/// sampler.at(p, value) gives the value at index position p, or false for a cell known to be
-/// invisible; sampler.gradient() its gradient.
+/// Front-to-back compositing into acc of the lattice samples tStart + k * step that lie in the
+/// frame. sampler.at(p, value) gives the value at index position p, or false for a cell known
+/// to be invisible, after which sampler.emptyRegionExit(f) says where the ray leaves the empty
+/// region around that cell (or -1: only the cell is known); sampler.gradient() gives the
+/// gradient of the last value.
 /// (acc is taken and returned by value: a local the compiler can keep in registers, where
 /// through a reference every sample's stores would have to reach memory.)
-template <typename Sampler, typename Intervals, typename Focus, typename Observer>
+template <typename Sampler, typename Focus, typename Observer>
 Composite composite(const RayFrame& f, double tStart, const TransferTable& tf, const RenderSettings& s,
-                    const ShadingFrame& light, Sampler& sampler, Intervals&& nextInterval, const Focus& focus,
-                    Observer& observe, Composite acc) {
-  double t0, t1;
-  while (!acc.done && nextInterval(t0, t1)) {
-    t0 = std::max(t0, f.tEnter);
-    t1 = std::min(t1, f.tExit);
-    if (t1 < t0) continue;
-    // Interval ends are widened by a hair: an extra sample is exact, a lost one is not.
-    const long kBegin = std::max(acc.lastSample + 1, long(std::ceil((t0 - tStart) / s.step - 1e-6)));
-    const long kEnd = long(std::floor((t1 - tStart) / s.step + 1e-6));
-    for (long k = std::max(0L, kBegin); k <= kEnd; ++k) {
-      const double t = tStart + double(k) * s.step;
-      if (t > f.tExit + 1e-9) return acc;
-      acc.lastSample = k;
-      const Vec3d p = f.origin + f.direction * t;
-      float value;
-      if (!sampler.at(p, value)) {
-        // Empty blocks and empty 4^3 groups are left in one leap: every sample before the first
-        // one past the region's exit lies inside it.
-        const double exit = sampler.emptyRegionExit(f);
-        if (exit > t) k = std::max(k, long(std::ceil((exit - tStart) / s.step - 1e-9)) - 1);
-        continue;
-      }
-      ++acc.samples;
-      Rgba c = tf(value);
-      if (sampler.grey()) c.r = c.g = c.b = kSelectionGrey;
-      // Outside the focus sphere these stay the frame's; plain rays never copy them.
-      [[maybe_unused]] float specular = s.shading.specular;
-      [[maybe_unused]] Vec3d lightDirection, halfway;
-      if constexpr (Focus::kActive) {
-        lightDirection = light.light;
-        halfway = light.halfway;
-        const float near = focus.nearness(t);
-        if (near > 0.0f) {
-          if (focus.opacity && f.depthOffset + t * f.worldPerIndex >= focus.opacityFrom) {
-            const float a = std::min(focus.unitTable->operator()(value).a + near * focus.gamma(value), 0.999999f);
-            c.a = a > 0.0f ? 1.0f - std::pow(1.0f - a, focus.step) : 0.0f;
-          }
-          if (focus.lighting) {
-            specular = s.shading.specular + (focus.phi - s.shading.specular) * near;
-            lightDirection = (focus.lensLight * near + light.light * (1.0f - near)).unitSafe();
-            halfway = (lightDirection + light.view).unitSafe();
-          }
+                    const ShadingFrame& light, Sampler& sampler, const Focus& focus, Observer& observe, Composite acc) {
+  if (acc.done) return acc;
+  const double inverseStep = 1.0 / s.step;
+  // The frame's ends are widened by a hair: an extra sample is exact, a lost one is not.
+  const long kBegin = std::max(acc.lastSample + 1, long(std::ceil((f.tEnter - tStart) * inverseStep - 1e-6)));
+  const long kEnd = long(std::floor((f.tExit - tStart) * inverseStep + 1e-6));
+  for (long k = std::max(0L, kBegin); k <= kEnd; ++k) {
+    const double t = tStart + double(k) * s.step;
+    if (t > f.tExit + 1e-9) return acc;
+    acc.lastSample = k;
+    const Vec3d p = f.origin + f.direction * t;
+    float value;
+    if (!sampler.at(p, value)) {
+      // Empty regions are left in one leap: every lattice point before the first one past the
+      // region's exit lies inside it.
+      const double exit = sampler.emptyRegionExit(f);
+      if (exit > t) k = std::max(k, long(std::ceil((exit - tStart) * inverseStep - 1e-9)) - 1);
+      continue;
+    }
+    ++acc.samples;
+    Rgba c = tf(value);
+    if (sampler.grey()) c.r = c.g = c.b = kSelectionGrey;
+    // Outside the focus sphere these stay the frame's; plain rays never copy them.
+    [[maybe_unused]] float specular = s.shading.specular;
+    [[maybe_unused]] Vec3d lightDirection, halfway;
+    if constexpr (Focus::kActive) {
+      lightDirection = light.light;
+      halfway = light.halfway;
+      const float near = focus.nearness(t);
+      if (near > 0.0f) {
+        if (focus.opacity && f.depthOffset + t * f.worldPerIndex >= focus.opacityFrom) {
+          const float a = std::min(focus.unitTable->operator()(value).a + near * focus.gamma(value), 0.999999f);
+          c.a = a > 0.0f ? 1.0f - std::pow(1.0f - a, focus.step) : 0.0f;
+        }
+        if (focus.lighting) {
+          specular = s.shading.specular + (focus.phi - s.shading.specular) * near;
+          lightDirection = (focus.lensLight * near + light.light * (1.0f - near)).unitSafe();
+          halfway = (lightDirection + light.view).unitSafe();
         }
       }
-      if (c.a <= 0.0f) continue;
-      if (std::isinf(acc.depth)) acc.depth = float(f.depthOffset + t * f.worldPerIndex);
-      if (s.shading.enabled) {
-        if constexpr (Focus::kActive)
-          shade(c, light.worldGradient(sampler.gradient()), lightDirection, halfway, specular, s.shading, *light.power);
-        else
-          shade(c, light.worldGradient(sampler.gradient()), light.light, light.halfway, s.shading.specular, s.shading,
+    }
+    if (c.a <= 0.0f) continue;
+    if (std::isinf(acc.depth)) acc.depth = float(f.depthOffset + t * f.worldPerIndex);
+    if (s.shading.enabled) {
+      if constexpr (Focus::kActive)
+        shade(c, light.worldGradient(sampler.gradient()), lightDirection, halfway, specular, s.shading, *light.power);
+      else
+        shade(c, light.worldGradient(sampler.gradient()), light.light, light.halfway, s.shading.specular, s.shading,
               *light.power);
-      }
-      const float w = (1.0f - acc.out.a) * c.a;
-      const SampleUse use = observe(p, f.depthOffset + t * f.worldPerIndex, value, c.a, w);
-      if (use == SampleUse::Pass) continue;
-      if (use == SampleUse::Stop) {
-        acc.done = true;
-        return acc;
-      }
-      acc.out.r += w * c.r;
-      acc.out.g += w * c.g;
-      acc.out.b += w * c.b;
-      acc.out.a += w;
-      if (acc.out.a >= s.earlyTermination) {
-        acc.done = true;
-        return acc;
-      }
+    }
+    const float w = (1.0f - acc.out.a) * c.a;
+    const SampleUse use = observe(p, f.depthOffset + t * f.worldPerIndex, value, c.a, w);
+    if (use == SampleUse::Pass) continue;
+    if (use == SampleUse::Stop) {
+      acc.done = true;
+      return acc;
+    }
+    acc.out.r += w * c.r;
+    acc.out.g += w * c.g;
+    acc.out.b += w * c.b;
+    acc.out.a += w;
+    if (acc.out.a >= s.earlyTermination) {
+      acc.done = true;
+      return acc;
     }
   }
   return acc;
 }
 
-template <typename Sampler, typename Intervals, typename Focus, typename Observer>
+template <typename Sampler, typename Focus, typename Observer>
 void marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const RenderSettings& s,
-              const ShadingFrame& light, Sampler& sampler, Intervals&& nextInterval, const Focus& focus,
-              Observer& observe, Composite& acc) {
-  acc = composite(f, tStart, tf, s, light, sampler, std::forward<Intervals>(nextInterval), focus, observe, acc);
+              const ShadingFrame& light, Sampler& sampler, const Focus& focus, Observer& observe, Composite& acc) {
+  acc = composite(f, tStart, tf, s, light, sampler, focus, observe, acc);
 }
 
 /// World gradient = (index-to-world Jacobian)^-T * index gradient.
@@ -487,9 +482,6 @@ class BlockField {
     if (__builtin_expect(sparse_, false)) return sparseEntry(block);
     return entries_[index(block)].load(std::memory_order_relaxed);
   }
-  void prefetch(const Coord& block) const {
-    if (inside(block) && !sparse()) __builtin_prefetch(&entries_[index(block)]);
-  }
   /// Const: frames change what rays leap over, not what they show.
   void markEmpty(const Coord& block) const {
     if (!sparse()) entries_[index(block)].store(-1, std::memory_order_relaxed);
@@ -556,48 +548,6 @@ class BlockField {
   std::vector<int> distance_;  // scratch of build(), kept for its memory
   std::unique_ptr<std::atomic<int>[]> entries_;
   std::size_t capacity_ = 0;
-};
-
-/// The parameter intervals in which a ray (one frame) crosses blocks that can be visible, one
-/// block at a time, leaping over the empty cubes of a BlockField. OpenVDB's VolumeRayIntersector
-/// did this over a tree of block tiles, but it descends from the root again for every run it
-/// returns: a quarter of a 1280x720 frame of the bag, half of it at step 16.
-class BlockLeaps {
- public:
-  BlockLeaps(const RayFrame& f, const BlockField& field) : f_(f), field_(field), t_(f.tEnter), end_(f.tExit) {
-    clipToBox(f, field.voxelLo(), field.voxelHi(), t_, end_);
-  }
-
-  bool operator()(double& t0, double& t1) {
-    while (t_ <= end_) {
-      // The block just past t_: at a leap's end t_ lies on the face between two blocks.
-      const Coord block = blockAt(f_.origin + f_.direction * (t_ + kNudge));
-      const int entry = field_.entry(block);
-      const int radius = entry >= 0 ? 0 : -entry - 1;  // empty cube: the blocks within radius
-      const Coord corner = block - Coord(radius);
-      const double exit = exitOfBox(f_, Coord(corner.x() * kBlock, corner.y() * kBlock, corner.z() * kBlock), (2 * radius + 1) * kBlock);
-      const double from = t_;
-      t_ = std::max(exit, t_ + kNudge);
-      if (entry >= 0) {
-        t0 = from;
-        t1 = t_;
-        // While this block is marched, the entry of the next one can reach the cache.
-        const Vec3d next = f_.origin + f_.direction * (t_ + kNudge);
-        field_.prefetch(blockAt(next));
-        return true;
-      }
-    }
-    return false;
-  }
-
- private:
-  static Coord blockAt(const Vec3d& p) {
-    return Coord(int(std::floor(p.x() * 0.125)), int(std::floor(p.y() * 0.125)), int(std::floor(p.z() * 0.125)));
-  }
-  static constexpr double kNudge = 1e-6;  // index units
-  const RayFrame& f_;
-  const BlockField& field_;
-  double t_, end_;
 };
 
 /// Empty-space skipping under one visibility table: the 8^3 blocks that can be visible (their
@@ -825,7 +775,12 @@ class GridSampler {
   /// the ray leaves it.
   double emptyRegionExit(const RayFrame& f) const {
     if (!useMasks_) return -1.0;
-    if (!block_ || block_->empty()) return exitOfBox(f, blockOrigin_, 8);
+    if (!block_) {
+      // The cube of blocks around this one that the field says is empty (BlockField).
+      const int radius = entry_ < 0 ? -entry_ - 1 : 0;
+      return exitOfBox(f, blockOrigin_ - Coord(radius * kBlock), (2 * radius + 1) * kBlock);
+    }
+    if (block_->empty()) return exitOfBox(f, blockOrigin_, kBlock);
     const int x = cellIjk_[0] & 7, y = cellIjk_[1] & 7, z = cellIjk_[2] & 7;
     if (block_->groupEmpty(x, y, z))
       return exitOfBox(f, Coord(cellIjk_[0] & ~3, cellIjk_[1] & ~3, cellIjk_[2] & ~3), 4);
@@ -837,8 +792,8 @@ class GridSampler {
     const Coord origin(i & ~7, j & ~7, k & ~7);
     if (origin != blockOrigin_) {
       blockOrigin_ = origin;
-      const int slot = skip_->field.entry(Raycaster::Impl::blockOf(origin));
-      block_ = slot >= 0 ? &impl_.visibleBlock(*skip_, slot) : nullptr;
+      entry_ = skip_->field.entry(Raycaster::Impl::blockOf(origin));
+      block_ = entry_ >= 0 ? &impl_.visibleBlock(*skip_, entry_) : nullptr;
     }
     return block_ && block_->visible(i & 7, j & 7, k & 7);
   }
@@ -882,6 +837,7 @@ class GridSampler {
   bool visible_ = false;
   Cell cell_;
   Coord blockOrigin_{std::numeric_limits<int>::min()};
+  int entry_ = -1;  // the block's BlockField entry
   const VisibleBlock* block_ = nullptr;
   std::optional<MaskAccessor> view_, grey_;
   bool viewOnly_ = false, cutAway_ = true;
@@ -914,17 +870,6 @@ class DenseSampler {
   Coord dims_;
   float background_;
   Cell cell_;
-};
-
-/// One interval covering the whole ray inside the volume: marching without skipping.
-struct WholeRay {
-  const RayFrame& f;
-  bool done = false;
-  bool operator()(double& t0, double& t1) {
-    t0 = f.tEnter;
-    t1 = f.tExit;
-    return !std::exchange(done, true);
-  }
 };
 
 /// The lens for one frame (Lens.h): the bent rays of its disc and its focus sphere.
@@ -1140,12 +1085,14 @@ class FrameTracer {
     piece.tExit = std::min(f.tExit, t1);
     if (acc.done || piece.tExit < piece.tEnter) return;
     if (!skip_ || !skipper.map) {
-      marchRay(piece, tStart, table_, settings_, light, tile.unmasked, WholeRay{piece}, focus, observe, acc);
+      marchRay(piece, tStart, table_, settings_, light, tile.unmasked, focus, observe, acc);
       return;
     }
     if (skipper.map->skipAll) return;
-    marchRay(piece, tStart, table_, settings_, light, skipper.sampler, BlockLeaps(piece, skipper.map->field), focus,
-             observe, acc);
+    // Nothing is visible outside the box of the field's blocks.
+    clipToBox(piece, skipper.map->field.voxelLo(), skipper.map->field.voxelHi(), piece.tEnter, piece.tExit);
+    if (piece.tExit >= piece.tEnter)
+      marchRay(piece, tStart, table_, settings_, light, skipper.sampler, focus, observe, acc);
   }
 
   /// The candidate blocks the focus sphere can sample: those meeting its index-space bounds.
@@ -1360,7 +1307,7 @@ Image renderReference(const std::vector<float>& dense, const Coord& dims, float 
     const ShadingFrame light = shadingFrame(toWorld, ray.direction, settings.shading, specularPower);
     Composite acc;
     NoObserver none;
-    marchRay(f, tStart, table, settings, light, sampler, WholeRay{f}, NoFocus{}, none, acc);
+    marchRay(f, tStart, table, settings, light, sampler, NoFocus{}, none, acc);
     image.at(x, y) = acc.out;
     image.depth[size_t(y) * size_t(width) + size_t(x)] = acc.depth;
   });
