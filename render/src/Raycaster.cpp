@@ -306,88 +306,113 @@ struct NoObserver {
   SampleUse operator()(const Vec3d&, double, float, float, float) { return SampleUse::Composite; }
 };
 
-/// Front-to-back compositing into acc of the lattice samples tStart + k * step that lie in the
-/// frame. sampler.at(p, value) gives the value at index position p, or false for a cell known
-/// to be invisible, after which sampler.emptyRegionExit(f) says where the ray leaves the empty
-/// region around that cell (or -1: only the cell is known); sampler.gradient() gives the
-/// gradient of the last value.
-/// (acc is taken and returned by value: a local the compiler can keep in registers, where
-/// through a reference every sample's stores would have to reach memory.)
+/// Front-to-back compositing of the lattice samples tStart + k * step that lie in a frame, one
+/// lattice point per step(), so that the marches of several rays can be interleaved: one ray's
+/// chain of dependent steps leaves most of the processor idle.
+/// sampler.at(p, value) gives the value at index position p, or false for a cell known to be
+/// invisible, after which sampler.emptyRegionExit(f) says where the ray leaves the empty region
+/// around that cell (or -1: only the cell is known); sampler.gradient() gives the gradient of
+/// the last value.
 template <typename Sampler, typename Focus, typename Observer>
-Composite composite(const RayFrame& f, double tStart, const TransferTable& tf, const RenderSettings& s,
-                    const ShadingFrame& light, Sampler& sampler, const Focus& focus, Observer& observe, Composite acc) {
-  if (acc.done) return acc;
-  const double inverseStep = 1.0 / s.step;
-  // The frame's ends are widened by a hair: an extra sample is exact, a lost one is not.
-  const long kBegin = std::max(acc.lastSample + 1, long(std::ceil((f.tEnter - tStart) * inverseStep - 1e-6)));
-  const long kEnd = long(std::floor((f.tExit - tStart) * inverseStep + 1e-6));
-  for (long k = std::max(0L, kBegin); k <= kEnd; ++k) {
-    const double t = tStart + double(k) * s.step;
-    if (t > f.tExit + 1e-9) return acc;
+class Marcher {
+ public:
+  Marcher() = default;
+  Marcher(const RayFrame& f, double tStart, const TransferTable& tf, const RenderSettings& s, const ShadingFrame& light,
+          Sampler& sampler, const Focus& focus, Observer& observe, const Composite& acc)
+      : acc(acc), f_(f), light_(light), tf_(&tf), s_(&s), sampler_(&sampler), focus_(&focus), observe_(&observe),
+        tStart_(tStart), step_(s.step), inverseStep_(1.0 / s.step) {
+    // The frame's ends are widened by a hair: an extra sample is exact, a lost one is not.
+    k_ = std::max({0L, acc.lastSample + 1, long(std::ceil((f.tEnter - tStart) * inverseStep_ - 1e-6))});
+    kEnd_ = acc.done ? k_ - 1 : long(std::floor((f.tExit - tStart) * inverseStep_ + 1e-6));
+  }
+
+  /// Takes the next lattice point, or leaps over the empty region it lies in; false once the
+  /// ray has left the frame or is opaque.
+  [[gnu::always_inline]] bool step() {
+    if (k_ > kEnd_) return false;
+    const long k = k_++;
+    const double t = tStart_ + double(k) * step_;
+    if (t > f_.tExit + 1e-9) return false;
     acc.lastSample = k;
-    const Vec3d p = f.origin + f.direction * t;
+    const Vec3d p = f_.origin + f_.direction * t;
     float value;
-    if (!sampler.at(p, value)) {
-      // Empty regions are left in one leap: every lattice point before the first one past the
-      // region's exit lies inside it.
-      const double exit = sampler.emptyRegionExit(f);
-      if (exit > t) k = std::max(k, long(std::ceil((exit - tStart) * inverseStep - 1e-9)) - 1);
-      continue;
+    if (!sampler_->at(p, value)) {
+      // Every lattice point before the first one past the region's exit lies inside it.
+      const double exit = sampler_->emptyRegionExit(f_);
+      if (exit > t) k_ = std::max(k_, long(std::ceil((exit - tStart_) * inverseStep_ - 1e-9)));
+      return true;
     }
     ++acc.samples;
-    Rgba c = tf(value);
-    if (sampler.grey()) c.r = c.g = c.b = kSelectionGrey;
+    const RenderSettings& s = *s_;
+    Rgba c = (*tf_)(value);
+    if (sampler_->grey()) c.r = c.g = c.b = kSelectionGrey;
     // Outside the focus sphere these stay the frame's; plain rays never copy them.
     [[maybe_unused]] float specular = s.shading.specular;
     [[maybe_unused]] Vec3d lightDirection, halfway;
     if constexpr (Focus::kActive) {
-      lightDirection = light.light;
-      halfway = light.halfway;
+      const Focus& focus = *focus_;
+      lightDirection = light_.light;
+      halfway = light_.halfway;
       const float near = focus.nearness(t);
       if (near > 0.0f) {
-        if (focus.opacity && f.depthOffset + t * f.worldPerIndex >= focus.opacityFrom) {
+        if (focus.opacity && f_.depthOffset + t * f_.worldPerIndex >= focus.opacityFrom) {
           const float a = std::min(focus.unitTable->operator()(value).a + near * focus.gamma(value), 0.999999f);
           c.a = a > 0.0f ? 1.0f - std::pow(1.0f - a, focus.step) : 0.0f;
         }
         if (focus.lighting) {
           specular = s.shading.specular + (focus.phi - s.shading.specular) * near;
-          lightDirection = (focus.lensLight * near + light.light * (1.0f - near)).unitSafe();
-          halfway = (lightDirection + light.view).unitSafe();
+          lightDirection = (focus.lensLight * near + light_.light * (1.0f - near)).unitSafe();
+          halfway = (lightDirection + light_.view).unitSafe();
         }
       }
     }
-    if (c.a <= 0.0f) continue;
-    if (std::isinf(acc.depth)) acc.depth = float(f.depthOffset + t * f.worldPerIndex);
+    if (c.a <= 0.0f) return true;
+    if (std::isinf(acc.depth)) acc.depth = float(f_.depthOffset + t * f_.worldPerIndex);
     if (s.shading.enabled) {
       if constexpr (Focus::kActive)
-        shade(c, light.worldGradient(sampler.gradient()), lightDirection, halfway, specular, s.shading, *light.power);
+        shade(c, light_.worldGradient(sampler_->gradient()), lightDirection, halfway, specular, s.shading, *light_.power);
       else
-        shade(c, light.worldGradient(sampler.gradient()), light.light, light.halfway, s.shading.specular, s.shading,
-              *light.power);
+        shade(c, light_.worldGradient(sampler_->gradient()), light_.light, light_.halfway, s.shading.specular, s.shading,
+              *light_.power);
     }
     const float w = (1.0f - acc.out.a) * c.a;
-    const SampleUse use = observe(p, f.depthOffset + t * f.worldPerIndex, value, c.a, w);
-    if (use == SampleUse::Pass) continue;
-    if (use == SampleUse::Stop) {
-      acc.done = true;
-      return acc;
-    }
+    const SampleUse use = (*observe_)(p, f_.depthOffset + t * f_.worldPerIndex, value, c.a, w);
+    if (use == SampleUse::Pass) return true;
+    if (use == SampleUse::Stop) return stop();
     acc.out.r += w * c.r;
     acc.out.g += w * c.g;
     acc.out.b += w * c.b;
     acc.out.a += w;
-    if (acc.out.a >= s.earlyTermination) {
-      acc.done = true;
-      return acc;
-    }
+    return acc.out.a < s.earlyTermination || stop();
   }
-  return acc;
-}
 
+  Composite acc;
+
+ private:
+  bool stop() {
+    acc.done = true;
+    kEnd_ = k_ - 1;
+    return false;
+  }
+  RayFrame f_;
+  ShadingFrame light_;
+  const TransferTable* tf_ = nullptr;
+  const RenderSettings* s_ = nullptr;
+  Sampler* sampler_ = nullptr;
+  const Focus* focus_ = nullptr;
+  Observer* observe_ = nullptr;
+  double tStart_ = 0.0, step_ = 1.0, inverseStep_ = 1.0;
+  long k_ = 0, kEnd_ = -1;  // the next lattice point, and the last one in the frame
+};
+
+/// Composites one ray's frame into acc.
 template <typename Sampler, typename Focus, typename Observer>
 void marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const RenderSettings& s,
               const ShadingFrame& light, Sampler& sampler, const Focus& focus, Observer& observe, Composite& acc) {
-  acc = composite(f, tStart, tf, s, light, sampler, focus, observe, acc);
+  Marcher<Sampler, Focus, Observer> march(f, tStart, tf, s, light, sampler, focus, observe, acc);
+  while (march.step()) {
+  }
+  acc = march.acc;
 }
 
 /// World gradient = (index-to-world Jacobian)^-T * index gradient.
@@ -408,11 +433,11 @@ ShadingFrame shadingFrame(const openvdb::Mat3d& toWorld, const Vec3d& rayDirecti
 }
 
 /// Renders every pixel over 16x16 screen tiles in parallel: each tile makes its own state once
-/// (samplers, accessors, counters) and calls shadePixel(state, x, y) for its pixels, so that
-/// neighbouring rays share warm accessor caches.
-template <typename MakeState, typename ShadePixel>
+/// (samplers, accessors, counters) and calls shadeRun(state, y, x0, x1) for the pixels [x0, x1)
+/// of each of its rows, so that neighbouring rays share warm accessor caches.
+template <typename MakeState, typename ShadeRun>
 bool forEachTile(int width, int height, const std::atomic<bool>* cancel, const MakeState& makeState,
-                 const ShadePixel& shadePixel) {
+                 const ShadeRun& shadeRun) {
   const int tilesX = (width + kTile - 1) / kTile, tilesY = (height + kTile - 1) / kTile;
   std::atomic<bool> stopped{false};
   tbb::parallel_for(0, tilesX * tilesY, [&](int tile) {
@@ -422,10 +447,17 @@ bool forEachTile(int width, int height, const std::atomic<bool>* cancel, const M
     }
     auto state = makeState();
     const int x0 = (tile % tilesX) * kTile, y0 = (tile / tilesX) * kTile;
-    for (int y = y0; y < std::min(y0 + kTile, height); ++y)
-      for (int x = x0; x < std::min(x0 + kTile, width); ++x) shadePixel(state, x, y);
+    for (int y = y0; y < std::min(y0 + kTile, height); ++y) shadeRun(state, y, x0, std::min(x0 + kTile, width));
   });
   return !stopped;
+}
+
+/// The run shader of forEachTile that calls shadePixel(state, x, y) for each pixel.
+template <typename ShadePixel>
+auto eachPixel(const ShadePixel& shadePixel) {
+  return [&shadePixel](auto& state, int y, int x0, int x1) {
+    for (int x = x0; x < x1; ++x) shadePixel(state, x, y);
+  };
 }
 
 int scaled(int size, double scale) { return std::max(1, int(std::lround(size * scale))); }
@@ -1061,6 +1093,40 @@ class FrameTracer {
     return acc;
   }
 
+  /// Whether every ray is one straight frame marched with the main skip map (no lens, focus
+  /// sphere or layer behind): then tracePair() can march two rays side by side.
+  bool plain() const { return !lens_ && !focus_ && !settings_.behind && skip_ && !impl_.skip.skipAll; }
+
+  using PlainMarcher = Marcher<GridSampler, NoFocus, NoObserver>;
+
+  /// The samplers of tracePair()'s two rays; each keeps its cell and block warm for the ray of
+  /// the next pair.
+  struct PairSamplers {
+    GridSampler first, second;
+  };
+  PairSamplers makePairSamplers() const {
+    return {GridSampler(impl_, &impl_.skip, settings_), GridSampler(impl_, &impl_.skip, settings_)};
+  }
+
+  /// Traces the rays of pixels (x, y) and (x + 1, y) of a plain() frame, stepping their marches
+  /// in turn so that the processor overlaps the two chains of dependent steps (6 to 10% faster
+  /// than one ray after the other, interleaved A/B at 1280x720); the same composites as trace().
+  /// The marches are locals: the compiler keeps their state in registers.
+  template <typename Jitter>
+  void tracePair(PairSamplers& samplers, int x, int y, const Jitter& jitter, Composite& first, Composite& second) const {
+    PlainMarcher a, b;
+    bool liveA = startPlain(a, samplers.first, x, y, jitter(x, y));
+    bool liveB = startPlain(b, samplers.second, x + 1, y, jitter(x + 1, y));
+    while (liveA && liveB) {
+      liveA = a.step();
+      liveB = b.step();
+    }
+    while (liveA) liveA = a.step();
+    while (liveB) liveB = b.step();
+    first = a.acc;
+    second = b.acc;
+  }
+
  private:
   /// Where the frame's line crosses the focus sphere (world space), within the frame.
   bool focusInterval(const RayFrame& f, double& b0, double& b1) const {
@@ -1093,6 +1159,21 @@ class FrameTracer {
     clipToBox(piece, skipper.map->field.voxelLo(), skipper.map->field.voxelHi(), piece.tEnter, piece.tExit);
     if (piece.tExit >= piece.tEnter)
       marchRay(piece, tStart, table_, settings_, light, skipper.sampler, focus, observe, acc);
+  }
+
+  /// Sets a march up for the straight ray of pixel (x, y), as trace() would march it; false for
+  /// a ray that sees nothing (the march then keeps its empty composite).
+  bool startPlain(PlainMarcher& march, GridSampler& sampler, int x, int y, double jitter) const {
+    const Ray ray = rays_(x + 0.5, y + 0.5);
+    RayFrame f = IndexPath(RayPath::straight(ray), indexMap_, impl_.dims).frames[0];
+    const double tStart = f.tEnter + jitter * settings_.step;
+    clipToBox(f, impl_.skip.field.voxelLo(), impl_.skip.field.voxelHi(), f.tEnter, f.tExit);
+    if (f.tExit < f.tEnter) return false;
+    static const NoFocus noFocus;
+    static NoObserver none;
+    march = PlainMarcher(f, tStart, table_, settings_, shadingFrame(toWorld_, ray.direction, settings_.shading, specularPower_),
+                         sampler, noFocus, none, Composite{});
+    return true;
   }
 
   /// The candidate blocks the focus sphere can sample: those meeting its index-space bounds.
@@ -1205,15 +1286,29 @@ void Raycaster::render(const Camera& camera, const RenderSettings& settings, Ima
   tbb::enumerable_thread_specific<std::uint64_t> samples(0);
   struct TileState {
     FrameTracer::Tile rays;
+    FrameTracer::PairSamplers pair;
     std::uint64_t& samples;
   };
-  const auto makeState = [&] { return TileState{tracer.makeTile(), samples.local()}; };
-  const bool done = forEachTile(image.width, image.height, cancel, makeState, [&](TileState& tile, int x, int y) {
-    NoObserver none;
-    const Composite acc = tracer.trace(tile.rays, x + 0.5, y + 0.5, settings.jitter ? pixelJitter(x, y) : 0.0, none);
+  const auto makeState = [&] { return TileState{tracer.makeTile(), tracer.makePairSamplers(), samples.local()}; };
+  const auto jitter = [&](int x, int y) { return settings.jitter ? pixelJitter(x, y) : 0.0; };
+  const auto write = [&](TileState& tile, int x, int y, const Composite& acc) {
     image.at(x, y) = acc.out;
     image.depth[size_t(y) * size_t(image.width) + size_t(x)] = acc.depth;
     tile.samples += acc.samples;
+  };
+  const bool pairs = tracer.plain();
+  const bool done = forEachTile(image.width, image.height, cancel, makeState, [&](TileState& tile, int y, int x0, int x1) {
+    int x = x0;
+    for (; pairs && x + 2 <= x1; x += 2) {
+      Composite first, second;
+      tracer.tracePair(tile.pair, x, y, jitter, first, second);
+      write(tile, x, y, first);
+      write(tile, x + 1, y, second);
+    }
+    for (; x < x1; ++x) {
+      NoObserver none;
+      write(tile, x, y, tracer.trace(tile.rays, x + 0.5, y + 0.5, jitter(x, y), none));
+    }
   });
   if (stats) {
     stats->samples = samples.combine(std::plus<std::uint64_t>());
@@ -1250,7 +1345,7 @@ std::vector<float> Raycaster::maskShare(const Camera& camera, const RenderSettin
     openvdb::MaskGrid::ConstAccessor mask;
   };
   const auto makeState = [&] { return TileState{tracer.makeTile(), mask.getConstAccessor()}; };
-  forEachTile(tracer.width, tracer.height, nullptr, makeState, [&](TileState& tile, int x, int y) {
+  forEachTile(tracer.width, tracer.height, nullptr, makeState, eachPixel([&](TileState& tile, int x, int y) {
     float inside = 0.0f;
     auto count = [&](const Vec3d& p, double, float, float, float weight) {
       if (tile.mask.isValueOn(Coord::round(p))) inside += weight;
@@ -1258,7 +1353,7 @@ std::vector<float> Raycaster::maskShare(const Camera& camera, const RenderSettin
     };
     const Composite acc = tracer.trace(tile.rays, x + 0.5, y + 0.5, settings.jitter ? pixelJitter(x, y) : 0.0, count);
     if (acc.out.a > 0.0f) share[size_t(y) * size_t(tracer.width) + size_t(x)] = inside / acc.out.a;
-  });
+  }));
   return share;
 }
 
@@ -1298,7 +1393,7 @@ Image renderReference(const std::vector<float>& dense, const Coord& dims, float 
   const RayGenerator rays(camera, width, height);
   const SpecularPower specularPower(settings.shading.shininess);
   const auto makeSampler = [&] { return DenseSampler(dense, dims, background); };
-  forEachTile(width, height, nullptr, makeSampler, [&](DenseSampler& sampler, int x, int y) {
+  forEachTile(width, height, nullptr, makeSampler, eachPixel([&](DenseSampler& sampler, int x, int y) {
     const Ray ray = rays(x + 0.5, y + 0.5);
     const IndexPath path(RayPath::straight(ray), indexMap, dims);
     const RayFrame& f = path.frames[0];
@@ -1310,7 +1405,7 @@ Image renderReference(const std::vector<float>& dense, const Coord& dims, float 
     marchRay(f, tStart, table, settings, light, sampler, NoFocus{}, none, acc);
     image.at(x, y) = acc.out;
     image.depth[size_t(y) * size_t(width) + size_t(x)] = acc.depth;
-  });
+  }));
   return image;
 }
 
