@@ -117,10 +117,11 @@ struct IndexPath {
       const Vec3d start = map.worldToIndex.transform(piece.start);
       const Vec3d ahead = map.worldToIndex.transform3x3(piece.direction);
       const double length = ahead.length();  // index arc length per unit of t
-      const Vec3d unit = ahead / length;
+      const double inverseLength = 1.0 / length;
+      const Vec3d unit = ahead * inverseLength;
       const double arcEnd = arc + (piece.tTo - piece.tFrom) * length;
       frames[i] = clippedFrame(start - unit * arc, unit, arc, arcEnd, dims);
-      frames[i].worldPerIndex = 1.0 / length;
+      frames[i].worldPerIndex = inverseLength;
       frames[i].depthOffset = piece.tFrom - arc / length;
       arc = arcEnd;
     }
@@ -237,9 +238,9 @@ struct ShadingFrame {
            const Shading& shading, const SpecularPower& power) {
   const double length = worldGradient.length();
   if (length <= 1e-6) return;
-  const Vec3d unit = worldGradient / length;
-  const float diffuse = float(std::abs(unit.dot(light)));
-  const float spec = specular * power(float(std::abs(unit.dot(halfway))));
+  const double inverseLength = 1.0 / length;  // one division where normalising takes three
+  const float diffuse = float(std::abs(worldGradient.dot(light)) * inverseLength);
+  const float spec = specular * power(float(std::abs(worldGradient.dot(halfway)) * inverseLength));
   const float lit = shading.ambient + shading.diffuse * diffuse;
   c.r = c.r * lit + spec;
   c.g = c.g * lit + spec;
@@ -427,8 +428,12 @@ ShadingFrame shadingFrame(const openvdb::Mat3d& toWorld, const Vec3d& rayDirecti
   frame.power = &power;
   frame.gradientToWorld = toWorld;
   frame.view = -rayDirection;
-  frame.light = shading.lightDirection ? shading.lightDirection->unitSafe() : frame.view;
-  frame.halfway = (frame.light + frame.view).unitSafe();
+  if (shading.lightDirection) {
+    frame.light = shading.lightDirection->unitSafe();
+    frame.halfway = (frame.light + frame.view).unitSafe();
+  } else {
+    frame.light = frame.halfway = frame.view;  // the headlight
+  }
   return frame;
 }
 
@@ -803,9 +808,16 @@ class GridSampler {
   [[gnu::always_inline]] Vec3d gradient() const { return cell_.gradient(); }
   /// Whether the last sample at() gave is drawn grey.
   bool grey() const { return greySample_; }
-  /// After at() returned false: whether the whole block around that cell is empty, and where
-  /// the ray leaves it.
-  double emptyRegionExit(const RayFrame& f) const {
+  /// After at() returned false: where the ray leaves the empty region around that cell (an
+  /// empty cube of blocks, block or 4^3 group), or -1 for a lone empty cell: stepping over it is
+  /// cheaper than computing its exit. Inline for lone cells, the most frequent case.
+  [[gnu::always_inline]] double emptyRegionExit(const RayFrame& f) const {
+    if (block_ && !block_->groupEmpty(cellIjk_[0] & 7, cellIjk_[1] & 7, cellIjk_[2] & 7)) return -1.0;
+    return emptyRegionExitOutOfLine(f);
+  }
+
+ private:
+  [[gnu::noinline]] double emptyRegionExitOutOfLine(const RayFrame& f) const {
     if (!useMasks_) return -1.0;
     if (!block_) {
       // The cube of blocks around this one that the field says is empty (BlockField).
@@ -813,13 +825,9 @@ class GridSampler {
       return exitOfBox(f, blockOrigin_ - Coord(radius * kBlock), (2 * radius + 1) * kBlock);
     }
     if (block_->empty()) return exitOfBox(f, blockOrigin_, kBlock);
-    const int x = cellIjk_[0] & 7, y = cellIjk_[1] & 7, z = cellIjk_[2] & 7;
-    if (block_->groupEmpty(x, y, z))
-      return exitOfBox(f, Coord(cellIjk_[0] & ~3, cellIjk_[1] & ~3, cellIjk_[2] & ~3), 4);
-    return -1.0;  // a lone empty cell: stepping over it is cheaper than computing its exit
+    return exitOfBox(f, Coord(cellIjk_[0] & ~3, cellIjk_[1] & ~3, cellIjk_[2] & ~3), 4);  // its empty 4^3 group
   }
 
- private:
   [[gnu::always_inline]] bool maskOf(int i, int j, int k) {
     const Coord origin(i & ~7, j & ~7, k & ~7);
     if (origin != blockOrigin_) {
