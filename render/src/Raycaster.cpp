@@ -1284,7 +1284,7 @@ void Raycaster::render(const Camera& camera, const RenderSettings& settings, Ima
                        const std::atomic<bool>* cancel, RenderStats* stats) const {
   validateRenderSettings(settings);
   FrameTracer tracer(*impl_, tf_, camera, settings);
-  if (image.width != tracer.width || image.height != tracer.height) image = Image(tracer.width, tracer.height);
+  image.resize(tracer.width, tracer.height);
   if (tracer.blank()) {
     std::fill(image.pixels.begin(), image.pixels.end(), Rgba{});
     std::fill(image.depth.begin(), image.depth.end(), std::numeric_limits<float>::infinity());

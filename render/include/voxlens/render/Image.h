@@ -24,6 +24,15 @@ struct Image {
   Image(int w, int h)
       : width(w), height(h), pixels(size_t(w) * size_t(h)),
         depth(size_t(w) * size_t(h), std::numeric_limits<float>::infinity()) {}
+  /// Gives the image a new size, keeping its memory where it suffices: fresh memory costs page
+  /// faults, and the viewer's frames change size with their resolution scale. The values of
+  /// the pixels kept are unspecified.
+  void resize(int w, int h) {
+    width = w;
+    height = h;
+    pixels.resize(size_t(w) * size_t(h));
+    depth.resize(size_t(w) * size_t(h));
+  }
   Rgba& at(int x, int y) { return pixels[size_t(y) * size_t(width) + size_t(x)]; }
   const Rgba& at(int x, int y) const { return pixels[size_t(y) * size_t(width) + size_t(x)]; }
 };
