@@ -232,6 +232,24 @@ TEST(Raycaster, TheImageDoesNotDependOnTheThreadCount) {
   EXPECT_EQ(maxDifference(one, many), 0.0f);
 }
 
+TEST(Raycaster, RaysMarchedInPairsComposeAsRaysMarchedAlone) {
+  // Plain frames march two neighbouring rays in turn; a frame with a layer behind the volume
+  // marches each ray alone. A layer with nothing on it must change nothing, to the last bit.
+  for (const bool jitter : {false, true}) {
+    SmallBagShot shot(2.0, 97, 61, 40, 25, 1.3);  // odd width: each row ends in a ray alone
+    shot.settings.jitter = jitter;
+    Image emptyLayer(97, 61);
+    RenderStats paired, alone;
+    const Image a = shot.render(paired);
+    shot.settings.behind = &emptyLayer;
+    const Image b = shot.render(alone);
+    EXPECT_EQ(maxDifference(a, b), 0.0f) << "jitter " << jitter;
+    EXPECT_EQ(a.depth, b.depth);
+    EXPECT_EQ(paired.samples, alone.samples);
+    EXPECT_GT(paired.samples, 10000u);
+  }
+}
+
 TEST(Raycaster, CancelledFramesStopAndSettingsAreChecked) {
   const Volume& bag = smallBag();
   Raycaster raycaster(bag);
