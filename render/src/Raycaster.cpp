@@ -926,9 +926,12 @@ class LensFrame {
 
   const Vec3d& axis() const { return axis_; }
 
+  /// Whether the lens bends the ray of pixel (px, py): whether it lies inside the disc.
+  bool bends(double px, double py) const { return discOffset(px, py).lengthSqr() < 1.0; }
+
   RayPath path(const Ray& straight, double px, double py) const {
-    const Vec3d w = (rays_.planePoint(px, py) - planeCenter_) / radius_;  // unit length at the rim
-    const double g = w.lengthSqr();                                      // s^2, the border blend
+    const Vec3d w = discOffset(px, py);
+    const double g = w.lengthSqr();  // s^2, the border blend
     if (g >= 1.0) return RayPath::straight(straight);
     const Vec3d& d = straight.direction;
     const Vec3d gathered = axis_ * (1.0 - alpha_) + d * alpha_;
@@ -946,6 +949,9 @@ class LensFrame {
   double focusRadius = 0.0;
 
  private:
+  /// Pixel (px, py) on the image plane, from the disc's centre, of unit length at the rim.
+  Vec3d discOffset(double px, double py) const { return (rays_.planePoint(px, py) - planeCenter_) / radius_; }
+
   const RayGenerator& rays_;
   Vec3d eye_, planeCenter_, axis_;
   double radius_ = 0.0;  // on the image plane at unit distance
@@ -1101,9 +1107,9 @@ class FrameTracer {
     return acc;
   }
 
-  /// Whether every ray is one straight frame marched with the main skip map (no lens, focus
-  /// sphere or layer behind): then tracePair() can march two rays side by side.
-  bool plain() const { return !lens_ && !focus_ && !settings_.behind && skip_ && !impl_.skip.skipAll; }
+  /// Whether tracePair() can march rays side by side: rays skip empty space, and no layer lies
+  /// behind the volume.
+  bool pairs() const { return !settings_.behind && skip_ && !impl_.skip.skipAll; }
 
   using PlainMarcher = Marcher<GridSampler, NoFocus, NoObserver>;
 
@@ -1116,23 +1122,27 @@ class FrameTracer {
     return {GridSampler(impl_, &impl_.skip, settings_), GridSampler(impl_, &impl_.skip, settings_)};
   }
 
-  /// Traces the rays of pixels (x, y) and (x + 1, y) of a plain() frame, stepping their marches
-  /// in turn so that the processor overlaps the two chains of dependent steps (6 to 10% faster
-  /// than one ray after the other, interleaved A/B at 1280x720); the same composites as trace().
+  /// Traces the rays of pixels (x, y) and (x + 1, y) of a pairs() frame, with the composites of
+  /// trace(). Plain rays (straight, outside the lens' focus sphere) have their marches stepped
+  /// in turn, so that the processor overlaps the two chains of dependent steps (6 to 10% faster
+  /// than one ray after the other, interleaved A/B at 1280x720); the others go through trace().
   /// The marches are locals: the compiler keeps their state in registers.
   template <typename Jitter>
-  void tracePair(PairSamplers& samplers, int x, int y, const Jitter& jitter, Composite& first, Composite& second) const {
+  void tracePair(Tile& tile, PairSamplers& samplers, int x, int y, const Jitter& jitter, Composite& first,
+                 Composite& second) const {
     PlainMarcher a, b;
-    bool liveA = startPlain(a, samplers.first, x, y, jitter(x, y));
-    bool liveB = startPlain(b, samplers.second, x + 1, y, jitter(x + 1, y));
+    const Start startA = startPlain(a, samplers.first, x, y, jitter(x, y));
+    const Start startB = startPlain(b, samplers.second, x + 1, y, jitter(x + 1, y));
+    bool liveA = startA == Start::Marching, liveB = startB == Start::Marching;
     while (liveA && liveB) {
       liveA = a.step();
       liveB = b.step();
     }
     while (liveA) liveA = a.step();
     while (liveB) liveB = b.step();
-    first = a.acc;
-    second = b.acc;
+    NoObserver none;
+    first = startA == Start::NotPlain ? trace(tile, x + 0.5, y + 0.5, jitter(x, y), none) : a.acc;
+    second = startB == Start::NotPlain ? trace(tile, x + 1.5, y + 0.5, jitter(x + 1, y), none) : b.acc;
   }
 
  private:
@@ -1169,19 +1179,26 @@ class FrameTracer {
       marchRay(piece, tStart, table_, settings_, light, skipper.sampler, focus, observe, acc);
   }
 
-  /// Sets a march up for the straight ray of pixel (x, y), as trace() would march it; false for
-  /// a ray that sees nothing (the march then keeps its empty composite).
-  bool startPlain(PlainMarcher& march, GridSampler& sampler, int x, int y, double jitter) const {
+  /// What startPlain() made of a ray: none (it sees nothing: the march keeps its empty
+  /// composite), a march, or nothing because the ray is not plain.
+  enum class Start { Blank, Marching, NotPlain };
+
+  /// Sets a march up for the ray of pixel (x, y) as trace() would march it, if the ray is plain.
+  Start startPlain(PlainMarcher& march, GridSampler& sampler, int x, int y, double jitter) const {
+    if (lens_ && lens_->bends(x + 0.5, y + 0.5)) return Start::NotPlain;
     const Ray ray = rays_(x + 0.5, y + 0.5);
     RayFrame f = IndexPath(RayPath::straight(ray), indexMap_, impl_.dims).frames[0];
+    if (f.tExit < f.tEnter) return Start::Blank;
+    double b0, b1;
+    if (focus_ && focusInterval(f, b0, b1)) return Start::NotPlain;
     const double tStart = f.tEnter + jitter * settings_.step;
     clipToBox(f, impl_.skip.field.voxelLo(), impl_.skip.field.voxelHi(), f.tEnter, f.tExit);
-    if (f.tExit < f.tEnter) return false;
+    if (f.tExit < f.tEnter) return Start::Blank;
     static const NoFocus noFocus;
     static NoObserver none;
     march = PlainMarcher(f, tStart, table_, settings_, shadingFrame(toWorld_, ray.direction, settings_.shading, specularPower_),
                          sampler, noFocus, none, Composite{});
-    return true;
+    return Start::Marching;
   }
 
   /// The candidate blocks the focus sphere can sample: those meeting its index-space bounds.
@@ -1304,12 +1321,12 @@ void Raycaster::render(const Camera& camera, const RenderSettings& settings, Ima
     image.depth[size_t(y) * size_t(image.width) + size_t(x)] = acc.depth;
     tile.samples += acc.samples;
   };
-  const bool pairs = tracer.plain();
+  const bool pairs = tracer.pairs();
   const bool done = forEachTile(image.width, image.height, cancel, makeState, [&](TileState& tile, int y, int x0, int x1) {
     int x = x0;
     for (; pairs && x + 2 <= x1; x += 2) {
       Composite first, second;
-      tracer.tracePair(tile.pair, x, y, jitter, first, second);
+      tracer.tracePair(tile.rays, tile.pair, x, y, jitter, first, second);
       write(tile, x, y, first);
       write(tile, x + 1, y, second);
     }
