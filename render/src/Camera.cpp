@@ -51,7 +51,8 @@ openvdb::Vec2d Camera::project(const Vec3d& world, int width, int height) const 
 
 RayGenerator::RayGenerator(const Camera& camera, int width, int height)
     : eye_(camera.eye()), forward_(camera.forward()), right_(camera.right()), up_(camera.up()),
-      width_(width), height_(height), orthographic_(camera.orthographic) {
+      width_(width), height_(height), twoOverWidth_(2.0 / width), twoOverHeight_(2.0 / height),
+      orthographic_(camera.orthographic) {
   const double aspect = double(width) / double(height);
   const double half = orthographic_ ? camera.orthoHeight / 2.0 : std::tan(radians(camera.fovYDegrees) / 2.0);
   scaleX_ = half * aspect;
@@ -60,7 +61,7 @@ RayGenerator::RayGenerator(const Camera& camera, int width, int height)
 
 Vec3d RayGenerator::planeOffset(double x, double y) const {
   // Image-plane coordinates in [-1, 1]^2, y up.
-  const double u = 2.0 * x / width_ - 1.0, v = 1.0 - 2.0 * y / height_;
+  const double u = x * twoOverWidth_ - 1.0, v = 1.0 - y * twoOverHeight_;
   return right_ * (u * scaleX_) + up_ * (v * scaleY_);
 }
 
@@ -71,7 +72,8 @@ Ray RayGenerator::operator()(double x, double y) const {
     ray.direction = forward_;
   } else {
     ray.origin = eye_;
-    ray.direction = planePoint(x, y).unitSafe();
+    const Vec3d p = planePoint(x, y);
+    ray.direction = p * (1.0 / p.length());  // one division where unitSafe() takes three (p is never 0)
   }
   return ray;
 }

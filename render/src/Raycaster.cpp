@@ -122,7 +122,7 @@ struct IndexPath {
       const double arcEnd = arc + (piece.tTo - piece.tFrom) * length;
       frames[i] = clippedFrame(start - unit * arc, unit, arc, arcEnd, dims);
       frames[i].worldPerIndex = inverseLength;
-      frames[i].depthOffset = piece.tFrom - arc / length;
+      frames[i].depthOffset = piece.tFrom - arc * inverseLength;
       arc = arcEnd;
     }
   }

@@ -69,6 +69,7 @@ class RayGenerator {
   openvdb::Vec3d eye_, forward_, right_, up_;
   double scaleX_, scaleY_;  // image-plane half extents at unit distance (or in world units, orthographic)
   double width_, height_;
+  double twoOverWidth_, twoOverHeight_;  // multiplied by: a division per ray costs more
   bool orthographic_;
 };
 
