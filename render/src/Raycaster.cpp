@@ -23,6 +23,7 @@ namespace voxlens {
 using openvdb::Coord;
 using render_internal::TransferTable;
 using openvdb::Vec3d;
+using openvdb::Vec3s;
 
 namespace {
 
@@ -150,10 +151,10 @@ struct Cell {
   }
   /// The exact gradient of the trilinear interpolant (index space): it comes with the corners the
   /// value used, where central differences would need six more samples.
-  [[gnu::always_inline]] Vec3d gradient() const {
+  [[gnu::always_inline]] Vec3s gradient() const {
     const float c00 = lerp(v[0], v[1], ux), c10 = lerp(v[2], v[3], ux);
     const float c01 = lerp(v[4], v[5], ux), c11 = lerp(v[6], v[7], ux);
-    return Vec3d(lerp(lerp(v[1] - v[0], v[3] - v[2], uy), lerp(v[5] - v[4], v[7] - v[6], uy), uz),
+    return Vec3s(lerp(lerp(v[1] - v[0], v[3] - v[2], uy), lerp(v[5] - v[4], v[7] - v[6], uy), uz),
                  lerp(c10 - c00, c11 - c01, uz), lerp(c01, c11, uy) - lerp(c00, c10, uy));
   }
   void setPosition(const Vec3d& p, int i, int j, int k) {
@@ -219,28 +220,30 @@ class SpecularPower {
   float table_[kIntervals + 2];
 };
 
+/// What shading needs of a ray, in single precision: it sets colours, which need no more, and
+/// a double gradient, its normalisation and dot products were a seventh of a frame at step 0.5.
 struct ShadingFrame {
-  openvdb::Mat3d gradientToWorld;  // index-space gradient -> world-space gradient
-  Vec3d view;                      // world, unit, towards the eye
-  Vec3d light, halfway;            // world, unit
+  openvdb::Mat3s gradientToWorld;  // index-space gradient -> world-space gradient
+  Vec3s view;                      // world, unit, towards the eye
+  Vec3s light, halfway;            // world, unit
   const SpecularPower* power = nullptr;
 
   /// gradientToWorld * g, written out: OpenVDB's operator is not inlined into the sample loop.
-  [[gnu::always_inline]] Vec3d worldGradient(const Vec3d& g) const {
-    const openvdb::Mat3d& m = gradientToWorld;
-    return Vec3d(m(0, 0) * g[0] + m(0, 1) * g[1] + m(0, 2) * g[2], m(1, 0) * g[0] + m(1, 1) * g[1] + m(1, 2) * g[2],
+  [[gnu::always_inline]] Vec3s worldGradient(const Vec3s& g) const {
+    const openvdb::Mat3s& m = gradientToWorld;
+    return Vec3s(m(0, 0) * g[0] + m(0, 1) * g[1] + m(0, 2) * g[2], m(1, 0) * g[0] + m(1, 1) * g[1] + m(1, 2) * g[2],
                  m(2, 0) * g[0] + m(2, 1) * g[1] + m(2, 2) * g[2]);
   }
 };
 
 /// Blinn-Phong with a two-sided normal, on a straight colour.
-[[gnu::always_inline]] inline void shade(Rgba& c, const Vec3d& worldGradient, const Vec3d& light, const Vec3d& halfway, float specular,
-           const Shading& shading, const SpecularPower& power) {
-  const double length = worldGradient.length();
-  if (length <= 1e-6) return;
-  const double inverseLength = 1.0 / length;  // one division where normalising takes three
-  const float diffuse = float(std::abs(worldGradient.dot(light)) * inverseLength);
-  const float spec = specular * power(float(std::abs(worldGradient.dot(halfway)) * inverseLength));
+[[gnu::always_inline]] inline void shade(Rgba& c, const Vec3s& worldGradient, const Vec3s& light, const Vec3s& halfway,
+                                         float specular, const Shading& shading, const SpecularPower& power) {
+  const float lengthSquared = worldGradient.lengthSqr();
+  if (lengthSquared <= 1e-12f) return;
+  const float inverseLength = 1.0f / std::sqrt(lengthSquared);  // one division where normalising takes three
+  const float diffuse = std::abs(worldGradient.dot(light)) * inverseLength;
+  const float spec = specular * power(std::abs(worldGradient.dot(halfway)) * inverseLength);
   const float lit = shading.ambient + shading.diffuse * diffuse;
   c.r = c.r * lit + spec;
   c.g = c.g * lit + spec;
@@ -274,7 +277,7 @@ struct FocusEffects {
   float mean = 0.0f, sigma = 1.0f;           // the Gaussian pulse Gamma
   double opacityFrom = 0.0;                  // depth t_min: in front of it rays pass occluders
   float phi = 1.0f, globalSpecular = 0.0f;
-  Vec3d lensLight;                           // world, unit, towards the light
+  Vec3s lensLight;                           // world, unit, towards the light
 
   // Along one frame: |world(origin + direction t) - center|^2 = qa t^2 + qb t + qc (along()).
   double qa = 0.0, qb = 0.0, qc = 0.0;
@@ -349,7 +352,7 @@ class Marcher {
     if (sampler_->grey()) c.r = c.g = c.b = kSelectionGrey;
     // Outside the focus sphere these stay the frame's; plain rays never copy them.
     [[maybe_unused]] float specular = s.shading.specular;
-    [[maybe_unused]] Vec3d lightDirection, halfway;
+    [[maybe_unused]] Vec3s lightDirection, halfway;
     if constexpr (Focus::kActive) {
       const Focus& focus = *focus_;
       lightDirection = light_.light;
@@ -417,19 +420,19 @@ void marchRay(const RayFrame& f, double tStart, const TransferTable& tf, const R
 }
 
 /// World gradient = (index-to-world Jacobian)^-T * index gradient.
-openvdb::Mat3d gradientToWorld(const openvdb::math::Transform& xform) {
+openvdb::Mat3s gradientToWorld(const openvdb::math::Transform& xform) {
   const openvdb::Mat4d m = xform.baseMap()->getAffineMap()->getMat4();
-  return m.getMat3().inverse();  // OpenVDB's row-vector convention: this is J^-T
+  return openvdb::Mat3s(m.getMat3().inverse());  // OpenVDB's row-vector convention: this is J^-T
 }
 
-ShadingFrame shadingFrame(const openvdb::Mat3d& toWorld, const Vec3d& rayDirection, const Shading& shading,
+ShadingFrame shadingFrame(const openvdb::Mat3s& toWorld, const Vec3d& rayDirection, const Shading& shading,
                           const SpecularPower& power) {
   ShadingFrame frame;
   frame.power = &power;
   frame.gradientToWorld = toWorld;
-  frame.view = -rayDirection;
+  frame.view = Vec3s(-rayDirection);
   if (shading.lightDirection) {
-    frame.light = shading.lightDirection->unitSafe();
+    frame.light = Vec3s(shading.lightDirection->unitSafe());
     frame.halfway = (frame.light + frame.view).unitSafe();
   } else {
     frame.light = frame.halfway = frame.view;  // the headlight
@@ -805,7 +808,7 @@ class GridSampler {
     value = cell_.value();
     return true;
   }
-  [[gnu::always_inline]] Vec3d gradient() const { return cell_.gradient(); }
+  [[gnu::always_inline]] Vec3s gradient() const { return cell_.gradient(); }
   /// Whether the last sample at() gave is drawn grey.
   bool grey() const { return greySample_; }
   /// After at() returned false: where the ray leaves the empty region around that cell (an
@@ -897,7 +900,7 @@ class DenseSampler {
     value = cell_.value();
     return true;
   }
-  Vec3d gradient() const { return cell_.gradient(); }
+  Vec3s gradient() const { return cell_.gradient(); }
   bool grey() const { return false; }
   double emptyRegionExit(const RayFrame&) const { return -1.0; }  // the reference never skips
 
@@ -1044,7 +1047,7 @@ class FrameTracer {
     focus.globalSpecular = settings.shading.specular;
     const Vec3d headlight = -lens_->axis();
     const Vec3d lensLight = settings.shading.lightDirection ? settings.shading.lightDirection->unitSafe() : headlight;
-    focus.lensLight = lens.lightRotation.rotateVector(lensLight).unitSafe();
+    focus.lensLight = Vec3s(lens.lightRotation.rotateVector(lensLight).unitSafe());
   }
 
   std::uint64_t blocksLeftOut() const { return blocksLeftOut_; }
@@ -1213,7 +1216,7 @@ class FrameTracer {
 
   const RayGenerator rays_;
   const IndexMap indexMap_;
-  const openvdb::Mat3d toWorld_;
+  const openvdb::Mat3s toWorld_;
   const TransferTable table_;
   const SpecularPower specularPower_;
   const bool skip_;
@@ -1413,7 +1416,7 @@ Image renderReference(const std::vector<float>& dense, const Coord& dims, float 
   Image image(width, height);
   const auto [lo, hi] = std::minmax_element(dense.begin(), dense.end());
   const TransferTable table(tf, std::min(*lo, background), std::max(*hi, background), settings.step);
-  const openvdb::Mat3d toWorld = gradientToWorld(xform);
+  const openvdb::Mat3s toWorld = gradientToWorld(xform);
   const IndexMap indexMap(xform);
   const RayGenerator rays(camera, width, height);
   const SpecularPower specularPower(settings.shading.shininess);
