@@ -220,8 +220,8 @@ class SpecularPower {
   float table_[kIntervals + 2];
 };
 
-/// What shading needs of a ray, in single precision: it sets colours, which need no more, and
-/// a double gradient, its normalisation and dot products were a seventh of a frame at step 0.5.
+/// What shading needs of a ray, in single precision: shading sets colours, which need no more,
+/// and in double precision it cost 3% more of a 1280x720 frame at step 0.5.
 struct ShadingFrame {
   openvdb::Mat3s gradientToWorld;  // index-space gradient -> world-space gradient
   Vec3s view;                      // world, unit, towards the eye
