@@ -970,8 +970,10 @@ std::optional<std::pair<float, float>> focusStatistics(const openvdb::FloatGrid&
                                                        float valueSpan) {
   std::mt19937 random(150);
   std::uniform_real_distribution<double> unit(-1.0, 1.0);
-  openvdb::tools::GridSampler<openvdb::FloatGrid::ConstAccessor, openvdb::tools::BoxSampler> sampler(
-      grid.getConstAccessor(), grid.transform());
+  // The sampler keeps a reference to its accessor: the accessor must outlive it.
+  const openvdb::FloatGrid::ConstAccessor accessor = grid.getConstAccessor();
+  openvdb::tools::GridSampler<openvdb::FloatGrid::ConstAccessor, openvdb::tools::BoxSampler> sampler(accessor,
+                                                                                                     grid.transform());
   std::vector<float> visible;
   for (int taken = 0; taken < 150;) {
     Vec3d q(unit(random), unit(random), unit(random));
