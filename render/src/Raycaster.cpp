@@ -12,11 +12,17 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstddef>
 #include <optional>
 #include <random>
 #include <thread>
 #include <tuple>
 #include <unordered_map>
+
+#if defined(__AVX512F__) && defined(__AVX512DQ__)
+#include <immintrin.h>
+#define VOXLENS_RAY_PACKETS  // plain rays marched 16 to an AVX-512 vector (RayPackets)
+#endif
 
 namespace voxlens {
 
@@ -83,6 +89,13 @@ RayFrame clippedFrame(const Vec3d& origin, const Vec3d& direction, double tBegin
   f.tExit = tEnd;
   clipToBox(f, Vec3d(0.0), (dims - Coord(1)).asVec3d(), f.tEnter, f.tExit);
   return f;
+}
+
+/// The lattice points k (at t = tStart + k * step) a march takes in a frame: [first, last], from
+/// `from` on. The frame's ends are widened by a hair: an extra sample is exact, a lost one is not.
+std::pair<long, long> latticeRange(const RayFrame& f, double tStart, double inverseStep, long from) {
+  return {std::max({0L, from, long(std::ceil((f.tEnter - tStart) * inverseStep - 1e-6))}),
+          long(std::floor((f.tExit - tStart) * inverseStep + 1e-6))};
 }
 
 /// A ray as the pieces render() marches: the straight ray of a pixel, or a lens ray bent at
@@ -166,24 +179,27 @@ struct Cell {
 
 /// A copy of the 9^3 values the cells of a candidate 8^3 block interpolate (the block and the
 /// first layer of its upper neighbours), so samples need no tree lookups. Made when a ray first
-/// needs it and kept for every later transfer function: fresh memory costs page faults, and a
-/// preset animation changes the transfer function every frame.
+/// needs it, in the candidate's place of one arena (Impl::valueArena), and kept for every later
+/// transfer function: fresh memory costs page faults, and a preset animation changes the
+/// transfer function every frame.
 struct BlockValues {
   static constexpr int kSide = 9;
+  static constexpr int kCount = kSide * kSide * kSide;  // index (x * 9 + y) * 9 + z
   std::atomic<int> state{0};  // 0 empty, 1 being filled, 2 ready
-  std::unique_ptr<float[]> values;  // index (x * 9 + y) * 9 + z
 };
 
 /// What rays need of a visible 8^3 block under the current transfer function, made on first
 /// use: which of its 512 cells can be visible (bit y*8 + z of word x), and its values.
+/// Ray packets gather its fields as 32-bit words.
 struct VisibleBlock {
   static constexpr int kSide = BlockValues::kSide;
   std::atomic<int> state{0};  // 0 empty, 1 being filled, 2 ready
   int candidate = -1;         // which candidate block (Impl::candidates) it is
   std::uint64_t bits[8] = {};
   const float* values = nullptr;
+  int valuesAt = 0;  // values - Impl::valueArena
   bool visible(int x, int y, int z) const { return (bits[x] >> ((y << 3) | z)) & 1u; }
-  std::uint8_t groups = 0;  // bit (x/4)*4 + (y/4)*2 + z/4: some cell of that 4^3 group is visible
+  std::uint32_t groups = 0;  // bit (x/4)*4 + (y/4)*2 + z/4: some cell of that 4^3 group is visible
   bool groupEmpty(int x, int y, int z) const { return !((groups >> (((x >> 2) << 2) | ((y >> 2) << 1) | (z >> 2))) & 1u); }
   bool empty() const { return groups == 0; }
   const float* at(int x, int y, int z) const { return values + (x * kSide + y) * kSide + z; }
@@ -215,6 +231,7 @@ class SpecularPower {
     const int i = int(at);
     return table_[i] + (table_[i + 1] - table_[i]) * (at - float(i));
   }
+  const float* table() const { return table_; }
 
  private:
   float table_[kIntervals + 2];
@@ -311,8 +328,7 @@ struct NoObserver {
 };
 
 /// Front-to-back compositing of the lattice samples tStart + k * step that lie in a frame, one
-/// lattice point per step(), so that the marches of several rays can be interleaved: one ray's
-/// chain of dependent steps leaves most of the processor idle.
+/// lattice point per step(); RayPackets takes the same steps for 16 plain rays at once.
 /// sampler.at(p, value) gives the value at index position p, or false for a cell known to be
 /// invisible, after which sampler.emptyRegionExit(f) says where the ray leaves the empty region
 /// around that cell (or -1: only the cell is known); sampler.gradient() gives the gradient of
@@ -320,14 +336,12 @@ struct NoObserver {
 template <typename Sampler, typename Focus, typename Observer>
 class Marcher {
  public:
-  Marcher() = default;
   Marcher(const RayFrame& f, double tStart, const TransferTable& tf, const RenderSettings& s, const ShadingFrame& light,
           Sampler& sampler, const Focus& focus, Observer& observe, const Composite& acc)
       : acc(acc), f_(f), light_(light), tf_(&tf), s_(&s), sampler_(&sampler), focus_(&focus), observe_(&observe),
         tStart_(tStart), step_(s.step), inverseStep_(1.0 / s.step) {
-    // The frame's ends are widened by a hair: an extra sample is exact, a lost one is not.
-    k_ = std::max({0L, acc.lastSample + 1, long(std::ceil((f.tEnter - tStart) * inverseStep_ - 1e-6))});
-    kEnd_ = acc.done ? k_ - 1 : long(std::floor((f.tExit - tStart) * inverseStep_ + 1e-6));
+    std::tie(k_, kEnd_) = latticeRange(f, tStart, inverseStep_, acc.lastSample + 1);
+    if (acc.done) kEnd_ = k_ - 1;
   }
 
   /// Takes the next lattice point, or leaps over the empty region it lies in; false once the
@@ -441,11 +455,11 @@ ShadingFrame shadingFrame(const openvdb::Mat3s& toWorld, const Vec3d& rayDirecti
 }
 
 /// Renders every pixel over 16x16 screen tiles in parallel: each tile makes its own state once
-/// (samplers, accessors, counters) and calls shadeRun(state, y, x0, x1) for the pixels [x0, x1)
-/// of each of its rows, so that neighbouring rays share warm accessor caches.
-template <typename MakeState, typename ShadeRun>
+/// (samplers, accessors, counters) and calls shadeTile(state, x0, y0, x1, y1) for its pixels
+/// [x0, x1) x [y0, y1), so that neighbouring rays share warm caches.
+template <typename MakeState, typename ShadeTile>
 bool forEachTile(int width, int height, const std::atomic<bool>* cancel, const MakeState& makeState,
-                 const ShadeRun& shadeRun) {
+                 const ShadeTile& shadeTile) {
   const int tilesX = (width + kTile - 1) / kTile, tilesY = (height + kTile - 1) / kTile;
   std::atomic<bool> stopped{false};
   tbb::parallel_for(0, tilesX * tilesY, [&](int tile) {
@@ -455,16 +469,17 @@ bool forEachTile(int width, int height, const std::atomic<bool>* cancel, const M
     }
     auto state = makeState();
     const int x0 = (tile % tilesX) * kTile, y0 = (tile / tilesX) * kTile;
-    for (int y = y0; y < std::min(y0 + kTile, height); ++y) shadeRun(state, y, x0, std::min(x0 + kTile, width));
+    shadeTile(state, x0, y0, std::min(x0 + kTile, width), std::min(y0 + kTile, height));
   });
   return !stopped;
 }
 
-/// The run shader of forEachTile that calls shadePixel(state, x, y) for each pixel.
+/// The tile shader of forEachTile that calls shadePixel(state, x, y) for each pixel.
 template <typename ShadePixel>
 auto eachPixel(const ShadePixel& shadePixel) {
-  return [&shadePixel](auto& state, int y, int x0, int x1) {
-    for (int x = x0; x < x1; ++x) shadePixel(state, x, y);
+  return [&shadePixel](auto& state, int x0, int y0, int x1, int y1) {
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) shadePixel(state, x, y);
   };
 }
 
@@ -531,8 +546,15 @@ class BlockField {
   Vec3d voxelLo() const { return Vec3d(lo_.asVec3d()) * double(kBlock); }
   Vec3d voxelHi() const { return Vec3d((lo_ + size_).asVec3d()) * double(kBlock); }
 
- private:
+  /// Whether only a table of slots is kept (the entries below do not exist).
   bool sparse() const { return sparse_; }
+  /// The dense entries for lookups many at a time: block lo + (x, y, z) at (x * size.y + y) *
+  /// size.z + z.
+  const std::atomic<int>* entryData() const { return entries_.get(); }
+  const Coord& blockLo() const { return lo_; }
+  const Coord& blockSize() const { return size_; }
+
+ private:
   /// Out of line: inlined, the table's lookup slows every frame by 5 to 10%.
   [[gnu::noinline]] int sparseEntry(const Coord& block) const {
     const auto it = sparseSlots_.find(block);
@@ -660,8 +682,12 @@ struct Raycaster::Impl {
   /// The block (voxel / 8) a voxel lies in.
   static Coord blockOf(const Coord& voxel) { return Coord(voxel.x() >> 3, voxel.y() >> 3, voxel.z() >> 3); }
 
-  /// Values of every candidate block, made on first use (BlockValues).
+  /// Values of every candidate block, made on first use (BlockValues): candidate c's lie at
+  /// valueArena + c * BlockValues::kCount. The arena is left uninitialised, so only the pages of
+  /// blocks that rays have read take memory.
   std::unique_ptr<BlockValues[]> candidateValues;
+  std::unique_ptr<float[]> valueArena;
+  bool arenaIndexFits = false;  // whether offsets into the arena fit 32 bits (RayPackets gathers)
 
   /// Waits for or claims the making of a lazily made record: true if the caller makes it.
   static bool claim(std::atomic<int>& state) {
@@ -674,13 +700,12 @@ struct Raycaster::Impl {
 
   const float* valuesOf(int candidate) const {
     BlockValues& block = candidateValues[size_t(candidate)];
+    float* values = valueArena.get() + size_t(candidate) * BlockValues::kCount;
     if (claim(block.state)) {
-      constexpr int n = BlockValues::kSide;
-      block.values = std::make_unique<float[]>(n * n * n);
-      copyValues(candidates[size_t(candidate)].first, block.values.get());
+      copyValues(candidates[size_t(candidate)].first, values);
       block.state.store(2, std::memory_order_release);
     }
-    return block.values.get();
+    return values;
   }
 
   /// A visible block's cells and values: a cell is visible iff the table gives some opacity to
@@ -695,6 +720,7 @@ struct Raycaster::Impl {
     const TransferTable& visibility = *map.visibility;
     constexpr int n = VisibleBlock::kSide;
     block.values = valuesOf(block.candidate);
+    if (arenaIndexFits) block.valuesAt = int(block.values - valueArena.get());
     // Corner ranges of the 8^3 cells, one axis at a time (a cell's range is that of its 2^3 corners).
     const float* v = block.values;
     float lo[8 * 9 * 9], hi[8 * 9 * 9];  // reduced along x: index (x * 9 + y) * 9 + z
@@ -712,7 +738,7 @@ struct Raycaster::Impl {
           const float cellHi = std::max({hi[at], hi[at + 1], hi[at + n], hi[at + n + 1]});
           if (visibility.maxOpacity(cellLo, cellHi) > 0.0f) {
             block.bits[x] |= std::uint64_t(1) << ((y << 3) | z);
-            block.groups |= std::uint8_t(1u << (((x >> 2) << 2) | ((y >> 2) << 1) | (z >> 2)));
+            block.groups |= (1u << (((x >> 2) << 2) | ((y >> 2) << 1) | (z >> 2)));
           }
         }
     block.state.store(2, std::memory_order_release);
@@ -915,6 +941,362 @@ class DenseSampler {
   Cell cell_;
 };
 
+#ifdef VOXLENS_RAY_PACKETS
+// GCC 12 warns about its own intrinsics' deliberately undefined vectors (its bug 105593).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+/// A plain ray ready to march: its frame clipped to the skip map's box, the start of its
+/// lattice, and its world direction (for its shading frame).
+struct PlainRay {
+  RayFrame frame;
+  double tStart = 0.0;
+  Vec3d direction;
+};
+
+/// Plain rays marched 16 at a time, one per lane of AVX-512 vectors. Each iteration takes one
+/// lattice point of every live lane: the lanes whose cell is visible sample, shade and
+/// composite it, the others leap out of their empty region, all without branches. One ray's
+/// march is a chain of dependent, unpredictable steps that left the processor mostly idle;
+/// here each load is a gather over 16 rays. A lane whose ray ends takes the tile's next ray,
+/// so lanes do not wait for the longest ray of a packet.
+///
+/// Every lane computes what Marcher::step() computes, in the same precision and order: its
+/// positions and leaps in double precision, its samples and shading in single. Raycaster.cpp is
+/// compiled without floating-point contraction, so the two round alike and a ray composites
+/// the same bits in a packet as alone.
+class RayPackets {
+ public:
+  static constexpr int kLanes = 16;
+
+  /// Whether frames over this skip map can be marched in packets: views and grey masks are
+  /// left to GridSampler, and gathers address the values with 32-bit offsets.
+  static bool handles(const Raycaster::Impl& impl, const SkipMap& map, const RenderSettings& settings) {
+    return !map.field.sparse() && impl.arenaIndexFits && !settings.view.mask && !settings.grey;
+  }
+
+  RayPackets(const Raycaster::Impl& impl, const SkipMap& map, const TransferTable& table, const SpecularPower& power,
+             const RenderSettings& settings, const openvdb::Mat3s& gradientToWorld)
+      : impl_(impl), map_(map), table_(table), power_(power), settings_(settings), toWorld_(gradientToWorld) {}
+
+  /// Puts a ray in a free lane; false if its lattice has no point in its frame (the lane stays
+  /// free).
+  bool load(int lane, const PlainRay& ray, int pixel, const ShadingFrame& light) {
+    const RayFrame& f = ray.frame;
+    const double step = settings_.step;
+    auto [first, last] = latticeRange(f, ray.tStart, 1.0 / step, 0);
+    // Marcher::step() also ends a ray at the first point past tExit.
+    while (last >= first && ray.tStart + double(last) * step > f.tExit + 1e-9) --last;
+    if (last < first) return false;
+    Lanes& l = lanes_;
+    for (int a = 0; a < 3; ++a) {
+      l.origin[a][lane] = f.origin[a];
+      l.direction[a][lane] = f.direction[a];
+      l.inverse[a][lane] = f.inverseDirection[a];
+      l.light[a][lane] = light.light[a];
+      l.halfway[a][lane] = light.halfway[a];
+    }
+    l.tStart[lane] = ray.tStart;
+    l.k[lane] = int(first);
+    l.last[lane] = int(last);
+    l.r[lane] = l.g[lane] = l.b[lane] = l.a[lane] = 0.0f;
+    l.firstSeen[lane] = -1;
+    l.samples[lane] = 0;
+    depthOffset_[lane] = f.depthOffset;
+    worldPerIndex_[lane] = f.worldPerIndex;
+    pixel_[lane] = pixel;
+    return true;
+  }
+
+  /// What the ray in a lane composited.
+  Composite result(int lane) const {
+    const Lanes& l = lanes_;
+    Composite acc;
+    acc.out = Rgba{l.r[lane], l.g[lane], l.b[lane], l.a[lane]};
+    if (l.firstSeen[lane] >= 0) {
+      const double t = l.tStart[lane] + double(l.firstSeen[lane]) * settings_.step;
+      acc.depth = float(depthOffset_[lane] + t * worldPerIndex_[lane]);
+    }
+    acc.samples = std::uint64_t(l.samples[lane]);
+    acc.done = true;
+    return acc;
+  }
+  int pixel(int lane) const { return pixel_[lane]; }
+
+  /// Marches the rays of the `live` lanes until some of them end; returns those.
+  __mmask16 march(__mmask16 live);
+
+ private:
+  /// The lanes' state, a vector of 16 per quantity.
+  struct alignas(64) Lanes {
+    double origin[3][kLanes], direction[3][kLanes], inverse[3][kLanes];  // RayFrame, index space
+    double tStart[kLanes];
+    float light[3][kLanes], halfway[3][kLanes];  // world, unit
+    int k[kLanes], last[kLanes];                 // the lattice point to take, and the last one
+    float r[kLanes], g[kLanes], b[kLanes], a[kLanes];
+    int firstSeen[kLanes];  // the first lattice point with some opacity, or -1
+    int samples[kLanes];
+  };
+
+  /// Makes the masks of the blocks that lanes `unmade` entered before any ray had used them.
+  [[gnu::noinline]] void makeBlocks(__m512i slots, __mmask16 unmade) const {
+    alignas(64) int slot[kLanes];
+    _mm512_store_si512(slot, slots);
+    for (int lane = 0; lane < kLanes; ++lane)
+      if ((unmade >> lane) & 1u) impl_.visibleBlock(map_, slot[lane]);
+  }
+
+  const Raycaster::Impl& impl_;
+  const SkipMap& map_;
+  const TransferTable& table_;
+  const SpecularPower& power_;
+  const RenderSettings& settings_;
+  const openvdb::Mat3s toWorld_;
+  Lanes lanes_;
+  double depthOffset_[kLanes] = {}, worldPerIndex_[kLanes] = {};
+  int pixel_[kLanes] = {};
+};
+
+namespace packet {
+
+/// 16 doubles: lanes 0-7, then 8-15.
+struct Doubles {
+  __m512d lo, hi;
+};
+inline Doubles doublesAt(const double* p) { return {_mm512_load_pd(p), _mm512_load_pd(p + 8)}; }
+inline Doubles broadcast(double v) { return {_mm512_set1_pd(v), _mm512_set1_pd(v)}; }
+inline Doubles operator+(Doubles a, Doubles b) { return {_mm512_add_pd(a.lo, b.lo), _mm512_add_pd(a.hi, b.hi)}; }
+inline Doubles operator-(Doubles a, Doubles b) { return {_mm512_sub_pd(a.lo, b.lo), _mm512_sub_pd(a.hi, b.hi)}; }
+inline Doubles operator*(Doubles a, Doubles b) { return {_mm512_mul_pd(a.lo, b.lo), _mm512_mul_pd(a.hi, b.hi)}; }
+inline Doubles min(Doubles a, Doubles b) { return {_mm512_min_pd(a.lo, b.lo), _mm512_min_pd(a.hi, b.hi)}; }
+inline Doubles toDoubles(__m512i v) {
+  return {_mm512_cvtepi32_pd(_mm512_castsi512_si256(v)), _mm512_cvtepi32_pd(_mm512_extracti64x4_epi64(v, 1))};
+}
+inline Doubles floor(Doubles a) {
+  return {_mm512_roundscale_pd(a.lo, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC),
+          _mm512_roundscale_pd(a.hi, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC)};
+}
+inline Doubles ceil(Doubles a) {
+  return {_mm512_roundscale_pd(a.lo, _MM_FROUND_TO_POS_INF | _MM_FROUND_NO_EXC),
+          _mm512_roundscale_pd(a.hi, _MM_FROUND_TO_POS_INF | _MM_FROUND_NO_EXC)};
+}
+/// Integral doubles to ints (truncating), and doubles to floats (rounding to nearest).
+inline __m512i toInts(Doubles a) {
+  return _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvttpd_epi32(a.lo)), _mm512_cvttpd_epi32(a.hi), 1);
+}
+inline __m512 toFloats(Doubles a) {
+  return _mm512_insertf32x8(_mm512_castps256_ps512(_mm512_cvtpd_ps(a.lo)), _mm512_cvtpd_ps(a.hi), 1);
+}
+template <int Compare>
+inline __mmask16 compare(Doubles a, Doubles b) {
+  return __mmask16(_mm512_cmp_pd_mask(a.lo, b.lo, Compare) | (unsigned(_mm512_cmp_pd_mask(a.hi, b.hi, Compare)) << 8));
+}
+inline Doubles select(__mmask16 m, Doubles a, Doubles b) {  // m ? b : a
+  return {_mm512_mask_mov_pd(a.lo, __mmask8(m), b.lo), _mm512_mask_mov_pd(a.hi, __mmask8(m >> 8), b.hi)};
+}
+
+inline __m512 lerp(__m512 a, __m512 b, __m512 t) { return _mm512_add_ps(a, _mm512_mul_ps(_mm512_sub_ps(b, a), t)); }
+/// a0 * b0 + a1 * b1 + a2 * b2, in that order.
+inline __m512 dot(__m512 a0, __m512 a1, __m512 a2, __m512 b0, __m512 b1, __m512 b2) {
+  return _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(a0, b0), _mm512_mul_ps(a1, b1)), _mm512_mul_ps(a2, b2));
+}
+
+}  // namespace packet
+
+__mmask16 RayPackets::march(__mmask16 live) {
+  using namespace packet;
+  // A VisibleBlock's fields as 32-bit words from the start of slot s's record, s * stride.
+  constexpr int kWord = 4;
+  static_assert(sizeof(VisibleBlock) % kWord == 0);
+  const __m512i recordStride = _mm512_set1_epi32(int(sizeof(VisibleBlock) / kWord));
+  const __m512i stateWord = _mm512_set1_epi32(int(offsetof(VisibleBlock, state) / kWord));
+  const __m512i bitsWord = _mm512_set1_epi32(int(offsetof(VisibleBlock, bits) / kWord));
+  const __m512i groupsWord = _mm512_set1_epi32(int(offsetof(VisibleBlock, groups) / kWord));
+  const __m512i valuesWord = _mm512_set1_epi32(int(offsetof(VisibleBlock, valuesAt) / kWord));
+  const void* blocks = map_.visibleBlocks.get();
+  const void* entries = map_.field.entryData();
+  const float* arena = impl_.valueArena.get();
+  const Coord fieldLo = map_.field.blockLo(), fieldSize = map_.field.blockSize();
+  const __m512i loX = _mm512_set1_epi32(fieldLo.x()), loY = _mm512_set1_epi32(fieldLo.y()), loZ = _mm512_set1_epi32(fieldLo.z());
+  const __m512i sizeX = _mm512_set1_epi32(fieldSize.x()), sizeY = _mm512_set1_epi32(fieldSize.y()),
+                sizeZ = _mm512_set1_epi32(fieldSize.z());
+  const __m512i strideX = _mm512_set1_epi32(fieldSize.y() * fieldSize.z()), strideY = _mm512_set1_epi32(fieldSize.z());
+  const __m512i one = _mm512_set1_epi32(1), three = _mm512_set1_epi32(3), seven = _mm512_set1_epi32(7);
+  const __m512i zero = _mm512_setzero_si512(), minusOne = _mm512_set1_epi32(-1);
+  const __m512 zerof = _mm512_setzero_ps(), onef = _mm512_set1_ps(1.0f);
+  const Doubles step = broadcast(settings_.step), inverseStep = broadcast(1.0 / settings_.step);
+  const Doubles leapSlack = broadcast(1e-9), infinity = broadcast(std::numeric_limits<double>::infinity());
+  const __m512 earlyTermination = _mm512_set1_ps(settings_.earlyTermination);
+  const __m512 tableLo = _mm512_set1_ps(table_.lo()), tableScale = _mm512_set1_ps(table_.scale());
+  const __m512i tableLast = _mm512_set1_epi32(TransferTable::kEntries);
+  const float* tableData = table_.data();
+  const Shading& shading = settings_.shading;
+  const __m512 ambient = _mm512_set1_ps(shading.ambient), diffuseK = _mm512_set1_ps(shading.diffuse),
+               specularK = _mm512_set1_ps(shading.specular);
+  const __m512 powerIntervals = _mm512_set1_ps(float(SpecularPower::kIntervals));
+  const float* powerTable = power_.table();
+  __m512 m[9];
+  for (int i = 0; i < 9; ++i) m[i] = _mm512_set1_ps(toWorld_(i / 3, i % 3));
+
+  Lanes& l = lanes_;
+  const Doubles ox = doublesAt(l.origin[0]), oy = doublesAt(l.origin[1]), oz = doublesAt(l.origin[2]);
+  const Doubles dx = doublesAt(l.direction[0]), dy = doublesAt(l.direction[1]), dz = doublesAt(l.direction[2]);
+  const Doubles tStart = doublesAt(l.tStart);
+  // Axes along which a ray moves (the others have no exit plane) and those it climbs.
+  const Doubles zerod = broadcast(0.0);
+  const __mmask16 movesX = compare<_CMP_NEQ_OQ>(dx, zerod), movesY = compare<_CMP_NEQ_OQ>(dy, zerod),
+                  movesZ = compare<_CMP_NEQ_OQ>(dz, zerod);
+  const __mmask16 upX = compare<_CMP_GT_OQ>(dx, zerod), upY = compare<_CMP_GT_OQ>(dy, zerod),
+                  upZ = compare<_CMP_GT_OQ>(dz, zerod);
+  const __m512i last = _mm512_load_si512(l.last);
+  __m512i k = _mm512_load_si512(l.k), samples = _mm512_load_si512(l.samples), firstSeen = _mm512_load_si512(l.firstSeen);
+  __m512 r = _mm512_load_ps(l.r), g = _mm512_load_ps(l.g), b = _mm512_load_ps(l.b), a = _mm512_load_ps(l.a);
+
+  __mmask16 ended = 0;
+  while (live && !ended) {
+    // The lattice point, its cell and the cell's block (GridSampler::at).
+    const Doubles t = tStart + toDoubles(k) * step;
+    const Doubles px = ox + dx * t, py = oy + dy * t, pz = oz + dz * t;
+    const Doubles fx = floor(px), fy = floor(py), fz = floor(pz);
+    const __m512i ix = toInts(fx), iy = toInts(fy), iz = toInts(fz);
+    const __m512i cx = _mm512_srai_epi32(ix, 3), cy = _mm512_srai_epi32(iy, 3), cz = _mm512_srai_epi32(iz, 3);
+    const __m512i ax = _mm512_sub_epi32(cx, loX), ay = _mm512_sub_epi32(cy, loY), az = _mm512_sub_epi32(cz, loZ);
+    const __mmask16 inField = live & _mm512_cmplt_epu32_mask(ax, sizeX) & _mm512_cmplt_epu32_mask(ay, sizeY) &
+                              _mm512_cmplt_epu32_mask(az, sizeZ);
+    const __m512i fieldIndex =
+        _mm512_add_epi32(_mm512_mullo_epi32(ax, strideX), _mm512_add_epi32(_mm512_mullo_epi32(ay, strideY), az));
+    const __m512i entry = _mm512_mask_i32gather_epi32(minusOne, inField, fieldIndex, entries, 4);
+    const __mmask16 hasBlock = _mm512_mask_cmpge_epi32_mask(inField, entry, zero);
+    const __m512i record = _mm512_mullo_epi32(entry, recordStride);
+    const __m512i state = _mm512_mask_i32gather_epi32(zero, hasBlock, _mm512_add_epi32(record, stateWord), blocks, 4);
+    const __mmask16 unmade = _mm512_mask_cmpneq_epi32_mask(hasBlock, state, _mm512_set1_epi32(2));
+    if (unmade) makeBlocks(entry, unmade);
+    std::atomic_thread_fence(std::memory_order_acquire);  // a block's fields after its state
+    const __m512i bx = _mm512_and_si512(ix, seven), by = _mm512_and_si512(iy, seven), bz = _mm512_and_si512(iz, seven);
+    // Cell (x, y, z) of a block is bit ((y & 3) << 3) | z of word 2x + y / 4 of its bits.
+    const __m512i cellWord = _mm512_add_epi32(_mm512_add_epi32(record, bitsWord),
+                                              _mm512_add_epi32(_mm512_slli_epi32(bx, 1), _mm512_srli_epi32(by, 2)));
+    const __m512i cellBits = _mm512_mask_i32gather_epi32(zero, hasBlock, cellWord, blocks, 4);
+    const __m512i cellBit = _mm512_or_si512(_mm512_slli_epi32(_mm512_and_si512(by, three), 3), bz);
+    const __mmask16 visible = _mm512_mask_test_epi32_mask(hasBlock, _mm512_srlv_epi32(cellBits, cellBit), one);
+    __m512i next = _mm512_add_epi32(k, one);
+
+    if (visible) {
+      // The trilinear sample (Cell), its colour and opacity (TransferTable), its shading
+      // (shade()) and compositing (Marcher::step()).
+      const __m512i valuesAt = _mm512_mask_i32gather_epi32(zero, visible, _mm512_add_epi32(record, valuesWord), blocks, 4);
+      const __m512i cellAt = _mm512_add_epi32(
+          valuesAt, _mm512_add_epi32(_mm512_mullo_epi32(bx, _mm512_set1_epi32(81)),
+                                     _mm512_add_epi32(_mm512_mullo_epi32(by, _mm512_set1_epi32(9)), bz)));
+      __m512 v[8];
+      for (int c = 0; c < 8; ++c)
+        v[c] = _mm512_mask_i32gather_ps(zerof, visible, _mm512_add_epi32(cellAt, _mm512_set1_epi32(Raycaster::Impl::kBrickCorner[c])),
+                                        arena, 4);
+      const __m512 ux = toFloats(px - fx), uy = toFloats(py - fy), uz = toFloats(pz - fz);
+      const __m512 c00 = lerp(v[0], v[1], ux), c10 = lerp(v[2], v[3], ux);
+      const __m512 c01 = lerp(v[4], v[5], ux), c11 = lerp(v[6], v[7], ux);
+      const __m512 c0 = lerp(c00, c10, uy), c1 = lerp(c01, c11, uy);
+      const __m512 value = lerp(c0, c1, uz);
+      const __m512i entryIndex = _mm512_min_epi32(
+          _mm512_max_epi32(_mm512_cvttps_epi32(_mm512_add_ps(_mm512_mul_ps(_mm512_sub_ps(value, tableLo), tableScale),
+                                                              _mm512_set1_ps(0.5f))),
+                           zero),
+          tableLast);
+      const __m512i entryAt = _mm512_slli_epi32(entryIndex, 2);
+      __m512 cr = _mm512_mask_i32gather_ps(zerof, visible, entryAt, tableData, 4);
+      __m512 cg = _mm512_mask_i32gather_ps(zerof, visible, _mm512_add_epi32(entryAt, one), tableData, 4);
+      __m512 cb = _mm512_mask_i32gather_ps(zerof, visible, _mm512_add_epi32(entryAt, _mm512_set1_epi32(2)), tableData, 4);
+      const __m512 ca = _mm512_mask_i32gather_ps(zerof, visible, _mm512_add_epi32(entryAt, three), tableData, 4);
+      const __mmask16 seen = _mm512_mask_cmp_ps_mask(visible, ca, zerof, _CMP_GT_OQ);
+      firstSeen = _mm512_mask_mov_epi32(firstSeen, _mm512_mask_cmplt_epi32_mask(seen, firstSeen, zero), k);
+      if (shading.enabled && seen) {
+        const __m512 gx = lerp(lerp(_mm512_sub_ps(v[1], v[0]), _mm512_sub_ps(v[3], v[2]), uy),
+                               lerp(_mm512_sub_ps(v[5], v[4]), _mm512_sub_ps(v[7], v[6]), uy), uz);
+        const __m512 gy = lerp(_mm512_sub_ps(c10, c00), _mm512_sub_ps(c11, c01), uz);
+        const __m512 gz = _mm512_sub_ps(c1, c0);
+        const __m512 wx = dot(m[0], m[1], m[2], gx, gy, gz), wy = dot(m[3], m[4], m[5], gx, gy, gz),
+                     wz = dot(m[6], m[7], m[8], gx, gy, gz);
+        const __m512 lengthSquared = dot(wx, wy, wz, wx, wy, wz);
+        const __mmask16 shaded = _mm512_mask_cmp_ps_mask(seen, lengthSquared, _mm512_set1_ps(1e-12f), _CMP_GT_OQ);
+        const __m512 inverseLength = _mm512_div_ps(onef, _mm512_sqrt_ps(lengthSquared));
+        const auto cosine = [&](const float (&w)[3][kLanes]) {
+          return _mm512_mul_ps(
+              _mm512_abs_ps(dot(wx, wy, wz, _mm512_load_ps(w[0]), _mm512_load_ps(w[1]), _mm512_load_ps(w[2]))),
+              inverseLength);
+        };
+        const __m512 diffuse = cosine(l.light);
+        // SpecularPower's table.
+        const __m512 powerAt = _mm512_mul_ps(_mm512_min_ps(_mm512_max_ps(cosine(l.halfway), zerof), onef), powerIntervals);
+        const __m512i powerIndex = _mm512_cvttps_epi32(powerAt);
+        const __m512 p0 = _mm512_mask_i32gather_ps(zerof, shaded, powerIndex, powerTable, 4);
+        const __m512 p1 = _mm512_mask_i32gather_ps(zerof, shaded, _mm512_add_epi32(powerIndex, one), powerTable, 4);
+        const __m512 power =
+            _mm512_add_ps(p0, _mm512_mul_ps(_mm512_sub_ps(p1, p0), _mm512_sub_ps(powerAt, _mm512_cvtepi32_ps(powerIndex))));
+        const __m512 specular = _mm512_mul_ps(specularK, power);
+        const __m512 lit = _mm512_add_ps(ambient, _mm512_mul_ps(diffuseK, diffuse));
+        cr = _mm512_mask_add_ps(cr, shaded, _mm512_mul_ps(cr, lit), specular);
+        cg = _mm512_mask_add_ps(cg, shaded, _mm512_mul_ps(cg, lit), specular);
+        cb = _mm512_mask_add_ps(cb, shaded, _mm512_mul_ps(cb, lit), specular);
+      }
+      const __m512 w = _mm512_mul_ps(_mm512_sub_ps(onef, a), ca);
+      r = _mm512_mask_add_ps(r, seen, r, _mm512_mul_ps(w, cr));
+      g = _mm512_mask_add_ps(g, seen, g, _mm512_mul_ps(w, cg));
+      b = _mm512_mask_add_ps(b, seen, b, _mm512_mul_ps(w, cb));
+      a = _mm512_mask_add_ps(a, seen, a, w);
+      samples = _mm512_mask_add_epi32(samples, visible, samples, one);
+    }
+
+    // Lanes in an invisible cell leap out of its empty region: the empty cube of blocks around
+    // a block without a slot, a block found empty, or the cell's empty 4^3 group; a lone empty
+    // cell is only stepped over (GridSampler::emptyRegionExit).
+    const __mmask16 blank = live & ~visible;
+    if (blank) {
+      const __m512i groups = _mm512_mask_i32gather_epi32(zero, hasBlock, _mm512_add_epi32(record, groupsWord), blocks, 4);
+      const __mmask16 noBlock = blank & ~hasBlock;
+      const __mmask16 emptyBlock = _mm512_mask_cmpeq_epi32_mask(blank & hasBlock, groups, zero);
+      const __m512i groupBit = _mm512_or_si512(
+          _mm512_slli_epi32(_mm512_srli_epi32(bx, 2), 2),
+          _mm512_or_si512(_mm512_slli_epi32(_mm512_srli_epi32(by, 2), 1), _mm512_srli_epi32(bz, 2)));
+      const __mmask16 emptyGroup =
+          _mm512_mask_testn_epi32_mask(blank & hasBlock & ~emptyBlock, _mm512_srlv_epi32(groups, groupBit), one);
+      const __mmask16 leaps = noBlock | emptyBlock | emptyGroup;
+      if (leaps) {
+        // Boxes [lo, lo + size)^3 (exitOfBox): groups of 4, blocks of 8, cubes of 2r + 1 blocks.
+        const __mmask16 ofBlocks = noBlock | emptyBlock;
+        const __m512i radius = _mm512_maskz_max_epi32(noBlock, _mm512_sub_epi32(minusOne, entry), zero);
+        const __m512i size = _mm512_mask_mov_epi32(_mm512_set1_epi32(4), ofBlocks,
+                                                   _mm512_slli_epi32(_mm512_add_epi32(_mm512_slli_epi32(radius, 1), one), 3));
+        const auto axisExit = [&](__m512i i, __m512i c, __mmask16 up, __mmask16 moves, Doubles origin, const double* inverse) {
+          const __m512i lo = _mm512_mask_mov_epi32(_mm512_andnot_si512(three, i), ofBlocks,
+                                                   _mm512_slli_epi32(_mm512_sub_epi32(c, radius), 3));
+          const Doubles plane = toDoubles(_mm512_mask_add_epi32(lo, up, lo, size));
+          return select(moves, infinity, (plane - origin) * doublesAt(inverse));
+        };
+        const Doubles exit = min(min(min(infinity, axisExit(ix, cx, upX, movesX, ox, l.inverse[0])),
+                                     axisExit(iy, cy, upY, movesY, oy, l.inverse[1])),
+                                 axisExit(iz, cz, upZ, movesZ, oz, l.inverse[2]));
+        // The first lattice point past the exit; past the ray's last one is as good as any.
+        const Doubles beyond = min(ceil((exit - tStart) * inverseStep - leapSlack), toDoubles(_mm512_add_epi32(last, one)));
+        const __mmask16 ahead = leaps & compare<_CMP_GT_OQ>(exit, t);
+        next = _mm512_mask_max_epi32(next, ahead, next, toInts(beyond));
+      }
+    }
+    k = _mm512_mask_mov_epi32(k, live, next);
+    ended = _mm512_mask_cmpgt_epi32_mask(live, k, last) | _mm512_mask_cmp_ps_mask(live, a, earlyTermination, _CMP_GE_OQ);
+    live &= __mmask16(~ended);
+  }
+  _mm512_store_si512(l.k, k);
+  _mm512_store_si512(l.samples, samples);
+  _mm512_store_si512(l.firstSeen, firstSeen);
+  _mm512_store_ps(l.r, r);
+  _mm512_store_ps(l.g, g);
+  _mm512_store_ps(l.b, b);
+  _mm512_store_ps(l.a, a);
+  return ended;
+}
+#pragma GCC diagnostic pop
+#endif
+
 /// The lens for one frame (Lens.h): the bent rays of its disc and its focus sphere.
 class LensFrame {
  public:
@@ -1112,45 +1494,91 @@ class FrameTracer {
     return acc;
   }
 
-  /// Whether tracePair() can march rays side by side: rays skip empty space, and no layer lies
-  /// behind the volume.
-  bool pairs() const { return !settings_.behind && skip_ && !impl_.skip.skipAll; }
-
-  using PlainMarcher = Marcher<GridSampler, NoFocus, NoObserver>;
-
-  /// The samplers of tracePair()'s two rays; each keeps its cell and block warm for the ray of
-  /// the next pair.
-  struct PairSamplers {
-    GridSampler first, second;
-  };
-  PairSamplers makePairSamplers() const {
-    return {GridSampler(impl_, &impl_.skip, settings_), GridSampler(impl_, &impl_.skip, settings_)};
-  }
-
-  /// Traces the rays of pixels (x, y) and (x + 1, y) of a pairs() frame, with the composites of
-  /// trace(). Plain rays (straight, outside the lens' focus sphere) have their marches stepped
-  /// in turn, so that the processor overlaps the two chains of dependent steps (6 to 10% faster
-  /// than one ray after the other, interleaved A/B at 1280x720); the others go through trace().
-  /// The marches are locals: the compiler keeps their state in registers.
-  template <typename Jitter>
-  void tracePair(Tile& tile, PairSamplers& samplers, int x, int y, const Jitter& jitter, Composite& first,
-                 Composite& second) const {
-    PlainMarcher a, b;
-    const Start startA = startPlain(a, samplers.first, x, y, jitter(x, y));
-    const Start startB = startPlain(b, samplers.second, x + 1, y, jitter(x + 1, y));
-    bool liveA = startA == Start::Marching, liveB = startB == Start::Marching;
-    while (liveA && liveB) {
-      liveA = a.step();
-      liveB = b.step();
+  /// Traces the pixels [x0, x1) x [y0, y1), handing each composite to write(x, y, acc): in
+  /// packets where the frame allows (inPackets()), else one ray after the other.
+  template <typename Jitter, typename Write>
+  void traceTile(Tile& tile, int x0, int y0, int x1, int y1, const Jitter& jitter, const Write& write) const {
+#ifdef VOXLENS_RAY_PACKETS
+    if (inPackets()) {
+      RayPackets packets(impl_, impl_.skip, table_, specularPower_, settings_, toWorld_);
+      return tracePackets(tile, packets, x0, y0, x1, y1, jitter, write);
     }
-    while (liveA) liveA = a.step();
-    while (liveB) liveB = b.step();
-    NoObserver none;
-    first = startA == Start::NotPlain ? trace(tile, x + 0.5, y + 0.5, jitter(x, y), none) : a.acc;
-    second = startB == Start::NotPlain ? trace(tile, x + 1.5, y + 0.5, jitter(x + 1, y), none) : b.acc;
+#endif
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) {
+        NoObserver none;
+        write(x, y, trace(tile, x + 0.5, y + 0.5, jitter(x, y), none));
+      }
   }
 
  private:
+#ifdef VOXLENS_RAY_PACKETS
+  /// Whether plain rays are marched in packets: they skip empty space, no layer lies behind
+  /// the volume, and RayPackets handles the frame.
+  bool inPackets() const {
+    return !settings_.behind && skip_ && !impl_.skip.skipAll && RayPackets::handles(impl_, impl_.skip, settings_);
+  }
+
+  /// What startPlain() made of a ray: none (it sees nothing: its composite stays empty), a
+  /// plain ray to march, or nothing because the ray is not plain.
+  enum class Start { Blank, Marching, NotPlain };
+
+  /// The plain ray of pixel (x, y) as trace() would march it, if the ray is plain.
+  Start startPlain(int x, int y, double jitter, PlainRay& plain) const {
+    if (lens_ && lens_->bends(x + 0.5, y + 0.5)) return Start::NotPlain;
+    const Ray ray = rays_(x + 0.5, y + 0.5);
+    RayFrame f = IndexPath(RayPath::straight(ray), indexMap_, impl_.dims).frames[0];
+    if (f.tExit < f.tEnter) return Start::Blank;
+    double b0, b1;
+    if (focus_ && focusInterval(f, b0, b1)) return Start::NotPlain;
+    plain.tStart = f.tEnter + jitter * settings_.step;
+    clipToBox(f, impl_.skip.field.voxelLo(), impl_.skip.field.voxelHi(), f.tEnter, f.tExit);
+    if (f.tExit < f.tEnter) return Start::Blank;
+    plain.frame = f;
+    plain.direction = ray.direction;
+    return Start::Marching;
+  }
+
+  /// traceTile() with RayPackets: the tile's pixels, row by row, go to the packet's lanes as
+  /// they free up; those whose rays are not plain are traced on their own as they come.
+  template <typename Jitter, typename Write>
+  void tracePackets(Tile& tile, RayPackets& packets, int x0, int y0, int x1, int y1, const Jitter& jitter,
+                    const Write& write) const {
+    const int width = x1 - x0, count = width * (y1 - y0);
+    int next = 0;  // the next pixel of the tile, row-major
+    // Loads the next plain ray that sees something into a lane, writing the others; false when
+    // the tile has none left.
+    const auto refill = [&](int lane) {
+      for (; next < count; ++next) {
+        const int x = x0 + next % width, y = y0 + next / width;
+        PlainRay ray;
+        const Start start = startPlain(x, y, jitter(x, y), ray);
+        if (start == Start::Marching &&
+            packets.load(lane, ray, next, shadingFrame(toWorld_, ray.direction, settings_.shading, specularPower_))) {
+          ++next;
+          return true;
+        }
+        NoObserver none;
+        write(x, y, start == Start::NotPlain ? trace(tile, x + 0.5, y + 0.5, jitter(x, y), none) : Composite{});
+      }
+      return false;
+    };
+    __mmask16 live = 0;
+    for (int lane = 0; lane < RayPackets::kLanes; ++lane)
+      if (refill(lane)) live |= __mmask16(1u << lane);
+    while (live) {
+      const __mmask16 ended = packets.march(live);
+      live &= __mmask16(~ended);
+      for (int lane = 0; lane < RayPackets::kLanes; ++lane) {
+        if (!((ended >> lane) & 1u)) continue;
+        const int pixel = packets.pixel(lane);
+        write(x0 + pixel % width, y0 + pixel / width, packets.result(lane));
+        if (refill(lane)) live |= __mmask16(1u << lane);
+      }
+    }
+  }
+#endif
+
   /// Where the frame's line crosses the focus sphere (world space), within the frame.
   bool focusInterval(const RayFrame& f, double& b0, double& b1) const {
     const Vec3d origin = focus_->indexToWorld.transform(f.origin) - focus_->center;
@@ -1182,28 +1610,6 @@ class FrameTracer {
     clipToBox(piece, skipper.map->field.voxelLo(), skipper.map->field.voxelHi(), piece.tEnter, piece.tExit);
     if (piece.tExit >= piece.tEnter)
       marchRay(piece, tStart, table_, settings_, light, skipper.sampler, focus, observe, acc);
-  }
-
-  /// What startPlain() made of a ray: none (it sees nothing: the march keeps its empty
-  /// composite), a march, or nothing because the ray is not plain.
-  enum class Start { Blank, Marching, NotPlain };
-
-  /// Sets a march up for the ray of pixel (x, y) as trace() would march it, if the ray is plain.
-  Start startPlain(PlainMarcher& march, GridSampler& sampler, int x, int y, double jitter) const {
-    if (lens_ && lens_->bends(x + 0.5, y + 0.5)) return Start::NotPlain;
-    const Ray ray = rays_(x + 0.5, y + 0.5);
-    RayFrame f = IndexPath(RayPath::straight(ray), indexMap_, impl_.dims).frames[0];
-    if (f.tExit < f.tEnter) return Start::Blank;
-    double b0, b1;
-    if (focus_ && focusInterval(f, b0, b1)) return Start::NotPlain;
-    const double tStart = f.tEnter + jitter * settings_.step;
-    clipToBox(f, impl_.skip.field.voxelLo(), impl_.skip.field.voxelHi(), f.tEnter, f.tExit);
-    if (f.tExit < f.tEnter) return Start::Blank;
-    static const NoFocus noFocus;
-    static NoObserver none;
-    march = PlainMarcher(f, tStart, table_, settings_, shadingFrame(toWorld_, ray.direction, settings_.shading, specularPower_),
-                         sampler, noFocus, none, Composite{});
-    return Start::Marching;
   }
 
   /// The candidate blocks the focus sphere can sample: those meeting its index-space bounds.
@@ -1268,6 +1674,8 @@ Raycaster::Raycaster(const Volume& volume) : impl_(std::make_unique<Impl>()) {
   std::sort(impl_->candidates.begin(), impl_->candidates.end(),
             [](const auto& a, const auto& b) { return a.first < b.first; });
   impl_->candidateValues = std::make_unique<BlockValues[]>(impl_->candidates.size());
+  impl_->valueArena.reset(new float[impl_->candidates.size() * BlockValues::kCount]);
+  impl_->arenaIndexFits = impl_->candidates.size() * BlockValues::kCount <= std::size_t(std::numeric_limits<int>::max());
   setTransferFunction(baggagePreset(0.0));
 }
 
@@ -1316,29 +1724,16 @@ void Raycaster::render(const Camera& camera, const RenderSettings& settings, Ima
   tbb::enumerable_thread_specific<std::uint64_t> samples(0);
   struct TileState {
     FrameTracer::Tile rays;
-    FrameTracer::PairSamplers pair;
     std::uint64_t& samples;
   };
-  const auto makeState = [&] { return TileState{tracer.makeTile(), tracer.makePairSamplers(), samples.local()}; };
+  const auto makeState = [&] { return TileState{tracer.makeTile(), samples.local()}; };
   const auto jitter = [&](int x, int y) { return settings.jitter ? pixelJitter(x, y) : 0.0; };
-  const auto write = [&](TileState& tile, int x, int y, const Composite& acc) {
-    image.at(x, y) = acc.out;
-    image.depth[size_t(y) * size_t(image.width) + size_t(x)] = acc.depth;
-    tile.samples += acc.samples;
-  };
-  const bool pairs = tracer.pairs();
-  const bool done = forEachTile(image.width, image.height, cancel, makeState, [&](TileState& tile, int y, int x0, int x1) {
-    int x = x0;
-    for (; pairs && x + 2 <= x1; x += 2) {
-      Composite first, second;
-      tracer.tracePair(tile.rays, tile.pair, x, y, jitter, first, second);
-      write(tile, x, y, first);
-      write(tile, x + 1, y, second);
-    }
-    for (; x < x1; ++x) {
-      NoObserver none;
-      write(tile, x, y, tracer.trace(tile.rays, x + 0.5, y + 0.5, jitter(x, y), none));
-    }
+  const bool done = forEachTile(image.width, image.height, cancel, makeState, [&](TileState& tile, int x0, int y0, int x1, int y1) {
+    tracer.traceTile(tile.rays, x0, y0, x1, y1, jitter, [&](int x, int y, const Composite& acc) {
+      image.at(x, y) = acc.out;
+      image.depth[size_t(y) * size_t(image.width) + size_t(x)] = acc.depth;
+      tile.samples += acc.samples;
+    });
   });
   if (stats) {
     stats->samples = samples.combine(std::plus<std::uint64_t>());

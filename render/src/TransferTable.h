@@ -44,6 +44,11 @@ class TransferTable {
     return std::clamp(int((value - lo_) * scale_ + 0.5f), 0, kEntries);
   }
   const Rgba& operator()(float value) const { return entries_[size_t(index(value))]; }
+  /// The table as index() reads it, for lookups many at a time: entry i is (r, g, b, a) at
+  /// floats 4i to 4i + 3.
+  const float* data() const { return &entries_.front().r; }
+  float lo() const { return lo_; }
+  float scale() const { return scale_; }
 
   /// Whether every value in [lo, hi] gets some opacity (a linear scan: once per frame at most).
   bool visibleThroughout(float lo, float hi) const {

@@ -232,21 +232,34 @@ TEST(Raycaster, TheImageDoesNotDependOnTheThreadCount) {
   EXPECT_EQ(maxDifference(one, many), 0.0f);
 }
 
-TEST(Raycaster, RaysMarchedInPairsComposeAsRaysMarchedAlone) {
-  // Plain frames march two neighbouring rays in turn; a frame with a layer behind the volume
-  // marches each ray alone. A layer with nothing on it must change nothing, to the last bit.
-  for (const bool jitter : {false, true}) {
-    SmallBagShot shot(2.0, 97, 61, 40, 25, 1.3);  // odd width: each row ends in a ray alone
-    shot.settings.jitter = jitter;
+TEST(Raycaster, RaysMarchedInPacketsComposeAsRaysMarchedAlone) {
+  // Plain frames march 16 rays to a packet where the processor has AVX-512; a frame with a
+  // layer behind the volume marches each ray alone. A layer with nothing on it must change
+  // nothing, to the last bit, whatever the settings the packets read.
+  struct Case {
+    const char* name;
+    void (*set)(RenderSettings&);
+  };
+  const Case cases[] = {
+      {"default", [](RenderSettings&) {}},
+      {"jitter", [](RenderSettings& s) { s.jitter = true; }},
+      {"fine step", [](RenderSettings& s) { s.step = 0.3; }},
+      {"no shading", [](RenderSettings& s) { s.shading.enabled = false; }},
+      {"light", [](RenderSettings& s) { s.shading.lightDirection = Vec3d(0.3, -1.0, 0.2); }},
+      {"early termination", [](RenderSettings& s) { s.earlyTermination = 0.5f; }},
+  };
+  for (const Case& c : cases) {
+    SmallBagShot shot(2.0, 97, 61, 40, 25, 1.3);  // odd sizes: tiles that do not fill the lanes
+    c.set(shot.settings);
     Image emptyLayer(97, 61);
-    RenderStats paired, alone;
-    const Image a = shot.render(paired);
+    RenderStats packed, alone;
+    const Image a = shot.render(packed);
     shot.settings.behind = &emptyLayer;
     const Image b = shot.render(alone);
-    EXPECT_EQ(maxDifference(a, b), 0.0f) << "jitter " << jitter;
-    EXPECT_EQ(a.depth, b.depth);
-    EXPECT_EQ(paired.samples, alone.samples);
-    EXPECT_GT(paired.samples, 10000u);
+    EXPECT_EQ(maxDifference(a, b), 0.0f) << c.name;
+    EXPECT_EQ(a.depth, b.depth) << c.name;
+    EXPECT_EQ(packed.samples, alone.samples) << c.name;
+    EXPECT_GT(packed.samples, 10000u) << c.name;
   }
 }
 
