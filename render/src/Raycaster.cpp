@@ -253,6 +253,15 @@ struct ShadingFrame {
   }
 };
 
+/// v / |v|, or +x for the zero vector: Vec3::unitSafe(), but with this file's rounding (OpenVDB's
+/// can come out of line from a file compiled with contraction) and inline.
+[[gnu::always_inline]] inline Vec3s unitOrX(const Vec3s& v) {
+  const float lengthSquared = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+  if (lengthSquared == 0.0f) return Vec3s(1.0f, 0.0f, 0.0f);
+  const float length = std::sqrt(lengthSquared);
+  return Vec3s(v[0] / length, v[1] / length, v[2] / length);
+}
+
 /// Blinn-Phong with a two-sided normal, on a straight colour.
 [[gnu::always_inline]] inline void shade(Rgba& c, const Vec3s& worldGradient, const Vec3s& light, const Vec3s& halfway,
                                          float specular, const Shading& shading, const SpecularPower& power) {
@@ -303,12 +312,13 @@ struct FocusEffects {
   /// quadratic instead of a transform.
   FocusEffects along(const RayFrame& f) const {
     FocusEffects on = *this;
+    std::tie(on.qa, on.qb, on.qc) = quadraticAlong(f);
+    return on;
+  }
+  std::tuple<double, double, double> quadraticAlong(const RayFrame& f) const {
     const Vec3d origin = indexToWorld.transform(f.origin) - center;
     const Vec3d direction = indexToWorld.transform3x3(f.direction);
-    on.qa = direction.lengthSqr();
-    on.qb = 2.0 * origin.dot(direction);
-    on.qc = origin.lengthSqr();
-    return on;
+    return {direction.lengthSqr(), 2.0 * origin.dot(direction), origin.lengthSqr()};
   }
   /// (1 - d_s) * openness: how much of the lens' local look the sample at parameter t gets.
   float nearness(double t) const {
@@ -379,8 +389,8 @@ class Marcher {
         }
         if (focus.lighting) {
           specular = s.shading.specular + (focus.phi - s.shading.specular) * near;
-          lightDirection = (focus.lensLight * near + light_.light * (1.0f - near)).unitSafe();
-          halfway = (lightDirection + light_.view).unitSafe();
+          lightDirection = unitOrX(focus.lensLight * near + light_.light * (1.0f - near));
+          halfway = unitOrX(lightDirection + light_.view);
         }
       }
     }
@@ -946,66 +956,108 @@ class DenseSampler {
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wuninitialized"
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-/// A plain ray ready to march: its frame clipped to the skip map's box, the start of its
-/// lattice, and its world direction (for its shading frame).
-struct PlainRay {
-  RayFrame frame;
+
+/// A ray as RayPackets marches it: the stretches of FrameTracer::forEachStretch() that it
+/// marches, clipped to their skip maps' boxes, with one lattice from tStart over all of them.
+struct PacketRay {
+  struct Stretch {
+    RayFrame frame;
+    bool sphereMap = false;    // marched with the focus sphere's skip map, not the frame's
+    bool focus = false;        // the lens' focus effects act on it
+    double qa = 0, qb = 0, qc = 0;  // FocusEffects::along(): the squared distance to the centre
+  };
+  static constexpr int kMostStretches = 8;  // two pieces, each split into four by the sphere
+  Stretch stretches[kMostStretches];
+  int count = 0;
   double tStart = 0.0;
-  Vec3d direction;
+  ShadingFrame light;
 };
 
-/// Plain rays marched 16 at a time, one per lane of AVX-512 vectors. Each iteration takes one
-/// lattice point of every live lane: the lanes whose cell is visible sample, shade and
-/// composite it, the others leap out of their empty region, all without branches. One ray's
-/// march is a chain of dependent, unpredictable steps that left the processor mostly idle;
-/// here each load is a gather over 16 rays. A lane whose ray ends takes the tile's next ray,
-/// so lanes do not wait for the longest ray of a packet.
+/// Rays marched 16 at a time, one per lane of AVX-512 vectors. Each iteration takes one lattice
+/// point of every live lane: the lanes whose cell is visible sample, shade and composite it,
+/// the others leap out of their empty region, all without branches. One ray's march is a chain
+/// of dependent, unpredictable steps that left the processor mostly idle; here each load is a
+/// gather over 16 rays. A lane whose stretch ends takes the ray's next stretch, and then the
+/// tile's next ray, so lanes do not wait for the longest ray of a packet.
 ///
 /// Every lane computes what Marcher::step() computes, in the same precision and order: its
-/// positions and leaps in double precision, its samples and shading in single. Raycaster.cpp is
-/// compiled without floating-point contraction, so the two round alike and a ray composites
-/// the same bits in a packet as alone.
+/// positions and leaps in double precision, its samples and shading in single, the focus
+/// effects' exp and pow through the same library calls. Raycaster.cpp is compiled without
+/// floating-point contraction, so the two round alike and a ray composites the same bits in a
+/// packet as alone.
 class RayPackets {
  public:
   static constexpr int kLanes = 16;
 
-  /// Whether frames over this skip map can be marched in packets: views and grey masks are
+  /// Whether frames over these skip maps can be marched in packets: views and grey masks are
   /// left to GridSampler, and gathers address the values with 32-bit offsets.
-  static bool handles(const Raycaster::Impl& impl, const SkipMap& map, const RenderSettings& settings) {
-    return !map.field.sparse() && impl.arenaIndexFits && !settings.view.mask && !settings.grey;
+  static bool handles(const Raycaster::Impl& impl, const SkipMap& map, const SkipMap* sphereMap,
+                      const RenderSettings& settings) {
+    return !map.field.sparse() && !(sphereMap && sphereMap->field.sparse()) && impl.arenaIndexFits &&
+           !settings.view.mask && !settings.grey;
   }
 
-  RayPackets(const Raycaster::Impl& impl, const SkipMap& map, const TransferTable& table, const SpecularPower& power,
-             const RenderSettings& settings, const openvdb::Mat3s& gradientToWorld)
-      : impl_(impl), map_(map), table_(table), power_(power), settings_(settings), toWorld_(gradientToWorld) {}
+  RayPackets(const Raycaster::Impl& impl, const SkipMap& map, const SkipMap* sphereMap, const TransferTable& table,
+             const SpecularPower& power, const RenderSettings& settings, const openvdb::Mat3s& gradientToWorld,
+             const FocusEffects* focus)
+      : impl_(impl), maps_{&map, sphereMap}, table_(table), power_(power), settings_(settings),
+        toWorld_(gradientToWorld), focus_(focus) {}
 
-  /// Puts a ray in a free lane; false if its lattice has no point in its frame (the lane stays
-  /// free).
-  bool load(int lane, const PlainRay& ray, int pixel, const ShadingFrame& light) {
-    const RayFrame& f = ray.frame;
-    const double step = settings_.step;
-    auto [first, last] = latticeRange(f, ray.tStart, 1.0 / step, 0);
-    // Marcher::step() also ends a ray at the first point past tExit.
-    while (last >= first && ray.tStart + double(last) * step > f.tExit + 1e-9) --last;
-    if (last < first) return false;
+  /// Where a free lane's next ray is made (kept, so that rays need no fresh memory).
+  PacketRay& ray(int lane) { return rays_[lane]; }
+  /// Starts the ray made in a free lane at its first stretch with a lattice point; false if it
+  /// has none (the lane stays free).
+  bool start(int lane, int pixel) {
+    const PacketRay& ray = rays_[lane];
+    next_[lane] = 0;
     Lanes& l = lanes_;
     for (int a = 0; a < 3; ++a) {
-      l.origin[a][lane] = f.origin[a];
-      l.direction[a][lane] = f.direction[a];
-      l.inverse[a][lane] = f.inverseDirection[a];
-      l.light[a][lane] = light.light[a];
-      l.halfway[a][lane] = light.halfway[a];
+      l.light[a][lane] = ray.light.light[a];
+      l.halfway[a][lane] = ray.light.halfway[a];
+      l.view[a][lane] = ray.light.view[a];
     }
-    l.tStart[lane] = ray.tStart;
-    l.k[lane] = int(first);
-    l.last[lane] = int(last);
+    l.taken[lane] = -1;
     l.r[lane] = l.g[lane] = l.b[lane] = l.a[lane] = 0.0f;
-    l.firstSeen[lane] = -1;
+    l.depth[lane] = std::numeric_limits<float>::infinity();
     l.samples[lane] = 0;
-    depthOffset_[lane] = f.depthOffset;
-    worldPerIndex_[lane] = f.worldPerIndex;
     pixel_[lane] = pixel;
-    return true;
+    return resume(lane);
+  }
+
+  /// Moves a lane whose stretch ended to its ray's next stretch with a lattice point; false
+  /// when the ray is done (opaque, or out of stretches).
+  bool resume(int lane) {
+    Lanes& l = lanes_;
+    if (l.a[lane] >= settings_.earlyTermination) return false;
+    const PacketRay& ray = rays_[lane];
+    const double step = settings_.step;
+    for (; next_[lane] < ray.count; ++next_[lane]) {
+      const PacketRay::Stretch& s = ray.stretches[next_[lane]];
+      const RayFrame& f = s.frame;
+      auto [first, last] = latticeRange(f, ray.tStart, 1.0 / step, long(l.taken[lane]) + 1);
+      // Marcher::step() also ends a march at the first point past tExit.
+      while (last >= first && ray.tStart + double(last) * step > f.tExit + 1e-9) --last;
+      if (last < first) continue;
+      for (int a = 0; a < 3; ++a) {
+        l.origin[a][lane] = f.origin[a];
+        l.direction[a][lane] = f.direction[a];
+        l.inverse[a][lane] = f.inverseDirection[a];
+      }
+      l.tStart[lane] = ray.tStart;
+      l.depthOffset[lane] = f.depthOffset;
+      l.worldPerIndex[lane] = f.worldPerIndex;
+      l.qa[lane] = s.qa;
+      l.qb[lane] = s.qb;
+      l.qc[lane] = s.qc;
+      l.k[lane] = int(first);
+      l.last[lane] = int(last);
+      const __mmask16 bit = __mmask16(1u << lane);
+      sphereLanes_ = s.sphereMap ? sphereLanes_ | bit : sphereLanes_ & ~bit;
+      focusLanes_ = s.focus ? focusLanes_ | bit : focusLanes_ & ~bit;
+      ++next_[lane];
+      return true;
+    }
+    return false;
   }
 
   /// What the ray in a lane composited.
@@ -1013,47 +1065,57 @@ class RayPackets {
     const Lanes& l = lanes_;
     Composite acc;
     acc.out = Rgba{l.r[lane], l.g[lane], l.b[lane], l.a[lane]};
-    if (l.firstSeen[lane] >= 0) {
-      const double t = l.tStart[lane] + double(l.firstSeen[lane]) * settings_.step;
-      acc.depth = float(depthOffset_[lane] + t * worldPerIndex_[lane]);
-    }
+    acc.depth = l.depth[lane];
     acc.samples = std::uint64_t(l.samples[lane]);
-    acc.done = true;
     return acc;
   }
   int pixel(int lane) const { return pixel_[lane]; }
 
-  /// Marches the rays of the `live` lanes until some of them end; returns those.
+  /// Marches the `live` lanes until the stretches of some of them end; returns those.
   __mmask16 march(__mmask16 live);
 
  private:
   /// The lanes' state, a vector of 16 per quantity.
   struct alignas(64) Lanes {
-    double origin[3][kLanes], direction[3][kLanes], inverse[3][kLanes];  // RayFrame, index space
-    double tStart[kLanes];
-    float light[3][kLanes], halfway[3][kLanes];  // world, unit
-    int k[kLanes], last[kLanes];                 // the lattice point to take, and the last one
-    float r[kLanes], g[kLanes], b[kLanes], a[kLanes];
-    int firstSeen[kLanes];  // the first lattice point with some opacity, or -1
+    double origin[3][kLanes], direction[3][kLanes], inverse[3][kLanes];  // the stretch's RayFrame
+    double tStart[kLanes], depthOffset[kLanes], worldPerIndex[kLanes];
+    double qa[kLanes], qb[kLanes], qc[kLanes];
+    float light[3][kLanes], halfway[3][kLanes], view[3][kLanes];  // ShadingFrame
+    int k[kLanes], last[kLanes];  // the lattice point to take, and the stretch's last one
+    int taken[kLanes];            // the last lattice point taken (Composite::lastSample)
+    float r[kLanes], g[kLanes], b[kLanes], a[kLanes], depth[kLanes];
     int samples[kLanes];
   };
 
   /// Makes the masks of the blocks that lanes `unmade` entered before any ray had used them.
-  [[gnu::noinline]] void makeBlocks(__m512i slots, __mmask16 unmade) const {
+  [[gnu::noinline]] void makeBlocks(const SkipMap& map, __m512i slots, __mmask16 unmade) const {
     alignas(64) int slot[kLanes];
     _mm512_store_si512(slot, slots);
     for (int lane = 0; lane < kLanes; ++lane)
-      if ((unmade >> lane) & 1u) impl_.visibleBlock(map_, slot[lane]);
+      if ((unmade >> lane) & 1u) impl_.visibleBlock(map, slot[lane]);
+  }
+
+  /// f(x) for the lanes `lanes` of x, by the library call the single-ray march makes.
+  template <typename F>
+  [[gnu::noinline]] static __m512 eachLane(__m512 x, __mmask16 lanes, F f) {
+    alignas(64) float v[kLanes];
+    _mm512_store_ps(v, x);
+    for (int lane = 0; lane < kLanes; ++lane)
+      if ((lanes >> lane) & 1u) v[lane] = f(v[lane]);
+    return _mm512_load_ps(v);
   }
 
   const Raycaster::Impl& impl_;
-  const SkipMap& map_;
+  const SkipMap* maps_[2];  // the frame's, and the focus sphere's (or none)
   const TransferTable& table_;
   const SpecularPower& power_;
   const RenderSettings& settings_;
   const openvdb::Mat3s toWorld_;
+  const FocusEffects* focus_;
   Lanes lanes_;
-  double depthOffset_[kLanes] = {}, worldPerIndex_[kLanes] = {};
+  __mmask16 sphereLanes_ = 0, focusLanes_ = 0;  // lanes whose stretch has the sphere's map, its effects
+  PacketRay rays_[kLanes];
+  int next_[kLanes] = {};  // each lane's next stretch
   int pixel_[kLanes] = {};
 };
 
@@ -1068,9 +1130,15 @@ inline Doubles broadcast(double v) { return {_mm512_set1_pd(v), _mm512_set1_pd(v
 inline Doubles operator+(Doubles a, Doubles b) { return {_mm512_add_pd(a.lo, b.lo), _mm512_add_pd(a.hi, b.hi)}; }
 inline Doubles operator-(Doubles a, Doubles b) { return {_mm512_sub_pd(a.lo, b.lo), _mm512_sub_pd(a.hi, b.hi)}; }
 inline Doubles operator*(Doubles a, Doubles b) { return {_mm512_mul_pd(a.lo, b.lo), _mm512_mul_pd(a.hi, b.hi)}; }
+inline Doubles operator/(Doubles a, Doubles b) { return {_mm512_div_pd(a.lo, b.lo), _mm512_div_pd(a.hi, b.hi)}; }
 inline Doubles min(Doubles a, Doubles b) { return {_mm512_min_pd(a.lo, b.lo), _mm512_min_pd(a.hi, b.hi)}; }
+inline Doubles max(Doubles a, Doubles b) { return {_mm512_max_pd(a.lo, b.lo), _mm512_max_pd(a.hi, b.hi)}; }
+inline Doubles sqrt(Doubles a) { return {_mm512_sqrt_pd(a.lo), _mm512_sqrt_pd(a.hi)}; }
 inline Doubles toDoubles(__m512i v) {
   return {_mm512_cvtepi32_pd(_mm512_castsi512_si256(v)), _mm512_cvtepi32_pd(_mm512_extracti64x4_epi64(v, 1))};
+}
+inline Doubles toDoubles(__m512 v) {
+  return {_mm512_cvtps_pd(_mm512_castps512_ps256(v)), _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(v), 1)))};
 }
 inline Doubles floor(Doubles a) {
   return {_mm512_roundscale_pd(a.lo, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC),
@@ -1100,6 +1168,39 @@ inline __m512 lerp(__m512 a, __m512 b, __m512 t) { return _mm512_add_ps(a, _mm51
 inline __m512 dot(__m512 a0, __m512 a1, __m512 a2, __m512 b0, __m512 b1, __m512 b2) {
   return _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(a0, b0), _mm512_mul_ps(a1, b1)), _mm512_mul_ps(a2, b2));
 }
+/// unitOrX() of the vectors (x, y, z), in place.
+inline void unitOrX(__m512& x, __m512& y, __m512& z) {
+  const __m512 lengthSquared = dot(x, y, z, x, y, z);
+  const __mmask16 zero = _mm512_cmp_ps_mask(lengthSquared, _mm512_setzero_ps(), _CMP_EQ_OQ);
+  const __m512 length = _mm512_sqrt_ps(lengthSquared);
+  x = _mm512_mask_mov_ps(_mm512_div_ps(x, length), zero, _mm512_set1_ps(1.0f));
+  y = _mm512_mask_mov_ps(_mm512_div_ps(y, length), zero, _mm512_setzero_ps());
+  z = _mm512_mask_mov_ps(_mm512_div_ps(z, length), zero, _mm512_setzero_ps());
+}
+
+/// A skip map as gathers read it.
+struct MapView {
+  const void* entries = nullptr;  // BlockField::entryData()
+  const void* blocks = nullptr;   // SkipMap::visibleBlocks
+  __m512i lo[3], size[3], strideX, strideY;
+  explicit MapView(const SkipMap& map) : entries(map.field.entryData()), blocks(map.visibleBlocks.get()) {
+    const Coord fieldLo = map.field.blockLo(), fieldSize = map.field.blockSize();
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = _mm512_set1_epi32(fieldLo[a]);
+      size[a] = _mm512_set1_epi32(fieldSize[a]);
+    }
+    strideX = _mm512_set1_epi32(fieldSize.y() * fieldSize.z());
+    strideY = _mm512_set1_epi32(fieldSize.z());
+  }
+};
+
+/// What lanes found of their cells in a skip map: the field entry of the cell's block (-1
+/// outside the field), whether it is a slot, the cell's visibility, and, where asked, the
+/// block's 4^3 groups and where its values lie in the arena.
+struct Cells {
+  __m512i entry, groups, valuesAt;
+  __mmask16 hasBlock, visible;
+};
 
 }  // namespace packet
 
@@ -1113,14 +1214,9 @@ __mmask16 RayPackets::march(__mmask16 live) {
   const __m512i bitsWord = _mm512_set1_epi32(int(offsetof(VisibleBlock, bits) / kWord));
   const __m512i groupsWord = _mm512_set1_epi32(int(offsetof(VisibleBlock, groups) / kWord));
   const __m512i valuesWord = _mm512_set1_epi32(int(offsetof(VisibleBlock, valuesAt) / kWord));
-  const void* blocks = map_.visibleBlocks.get();
-  const void* entries = map_.field.entryData();
+  const MapView frameMap(*maps_[0]);
+  const std::optional<MapView> sphereMap = maps_[1] ? std::optional<MapView>(*maps_[1]) : std::nullopt;
   const float* arena = impl_.valueArena.get();
-  const Coord fieldLo = map_.field.blockLo(), fieldSize = map_.field.blockSize();
-  const __m512i loX = _mm512_set1_epi32(fieldLo.x()), loY = _mm512_set1_epi32(fieldLo.y()), loZ = _mm512_set1_epi32(fieldLo.z());
-  const __m512i sizeX = _mm512_set1_epi32(fieldSize.x()), sizeY = _mm512_set1_epi32(fieldSize.y()),
-                sizeZ = _mm512_set1_epi32(fieldSize.z());
-  const __m512i strideX = _mm512_set1_epi32(fieldSize.y() * fieldSize.z()), strideY = _mm512_set1_epi32(fieldSize.z());
   const __m512i one = _mm512_set1_epi32(1), three = _mm512_set1_epi32(3), seven = _mm512_set1_epi32(7);
   const __m512i zero = _mm512_setzero_si512(), minusOne = _mm512_set1_epi32(-1);
   const __m512 zerof = _mm512_setzero_ps(), onef = _mm512_set1_ps(1.0f);
@@ -1149,8 +1245,10 @@ __mmask16 RayPackets::march(__mmask16 live) {
   const __mmask16 upX = compare<_CMP_GT_OQ>(dx, zerod), upY = compare<_CMP_GT_OQ>(dy, zerod),
                   upZ = compare<_CMP_GT_OQ>(dz, zerod);
   const __m512i last = _mm512_load_si512(l.last);
-  __m512i k = _mm512_load_si512(l.k), samples = _mm512_load_si512(l.samples), firstSeen = _mm512_load_si512(l.firstSeen);
+  __m512i k = _mm512_load_si512(l.k), taken = _mm512_load_si512(l.taken), samples = _mm512_load_si512(l.samples);
   __m512 r = _mm512_load_ps(l.r), g = _mm512_load_ps(l.g), b = _mm512_load_ps(l.b), a = _mm512_load_ps(l.a);
+  __m512 depth = _mm512_load_ps(l.depth);
+  const __mmask16 sphereLanes = sphereLanes_, focusLanes = focus_ ? focusLanes_ : 0;
 
   __mmask16 ended = 0;
   while (live && !ended) {
@@ -1160,34 +1258,55 @@ __mmask16 RayPackets::march(__mmask16 live) {
     const Doubles fx = floor(px), fy = floor(py), fz = floor(pz);
     const __m512i ix = toInts(fx), iy = toInts(fy), iz = toInts(fz);
     const __m512i cx = _mm512_srai_epi32(ix, 3), cy = _mm512_srai_epi32(iy, 3), cz = _mm512_srai_epi32(iz, 3);
-    const __m512i ax = _mm512_sub_epi32(cx, loX), ay = _mm512_sub_epi32(cy, loY), az = _mm512_sub_epi32(cz, loZ);
-    const __mmask16 inField = live & _mm512_cmplt_epu32_mask(ax, sizeX) & _mm512_cmplt_epu32_mask(ay, sizeY) &
-                              _mm512_cmplt_epu32_mask(az, sizeZ);
-    const __m512i fieldIndex =
-        _mm512_add_epi32(_mm512_mullo_epi32(ax, strideX), _mm512_add_epi32(_mm512_mullo_epi32(ay, strideY), az));
-    const __m512i entry = _mm512_mask_i32gather_epi32(minusOne, inField, fieldIndex, entries, 4);
-    const __mmask16 hasBlock = _mm512_mask_cmpge_epi32_mask(inField, entry, zero);
-    const __m512i record = _mm512_mullo_epi32(entry, recordStride);
-    const __m512i state = _mm512_mask_i32gather_epi32(zero, hasBlock, _mm512_add_epi32(record, stateWord), blocks, 4);
-    const __mmask16 unmade = _mm512_mask_cmpneq_epi32_mask(hasBlock, state, _mm512_set1_epi32(2));
-    if (unmade) makeBlocks(entry, unmade);
-    std::atomic_thread_fence(std::memory_order_acquire);  // a block's fields after its state
     const __m512i bx = _mm512_and_si512(ix, seven), by = _mm512_and_si512(iy, seven), bz = _mm512_and_si512(iz, seven);
-    // Cell (x, y, z) of a block is bit ((y & 3) << 3) | z of word 2x + y / 4 of its bits.
-    const __m512i cellWord = _mm512_add_epi32(_mm512_add_epi32(record, bitsWord),
-                                              _mm512_add_epi32(_mm512_slli_epi32(bx, 1), _mm512_srli_epi32(by, 2)));
-    const __m512i cellBits = _mm512_mask_i32gather_epi32(zero, hasBlock, cellWord, blocks, 4);
-    const __m512i cellBit = _mm512_or_si512(_mm512_slli_epi32(_mm512_and_si512(by, three), 3), bz);
-    const __mmask16 visible = _mm512_mask_test_epi32_mask(hasBlock, _mm512_srlv_epi32(cellBits, cellBit), one);
+    const auto cellsIn = [&](const SkipMap& map, const MapView& view, __mmask16 lanes) {
+      Cells c;
+      const __m512i ax = _mm512_sub_epi32(cx, view.lo[0]), ay = _mm512_sub_epi32(cy, view.lo[1]),
+                    az = _mm512_sub_epi32(cz, view.lo[2]);
+      const __mmask16 inField = lanes & _mm512_cmplt_epu32_mask(ax, view.size[0]) &
+                                _mm512_cmplt_epu32_mask(ay, view.size[1]) & _mm512_cmplt_epu32_mask(az, view.size[2]);
+      const __m512i fieldIndex = _mm512_add_epi32(_mm512_mullo_epi32(ax, view.strideX),
+                                                  _mm512_add_epi32(_mm512_mullo_epi32(ay, view.strideY), az));
+      c.entry = _mm512_mask_i32gather_epi32(minusOne, inField, fieldIndex, view.entries, 4);
+      c.hasBlock = _mm512_mask_cmpge_epi32_mask(inField, c.entry, zero);
+      const __m512i record = _mm512_mullo_epi32(c.entry, recordStride);
+      const __m512i state = _mm512_mask_i32gather_epi32(zero, c.hasBlock, _mm512_add_epi32(record, stateWord), view.blocks, 4);
+      const __mmask16 unmade = _mm512_mask_cmpneq_epi32_mask(c.hasBlock, state, _mm512_set1_epi32(2));
+      if (unmade) makeBlocks(map, c.entry, unmade);
+      std::atomic_thread_fence(std::memory_order_acquire);  // a block's fields after its state
+      // Cell (x, y, z) of a block is bit ((y & 3) << 3) | z of word 2x + y / 4 of its bits.
+      const __m512i cellWord = _mm512_add_epi32(_mm512_add_epi32(record, bitsWord),
+                                                _mm512_add_epi32(_mm512_slli_epi32(bx, 1), _mm512_srli_epi32(by, 2)));
+      const __m512i cellBits = _mm512_mask_i32gather_epi32(zero, c.hasBlock, cellWord, view.blocks, 4);
+      const __m512i cellBit = _mm512_or_si512(_mm512_slli_epi32(_mm512_and_si512(by, three), 3), bz);
+      c.visible = _mm512_mask_test_epi32_mask(c.hasBlock, _mm512_srlv_epi32(cellBits, cellBit), one);
+      c.valuesAt = c.visible ? _mm512_mask_i32gather_epi32(zero, c.visible, _mm512_add_epi32(record, valuesWord), view.blocks, 4)
+                             : zero;
+      const __mmask16 blankBlocks = c.hasBlock & ~c.visible;
+      c.groups = blankBlocks ? _mm512_mask_i32gather_epi32(zero, blankBlocks, _mm512_add_epi32(record, groupsWord), view.blocks, 4)
+                             : zero;
+      return c;
+    };
+    Cells cells = cellsIn(*maps_[0], frameMap, live & ~sphereLanes);
+    if (live & sphereLanes) {
+      const __mmask16 in = live & sphereLanes;
+      const Cells sphere = cellsIn(*maps_[1], *sphereMap, in);
+      cells.entry = _mm512_mask_mov_epi32(cells.entry, in, sphere.entry);
+      cells.groups = _mm512_mask_mov_epi32(cells.groups, in, sphere.groups);
+      cells.valuesAt = _mm512_mask_mov_epi32(cells.valuesAt, in, sphere.valuesAt);
+      cells.hasBlock = (cells.hasBlock & ~in) | sphere.hasBlock;
+      cells.visible = (cells.visible & ~in) | sphere.visible;
+    }
+    const __mmask16 visible = cells.visible, hasBlock = cells.hasBlock;
+    taken = _mm512_mask_mov_epi32(taken, live, k);
     __m512i next = _mm512_add_epi32(k, one);
 
     if (visible) {
-      // The trilinear sample (Cell), its colour and opacity (TransferTable), its shading
-      // (shade()) and compositing (Marcher::step()).
-      const __m512i valuesAt = _mm512_mask_i32gather_epi32(zero, visible, _mm512_add_epi32(record, valuesWord), blocks, 4);
+      // The trilinear sample (Cell), its colour and opacity (TransferTable), the focus effects,
+      // its shading (shade()) and compositing (Marcher::step()).
       const __m512i cellAt = _mm512_add_epi32(
-          valuesAt, _mm512_add_epi32(_mm512_mullo_epi32(bx, _mm512_set1_epi32(81)),
-                                     _mm512_add_epi32(_mm512_mullo_epi32(by, _mm512_set1_epi32(9)), bz)));
+          cells.valuesAt, _mm512_add_epi32(_mm512_mullo_epi32(bx, _mm512_set1_epi32(81)),
+                                           _mm512_add_epi32(_mm512_mullo_epi32(by, _mm512_set1_epi32(9)), bz)));
       __m512 v[8];
       for (int c = 0; c < 8; ++c)
         v[c] = _mm512_mask_i32gather_ps(zerof, visible, _mm512_add_epi32(cellAt, _mm512_set1_epi32(Raycaster::Impl::kBrickCorner[c])),
@@ -1206,9 +1325,60 @@ __mmask16 RayPackets::march(__mmask16 live) {
       __m512 cr = _mm512_mask_i32gather_ps(zerof, visible, entryAt, tableData, 4);
       __m512 cg = _mm512_mask_i32gather_ps(zerof, visible, _mm512_add_epi32(entryAt, one), tableData, 4);
       __m512 cb = _mm512_mask_i32gather_ps(zerof, visible, _mm512_add_epi32(entryAt, _mm512_set1_epi32(2)), tableData, 4);
-      const __m512 ca = _mm512_mask_i32gather_ps(zerof, visible, _mm512_add_epi32(entryAt, three), tableData, 4);
+      __m512 ca = _mm512_mask_i32gather_ps(zerof, visible, _mm512_add_epi32(entryAt, three), tableData, 4);
+      __m512 lx = _mm512_load_ps(l.light[0]), ly = _mm512_load_ps(l.light[1]), lz = _mm512_load_ps(l.light[2]);
+      __m512 hx = _mm512_load_ps(l.halfway[0]), hy = _mm512_load_ps(l.halfway[1]), hz = _mm512_load_ps(l.halfway[2]);
+      __m512 specular = specularK;
+      if (visible & focusLanes) {
+        // FocusEffects: (1 - d_s) * openness of the sphere's look, by the distance to its centre.
+        const FocusEffects& focus = *focus_;
+        const Doubles ds = sqrt(max((doublesAt(l.qa) * t + doublesAt(l.qb)) * t + doublesAt(l.qc), zerod)) / broadcast(focus.radius);
+        const __mmask16 inside = visible & focusLanes & compare<_CMP_LT_OQ>(ds, broadcast(1.0));
+        const __m512 nearness = _mm512_maskz_mov_ps(inside, toFloats((broadcast(1.0) - ds) * broadcast(double(focus.openness))));
+        const __mmask16 near = _mm512_mask_cmp_ps_mask(inside, nearness, zerof, _CMP_GT_OQ);
+        const Doubles depthHere = doublesAt(l.depthOffset) + t * doublesAt(l.worldPerIndex);
+        const __mmask16 lifted = focus.opacity ? near & compare<_CMP_GE_OQ>(depthHere, broadcast(focus.opacityFrom)) : 0;
+        if (lifted) {
+          // The opacity pulse Gamma around the focus' mean value, step-corrected.
+          const __m512 unitAlpha = _mm512_mask_i32gather_ps(zerof, lifted, _mm512_add_epi32(entryAt, three),
+                                                            focus.unitTable->data(), 4);
+          const __m512 z = _mm512_div_ps(_mm512_sub_ps(value, _mm512_set1_ps(focus.mean)), _mm512_set1_ps(focus.sigma));
+          const __mmask16 pulsed = _mm512_mask_cmp_ps_mask(lifted, _mm512_abs_ps(z), _mm512_set1_ps(3.0f), _CMP_LT_OQ);
+          const __m512 exponent = _mm512_mul_ps(_mm512_mul_ps(_mm512_set1_ps(-0.5f), z), z);
+          const __m512 pulse = _mm512_maskz_mov_ps(pulsed, eachLane(exponent, pulsed, [](float e) { return std::exp(e); }));
+          const __m512 raised = _mm512_min_ps(_mm512_add_ps(unitAlpha, _mm512_mul_ps(nearness, pulse)), _mm512_set1_ps(0.999999f));
+          const __mmask16 opaque = _mm512_mask_cmp_ps_mask(lifted, raised, zerof, _CMP_GT_OQ);
+          const float stepPower = focus.step;
+          const __m512 corrected = _mm512_sub_ps(
+              onef, eachLane(_mm512_sub_ps(onef, raised), opaque, [stepPower](float x) { return std::pow(x, stepPower); }));
+          ca = _mm512_mask_mov_ps(ca, lifted, _mm512_maskz_mov_ps(opaque, corrected));
+        }
+        if (focus.lighting && near) {
+          // The lens' own light, blended in by nearness.
+          const __m512 phi = _mm512_set1_ps(focus.phi);
+          specular = _mm512_mask_add_ps(specular, near, specularK, _mm512_mul_ps(_mm512_sub_ps(phi, specularK), nearness));
+          const __m512 far = _mm512_sub_ps(onef, nearness);
+          __m512 nx = _mm512_add_ps(_mm512_mul_ps(_mm512_set1_ps(focus.lensLight[0]), nearness), _mm512_mul_ps(lx, far));
+          __m512 ny = _mm512_add_ps(_mm512_mul_ps(_mm512_set1_ps(focus.lensLight[1]), nearness), _mm512_mul_ps(ly, far));
+          __m512 nz = _mm512_add_ps(_mm512_mul_ps(_mm512_set1_ps(focus.lensLight[2]), nearness), _mm512_mul_ps(lz, far));
+          unitOrX(nx, ny, nz);
+          __m512 mx = _mm512_add_ps(nx, _mm512_load_ps(l.view[0]));
+          __m512 my = _mm512_add_ps(ny, _mm512_load_ps(l.view[1]));
+          __m512 mz = _mm512_add_ps(nz, _mm512_load_ps(l.view[2]));
+          unitOrX(mx, my, mz);
+          lx = _mm512_mask_mov_ps(lx, near, nx);
+          ly = _mm512_mask_mov_ps(ly, near, ny);
+          lz = _mm512_mask_mov_ps(lz, near, nz);
+          hx = _mm512_mask_mov_ps(hx, near, mx);
+          hy = _mm512_mask_mov_ps(hy, near, my);
+          hz = _mm512_mask_mov_ps(hz, near, mz);
+        }
+      }
       const __mmask16 seen = _mm512_mask_cmp_ps_mask(visible, ca, zerof, _CMP_GT_OQ);
-      firstSeen = _mm512_mask_mov_epi32(firstSeen, _mm512_mask_cmplt_epi32_mask(seen, firstSeen, zero), k);
+      const __mmask16 firstSeen = _mm512_mask_cmp_ps_mask(seen, depth, _mm512_set1_ps(std::numeric_limits<float>::infinity()),
+                                                          _CMP_EQ_OQ);
+      if (firstSeen)
+        depth = _mm512_mask_mov_ps(depth, firstSeen, toFloats(doublesAt(l.depthOffset) + t * doublesAt(l.worldPerIndex)));
       if (shading.enabled && seen) {
         const __m512 gx = lerp(lerp(_mm512_sub_ps(v[1], v[0]), _mm512_sub_ps(v[3], v[2]), uy),
                                lerp(_mm512_sub_ps(v[5], v[4]), _mm512_sub_ps(v[7], v[6]), uy), uz);
@@ -1219,24 +1389,20 @@ __mmask16 RayPackets::march(__mmask16 live) {
         const __m512 lengthSquared = dot(wx, wy, wz, wx, wy, wz);
         const __mmask16 shaded = _mm512_mask_cmp_ps_mask(seen, lengthSquared, _mm512_set1_ps(1e-12f), _CMP_GT_OQ);
         const __m512 inverseLength = _mm512_div_ps(onef, _mm512_sqrt_ps(lengthSquared));
-        const auto cosine = [&](const float (&w)[3][kLanes]) {
-          return _mm512_mul_ps(
-              _mm512_abs_ps(dot(wx, wy, wz, _mm512_load_ps(w[0]), _mm512_load_ps(w[1]), _mm512_load_ps(w[2]))),
-              inverseLength);
-        };
-        const __m512 diffuse = cosine(l.light);
+        const __m512 diffuse = _mm512_mul_ps(_mm512_abs_ps(dot(wx, wy, wz, lx, ly, lz)), inverseLength);
         // SpecularPower's table.
-        const __m512 powerAt = _mm512_mul_ps(_mm512_min_ps(_mm512_max_ps(cosine(l.halfway), zerof), onef), powerIntervals);
+        const __m512 cosine = _mm512_mul_ps(_mm512_abs_ps(dot(wx, wy, wz, hx, hy, hz)), inverseLength);
+        const __m512 powerAt = _mm512_mul_ps(_mm512_min_ps(_mm512_max_ps(cosine, zerof), onef), powerIntervals);
         const __m512i powerIndex = _mm512_cvttps_epi32(powerAt);
         const __m512 p0 = _mm512_mask_i32gather_ps(zerof, shaded, powerIndex, powerTable, 4);
         const __m512 p1 = _mm512_mask_i32gather_ps(zerof, shaded, _mm512_add_epi32(powerIndex, one), powerTable, 4);
         const __m512 power =
             _mm512_add_ps(p0, _mm512_mul_ps(_mm512_sub_ps(p1, p0), _mm512_sub_ps(powerAt, _mm512_cvtepi32_ps(powerIndex))));
-        const __m512 specular = _mm512_mul_ps(specularK, power);
+        const __m512 highlight = _mm512_mul_ps(specular, power);
         const __m512 lit = _mm512_add_ps(ambient, _mm512_mul_ps(diffuseK, diffuse));
-        cr = _mm512_mask_add_ps(cr, shaded, _mm512_mul_ps(cr, lit), specular);
-        cg = _mm512_mask_add_ps(cg, shaded, _mm512_mul_ps(cg, lit), specular);
-        cb = _mm512_mask_add_ps(cb, shaded, _mm512_mul_ps(cb, lit), specular);
+        cr = _mm512_mask_add_ps(cr, shaded, _mm512_mul_ps(cr, lit), highlight);
+        cg = _mm512_mask_add_ps(cg, shaded, _mm512_mul_ps(cg, lit), highlight);
+        cb = _mm512_mask_add_ps(cb, shaded, _mm512_mul_ps(cb, lit), highlight);
       }
       const __m512 w = _mm512_mul_ps(_mm512_sub_ps(onef, a), ca);
       r = _mm512_mask_add_ps(r, seen, r, _mm512_mul_ps(w, cr));
@@ -1251,19 +1417,18 @@ __mmask16 RayPackets::march(__mmask16 live) {
     // cell is only stepped over (GridSampler::emptyRegionExit).
     const __mmask16 blank = live & ~visible;
     if (blank) {
-      const __m512i groups = _mm512_mask_i32gather_epi32(zero, hasBlock, _mm512_add_epi32(record, groupsWord), blocks, 4);
       const __mmask16 noBlock = blank & ~hasBlock;
-      const __mmask16 emptyBlock = _mm512_mask_cmpeq_epi32_mask(blank & hasBlock, groups, zero);
+      const __mmask16 emptyBlock = _mm512_mask_cmpeq_epi32_mask(blank & hasBlock, cells.groups, zero);
       const __m512i groupBit = _mm512_or_si512(
           _mm512_slli_epi32(_mm512_srli_epi32(bx, 2), 2),
           _mm512_or_si512(_mm512_slli_epi32(_mm512_srli_epi32(by, 2), 1), _mm512_srli_epi32(bz, 2)));
       const __mmask16 emptyGroup =
-          _mm512_mask_testn_epi32_mask(blank & hasBlock & ~emptyBlock, _mm512_srlv_epi32(groups, groupBit), one);
+          _mm512_mask_testn_epi32_mask(blank & hasBlock & ~emptyBlock, _mm512_srlv_epi32(cells.groups, groupBit), one);
       const __mmask16 leaps = noBlock | emptyBlock | emptyGroup;
       if (leaps) {
         // Boxes [lo, lo + size)^3 (exitOfBox): groups of 4, blocks of 8, cubes of 2r + 1 blocks.
         const __mmask16 ofBlocks = noBlock | emptyBlock;
-        const __m512i radius = _mm512_maskz_max_epi32(noBlock, _mm512_sub_epi32(minusOne, entry), zero);
+        const __m512i radius = _mm512_maskz_max_epi32(noBlock, _mm512_sub_epi32(minusOne, cells.entry), zero);
         const __m512i size = _mm512_mask_mov_epi32(_mm512_set1_epi32(4), ofBlocks,
                                                    _mm512_slli_epi32(_mm512_add_epi32(_mm512_slli_epi32(radius, 1), one), 3));
         const auto axisExit = [&](__m512i i, __m512i c, __mmask16 up, __mmask16 moves, Doubles origin, const double* inverse) {
@@ -1275,7 +1440,7 @@ __mmask16 RayPackets::march(__mmask16 live) {
         const Doubles exit = min(min(min(infinity, axisExit(ix, cx, upX, movesX, ox, l.inverse[0])),
                                      axisExit(iy, cy, upY, movesY, oy, l.inverse[1])),
                                  axisExit(iz, cz, upZ, movesZ, oz, l.inverse[2]));
-        // The first lattice point past the exit; past the ray's last one is as good as any.
+        // The first lattice point past the exit; past the stretch's last one is as good as any.
         const Doubles beyond = min(ceil((exit - tStart) * inverseStep - leapSlack), toDoubles(_mm512_add_epi32(last, one)));
         const __mmask16 ahead = leaps & compare<_CMP_GT_OQ>(exit, t);
         next = _mm512_mask_max_epi32(next, ahead, next, toInts(beyond));
@@ -1286,12 +1451,13 @@ __mmask16 RayPackets::march(__mmask16 live) {
     live &= __mmask16(~ended);
   }
   _mm512_store_si512(l.k, k);
+  _mm512_store_si512(l.taken, taken);
   _mm512_store_si512(l.samples, samples);
-  _mm512_store_si512(l.firstSeen, firstSeen);
   _mm512_store_ps(l.r, r);
   _mm512_store_ps(l.g, g);
   _mm512_store_ps(l.b, b);
   _mm512_store_ps(l.a, a);
+  _mm512_store_ps(l.depth, depth);
   return ended;
 }
 #pragma GCC diagnostic pop
@@ -1462,29 +1628,17 @@ class FrameTracer {
     const IndexPath path(lens_ ? lens_->path(ray, px, py) : RayPath::straight(ray), indexMap_, impl_.dims);
     if (path.missesTheBox() && !settings_.behind) return acc;  // rays around the volume: no shading frame
     const ShadingFrame light = shadingFrame(toWorld_, ray.direction, settings_.shading, specularPower_);
-    double tStart = std::numeric_limits<double>::quiet_NaN();  // the lattice starts where the ray enters
+    double tStart;
     const bool onLayer = settings_.behind && px >= 0.0 && py >= 0.0 && px < width && py < height;
     const size_t pixel = onLayer ? size_t(py) * size_t(width) + size_t(px) : 0;
     const float surfaceDepth = onLayer ? settings_.behind->depth[pixel] : std::numeric_limits<float>::infinity();
-    for (int i = 0; i < path.count && !acc.done; ++i) {
-      RayFrame f = path.frames[i];
-      f.tExit = std::min(f.tExit, (double(surfaceDepth) - f.depthOffset) / f.worldPerIndex);
-      if (f.tExit < f.tEnter) continue;
-      if (std::isnan(tStart)) tStart = f.tEnter + jitter * settings_.step;
-      double b0, b1;
-      if (focus_ && focusInterval(f, b0, b1)) {
-        march(tile.plain, tile, f, f.tEnter, b0, tStart, light, NoFocus{}, observe, acc);
-        // Local opacity acts from t_min on; where it can lift cells the skip masks rule out,
-        // that part of the sphere is marched with the sphere's own skip map.
-        const double opacityFrom = focusLifts_ ? (focus_->opacityFrom - f.depthOffset) / f.worldPerIndex : b1;
-        march(tile.plain, tile, f, b0, std::min(b1, opacityFrom), tStart, light, focus_->along(f), observe, acc);
-        if (opacityFrom < b1)
-          march(tile.focus, tile, f, std::max(b0, opacityFrom), b1, tStart, light, focus_->along(f), observe, acc);
-        march(tile.plain, tile, f, b1, f.tExit, tStart, light, NoFocus{}, observe, acc);
-      } else {
-        march(tile.plain, tile, f, f.tEnter, f.tExit, tStart, light, NoFocus{}, observe, acc);
-      }
-    }
+    forEachStretch(path, surfaceDepth, jitter, tStart, [&](bool inSphereMap, const RayFrame& f, double t0, double t1, bool inFocus) {
+      Skipper& skipper = inSphereMap ? tile.focus : tile.plain;
+      if (inFocus)
+        march(skipper, tile, f, t0, t1, tStart, light, focus_->along(f), observe, acc);
+      else
+        march(skipper, tile, f, t0, t1, tStart, light, NoFocus{}, observe, acc);
+    });
     if (onLayer && !acc.done && std::isfinite(surfaceDepth)) {
       const Rgba& surface = settings_.behind->pixels[pixel];
       const float w = 1.0f - acc.out.a;
@@ -1500,8 +1654,11 @@ class FrameTracer {
   void traceTile(Tile& tile, int x0, int y0, int x1, int y1, const Jitter& jitter, const Write& write) const {
 #ifdef VOXLENS_RAY_PACKETS
     if (inPackets()) {
-      RayPackets packets(impl_, impl_.skip, table_, specularPower_, settings_, toWorld_);
-      return tracePackets(tile, packets, x0, y0, x1, y1, jitter, write);
+      std::unique_ptr<RayPackets>& packets = packets_.local();  // a thread's, for its tiles
+      if (!packets)
+        packets = std::make_unique<RayPackets>(impl_, impl_.skip, focusSkip_.get(), table_, specularPower_, settings_,
+                                               toWorld_, focus_ ? &*focus_ : nullptr);
+      return tracePackets(tile, *packets, x0, y0, x1, y1, jitter, write);
     }
 #endif
     for (int y = y0; y < y1; ++y)
@@ -1513,53 +1670,61 @@ class FrameTracer {
 
  private:
 #ifdef VOXLENS_RAY_PACKETS
-  /// Whether plain rays are marched in packets: they skip empty space, no layer lies behind
-  /// the volume, and RayPackets handles the frame.
+  /// Whether rays are marched in packets: they skip empty space, no layer lies behind the
+  /// volume, and RayPackets handles the frame.
   bool inPackets() const {
-    return !settings_.behind && skip_ && !impl_.skip.skipAll && RayPackets::handles(impl_, impl_.skip, settings_);
+    return !settings_.behind && skip_ && !impl_.skip.skipAll &&
+           RayPackets::handles(impl_, impl_.skip, focusSkip_.get(), settings_);
   }
 
-  /// What startPlain() made of a ray: none (it sees nothing: its composite stays empty), a
-  /// plain ray to march, or nothing because the ray is not plain.
-  enum class Start { Blank, Marching, NotPlain };
-
-  /// The plain ray of pixel (x, y) as trace() would march it, if the ray is plain.
-  Start startPlain(int x, int y, double jitter, PlainRay& plain) const {
-    if (lens_ && lens_->bends(x + 0.5, y + 0.5)) return Start::NotPlain;
-    const Ray ray = rays_(x + 0.5, y + 0.5);
-    RayFrame f = IndexPath(RayPath::straight(ray), indexMap_, impl_.dims).frames[0];
-    if (f.tExit < f.tEnter) return Start::Blank;
-    double b0, b1;
-    if (focus_ && focusInterval(f, b0, b1)) return Start::NotPlain;
-    plain.tStart = f.tEnter + jitter * settings_.step;
-    clipToBox(f, impl_.skip.field.voxelLo(), impl_.skip.field.voxelHi(), f.tEnter, f.tExit);
-    if (f.tExit < f.tEnter) return Start::Blank;
-    plain.frame = f;
-    plain.direction = ray.direction;
-    return Start::Marching;
+  /// The ray of pixel (x, y) as a PacketRay: true, or false when some stretch of it is marched
+  /// without a skip map (it is then traced alone).
+  bool packetRay(int x, int y, double jitter, PacketRay& packet) const {
+    const double px = x + 0.5, py = y + 0.5;
+    const Ray ray = rays_(px, py);
+    const IndexPath path(lens_ ? lens_->path(ray, px, py) : RayPath::straight(ray), indexMap_, impl_.dims);
+    packet.count = 0;
+    if (path.missesTheBox()) return true;
+    bool alone = false;
+    forEachStretch(path, std::numeric_limits<float>::infinity(), jitter, packet.tStart,
+                   [&](bool inSphereMap, const RayFrame& f, double t0, double t1, bool inFocus) {
+                     const SkipMap* map = inSphereMap ? focusSkip_.get() : &impl_.skip;
+                     if (!map) {
+                       alone = alone || std::min(f.tExit, t1) >= std::max(f.tEnter, t0);
+                       return;
+                     }
+                     const RayFrame piece = stretch(f, t0, t1, *map);
+                     if (piece.tExit < piece.tEnter) return;
+                     PacketRay::Stretch& s = packet.stretches[packet.count++];
+                     s.frame = piece;
+                     s.sphereMap = inSphereMap;
+                     s.focus = inFocus;
+                     if (inFocus) std::tie(s.qa, s.qb, s.qc) = focus_->quadraticAlong(f);
+                   });
+    if (alone) return false;
+    packet.light = shadingFrame(toWorld_, ray.direction, settings_.shading, specularPower_);
+    return true;
   }
 
   /// traceTile() with RayPackets: the tile's pixels, row by row, go to the packet's lanes as
-  /// they free up; those whose rays are not plain are traced on their own as they come.
+  /// they free up; those that must be traced alone are traced as they come.
   template <typename Jitter, typename Write>
   void tracePackets(Tile& tile, RayPackets& packets, int x0, int y0, int x1, int y1, const Jitter& jitter,
                     const Write& write) const {
     const int width = x1 - x0, count = width * (y1 - y0);
     int next = 0;  // the next pixel of the tile, row-major
-    // Loads the next plain ray that sees something into a lane, writing the others; false when
-    // the tile has none left.
+    // Starts the tile's next ray that has a lattice point in a lane, writing those before it;
+    // false when the tile has none left.
     const auto refill = [&](int lane) {
       for (; next < count; ++next) {
         const int x = x0 + next % width, y = y0 + next / width;
-        PlainRay ray;
-        const Start start = startPlain(x, y, jitter(x, y), ray);
-        if (start == Start::Marching &&
-            packets.load(lane, ray, next, shadingFrame(toWorld_, ray.direction, settings_.shading, specularPower_))) {
+        const bool packed = packetRay(x, y, jitter(x, y), packets.ray(lane));
+        if (packed && packets.start(lane, next)) {
           ++next;
           return true;
         }
         NoObserver none;
-        write(x, y, start == Start::NotPlain ? trace(tile, x + 0.5, y + 0.5, jitter(x, y), none) : Composite{});
+        write(x, y, packed ? Composite{} : trace(tile, x + 0.5, y + 0.5, jitter(x, y), none));
       }
       return false;
     };
@@ -1568,12 +1733,11 @@ class FrameTracer {
       if (refill(lane)) live |= __mmask16(1u << lane);
     while (live) {
       const __mmask16 ended = packets.march(live);
-      live &= __mmask16(~ended);
       for (int lane = 0; lane < RayPackets::kLanes; ++lane) {
-        if (!((ended >> lane) & 1u)) continue;
+        if (!((ended >> lane) & 1u) || packets.resume(lane)) continue;
         const int pixel = packets.pixel(lane);
         write(x0 + pixel % width, y0 + pixel / width, packets.result(lane));
-        if (refill(lane)) live |= __mmask16(1u << lane);
+        if (!refill(lane)) live &= __mmask16(~(1u << lane));
       }
     }
   }
@@ -1592,6 +1756,45 @@ class FrameTracer {
     return b1 >= f.tEnter && b0 <= f.tExit;
   }
 
+  /// Calls visit(inSphereMap, f, t0, t1, inFocus) for the stretches of a ray, in order: each
+  /// piece, ended at a layer behind the volume (surfaceDepth), and split where it crosses the
+  /// lens' focus sphere. A stretch [t0, t1] of frame f is marched with the sphere's skip map or
+  /// the frame's, and with or without the focus effects. Sets tStart, where the lattice starts:
+  /// where the ray enters, plus its jitter.
+  template <typename Visit>
+  void forEachStretch(const IndexPath& path, float surfaceDepth, double jitter, double& tStart, const Visit& visit) const {
+    tStart = std::numeric_limits<double>::quiet_NaN();
+    for (int i = 0; i < path.count; ++i) {
+      RayFrame f = path.frames[i];
+      f.tExit = std::min(f.tExit, (double(surfaceDepth) - f.depthOffset) / f.worldPerIndex);
+      if (f.tExit < f.tEnter) continue;
+      if (std::isnan(tStart)) tStart = f.tEnter + jitter * settings_.step;
+      double b0, b1;
+      if (focus_ && focusInterval(f, b0, b1)) {
+        visit(false, f, f.tEnter, b0, false);
+        // Local opacity acts from t_min on; where it can lift cells the skip masks rule out,
+        // that part of the sphere is marched with the sphere's own skip map.
+        const double opacityFrom = focusLifts_ ? (focus_->opacityFrom - f.depthOffset) / f.worldPerIndex : b1;
+        visit(false, f, b0, std::min(b1, opacityFrom), true);
+        if (opacityFrom < b1) visit(true, f, std::max(b0, opacityFrom), b1, true);
+        visit(false, f, b1, f.tExit, false);
+      } else {
+        visit(false, f, f.tEnter, f.tExit, false);
+      }
+    }
+  }
+
+  /// The part [t0, t1] of frame f that a march over `map` covers (marching nothing outside
+  /// its field's box); empty (tExit < tEnter) when it covers none.
+  static RayFrame stretch(const RayFrame& f, double t0, double t1, const SkipMap& map) {
+    RayFrame piece = f;
+    piece.tEnter = std::max(f.tEnter, t0);
+    piece.tExit = std::min(f.tExit, t1);
+    if (map.skipAll) piece.tExit = -std::numeric_limits<double>::infinity();
+    if (piece.tExit >= piece.tEnter) clipToBox(piece, map.field.voxelLo(), map.field.voxelHi(), piece.tEnter, piece.tExit);
+    return piece;
+  }
+
   /// Marches the frame's piece [t0, t1], skipping what the skipper's map rules out (without
   /// one, or with skipping off, every sample).
   template <typename Focus, typename Observer>
@@ -1605,11 +1808,9 @@ class FrameTracer {
       marchRay(piece, tStart, table_, settings_, light, tile.unmasked, focus, observe, acc);
       return;
     }
-    if (skipper.map->skipAll) return;
-    // Nothing is visible outside the box of the field's blocks.
-    clipToBox(piece, skipper.map->field.voxelLo(), skipper.map->field.voxelHi(), piece.tEnter, piece.tExit);
-    if (piece.tExit >= piece.tEnter)
-      marchRay(piece, tStart, table_, settings_, light, skipper.sampler, focus, observe, acc);
+    const RayFrame skipped = stretch(f, t0, t1, *skipper.map);
+    if (skipped.tExit >= skipped.tEnter)
+      marchRay(skipped, tStart, table_, settings_, light, skipper.sampler, focus, observe, acc);
   }
 
   /// The candidate blocks the focus sphere can sample: those meeting its index-space bounds.
@@ -1633,6 +1834,9 @@ class FrameTracer {
   std::optional<FocusEffects> focus_;
   bool focusLifts_ = false;  // the opacity pulse lifts values the transfer function hides
   std::unique_ptr<SkipMap> focusSkip_;
+#ifdef VOXLENS_RAY_PACKETS
+  mutable tbb::enumerable_thread_specific<std::unique_ptr<RayPackets>> packets_;
+#endif
 };
 
 }  // namespace

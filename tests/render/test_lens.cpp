@@ -390,7 +390,7 @@ TEST(Lens, SkippingStaysExactWithTheLens) {
   settings.lens->lightRotation = openvdb::math::Quatd(Vec3d(1, 0, 0), 0.5);
   const Image skipped = bag.raycaster.render(bag.view.camera, settings);
   settings.skipEmptySpace = false;
-  EXPECT_LE(maxDifference(skipped, bag.raycaster.render(bag.view.camera, settings)), 1.0f / 255.0f);
+  EXPECT_EQ(maxDifference(skipped, bag.raycaster.render(bag.view.camera, settings)), 0.0f);
 }
 
 TEST(Lens, BadParametersAreRefused) {
