@@ -67,7 +67,7 @@ struct IndexMap {
 /// to the box and to t in [tBegin, tEnd].
 /// Narrows [t0, t1] to the parameters where the frame's line lies in the box [lo, hi]; t1 < t0
 /// when it misses.
-void clipToBox(const RayFrame& f, const Vec3d& lo, const Vec3d& hi, double& t0, double& t1) {
+[[gnu::always_inline]] inline void clipToBox(const RayFrame& f, const Vec3d& lo, const Vec3d& hi, double& t0, double& t1) {
   for (int a = 0; a < 3; ++a) {
     if (std::abs(f.direction[a]) < 1e-12) {
       if (f.origin[a] < lo[a] || f.origin[a] > hi[a]) t1 = -std::numeric_limits<double>::infinity();
@@ -80,7 +80,8 @@ void clipToBox(const RayFrame& f, const Vec3d& lo, const Vec3d& hi, double& t0, 
   }
 }
 
-RayFrame clippedFrame(const Vec3d& origin, const Vec3d& direction, double tBegin, double tEnd, const Coord& dims) {
+[[gnu::always_inline]] inline RayFrame clippedFrame(const Vec3d& origin, const Vec3d& direction, double tBegin, double tEnd,
+                                                   const Coord& dims) {
   RayFrame f;
   f.origin = origin;
   f.direction = direction;
@@ -124,7 +125,7 @@ struct IndexPath {
       if (frames[i].tExit >= frames[i].tEnter) return false;
     return true;
   }
-  IndexPath(const RayPath& path, const IndexMap& map, const Coord& dims) : count(path.count) {
+  [[gnu::always_inline]] IndexPath(const RayPath& path, const IndexMap& map, const Coord& dims) : count(path.count) {
     double arc = 0.0;  // index arc length at the start of the piece
     for (int i = 0; i < count; ++i) {
       const RayPath::Piece& piece = path.pieces[i];
@@ -1071,7 +1072,10 @@ class RayPackets {
   }
   int pixel(int lane) const { return pixel_[lane]; }
 
-  /// Marches the `live` lanes until the stretches of some of them end; returns those.
+  /// Marches the `live` lanes until the stretches of kRefillAt of them (or of all) end; returns
+  /// those. Lanes that end before wait idle: refilling one at a time, the calls cost more than
+  /// the idle lanes (A/B at 1280x720: 185-189 ms with 8 at a time, 195-210 with one).
+  static constexpr int kRefillAt = 8;
   __mmask16 march(__mmask16 live);
 
  private:
@@ -1251,7 +1255,7 @@ __mmask16 RayPackets::march(__mmask16 live) {
   const __mmask16 sphereLanes = sphereLanes_, focusLanes = focus_ ? focusLanes_ : 0;
 
   __mmask16 ended = 0;
-  while (live && !ended) {
+  while (live && __builtin_popcount(ended) < kRefillAt) {
     // The lattice point, its cell and the cell's block (GridSampler::at).
     const Doubles t = tStart + toDoubles(k) * step;
     const Doubles px = ox + dx * t, py = oy + dy * t, pz = oz + dz * t;
@@ -1447,8 +1451,10 @@ __mmask16 RayPackets::march(__mmask16 live) {
       }
     }
     k = _mm512_mask_mov_epi32(k, live, next);
-    ended = _mm512_mask_cmpgt_epi32_mask(live, k, last) | _mm512_mask_cmp_ps_mask(live, a, earlyTermination, _CMP_GE_OQ);
-    live &= __mmask16(~ended);
+    const __mmask16 ending =
+        _mm512_mask_cmpgt_epi32_mask(live, k, last) | _mm512_mask_cmp_ps_mask(live, a, earlyTermination, _CMP_GE_OQ);
+    ended |= ending;
+    live &= __mmask16(~ending);
   }
   _mm512_store_si512(l.k, k);
   _mm512_store_si512(l.taken, taken);
@@ -1766,7 +1772,7 @@ class FrameTracer {
     tStart = std::numeric_limits<double>::quiet_NaN();
     for (int i = 0; i < path.count; ++i) {
       RayFrame f = path.frames[i];
-      f.tExit = std::min(f.tExit, (double(surfaceDepth) - f.depthOffset) / f.worldPerIndex);
+      if (std::isfinite(surfaceDepth)) f.tExit = std::min(f.tExit, (double(surfaceDepth) - f.depthOffset) / f.worldPerIndex);
       if (f.tExit < f.tEnter) continue;
       if (std::isnan(tStart)) tStart = f.tEnter + jitter * settings_.step;
       double b0, b1;
@@ -1786,7 +1792,7 @@ class FrameTracer {
 
   /// The part [t0, t1] of frame f that a march over `map` covers (marching nothing outside
   /// its field's box); empty (tExit < tEnter) when it covers none.
-  static RayFrame stretch(const RayFrame& f, double t0, double t1, const SkipMap& map) {
+  [[gnu::always_inline]] static RayFrame stretch(const RayFrame& f, double t0, double t1, const SkipMap& map) {
     RayFrame piece = f;
     piece.tEnter = std::max(f.tEnter, t0);
     piece.tExit = std::min(f.tExit, t1);
