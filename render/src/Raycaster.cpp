@@ -13,6 +13,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstddef>
+#include <mutex>
 #include <optional>
 #include <random>
 #include <thread>
@@ -690,6 +691,27 @@ struct Raycaster::Impl {
     map.skipAll = !map.skipNone && visible.empty();
     map.foundEmpty = 0;
   }
+  /// The skip map of a lens' focus sphere (FrameTracer): visible values and those in (lo, hi)
+  /// over the candidate blocks that meet `within`. Kept for the next frame whose sphere lifts the
+  /// same values over the same blocks, so that the masks its rays made serve a lens at rest,
+  /// its refinement and its opening animation (they were 3% of a lens frame of the bag).
+  std::shared_ptr<SkipMap> sphereSkipMap(float lo, float hi, const openvdb::CoordBBox& within) const {
+    const std::lock_guard<std::mutex> lock(sphereMutex);
+    if (!sphere.map || sphere.lo != lo || sphere.hi != hi || sphere.within != within) {
+      auto map = std::make_shared<SkipMap>();
+      buildSkipMap(*map, std::make_unique<TransferTable>(skip.visibility->liftedOver(lo, hi)), within);
+      sphere = SphereMap{std::move(map), lo, hi, within};
+    }
+    return sphere.map;
+  }
+  struct SphereMap {
+    std::shared_ptr<SkipMap> map;
+    float lo = 0.0f, hi = 0.0f;
+    openvdb::CoordBBox within;
+  };
+  mutable SphereMap sphere;  // the last one made; dropped with the transfer function
+  mutable std::mutex sphereMutex;
+
   /// The block (voxel / 8) a voxel lies in.
   static Coord blockOf(const Coord& voxel) { return Coord(voxel.x() >> 3, voxel.y() >> 3, voxel.z() >> 3); }
 
@@ -1594,9 +1616,7 @@ class FrameTracer {
     const float pulseLo = focus.mean - 3.0f * focus.sigma, pulseHi = focus.mean + 3.0f * focus.sigma;
     focusLifts_ = focus.opacity && !impl.skip.visibility->visibleThroughout(pulseLo, pulseHi);
     if (focusLifts_ && skip_) {
-      focusSkip_ = std::make_unique<SkipMap>();
-      impl.buildSkipMap(*focusSkip_, std::make_unique<TransferTable>(impl.skip.visibility->liftedOver(pulseLo, pulseHi)),
-                        focusBlocks());
+      focusSkip_ = impl.sphereSkipMap(pulseLo, pulseHi, focusBlocks());
       if (!focusSkip_->exactFor(settings)) focusSkip_.reset();  // march every cell of the sphere
     }
     focus.phi = float(lens.focusSpecular);
@@ -1839,7 +1859,7 @@ class FrameTracer {
   std::optional<LensFrame> lens_;
   std::optional<FocusEffects> focus_;
   bool focusLifts_ = false;  // the opacity pulse lifts values the transfer function hides
-  std::unique_ptr<SkipMap> focusSkip_;
+  std::shared_ptr<SkipMap> focusSkip_;
 #ifdef VOXLENS_RAY_PACKETS
   mutable tbb::enumerable_thread_specific<std::unique_ptr<RayPackets>> packets_;
 #endif
@@ -1895,6 +1915,7 @@ void Raycaster::setTransferFunction(const TransferFunction& tf) {
   const auto start = std::chrono::steady_clock::now();
   tf_ = tf;
   impl_->buildSkipMap(impl_->skip, std::make_unique<TransferTable>(tf, impl_->valueLo, impl_->valueHi, 1.0));
+  impl_->sphere = {};
   maskBuildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }
 

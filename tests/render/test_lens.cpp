@@ -393,6 +393,23 @@ TEST(Lens, SkippingStaysExactWithTheLens) {
   EXPECT_EQ(maxDifference(skipped, bag.raycaster.render(bag.view.camera, settings)), 0.0f);
 }
 
+TEST(Lens, TheSphereSkipMapIsKeptOnlyForTheSameSphere) {
+  // The focus sphere's skip map is kept from one frame to the next: the frame again gives the
+  // same bits, and after another transfer function the frame is that of a raycaster that never
+  // kept one.
+  BagLens bag;
+  RenderSettings settings = bag.view.settings;
+  settings.lens = bag.lens;
+  const Image first = bag.raycaster.render(bag.view.camera, settings);
+  EXPECT_EQ(maxDifference(first, bag.raycaster.render(bag.view.camera, settings)), 0.0f);
+  bag.raycaster.setTransferFunction(baggagePreset(3.0));
+  const Image afterChange = bag.raycaster.render(bag.view.camera, settings);
+  Raycaster fresh(bag256());
+  fresh.setTransferFunction(baggagePreset(3.0));
+  EXPECT_EQ(maxDifference(afterChange, fresh.render(bag.view.camera, settings)), 0.0f);
+  EXPECT_GT(maxDifference(first, afterChange), 0.1f);
+}
+
 TEST(Lens, BadParametersAreRefused) {
   BagLens bag;
   auto refused = [&](auto change, const std::string& expected) {
