@@ -22,7 +22,7 @@
 
 #if defined(__AVX512F__) && defined(__AVX512DQ__)
 #include <immintrin.h>
-#define VOXLENS_RAY_PACKETS  // plain rays marched 16 to an AVX-512 vector (RayPackets)
+#define VOXLENS_RAY_PACKETS  // rays marched 16 to an AVX-512 vector (RayPackets)
 #endif
 
 namespace voxlens {
