@@ -19,9 +19,10 @@ option(VOXLENS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSaniti
 option(VOXLENS_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(VOXLENS_BUILD_BENCH "Build the benchmarks under bench/" ON)
 
-# Built from source on the machine that runs it: use its vector units (the inner loops of the
-# raycaster gain from SSE4.1 rounding and FMA). Turn off for binaries meant for other machines.
-option(VOXLENS_NATIVE "Optimise for this machine's processor (-march=native)" ON)
+# Portable by default: the raycast kernel is compiled for every SIMD target (Highway's
+# foreach_target) and picks the processor's best at run time. -march=native is an opt-in for
+# binaries that only ever run where they were built.
+option(VOXLENS_NATIVE "Optimise everything for this machine's processor (-march=native)" OFF)
 if(VOXLENS_NATIVE)
   add_compile_options(-march=native)
 endif()
@@ -49,6 +50,7 @@ find_package(PNG REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
+find_package(hwy CONFIG REQUIRED)  # Google Highway: the raycast kernel's SIMD, dispatched at run time
 
 add_subdirectory(sparse)
 add_subdirectory(ingest)

@@ -7,6 +7,7 @@
 #include <voxlens/render/Editing.h>
 #include <voxlens/render/Mesh.h>
 #include <voxlens/render/Raycaster.h>
+#include <voxlens/render/Simd.h>
 #include <voxlens/render/Surface.h>
 #include <voxlens/render/Slice.h>
 #include <voxlens/sparse/Volume.h>
@@ -318,10 +319,19 @@ Volume synthVolume(const std::string& kind, int size, const Progress& progress) 
 
 }  // namespace
 
+/// The raycast kernel's SIMD targets (voxlens info --system).
+void printSystem(std::ostream& out) {
+  std::string targets;
+  for (const std::string& t : simdTargets()) targets += (targets.empty() ? "" : ", ") + t;
+  out << "voxlens " << VOXLENS_VERSION << "\n"
+      << "raycast kernel: " << simdTarget() << " (" << simdLanes() << " rays per vector)\n"
+      << "targets this build and processor run: " << targets << " (VOXLENS_SIMD=NAME forces one)\n";
+}
+
 int main(int argc, char** argv) {
   CLI::App app{"voxlens: explore volumetric scans without being blinded by occlusion"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "voxlens 0.1.0");
+  app.set_version_flag("--version", std::string("voxlens ") + VOXLENS_VERSION);
 
   // voxlens ingest
   auto* ingestCmd = app.add_subcommand("ingest", "Turn a scan (raw, MHD, NRRD, VTK, DICOM) into a sparse .vdb");
@@ -349,9 +359,12 @@ int main(int argc, char** argv) {
   polylines.addTo(ingestCmd);
 
   // voxlens info
-  auto* infoCmd = app.add_subcommand("info", "Print the facts of a .vdb volume");
+  auto* infoCmd = app.add_subcommand("info", "Print the facts of a .vdb volume, or of this machine (--system)");
   fs::path infoPath;
-  infoCmd->add_option("file", infoPath, ".vdb file")->required();
+  bool systemInfo = false;
+  auto* infoFile = infoCmd->add_option("file", infoPath, ".vdb file");
+  infoCmd->add_flag("--system", systemInfo, "the raycast kernel's SIMD targets on this machine, and the one in use")
+      ->excludes(infoFile);
 
   // voxlens synth baggage|chest
   auto* synthCmd = app.add_subcommand("synth", "Make a deterministic synthetic volume with ground-truth labels");
@@ -518,7 +531,12 @@ int main(int argc, char** argv) {
         if (!out.empty()) refuseOverwritingInput(out, viewInputs);
       return runViewer(viewer);
     } else if (*infoCmd) {
-      printInfo(infoPath, std::cout);
+      if (systemInfo) {
+        printSystem(std::cout);
+      } else {
+        if (infoPath.empty()) throw Error("info: give a .vdb file, or --system");
+        printInfo(infoPath, std::cout);
+      }
     } else if (*renderCmd) {
       RenderSettings settings = renderView.settings();
       std::vector<fs::path> renderInputs = renderView.inputs();

@@ -1,7 +1,9 @@
 // bench/render: voxlens frames beside VTK's CPU ray caster (vtkFixedPointVolumeRayCastMapper) at
 // the same step, transfer function, shading, camera and image size, offscreen, and one frame of
-// OpenVDB's vdb_render (volume mode, on the opacity as density) at 640x360. Needs a display:
-// run through tools/bench-render.sh (xvfb-run). Saves both images of each case for a look.
+// OpenVDB's vdb_render (volume mode, on the opacity as density) at 640x360. voxlens runs once per
+// SIMD target this machine offers (forced through useSimdTarget, as VOXLENS_SIMD does), and each
+// row says how far its image is from VTK's (8-bit grey levels over the pixels either covers).
+// Needs a display: run through tools/bench-render.sh (xvfb-run). Saves both images of each case.
 // Usage: voxlens_bench_render [bag sizes, e.g. 256,512] [runs=5] [outdir=bench-out] [no-vtk]
 #include "BenchUtil.h"
 
@@ -9,6 +11,7 @@
 #include <voxlens/ingest/Synth.h>
 #include <voxlens/ingest/VtkImage.h>
 #include <voxlens/render/Raycaster.h>
+#include <voxlens/render/Simd.h>
 
 #include <vtkCamera.h>
 #include <vtkColorTransferFunction.h>
@@ -27,10 +30,12 @@
 
 #include <openvdb/tools/ChangeBackground.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
 
 using namespace voxlens;
@@ -44,15 +49,62 @@ double seconds(const std::function<void()>& f) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
+/// An image as 8-bit RGB over black, row 0 at the top.
+struct Rgb8 {
+  int width = 0, height = 0;
+  std::vector<unsigned char> rgb;
+};
+
+Rgb8 toRgb8(const Image& image) {
+  Rgb8 out{image.width, image.height, std::vector<unsigned char>(size_t(image.width) * size_t(image.height) * 3)};
+  for (size_t i = 0; i < image.pixels.size(); ++i) {
+    const Rgba& p = image.pixels[i];  // premultiplied: over black is the colour itself
+    const float channels[3] = {p.r, p.g, p.b};
+    for (int c = 0; c < 3; ++c) out.rgb[3 * i + c] = (unsigned char)std::lround(std::clamp(channels[c], 0.0f, 1.0f) * 255.0f);
+  }
+  return out;
+}
+
+/// Mean grey levels of both and their mean absolute difference, over the pixels either shows.
+struct Difference {
+  double meanA = 0.0, meanB = 0.0, meanDifference = 0.0;
+};
+Difference compare(const Rgb8& a, const Rgb8& b) {
+  Difference d;
+  if (a.width != b.width || a.height != b.height) return d;
+  std::size_t pixels = 0;
+  for (size_t i = 0; i < a.rgb.size(); i += 3) {
+    double greyA = 0.0, greyB = 0.0, difference = 0.0;
+    for (int c = 0; c < 3; ++c) {
+      greyA += a.rgb[i + c] / 3.0;
+      greyB += b.rgb[i + c] / 3.0;
+      difference += std::abs(int(a.rgb[i + c]) - int(b.rgb[i + c])) / 3.0;
+    }
+    if (greyA == 0.0 && greyB == 0.0) continue;
+    d.meanA += greyA;
+    d.meanB += greyB;
+    d.meanDifference += difference;
+    ++pixels;
+  }
+  if (pixels) {
+    d.meanA /= double(pixels);
+    d.meanB /= double(pixels);
+    d.meanDifference /= double(pixels);
+  }
+  return d;
+}
+
 struct Row {
   std::string volume, size, renderer;
   bench::Measurement m;
   double samplesPerSecond = 0.0;
+  std::optional<Rgb8> image;  // the frame, to compare with VTK's
+  std::optional<Difference> fromVtk;
 };
 
 /// The same scene in VTK: dense copy of the values, same TF points, same shading and camera.
 std::vector<double> timeVtk(const Volume& volume, const TransferFunction& tf, const Camera& camera,
-                            const RenderSettings& s, int runs, const fs::path& png) {
+                            const RenderSettings& s, int runs, const fs::path& png, Rgb8& frame) {
   const vtkSmartPointer<vtkImageData> image = toVtkImage(volume);
 
   vtkNew<vtkColorTransferFunction> color;
@@ -100,6 +152,15 @@ std::vector<double> timeVtk(const Volume& volume, const TransferFunction& tf, co
   vtkNew<vtkWindowToImageFilter> grab;
   grab->SetInput(window);
   grab->Update();
+  vtkImageData* grabbed = grab->GetOutput();
+  const int components = grabbed->GetNumberOfScalarComponents();
+  frame = Rgb8{s.width, s.height, std::vector<unsigned char>(size_t(s.width) * size_t(s.height) * 3)};
+  const auto* pixels = static_cast<const unsigned char*>(grabbed->GetScalarPointer());
+  for (int y = 0; y < s.height; ++y)  // VTK's rows run bottom up
+    for (int x = 0; x < s.width; ++x)
+      for (int c = 0; c < 3; ++c)
+        frame.rgb[(size_t(y) * size_t(s.width) + size_t(x)) * 3 + size_t(c)] =
+            pixels[(size_t(s.height - 1 - y) * size_t(s.width) + size_t(x)) * size_t(components) + size_t(c)];
   vtkNew<vtkPNGWriter> writer;
   writer->SetFileName(png.c_str());
   writer->SetInputConnection(grab->GetOutputPort());
@@ -176,22 +237,34 @@ int main(int argc, char** argv) {
       s.height = h;
       s.step = 1.0;  // VTK's peer at equal step
       const std::string size = std::to_string(w) + "x" + std::to_string(h);
-      for (double step : {1.0, 0.5}) {
-        s.step = step;
-        Row row{c.name, size, "voxlens step " + std::to_string(step).substr(0, 3), {}, 0.0};
-        RenderStats stats;
-        Image image;  // reused from frame to frame, as VTK reuses its buffers
-        raycaster.render(camera, s, image, nullptr, &stats);  // warm-up
-        for (int r = 0; r < runs; ++r) row.m.seconds.push_back(seconds([&] { raycaster.render(camera, s, image, nullptr, &stats); }));
-        row.samplesPerSecond = double(stats.samples) / row.m.median();
-        rows.push_back(row);
-        if (w == 1280 && step == 1.0) writePng(image, out / (c.name.substr(0, c.name.find(' ')) + "-voxlens.png"));
-      }
+      const std::size_t first = rows.size();
+      // Step 1 on every SIMD target, step 0.5 on the best.
+      const std::vector<std::string> targets = simdTargets();
+      for (const std::string& target : targets)
+        for (double step : {1.0, 0.5}) {
+          if (step != 1.0 && target != targets.front()) continue;
+          useSimdTarget(target);
+          s.step = step;
+          Row row{c.name, size, "voxlens " + target + " step " + std::to_string(step).substr(0, 3), {}, 0.0, {}, {}};
+          RenderStats stats;
+          Image image;  // reused from frame to frame, as VTK reuses its buffers
+          raycaster.render(camera, s, image, nullptr, &stats);  // warm-up
+          for (int r = 0; r < runs; ++r) row.m.seconds.push_back(seconds([&] { raycaster.render(camera, s, image, nullptr, &stats); }));
+          row.samplesPerSecond = double(stats.samples) / row.m.median();
+          if (step == 1.0) row.image = toRgb8(image);
+          rows.push_back(row);
+          if (w == 1280 && step == 1.0 && target == targets.front())
+            writePng(image, out / (c.name.substr(0, c.name.find(' ')) + "-voxlens.png"));
+        }
+      useSimdTarget("best");
       if (!withVtk) continue;
       s.step = 1.0;
-      Row vtk{c.name, size, "VTK FixedPoint step 1", {}, 0.0};
+      Row vtk{c.name, size, "VTK FixedPoint step 1", {}, 0.0, {}, {}};
+      Rgb8 vtkFrame;
       vtk.m.seconds = timeVtk(c.volume, c.tf, camera, s, runs,
-                              out / (c.name.substr(0, c.name.find(' ')) + "-vtk-" + size + ".png"));
+                              out / (c.name.substr(0, c.name.find(' ')) + "-vtk-" + size + ".png"), vtkFrame);
+      for (std::size_t i = first; i < rows.size(); ++i)
+        if (rows[i].image) rows[i].fromVtk = compare(*rows[i].image, vtkFrame);
       rows.push_back(vtk);
       if (w == 640) {  // vdb_render takes seconds per frame: one frame at the smaller size
         Row vdb{c.name, size, "vdb_render step 1 (1 run)", {}, 0.0};
@@ -203,22 +276,27 @@ int main(int argc, char** argv) {
       }
     }
   }
-  std::printf("\n%-22s %-10s %-22s %9s %9s %12s %14s\n", "volume", "size", "renderer", "min ms", "median ms",
-              "Msamples/s", "VTK/voxlens");
+  std::printf("\n%-22s %-10s %-28s %9s %9s %12s %12s %s\n", "volume", "size", "renderer", "min ms", "median ms",
+              "Msamples/s", "VTK/voxlens", "grey voxlens / VTK / mean |difference|");
   for (size_t i = 0; i < rows.size(); ++i) {
     const Row& r = rows[i];
     // The VTK row of this volume and size, for the ratio at equal step.
     double vtkMedian = 0.0;
     for (const Row& o : rows)
       if (o.volume == r.volume && o.size == r.size && o.renderer.rfind("VTK", 0) == 0) vtkMedian = o.m.median();
-    std::printf("%-22s %-10s %-22s %9.1f %9.1f %12.1f %14.2f\n", r.volume.c_str(), r.size.c_str(), r.renderer.c_str(),
-                r.m.min() * 1e3, r.m.median() * 1e3, r.samplesPerSecond / 1e6, vtkMedian / r.m.median());
+    char difference[64] = "";
+    if (r.fromVtk)
+      std::snprintf(difference, sizeof difference, "%.1f / %.1f / %.1f", r.fromVtk->meanA, r.fromVtk->meanB,
+                    r.fromVtk->meanDifference);
+    std::printf("%-22s %-10s %-28s %9.1f %9.1f %12.1f %12.2f %s\n", r.volume.c_str(), r.size.c_str(), r.renderer.c_str(),
+                r.m.min() * 1e3, r.m.median() * 1e3, r.samplesPerSecond / 1e6, vtkMedian / r.m.median(), difference);
   }
   rusage usage{};
   ::getrusage(RUSAGE_SELF, &usage);
   std::printf("peak RSS of this run: %.0f MiB%s\n", double(usage.ru_maxrss) / 1024.0,
               withVtk ? " (includes VTK's dense copies)" : " (voxlens only: sparse grids, labels and render buffers)");
-  std::printf("targets (2 cores): >= 5x faster than VTK at equal step and size; 512^3 bag at 640x360 >= 10 frames/s; "
-              "1280x720 <= 250 ms\n");
+  std::printf("machine: %s; targets (2 cores): 512^3 bag 1280x720 step 1 >= 5x VTK on avx2, >= 6x on avx512; "
+              "640x360 >= 15 frames/s on avx2; CT phantom 1280x720 >= 3x VTK on avx2\n",
+              simdTargets().front().c_str());
   return 0;
 }

@@ -104,6 +104,7 @@ int main(int argc, char** argv) {
   std::printf("synthetic bag %d^3 ...\n", size);
   const Volume bag = synthBaggage(size);
   Raycaster raycaster(bag);
+  raycaster.setTransferFunction(baggagePreset(0.0));  // every density: the objects as the tool picks them
   RenderSettings settings;
   settings.width = 1280;
   settings.height = 720;

@@ -10,5 +10,5 @@ $SUDO apt-get install -y -qq --no-install-recommends \
   libopenvdb-dev libopenvdb-tools libtbb-dev libblosc-dev libboost-iostreams-dev zlib1g-dev \
   libgdcm-dev libgdcm-tools libvtk9-dev \
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libpng-dev \
-  libembree-dev libglfw3-dev libimgui-dev libstb-dev libgl-dev xvfb xauth mesa-utils libgl1-mesa-dri \
+  libembree-dev libhwy-dev libglfw3-dev libimgui-dev libstb-dev libgl-dev xvfb xauth mesa-utils libgl1-mesa-dri \
   >/dev/null

@@ -3,6 +3,7 @@
 // full resolution once idle, and ImGui draws the few widgets around the main view.
 #include "ViewerWindow.h"
 
+#include "FrameRenderer.h"
 #include "ViewerSession.h"
 
 #include <voxlens/ingest/Ingest.h>
@@ -16,11 +17,9 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <memory>
 #include <cstdio>
 #include <mutex>
-#include <thread>
 
 namespace voxlens {
 
@@ -64,107 +63,6 @@ Volume openVolume(const fs::path& file) {
   if (ext == ".vdb") return readVolume(file);
   return ingest(readScan({file}, {}));
 }
-
-/// What one frame shows, handed to the render thread.
-struct FrameRequest {
-  Camera camera;
-  RenderSettings settings;
-  TransferFunction tf;
-  openvdb::MaskGrid::ConstPtr removed;  // keeps settings.view.mask alive
-  openvdb::MaskGrid::ConstPtr grey;     // keeps settings.grey alive
-  bool stereo = false;                  // a side-by-side pair, each eye half the width
-  std::uint64_t serial = 0;
-};
-
-/// Renders the latest request on its own thread with its own raycaster over the same grid.
-class RenderThread {
- public:
-  explicit RenderThread(const Volume& volume) : raycaster_(volume), thread_([this] { loop(); }) {}
-  ~RenderThread() {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      stop_ = true;
-    }
-    wake_.notify_all();
-    thread_.join();
-  }
-  /// Replaces any request not yet started. A full-resolution request also cancels a reduced one
-  /// in progress: once the view rests, its full frame should not wait for a stale preview.
-  void request(FrameRequest r) {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      if (renderingScale_ < 1.0 && r.settings.resolutionScale >= 1.0) cancel_ = true;
-      pending_ = std::move(r);
-    }
-    wake_.notify_all();
-  }
-  /// The newest finished frame, if it is newer than `serial`.
-  bool take(std::uint64_t& serial, Image& image, double& milliseconds, double& scale) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (doneSerial_ <= serial) return false;  // request serials start at 1
-    serial = doneSerial_;
-    image = done_;
-    milliseconds = doneMs_;
-    scale = doneScale_;
-    return true;
-  }
-  /// Blocks until the frame of `serial` (or a newer one) is done.
-  void wait(std::uint64_t serial) {
-    std::unique_lock<std::mutex> lock(mutex_);
-    finished_.wait(lock, [&] { return doneSerial_ >= serial; });
-  }
-
- private:
-  void loop() {
-    for (;;) {
-      FrameRequest r;
-      {
-        std::unique_lock<std::mutex> lock(mutex_);
-        wake_.wait(lock, [&] { return stop_ || pending_; });
-        if (stop_) return;
-        r = std::move(*pending_);
-        pending_.reset();
-        cancel_ = false;
-        renderingScale_ = r.settings.resolutionScale;
-      }
-      raycaster_.setTransferFunction(r.tf);
-      const auto start = std::chrono::steady_clock::now();
-      RenderStats stats, otherEye;
-      if (r.stereo) {
-        RenderSettings eye = r.settings;
-        eye.width = std::max(8, r.settings.width / 2);
-        const double separation = r.camera.distance / 30.0;
-        back_ = sideBySide(raycaster_.render(r.camera.shiftedSideways(-separation / 2), eye, &cancel_, &stats),
-                           raycaster_.render(r.camera.shiftedSideways(separation / 2), eye, &cancel_, &otherEye));
-      } else {
-        raycaster_.render(r.camera, r.settings, back_, &cancel_, &stats);
-      }
-      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-      {
-        std::lock_guard<std::mutex> lock(mutex_);
-        renderingScale_ = 1.0;
-        if (stats.cancelled || otherEye.cancelled) continue;  // a newer request waits
-        std::swap(done_, back_);
-        doneSerial_ = r.serial;
-        doneMs_ = ms;
-        doneScale_ = r.settings.resolutionScale;
-      }
-      finished_.notify_all();
-    }
-  }
-
-  Raycaster raycaster_;
-  std::mutex mutex_;
-  std::condition_variable wake_, finished_;
-  std::optional<FrameRequest> pending_;
-  std::atomic<bool> cancel_{false};
-  double renderingScale_ = 1.0;  // of the frame in progress (1 when none)
-  Image done_, back_;  // the last finished frame, and the one being rendered (their memory is reused)
-  std::uint64_t doneSerial_ = 0;  // 0: no frame yet
-  double doneMs_ = 0.0, doneScale_ = 1.0;
-  bool stop_ = false;
-  std::thread thread_;
-};
 
 /// An OpenGL texture holding a frame composited over black.
 struct FrameTexture {
@@ -615,7 +513,7 @@ int runViewer(const ViewerOptions& options) {
           std::fprintf(stderr, "voxlens view: the session is not saved: %s\n", saveProblem.c_str());
         }
       };
-      RenderThread renderer(volume);
+      FrameRenderer renderer(volume);
       std::vector<InputEvent> recorded;
       WindowInput input;
       input.session = &session;
@@ -625,7 +523,7 @@ int runViewer(const ViewerOptions& options) {
       glfwSetWindowUserPointer(window, &input);
       installCallbacks(window);
 
-      RenderThread secondRenderer(volume);
+      FrameRenderer secondRenderer(volume);
       FrameTexture frame, overview, second, slice, beforeThumb, afterThumb;
       int thumbsSerial = 0, snapshotsSerial = 0;
       std::vector<std::unique_ptr<FrameTexture>> snapshotThumbs;
@@ -664,13 +562,7 @@ int runViewer(const ViewerOptions& options) {
         const std::string key = frameKey(scale);
         if (key == requestedKey) return;
         requestedKey = key;
-        FrameRequest r;
-        r.camera = session.camera();
-        r.settings = session.settings(scale);
-        r.tf = session.transferFunction();
-        r.removed = session.edits().state().removed;
-        r.grey = session.selectedVoxels();
-        r.stereo = session.stereo();
+        FrameRequest r = mainViewRequest(session, scale);
         r.serial = ++requested;
         renderer.request(std::move(r));
         if (const auto secondSettings = session.secondSettings()) {

@@ -38,6 +38,15 @@ TransferFunction::TransferFunction(std::vector<ColorPoint> colors, std::vector<O
   requireSorted(opacities_, "transfer function");
 }
 
+bool TransferFunction::operator==(const TransferFunction& other) const {
+  const auto sameColor = [](const ColorPoint& a, const ColorPoint& b) {
+    return a.value == b.value && a.r == b.r && a.g == b.g && a.b == b.b;
+  };
+  const auto sameOpacity = [](const OpacityPoint& a, const OpacityPoint& b) { return a.value == b.value && a.alpha == b.alpha; };
+  return std::equal(colors_.begin(), colors_.end(), other.colors_.begin(), other.colors_.end(), sameColor) &&
+         std::equal(opacities_.begin(), opacities_.end(), other.opacities_.begin(), other.opacities_.end(), sameOpacity);
+}
+
 float TransferFunction::opacity(float value) const {
   return interpolate(opacities_, value, [](const OpacityPoint& p) { return p.alpha; });
 }

@@ -1,14 +1,19 @@
-// The raycaster against a brute-force dense reference, analytic cases, preset order on the
-// labelled bag, thread-count determinism and bad settings.
+// The raycaster against an independent dense reference on every SIMD target, packets against
+// single rays per target, analytic cases, preset order on the labelled bag, thread-count
+// determinism and bad settings.
+#include "ReferenceRenderer.h"
 #include "RenderTestUtil.h"
 #include "TestUtil.h"
 
 #include <voxlens/ingest/Synth.h>
 #include <voxlens/render/Raycaster.h>
+#include <voxlens/render/Simd.h>
 
 #include <tbb/global_control.h>
 
 #include <cmath>
+#include <cstdio>
+#include <optional>
 
 namespace voxlens {
 namespace {
@@ -23,9 +28,39 @@ const Volume& smallBag() {
   return bag;
 }
 
-TEST(Raycaster, SkippingMatchesTheBruteForceReferenceWithinOneLevel) {
+/// Makes the kernel use one SIMD target while it lives.
+struct ForcedTarget {
+  explicit ForcedTarget(const std::string& name) { useSimdTarget(name); }
+  ~ForcedTarget() { useSimdTarget("best"); }
+};
+
+bool hasTarget(const std::string& name) {
+  const auto targets = simdTargets();
+  return std::find(targets.begin(), targets.end(), name) != targets.end();
+}
+
+/// The SIMD targets a test runs on; those this processor or build lacks are skipped by name.
+class OnEachTarget : public ::testing::TestWithParam<std::string> {
+ protected:
+  void SetUp() override {
+    if (!hasTarget(GetParam()))
+      GTEST_SKIP() << "this processor or build has no " << GetParam() << " target (it has: " << ::testing::PrintToString(simdTargets())
+                   << ")";
+    forced_.emplace(GetParam());
+    ASSERT_EQ(simdTarget(), GetParam());
+  }
+  void TearDown() override { forced_.reset(); }
+
+ private:
+  std::optional<ForcedTarget> forced_;
+};
+
+INSTANTIATE_TEST_SUITE_P(Simd, OnEachTarget, ::testing::Values("avx512", "avx2", "sse4", "scalar"),
+                         [](const ::testing::TestParamInfo<std::string>& info) { return info.param; });
+
+TEST_P(OnEachTarget, FramesMatchTheIndependentReference) {
   const Volume& bag = smallBag();
-  const auto dense = toDense(*bag.grid, bag.info.dims);
+  const test::DenseVolume dense = test::denseCopy(bag);
   Raycaster raycaster(bag);
   RenderSettings settings;
   settings.width = 96;
@@ -41,9 +76,12 @@ TEST(Raycaster, SkippingMatchesTheBruteForceReferenceWithinOneLevel) {
       const Camera camera = Camera::fitted(raycaster.worldBounds(), azimuth, elevation, 1.3);
       RenderStats stats;
       const Image fast = raycaster.render(camera, settings, nullptr, &stats);
-      const Image reference = renderReference(dense, bag.info.dims, bag.grid->background(), bag.grid->transform(),
-                                              tf, camera, settings);
-      EXPECT_LE(maxDifference(fast, reference), 1.0f / 255.0f) << "preset " << preset << " azimuth " << azimuth;
+      const test::ImageDifference d = test::compareImages(fast, test::referenceRender(dense, tf, camera, settings));
+      // The engine's table of 4096 colours and its interpolated x^shininess against exact ones:
+      // about 5e-4 at most on this bag.
+      EXPECT_LE(d.mean, 0.1 / 255.0) << "preset " << preset << " azimuth " << azimuth;
+      EXPECT_LE(d.largest, 2.0 / 255.0) << "preset " << preset << " azimuth " << azimuth;
+      EXPECT_GT(d.pixels, 200u);
       ++compared;
       framesWithBlocksLeftOut += stats.blocksLeftOut > 0;
     }
@@ -232,10 +270,10 @@ TEST(Raycaster, TheImageDoesNotDependOnTheThreadCount) {
   EXPECT_EQ(maxDifference(one, many), 0.0f);
 }
 
-TEST(Raycaster, RaysMarchedInPacketsComposeAsRaysMarchedAlone) {
-  // Plain frames march 16 rays to a packet where the processor has AVX-512; a frame with a
-  // layer behind the volume marches each ray alone. A layer with nothing on it must change
-  // nothing, to the last bit, whatever the settings the packets read.
+TEST_P(OnEachTarget, RaysMarchedInPacketsComposeAsRaysMarchedAlone) {
+  // On this target rays are marched a vector at a time. The same kernel on the one-lane
+  // baseline ("scalar") marches each ray alone, and so does the march without skipping; both
+  // must composite the same bits, whatever the settings the packets read.
   struct Case {
     const char* name;
     void (*set)(RenderSettings&);
@@ -247,25 +285,149 @@ TEST(Raycaster, RaysMarchedInPacketsComposeAsRaysMarchedAlone) {
       {"no shading", [](RenderSettings& s) { s.shading.enabled = false; }},
       {"light", [](RenderSettings& s) { s.shading.lightDirection = Vec3d(0.3, -1.0, 0.2); }},
       {"early termination", [](RenderSettings& s) { s.earlyTermination = 0.5f; }},
+      {"a layer behind", [](RenderSettings&) {}},
+      {"a mug erased, a mug grey", [](RenderSettings& s) {
+         static const openvdb::MaskGrid::Ptr erased = labelMask(smallBag(), kBagMugA), grey = labelMask(smallBag(), kBagMugB);
+         s.view.mask = erased.get();
+         s.grey = grey.get();
+       }},
+      {"the bottle alone", [](RenderSettings& s) {
+         static const openvdb::MaskGrid::Ptr bottle = labelMask(smallBag(), kBagBottle);
+         s.view.mask = bottle.get();
+         s.view.only = true;
+       }},
+      {"clothes hidden, not cut away", [](RenderSettings& s) {
+         static const openvdb::MaskGrid::Ptr clothes = labelMask(smallBag(), kBagClothes);
+         s.view.mask = clothes.get();
+         s.view.cutAway = false;
+       }},
   };
   for (const Case& c : cases) {
     SmallBagShot shot(2.0, 97, 61, 40, 25, 1.3);  // odd sizes: tiles that do not fill the lanes
     c.set(shot.settings);
-    Image emptyLayer(97, 61);
+    // An opaque layer over the left half of the frame, at the depth of the bag's middle.
+    Image layer(97, 61);
+    if (std::string(c.name) == "a layer behind") {
+      for (int y = 0; y < 61; ++y)
+        for (int x = 0; x < 48; ++x) {
+          layer.at(x, y) = Rgba{0.2f, 0.5f, 0.9f, 1.0f};
+          layer.depth[size_t(y) * 97 + size_t(x)] = float(shot.camera.distance);
+        }
+      shot.settings.behind = &layer;
+    }
     RenderStats packed, alone;
     const Image a = shot.render(packed);
-    shot.settings.behind = &emptyLayer;
-    const Image b = shot.render(alone);
+    Image b;
+    {
+      ForcedTarget oneLane("scalar");
+      b = shot.render(alone);
+    }
     EXPECT_EQ(maxDifference(a, b), 0.0f) << c.name;
     EXPECT_EQ(a.depth, b.depth) << c.name;
     EXPECT_EQ(packed.samples, alone.samples) << c.name;
-    EXPECT_GT(packed.samples, 10000u) << c.name;
+    EXPECT_GT(packed.samples, 200u) << c.name;
+    shot.settings.skipEmptySpace = false;
+    const Image everySample = shot.render(alone);
+    EXPECT_EQ(maxDifference(a, everySample), 0.0f) << c.name;
+    EXPECT_EQ(a.depth, everySample.depth) << c.name;
   }
+}
+
+TEST(Raycaster, EveryTargetGivesTheSameImage) {
+  const SmallBagShot shot(2.5, 97, 61, 40, 25, 1.3);
+  RenderStats stats;
+  const Image best = shot.render(stats);
+  for (const std::string& target : simdTargets()) {
+    ForcedTarget forced(target);
+    EXPECT_EQ(maxDifference(shot.render(stats), best), 0.0f) << target;
+  }
+}
+
+TEST(Raycaster, SimdTargetsAreNamedAndChecked) {
+  const auto targets = simdTargets();
+  ASSERT_FALSE(targets.empty());
+  EXPECT_EQ(targets.back(), "scalar") << "the portable baseline is always there";
+  EXPECT_EQ(simdTarget(), targets.front()) << "the best by default";
+  EXPECT_THROW(useSimdTarget("neon"), Error);
+  {
+    ForcedTarget forced("scalar");
+    EXPECT_EQ(simdTarget(), "scalar");
+    EXPECT_EQ(simdLanes(), 1);
+  }
+  EXPECT_EQ(simdTarget(), targets.front());
+  if (hasTarget("avx2")) {
+    ForcedTarget forced("avx2");
+    EXPECT_EQ(simdLanes(), 8);
+  }
+  if (hasTarget("avx512")) {
+    ForcedTarget forced("avx512");
+    EXPECT_EQ(simdLanes(), 16);
+  }
+}
+
+/// A ball seen face-on under the headlight, opaque at its surface: each pixel shows the
+/// Blinn-Phong intensity of the sphere's normal there, ambient + diffuse cos + specular cos^s,
+/// with cos = sqrt(1 - (r/R)^2) at distance r from the centre of the disc.
+TEST(Raycaster, ShadingOfABallIsBlinnPhong) {
+  const Coord dims(96, 96, 96);
+  const double radius = 40.0;
+  const Vec3d center(47.5, 47.5, 47.5);
+  DenseSource source{dims, [&](int z0, int z1, float* out) {
+                       size_t n = 0;
+                       for (int z = z0; z < z1; ++z)
+                         for (int y = 0; y < 96; ++y)
+                           for (int x = 0; x < 96; ++x) out[n++] = float(radius - (Vec3d(x, y, z) - center).length());
+                     }};
+  const float threshold = -8.0f;
+  Volume ball = makeVolume(source, VolumeInfo{}, &threshold);
+  Raycaster raycaster(ball);
+  raycaster.setTransferFunction(TransferFunction({{-10, 1, 1, 1}, {50, 1, 1, 1}}, {{-0.01f, 0.0f}, {0.0f, 1.0f}}));
+  RenderSettings settings;
+  settings.width = settings.height = 81;
+  settings.step = 0.05;
+  Camera camera;
+  camera.orthographic = true;
+  camera.orthoHeight = 2.0 * radius;  // the disc fills the image
+  camera.target = center;
+  camera.distance = 200.0;
+  const Image image = raycaster.render(camera, settings);
+  const Shading& s = settings.shading;
+  int compared = 0;
+  double worst = 0.0;
+  for (int y = 0; y < image.height; ++y)
+    for (int x = 0; x < image.width; ++x) {
+      const double r = std::hypot(x + 0.5 - 40.5, y + 0.5 - 40.5) / 40.5;  // of the radius
+      if (r > 0.8) continue;                                              // the rim: normals turn within a step
+      const double cosine = std::sqrt(1.0 - r * r);
+      const double expected = s.ambient + s.diffuse * cosine + s.specular * std::pow(cosine, double(s.shininess));
+      const Rgba& p = image.at(x, y);
+      ASSERT_GT(p.a, 0.98f) << x << ", " << y;
+      worst = std::max(worst, std::abs(p.r / p.a - expected));
+      ++compared;
+    }
+  EXPECT_GT(compared, 3000);
+  EXPECT_LT(worst, 0.01) << "largest difference from the closed form";
+}
+
+TEST(Raycaster, TheEngineAppliesNoPreset) {
+  Raycaster raycaster(smallBag());
+  RenderSettings settings;
+  settings.width = 64;
+  settings.height = 48;
+  const Camera camera = Camera::fitted(raycaster.worldBounds());
+  RenderStats stats;
+  const Image nothing = raycaster.render(camera, settings, nullptr, &stats);
+  for (const Rgba& p : nothing.pixels) ASSERT_EQ(p.a, 0.0f) << "a fresh raycaster shows nothing";
+  raycaster.setTransferFunction(baggagePreset(2.0));
+  int seen = 0;
+  for (const Rgba& p : raycaster.render(camera, settings).pixels) seen += p.a > 0.1f;
+  EXPECT_GT(seen, 100);
 }
 
 TEST(Raycaster, CancelledFramesStopAndSettingsAreChecked) {
   const Volume& bag = smallBag();
   Raycaster raycaster(bag);
+  raycaster.setTransferFunction(baggagePreset(2.0));
   std::atomic<bool> cancel{true};
   RenderStats stats;
   RenderSettings settings;

@@ -3,15 +3,14 @@
 ///
 /// Front-to-back emission-absorption with trilinear samples on a lattice fixed by the ray's entry
 /// into the volume, opacity corrected for the step, early ray termination and Blinn-Phong shading
-/// from the gradient. Empty space is skipped with OpenVDB's hierarchical DDA
-/// (tools::VolumeRayIntersector) over the 8^3 blocks that can be visible under the current
-/// transfer function; a block can be visible if the value range of every voxel its samples
-/// interpolate (the block and its upper neighbours, precomputed once per volume) meets non-zero
-/// opacity. Inside a visible block, a 512-bit mask built on first use rules out cells whose 8
-/// corners span only zero opacity; blocks whose cells all turn out invisible are left out of
-/// later frames' runs. Skipping is exact: it drops only samples of zero opacity. Parallel over
+/// from the gradient. Empty space is skipped exactly over the 8^3 blocks that can be visible under
+/// the current transfer function (a block can be visible if the value range of every voxel its
+/// samples interpolate meets non-zero opacity): rays leap through a chessboard-distance field of
+/// those blocks, and inside one, a mask built on first use rules out cells whose 8 corners span
+/// only zero opacity (render/src/SkipMap.h). Rays are marched a SIMD vector at a time where the
+/// frame allows (render/src/RayPackets.cpp, the target chosen at run time: Simd.h), parallel over
 /// 16x16 screen tiles with TBB; each pixel depends only on its own ray, so the image does not
-/// depend on the thread count.
+/// depend on the thread count or the SIMD target.
 #pragma once
 
 #include <voxlens/render/Camera.h>
@@ -86,7 +85,8 @@ void validateRenderSettings(const RenderSettings& settings);
 
 class Raycaster {
  public:
-  /// Precomputes what does not depend on the transfer function (block value ranges).
+  /// Precomputes what does not depend on the transfer function (block value ranges). Nothing is
+  /// visible until setTransferFunction(): the engine applies no domain's preset.
   explicit Raycaster(const Volume& volume);
   ~Raycaster();
 
@@ -134,12 +134,5 @@ class Raycaster {
   TransferFunction tf_;
   double maskBuildMs_ = 0.0;
 };
-
-/// @brief The brute-force reference for tests: the same lattice, compositing and shading over a
-/// dense copy of the values (x fastest), with its own trilinear interpolation and no skipping
-/// (straight rays: it ignores settings.lens).
-Image renderReference(const std::vector<float>& dense, const openvdb::Coord& dims, float background,
-                      const openvdb::math::Transform& transform, const TransferFunction& tf, const Camera& camera,
-                      const RenderSettings& settings);
 
 }  // namespace voxlens

@@ -30,6 +30,8 @@ class TransferFunction {
   ValueIntervals visibleValues() const;
 
   const std::vector<ColorPoint>& colors() const { return colors_; }
+  /// The same points (a renderer keeps what it made for a function until it changes).
+  bool operator==(const TransferFunction& other) const;
   const std::vector<OpacityPoint>& opacities() const { return opacities_; }
 
   /// Linear blend of two functions that share colour points (the baggage presets).

@@ -1,0 +1,118 @@
+#include "FrameTracer.h"
+
+#include <openvdb/tools/Interpolation.h>
+
+#include <random>
+
+namespace voxlens::render_internal {
+
+/// Mean and standard deviation of the values at 150 random points (fixed seed) of the half of a
+/// world sphere that lies beyond its centre along `axis`, over the points visible under
+/// `visibility`; none when no point is visible.
+std::optional<std::pair<float, float>> focusStatistics(const openvdb::FloatGrid& grid, const TransferTable& visibility,
+                                                       const Vec3d& center, double radius, const Vec3d& axis,
+                                                       float valueSpan) {
+  std::mt19937 random(150);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  // The sampler keeps a reference to its accessor: the accessor must outlive it.
+  const openvdb::FloatGrid::ConstAccessor accessor = grid.getConstAccessor();
+  openvdb::tools::GridSampler<openvdb::FloatGrid::ConstAccessor, openvdb::tools::BoxSampler> sampler(accessor,
+                                                                                                     grid.transform());
+  std::vector<float> visible;
+  for (int taken = 0; taken < 150;) {
+    Vec3d q(unit(random), unit(random), unit(random));
+    if (q.lengthSqr() > 1.0) continue;
+    if (q.dot(axis) < 0.0) q = -q;
+    ++taken;
+    const float v = sampler.wsSample(center + q * radius);
+    if (visibility(v).a > 0.0f) visible.push_back(v);
+  }
+  if (visible.empty()) return std::nullopt;
+  double sum = 0.0, squares = 0.0;
+  for (float v : visible) sum += v;
+  const double mean = sum / double(visible.size());
+  for (float v : visible) squares += (v - mean) * (v - mean);
+  const double sigma = std::sqrt(squares / double(visible.size()));
+  return std::pair{float(mean), float(std::max(sigma, 1e-3 * double(valueSpan)))};
+}
+
+FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, const Camera& camera,
+            const RenderSettings& settings)
+    : impl_(impl), settings_(settings), width(scaled(settings.width, settings.resolutionScale)),
+      height(scaled(settings.height, settings.resolutionScale)), rays_(camera, width, height),
+      indexMap_(impl.grid->transform()), toWorld_(gradientToWorld(impl.grid->transform())),
+      table_(tf, impl.valueLo, impl.valueHi, settings.step), specularPower_(settings.shading.shininess),
+      skip_(settings.skipEmptySpace && impl.skip.exactFor(viewCutsAway(settings))) {
+  blocksLeftOut_ = std::uint64_t(impl.skip.foundEmpty.load(std::memory_order_relaxed));
+  if (skip_ && (settings.view.mask || settings.grey)) views_ = std::make_unique<ViewMasks>(impl, settings);
+  if (settings.behind && (settings.behind->width != width || settings.behind->height != height))
+    throw Error("the layer behind the volume must have the frame's size");
+  if (!settings.lens || settings.lens->openness <= 0.0) return;
+  if (settings.behind) throw Error("the lens cannot be combined with a surface layer yet");
+  if (camera.orthographic) throw Error("the lens needs a perspective camera");
+  validateLens(*settings.lens, settings.width, settings.height);
+  const LensParams& lens = *settings.lens;
+  lens_.emplace(lens, rays_, camera.eye(), double(width) / double(settings.width));
+  if (lens_->focusRadius <= 0.0 || !(lens.localLighting || lens.localOpacity)) return;
+  FocusEffects& focus = focus_.emplace();
+  focus.indexToWorld = impl.grid->transform().baseMap()->getAffineMap()->getMat4();
+  focus.center = lens_->focusCenter;
+  focus.radius = lens_->focusRadius;
+  focus.openness = float(lens.openness);
+  focus.opacity = lens.localOpacity;
+  focus.lighting = lens.localLighting && settings.shading.enabled;
+  focus.unitTable = impl.skip.visibility.get();
+  focus.step = float(settings.step);
+  focus.opacityFrom = lens.tMin;
+  if (const auto pulse = focusStatistics(*impl.grid, *impl.skip.visibility, focus.center, focus.radius, lens_->axis(),
+                                         impl.valueHi - impl.valueLo))
+    std::tie(focus.mean, focus.sigma) = *pulse;
+  else
+    focus.opacity = false;  // nothing in focus to make more opaque
+  // The skip masks stay exact if the pulse only lifts values the transfer function already
+  // shows. Otherwise the sphere gets a skip map of its own, over the blocks near it, where the
+  // values the pulse lifts count as visible too.
+  const float pulseLo = focus.mean - 3.0f * focus.sigma, pulseHi = focus.mean + 3.0f * focus.sigma;
+  focusLifts_ = focus.opacity && !impl.skip.visibility->visibleThroughout(pulseLo, pulseHi);
+  if (focusLifts_ && skip_) {
+    focusSkip_ = impl.sphereSkipMap(pulseLo, pulseHi, focusBlocks());
+    if (!focusSkip_->exactFor(viewCutsAway(settings))) focusSkip_.reset();  // march every cell of the sphere
+  }
+  focus.phi = float(lens.focusSpecular);
+  focus.globalSpecular = settings.shading.specular;
+  const Vec3d headlight = -lens_->axis();
+  const Vec3d lensLight = settings.shading.lightDirection ? settings.shading.lightDirection->unitSafe() : headlight;
+  focus.lensLight = Vec3s(lens.lightRotation.rotateVector(lensLight).unitSafe());
+}
+
+
+/// The ray of pixel (x, y) as a PacketRay: true, or false when some stretch of it is marched
+/// without a skip map (it is then traced alone).
+bool FrameTracer::packetRay(int x, int y, double jitter, PacketRay& packet) const {
+  const double px = x + 0.5, py = y + 0.5;
+  const Ray ray = rays_(px, py);
+  const IndexPath path(lens_ ? lens_->path(ray, px, py) : RayPath::straight(ray), indexMap_, impl_.dims);
+  packet.count = 0;
+  if (path.missesTheBox()) return true;
+  bool alone = false;
+  forEachStretch(path, surfaceDepthAt(px, py), jitter, packet.tStart,
+                 [&](bool inSphereMap, const RayFrame& f, double t0, double t1, bool inFocus) {
+                   const SkipMap* map = inSphereMap ? focusSkip_.get() : &impl_.skip;
+                   if (!map) {
+                     alone = alone || std::min(f.tExit, t1) >= std::max(f.tEnter, t0);
+                     return;
+                   }
+                   const RayFrame piece = stretch(f, t0, t1, *map);
+                   if (piece.tExit < piece.tEnter) return;
+                   PacketRay::Stretch& s = packet.stretches[packet.count++];
+                   s.frame = piece;
+                   s.sphereMap = inSphereMap;
+                   s.focus = inFocus;
+                   if (inFocus) std::tie(s.qa, s.qb, s.qc) = focus_->quadraticAlong(f);
+                 });
+  if (alone) return false;
+  packet.light = shadingFrame(toWorld_, ray.direction, settings_.shading, specularPower_);
+  return true;
+}
+
+}  // namespace voxlens::render_internal

@@ -1,0 +1,347 @@
+/// @file FrameTracer.h
+/// @brief One frame's rays: the tiles they are traced in, the lens' bent rays and focus sphere,
+/// the stretches each ray is marched in, in packets (RayPackets) where the frame allows, else
+/// one after the other (Marcher).
+#pragma once
+
+#include "FocusEffects.h"
+#include "Marcher.h"
+#include "RayGeometry.h"
+#include "RayPackets.h"
+#include "Samplers.h"
+#include "Shading.h"
+#include "SkipMap.h"
+#include "TransferTable.h"
+
+#include <voxlens/render/Raycaster.h>
+
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+#include <atomic>
+#include <memory>
+#include <optional>
+
+namespace voxlens::render_internal {
+
+constexpr int kTile = 16;
+
+/// Whether a frame's view hides voxels as if cut away (SkipMap::exactFor).
+inline bool viewCutsAway(const RenderSettings& settings) { return settings.view.mask && settings.view.cutAway; }
+
+/// Renders every pixel over 16x16 screen tiles in parallel: each tile makes its own state once
+/// (samplers, accessors, counters) and calls shadeTile(state, x0, y0, x1, y1) for its pixels
+/// [x0, x1) x [y0, y1), so that neighbouring rays share warm caches.
+template <typename MakeState, typename ShadeTile>
+bool forEachTile(int width, int height, const std::atomic<bool>* cancel, const MakeState& makeState,
+                 const ShadeTile& shadeTile) {
+  const int tilesX = (width + kTile - 1) / kTile, tilesY = (height + kTile - 1) / kTile;
+  std::atomic<bool> stopped{false};
+  tbb::parallel_for(0, tilesX * tilesY, [&](int tile) {
+    if (cancel && cancel->load(std::memory_order_relaxed)) {
+      stopped = true;
+      return;
+    }
+    auto state = makeState();
+    const int x0 = (tile % tilesX) * kTile, y0 = (tile / tilesX) * kTile;
+    shadeTile(state, x0, y0, std::min(x0 + kTile, width), std::min(y0 + kTile, height));
+  });
+  return !stopped;
+}
+
+/// The tile shader of forEachTile that calls shadePixel(state, x, y) for each pixel.
+template <typename ShadePixel>
+auto eachPixel(const ShadePixel& shadePixel) {
+  return [&shadePixel](auto& state, int x0, int y0, int x1, int y1) {
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) shadePixel(state, x, y);
+  };
+}
+
+inline int scaled(int size, double scale) { return std::max(1, int(std::lround(size * scale))); }
+
+/// The lens for one frame (Lens.h): the bent rays of its disc and its focus sphere.
+class LensFrame {
+ public:
+  LensFrame(const LensParams& lens, const RayGenerator& rays, const Vec3d& eye, double pixelScale)
+      : rays_(rays), eye_(eye), alpha_(lens.alpha), beta_(lens.beta), tMin_(lens.tMin), rotation_(lens.axisRotation) {
+    planeCenter_ = rays.planePoint(lens.center.x() * pixelScale, lens.center.y() * pixelScale);
+    axis_ = planeCenter_.unitSafe();
+    radius_ = lens.radius * pixelScale * rays.planeUnitsPerPixel();
+    focusCenter = eye + axis_ * tMin_;
+    focusRadius = tMin_ * radius_ / planeCenter_.length();  // the lens radius carried to depth t_min
+  }
+
+  const Vec3d& axis() const { return axis_; }
+
+  /// Whether the lens bends the ray of pixel (px, py): whether it lies inside the disc.
+  bool bends(double px, double py) const { return discOffset(px, py).lengthSqr() < 1.0; }
+
+  RayPath path(const Ray& straight, double px, double py) const {
+    const Vec3d w = discOffset(px, py);
+    const double g = w.lengthSqr();  // s^2, the border blend
+    if (g >= 1.0) return RayPath::straight(straight);
+    const Vec3d& d = straight.direction;
+    const Vec3d gathered = axis_ * (1.0 - alpha_) + d * alpha_;
+    const Vec3d before = gathered * (1.0 - g) + d * g;
+    const Vec3d fan = rotation_.rotateVector(gathered + w * beta_);
+    const Vec3d after = fan * (1.0 - g) + d * g;
+    RayPath path;
+    path.count = 2;
+    path.pieces[0] = {eye_, before, 0.0, tMin_};
+    path.pieces[1] = {eye_ + before * tMin_, after, tMin_, std::numeric_limits<double>::infinity()};
+    return path;
+  }
+
+  Vec3d focusCenter;
+  double focusRadius = 0.0;
+
+ private:
+  /// Pixel (px, py) on the image plane, from the disc's centre, of unit length at the rim.
+  Vec3d discOffset(double px, double py) const { return (rays_.planePoint(px, py) - planeCenter_) / radius_; }
+
+  const RayGenerator& rays_;
+  Vec3d eye_, planeCenter_, axis_;
+  double radius_ = 0.0;  // on the image plane at unit distance
+  double alpha_, beta_, tMin_;
+  openvdb::math::Quatd rotation_;
+};
+
+/// Mean and standard deviation of the values at 150 random points (fixed seed) of the half of a
+/// world sphere that lies beyond its centre along `axis`, over the points visible under
+/// `visibility`; none when no point is visible.
+std::optional<std::pair<float, float>> focusStatistics(const openvdb::FloatGrid& grid, const TransferTable& visibility,
+                                                       const Vec3d& center, double radius, const Vec3d& axis,
+                                                       float valueSpan);
+
+/// Everything one frame's rays share, and the tracing of one pixel's ray: its pieces (bent
+/// inside the lens), each split where it crosses the lens' focus sphere, whose part is marched
+/// without skipping because local opacity can make skipped cells visible.
+class FrameTracer {
+  const VolumeBlocks& impl_;
+  const RenderSettings& settings_;
+
+ public:
+  const int width, height;  // of the image, after the resolution scale
+
+  /// @throw Error for a layer behind of another size than the frame, a lens with a layer behind
+  /// or an orthographic camera, or a bad lens (validateLens).
+  FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, const Camera& camera, const RenderSettings& settings);
+
+  std::uint64_t blocksLeftOut() const { return blocksLeftOut_; }
+
+  /// Whether no ray can see anything (nothing visible, no focus sphere to make it so).
+  bool blank() const { return impl_.skip.skipAll && !(focus_ && focus_->opacity) && !settings_.behind; }
+
+  /// A sampler over one skip map.
+  struct Skipper {
+    const SkipMap* map;
+    GridSampler sampler;
+  };
+  struct Tile {
+    Skipper plain, focus;  // focus: the focus sphere's own map, where it has one
+    GridSampler unmasked;
+  };
+  Tile makeTile() {
+    const SkipMap* focusMap = focusSkip_.get();
+    return Tile{Skipper{&impl_.skip, GridSampler(impl_, &impl_.skip, settings_)},
+                Skipper{focusMap, GridSampler(impl_, focusMap, settings_)},
+                GridSampler(impl_, nullptr, settings_)};
+  }
+
+  template <typename Observer>
+  Composite trace(Tile& tile, double px, double py, double jitter, Observer& observe) const {
+    Composite acc;
+    const Ray ray = rays_(px, py);
+    const IndexPath path(lens_ ? lens_->path(ray, px, py) : RayPath::straight(ray), indexMap_, impl_.dims);
+    if (path.missesTheBox()) return overLayer(acc, px, py);  // rays around the volume: no shading frame
+    const ShadingFrame light = shadingFrame(toWorld_, ray.direction, settings_.shading, specularPower_);
+    double tStart;
+    forEachStretch(path, surfaceDepthAt(px, py), jitter, tStart, [&](bool inSphereMap, const RayFrame& f, double t0, double t1, bool inFocus) {
+      Skipper& skipper = inSphereMap ? tile.focus : tile.plain;
+      if (inFocus)
+        march(skipper, tile, f, t0, t1, tStart, light, focus_->along(f), observe, acc);
+      else
+        march(skipper, tile, f, t0, t1, tStart, light, NoFocus{}, observe, acc);
+    });
+    return overLayer(acc, px, py);
+  }
+
+  /// Traces the pixels [x0, x1) x [y0, y1), handing each composite to write(x, y, acc): in
+  /// packets where the frame allows (inPackets()), else one ray after the other.
+  template <typename Jitter, typename Write>
+  void traceTile(Tile& tile, int x0, int y0, int x1, int y1, const Jitter& jitter, const Write& write) const {
+    if (inPackets()) {
+      std::unique_ptr<RayPackets>& packets = packets_.local();  // a thread's, for its tiles
+      if (!packets)
+        packets = std::make_unique<RayPackets>(impl_, impl_.skip, focusSkip_.get(), table_, specularPower_, settings_,
+                                               toWorld_, focus_ ? &*focus_ : nullptr, views_.get());
+      return tracePackets(tile, *packets, x0, y0, x1, y1, jitter, write);
+    }
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) {
+        NoObserver none;
+        write(x, y, trace(tile, x + 0.5, y + 0.5, jitter(x, y), none));
+      }
+  }
+
+ private:
+  /// Whether rays are marched in packets: they skip empty space and RayPackets handles the frame.
+  bool inPackets() const {
+    return skip_ && !impl_.skip.skipAll &&
+           RayPackets::handles(impl_, impl_.skip, focusSkip_.get());
+  }
+
+  /// The ray of pixel (x, y) as a PacketRay: true, or false when some stretch of it is marched
+  /// without a skip map (it is then traced alone).
+  bool packetRay(int x, int y, double jitter, PacketRay& packet) const;
+
+  /// traceTile() with RayPackets: the tile's pixels, row by row, go to the packet's lanes as
+  /// they free up; those that must be traced alone are traced as they come.
+  template <typename Jitter, typename Write>
+  void tracePackets(Tile& tile, RayPackets& packets, int x0, int y0, int x1, int y1, const Jitter& jitter,
+                    const Write& write) const {
+    const int width = x1 - x0, count = width * (y1 - y0);
+    int next = 0;  // the next pixel of the tile, row-major
+    // Starts the tile's next ray that has a lattice point in a lane, writing those before it;
+    // false when the tile has none left.
+    const auto refill = [&](int lane) {
+      for (; next < count; ++next) {
+        const int x = x0 + next % width, y = y0 + next / width;
+        const bool packed = packetRay(x, y, jitter(x, y), packets.ray(lane));
+        if (packed && packets.start(lane, next)) {
+          ++next;
+          return true;
+        }
+        NoObserver none;
+        write(x, y, packed ? overLayer(Composite{}, x + 0.5, y + 0.5) : trace(tile, x + 0.5, y + 0.5, jitter(x, y), none));
+      }
+      return false;
+    };
+    LaneBits live = 0;
+    for (int lane = 0; lane < packets.lanes(); ++lane)
+      if (refill(lane)) live |= (LaneBits(1) << lane);
+    while (live) {
+      const LaneBits ended = packets.march(live);
+      for (int lane = 0; lane < packets.lanes(); ++lane) {
+        if (!((ended >> lane) & 1u) || packets.resume(lane)) continue;
+        const int pixel = packets.pixel(lane);
+        const int x = x0 + pixel % width, y = y0 + pixel / width;
+        write(x, y, overLayer(packets.result(lane), x + 0.5, y + 0.5));
+        if (!refill(lane)) live &= ~(LaneBits(1) << lane);
+      }
+    }
+  }
+
+  /// The depth of the layer behind the volume at a pixel (infinite where it shows nothing).
+  float surfaceDepthAt(double px, double py) const {
+    const bool onLayer = settings_.behind && px >= 0.0 && py >= 0.0 && px < width && py < height;
+    return onLayer ? settings_.behind->depth[size_t(py) * size_t(width) + size_t(px)] : std::numeric_limits<float>::infinity();
+  }
+  /// A ray's composite over the layer behind the volume, where the ray did not end before it.
+  Composite overLayer(Composite acc, double px, double py) const {
+    const float surfaceDepth = surfaceDepthAt(px, py);
+    if (acc.done || !std::isfinite(surfaceDepth)) return acc;
+    const Rgba& surface = settings_.behind->pixels[size_t(py) * size_t(width) + size_t(px)];
+    const float w = 1.0f - acc.out.a;
+    acc.out = Rgba{acc.out.r + w * surface.r, acc.out.g + w * surface.g, acc.out.b + w * surface.b, acc.out.a + w * surface.a};
+    if (std::isinf(acc.depth)) acc.depth = surfaceDepth;
+    return acc;
+  }
+
+  /// Where the frame's line crosses the focus sphere (world space), within the frame.
+  bool focusInterval(const RayFrame& f, double& b0, double& b1) const {
+    const Vec3d origin = focus_->indexToWorld.transform(f.origin) - focus_->center;
+    const Vec3d direction = focus_->indexToWorld.transform3x3(f.direction);
+    const double a = direction.lengthSqr(), b = origin.dot(direction), c = origin.lengthSqr() - focus_->radius * focus_->radius;
+    const double discriminant = b * b - a * c;
+    if (discriminant <= 0.0) return false;
+    const double root = std::sqrt(discriminant);
+    b0 = (-b - root) / a;
+    b1 = (-b + root) / a;
+    return b1 >= f.tEnter && b0 <= f.tExit;
+  }
+
+  /// Calls visit(inSphereMap, f, t0, t1, inFocus) for the stretches of a ray, in order: each
+  /// piece, ended at a layer behind the volume (surfaceDepth), and split where it crosses the
+  /// lens' focus sphere. A stretch [t0, t1] of frame f is marched with the sphere's skip map or
+  /// the frame's, and with or without the focus effects. Sets tStart, where the lattice starts:
+  /// where the ray enters, plus its jitter.
+  template <typename Visit>
+  void forEachStretch(const IndexPath& path, float surfaceDepth, double jitter, double& tStart, const Visit& visit) const {
+    tStart = std::numeric_limits<double>::quiet_NaN();
+    for (int i = 0; i < path.count; ++i) {
+      RayFrame f = path.frames[i];
+      if (std::isfinite(surfaceDepth)) f.tExit = std::min(f.tExit, (double(surfaceDepth) - f.depthOffset) / f.worldPerIndex);
+      if (f.tExit < f.tEnter) continue;
+      if (std::isnan(tStart)) tStart = f.tEnter + jitter * settings_.step;
+      double b0, b1;
+      if (focus_ && focusInterval(f, b0, b1)) {
+        visit(false, f, f.tEnter, b0, false);
+        // Local opacity acts from t_min on; where it can lift cells the skip masks rule out,
+        // that part of the sphere is marched with the sphere's own skip map.
+        const double opacityFrom = focusLifts_ ? (focus_->opacityFrom - f.depthOffset) / f.worldPerIndex : b1;
+        visit(false, f, b0, std::min(b1, opacityFrom), true);
+        if (opacityFrom < b1) visit(true, f, std::max(b0, opacityFrom), b1, true);
+        visit(false, f, b1, f.tExit, false);
+      } else {
+        visit(false, f, f.tEnter, f.tExit, false);
+      }
+    }
+  }
+
+  /// The part [t0, t1] of frame f that a march over `map` covers (marching nothing outside
+  /// its field's box); empty (tExit < tEnter) when it covers none.
+  [[gnu::always_inline]] static RayFrame stretch(const RayFrame& f, double t0, double t1, const SkipMap& map) {
+    RayFrame piece = f;
+    piece.tEnter = std::max(f.tEnter, t0);
+    piece.tExit = std::min(f.tExit, t1);
+    if (map.skipAll) piece.tExit = -std::numeric_limits<double>::infinity();
+    if (piece.tExit >= piece.tEnter) clipToBox(piece, map.field.voxelLo(), map.field.voxelHi(), piece.tEnter, piece.tExit);
+    return piece;
+  }
+
+  /// Marches the frame's piece [t0, t1], skipping what the skipper's map rules out (without
+  /// one, or with skipping off, every sample).
+  template <typename Focus, typename Observer>
+  void march(Skipper& skipper, Tile& tile, const RayFrame& f, double t0, double t1, double tStart,
+             const ShadingFrame& light, const Focus& focus, Observer& observe, Composite& acc) const {
+    RayFrame piece = f;
+    piece.tEnter = std::max(f.tEnter, t0);
+    piece.tExit = std::min(f.tExit, t1);
+    if (acc.done || piece.tExit < piece.tEnter) return;
+    if (!skip_ || !skipper.map) {
+      marchRay(piece, tStart, table_, settings_, light, tile.unmasked, focus, observe, acc);
+      return;
+    }
+    const RayFrame skipped = stretch(f, t0, t1, *skipper.map);
+    if (skipped.tExit >= skipped.tEnter)
+      marchRay(skipped, tStart, table_, settings_, light, skipper.sampler, focus, observe, acc);
+  }
+
+  /// The candidate blocks the focus sphere can sample: those meeting its index-space bounds.
+  openvdb::CoordBBox focusBlocks() const {
+    openvdb::BBoxd box;
+    for (int corner = 0; corner < 8; ++corner) {
+      const Vec3d offset((corner & 1) ? 1.0 : -1.0, (corner & 2) ? 1.0 : -1.0, (corner & 4) ? 1.0 : -1.0);
+      box.expand(indexMap_.worldToIndex.transform(focus_->center + offset * focus_->radius));
+    }
+    return openvdb::CoordBBox(Coord::floor(box.min()).offsetBy(-1), Coord::ceil(box.max()).offsetBy(1));
+  }
+
+  const RayGenerator rays_;
+  const IndexMap indexMap_;
+  const openvdb::Mat3s toWorld_;
+  const TransferTable table_;
+  const SpecularPower specularPower_;
+  const bool skip_;
+  std::uint64_t blocksLeftOut_ = 0;  // blocks of the main skip map found empty before this frame
+  std::optional<LensFrame> lens_;
+  std::optional<FocusEffects> focus_;
+  bool focusLifts_ = false;  // the opacity pulse lifts values the transfer function hides
+  std::shared_ptr<SkipMap> focusSkip_;
+  std::unique_ptr<ViewMasks> views_;  // with a view or grey mask, for the packets
+  mutable tbb::enumerable_thread_specific<std::unique_ptr<RayPackets>> packets_;
+};
+
+}  // namespace voxlens::render_internal

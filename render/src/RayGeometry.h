@@ -1,0 +1,141 @@
+/// @file RayGeometry.h
+/// @brief Rays in the volume's index space: frames clipped to boxes, the sample lattice, the
+/// pieces of bent lens rays, and box exits for leaps over empty space.
+#pragma once
+
+#include <voxlens/render/Camera.h>
+
+#include <openvdb/openvdb.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <utility>
+
+namespace voxlens::render_internal {
+
+using openvdb::Coord;
+using openvdb::Vec3d;
+
+/// A straight ray, or a straight piece of a bent one, in the volume's index space: positions
+/// origin + direction * t for t in [tEnter, tExit], where it is inside the sampled box
+/// [0, dims-1]^3 (and inside its piece). t is index-space arc length along the whole ray, so
+/// one sample lattice runs across the pieces; depthOffset + t * worldPerIndex is the depth.
+struct RayFrame {
+  Vec3d origin, direction;  // index space, unit direction
+  Vec3d inverseDirection;   // 1 / direction per axis (infinite along axes the ray does not move)
+  double worldPerIndex = 1.0;
+  double depthOffset = 0.0;
+  double tEnter = 0.0, tExit = -1.0;
+};
+
+/// The world-to-index map as one matrix, applied inline (the Transform's virtual maps cost more
+/// per ray than the rest of the ray setup).
+struct IndexMap {
+  openvdb::Mat4d worldToIndex;
+  explicit IndexMap(const openvdb::math::Transform& xform)
+      : worldToIndex(xform.baseMap()->getAffineMap()->getMat4().inverse()) {}
+};
+
+/// Narrows [t0, t1] to the parameters where the frame's line lies in the box [lo, hi]; t1 < t0
+/// when it misses.
+[[gnu::always_inline]] inline void clipToBox(const RayFrame& f, const Vec3d& lo, const Vec3d& hi, double& t0, double& t1) {
+  for (int a = 0; a < 3; ++a) {
+    if (std::abs(f.direction[a]) < 1e-12) {
+      if (f.origin[a] < lo[a] || f.origin[a] > hi[a]) t1 = -std::numeric_limits<double>::infinity();
+      continue;
+    }
+    double ta = (lo[a] - f.origin[a]) * f.inverseDirection[a], tb = (hi[a] - f.origin[a]) * f.inverseDirection[a];
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+  }
+}
+
+/// The frame of the straight line origin + direction * t (index space, unit direction), clipped
+/// to the sampled box of a volume of `dims` voxels and to t in [tBegin, tEnd].
+[[gnu::always_inline]] inline RayFrame clippedFrame(const Vec3d& origin, const Vec3d& direction, double tBegin, double tEnd,
+                                                   const Coord& dims) {
+  RayFrame f;
+  f.origin = origin;
+  f.direction = direction;
+  for (int a = 0; a < 3; ++a) f.inverseDirection[a] = 1.0 / f.direction[a];
+  f.tEnter = tBegin;
+  f.tExit = tEnd;
+  clipToBox(f, Vec3d(0.0), (dims - Coord(1)).asVec3d(), f.tEnter, f.tExit);
+  return f;
+}
+
+/// The lattice points k (at t = tStart + k * step) a march takes in a frame: [first, last], from
+/// `from` on. The frame's ends are widened by a hair: an extra sample is exact, a lost one is not.
+inline std::pair<long, long> latticeRange(const RayFrame& f, double tStart, double inverseStep, long from) {
+  return {std::max({0L, from, long(std::ceil((f.tEnter - tStart) * inverseStep - 1e-6))}),
+          long(std::floor((f.tExit - tStart) * inverseStep + 1e-6))};
+}
+
+/// A ray as the pieces render() marches: the straight ray of a pixel, or a lens ray bent at
+/// t_min. Piece i holds the world points start + direction * (t - tFrom) for world parameter t
+/// in [tFrom, tTo]; directions need not be unit.
+struct RayPath {
+  struct Piece {
+    Vec3d start, direction;
+    double tFrom, tTo;
+  };
+  Piece pieces[2];
+  int count = 1;
+  static RayPath straight(const Ray& ray) {
+    RayPath path;
+    path.pieces[0] = {ray.origin, ray.direction, 0.0, std::numeric_limits<double>::infinity()};
+    return path;
+  }
+};
+
+/// The index-space frames of a path's pieces, with one arc-length parameter over the whole path.
+struct IndexPath {
+  RayFrame frames[2];
+  int count = 0;
+  bool missesTheBox() const {
+    for (int i = 0; i < count; ++i)
+      if (frames[i].tExit >= frames[i].tEnter) return false;
+    return true;
+  }
+  [[gnu::always_inline]] IndexPath(const RayPath& path, const IndexMap& map, const Coord& dims) : count(path.count) {
+    double arc = 0.0;  // index arc length at the start of the piece
+    for (int i = 0; i < count; ++i) {
+      const RayPath::Piece& piece = path.pieces[i];
+      const Vec3d start = map.worldToIndex.transform(piece.start);
+      const Vec3d ahead = map.worldToIndex.transform3x3(piece.direction);
+      const double length = ahead.length();  // index arc length per unit of t
+      const double inverseLength = 1.0 / length;
+      const Vec3d unit = ahead * inverseLength;
+      const double arcEnd = arc + (piece.tTo - piece.tFrom) * length;
+      frames[i] = clippedFrame(start - unit * arc, unit, arc, arcEnd, dims);
+      frames[i].worldPerIndex = inverseLength;
+      frames[i].depthOffset = piece.tFrom - arc * inverseLength;
+      arc = arcEnd;
+    }
+  }
+};
+
+/// Ray parameter at which the ray leaves the box [lo, lo + size)^3 it is in.
+inline double exitOfBox(const RayFrame& f, const Coord& lo, int size) {
+  double exit = std::numeric_limits<double>::infinity();
+  for (int a = 0; a < 3; ++a) {
+    if (f.direction[a] == 0.0) continue;
+    const double plane = f.direction[a] > 0.0 ? double(lo[a] + size) : double(lo[a]);
+    exit = std::min(exit, (plane - f.origin[a]) * f.inverseDirection[a]);
+  }
+  return exit;
+}
+
+/// Deterministic per-pixel offset in [0, 1) for jittered first samples.
+inline double pixelJitter(int x, int y) {
+  std::uint32_t h = std::uint32_t(x) * 0x9E3779B1u ^ std::uint32_t(y) * 0x85EBCA77u;
+  h ^= h >> 15;
+  h *= 0x2C1B3C6Du;
+  h ^= h >> 12;
+  return double(h & 0xffffff) / double(0x1000000);
+}
+
+}  // namespace voxlens::render_internal

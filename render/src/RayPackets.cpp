@@ -1,0 +1,630 @@
+// The packet kernel, written once over Highway's portable vectors and compiled for each SIMD
+// target (foreach_target); RayPackets::march dispatches to the processor's best, or to the one
+// SimdTarget.h forces.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "src/RayPackets.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include "RayPackets.h"
+
+#include <atomic>
+#include <cmath>
+#include <cstddef>
+
+HWY_BEFORE_NAMESPACE();
+namespace voxlens::render_internal {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+using DF = hn::CappedTag<float, RayPackets::kMostLanes>;  // one lane per ray
+using DI = hn::RebindToSigned<DF>;
+using DU = hn::RebindToUnsigned<DF>;
+using VF = hn::Vec<DF>;
+using VU = hn::Vec<DU>;
+using VI = hn::Vec<DI>;
+using MF = hn::Mask<DF>;
+constexpr DF df;
+constexpr DI di;
+constexpr DU du;
+
+// Doubles take twice the bits of floats: a vector of them holds half the lanes, and a packet's
+// doubles take two vectors. On the one-lane baseline (HWY_SCALAR) one vector holds them all.
+#if HWY_TARGET == HWY_SCALAR
+constexpr int kParts = 1;
+using DFPart = DF;
+#else
+constexpr int kParts = 2;
+using DFPart = hn::Half<DF>;
+#endif
+using DIPart = hn::RebindToSigned<DFPart>;
+using DD = hn::Rebind<double, DFPart>;
+using VD = hn::Vec<DD>;
+using MD = hn::Mask<DD>;
+constexpr DFPart dfPart;
+constexpr DIPart diPart;
+constexpr DD dd;
+
+/// Part p of the lanes of a float or int vector, and the vector of its parts.
+template <class D, class V>
+HWY_INLINE auto partOf(D d, V v, int p) {
+#if HWY_TARGET == HWY_SCALAR
+  (void)d;
+  (void)p;
+  return v;
+#else
+  return p == 0 ? hn::LowerHalf(d, v) : hn::UpperHalf(d, v);
+#endif
+}
+template <class D, class VPart>
+HWY_INLINE auto joinParts(D d, VPart p0, [[maybe_unused]] VPart p1) {
+#if HWY_TARGET == HWY_SCALAR
+  (void)d;
+  return p0;
+#else
+  return hn::Combine(d, p1, p0);
+#endif
+}
+
+/// A double per lane, in kParts vectors.
+struct Doubles {
+  VD part[kParts];
+};
+template <typename F>
+HWY_INLINE Doubles each(F f) {
+  Doubles out;
+  for (int p = 0; p < kParts; ++p) out.part[p] = f(p);
+  return out;
+}
+HWY_INLINE Doubles doublesAt(const double* at) { return each([&](int p) { return hn::Load(dd, at + p * hn::Lanes(dd)); }); }
+HWY_INLINE Doubles broadcast(double v) { return each([&](int) { return hn::Set(dd, v); }); }
+HWY_INLINE Doubles operator+(Doubles a, Doubles b) { return each([&](int p) { return hn::Add(a.part[p], b.part[p]); }); }
+HWY_INLINE Doubles operator-(Doubles a, Doubles b) { return each([&](int p) { return hn::Sub(a.part[p], b.part[p]); }); }
+HWY_INLINE Doubles operator*(Doubles a, Doubles b) { return each([&](int p) { return hn::Mul(a.part[p], b.part[p]); }); }
+HWY_INLINE Doubles operator/(Doubles a, Doubles b) { return each([&](int p) { return hn::Div(a.part[p], b.part[p]); }); }
+HWY_INLINE Doubles min(Doubles a, Doubles b) { return each([&](int p) { return hn::Min(a.part[p], b.part[p]); }); }
+HWY_INLINE Doubles max(Doubles a, Doubles b) { return each([&](int p) { return hn::Max(a.part[p], b.part[p]); }); }
+HWY_INLINE Doubles sqrt(Doubles a) { return each([&](int p) { return hn::Sqrt(a.part[p]); }); }
+HWY_INLINE Doubles floor(Doubles a) { return each([&](int p) { return hn::Floor(a.part[p]); }); }
+HWY_INLINE Doubles ceil(Doubles a) { return each([&](int p) { return hn::Ceil(a.part[p]); }); }
+HWY_INLINE Doubles toDoubles(VI v) { return each([&](int p) { return hn::PromoteTo(dd, partOf(diPart, v, p)); }); }
+/// Integral doubles to ints (truncating), and doubles to floats (rounding to nearest).
+HWY_INLINE VI toInts(Doubles a) {
+  return joinParts(di, hn::DemoteTo(diPart, a.part[0]), hn::DemoteTo(diPart, a.part[kParts - 1]));
+}
+HWY_INLINE VF toFloats(Doubles a) {
+  return joinParts(df, hn::DemoteTo(dfPart, a.part[0]), hn::DemoteTo(dfPart, a.part[kParts - 1]));
+}
+/// Per part: m ? b : a.
+struct DoubleMask {
+  MD part[kParts];
+};
+HWY_INLINE Doubles select(DoubleMask m, Doubles a, Doubles b) {
+  return each([&](int p) { return hn::IfThenElse(m.part[p], b.part[p], a.part[p]); });
+}
+template <typename Compare>
+HWY_INLINE DoubleMask compare(Doubles a, Doubles b, Compare c) {
+  DoubleMask m;
+  for (int p = 0; p < kParts; ++p) m.part[p] = c(a.part[p], b.part[p]);
+  return m;
+}
+
+/// Lane masks to and from bits (bit i: lane i).
+HWY_INLINE LaneBits bitsOf(MF m) {
+  uint8_t bits[8] = {};
+  hn::StoreMaskBits(df, m, bits);
+  return LaneBits(bits[0]) | (LaneBits(bits[1]) << 8);
+}
+HWY_INLINE MF maskOf(LaneBits lanes) {
+  const uint8_t bits[8] = {uint8_t(lanes & 0xff), uint8_t(lanes >> 8)};
+  return hn::LoadMaskBits(df, bits);
+}
+/// The lane mask of a comparison of doubles.
+HWY_INLINE MF maskOf(DoubleMask m) {
+  LaneBits lanes = 0;
+  for (int p = 0; p < kParts; ++p) {
+    uint8_t bits[8] = {};
+    hn::StoreMaskBits(dd, m.part[p], bits);
+    lanes |= LaneBits(bits[0]) << (p * hn::Lanes(dd));
+  }
+  return maskOf(lanes);
+}
+HWY_INLINE MF lessThan(Doubles a, Doubles b) { return maskOf(compare(a, b, [](VD x, VD y) { return hn::Lt(x, y); })); }
+HWY_INLINE MF greaterThan(Doubles a, Doubles b) { return maskOf(compare(a, b, [](VD x, VD y) { return hn::Gt(x, y); })); }
+HWY_INLINE MF atLeast(Doubles a, Doubles b) { return maskOf(compare(a, b, [](VD x, VD y) { return hn::Ge(x, y); })); }
+
+HWY_INLINE VF lerp(VF a, VF b, VF t) { return hn::Add(a, hn::Mul(hn::Sub(b, a), t)); }
+/// a0 * b0 + a1 * b1 + a2 * b2, in that order.
+HWY_INLINE VF dot(VF a0, VF a1, VF a2, VF b0, VF b1, VF b2) {
+  return hn::Add(hn::Add(hn::Mul(a0, b0), hn::Mul(a1, b1)), hn::Mul(a2, b2));
+}
+/// unitOrX() of the vectors (x, y, z), in place.
+HWY_INLINE void unitOrX(VF& x, VF& y, VF& z) {
+  const VF lengthSquared = dot(x, y, z, x, y, z);
+  const MF zero = hn::Eq(lengthSquared, hn::Zero(df));
+  const VF length = hn::Sqrt(lengthSquared);
+  x = hn::IfThenElse(zero, hn::Set(df, 1.0f), hn::Div(x, length));
+  y = hn::IfThenZeroElse(zero, hn::Div(y, length));
+  z = hn::IfThenZeroElse(zero, hn::Div(z, length));
+}
+/// f(x) for the lanes `lanes` of x, by the library call the single-ray march makes.
+template <typename F>
+HWY_NOINLINE VF eachLane(VF x, MF lanes, F f) {
+  alignas(64) float v[RayPackets::kMostLanes];
+  hn::Store(x, df, v);
+  const LaneBits bits = bitsOf(lanes);
+  for (size_t lane = 0; lane < hn::Lanes(df); ++lane)
+    if ((bits >> lane) & 1u) v[lane] = f(v[lane]);
+  return hn::Load(df, v);
+}
+/// Gathers 32-bit words base[index] for the lanes `lanes` (the others read base[0], which exists,
+/// and get 0).
+HWY_INLINE VI gatherWords(MF lanes, const int32_t* base, VI index) {
+  const hn::Mask<DI> in = hn::RebindMask(di, lanes);
+  return hn::IfThenElseZero(in, hn::GatherIndex(di, base, hn::IfThenElseZero(in, index)));
+}
+HWY_INLINE VF gatherFloats(MF lanes, const float* base, VI index) {
+  return hn::IfThenElseZero(lanes, hn::GatherIndex(df, base, hn::IfThenElseZero(hn::RebindMask(di, lanes), index)));
+}
+
+/// A skip map as gathers read it.
+struct MapView {
+  const int32_t* entries = nullptr;  // BlockField::entryData()
+  const int32_t* blocks = nullptr;   // SkipMap::visibleBlocks
+  VI lo[3] = {hn::Zero(di), hn::Zero(di), hn::Zero(di)}, size[3] = {hn::Zero(di), hn::Zero(di), hn::Zero(di)};
+  VI strideX = hn::Zero(di), strideY = hn::Zero(di);
+  MapView() = default;  // no map: never read
+  explicit MapView(const SkipMap& map)
+      : entries(reinterpret_cast<const int32_t*>(map.field.entryData())),
+        blocks(reinterpret_cast<const int32_t*>(map.visibleBlocks.get())) {
+    const Coord fieldLo = map.field.blockLo(), fieldSize = map.field.blockSize();
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = hn::Set(di, fieldLo[a]);
+      size[a] = hn::Set(di, fieldSize[a]);
+    }
+    strideX = hn::Set(di, fieldSize.y() * fieldSize.z());
+    strideY = hn::Set(di, fieldSize.z());
+  }
+};
+
+/// What lanes found of their cells in a skip map: the field entry of the cell's block (-1
+/// outside the field), whether it is a slot, the cell's visibility, and, where asked, the
+/// block's 4^3 groups and where its values lie in the arena.
+struct Cells {
+  VI entry, groups, valuesAt, candidate;  // candidate: VisibleBlock::candidate, with a view
+  MF hasBlock, visible;
+};
+
+LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
+  // A VisibleBlock's fields as 32-bit words from the start of slot s's record, s * stride.
+  constexpr int kWord = 4;
+  static_assert(sizeof(VisibleBlock) % kWord == 0);
+  static_assert(sizeof(std::atomic<int>) == kWord);
+  const VI recordStride = hn::Set(di, int(sizeof(VisibleBlock) / kWord));
+  const VI stateWord = hn::Set(di, int(offsetof(VisibleBlock, state) / kWord));
+  const VI bitsWord = hn::Set(di, int(offsetof(VisibleBlock, bits) / kWord));
+  const VI groupsWord = hn::Set(di, int(offsetof(VisibleBlock, groups) / kWord));
+  const VI valuesWord = hn::Set(di, int(offsetof(VisibleBlock, valuesAt) / kWord));
+  const VI candidateWord = hn::Set(di, int(offsetof(VisibleBlock, candidate) / kWord));
+  const ViewMasks* views = packets.views_;
+  const int32_t* viewStates = views ? reinterpret_cast<const int32_t*>(views->stateData()) : nullptr;
+  const int32_t* viewBits = views ? reinterpret_cast<const int32_t*>(views->bitData()) : nullptr;
+  const bool greyMask = packets.settings_.grey != nullptr, cutAway = packets.settings_.view.mask && packets.settings_.view.cutAway;
+  const VF background = hn::Set(df, packets.blocks_.background), half = hn::Set(df, 0.5f);
+  const VF selectionGrey = hn::Set(df, kSelectionGrey);
+  const MapView frameMap(*packets.maps_[0]);
+  const MapView sphereMap = packets.maps_[1] ? MapView(*packets.maps_[1]) : MapView();
+  const float* arena = packets.blocks_.valueArena.get();
+  const VI one = hn::Set(di, 1), three = hn::Set(di, 3), seven = hn::Set(di, 7);
+  const VI zero = hn::Zero(di), minusOne = hn::Set(di, -1);
+  const VF zerof = hn::Zero(df), onef = hn::Set(df, 1.0f);
+  const RenderSettings& settings = packets.settings_;
+  const Doubles step = broadcast(settings.step), inverseStep = broadcast(1.0 / settings.step);
+  const Doubles leapSlack = broadcast(1e-9), infinity = broadcast(std::numeric_limits<double>::infinity());
+  const VF earlyTermination = hn::Set(df, settings.earlyTermination);
+  const TransferTable& table = packets.table_;
+  const VF tableLo = hn::Set(df, table.lo()), tableScale = hn::Set(df, table.scale());
+  const VI tableLast = hn::Set(di, TransferTable::kEntries);
+  const float* tableData = table.data();
+  const Shading& shading = settings.shading;
+  const VF ambient = hn::Set(df, shading.ambient), diffuseK = hn::Set(df, shading.diffuse),
+           specularK = hn::Set(df, shading.specular);
+  const VF powerIntervals = hn::Set(df, float(SpecularPower::kIntervals));
+  const VI powerLast = hn::Set(di, SpecularPower::kIntervals);
+  const float* powerTable = packets.power_.table();
+  VF m[9];
+  for (int i = 0; i < 9; ++i) m[i] = hn::Set(df, packets.toWorld_(i / 3, i % 3));
+
+  RayPackets::Lanes& l = packets.state_;
+  const Doubles ox = doublesAt(l.origin[0]), oy = doublesAt(l.origin[1]), oz = doublesAt(l.origin[2]);
+  const Doubles dx = doublesAt(l.direction[0]), dy = doublesAt(l.direction[1]), dz = doublesAt(l.direction[2]);
+  const Doubles tStart = doublesAt(l.tStart);
+  // Axes along which a ray moves (the others have no exit plane) and those it climbs.
+  const Doubles zerod = broadcast(0.0);
+  const auto moves = [&](const Doubles& d) { return compare(d, zerod, [](VD x, VD y) { return hn::Ne(x, y); }); };
+  const auto climbs = [&](const Doubles& d) { return compare(d, zerod, [](VD x, VD y) { return hn::Gt(x, y); }); };
+  const DoubleMask movesX = moves(dx), movesY = moves(dy), movesZ = moves(dz);
+  const DoubleMask upX = climbs(dx), upY = climbs(dy), upZ = climbs(dz);
+  const VI last = hn::Load(di, l.last);
+  VI k = hn::Load(di, l.k), taken = hn::Load(di, l.taken), samples = hn::Load(di, l.samples);
+  VF r = hn::Load(df, l.r), g = hn::Load(df, l.g), b = hn::Load(df, l.b), a = hn::Load(df, l.a);
+  VF depth = hn::Load(df, l.depth);
+  const MF sphereLanes = maskOf(packets.sphereLanes_);
+  const MF focusLanes = maskOf(packets.focus_ ? packets.focusLanes_ : 0);
+  const size_t refillAt = (hn::Lanes(df) + 1) / 2;
+
+  MF live = maskOf(liveBits);
+  MF ended = hn::FirstN(df, 0);
+  while (!hn::AllFalse(df, live) && hn::CountTrue(df, ended) < refillAt) {
+    // The lattice point, its cell and the cell's block (GridSampler::at).
+    const Doubles t = tStart + toDoubles(k) * step;
+    const Doubles px = ox + dx * t, py = oy + dy * t, pz = oz + dz * t;
+    const Doubles fx = floor(px), fy = floor(py), fz = floor(pz);
+    const VI ix = toInts(fx), iy = toInts(fy), iz = toInts(fz);
+    const VI cx = hn::ShiftRight<3>(ix), cy = hn::ShiftRight<3>(iy), cz = hn::ShiftRight<3>(iz);
+    const VI bx = hn::And(ix, seven), by = hn::And(iy, seven), bz = hn::And(iz, seven);
+    const auto cellsIn = [&](const SkipMap& map, const MapView& view, MF lanes) {
+      Cells c;
+      const VI ax = hn::Sub(cx, view.lo[0]), ay = hn::Sub(cy, view.lo[1]), az = hn::Sub(cz, view.lo[2]);
+      const auto below = [](VI v, VI size) { return hn::RebindMask(df, hn::Lt(hn::BitCast(du, v), hn::BitCast(du, size))); };
+      const MF inField =
+          hn::And(lanes, hn::And(below(ax, view.size[0]), hn::And(below(ay, view.size[1]), below(az, view.size[2]))));
+      const VI fieldIndex = hn::Add(hn::Mul(ax, view.strideX), hn::Add(hn::Mul(ay, view.strideY), az));
+      c.entry = hn::IfThenElse(hn::RebindMask(di, inField), gatherWords(inField, view.entries, fieldIndex), minusOne);
+      c.hasBlock = hn::And(inField, hn::RebindMask(df, hn::Gt(c.entry, minusOne)));
+      const VI record = hn::Mul(c.entry, recordStride);
+      const VI state = gatherWords(c.hasBlock, view.blocks, hn::Add(record, stateWord));
+      const MF unmade = hn::And(c.hasBlock, hn::RebindMask(df, hn::Ne(state, hn::Set(di, 2))));
+      if (!hn::AllFalse(df, unmade)) {
+        alignas(64) int slots[RayPackets::kMostLanes];
+        hn::Store(c.entry, di, slots);
+        packets.makeBlocks(map, slots, bitsOf(unmade));
+      }
+      std::atomic_thread_fence(std::memory_order_acquire);  // a block's fields after its state
+      // Cell (x, y, z) of a block is bit ((y & 3) << 3) | z of word 2x + y / 4 of its bits.
+      const VI cellWord = hn::Add(hn::Add(record, bitsWord), hn::Add(hn::ShiftLeft<1>(bx), hn::ShiftRight<2>(by)));
+      const VI cellBits = gatherWords(c.hasBlock, view.blocks, cellWord);
+      const VI cellBit = hn::Or(hn::ShiftLeft<3>(hn::And(by, three)), bz);
+      const VI shifted = hn::BitCast(di, (hn::BitCast(du, cellBits) >> hn::BitCast(du, cellBit)));
+      c.visible = hn::And(c.hasBlock, hn::RebindMask(df, hn::Ne(hn::And(shifted, one), zero)));
+      c.valuesAt = hn::AllFalse(df, c.visible) ? zero : gatherWords(c.visible, view.blocks, hn::Add(record, valuesWord));
+      c.candidate = views && !hn::AllFalse(df, c.visible) ? gatherWords(c.visible, view.blocks, hn::Add(record, candidateWord))
+                                                          : zero;
+      const MF blankBlocks = hn::AndNot(c.visible, c.hasBlock);
+      c.groups = hn::AllFalse(df, blankBlocks) ? zero : gatherWords(blankBlocks, view.blocks, hn::Add(record, groupsWord));
+      return c;
+    };
+    Cells cells = cellsIn(*packets.maps_[0], frameMap, hn::AndNot(sphereLanes, live));
+    const MF inSphere = hn::And(live, sphereLanes);
+    if (!hn::AllFalse(df, inSphere)) {
+      const Cells sphere = cellsIn(*packets.maps_[1], sphereMap, inSphere);
+      const hn::Mask<DI> in = hn::RebindMask(di, inSphere);
+      cells.entry = hn::IfThenElse(in, sphere.entry, cells.entry);
+      cells.groups = hn::IfThenElse(in, sphere.groups, cells.groups);
+      cells.valuesAt = hn::IfThenElse(in, sphere.valuesAt, cells.valuesAt);
+      cells.candidate = hn::IfThenElse(in, sphere.candidate, cells.candidate);
+      cells.hasBlock = hn::Or(hn::AndNot(inSphere, cells.hasBlock), sphere.hasBlock);
+      cells.visible = hn::Or(hn::AndNot(inSphere, cells.visible), sphere.visible);
+    }
+    const MF visible = cells.visible, hasBlock = cells.hasBlock;
+    taken = hn::IfThenElse(hn::RebindMask(di, live), k, taken);
+    VI next = hn::Add(k, one);
+
+    // The frame's view and grey mask (ViewMasks, as GridSampler::at reads them): which corners of
+    // the lanes' cells are shown and grey. Blocks hidden whole are leapt over.
+    MF sampled = visible, hiddenBlocks = hn::FirstN(df, 0), mixed = hn::FirstN(df, 0);
+    VI shownBits[8], greyBits[8];  // per corner, 1 or 0 (read for mixed lanes)
+    for (int c = 0; c < 8; ++c) {
+      shownBits[c] = one;
+      greyBits[c] = zero;
+    }
+    if (views && !hn::AllFalse(df, visible)) {
+      const VI candidate = cells.candidate;
+      VI state = gatherWords(visible, viewStates, candidate);
+      const MF unmade = hn::And(visible, hn::RebindMask(df, hn::Lt(state, hn::Set(di, ViewMasks::kPlain))));
+      if (!hn::AllFalse(df, unmade)) {
+        alignas(64) int candidates[RayPackets::kMostLanes];
+        hn::Store(candidate, di, candidates);
+        const LaneBits lanes = bitsOf(unmade);
+        for (size_t lane = 0; lane < hn::Lanes(df); ++lane)
+          if ((lanes >> lane) & 1u) views->state(candidates[lane]);
+        state = gatherWords(visible, viewStates, candidate);
+      }
+      std::atomic_thread_fence(std::memory_order_acquire);  // a record's bits after its state
+      hiddenBlocks = hn::And(visible, hn::RebindMask(df, hn::Eq(state, hn::Set(di, ViewMasks::kHidden))));
+      mixed = hn::And(visible, hn::RebindMask(df, hn::Eq(state, hn::Set(di, ViewMasks::kMixed))));
+      sampled = hn::AndNot(hiddenBlocks, visible);
+      if (!hn::AllFalse(df, mixed)) {
+        const VI words = hn::Mul(candidate, hn::Set(di, ViewMasks::kWords));
+        const VI cellVoxel = hn::Add(hn::Mul(bx, hn::Set(di, 81)), hn::Add(hn::Mul(by, hn::Set(di, 9)), bz));
+        VI anyShown = zero;
+        for (int c = 0; c < 8; ++c) {
+          const VI voxel = hn::Add(cellVoxel, hn::Set(di, VisibleBlock::kCorner[c]));
+          const VI word = hn::Add(words, hn::ShiftRight<5>(voxel));
+          const VU bit = hn::BitCast(du, hn::And(voxel, hn::Set(di, 31)));
+          const auto bitOf = [&](VI w) { return hn::And(hn::BitCast(di, hn::BitCast(du, gatherWords(mixed, viewBits, w)) >> bit), one); };
+          shownBits[c] = bitOf(word);
+          greyBits[c] = greyMask ? bitOf(hn::Add(word, hn::Set(di, ViewMasks::kWordsPerSet))) : zero;
+          anyShown = hn::Or(anyShown, shownBits[c]);
+        }
+        // GridSampler: a cell with no corner shown is not sampled.
+        sampled = hn::AndNot(hn::And(mixed, hn::RebindMask(df, hn::Eq(anyShown, zero))), sampled);
+      }
+    }
+
+    if (!hn::AllFalse(df, sampled)) {
+      // The trilinear sample (Cell), its colour and opacity (TransferTable), the focus effects,
+      // its shading (shade()) and compositing (Marcher::step()).
+      const VI cellAt = hn::Add(cells.valuesAt, hn::Add(hn::Mul(bx, hn::Set(di, 81)), hn::Add(hn::Mul(by, hn::Set(di, 9)), bz)));
+      VF v[8];
+      for (int c = 0; c < 8; ++c) v[c] = gatherFloats(sampled, arena, hn::Add(cellAt, hn::Set(di, VisibleBlock::kCorner[c])));
+      const VF ux = toFloats(px - fx), uy = toFloats(py - fy), uz = toFloats(pz - fz);
+      MF greySamples = hn::FirstN(df, 0);
+      if (!hn::AllFalse(df, hn::And(sampled, mixed))) {
+        // Hidden corners hold the background, as if cut away; the view keeps or drops a sample,
+        // and the grey mask colours it, with its nearest voxel.
+        if (cutAway)
+          for (int c = 0; c < 8; ++c)
+            v[c] = hn::IfThenElse(hn::And(mixed, hn::RebindMask(df, hn::Eq(shownBits[c], zero))), background, v[c]);
+        const VI nearest = hn::Or(hn::IfThenElseZero(hn::RebindMask(di, hn::Ge(ux, half)), one),
+                                  hn::Or(hn::IfThenElseZero(hn::RebindMask(di, hn::Ge(uy, half)), hn::Set(di, 2)),
+                                         hn::IfThenElseZero(hn::RebindMask(di, hn::Ge(uz, half)), hn::Set(di, 4))));
+        VI nearestShown = zero, nearestGrey = zero;
+        for (int c = 0; c < 8; ++c) {
+          const hn::Mask<DI> isNearest = hn::Eq(nearest, hn::Set(di, c));
+          nearestShown = hn::IfThenElse(isNearest, shownBits[c], nearestShown);
+          nearestGrey = hn::IfThenElse(isNearest, greyBits[c], nearestGrey);
+        }
+        sampled = hn::AndNot(hn::And(mixed, hn::RebindMask(df, hn::Eq(nearestShown, zero))), sampled);
+        greySamples = hn::And(hn::And(sampled, mixed), hn::RebindMask(df, hn::Ne(nearestGrey, zero)));
+      }
+      const VF c00 = lerp(v[0], v[1], ux), c10 = lerp(v[2], v[3], ux);
+      const VF c01 = lerp(v[4], v[5], ux), c11 = lerp(v[6], v[7], ux);
+      const VF c0 = lerp(c00, c10, uy), c1 = lerp(c01, c11, uy);
+      const VF value = lerp(c0, c1, uz);
+      // TransferTable::index(): truncation after +0.5, clamped (lanes without a sample too).
+      const VI entryIndex = hn::Min(
+          hn::Max(hn::ConvertTo(di, hn::Add(hn::Mul(hn::Sub(value, tableLo), tableScale), hn::Set(df, 0.5f))), zero),
+          tableLast);
+      const VI entryAt = hn::ShiftLeft<2>(entryIndex);
+      VF cr = gatherFloats(sampled, tableData, entryAt);
+      VF cg = gatherFloats(sampled, tableData, hn::Add(entryAt, one));
+      VF cb = gatherFloats(sampled, tableData, hn::Add(entryAt, hn::Set(di, 2)));
+      VF ca = gatherFloats(sampled, tableData, hn::Add(entryAt, three));
+      if (!hn::AllFalse(df, greySamples)) {
+        cr = hn::IfThenElse(greySamples, selectionGrey, cr);
+        cg = hn::IfThenElse(greySamples, selectionGrey, cg);
+        cb = hn::IfThenElse(greySamples, selectionGrey, cb);
+      }
+      VF lx = hn::Load(df, l.light[0]), ly = hn::Load(df, l.light[1]), lz = hn::Load(df, l.light[2]);
+      VF hx = hn::Load(df, l.halfway[0]), hy = hn::Load(df, l.halfway[1]), hz = hn::Load(df, l.halfway[2]);
+      VF specular = specularK;
+      const MF focused = hn::And(sampled, focusLanes);
+      if (!hn::AllFalse(df, focused)) {
+        // FocusEffects: (1 - d_s) * openness of the sphere's look, by the distance to its centre.
+        const FocusEffects& focus = *packets.focus_;
+        const Doubles ds = sqrt(max((doublesAt(l.qa) * t + doublesAt(l.qb)) * t + doublesAt(l.qc), broadcast(0.0))) /
+                           broadcast(focus.radius);
+        const MF inside = hn::And(focused, lessThan(ds, broadcast(1.0)));
+        const VF nearness = hn::IfThenElseZero(inside, toFloats((broadcast(1.0) - ds) * broadcast(double(focus.openness))));
+        const MF near = hn::And(inside, hn::Gt(nearness, zerof));
+        const Doubles depthHere = doublesAt(l.depthOffset) + t * doublesAt(l.worldPerIndex);
+        const MF lifted = focus.opacity ? hn::And(near, atLeast(depthHere, broadcast(focus.opacityFrom))) : hn::FirstN(df, 0);
+        if (!hn::AllFalse(df, lifted)) {
+          // The opacity pulse Gamma around the focus' mean value, step-corrected.
+          const VF unitAlpha = gatherFloats(lifted, focus.unitTable->data(), hn::Add(entryAt, three));
+          const VF z = hn::Div(hn::Sub(value, hn::Set(df, focus.mean)), hn::Set(df, focus.sigma));
+          const MF pulsed = hn::And(lifted, hn::Lt(hn::Abs(z), hn::Set(df, 3.0f)));
+          const VF exponent = hn::Mul(hn::Mul(hn::Set(df, -0.5f), z), z);
+          const VF pulse = hn::IfThenElseZero(pulsed, eachLane(exponent, pulsed, [](float e) { return std::exp(e); }));
+          const VF raised = hn::Min(hn::Add(unitAlpha, hn::Mul(nearness, pulse)), hn::Set(df, 0.999999f));
+          const MF opaque = hn::And(lifted, hn::Gt(raised, zerof));
+          const float stepPower = focus.step;
+          const VF corrected =
+              hn::Sub(onef, eachLane(hn::Sub(onef, raised), opaque, [stepPower](float x) { return std::pow(x, stepPower); }));
+          ca = hn::IfThenElse(lifted, hn::IfThenElseZero(opaque, corrected), ca);
+        }
+        if (focus.lighting && !hn::AllFalse(df, near)) {
+          // The lens' own light, blended in by nearness.
+          const VF phi = hn::Set(df, focus.phi);
+          specular = hn::IfThenElse(near, hn::Add(specularK, hn::Mul(hn::Sub(phi, specularK), nearness)), specular);
+          const VF far = hn::Sub(onef, nearness);
+          VF nx = hn::Add(hn::Mul(hn::Set(df, focus.lensLight[0]), nearness), hn::Mul(lx, far));
+          VF ny = hn::Add(hn::Mul(hn::Set(df, focus.lensLight[1]), nearness), hn::Mul(ly, far));
+          VF nz = hn::Add(hn::Mul(hn::Set(df, focus.lensLight[2]), nearness), hn::Mul(lz, far));
+          unitOrX(nx, ny, nz);
+          VF mx = hn::Add(nx, hn::Load(df, l.view[0]));
+          VF my = hn::Add(ny, hn::Load(df, l.view[1]));
+          VF mz = hn::Add(nz, hn::Load(df, l.view[2]));
+          unitOrX(mx, my, mz);
+          lx = hn::IfThenElse(near, nx, lx);
+          ly = hn::IfThenElse(near, ny, ly);
+          lz = hn::IfThenElse(near, nz, lz);
+          hx = hn::IfThenElse(near, mx, hx);
+          hy = hn::IfThenElse(near, my, hy);
+          hz = hn::IfThenElse(near, mz, hz);
+        }
+      }
+      const MF seen = hn::And(sampled, hn::Gt(ca, zerof));
+      const MF firstSeen = hn::And(seen, hn::Eq(depth, hn::Set(df, std::numeric_limits<float>::infinity())));
+      if (!hn::AllFalse(df, firstSeen))
+        depth = hn::IfThenElse(firstSeen, toFloats(doublesAt(l.depthOffset) + t * doublesAt(l.worldPerIndex)), depth);
+      if (shading.enabled && !hn::AllFalse(df, seen)) {
+        const VF gx = lerp(lerp(hn::Sub(v[1], v[0]), hn::Sub(v[3], v[2]), uy), lerp(hn::Sub(v[5], v[4]), hn::Sub(v[7], v[6]), uy), uz);
+        const VF gy = lerp(hn::Sub(c10, c00), hn::Sub(c11, c01), uz);
+        const VF gz = hn::Sub(c1, c0);
+        const VF wx = dot(m[0], m[1], m[2], gx, gy, gz), wy = dot(m[3], m[4], m[5], gx, gy, gz),
+                 wz = dot(m[6], m[7], m[8], gx, gy, gz);
+        const VF lengthSquared = dot(wx, wy, wz, wx, wy, wz);
+        const MF shaded = hn::And(seen, hn::Gt(lengthSquared, hn::Set(df, 1e-12f)));
+        const VF inverseLength = hn::Div(onef, hn::Sqrt(lengthSquared));
+        const VF diffuse = hn::Mul(hn::Abs(dot(wx, wy, wz, lx, ly, lz)), inverseLength);
+        // SpecularPower's table.
+        const VF cosine = hn::Mul(hn::Abs(dot(wx, wy, wz, hx, hy, hz)), inverseLength);
+        const VF powerAt = hn::Mul(hn::Min(hn::Max(cosine, zerof), onef), powerIntervals);
+        // Clamped: lanes without a shaded sample may hold NaN.
+        const VI powerIndex = hn::Min(hn::Max(hn::ConvertTo(di, powerAt), zero), powerLast);
+        const VF p0 = gatherFloats(shaded, powerTable, powerIndex);
+        const VF p1 = gatherFloats(shaded, powerTable, hn::Add(powerIndex, one));
+        const VF power = hn::Add(p0, hn::Mul(hn::Sub(p1, p0), hn::Sub(powerAt, hn::ConvertTo(df, powerIndex))));
+        const VF highlight = hn::Mul(specular, power);
+        const VF lit = hn::Add(ambient, hn::Mul(diffuseK, diffuse));
+        cr = hn::IfThenElse(shaded, hn::Add(hn::Mul(cr, lit), highlight), cr);
+        cg = hn::IfThenElse(shaded, hn::Add(hn::Mul(cg, lit), highlight), cg);
+        cb = hn::IfThenElse(shaded, hn::Add(hn::Mul(cb, lit), highlight), cb);
+      }
+      const VF w = hn::Mul(hn::Sub(onef, a), ca);
+      r = hn::IfThenElse(seen, hn::Add(r, hn::Mul(w, cr)), r);
+      g = hn::IfThenElse(seen, hn::Add(g, hn::Mul(w, cg)), g);
+      b = hn::IfThenElse(seen, hn::Add(b, hn::Mul(w, cb)), b);
+      a = hn::IfThenElse(seen, hn::Add(a, w), a);
+      samples = hn::IfThenElse(hn::RebindMask(di, sampled), hn::Add(samples, one), samples);
+    }
+
+    // Lanes in an invisible cell leap out of its empty region: the empty cube of blocks around
+    // a block without a slot, a block found empty, or the cell's empty 4^3 group; a lone empty
+    // cell is only stepped over (GridSampler::emptyRegionExit).
+    const MF blank = hn::AndNot(visible, live);
+    if (!hn::AllFalse(df, hn::Or(blank, hiddenBlocks))) {
+      const MF noBlock = hn::AndNot(hasBlock, blank);
+      const MF emptyBlock = hn::And(hn::And(blank, hasBlock), hn::RebindMask(df, hn::Eq(cells.groups, zero)));
+      const VI groupBit = hn::Or(hn::ShiftLeft<2>(hn::ShiftRight<2>(bx)),
+                                 hn::Or(hn::ShiftLeft<1>(hn::ShiftRight<2>(by)), hn::ShiftRight<2>(bz)));
+      const VI groupShifted = hn::BitCast(di, (hn::BitCast(du, cells.groups) >> hn::BitCast(du, groupBit)));
+      const MF emptyGroup = hn::And(hn::AndNot(emptyBlock, hn::And(blank, hasBlock)),
+                                    hn::RebindMask(df, hn::Eq(hn::And(groupShifted, one), zero)));
+      const MF leaps = hn::Or(hn::Or(noBlock, hiddenBlocks), hn::Or(emptyBlock, emptyGroup));
+      if (!hn::AllFalse(df, leaps)) {
+        // Boxes [lo, lo + size)^3 (exitOfBox): groups of 4, blocks of 8, cubes of 2r + 1 blocks.
+        const hn::Mask<DI> ofBlocks = hn::RebindMask(di, hn::Or(hn::Or(noBlock, hiddenBlocks), emptyBlock));
+        const VI radius = hn::IfThenElseZero(hn::RebindMask(di, noBlock), hn::Max(hn::Sub(minusOne, cells.entry), zero));
+        const VI size = hn::IfThenElse(ofBlocks, hn::ShiftLeft<3>(hn::Add(hn::ShiftLeft<1>(radius), one)), hn::Set(di, 4));
+        const auto axisExit = [&](VI i, VI c, DoubleMask up, DoubleMask axisMoves, Doubles origin, const double* inverse) {
+          const VI lo = hn::IfThenElse(ofBlocks, hn::ShiftLeft<3>(hn::Sub(c, radius)), hn::AndNot(three, i));
+          const VI upper = hn::Add(lo, size);
+          // The plane ahead: lo + size where the ray climbs, lo where it falls.
+          const Doubles planeLo = toDoubles(lo), planeHi = toDoubles(upper);
+          const Doubles plane = select(up, planeLo, planeHi);
+          return select(axisMoves, infinity, (plane - origin) * doublesAt(inverse));
+        };
+        const Doubles exit = min(min(min(infinity, axisExit(ix, cx, upX, movesX, ox, l.inverse[0])),
+                                     axisExit(iy, cy, upY, movesY, oy, l.inverse[1])),
+                                 axisExit(iz, cz, upZ, movesZ, oz, l.inverse[2]));
+        // The first lattice point past the exit; past the stretch's last one is as good as any.
+        const Doubles beyond = min(ceil((exit - tStart) * inverseStep - leapSlack), toDoubles(hn::Add(last, one)));
+        const MF ahead = hn::And(leaps, greaterThan(exit, t));
+        next = hn::IfThenElse(hn::RebindMask(di, ahead), hn::Max(next, toInts(beyond)), next);
+      }
+    }
+    k = hn::IfThenElse(hn::RebindMask(di, live), next, k);
+    const MF ending = hn::And(live, hn::Or(hn::RebindMask(df, hn::Gt(k, last)), hn::Ge(a, earlyTermination)));
+    ended = hn::Or(ended, ending);
+    live = hn::AndNot(ending, live);
+  }
+  hn::Store(k, di, l.k);
+  hn::Store(taken, di, l.taken);
+  hn::Store(samples, di, l.samples);
+  hn::Store(r, df, l.r);
+  hn::Store(g, df, l.g);
+  hn::Store(b, df, l.b);
+  hn::Store(a, df, l.a);
+  hn::Store(depth, df, l.depth);
+  return bitsOf(ended);
+}
+
+int PacketLanes() { return int(hn::Lanes(df)); }
+int64_t PacketTarget() { return HWY_TARGET; }
+
+}  // namespace HWY_NAMESPACE
+}  // namespace voxlens::render_internal
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+#include "SimdDispatch.h"
+
+namespace voxlens::render_internal {
+
+HWY_EXPORT(MarchPackets);
+HWY_EXPORT(PacketLanes);
+HWY_EXPORT(PacketTarget);
+
+LaneBits RayPackets::march(LaneBits live) {
+  // The target was chosen when laneCount() made these packets.
+  return HWY_DYNAMIC_DISPATCH(MarchPackets)(*this, live);
+}
+
+int RayPackets::laneCount() {
+  chooseSimdTarget();
+  return HWY_DYNAMIC_DISPATCH(PacketLanes)();
+}
+
+std::int64_t kernelTarget() {
+  chooseSimdTarget();
+  return HWY_DYNAMIC_DISPATCH(PacketTarget)();
+}
+
+std::int64_t kernelTargets() { return HWY_TARGETS; }
+
+bool RayPackets::start(int lane, int pixel) {
+  const PacketRay& ray = rays_[lane];
+  next_[lane] = 0;
+  Lanes& l = state_;
+  for (int a = 0; a < 3; ++a) {
+    l.light[a][lane] = ray.light.light[a];
+    l.halfway[a][lane] = ray.light.halfway[a];
+    l.view[a][lane] = ray.light.view[a];
+  }
+  l.taken[lane] = -1;
+  l.r[lane] = l.g[lane] = l.b[lane] = l.a[lane] = 0.0f;
+  l.depth[lane] = std::numeric_limits<float>::infinity();
+  l.samples[lane] = 0;
+  pixel_[lane] = pixel;
+  return resume(lane);
+}
+
+bool RayPackets::resume(int lane) {
+  Lanes& l = state_;
+  if (l.a[lane] >= settings_.earlyTermination) return false;
+  const PacketRay& ray = rays_[lane];
+  const double step = settings_.step;
+  for (; next_[lane] < ray.count; ++next_[lane]) {
+    const PacketRay::Stretch& s = ray.stretches[next_[lane]];
+    const RayFrame& f = s.frame;
+    auto [first, last] = latticeRange(f, ray.tStart, 1.0 / step, long(l.taken[lane]) + 1);
+    // Marcher::step() also ends a march at the first point past tExit.
+    while (last >= first && ray.tStart + double(last) * step > f.tExit + 1e-9) --last;
+    if (last < first) continue;
+    for (int a = 0; a < 3; ++a) {
+      l.origin[a][lane] = f.origin[a];
+      l.direction[a][lane] = f.direction[a];
+      l.inverse[a][lane] = f.inverseDirection[a];
+    }
+    l.tStart[lane] = ray.tStart;
+    l.depthOffset[lane] = f.depthOffset;
+    l.worldPerIndex[lane] = f.worldPerIndex;
+    l.qa[lane] = s.qa;
+    l.qb[lane] = s.qb;
+    l.qc[lane] = s.qc;
+    l.k[lane] = int(first);
+    l.last[lane] = int(last);
+    const LaneBits bit = LaneBits(1) << lane;
+    sphereLanes_ = s.sphereMap ? sphereLanes_ | bit : sphereLanes_ & ~bit;
+    focusLanes_ = s.focus ? focusLanes_ | bit : focusLanes_ & ~bit;
+    ++next_[lane];
+    return true;
+  }
+  return false;
+}
+
+Composite RayPackets::result(int lane) const {
+  const Lanes& l = state_;
+  Composite acc;
+  acc.out = Rgba{l.r[lane], l.g[lane], l.b[lane], l.a[lane]};
+  acc.depth = l.depth[lane];
+  acc.samples = std::uint64_t(l.samples[lane]);
+  acc.done = l.a[lane] >= settings_.earlyTermination;
+  return acc;
+}
+
+}  // namespace voxlens::render_internal
+#endif  // HWY_ONCE

@@ -1,0 +1,129 @@
+/// @file RayPackets.h
+/// @brief Rays marched a vector at a time: the state of the packet kernel's lanes and the
+/// kernel's entry point, compiled for every SIMD target (RayPackets.cpp) and chosen at run time.
+#pragma once
+
+#include "FocusEffects.h"
+#include "Marcher.h"
+#include "RayGeometry.h"
+#include "Shading.h"
+#include "SkipMap.h"
+#include "TransferTable.h"
+#include "ViewMasks.h"
+
+#include <voxlens/render/Raycaster.h>
+
+#include <cstdint>
+
+namespace voxlens::render_internal {
+
+/// A ray as the packet kernel marches it: the stretches of FrameTracer::forEachStretch() that
+/// it marches, clipped to their skip maps' boxes, with one lattice from tStart over all of them.
+struct PacketRay {
+  struct Stretch {
+    RayFrame frame;
+    bool sphereMap = false;    // marched with the focus sphere's skip map, not the frame's
+    bool focus = false;        // the lens' focus effects act on it
+    double qa = 0, qb = 0, qc = 0;  // FocusEffects::along(): the squared distance to the centre
+  };
+  static constexpr int kMostStretches = 8;  // two pieces, each split into four by the sphere
+  Stretch stretches[kMostStretches];
+  int count = 0;
+  double tStart = 0.0;
+  ShadingFrame light;
+};
+
+/// Lane masks: bit i is lane i.
+using LaneBits = std::uint32_t;
+
+/// Rays marched one per lane of the processor's vectors (16 floats with AVX-512, 8 with AVX2, 4
+/// with SSE4 or the portable baseline). Each iteration takes one lattice point of every live
+/// lane: the lanes whose cell is visible sample, shade and composite it, the others leap out of
+/// their empty region, all under masks. One ray's march is a chain of dependent, unpredictable
+/// steps that leaves the processor mostly idle; here each load is a gather over the lanes. A lane
+/// whose stretch ends takes the ray's next stretch, and then the tile's next ray, so lanes do not
+/// wait for the longest ray of a packet.
+///
+/// Every lane computes what Marcher::step() computes, in the same precision and order: its
+/// positions and leaps in double precision, its samples and shading in single, the focus
+/// effects' exp and pow through the same library calls. The kernel and the march are compiled
+/// without floating-point contraction, so the two round alike and a ray composites the same
+/// bits in a packet as alone.
+class RayPackets {
+ public:
+  static constexpr int kMostLanes = 16;
+
+  /// Whether frames over these skip maps can be marched in packets: gathers address the block
+  /// fields densely and the values and view bits with 32-bit offsets.
+  static bool handles(const VolumeBlocks& blocks, const SkipMap& map, const SkipMap* sphereMap) {
+    return !map.field.sparse() && !(sphereMap && sphereMap->field.sparse()) && blocks.arenaIndexFits &&
+           blocks.candidates.size() * std::size_t(ViewMasks::kWords) <= std::size_t(std::numeric_limits<int>::max());
+  }
+
+  /// `views`: the frame's view and grey mask (settings.view.mask or settings.grey), or none.
+  RayPackets(const VolumeBlocks& blocks, const SkipMap& map, const SkipMap* sphereMap, const TransferTable& table,
+             const SpecularPower& power, const RenderSettings& settings, const openvdb::Mat3s& gradientToWorld,
+             const FocusEffects* focus, const ViewMasks* views)
+      : blocks_(blocks), maps_{&map, sphereMap}, table_(table), power_(power), settings_(settings),
+        toWorld_(gradientToWorld), focus_(focus), views_(views), lanes_(laneCount()) {}
+
+  /// The lanes of the SIMD target in use (SimdTarget.h).
+  static int laneCount();
+  int lanes() const { return lanes_; }
+
+  /// Where a free lane's next ray is made (kept, so that rays need no fresh memory).
+  PacketRay& ray(int lane) { return rays_[lane]; }
+  /// Starts the ray made in a free lane at its first stretch with a lattice point; false if it
+  /// has none (the lane stays free).
+  bool start(int lane, int pixel);
+  /// Moves a lane whose stretch ended to its ray's next stretch with a lattice point; false
+  /// when the ray is done (opaque, or out of stretches).
+  bool resume(int lane);
+  /// What the ray in a lane composited.
+  Composite result(int lane) const;
+  int pixel(int lane) const { return pixel_[lane]; }
+
+  /// Marches the `live` lanes until the stretches of half of the lanes (or of all live ones)
+  /// end; returns those. Lanes that end before wait idle: refilling one at a time, the calls
+  /// cost more than the idle lanes (AVX-512, 1280x720: 185-189 ms with 8 at a time, 195-210
+  /// with one).
+  LaneBits march(LaneBits live);
+
+  /// The lanes' state, a vector per quantity (the first lanes() entries of each).
+  struct alignas(64) Lanes {
+    double origin[3][kMostLanes], direction[3][kMostLanes], inverse[3][kMostLanes];  // the stretch's RayFrame
+    double tStart[kMostLanes], depthOffset[kMostLanes], worldPerIndex[kMostLanes];
+    double qa[kMostLanes], qb[kMostLanes], qc[kMostLanes];
+    float light[3][kMostLanes], halfway[3][kMostLanes], view[3][kMostLanes];  // ShadingFrame
+    int k[kMostLanes], last[kMostLanes];  // the lattice point to take, and the stretch's last one
+    int taken[kMostLanes];                // the last lattice point taken (Composite::lastSample)
+    float r[kMostLanes], g[kMostLanes], b[kMostLanes], a[kMostLanes], depth[kMostLanes];
+    int samples[kMostLanes];
+  };
+
+  // What the kernel reads (RayPackets.cpp).
+  const VolumeBlocks& blocks_;
+  const SkipMap* maps_[2];  // the frame's, and the focus sphere's (or none)
+  const TransferTable& table_;
+  const SpecularPower& power_;
+  const RenderSettings& settings_;
+  const openvdb::Mat3s toWorld_;
+  const FocusEffects* focus_;
+  const ViewMasks* views_;
+  const int lanes_;
+  Lanes state_;
+  LaneBits sphereLanes_ = 0, focusLanes_ = 0;  // lanes whose stretch has the sphere's map, its effects
+
+  /// Makes the masks of the blocks that lanes `unmade` entered before any ray had used them.
+  void makeBlocks(const SkipMap& map, const int* slots, LaneBits unmade) const {
+    for (int lane = 0; lane < lanes_; ++lane)
+      if ((unmade >> lane) & 1u) blocks_.visibleBlock(map, slots[lane]);
+  }
+
+ private:
+  PacketRay rays_[kMostLanes];
+  int next_[kMostLanes] = {};  // each lane's next stretch
+  int pixel_[kMostLanes] = {};
+};
+
+}  // namespace voxlens::render_internal

@@ -1,0 +1,235 @@
+#include "SkipMap.h"
+
+#include <algorithm>
+#include <thread>
+
+namespace voxlens::render_internal {
+
+void BlockField::build(const std::vector<Coord>& blocks) {
+  openvdb::CoordBBox box;
+  for (const Coord& b : blocks) box.expand(b);
+  lo_ = box.min();
+  size_ = blocks.empty() ? Coord(0) : box.dim();
+  const std::size_t count = std::size_t(size_.x()) * std::size_t(size_.y()) * std::size_t(size_.z());
+  sparseSlots_.clear();
+  sparse_ = count > kMostEntries;
+  if (sparse_) {
+    for (std::size_t slot = 0; slot < blocks.size(); ++slot) sparseSlots_.emplace(blocks[slot], int(slot));
+    return;
+  }
+  distance_.assign(count, std::numeric_limits<int>::max() / 2);
+  for (const Coord& b : blocks) distance_[index(b)] = 0;
+  chessboardDistances();
+  if (count > capacity_) {  // reused: fresh memory costs page faults on every transfer function
+    entries_ = std::make_unique<std::atomic<int>[]>(count);
+    capacity_ = count;
+  }
+  for (std::size_t i = 0; i < count; ++i) entries_[i].store(-distance_[i], std::memory_order_relaxed);
+  for (std::size_t slot = 0; slot < blocks.size(); ++slot)
+    entries_[index(blocks[slot])].store(int(slot), std::memory_order_relaxed);
+}
+
+int BlockField::sparseEntry(const Coord& block) const {
+  const auto it = sparseSlots_.find(block);
+  return it == sparseSlots_.end() ? -1 : it->second;
+}
+
+// Each pass takes a row's 9 neighbours in the previous rows at once (independent, so
+// vectorised), then sweeps the row for its own neighbour.
+void BlockField::chessboardDistances() {
+  const int nx = size_.x(), ny = size_.y(), nz = size_.z();
+  int* d = distance_.data();
+  const auto relaxFrom = [nz](int* row, const int* from) {
+    for (int z = 0; z < nz; ++z) {
+      int nearest = from[z];
+      if (z > 0) nearest = std::min(nearest, from[z - 1]);
+      if (z + 1 < nz) nearest = std::min(nearest, from[z + 1]);
+      row[z] = std::min(row[z], nearest + 1);
+    }
+  };
+  const auto rowAt = [&](int x, int y) { return d + (std::size_t(x) * std::size_t(ny) + std::size_t(y)) * std::size_t(nz); };
+  for (int x = 0; x < nx; ++x)
+    for (int y = 0; y < ny; ++y) {
+      int* row = rowAt(x, y);
+      if (x > 0)
+        for (int dy = -1; dy <= 1; ++dy)
+          if (y + dy >= 0 && y + dy < ny) relaxFrom(row, rowAt(x - 1, y + dy));
+      if (y > 0) relaxFrom(row, rowAt(x, y - 1));
+      for (int z = 1; z < nz; ++z) row[z] = std::min(row[z], row[z - 1] + 1);
+    }
+  for (int x = nx - 1; x >= 0; --x)
+    for (int y = ny - 1; y >= 0; --y) {
+      int* row = rowAt(x, y);
+      if (x + 1 < nx)
+        for (int dy = -1; dy <= 1; ++dy)
+          if (y + dy >= 0 && y + dy < ny) relaxFrom(row, rowAt(x + 1, y + dy));
+      if (y + 1 < ny) relaxFrom(row, rowAt(x, y + 1));
+      for (int z = nz - 2; z >= 0; --z) row[z] = std::min(row[z], row[z + 1] + 1);
+    }
+}
+
+namespace {
+
+/// Waits for or claims the making of a lazily made record: true if the caller makes it.
+bool claim(std::atomic<int>& state) {
+  if (state.load(std::memory_order_acquire) == 2) return false;
+  int expected = 0;
+  if (state.compare_exchange_strong(expected, 1)) return true;
+  while (state.load(std::memory_order_acquire) != 2) std::this_thread::yield();
+  return false;
+}
+
+}  // namespace
+
+VolumeBlocks::VolumeBlocks(const Volume& volume)
+    : grid(volume.grid), dims(volume.info.dims), background(volume.grid->background()) {
+  // Value range of every stored 8^3 block (leaves and tiles).
+  std::unordered_map<Coord, Range, CoordHash> blocks;
+  const auto& tree = volume.grid->tree();
+  for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
+    Range r;
+    for (auto v = leaf->cbeginValueAll(); v; ++v) r.add(*v);
+    blocks[leaf->origin()] = r;
+  }
+  forEachTileBlock(tree, [&](const Coord& origin, float value) { blocks[origin].add(value); });
+  // A sample in block B interpolates voxels of B and of its upper neighbours; so every block
+  // whose upper neighbourhood holds a stored block is a candidate, with the union of ranges.
+  std::unordered_map<Coord, Range, CoordHash> hulls;
+  for (const auto& [origin, range] : blocks)
+    for (int dz = 0; dz <= 1; ++dz)
+      for (int dy = 0; dy <= 1; ++dy)
+        for (int dx = 0; dx <= 1; ++dx) hulls[origin - Coord(dx * kBlock, dy * kBlock, dz * kBlock)];
+  for (auto& [origin, hull] : hulls)
+    for (int dz = 0; dz <= 1; ++dz)
+      for (int dy = 0; dy <= 1; ++dy)
+        for (int dx = 0; dx <= 1; ++dx) {
+          const auto it = blocks.find(origin + Coord(dx * kBlock, dy * kBlock, dz * kBlock));
+          if (it != blocks.end()) hull.add(it->second);
+          else hull.add(background);
+        }
+  Range all;
+  all.add(background);
+  for (const auto& [origin, range] : blocks) all.add(range);
+  valueLo = all.lo;
+  valueHi = all.hi;
+  candidates.assign(hulls.begin(), hulls.end());
+  std::sort(candidates.begin(), candidates.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  candidateValues = std::make_unique<BlockValues[]>(candidates.size());
+  valueArena.reset(new float[candidates.size() * BlockValues::kCount]);
+  arenaIndexFits = candidates.size() * BlockValues::kCount <= std::size_t(std::numeric_limits<int>::max());
+}
+
+void VolumeBlocks::setVisibility(std::unique_ptr<TransferTable> visibility) {
+  buildSkipMap(skip, std::move(visibility));
+  const std::lock_guard<std::mutex> lock(sphereMutex_);
+  sphere_ = {};
+}
+
+void VolumeBlocks::buildSkipMap(SkipMap& map, std::unique_ptr<TransferTable> visibility,
+                                const std::optional<openvdb::CoordBBox>& within) const {
+  map.visibility = std::move(visibility);
+  map.skipNone = (*map.visibility)(background).a > 0.0f;
+  map.exactUnderViews = map.visibility->clearTowards(background);
+  std::vector<int> visible;
+  std::vector<Coord> visibleBlocks;
+  for (size_t i = 0; i < candidates.size(); ++i) {
+    const auto& [origin, range] = candidates[i];
+    if (within && !within->hasOverlap(openvdb::CoordBBox::createCube(origin, kBlock))) continue;
+    if (map.visibility->maxOpacity(range.lo, range.hi) > 0.0f) {
+      visible.push_back(int(i));
+      visibleBlocks.push_back(blockOf(origin));
+    }
+  }
+  map.field.build(visibleBlocks);
+  if (visible.size() > map.visibleCapacity) {
+    map.visibleBlocks = std::make_unique<VisibleBlock[]>(visible.size());
+    map.visibleCapacity = visible.size();
+  }
+  for (size_t slot = 0; slot < visible.size(); ++slot) {
+    VisibleBlock& block = map.visibleBlocks[slot];
+    block.state.store(0, std::memory_order_relaxed);
+    block.candidate = visible[slot];
+    std::fill(std::begin(block.bits), std::end(block.bits), 0);
+    block.groups = 0;
+    block.values = nullptr;
+  }
+  map.slots = visible.size();
+  map.skipAll = !map.skipNone && visible.empty();
+  map.foundEmpty = 0;
+}
+
+std::shared_ptr<SkipMap> VolumeBlocks::sphereSkipMap(float lo, float hi, const openvdb::CoordBBox& within) const {
+  const std::lock_guard<std::mutex> lock(sphereMutex_);
+  if (!sphere_.map || sphere_.lo != lo || sphere_.hi != hi || sphere_.within != within) {
+    auto map = std::make_shared<SkipMap>();
+    buildSkipMap(*map, std::make_unique<TransferTable>(skip.visibility->liftedOver(lo, hi)), within);
+    sphere_ = SphereMap{std::move(map), lo, hi, within};
+  }
+  return sphere_.map;
+}
+
+const float* VolumeBlocks::valuesOf(int candidate) const {
+  BlockValues& block = candidateValues[size_t(candidate)];
+  float* values = valueArena.get() + size_t(candidate) * BlockValues::kCount;
+  if (claim(block.state)) {
+    copyValues(candidates[size_t(candidate)].first, values);
+    block.state.store(2, std::memory_order_release);
+  }
+  return values;
+}
+
+void VolumeBlocks::make(VisibleBlock& block, const SkipMap& map) const {
+  if (!claim(block.state)) return;
+  const TransferTable& visibility = *map.visibility;
+  constexpr int n = VisibleBlock::kSide;
+  block.values = valuesOf(block.candidate);
+  if (arenaIndexFits) block.valuesAt = int(block.values - valueArena.get());
+  // Corner ranges of the 8^3 cells, one axis at a time (a cell's range is that of its 2^3 corners).
+  const float* v = block.values;
+  float lo[8 * 9 * 9], hi[8 * 9 * 9];  // reduced along x: index (x * 9 + y) * 9 + z
+  for (int x = 0; x < 8; ++x)
+    for (int yz = 0; yz < n * n; ++yz) {
+      const float a = v[x * n * n + yz], b = v[(x + 1) * n * n + yz];
+      lo[x * n * n + yz] = std::min(a, b);
+      hi[x * n * n + yz] = std::max(a, b);
+    }
+  for (int x = 0; x < 8; ++x)
+    for (int y = 0; y < 8; ++y)
+      for (int z = 0; z < 8; ++z) {
+        const int at = (x * n + y) * n + z;
+        const float cellLo = std::min({lo[at], lo[at + 1], lo[at + n], lo[at + n + 1]});
+        const float cellHi = std::max({hi[at], hi[at + 1], hi[at + n], hi[at + n + 1]});
+        if (visibility.maxOpacity(cellLo, cellHi) > 0.0f) {
+          block.bits[x] |= std::uint64_t(1) << ((y << 3) | z);
+          block.groups |= (1u << (((x >> 2) << 2) | ((y >> 2) << 1) | (z >> 2)));
+        }
+      }
+  block.state.store(2, std::memory_order_release);
+  if (block.empty()) {
+    map.field.markEmpty(blockOf(candidates[size_t(block.candidate)].first));
+    map.foundEmpty.fetch_add(1, std::memory_order_relaxed);
+  }
+}
+
+void VolumeBlocks::copyValues(const Coord& origin, float* values) const {
+  using LeafT = openvdb::FloatTree::LeafNodeType;
+  openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> acc(grid->tree());
+  const float* leafValues[8];
+  float tileValue[8];
+  for (int c = 0; c < 8; ++c) {
+    const Coord corner = origin.offsetBy((c & 1) * kBlock, ((c >> 1) & 1) * kBlock, ((c >> 2) & 1) * kBlock);
+    const LeafT* leaf = acc.probeConstLeaf(corner);
+    leafValues[c] = leaf ? leaf->buffer().data() : nullptr;
+    tileValue[c] = leaf ? 0.0f : acc.getValue(corner);
+  }
+  constexpr int n = VisibleBlock::kSide;
+  for (int x = 0; x < n; ++x)
+    for (int y = 0; y < n; ++y)
+      for (int z = 0; z < n; ++z) {
+        const int c = (x >> 3) | ((y >> 3) << 1) | ((z >> 3) << 2);
+        values[(x * n + y) * n + z] =
+            leafValues[c] ? leafValues[c][LeafT::coordToOffset(Coord(x & 7, y & 7, z & 7))] : tileValue[c];
+      }
+}
+
+}  // namespace voxlens::render_internal

@@ -1,0 +1,213 @@
+/// @file SkipMap.h
+/// @brief The raycaster's empty-space structure: the volume's 8^3 blocks with the value ranges
+/// their samples interpolate, copies of their values, and, under one visibility table, the
+/// blocks that can be visible (a field of chessboard distances rays leap through) with per-cell
+/// masks made on first use.
+#pragma once
+
+#include "TransferTable.h"
+
+#include <voxlens/sparse/CoordHash.h>
+#include <voxlens/sparse/Volume.h>
+
+#include <openvdb/openvdb.h>
+
+#include <atomic>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+namespace voxlens::render_internal {
+
+using openvdb::Coord;
+using openvdb::Vec3d;
+
+constexpr int kBlock = 8;
+
+struct Range {
+  float lo = std::numeric_limits<float>::infinity();
+  float hi = -std::numeric_limits<float>::infinity();
+  void add(float v) { lo = std::min(lo, v); hi = std::max(hi, v); }
+  void add(const Range& r) { lo = std::min(lo, r.lo); hi = std::max(hi, r.hi); }
+};
+
+/// A copy of the 9^3 values the cells of a candidate 8^3 block interpolate (the block and the
+/// first layer of its upper neighbours), so samples need no tree lookups. Made when a ray first
+/// needs it, in the candidate's place of one arena (VolumeBlocks::valueArena), and kept for every
+/// later transfer function: fresh memory costs page faults, and a preset animation changes the
+/// transfer function every frame.
+struct BlockValues {
+  static constexpr int kSide = 9;
+  static constexpr int kCount = kSide * kSide * kSide;  // index (x * 9 + y) * 9 + z
+  std::atomic<int> state{0};  // 0 empty, 1 being filled, 2 ready
+};
+
+/// What rays need of a visible 8^3 block under the current transfer function, made on first
+/// use: which of its 512 cells can be visible (bit y*8 + z of word x), and its values.
+/// The packet kernel gathers its fields as 32-bit words.
+struct VisibleBlock {
+  static constexpr int kSide = BlockValues::kSide;
+  std::atomic<int> state{0};  // 0 empty, 1 being filled, 2 ready
+  int candidate = -1;         // which candidate block (VolumeBlocks::candidates) it is
+  std::uint64_t bits[8] = {};
+  const float* values = nullptr;
+  int valuesAt = 0;  // values - VolumeBlocks::valueArena
+  bool visible(int x, int y, int z) const { return (bits[x] >> ((y << 3) | z)) & 1u; }
+  std::uint32_t groups = 0;  // bit (x/4)*4 + (y/4)*2 + z/4: some cell of that 4^3 group is visible
+  bool groupEmpty(int x, int y, int z) const { return !((groups >> (((x >> 2) << 2) | ((y >> 2) << 1) | (z >> 2))) & 1u); }
+  bool empty() const { return groups == 0; }
+  const float* at(int x, int y, int z) const { return values + (x * kSide + y) * kSide + z; }
+  /// Offsets of a cell's corners (bit 0: +x, 1: +y, 2: +z) in the 9^3 values.
+  static constexpr int kCorner[8] = {0, 81, 9, 90, 1, 82, 10, 91};
+};
+
+/// The 8^3 blocks of a skip map's box, which rays leap through. Entry e >= 0 is the slot of a
+/// block that can be visible. Entry -d (d >= 1) says that no such block lies within Chebyshev
+/// distance d - 1 of this one, so a ray in it can leap to the exit of that cube of blocks. Dense
+/// over the box of the visible blocks: 4 bytes per 512 voxels. A block later found empty
+/// becomes -1 in place; the distances around it then understate the empty space, which stays
+/// exact. Visible blocks spread over a box of more than kMostEntries blocks (a 2048^3 voxel
+/// cube) get only a table of their slots, and rays step block by block between them.
+class BlockField {
+ public:
+  static constexpr std::size_t kMostEntries = std::size_t(1) << 24;
+
+  /// The field of `blocks` (block coordinates: voxel / 8), block i holding slot i.
+  void build(const std::vector<Coord>& blocks);
+
+  /// The entry of a block; blocks outside the box are -1 (empty, nothing known beyond).
+  [[gnu::always_inline]] int entry(const Coord& block) const {
+    if (!inside(block)) return -1;
+    if (__builtin_expect(sparse_, false)) return sparseEntry(block);
+    return entries_[index(block)].load(std::memory_order_relaxed);
+  }
+  /// Const: frames change what rays leap over, not what they show.
+  void markEmpty(const Coord& block) const {
+    if (!sparse()) entries_[index(block)].store(-1, std::memory_order_relaxed);
+  }
+
+  /// The box in index space: [lo, hi) voxels.
+  Vec3d voxelLo() const { return Vec3d(lo_.asVec3d()) * double(kBlock); }
+  Vec3d voxelHi() const { return Vec3d((lo_ + size_).asVec3d()) * double(kBlock); }
+
+  /// Whether only a table of slots is kept (the entries below do not exist).
+  bool sparse() const { return sparse_; }
+  /// The dense entries for lookups many at a time: block lo + (x, y, z) at (x * size.y + y) *
+  /// size.z + z.
+  const std::atomic<int>* entryData() const { return entries_.get(); }
+  const Coord& blockLo() const { return lo_; }
+  const Coord& blockSize() const { return size_; }
+
+ private:
+  /// Out of line: inlined, the table's lookup slows every frame by 5 to 10%.
+  [[gnu::noinline]] int sparseEntry(const Coord& block) const;
+  bool inside(const Coord& block) const {
+    const Coord at = block - lo_;
+    return unsigned(at.x()) < unsigned(size_.x()) && unsigned(at.y()) < unsigned(size_.y()) &&
+           unsigned(at.z()) < unsigned(size_.z());
+  }
+  std::size_t index(const Coord& block) const {
+    const Coord at = block - lo_;
+    return (std::size_t(at.x()) * std::size_t(size_.y()) + std::size_t(at.y())) * std::size_t(size_.z()) + std::size_t(at.z());
+  }
+  void chessboardDistances();
+
+  Coord lo_{0}, size_{0};
+  bool sparse_ = false;  // the box is too large: sparseSlots_ instead of the entries
+  std::unordered_map<Coord, int, CoordHash> sparseSlots_;
+  std::vector<int> distance_;  // scratch of build(), kept for its memory
+  std::unique_ptr<std::atomic<int>[]> entries_;
+  std::size_t capacity_ = 0;
+};
+
+/// Empty-space skipping under one visibility table: the 8^3 blocks that can be visible (their
+/// field, for leaping and slot lookups) and each slot's cell mask, made when a ray first needs
+/// it. A third of the blocks the value ranges let through turn out to have no visible cell once
+/// their masks are made; they leave the field then, which saved 6 to 14% of a 1280x720 frame of
+/// the bag.
+struct SkipMap {
+  std::unique_ptr<TransferTable> visibility;  // step 1: whether an opacity is zero does not depend on the step
+  BlockField field;
+  std::unique_ptr<VisibleBlock[]> visibleBlocks;
+  std::size_t slots = 0;            // visible blocks: the first `slots` of visibleBlocks
+  std::size_t visibleCapacity = 0;  // size of visibleBlocks' allocation, reused while it suffices
+  mutable std::atomic<int> foundEmpty{0};  // masks made that have no visible cell
+  bool skipAll = false;   // nothing visible at all
+  bool skipNone = false;  // the background itself is visible: march everything
+  /// Whether the cells it rules out stay clear when a view hides some of their voxels (they
+  /// then hold the background): TransferTable::clearTowards.
+  bool exactUnderViews = true;
+
+  /// Whether skipping what it rules out is exact for a frame whose view is set (view.mask) and
+  /// cuts hidden voxels away.
+  bool exactFor(bool viewCutsAway) const { return !skipNone && (!viewCutsAway || exactUnderViews); }
+};
+
+/// The volume as the raycaster reads it: every 8^3 block whose samples can see a stored value,
+/// with the range of values they interpolate (made once per volume), their values (copied on
+/// first use), and the skip map of the current transfer function.
+class VolumeBlocks {
+ public:
+  explicit VolumeBlocks(const Volume& volume);
+
+  openvdb::FloatGrid::ConstPtr grid;
+  Coord dims;
+  float background;
+  float valueLo, valueHi;  // range of every value a sample can interpolate
+  /// Every block whose samples can see a stored value, with the range of values they interpolate.
+  std::vector<std::pair<Coord, Range>> candidates;
+  SkipMap skip;  // under the current transfer function
+
+  /// Makes `skip` the map of a new visibility table and drops the focus sphere's.
+  void setVisibility(std::unique_ptr<TransferTable> visibility);
+
+  /// The skip map of a lens' focus sphere: visible values and those in (lo, hi) over the
+  /// candidate blocks that meet `within`. Kept for the next frame whose sphere lifts the same
+  /// values over the same blocks, so that the masks its rays made serve a lens at rest, its
+  /// refinement and its opening animation (they were 3% of a lens frame of the bag).
+  std::shared_ptr<SkipMap> sphereSkipMap(float lo, float hi, const openvdb::CoordBBox& within) const;
+
+  /// A visible block's cells and values, made on first use: a cell is visible iff the table
+  /// gives some opacity to the range of its 8 corners, which holds every value interpolated in it.
+  [[gnu::always_inline]] const VisibleBlock& visibleBlock(const SkipMap& map, int slot) const {
+    VisibleBlock& block = map.visibleBlocks[size_t(slot)];
+    if (block.state.load(std::memory_order_acquire) != 2) make(block, map);
+    return block;
+  }
+
+  /// The block (voxel / 8) a voxel lies in.
+  static Coord blockOf(const Coord& voxel) { return Coord(voxel.x() >> 3, voxel.y() >> 3, voxel.z() >> 3); }
+
+  /// Values of every candidate block, made on first use (BlockValues): candidate c's lie at
+  /// valueArena + c * BlockValues::kCount. The arena is left uninitialised, so only the pages of
+  /// blocks that rays have read take memory.
+  std::unique_ptr<BlockValues[]> candidateValues;
+  std::unique_ptr<float[]> valueArena;
+  bool arenaIndexFits = false;  // whether offsets into the arena fit 32 bits (the packet kernel's gathers)
+
+ private:
+  /// Fills a skip map for a visibility table, over the candidate blocks that meet `within`
+  /// (index space; none: all of them).
+  void buildSkipMap(SkipMap& map, std::unique_ptr<TransferTable> visibility,
+                    const std::optional<openvdb::CoordBBox>& within = std::nullopt) const;
+  const float* valuesOf(int candidate) const;
+  [[gnu::noinline]] void make(VisibleBlock& block, const SkipMap& map) const;
+  /// The 9^3 values from `origin` (index (x * 9 + y) * 9 + z): the block and the first layer of
+  /// its upper neighbours, read from the 8 leaves (or tiles) they lie in.
+  void copyValues(const Coord& origin, float* values) const;
+
+  struct SphereMap {
+    std::shared_ptr<SkipMap> map;
+    float lo = 0.0f, hi = 0.0f;
+    openvdb::CoordBBox within;
+  };
+  mutable SphereMap sphere_;  // the last one made; dropped with the transfer function
+  mutable std::mutex sphereMutex_;
+};
+
+}  // namespace voxlens::render_internal
