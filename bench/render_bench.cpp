@@ -4,7 +4,7 @@
 // SIMD target this machine offers (forced through useSimdTarget, as VOXLENS_SIMD does), and each
 // row says how far its image is from VTK's (8-bit grey levels over the pixels either covers).
 // Needs a display: run through tools/bench-render.sh (xvfb-run). Saves both images of each case.
-// Usage: voxlens_bench_render [bag sizes, e.g. 256,512] [runs=5] [outdir=bench-out] [no-vtk]
+// Usage: voxlens_bench_render [bag sizes, e.g. 256,512] [runs=5] [outdir=bench-out] [no-vtk] [no-shading]
 #include "BenchUtil.h"
 
 #include <voxlens/ingest/Ingest.h>
@@ -14,6 +14,8 @@
 #include <voxlens/render/Simd.h>
 
 #include <vtkCamera.h>
+#include <vtkLight.h>
+#include <vtkLightCollection.h>
 #include <vtkColorTransferFunction.h>
 #include <vtkFixedPointVolumeRayCastMapper.h>
 #include <vtkFloatArray.h>
@@ -146,6 +148,12 @@ std::vector<double> timeVtk(const Volume& volume, const TransferFunction& tf, co
   vc->SetViewUp(up.x(), up.y(), up.z());
   vc->SetViewAngle(camera.fovYDegrees);
   renderer->ResetCameraClippingRange();
+  // VTK's automatic headlight has a black ambient colour, which drops the ambient term that
+  // voxlens (and the property above) applies: give it a white one, so that both shade alike.
+  window->Render();
+  vtkLightCollection* lights = renderer->GetLights();
+  lights->InitTraversal();
+  for (vtkLight* light = lights->GetNextItem(); light; light = lights->GetNextItem()) light->SetAmbientColor(1.0, 1.0, 1.0);
   window->Render();  // warm-up: builds VTK's own acceleration structures
   std::vector<double> times;
   for (int r = 0; r < runs; ++r) times.push_back(seconds([&] { window->Render(); }));
@@ -209,7 +217,11 @@ int main(int argc, char** argv) {
   }
   const int runs = argc > 2 ? std::atoi(argv[2]) : 5;
   const fs::path out = argc > 3 ? fs::path(argv[3]) : fs::path("bench-out");
-  const bool withVtk = !(argc > 4 && std::string(argv[4]) == "no-vtk");  // quick loops on voxlens alone
+  bool withVtk = true, shading = true;
+  for (int a = 4; a < argc; ++a) {
+    withVtk = withVtk && std::string(argv[a]) != "no-vtk";  // quick loops on voxlens alone
+    shading = shading && std::string(argv[a]) != "no-shading";  // the two images compared without lighting
+  }
   fs::create_directories(out);
 
   struct Case { std::string name; Volume volume; TransferFunction tf; double azimuth, elevation, zoom; };
@@ -236,6 +248,7 @@ int main(int argc, char** argv) {
       s.width = w;
       s.height = h;
       s.step = 1.0;  // VTK's peer at equal step
+      s.shading.enabled = shading;
       const std::string size = std::to_string(w) + "x" + std::to_string(h);
       const std::size_t first = rows.size();
       // Step 1 on every SIMD target, step 0.5 on the best.
@@ -267,7 +280,7 @@ int main(int argc, char** argv) {
         if (rows[i].image) rows[i].fromVtk = compare(*rows[i].image, vtkFrame);
       rows.push_back(vtk);
       if (w == 640) {  // vdb_render takes seconds per frame: one frame at the smaller size
-        Row vdb{c.name, size, "vdb_render step 1 (1 run)", {}, 0.0};
+        Row vdb{c.name, size, "vdb_render step 1 (1 run)", {}, 0.0, {}, {}};
         const double t = timeVdbRender(c.volume, c.tf, camera, s, out, c.name.substr(0, c.name.find(' ')));
         if (t > 0.0) {
           vdb.m.seconds = {t};
