@@ -27,6 +27,7 @@ struct Window {
   ViewerSession session;
   FrameRenderer renderer;
   std::uint64_t requested = 0, shown = 0;
+  Image image;  // the frame shown, its memory traded with the render thread as the window does
   explicit Window(const Volume& volume) : session(volume, 1280, 720), renderer(volume) {}
 };
 
@@ -38,10 +39,9 @@ double renderMs(Window& window, double scale, int* pixels = nullptr) {
   r.serial = ++window.requested;
   window.renderer.request(std::move(r));
   window.renderer.wait(window.requested);
-  Image image;
   double ms = 0.0, shownScale = 1.0;
-  window.renderer.take(window.shown, image, ms, shownScale);
-  if (pixels) *pixels = image.width * image.height;
+  window.renderer.take(window.shown, window.image, ms, shownScale);
+  if (pixels) *pixels = window.image.width * window.image.height;
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }
 

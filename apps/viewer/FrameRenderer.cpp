@@ -41,7 +41,7 @@ bool FrameRenderer::take(std::uint64_t& serial, Image& image, double& millisecon
   std::lock_guard<std::mutex> lock(mutex_);
   if (doneSerial_ <= serial) return false;  // request serials start at 1
   serial = doneSerial_;
-  image = done_;
+  std::swap(image, done_);  // done_ is not taken again: the next frame replaces it
   milliseconds = doneMs_;
   scale = doneScale_;
   return true;

@@ -43,7 +43,8 @@ class FrameRenderer {
   /// Replaces any request not yet started. A full-resolution request also cancels a reduced one
   /// in progress: once the view rests, its full frame should not wait for a stale preview.
   void request(FrameRequest r);
-  /// The newest finished frame, if it is newer than `serial`.
+  /// The newest finished frame, if it is newer than `serial`, swapped into `image` (no copy: the
+  /// memory `image` held goes back to the render thread, so keep it from call to call).
   bool take(std::uint64_t& serial, Image& image, double& milliseconds, double& scale);
   /// Blocks until the frame of `serial` (or a newer one) is done.
   void wait(std::uint64_t serial);

@@ -554,6 +554,7 @@ int runViewer(const ViewerOptions& options) {
         }
       };
       int framesAfterReplay = 0;
+      Image image, secondImage;  // the frames shown, their memory traded with the render threads
 
       auto frameKey = [&](double scale) {
         return session.viewKey() + std::to_string(scale);
@@ -615,9 +616,7 @@ int runViewer(const ViewerOptions& options) {
           requestFrame(interactive ? interactiveScale(msPerPixel, options.width, options.height) : 1.0);
           if (!interactive && input.now() - input.lastInput > 2.0 && session.viewKey() != savedState) save();
         }
-        Image image;
         {
-          Image secondImage;
           double ms = 0.0, scale = 1.0;
           if (secondRenderer.take(secondShown, secondImage, ms, scale)) second.upload(secondImage);
         }

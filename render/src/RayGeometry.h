@@ -118,12 +118,12 @@ struct IndexPath {
   }
 };
 
-/// Ray parameter at which the ray leaves the box [lo, lo + size)^3 it is in.
-inline double exitOfBox(const RayFrame& f, const Coord& lo, int size) {
+/// Ray parameter at which the ray leaves the box [lo, hi) it is in.
+inline double exitOfBox(const RayFrame& f, const Coord& lo, const Coord& hi) {
   double exit = std::numeric_limits<double>::infinity();
   for (int a = 0; a < 3; ++a) {
     if (f.direction[a] == 0.0) continue;
-    const double plane = f.direction[a] > 0.0 ? double(lo[a] + size) : double(lo[a]);
+    const double plane = f.direction[a] > 0.0 ? double(hi[a]) : double(lo[a]);
     exit = std::min(exit, (plane - f.origin[a]) * f.inverseDirection[a]);
   }
   return exit;

@@ -189,9 +189,10 @@ struct MapView {
 
 /// What lanes found of their cells in a skip map: the field entry of the cell's block (-1
 /// outside the field), whether it is a slot, the cell's visibility, and, where asked, the
-/// block's 4^3 groups and where its values lie in the arena.
+/// block's visible cells and the empty radius around an invisible cell (VisibleBlock), and where
+/// its values lie in the arena.
 struct Cells {
-  VI entry, groups, valuesAt, candidate;  // candidate: VisibleBlock::candidate, with a view
+  VI entry, visibleCells, emptyRadius, valuesAt, candidate;  // candidate: VisibleBlock::candidate, with a view
   MF hasBlock, visible;
 };
 
@@ -203,7 +204,8 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
   const VI recordStride = hn::Set(di, int(sizeof(VisibleBlock) / kWord));
   const VI stateWord = hn::Set(di, int(offsetof(VisibleBlock, state) / kWord));
   const VI bitsWord = hn::Set(di, int(offsetof(VisibleBlock, bits) / kWord));
-  const VI groupsWord = hn::Set(di, int(offsetof(VisibleBlock, groups) / kWord));
+  const VI visibleCellsWord = hn::Set(di, int(offsetof(VisibleBlock, visibleCells) / kWord));
+  const VI emptyRadiusWord = hn::Set(di, int(offsetof(VisibleBlock, emptyRadius) / kWord));
   const VI valuesWord = hn::Set(di, int(offsetof(VisibleBlock, valuesAt) / kWord));
   const VI candidateWord = hn::Set(di, int(offsetof(VisibleBlock, candidate) / kWord));
   const ViewMasks* views = packets.views_;
@@ -291,7 +293,15 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
       c.candidate = views && !hn::AllFalse(df, c.visible) ? gatherWords(c.visible, view.blocks, hn::Add(record, candidateWord))
                                                           : zero;
       const MF blankBlocks = hn::AndNot(c.visible, c.hasBlock);
-      c.groups = hn::AllFalse(df, blankBlocks) ? zero : gatherWords(blankBlocks, view.blocks, hn::Add(record, groupsWord));
+      c.visibleCells = c.emptyRadius = zero;
+      if (!hn::AllFalse(df, blankBlocks)) {
+        c.visibleCells = gatherWords(blankBlocks, view.blocks, hn::Add(record, visibleCellsWord));
+        // VisibleBlock::emptyBox: 2 bits of cell (x << 6) | (y << 3) | z.
+        const VI cell = hn::Or(hn::ShiftLeft<6>(bx), hn::Or(hn::ShiftLeft<3>(by), bz));
+        const VI radii = gatherWords(blankBlocks, view.blocks, hn::Add(hn::Add(record, emptyRadiusWord), hn::ShiftRight<4>(cell)));
+        const VU shift = hn::BitCast(du, hn::ShiftLeft<1>(hn::And(cell, hn::Set(di, 15))));
+        c.emptyRadius = hn::And(hn::BitCast(di, hn::BitCast(du, radii) >> shift), three);
+      }
       return c;
     };
     Cells cells = cellsIn(*packets.maps_[0], frameMap, hn::AndNot(sphereLanes, live));
@@ -300,7 +310,8 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
       const Cells sphere = cellsIn(*packets.maps_[1], sphereMap, inSphere);
       const hn::Mask<DI> in = hn::RebindMask(di, inSphere);
       cells.entry = hn::IfThenElse(in, sphere.entry, cells.entry);
-      cells.groups = hn::IfThenElse(in, sphere.groups, cells.groups);
+      cells.visibleCells = hn::IfThenElse(in, sphere.visibleCells, cells.visibleCells);
+      cells.emptyRadius = hn::IfThenElse(in, sphere.emptyRadius, cells.emptyRadius);
       cells.valuesAt = hn::IfThenElse(in, sphere.valuesAt, cells.valuesAt);
       cells.candidate = hn::IfThenElse(in, sphere.candidate, cells.candidate);
       cells.hasBlock = hn::Or(hn::AndNot(inSphere, cells.hasBlock), sphere.hasBlock);
@@ -482,29 +493,29 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
     }
 
     // Lanes in an invisible cell leap out of its empty region: the empty cube of blocks around
-    // a block without a slot, a block found empty, or the cell's empty 4^3 group; a lone empty
-    // cell is only stepped over (GridSampler::emptyRegionExit).
+    // a block without a slot, a block found empty or hidden by the view, or the empty cells
+    // around the cell in its block (GridSampler::emptyRegionExit).
     const MF blank = hn::AndNot(visible, live);
     if (!hn::AllFalse(df, hn::Or(blank, hiddenBlocks))) {
       const MF noBlock = hn::AndNot(hasBlock, blank);
-      const MF emptyBlock = hn::And(hn::And(blank, hasBlock), hn::RebindMask(df, hn::Eq(cells.groups, zero)));
-      const VI groupBit = hn::Or(hn::ShiftLeft<2>(hn::ShiftRight<2>(bx)),
-                                 hn::Or(hn::ShiftLeft<1>(hn::ShiftRight<2>(by)), hn::ShiftRight<2>(bz)));
-      const VI groupShifted = hn::BitCast(di, (hn::BitCast(du, cells.groups) >> hn::BitCast(du, groupBit)));
-      const MF emptyGroup = hn::And(hn::AndNot(emptyBlock, hn::And(blank, hasBlock)),
-                                    hn::RebindMask(df, hn::Eq(hn::And(groupShifted, one), zero)));
-      const MF leaps = hn::Or(hn::Or(noBlock, hiddenBlocks), hn::Or(emptyBlock, emptyGroup));
-      if (!hn::AllFalse(df, leaps)) {
-        // Boxes [lo, lo + size)^3 (exitOfBox): groups of 4, blocks of 8, cubes of 2r + 1 blocks.
+      const MF blankInBlock = hn::And(blank, hasBlock);
+      const MF emptyBlock = hn::And(blankInBlock, hn::RebindMask(df, hn::Eq(cells.visibleCells, zero)));
+      const MF leaps = hn::Or(blank, hiddenBlocks);
+      {
+        // Boxes [lo, hi) (exitOfBox): cubes of 2R + 1 blocks, blocks, and the empty cells around
+        // a cell, clipped to its block (VisibleBlock::emptyBox).
         const hn::Mask<DI> ofBlocks = hn::RebindMask(di, hn::Or(hn::Or(noBlock, hiddenBlocks), emptyBlock));
-        const VI radius = hn::IfThenElseZero(hn::RebindMask(di, noBlock), hn::Max(hn::Sub(minusOne, cells.entry), zero));
-        const VI size = hn::IfThenElse(ofBlocks, hn::ShiftLeft<3>(hn::Add(hn::ShiftLeft<1>(radius), one)), hn::Set(di, 4));
+        const VI blocks = hn::IfThenElseZero(hn::RebindMask(di, noBlock), hn::Max(hn::Sub(minusOne, cells.entry), zero));
+        const VI blocksSize = hn::ShiftLeft<3>(hn::Add(hn::ShiftLeft<1>(blocks), one));
+        const VI cellsRadius = cells.emptyRadius;
         const auto axisExit = [&](VI i, VI c, DoubleMask up, DoubleMask axisMoves, Doubles origin, const double* inverse) {
-          const VI lo = hn::IfThenElse(ofBlocks, hn::ShiftLeft<3>(hn::Sub(c, radius)), hn::AndNot(three, i));
-          const VI upper = hn::Add(lo, size);
-          // The plane ahead: lo + size where the ray climbs, lo where it falls.
-          const Doubles planeLo = toDoubles(lo), planeHi = toDoubles(upper);
-          const Doubles plane = select(up, planeLo, planeHi);
+          const VI blockLo = hn::ShiftLeft<3>(c);
+          const VI cubeLo = hn::ShiftLeft<3>(hn::Sub(c, blocks));
+          const VI lo = hn::IfThenElse(ofBlocks, cubeLo, hn::Max(blockLo, hn::Sub(i, cellsRadius)));
+          const VI hi = hn::IfThenElse(ofBlocks, hn::Add(cubeLo, blocksSize),
+                                       hn::Min(hn::Add(blockLo, hn::Set(di, kBlock)), hn::Add(i, hn::Add(cellsRadius, one))));
+          // The plane ahead: hi where the ray climbs, lo where it falls.
+          const Doubles plane = select(up, toDoubles(lo), toDoubles(hi));
           return select(axisMoves, infinity, (plane - origin) * doublesAt(inverse));
         };
         const Doubles exit = min(min(min(infinity, axisExit(ix, cx, upX, movesX, ox, l.inverse[0])),

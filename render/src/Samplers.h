@@ -66,13 +66,13 @@ class GridSampler {
       cellIjk_[1] = j;
       cellIjk_[2] = k;
       if (useMasks_) {
-        visible_ = maskOf(i, j, k);
+        visible_ = cellShown_ = maskOf(i, j, k);
         if (visible_) {
           const float* corner = block_->at(i & 7, j & 7, k & 7);
           for (int c = 0; c < 8; ++c) cell_.v[c] = corner[VisibleBlock::kCorner[c]];
         }
       } else {
-        visible_ = true;
+        visible_ = cellShown_ = true;
         fetchCorners(Coord(i, j, k));
       }
       if (visible_ && view_) {
@@ -104,23 +104,25 @@ class GridSampler {
   /// Whether the last sample at() gave is drawn grey.
   bool grey() const { return greySample_; }
   /// After at() returned false: where the ray leaves the empty region around that cell (an
-  /// empty cube of blocks, block or 4^3 group), or -1 for a lone empty cell: stepping over it is
-  /// cheaper than computing its exit. Inline for lone cells, the most frequent case.
+  /// empty cube of blocks, an empty block, or the empty cells around it in its block), or -1
+  /// for a cell the skip map shows and the view hides (only the cell is known).
   [[gnu::always_inline]] double emptyRegionExit(const RayFrame& f) const {
-    if (block_ && !block_->groupEmpty(cellIjk_[0] & 7, cellIjk_[1] & 7, cellIjk_[2] & 7)) return -1.0;
+    if (cellShown_) return -1.0;
     return emptyRegionExitOutOfLine(f);
   }
 
  private:
   [[gnu::noinline]] double emptyRegionExitOutOfLine(const RayFrame& f) const {
-    if (!useMasks_) return -1.0;
     if (!block_) {
       // The cube of blocks around this one that the field says is empty (BlockField).
       const int radius = entry_ < 0 ? -entry_ - 1 : 0;
-      return exitOfBox(f, blockOrigin_ - Coord(radius * kBlock), (2 * radius + 1) * kBlock);
+      const Coord lo = blockOrigin_ - Coord(radius * kBlock);
+      return exitOfBox(f, lo, lo + Coord((2 * radius + 1) * kBlock));
     }
-    if (block_->empty()) return exitOfBox(f, blockOrigin_, kBlock);
-    return exitOfBox(f, Coord(cellIjk_[0] & ~3, cellIjk_[1] & ~3, cellIjk_[2] & ~3), 4);  // its empty 4^3 group
+    if (block_->empty()) return exitOfBox(f, blockOrigin_, blockOrigin_ + Coord(kBlock));
+    Coord lo, hi;
+    block_->emptyBox(Coord(cellIjk_[0], cellIjk_[1], cellIjk_[2]), lo, hi);
+    return exitOfBox(f, lo, hi);
   }
 
   [[gnu::always_inline]] bool maskOf(int i, int j, int k) {
@@ -149,6 +151,7 @@ class GridSampler {
   openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> values_;
   int cellIjk_[3] = {std::numeric_limits<int>::min(), 0, 0};
   bool visible_ = false;
+  bool cellShown_ = false;  // the skip map shows the cell (the view may still hide it)
   Cell cell_;
   Coord blockOrigin_{std::numeric_limits<int>::min()};
   int entry_ = -1;  // the block's BlockField entry

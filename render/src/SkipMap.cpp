@@ -1,6 +1,7 @@
 #include "SkipMap.h"
 
 #include <algorithm>
+#include <array>
 #include <thread>
 
 namespace voxlens::render_internal {
@@ -69,6 +70,37 @@ void BlockField::chessboardDistances() {
 }
 
 namespace {
+
+/// The cells within Chebyshev distance 1 of a set of cells in an 8^3 block (word x, bit y * 8 + z).
+std::array<std::uint64_t, 8> dilated(const std::array<std::uint64_t, 8>& cells) {
+  constexpr std::uint64_t zFirst = 0x0101010101010101ull, zLast = zFirst << 7;  // z = 0 and z = 7 of every row
+  std::array<std::uint64_t, 8> rows;
+  for (int x = 0; x < 8; ++x) {
+    std::uint64_t w = cells[size_t(x)];
+    w |= ((w << 1) & ~zFirst) | ((w >> 1) & ~zLast);  // along z, within each row
+    rows[size_t(x)] = w | (w << 8) | (w >> 8);         // along y
+  }
+  std::array<std::uint64_t, 8> out;
+  for (int x = 0; x < 8; ++x)
+    out[size_t(x)] = rows[size_t(x)] | (x > 0 ? rows[size_t(x - 1)] : 0) | (x < 7 ? rows[size_t(x + 1)] : 0);
+  return out;
+}
+
+/// VisibleBlock::emptyRadius from its cells: r is the number of dilations of the visible cells
+/// (up to 3) that leave the cell out.
+void emptyRadii(VisibleBlock& block) {
+  std::array<std::uint64_t, 8> near;
+  std::copy(std::begin(block.bits), std::end(block.bits), near.begin());
+  for (int r = 1; r <= 3; ++r) {
+    near = dilated(near);
+    for (int x = 0; x < 8; ++x)
+      for (int yz = 0; yz < 64; ++yz)
+        if (!((near[size_t(x)] >> yz) & 1u)) {
+          const int c = (x << 6) | yz;
+          block.emptyRadius[c >> 4] = (block.emptyRadius[c >> 4] & ~(3u << ((c & 15) * 2))) | (std::uint32_t(r) << ((c & 15) * 2));
+        }
+  }
+}
 
 /// Waits for or claims the making of a lazily made record: true if the caller makes it.
 bool claim(std::atomic<int>& state) {
@@ -150,7 +182,8 @@ void VolumeBlocks::buildSkipMap(SkipMap& map, std::unique_ptr<TransferTable> vis
     block.state.store(0, std::memory_order_relaxed);
     block.candidate = visible[slot];
     std::fill(std::begin(block.bits), std::end(block.bits), 0);
-    block.groups = 0;
+    std::fill(std::begin(block.emptyRadius), std::end(block.emptyRadius), 0u);
+    block.visibleCells = 0;
     block.values = nullptr;
   }
   map.slots = visible.size();
@@ -201,9 +234,10 @@ void VolumeBlocks::make(VisibleBlock& block, const SkipMap& map) const {
         const float cellHi = std::max({hi[at], hi[at + 1], hi[at + n], hi[at + n + 1]});
         if (visibility.maxOpacity(cellLo, cellHi) > 0.0f) {
           block.bits[x] |= std::uint64_t(1) << ((y << 3) | z);
-          block.groups |= (1u << (((x >> 2) << 2) | ((y >> 2) << 1) | (z >> 2)));
+          ++block.visibleCells;
         }
       }
+  emptyRadii(block);
   block.state.store(2, std::memory_order_release);
   if (block.empty()) {
     map.field.markEmpty(blockOf(candidates[size_t(block.candidate)].first));

@@ -48,20 +48,31 @@ struct BlockValues {
 };
 
 /// What rays need of a visible 8^3 block under the current transfer function, made on first
-/// use: which of its 512 cells can be visible (bit y*8 + z of word x), and its values.
-/// The packet kernel gathers its fields as 32-bit words.
+/// use: which of its 512 cells can be visible (bit y*8 + z of word x), how far the empty space
+/// around each invisible cell reaches inside the block, and its values. The packet kernel
+/// gathers its fields as 32-bit words.
 struct VisibleBlock {
   static constexpr int kSide = BlockValues::kSide;
   std::atomic<int> state{0};  // 0 empty, 1 being filled, 2 ready
   int candidate = -1;         // which candidate block (VolumeBlocks::candidates) it is
   std::uint64_t bits[8] = {};
+  /// Per cell c = (x << 6) | (y << 3) | z, 2 bits at bit 2 (c % 16) of word c / 16: the radius r
+  /// (0 to 3) of the cube of cells around it, clipped to the block, that holds no visible cell.
+  std::uint32_t emptyRadius[32] = {};
   const float* values = nullptr;
   int valuesAt = 0;  // values - VolumeBlocks::valueArena
+  int visibleCells = 0;
   bool visible(int x, int y, int z) const { return (bits[x] >> ((y << 3) | z)) & 1u; }
-  std::uint32_t groups = 0;  // bit (x/4)*4 + (y/4)*2 + z/4: some cell of that 4^3 group is visible
-  bool groupEmpty(int x, int y, int z) const { return !((groups >> (((x >> 2) << 2) | ((y >> 2) << 1) | (z >> 2))) & 1u); }
-  bool empty() const { return groups == 0; }
+  bool empty() const { return visibleCells == 0; }
   const float* at(int x, int y, int z) const { return values + (x * kSide + y) * kSide + z; }
+  /// The box [lo, hi) of voxels around the invisible cell at voxel ijk that holds no visible cell.
+  void emptyBox(const Coord& ijk, Coord& lo, Coord& hi) const {
+    const int c = ((ijk.x() & 7) << 6) | ((ijk.y() & 7) << 3) | (ijk.z() & 7);
+    const int r = int((emptyRadius[c >> 4] >> ((c & 15) * 2)) & 3u);
+    const Coord blockLo(ijk.x() & ~7, ijk.y() & ~7, ijk.z() & ~7);
+    lo = Coord::maxComponent(blockLo, ijk.offsetBy(-r));
+    hi = Coord::minComponent(blockLo.offsetBy(8), ijk.offsetBy(r + 1));
+  }
   /// Offsets of a cell's corners (bit 0: +x, 1: +y, 2: +z) in the 9^3 values.
   static constexpr int kCorner[8] = {0, 81, 9, 90, 1, 82, 10, 91};
 };
