@@ -323,8 +323,10 @@ Volume synthVolume(const std::string& kind, int size, const Progress& progress) 
 void printSystem(std::ostream& out) {
   std::string targets;
   for (const std::string& t : simdTargets()) targets += (targets.empty() ? "" : ", ") + t;
+  const std::string inUse = simdTarget();  // before any output: VOXLENS_SIMD may name no target
+  const int lanes = simdLanes();
   out << "voxlens " << VOXLENS_VERSION << "\n"
-      << "raycast kernel: " << simdTarget() << " (" << simdLanes() << " rays per vector)\n"
+      << "raycast kernel: " << inUse << " (" << lanes << " rays per vector)\n"
       << "targets this build and processor run: " << targets << " (VOXLENS_SIMD=NAME forces one)\n";
 }
 

@@ -28,7 +28,7 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr int kToolbarHeight = 34, kStatusHeight = 26;
-constexpr double kDoubleClickSeconds = 0.3, kIdleSeconds = 0.15, kInteractiveFrameMs = 90.0;
+constexpr double kDoubleClickSeconds = 0.3, kIdleSeconds = 0.15, kInteractiveFrameMs = 66.0;  // 15 frames/s while the view moves
 
 }  // namespace
 

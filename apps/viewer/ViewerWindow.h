@@ -19,7 +19,7 @@ struct ViewerOptions {
 };
 
 /// The resolution scale of frames while the view moves: the fraction of each side that renders
-/// in about 90 ms at the measured cost per pixel (0.5 before anything is measured), in [0.1, 1].
+/// in about 66 ms (15 frames/s) at the measured cost per pixel (0.5 before anything is measured), in [0.1, 1].
 double interactiveScale(double msPerPixel, int width, int height);
 
 /// Opens the window and runs until it is closed (or the replay ends with exitAfter).

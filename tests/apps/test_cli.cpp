@@ -2,6 +2,7 @@
 // file, non-zero exit, no output file left behind).
 #include "TestUtil.h"
 
+#include <cstdlib>
 #include <fstream>
 
 namespace voxlens {
@@ -95,6 +96,25 @@ TEST(Cli, BadInputEndsInOneLineAndNoOutput) {
                            (dir / "v.raw").string(), nullptr, &err), 1);
   EXPECT_NE(err.find("never writes over its input"), std::string::npos) << err;
   EXPECT_EQ(test::readBytes(dir / "v.raw"), bytes);
+}
+
+TEST(Cli, SystemInfoNamesTheSimdTargetsAndVoxlensSimdForcesOne) {
+  std::string out, err;
+  ASSERT_EQ(runVoxlens("info --system", &out), 0);
+  EXPECT_NE(out.find("raycast kernel: "), std::string::npos) << out;
+  EXPECT_NE(out.find("scalar (VOXLENS_SIMD=NAME forces one)"), std::string::npos) << out;
+  // The environment variable is read before the first frame; the portable baseline is always there.
+  setenv("VOXLENS_SIMD", "scalar", 1);
+  EXPECT_EQ(runVoxlens("info --system", &out), 0);
+  EXPECT_NE(out.find("raycast kernel: scalar (1 rays per vector)"), std::string::npos) << out;
+  TempDir dir;
+  ASSERT_EQ(runVoxlens("synth baggage --size 128 -o " + (dir / "bag.vdb").string(), &out), 0);
+  setenv("VOXLENS_SIMD", "neon", 1);
+  EXPECT_EQ(runVoxlens("info --system", &out, &err), 1);
+  EXPECT_NE(err.find("VOXLENS_SIMD=neon: SIMD target 'neon'"), std::string::npos) << err;
+  expectCleanFailure("render " + (dir / "bag.vdb").string() + " --size 64x48 -o " + (dir / "bag.png").string(),
+                     "VOXLENS_SIMD=neon", dir / "bag.png");
+  unsetenv("VOXLENS_SIMD");
 }
 
 TEST(Cli, SeveralDicomSeriesAreListed) {
