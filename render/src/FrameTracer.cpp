@@ -88,8 +88,7 @@ FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, c
 
 /// The ray of pixel (x, y) as a PacketRay: true, or false when some stretch of it is marched
 /// without a skip map (it is then traced alone).
-bool FrameTracer::packetRay(int x, int y, double jitter, PacketRay& packet) const {
-  const double px = x + 0.5, py = y + 0.5;
+bool FrameTracer::packetRay(double px, double py, double jitter, PacketRay& packet) const {
   const Ray ray = rays_(px, py);
   const IndexPath path(lens_ ? lens_->path(ray, px, py) : RayPath::straight(ray), indexMap_, impl_.dims);
   packet.count = 0;

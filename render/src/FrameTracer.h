@@ -21,10 +21,16 @@
 #include <atomic>
 #include <memory>
 #include <optional>
+#include <type_traits>
 
 namespace voxlens::render_internal {
 
 constexpr int kTile = 16;
+
+/// The observer of rays that composite every sample (FrameTracer::traceRays).
+struct NoSampleObserver {
+  SampleUse operator()(int, const Vec3d&, double, float, float, float) const { return SampleUse::Composite; }
+};
 
 /// Whether a frame's view hides voxels as if cut away (SkipMap::exactFor).
 inline bool viewCutsAway(const RenderSettings& settings) { return settings.view.mask && settings.view.cutAway; }
@@ -47,15 +53,6 @@ bool forEachTile(int width, int height, const std::atomic<bool>* cancel, const M
     shadeTile(state, x0, y0, std::min(x0 + kTile, width), std::min(y0 + kTile, height));
   });
   return !stopped;
-}
-
-/// The tile shader of forEachTile that calls shadePixel(state, x, y) for each pixel.
-template <typename ShadePixel>
-auto eachPixel(const ShadePixel& shadePixel) {
-  return [&shadePixel](auto& state, int x0, int y0, int x1, int y1) {
-    for (int y = y0; y < y1; ++y)
-      for (int x = x0; x < x1; ++x) shadePixel(state, x, y);
-  };
 }
 
 inline int scaled(int size, double scale) { return std::max(1, int(std::lround(size * scale))); }
@@ -167,25 +164,28 @@ class FrameTracer {
     return overLayer(acc, px, py);
   }
 
-  /// Traces the pixels [x0, x1) x [y0, y1), handing each composite to write(x, y, acc): in
-  /// packets where the frame allows (inPackets()), else one ray after the other.
-  template <typename Jitter, typename Write>
-  void traceTile(Tile& tile, int x0, int y0, int x1, int y1, const Jitter& jitter, const Write& write) const {
+  /// Where a ray goes: through (px, py) in the frame's pixels (after the resolution scale), with
+  /// the offset of its first sample (jitter, in steps).
+  struct RayAt {
+    double px, py, jitter;
+  };
+
+  /// Traces rays 0 .. count - 1, ray i through rayAt(i), handing each composite to write(i, acc);
+  /// observe(i, p, depth, value, alpha, weight) sees each visible sample of ray i (index position
+  /// p) and says what to do with it. In packets where the frame allows (inPackets()), else one
+  /// ray after the other.
+  template <typename RayAtOf, typename Observer, typename Write>
+  void traceRays(Tile& tile, int count, const RayAtOf& rayAt, Observer& observe, const Write& write) const {
     if (inPackets()) {
       std::unique_ptr<RayPackets>& packets = packets_.local();  // a thread's, for its tiles
       if (!packets)
         packets = std::make_unique<RayPackets>(impl_, impl_.skip, focusSkip_.get(), table_, specularPower_, settings_,
                                                toWorld_, focus_ ? &*focus_ : nullptr, views_.get());
-      return tracePackets(tile, *packets, x0, y0, x1, y1, jitter, write);
+      return tracePackets(tile, *packets, count, rayAt, observe, write);
     }
-    for (int y = y0; y < y1; ++y)
-      for (int x = x0; x < x1; ++x) {
-        NoObserver none;
-        write(x, y, trace(tile, x + 0.5, y + 0.5, jitter(x, y), none));
-      }
+    for (int i = 0; i < count; ++i) write(i, traceAlone(tile, i, rayAt(i), observe));
   }
 
- private:
   /// Whether rays are marched in packets: they skip empty space and RayPackets handles the frame.
   bool inPackets() const {
     return skip_ && !impl_.skip.skipAll &&
@@ -194,27 +194,39 @@ class FrameTracer {
 
   /// The ray of pixel (x, y) as a PacketRay: true, or false when some stretch of it is marched
   /// without a skip map (it is then traced alone).
-  bool packetRay(int x, int y, double jitter, PacketRay& packet) const;
+  bool packetRay(double px, double py, double jitter, PacketRay& packet) const;
 
-  /// traceTile() with RayPackets: the tile's pixels, row by row, go to the packet's lanes as
-  /// they free up; those that must be traced alone are traced as they come.
-  template <typename Jitter, typename Write>
-  void tracePackets(Tile& tile, RayPackets& packets, int x0, int y0, int x1, int y1, const Jitter& jitter,
+  /// One ray marched alone, its observer told which ray it is.
+  template <typename Observer>
+  Composite traceAlone(Tile& tile, int i, const RayAt& r, Observer& observe) const {
+    auto ofRay = [&](const Vec3d& p, double depth, float value, float alpha, float weight) {
+      return observe(i, p, depth, value, alpha, weight);
+    };
+    return trace(tile, r.px, r.py, r.jitter, ofRay);
+  }
+
+  /// traceRays() with RayPackets: the rays, in order, go to the packet's lanes as they free up;
+  /// those that must be traced alone are traced as they come.
+  template <typename RayAtOf, typename Observer, typename Write>
+  void tracePackets(Tile& tile, RayPackets& packets, int count, const RayAtOf& rayAt, Observer& observe,
                     const Write& write) const {
-    const int width = x1 - x0, count = width * (y1 - y0);
-    int next = 0;  // the next pixel of the tile, row-major
-    // Starts the tile's next ray that has a lattice point in a lane, writing those before it;
-    // false when the tile has none left.
+    PacketObserver hook{[](void* context, int ray, const Vec3d& p, double depth, float value, float alpha, float weight) {
+                          return (*static_cast<Observer*>(context))(ray, p, depth, value, alpha, weight);
+                        },
+                        &observe};
+    packets.observe(std::is_same_v<Observer, NoSampleObserver> ? nullptr : &hook);
+    int next = 0;  // the next ray
+    // Starts the next ray that has a lattice point in a lane, writing those before it; false
+    // when none is left.
     const auto refill = [&](int lane) {
       for (; next < count; ++next) {
-        const int x = x0 + next % width, y = y0 + next / width;
-        const bool packed = packetRay(x, y, jitter(x, y), packets.ray(lane));
+        const RayAt r = rayAt(next);
+        const bool packed = packetRay(r.px, r.py, r.jitter, packets.ray(lane));
         if (packed && packets.start(lane, next)) {
           ++next;
           return true;
         }
-        NoObserver none;
-        write(x, y, packed ? overLayer(Composite{}, x + 0.5, y + 0.5) : trace(tile, x + 0.5, y + 0.5, jitter(x, y), none));
+        write(next, packed ? overLayer(Composite{}, r.px, r.py) : traceAlone(tile, next, r, observe));
       }
       return false;
     };
@@ -225,12 +237,13 @@ class FrameTracer {
       const LaneBits ended = packets.march(live);
       for (int lane = 0; lane < packets.lanes(); ++lane) {
         if (!((ended >> lane) & 1u) || packets.resume(lane)) continue;
-        const int pixel = packets.pixel(lane);
-        const int x = x0 + pixel % width, y = y0 + pixel / width;
-        write(x, y, overLayer(packets.result(lane), x + 0.5, y + 0.5));
+        const int ray = packets.rayOf(lane);
+        const RayAt r = rayAt(ray);
+        write(ray, overLayer(packets.result(lane), r.px, r.py));
         if (!refill(lane)) live &= ~(LaneBits(1) << lane);
       }
     }
+    packets.observe(nullptr);
   }
 
   /// The depth of the layer behind the volume at a pixel (infinite where it shows nothing).

@@ -318,6 +318,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
       cells.visible = hn::Or(hn::AndNot(inSphere, cells.visible), sphere.visible);
     }
     const MF visible = cells.visible, hasBlock = cells.hasBlock;
+    MF stoppedNow = hn::FirstN(df, 0);  // lanes the observer stops at this point
     taken = hn::IfThenElse(hn::RebindMask(di, live), k, taken);
     VI next = hn::Add(k, one);
 
@@ -485,10 +486,36 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
         cb = hn::IfThenElse(shaded, hn::Add(hn::Mul(cb, lit), highlight), cb);
       }
       const VF w = hn::Mul(hn::Sub(onef, a), ca);
-      r = hn::IfThenElse(seen, hn::Add(r, hn::Mul(w, cr)), r);
-      g = hn::IfThenElse(seen, hn::Add(g, hn::Mul(w, cg)), g);
-      b = hn::IfThenElse(seen, hn::Add(b, hn::Mul(w, cb)), b);
-      a = hn::IfThenElse(seen, hn::Add(a, w), a);
+      MF composited = seen;
+      if (packets.observer_ && !hn::AllFalse(df, seen)) {
+        // The observer sees each sample before it counts (Marcher::step()), lane by lane.
+        alignas(64) double tLanes[RayPackets::kMostLanes];
+        alignas(64) float values[RayPackets::kMostLanes], alphas[RayPackets::kMostLanes], weights[RayPackets::kMostLanes];
+        for (int p = 0; p < kParts; ++p) hn::Store(t.part[p], dd, tLanes + p * hn::Lanes(dd));
+        hn::Store(value, df, values);
+        hn::Store(ca, df, alphas);
+        hn::Store(w, df, weights);
+        const LaneBits seenBits = bitsOf(seen);
+        LaneBits passed = 0, stopped = 0;
+        for (size_t lane = 0; lane < hn::Lanes(df); ++lane) {
+          if (!((seenBits >> lane) & 1u)) continue;
+          const double tl = tLanes[lane];
+          const Vec3d at(l.origin[0][lane] + l.direction[0][lane] * tl, l.origin[1][lane] + l.direction[1][lane] * tl,
+                         l.origin[2][lane] + l.direction[2][lane] * tl);
+          const SampleUse use = packets.observer_->visit(packets.observer_->context, packets.rayOf(int(lane)), at,
+                                                         l.depthOffset[lane] + tl * l.worldPerIndex[lane], values[lane],
+                                                         alphas[lane], weights[lane]);
+          if (use == SampleUse::Pass) passed |= LaneBits(1) << lane;
+          if (use == SampleUse::Stop) stopped |= LaneBits(1) << lane;
+        }
+        composited = hn::AndNot(maskOf(passed | stopped), seen);
+        packets.stoppedLanes_ |= stopped;
+        stoppedNow = hn::Or(stoppedNow, maskOf(stopped));
+      }
+      r = hn::IfThenElse(composited, hn::Add(r, hn::Mul(w, cr)), r);
+      g = hn::IfThenElse(composited, hn::Add(g, hn::Mul(w, cg)), g);
+      b = hn::IfThenElse(composited, hn::Add(b, hn::Mul(w, cb)), b);
+      a = hn::IfThenElse(composited, hn::Add(a, w), a);
       samples = hn::IfThenElse(hn::RebindMask(di, sampled), hn::Add(samples, one), samples);
     }
 
@@ -528,7 +555,8 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
       }
     }
     k = hn::IfThenElse(hn::RebindMask(di, live), next, k);
-    const MF ending = hn::And(live, hn::Or(hn::RebindMask(df, hn::Gt(k, last)), hn::Ge(a, earlyTermination)));
+    const MF ending =
+        hn::And(live, hn::Or(stoppedNow, hn::Or(hn::RebindMask(df, hn::Gt(k, last)), hn::Ge(a, earlyTermination))));
     ended = hn::Or(ended, ending);
     live = hn::AndNot(ending, live);
   }
@@ -576,7 +604,7 @@ std::int64_t kernelTarget() {
 
 std::int64_t kernelTargets() { return HWY_TARGETS; }
 
-bool RayPackets::start(int lane, int pixel) {
+bool RayPackets::start(int lane, int rayId) {
   const PacketRay& ray = rays_[lane];
   next_[lane] = 0;
   Lanes& l = state_;
@@ -589,13 +617,14 @@ bool RayPackets::start(int lane, int pixel) {
   l.r[lane] = l.g[lane] = l.b[lane] = l.a[lane] = 0.0f;
   l.depth[lane] = std::numeric_limits<float>::infinity();
   l.samples[lane] = 0;
-  pixel_[lane] = pixel;
+  ray_[lane] = rayId;
+  stoppedLanes_ &= ~(LaneBits(1) << lane);
   return resume(lane);
 }
 
 bool RayPackets::resume(int lane) {
   Lanes& l = state_;
-  if (l.a[lane] >= settings_.earlyTermination) return false;
+  if (l.a[lane] >= settings_.earlyTermination || ((stoppedLanes_ >> lane) & 1u)) return false;
   const PacketRay& ray = rays_[lane];
   const double step = settings_.step;
   for (; next_[lane] < ray.count; ++next_[lane]) {
@@ -633,7 +662,7 @@ Composite RayPackets::result(int lane) const {
   acc.out = Rgba{l.r[lane], l.g[lane], l.b[lane], l.a[lane]};
   acc.depth = l.depth[lane];
   acc.samples = std::uint64_t(l.samples[lane]);
-  acc.done = l.a[lane] >= settings_.earlyTermination;
+  acc.done = l.a[lane] >= settings_.earlyTermination || ((stoppedLanes_ >> lane) & 1u);
   return acc;
 }
 

@@ -36,6 +36,14 @@ struct PacketRay {
 /// Lane masks: bit i is lane i.
 using LaneBits = std::uint32_t;
 
+/// Sees each visible sample of the rays a packet marches (picking, brushes, selection shares), as
+/// Marcher's observer does: the ray's id, the index position, depth, value, opacity and the weight
+/// it would add; says what to do with the sample.
+struct PacketObserver {
+  SampleUse (*visit)(void* context, int ray, const Vec3d& p, double depth, float value, float alpha, float weight);
+  void* context;
+};
+
 /// Rays marched one per lane of the processor's vectors (16 floats with AVX-512, 8 with AVX2, 4
 /// with SSE4 or the portable baseline). Each iteration takes one lattice point of every live
 /// lane: the lanes whose cell is visible sample, shade and composite it, the others leap out of
@@ -74,14 +82,16 @@ class RayPackets {
   /// Where a free lane's next ray is made (kept, so that rays need no fresh memory).
   PacketRay& ray(int lane) { return rays_[lane]; }
   /// Starts the ray made in a free lane at its first stretch with a lattice point; false if it
-  /// has none (the lane stays free).
-  bool start(int lane, int pixel);
+  /// has none (the lane stays free). `ray` is what result() and the observer call it.
+  bool start(int lane, int ray);
+  /// The observer of the rays marched from now on (none: every sample is composited).
+  void observe(const PacketObserver* observer) { observer_ = observer; }
   /// Moves a lane whose stretch ended to its ray's next stretch with a lattice point; false
-  /// when the ray is done (opaque, or out of stretches).
+  /// when the ray is done (opaque, stopped by the observer, or out of stretches).
   bool resume(int lane);
   /// What the ray in a lane composited.
   Composite result(int lane) const;
-  int pixel(int lane) const { return pixel_[lane]; }
+  int rayOf(int lane) const { return ray_[lane]; }
 
   /// Marches the `live` lanes until the stretches of half of the lanes (or of all live ones)
   /// end; returns those. Lanes that end before wait idle: refilling one at a time, the calls
@@ -113,6 +123,8 @@ class RayPackets {
   const int lanes_;
   Lanes state_;
   LaneBits sphereLanes_ = 0, focusLanes_ = 0;  // lanes whose stretch has the sphere's map, its effects
+  const PacketObserver* observer_ = nullptr;
+  LaneBits stoppedLanes_ = 0;  // lanes whose ray the observer stopped
 
   /// Makes the masks of the blocks that lanes `unmade` entered before any ray had used them.
   void makeBlocks(const SkipMap& map, const int* slots, LaneBits unmade) const {
@@ -123,7 +135,7 @@ class RayPackets {
  private:
   PacketRay rays_[kMostLanes];
   int next_[kMostLanes] = {};  // each lane's next stretch
-  int pixel_[kMostLanes] = {};
+  int ray_[kMostLanes] = {};
 };
 
 }  // namespace voxlens::render_internal

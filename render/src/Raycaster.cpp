@@ -19,6 +19,18 @@ struct Raycaster::Impl : VolumeBlocks {
   using VolumeBlocks::VolumeBlocks;
 };
 
+namespace {
+
+/// The rays of a tile's pixels, row-major from (x0, y0), through their centres.
+auto pixelOfTile(int x0, int y0, int width, bool jitter) {
+  return [=](int i) {
+    const int x = x0 + i % width, y = y0 + i / width;
+    return FrameTracer::RayAt{x + 0.5, y + 0.5, jitter ? pixelJitter(x, y) : 0.0};
+  };
+}
+
+}  // namespace
+
 void validateRenderSettings(const RenderSettings& s) {
   if (s.width <= 0 || s.height <= 0 || s.width > 16384 || s.height > 16384)
     throw Error("--size " + std::to_string(s.width) + "x" + std::to_string(s.height) +
@@ -80,13 +92,16 @@ void Raycaster::render(const Camera& camera, const RenderSettings& settings, Ima
     std::uint64_t& samples;
   };
   const auto makeState = [&] { return TileState{tracer.makeTile(), samples.local()}; };
-  const auto jitter = [&](int x, int y) { return settings.jitter ? pixelJitter(x, y) : 0.0; };
   const bool done = forEachTile(image.width, image.height, cancel, makeState, [&](TileState& tile, int x0, int y0, int x1, int y1) {
-    tracer.traceTile(tile.rays, x0, y0, x1, y1, jitter, [&](int x, int y, const Composite& acc) {
-      image.at(x, y) = acc.out;
-      image.depth[size_t(y) * size_t(image.width) + size_t(x)] = acc.depth;
-      tile.samples += acc.samples;
-    });
+    const int width = x1 - x0;
+    NoSampleObserver none;
+    tracer.traceRays(tile.rays, width * (y1 - y0), pixelOfTile(x0, y0, width, settings.jitter), none,
+                     [&](int i, const Composite& acc) {
+                       const int x = x0 + i % width, y = y0 + i / width;
+                       image.at(x, y) = acc.out;
+                       image.depth[size_t(y) * size_t(image.width) + size_t(x)] = acc.depth;
+                       tile.samples += acc.samples;
+                     });
   });
   if (stats) {
     stats->samples = samples.combine(std::plus<std::uint64_t>());
@@ -102,13 +117,13 @@ std::vector<RaySample> Raycaster::probe(const Camera& camera, const RenderSettin
   if (tracer.blank()) return samples;
   const double scale = double(tracer.width) / double(settings.width);
   const openvdb::math::Transform& xform = impl_->grid->transform();
-  auto record = [&](const Vec3d& p, double depth, float value, float alpha, float weight) {
+  auto record = [&](int, const Vec3d& p, double depth, float value, float alpha, float weight) {
     samples.push_back({xform.indexToWorld(p), depth, value, alpha, weight});
     return SampleUse::Composite;
   };
   FrameTracer::Tile tile = tracer.makeTile();
-  const double jitter = settings.jitter ? pixelJitter(int(x * scale), int(y * scale)) : 0.0;
-  tracer.trace(tile, x * scale, y * scale, jitter, record);
+  const FrameTracer::RayAt ray{x * scale, y * scale, settings.jitter ? pixelJitter(int(x * scale), int(y * scale)) : 0.0};
+  tracer.traceRays(tile, 1, [&](int) { return ray; }, record, [](int, const Composite&) {});
   return samples;
 }
 
@@ -123,15 +138,19 @@ std::vector<float> Raycaster::maskShare(const Camera& camera, const RenderSettin
     openvdb::MaskGrid::ConstAccessor mask;
   };
   const auto makeState = [&] { return TileState{tracer.makeTile(), mask.getConstAccessor()}; };
-  forEachTile(tracer.width, tracer.height, nullptr, makeState, eachPixel([&](TileState& tile, int x, int y) {
-    float inside = 0.0f;
-    auto count = [&](const Vec3d& p, double, float, float, float weight) {
-      if (tile.mask.isValueOn(Coord::round(p))) inside += weight;
+  forEachTile(tracer.width, tracer.height, nullptr, makeState, [&](TileState& tile, int x0, int y0, int x1, int y1) {
+    const int width = x1 - x0;
+    float inside[kTile * kTile] = {};  // per ray of the tile
+    auto count = [&](int i, const Vec3d& p, double, float, float, float weight) {
+      if (tile.mask.isValueOn(Coord::round(p))) inside[i] += weight;
       return SampleUse::Composite;
     };
-    const Composite acc = tracer.trace(tile.rays, x + 0.5, y + 0.5, settings.jitter ? pixelJitter(x, y) : 0.0, count);
-    if (acc.out.a > 0.0f) share[size_t(y) * size_t(tracer.width) + size_t(x)] = inside / acc.out.a;
-  }));
+    tracer.traceRays(tile.rays, width * (y1 - y0), pixelOfTile(x0, y0, width, settings.jitter), count,
+                     [&](int i, const Composite& acc) {
+                       if (acc.out.a > 0.0f)
+                         share[size_t(y0 + i / width) * size_t(tracer.width) + size_t(x0 + i % width)] = inside[i] / acc.out.a;
+                     });
+  });
   return share;
 }
 
@@ -145,13 +164,15 @@ void Raycaster::traceRays(const Camera& camera, const RenderSettings& settings, 
   const openvdb::Mat4d indexToWorld = impl_->grid->transform().baseMap()->getAffineMap()->getMat4();
   tbb::parallel_for(tbb::blocked_range<size_t>(0, pixels.size(), 64), [&](const tbb::blocked_range<size_t>& range) {
     FrameTracer::Tile tile = tracer.makeTile();
-    for (size_t ray = range.begin(); ray != range.end(); ++ray) {
-      const double x = pixels[ray].x() * scale, y = pixels[ray].y() * scale;
-      auto observe = [&](const Vec3d& p, double depth, float value, float alpha, float weight) {
-        return visit(ray, RaySample{indexToWorld.transform(p), depth, value, alpha, weight}, Coord::round(p));
-      };
-      tracer.trace(tile, x, y, settings.jitter ? pixelJitter(int(x), int(y)) : 0.0, observe);
-    }
+    const size_t first = range.begin();
+    const auto rayAt = [&](int i) {
+      const double x = pixels[first + size_t(i)].x() * scale, y = pixels[first + size_t(i)].y() * scale;
+      return FrameTracer::RayAt{x, y, settings.jitter ? pixelJitter(int(x), int(y)) : 0.0};
+    };
+    auto observe = [&](int i, const Vec3d& p, double depth, float value, float alpha, float weight) {
+      return visit(first + size_t(i), RaySample{indexToWorld.transform(p), depth, value, alpha, weight}, Coord::round(p));
+    };
+    tracer.traceRays(tile, int(range.size()), rayAt, observe, [](int, const Composite&) {});
   });
 }
 
