@@ -3,10 +3,10 @@ target_include_directories(voxlens_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/inc
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})  # Highway's foreach_target re-includes "src/RayPackets.cpp"
 target_link_libraries(voxlens_render PUBLIC voxlens_sparse PRIVATE voxlens_warnings hwy::hwy PNG::PNG nlohmann_json::nlohmann_json embree
   VTK::CommonCore VTK::CommonDataModel VTK::IOXML)
-# Without contraction into fused multiply-adds: a ray marched in a packet (RayPackets.cpp, on any
-# SIMD target) must round as one marched alone (Marcher.h, instantiated in the other two), and
-# the compiler contracts them differently.
-set_source_files_properties(src/Raycaster.cpp src/FrameTracer.cpp src/RayPackets.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# The packet kernel without contraction into fused multiply-adds: its targets with FMA (AVX2,
+# AVX-512) would contract differently from those without, and every target must composite the
+# same bits as the one-lane baseline.
+set_source_files_properties(src/RayPackets.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 # The packet kernel's targets: Highway's attainable ones but SSSE3 (processors without SSE4.1
 # are from before 2008; the portable baseline serves them).
 set_source_files_properties(src/RayPackets.cpp PROPERTIES COMPILE_DEFINITIONS HWY_DISABLED_TARGETS=HWY_SSSE3)

@@ -13,14 +13,8 @@ namespace voxlens::render_internal {
 
 using openvdb::Vec3s;
 
-/// Samples outside the lens' focus sphere: the transfer function and shading as they are.
-struct NoFocus {
-  static constexpr bool kActive = false;
-};
-
 /// The lens' local lighting and opacity inside its focus sphere B(c, R_w) (Lens.h).
 struct FocusEffects {
-  static constexpr bool kActive = true;
   openvdb::Mat4d indexToWorld;
   Vec3d center;
   double radius = 0.0;
@@ -33,29 +27,12 @@ struct FocusEffects {
   float phi = 1.0f, globalSpecular = 0.0f;
   Vec3s lensLight;                           // world, unit, towards the light
 
-  // Along one frame: |world(origin + direction t) - center|^2 = qa t^2 + qb t + qc (along()).
-  double qa = 0.0, qb = 0.0, qc = 0.0;
-
-  /// These effects along a frame's line, so that a sample's distance to the centre costs a
-  /// quadratic instead of a transform.
-  FocusEffects along(const RayFrame& f) const {
-    FocusEffects on = *this;
-    std::tie(on.qa, on.qb, on.qc) = quadraticAlong(f);
-    return on;
-  }
+  /// Along a frame's line: |world(origin + direction t) - center|^2 = qa t^2 + qb t + qc, so that
+  /// a sample's distance to the centre costs a quadratic instead of a transform.
   std::tuple<double, double, double> quadraticAlong(const RayFrame& f) const {
     const Vec3d origin = indexToWorld.transform(f.origin) - center;
     const Vec3d direction = indexToWorld.transform3x3(f.direction);
     return {direction.lengthSqr(), 2.0 * origin.dot(direction), origin.lengthSqr()};
-  }
-  /// (1 - d_s) * openness: how much of the lens' local look the sample at parameter t gets.
-  float nearness(double t) const {
-    const double ds = std::sqrt(std::max(0.0, (qa * t + qb) * t + qc)) / radius;
-    return ds < 1.0 ? float((1.0 - ds) * openness) : 0.0f;
-  }
-  float gamma(float value) const {
-    const float z = (value - mean) / sigma;
-    return std::abs(z) < 3.0f ? std::exp(-0.5f * z * z) : 0.0f;
   }
 };
 

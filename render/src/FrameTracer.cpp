@@ -37,14 +37,18 @@ std::optional<std::pair<float, float>> focusStatistics(const openvdb::FloatGrid&
 }
 
 FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, const Camera& camera,
-            const RenderSettings& settings)
-    : impl_(impl), settings_(settings), width(scaled(settings.width, settings.resolutionScale)),
-      height(scaled(settings.height, settings.resolutionScale)), rays_(camera, width, height),
+                         const RenderSettings& settings)
+    : width(scaled(settings.width, settings.resolutionScale)), height(scaled(settings.height, settings.resolutionScale)),
+      impl_(impl), settings_(settings), rays_(camera, width, height),
       indexMap_(impl.grid->transform()), toWorld_(gradientToWorld(impl.grid->transform())),
-      table_(tf, impl.valueLo, impl.valueHi, settings.step), specularPower_(settings.shading.shininess),
-      skip_(settings.skipEmptySpace && impl.skip.exactFor(viewCutsAway(settings))) {
+      table_(tf, impl.valueLo, impl.valueHi, settings.step), specularPower_(settings.shading.shininess) {
   blocksLeftOut_ = std::uint64_t(impl.skip.foundEmpty.load(std::memory_order_relaxed));
-  if (skip_ && (settings.view.mask || settings.grey)) views_ = std::make_unique<ViewMasks>(impl, settings);
+  // Skipping what the transfer function's map rules out is exact unless the background itself
+  // is visible or a view's cut-away voxels could become visible; then every cell is marched.
+  const bool skip = settings.skipEmptySpace && impl.skip.exactFor(viewCutsAway(settings));
+  maps_.frame = skip ? &impl.skip : &impl.everyCellMap();
+  maps_.frameEveryCell = !skip;
+  if (settings.view.mask || settings.grey) views_ = std::make_unique<ViewMasks>(impl, settings);
   if (settings.behind && (settings.behind->width != width || settings.behind->height != height))
     throw Error("the layer behind the volume must have the frame's size");
   if (!settings.lens || settings.lens->openness <= 0.0) return;
@@ -74,9 +78,11 @@ FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, c
   // values the pulse lifts count as visible too.
   const float pulseLo = focus.mean - 3.0f * focus.sigma, pulseHi = focus.mean + 3.0f * focus.sigma;
   focusLifts_ = focus.opacity && !impl.skip.visibility->visibleThroughout(pulseLo, pulseHi);
-  if (focusLifts_ && skip_) {
+  if (focusLifts_) {
     focusSkip_ = impl.sphereSkipMap(pulseLo, pulseHi, focusBlocks());
-    if (!focusSkip_->exactFor(viewCutsAway(settings))) focusSkip_.reset();  // march every cell of the sphere
+    const bool sphereSkip = skip && focusSkip_->exactFor(viewCutsAway(settings));
+    maps_.sphere = sphereSkip ? focusSkip_.get() : &impl.everyCellMap();
+    maps_.sphereEveryCell = !sphereSkip;
   }
   focus.phi = float(lens.focusSpecular);
   focus.globalSpecular = settings.shading.specular;
@@ -86,22 +92,14 @@ FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, c
 }
 
 
-/// The ray of pixel (x, y) as a PacketRay: true, or false when some stretch of it is marched
-/// without a skip map (it is then traced alone).
 bool FrameTracer::packetRay(double px, double py, double jitter, PacketRay& packet) const {
   const Ray ray = rays_(px, py);
   const IndexPath path(lens_ ? lens_->path(ray, px, py) : RayPath::straight(ray), indexMap_, impl_.dims);
   packet.count = 0;
-  if (path.missesTheBox()) return true;
-  bool alone = false;
+  if (path.missesTheBox()) return false;
   forEachStretch(path, surfaceDepthAt(px, py), jitter, packet.tStart,
                  [&](bool inSphereMap, const RayFrame& f, double t0, double t1, bool inFocus) {
-                   const SkipMap* map = inSphereMap ? focusSkip_.get() : &impl_.skip;
-                   if (!map) {
-                     alone = alone || std::min(f.tExit, t1) >= std::max(f.tEnter, t0);
-                     return;
-                   }
-                   const RayFrame piece = stretch(f, t0, t1, *map);
+                   const RayFrame piece = stretch(f, t0, t1, inSphereMap ? *maps_.sphere : *maps_.frame);
                    if (piece.tExit < piece.tEnter) return;
                    PacketRay::Stretch& s = packet.stretches[packet.count++];
                    s.frame = piece;
@@ -109,9 +107,29 @@ bool FrameTracer::packetRay(double px, double py, double jitter, PacketRay& pack
                    s.focus = inFocus;
                    if (inFocus) std::tie(s.qa, s.qb, s.qc) = focus_->quadraticAlong(f);
                  });
-  if (alone) return false;
   packet.light = shadingFrame(toWorld_, ray.direction, settings_.shading, specularPower_);
-  return true;
+  return packet.count > 0;
+}
+
+bool FrameTracer::focusInterval(const RayFrame& f, double& b0, double& b1) const {
+  const Vec3d origin = focus_->indexToWorld.transform(f.origin) - focus_->center;
+  const Vec3d direction = focus_->indexToWorld.transform3x3(f.direction);
+  const double a = direction.lengthSqr(), b = origin.dot(direction), c = origin.lengthSqr() - focus_->radius * focus_->radius;
+  const double discriminant = b * b - a * c;
+  if (discriminant <= 0.0) return false;
+  const double root = std::sqrt(discriminant);
+  b0 = (-b - root) / a;
+  b1 = (-b + root) / a;
+  return b1 >= f.tEnter && b0 <= f.tExit;
+}
+
+openvdb::CoordBBox FrameTracer::focusBlocks() const {
+  openvdb::BBoxd box;
+  for (int corner = 0; corner < 8; ++corner) {
+    const Vec3d offset((corner & 1) ? 1.0 : -1.0, (corner & 2) ? 1.0 : -1.0, (corner & 4) ? 1.0 : -1.0);
+    box.expand(indexMap_.worldToIndex.transform(focus_->center + offset * focus_->radius));
+  }
+  return openvdb::CoordBBox(Coord::floor(box.min()).offsetBy(-1), Coord::ceil(box.max()).offsetBy(1));
 }
 
 }  // namespace voxlens::render_internal

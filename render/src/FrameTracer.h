@@ -1,14 +1,11 @@
 /// @file FrameTracer.h
 /// @brief One frame's rays: the tiles they are traced in, the lens' bent rays and focus sphere,
-/// the stretches each ray is marched in, in packets (RayPackets) where the frame allows, else
-/// one after the other (Marcher).
+/// and the stretches each ray is marched in, a SIMD vector of rays at a time (RayPackets).
 #pragma once
 
 #include "FocusEffects.h"
-#include "Marcher.h"
 #include "RayGeometry.h"
 #include "RayPackets.h"
-#include "Samplers.h"
 #include "Shading.h"
 #include "SkipMap.h"
 #include "TransferTable.h"
@@ -48,7 +45,7 @@ bool forEachTile(int width, int height, const std::atomic<bool>* cancel, const M
       stopped = true;
       return;
     }
-    auto state = makeState();
+    decltype(auto) state = makeState();  // a reference where makeState hands out one
     const int x0 = (tile % tilesX) * kTile, y0 = (tile / tilesX) * kTile;
     shadeTile(state, x0, y0, std::min(x0 + kTile, width), std::min(y0 + kTile, height));
   });
@@ -111,13 +108,11 @@ std::optional<std::pair<float, float>> focusStatistics(const openvdb::FloatGrid&
                                                        const Vec3d& center, double radius, const Vec3d& axis,
                                                        float valueSpan);
 
-/// Everything one frame's rays share, and the tracing of one pixel's ray: its pieces (bent
-/// inside the lens), each split where it crosses the lens' focus sphere, whose part is marched
-/// without skipping because local opacity can make skipped cells visible.
+/// Everything one frame's rays share, and the tracing of its rays in packets (RayPackets): each
+/// ray's pieces (bent inside the lens), each split where it crosses the lens' focus sphere, whose
+/// part beyond t_min is marched over a skip map of its own when local opacity can make cells the
+/// frame's map rules out visible.
 class FrameTracer {
-  const VolumeBlocks& impl_;
-  const RenderSettings& settings_;
-
  public:
   const int width, height;  // of the image, after the resolution scale
 
@@ -130,40 +125,6 @@ class FrameTracer {
   /// Whether no ray can see anything (nothing visible, no focus sphere to make it so).
   bool blank() const { return impl_.skip.skipAll && !(focus_ && focus_->opacity) && !settings_.behind; }
 
-  /// A sampler over one skip map.
-  struct Skipper {
-    const SkipMap* map;
-    GridSampler sampler;
-  };
-  struct Tile {
-    Skipper plain, focus;  // focus: the focus sphere's own map, where it has one
-    GridSampler unmasked;
-  };
-  Tile makeTile() {
-    const SkipMap* focusMap = focusSkip_.get();
-    return Tile{Skipper{&impl_.skip, GridSampler(impl_, &impl_.skip, settings_)},
-                Skipper{focusMap, GridSampler(impl_, focusMap, settings_)},
-                GridSampler(impl_, nullptr, settings_)};
-  }
-
-  template <typename Observer>
-  Composite trace(Tile& tile, double px, double py, double jitter, Observer& observe) const {
-    Composite acc;
-    const Ray ray = rays_(px, py);
-    const IndexPath path(lens_ ? lens_->path(ray, px, py) : RayPath::straight(ray), indexMap_, impl_.dims);
-    if (path.missesTheBox()) return overLayer(acc, px, py);  // rays around the volume: no shading frame
-    const ShadingFrame light = shadingFrame(toWorld_, ray.direction, settings_.shading, specularPower_);
-    double tStart;
-    forEachStretch(path, surfaceDepthAt(px, py), jitter, tStart, [&](bool inSphereMap, const RayFrame& f, double t0, double t1, bool inFocus) {
-      Skipper& skipper = inSphereMap ? tile.focus : tile.plain;
-      if (inFocus)
-        march(skipper, tile, f, t0, t1, tStart, light, focus_->along(f), observe, acc);
-      else
-        march(skipper, tile, f, t0, t1, tStart, light, NoFocus{}, observe, acc);
-    });
-    return overLayer(acc, px, py);
-  }
-
   /// Where a ray goes: through (px, py) in the frame's pixels (after the resolution scale), with
   /// the offset of its first sample (jitter, in steps).
   struct RayAt {
@@ -172,79 +133,51 @@ class FrameTracer {
 
   /// Traces rays 0 .. count - 1, ray i through rayAt(i), handing each composite to write(i, acc);
   /// observe(i, p, depth, value, alpha, weight) sees each visible sample of ray i (index position
-  /// p) and says what to do with it. In packets where the frame allows (inPackets()), else one
-  /// ray after the other.
+  /// p) and says what to do with it. The rays, in order, go to the packet's lanes as they free up.
   template <typename RayAtOf, typename Observer, typename Write>
-  void traceRays(Tile& tile, int count, const RayAtOf& rayAt, Observer& observe, const Write& write) const {
-    if (inPackets()) {
-      std::unique_ptr<RayPackets>& packets = packets_.local();  // a thread's, for its tiles
-      if (!packets)
-        packets = std::make_unique<RayPackets>(impl_, impl_.skip, focusSkip_.get(), table_, specularPower_, settings_,
-                                               toWorld_, focus_ ? &*focus_ : nullptr, views_.get());
-      return tracePackets(tile, *packets, count, rayAt, observe, write);
-    }
-    for (int i = 0; i < count; ++i) write(i, traceAlone(tile, i, rayAt(i), observe));
-  }
-
-  /// Whether rays are marched in packets: they skip empty space and RayPackets handles the frame.
-  bool inPackets() const {
-    return skip_ && !impl_.skip.skipAll &&
-           RayPackets::handles(impl_, impl_.skip, focusSkip_.get());
-  }
-
-  /// The ray of pixel (x, y) as a PacketRay: true, or false when some stretch of it is marched
-  /// without a skip map (it is then traced alone).
-  bool packetRay(double px, double py, double jitter, PacketRay& packet) const;
-
-  /// One ray marched alone, its observer told which ray it is.
-  template <typename Observer>
-  Composite traceAlone(Tile& tile, int i, const RayAt& r, Observer& observe) const {
-    auto ofRay = [&](const Vec3d& p, double depth, float value, float alpha, float weight) {
-      return observe(i, p, depth, value, alpha, weight);
-    };
-    return trace(tile, r.px, r.py, r.jitter, ofRay);
-  }
-
-  /// traceRays() with RayPackets: the rays, in order, go to the packet's lanes as they free up;
-  /// those that must be traced alone are traced as they come.
-  template <typename RayAtOf, typename Observer, typename Write>
-  void tracePackets(Tile& tile, RayPackets& packets, int count, const RayAtOf& rayAt, Observer& observe,
-                    const Write& write) const {
+  void traceRays(int count, const RayAtOf& rayAt, Observer& observe, const Write& write) const {
+    std::unique_ptr<RayPackets>& packets = packets_.local();  // a thread's, for its tiles
+    if (!packets)
+      packets = std::make_unique<RayPackets>(impl_, maps_, table_, specularPower_, settings_, toWorld_,
+                                             focus_ ? &*focus_ : nullptr, views_.get());
     PacketObserver hook{[](void* context, int ray, const Vec3d& p, double depth, float value, float alpha, float weight) {
                           return (*static_cast<Observer*>(context))(ray, p, depth, value, alpha, weight);
                         },
                         &observe};
-    packets.observe(std::is_same_v<Observer, NoSampleObserver> ? nullptr : &hook);
+    packets->observe(std::is_same_v<Observer, NoSampleObserver> ? nullptr : &hook);
     int next = 0;  // the next ray
     // Starts the next ray that has a lattice point in a lane, writing those before it; false
     // when none is left.
     const auto refill = [&](int lane) {
       for (; next < count; ++next) {
         const RayAt r = rayAt(next);
-        const bool packed = packetRay(r.px, r.py, r.jitter, packets.ray(lane));
-        if (packed && packets.start(lane, next)) {
+        if (packetRay(r.px, r.py, r.jitter, packets->ray(lane)) && packets->start(lane, next)) {
           ++next;
           return true;
         }
-        write(next, packed ? overLayer(Composite{}, r.px, r.py) : traceAlone(tile, next, r, observe));
+        write(next, overLayer(Composite{}, r.px, r.py));
       }
       return false;
     };
     LaneBits live = 0;
-    for (int lane = 0; lane < packets.lanes(); ++lane)
+    for (int lane = 0; lane < packets->lanes(); ++lane)
       if (refill(lane)) live |= (LaneBits(1) << lane);
     while (live) {
-      const LaneBits ended = packets.march(live);
-      for (int lane = 0; lane < packets.lanes(); ++lane) {
-        if (!((ended >> lane) & 1u) || packets.resume(lane)) continue;
-        const int ray = packets.rayOf(lane);
+      const LaneBits ended = packets->march(live);
+      for (int lane = 0; lane < packets->lanes(); ++lane) {
+        if (!((ended >> lane) & 1u) || packets->resume(lane)) continue;
+        const int ray = packets->rayOf(lane);
         const RayAt r = rayAt(ray);
-        write(ray, overLayer(packets.result(lane), r.px, r.py));
+        write(ray, overLayer(packets->result(lane), r.px, r.py));
         if (!refill(lane)) live &= ~(LaneBits(1) << lane);
       }
     }
-    packets.observe(nullptr);
+    packets->observe(nullptr);
   }
+
+ private:
+  /// The ray through (px, py) as a PacketRay; false when it has no stretch to march.
+  bool packetRay(double px, double py, double jitter, PacketRay& packet) const;
 
   /// The depth of the layer behind the volume at a pixel (infinite where it shows nothing).
   float surfaceDepthAt(double px, double py) const {
@@ -263,17 +196,7 @@ class FrameTracer {
   }
 
   /// Where the frame's line crosses the focus sphere (world space), within the frame.
-  bool focusInterval(const RayFrame& f, double& b0, double& b1) const {
-    const Vec3d origin = focus_->indexToWorld.transform(f.origin) - focus_->center;
-    const Vec3d direction = focus_->indexToWorld.transform3x3(f.direction);
-    const double a = direction.lengthSqr(), b = origin.dot(direction), c = origin.lengthSqr() - focus_->radius * focus_->radius;
-    const double discriminant = b * b - a * c;
-    if (discriminant <= 0.0) return false;
-    const double root = std::sqrt(discriminant);
-    b0 = (-b - root) / a;
-    b1 = (-b + root) / a;
-    return b1 >= f.tEnter && b0 <= f.tExit;
-  }
+  bool focusInterval(const RayFrame& f, double& b0, double& b1) const;
 
   /// Calls visit(inSphereMap, f, t0, t1, inFocus) for the stretches of a ray, in order: each
   /// piece, ended at a layer behind the volume (surfaceDepth), and split where it crosses the
@@ -303,57 +226,38 @@ class FrameTracer {
     }
   }
 
-  /// The part [t0, t1] of frame f that a march over `map` covers (marching nothing outside
-  /// its field's box); empty (tExit < tEnter) when it covers none.
-  [[gnu::always_inline]] static RayFrame stretch(const RayFrame& f, double t0, double t1, const SkipMap& map) {
+  /// The part [t0, t1] of frame f that a march over `map` covers: nothing outside its field's box
+  /// (the every-cell map: nothing outside the volume's, where the background may be visible);
+  /// empty (tExit < tEnter) when it covers none.
+  RayFrame stretch(const RayFrame& f, double t0, double t1, const SkipMap& map) const {
     RayFrame piece = f;
     piece.tEnter = std::max(f.tEnter, t0);
     piece.tExit = std::min(f.tExit, t1);
     if (map.skipAll) piece.tExit = -std::numeric_limits<double>::infinity();
-    if (piece.tExit >= piece.tEnter) clipToBox(piece, map.field.voxelLo(), map.field.voxelHi(), piece.tEnter, piece.tExit);
+    if (piece.tExit >= piece.tEnter && &map != &impl_.everyCellMap())
+      clipToBox(piece, map.field.voxelLo(), map.field.voxelHi(), piece.tEnter, piece.tExit);
     return piece;
   }
 
-  /// Marches the frame's piece [t0, t1], skipping what the skipper's map rules out (without
-  /// one, or with skipping off, every sample).
-  template <typename Focus, typename Observer>
-  void march(Skipper& skipper, Tile& tile, const RayFrame& f, double t0, double t1, double tStart,
-             const ShadingFrame& light, const Focus& focus, Observer& observe, Composite& acc) const {
-    RayFrame piece = f;
-    piece.tEnter = std::max(f.tEnter, t0);
-    piece.tExit = std::min(f.tExit, t1);
-    if (acc.done || piece.tExit < piece.tEnter) return;
-    if (!skip_ || !skipper.map) {
-      marchRay(piece, tStart, table_, settings_, light, tile.unmasked, focus, observe, acc);
-      return;
-    }
-    const RayFrame skipped = stretch(f, t0, t1, *skipper.map);
-    if (skipped.tExit >= skipped.tEnter)
-      marchRay(skipped, tStart, table_, settings_, light, skipper.sampler, focus, observe, acc);
-  }
-
   /// The candidate blocks the focus sphere can sample: those meeting its index-space bounds.
-  openvdb::CoordBBox focusBlocks() const {
-    openvdb::BBoxd box;
-    for (int corner = 0; corner < 8; ++corner) {
-      const Vec3d offset((corner & 1) ? 1.0 : -1.0, (corner & 2) ? 1.0 : -1.0, (corner & 4) ? 1.0 : -1.0);
-      box.expand(indexMap_.worldToIndex.transform(focus_->center + offset * focus_->radius));
-    }
-    return openvdb::CoordBBox(Coord::floor(box.min()).offsetBy(-1), Coord::ceil(box.max()).offsetBy(1));
-  }
+  openvdb::CoordBBox focusBlocks() const;
 
+  const VolumeBlocks& impl_;
+  const RenderSettings& settings_;
   const RayGenerator rays_;
   const IndexMap indexMap_;
   const openvdb::Mat3s toWorld_;
   const TransferTable table_;
   const SpecularPower specularPower_;
-  const bool skip_;
   std::uint64_t blocksLeftOut_ = 0;  // blocks of the main skip map found empty before this frame
   std::optional<LensFrame> lens_;
   std::optional<FocusEffects> focus_;
   bool focusLifts_ = false;  // the opacity pulse lifts values the transfer function hides
   std::shared_ptr<SkipMap> focusSkip_;
-  std::unique_ptr<ViewMasks> views_;  // with a view or grey mask, for the packets
+  /// The skip maps the rays are marched over: the frame's (its transfer function's, or the
+  /// every-cell map where skipping is off or would not be exact) and the focus sphere's.
+  PacketMaps maps_;
+  std::unique_ptr<ViewMasks> views_;  // with a view or grey mask
   mutable tbb::enumerable_thread_specific<std::unique_ptr<RayPackets>> packets_;
 };
 

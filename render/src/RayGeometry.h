@@ -118,17 +118,6 @@ struct IndexPath {
   }
 };
 
-/// Ray parameter at which the ray leaves the box [lo, hi) it is in.
-inline double exitOfBox(const RayFrame& f, const Coord& lo, const Coord& hi) {
-  double exit = std::numeric_limits<double>::infinity();
-  for (int a = 0; a < 3; ++a) {
-    if (f.direction[a] == 0.0) continue;
-    const double plane = f.direction[a] > 0.0 ? double(hi[a]) : double(lo[a]);
-    exit = std::min(exit, (plane - f.origin[a]) * f.inverseDirection[a]);
-  }
-  return exit;
-}
-
 /// Deterministic per-pixel offset in [0, 1) for jittered first samples.
 inline double pixelJitter(int x, int y) {
   std::uint32_t h = std::uint32_t(x) * 0x9E3779B1u ^ std::uint32_t(y) * 0x85EBCA77u;

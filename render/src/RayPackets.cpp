@@ -138,7 +138,7 @@ HWY_INLINE VF lerp(VF a, VF b, VF t) { return hn::Add(a, hn::Mul(hn::Sub(b, a), 
 HWY_INLINE VF dot(VF a0, VF a1, VF a2, VF b0, VF b1, VF b2) {
   return hn::Add(hn::Add(hn::Mul(a0, b0), hn::Mul(a1, b1)), hn::Mul(a2, b2));
 }
-/// unitOrX() of the vectors (x, y, z), in place.
+/// (x, y, z) / |(x, y, z)|, or +x for the zero vector, in place.
 HWY_INLINE void unitOrX(VF& x, VF& y, VF& z) {
   const VF lengthSquared = dot(x, y, z, x, y, z);
   const MF zero = hn::Eq(lengthSquared, hn::Zero(df));
@@ -169,13 +169,14 @@ HWY_INLINE VF gatherFloats(MF lanes, const float* base, VI index) {
 
 /// A skip map as gathers read it.
 struct MapView {
-  const int32_t* entries = nullptr;  // BlockField::entryData()
-  const int32_t* blocks = nullptr;   // SkipMap::visibleBlocks
+  const BlockField* field = nullptr;  // looked up lane by lane where it is sparse (no entries)
+  const int32_t* entries = nullptr;   // BlockField::entryData()
+  const int32_t* blocks = nullptr;    // SkipMap::visibleBlocks
   VI lo[3] = {hn::Zero(di), hn::Zero(di), hn::Zero(di)}, size[3] = {hn::Zero(di), hn::Zero(di), hn::Zero(di)};
   VI strideX = hn::Zero(di), strideY = hn::Zero(di);
   MapView() = default;  // no map: never read
   explicit MapView(const SkipMap& map)
-      : entries(reinterpret_cast<const int32_t*>(map.field.entryData())),
+      : field(&map.field), entries(reinterpret_cast<const int32_t*>(map.field.entryData())),
         blocks(reinterpret_cast<const int32_t*>(map.visibleBlocks.get())) {
     const Coord fieldLo = map.field.blockLo(), fieldSize = map.field.blockSize();
     for (int a = 0; a < 3; ++a) {
@@ -214,8 +215,8 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
   const bool greyMask = packets.settings_.grey != nullptr, cutAway = packets.settings_.view.mask && packets.settings_.view.cutAway;
   const VF background = hn::Set(df, packets.blocks_.background), half = hn::Set(df, 0.5f);
   const VF selectionGrey = hn::Set(df, kSelectionGrey);
-  const MapView frameMap(*packets.maps_[0]);
-  const MapView sphereMap = packets.maps_[1] ? MapView(*packets.maps_[1]) : MapView();
+  const MapView frameMap(*packets.maps_.frame);
+  const MapView sphereMap = packets.maps_.sphere ? MapView(*packets.maps_.sphere) : MapView();
   const float* arena = packets.blocks_.valueArena.get();
   const VI one = hn::Set(di, 1), three = hn::Set(di, 3), seven = hn::Set(di, 7);
   const VI zero = hn::Zero(di), minusOne = hn::Set(di, -1);
@@ -252,13 +253,20 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
   VF r = hn::Load(df, l.r), g = hn::Load(df, l.g), b = hn::Load(df, l.b), a = hn::Load(df, l.a);
   VF depth = hn::Load(df, l.depth);
   const MF sphereLanes = maskOf(packets.sphereLanes_);
+  // Lanes over the every-cell map, which sample the background where no block is.
+  const PacketMaps& maps = packets.maps_;
+  const MF everyCellLanes = maskOf((maps.sphereEveryCell ? packets.sphereLanes_ : 0) |
+                                   (maps.frameEveryCell ? ~packets.sphereLanes_ : 0));
+  const bool backgroundShown = !(packets.settings_.view.mask && packets.settings_.view.only);
+  // Arenas past 32-bit offsets are read lane by lane (VolumeBlocks::arenaIndexFits).
+  const bool wideArena = !packets.blocks_.arenaIndexFits;
   const MF focusLanes = maskOf(packets.focus_ ? packets.focusLanes_ : 0);
   const size_t refillAt = (hn::Lanes(df) + 1) / 2;
 
   MF live = maskOf(liveBits);
   MF ended = hn::FirstN(df, 0);
   while (!hn::AllFalse(df, live) && hn::CountTrue(df, ended) < refillAt) {
-    // The lattice point, its cell and the cell's block (GridSampler::at).
+    // The lattice point, its cell and the cell's block.
     const Doubles t = tStart + toDoubles(k) * step;
     const Doubles px = ox + dx * t, py = oy + dy * t, pz = oz + dz * t;
     const Doubles fx = floor(px), fy = floor(py), fz = floor(pz);
@@ -267,13 +275,26 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
     const VI bx = hn::And(ix, seven), by = hn::And(iy, seven), bz = hn::And(iz, seven);
     const auto cellsIn = [&](const SkipMap& map, const MapView& view, MF lanes) {
       Cells c;
-      const VI ax = hn::Sub(cx, view.lo[0]), ay = hn::Sub(cy, view.lo[1]), az = hn::Sub(cz, view.lo[2]);
-      const auto below = [](VI v, VI size) { return hn::RebindMask(df, hn::Lt(hn::BitCast(du, v), hn::BitCast(du, size))); };
-      const MF inField =
-          hn::And(lanes, hn::And(below(ax, view.size[0]), hn::And(below(ay, view.size[1]), below(az, view.size[2]))));
-      const VI fieldIndex = hn::Add(hn::Mul(ax, view.strideX), hn::Add(hn::Mul(ay, view.strideY), az));
-      c.entry = hn::IfThenElse(hn::RebindMask(di, inField), gatherWords(inField, view.entries, fieldIndex), minusOne);
-      c.hasBlock = hn::And(inField, hn::RebindMask(df, hn::Gt(c.entry, minusOne)));
+      if (view.field->sparse()) {
+        // A table of slots, not a field: looked up lane by lane.
+        alignas(64) int32_t x[RayPackets::kMostLanes], y[RayPackets::kMostLanes], z[RayPackets::kMostLanes],
+            entries[RayPackets::kMostLanes];
+        hn::Store(cx, di, x);
+        hn::Store(cy, di, y);
+        hn::Store(cz, di, z);
+        const LaneBits in = bitsOf(lanes);
+        for (size_t lane = 0; lane < hn::Lanes(df); ++lane)
+          entries[lane] = ((in >> lane) & 1u) ? view.field->entry(Coord(x[lane], y[lane], z[lane])) : -1;
+        c.entry = hn::Load(di, entries);
+      } else {
+        const VI ax = hn::Sub(cx, view.lo[0]), ay = hn::Sub(cy, view.lo[1]), az = hn::Sub(cz, view.lo[2]);
+        const auto below = [](VI v, VI size) { return hn::RebindMask(df, hn::Lt(hn::BitCast(du, v), hn::BitCast(du, size))); };
+        const MF inField =
+            hn::And(lanes, hn::And(below(ax, view.size[0]), hn::And(below(ay, view.size[1]), below(az, view.size[2]))));
+        const VI fieldIndex = hn::Add(hn::Mul(ax, view.strideX), hn::Add(hn::Mul(ay, view.strideY), az));
+        c.entry = hn::IfThenElse(hn::RebindMask(di, inField), gatherWords(inField, view.entries, fieldIndex), minusOne);
+      }
+      c.hasBlock = hn::And(lanes, hn::RebindMask(df, hn::Gt(c.entry, minusOne)));
       const VI record = hn::Mul(c.entry, recordStride);
       const VI state = gatherWords(c.hasBlock, view.blocks, hn::Add(record, stateWord));
       const MF unmade = hn::And(c.hasBlock, hn::RebindMask(df, hn::Ne(state, hn::Set(di, 2))));
@@ -290,13 +311,14 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
       const VI shifted = hn::BitCast(di, (hn::BitCast(du, cellBits) >> hn::BitCast(du, cellBit)));
       c.visible = hn::And(c.hasBlock, hn::RebindMask(df, hn::Ne(hn::And(shifted, one), zero)));
       c.valuesAt = hn::AllFalse(df, c.visible) ? zero : gatherWords(c.visible, view.blocks, hn::Add(record, valuesWord));
-      c.candidate = views && !hn::AllFalse(df, c.visible) ? gatherWords(c.visible, view.blocks, hn::Add(record, candidateWord))
-                                                          : zero;
+      c.candidate = (views || wideArena) && !hn::AllFalse(df, c.visible)
+                        ? gatherWords(c.visible, view.blocks, hn::Add(record, candidateWord))
+                        : zero;
       const MF blankBlocks = hn::AndNot(c.visible, c.hasBlock);
       c.visibleCells = c.emptyRadius = zero;
       if (!hn::AllFalse(df, blankBlocks)) {
         c.visibleCells = gatherWords(blankBlocks, view.blocks, hn::Add(record, visibleCellsWord));
-        // VisibleBlock::emptyBox: 2 bits of cell (x << 6) | (y << 3) | z.
+        // VisibleBlock::emptyRadius: 2 bits of cell (x << 6) | (y << 3) | z.
         const VI cell = hn::Or(hn::ShiftLeft<6>(bx), hn::Or(hn::ShiftLeft<3>(by), bz));
         const VI radii = gatherWords(blankBlocks, view.blocks, hn::Add(hn::Add(record, emptyRadiusWord), hn::ShiftRight<4>(cell)));
         const VU shift = hn::BitCast(du, hn::ShiftLeft<1>(hn::And(cell, hn::Set(di, 15))));
@@ -304,10 +326,10 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
       }
       return c;
     };
-    Cells cells = cellsIn(*packets.maps_[0], frameMap, hn::AndNot(sphereLanes, live));
+    Cells cells = cellsIn(*packets.maps_.frame, frameMap, hn::AndNot(sphereLanes, live));
     const MF inSphere = hn::And(live, sphereLanes);
     if (!hn::AllFalse(df, inSphere)) {
-      const Cells sphere = cellsIn(*packets.maps_[1], sphereMap, inSphere);
+      const Cells sphere = cellsIn(*packets.maps_.sphere, sphereMap, inSphere);
       const hn::Mask<DI> in = hn::RebindMask(di, inSphere);
       cells.entry = hn::IfThenElse(in, sphere.entry, cells.entry);
       cells.visibleCells = hn::IfThenElse(in, sphere.visibleCells, cells.visibleCells);
@@ -318,13 +340,16 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
       cells.visible = hn::Or(hn::AndNot(inSphere, cells.visible), sphere.visible);
     }
     const MF visible = cells.visible, hasBlock = cells.hasBlock;
+    // Cells of no block on the every-cell map hold only the background.
+    const MF backgroundCells = hn::AndNot(hasBlock, hn::And(live, everyCellLanes));
     MF stoppedNow = hn::FirstN(df, 0);  // lanes the observer stops at this point
     taken = hn::IfThenElse(hn::RebindMask(di, live), k, taken);
     VI next = hn::Add(k, one);
 
-    // The frame's view and grey mask (ViewMasks, as GridSampler::at reads them): which corners of
-    // the lanes' cells are shown and grey. Blocks hidden whole are leapt over.
-    MF sampled = visible, hiddenBlocks = hn::FirstN(df, 0), mixed = hn::FirstN(df, 0);
+    // The frame's view and grey mask (ViewMasks): which corners of the lanes' cells are shown and
+    // grey. Blocks hidden whole are leapt over.
+    MF sampled = backgroundShown ? hn::Or(visible, backgroundCells) : visible;
+    MF hiddenBlocks = hn::FirstN(df, 0), mixed = hn::FirstN(df, 0);
     VI shownBits[8], greyBits[8];  // per corner, 1 or 0 (read for mixed lanes)
     for (int c = 0; c < 8; ++c) {
       shownBits[c] = one;
@@ -345,7 +370,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
       std::atomic_thread_fence(std::memory_order_acquire);  // a record's bits after its state
       hiddenBlocks = hn::And(visible, hn::RebindMask(df, hn::Eq(state, hn::Set(di, ViewMasks::kHidden))));
       mixed = hn::And(visible, hn::RebindMask(df, hn::Eq(state, hn::Set(di, ViewMasks::kMixed))));
-      sampled = hn::AndNot(hiddenBlocks, visible);
+      sampled = hn::AndNot(hiddenBlocks, sampled);
       if (!hn::AllFalse(df, mixed)) {
         const VI words = hn::Mul(candidate, hn::Set(di, ViewMasks::kWords));
         const VI cellVoxel = hn::Add(hn::Mul(bx, hn::Set(di, 81)), hn::Add(hn::Mul(by, hn::Set(di, 9)), bz));
@@ -359,17 +384,33 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
           greyBits[c] = greyMask ? bitOf(hn::Add(word, hn::Set(di, ViewMasks::kWordsPerSet))) : zero;
           anyShown = hn::Or(anyShown, shownBits[c]);
         }
-        // GridSampler: a cell with no corner shown is not sampled.
+        // A cell with no corner shown is not sampled.
         sampled = hn::AndNot(hn::And(mixed, hn::RebindMask(df, hn::Eq(anyShown, zero))), sampled);
       }
     }
 
     if (!hn::AllFalse(df, sampled)) {
-      // The trilinear sample (Cell), its colour and opacity (TransferTable), the focus effects,
-      // its shading (shade()) and compositing (Marcher::step()).
+      // The trilinear sample, its colour and opacity (TransferTable), the focus effects, its
+      // Blinn-Phong shading with a two-sided normal, and front-to-back compositing.
       const VI cellAt = hn::Add(cells.valuesAt, hn::Add(hn::Mul(bx, hn::Set(di, 81)), hn::Add(hn::Mul(by, hn::Set(di, 9)), bz)));
+      const MF fromBlocks = hn::AndNot(backgroundCells, sampled);
       VF v[8];
-      for (int c = 0; c < 8; ++c) v[c] = gatherFloats(sampled, arena, hn::Add(cellAt, hn::Set(di, VisibleBlock::kCorner[c])));
+      if (wideArena) {
+        alignas(64) int32_t candidates[RayPackets::kMostLanes], cellOffsets[RayPackets::kMostLanes];
+        alignas(64) float corners[8][RayPackets::kMostLanes] = {};
+        hn::Store(cells.candidate, di, candidates);
+        hn::Store(hn::Sub(cellAt, cells.valuesAt), di, cellOffsets);
+        const LaneBits lanes = bitsOf(fromBlocks);
+        for (size_t lane = 0; lane < hn::Lanes(df); ++lane)
+          if ((lanes >> lane) & 1u) {
+            const float* cell = arena + size_t(candidates[lane]) * BlockValues::kCount + size_t(cellOffsets[lane]);
+            for (int c = 0; c < 8; ++c) corners[c][lane] = cell[VisibleBlock::kCorner[c]];
+          }
+        for (int c = 0; c < 8; ++c) v[c] = hn::Load(df, corners[c]);
+      } else {
+        for (int c = 0; c < 8; ++c) v[c] = gatherFloats(fromBlocks, arena, hn::Add(cellAt, hn::Set(di, VisibleBlock::kCorner[c])));
+      }
+      for (int c = 0; c < 8; ++c) v[c] = hn::IfThenElse(backgroundCells, background, v[c]);
       const VF ux = toFloats(px - fx), uy = toFloats(py - fy), uz = toFloats(pz - fz);
       MF greySamples = hn::FirstN(df, 0);
       if (!hn::AllFalse(df, hn::And(sampled, mixed))) {
@@ -488,7 +529,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
       const VF w = hn::Mul(hn::Sub(onef, a), ca);
       MF composited = seen;
       if (packets.observer_ && !hn::AllFalse(df, seen)) {
-        // The observer sees each sample before it counts (Marcher::step()), lane by lane.
+        // The observer sees each sample before it counts, lane by lane.
         alignas(64) double tLanes[RayPackets::kMostLanes];
         alignas(64) float values[RayPackets::kMostLanes], alphas[RayPackets::kMostLanes], weights[RayPackets::kMostLanes];
         for (int p = 0; p < kParts; ++p) hn::Store(t.part[p], dd, tLanes + p * hn::Lanes(dd));
@@ -521,8 +562,8 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
 
     // Lanes in an invisible cell leap out of its empty region: the empty cube of blocks around
     // a block without a slot, a block found empty or hidden by the view, or the empty cells
-    // around the cell in its block (GridSampler::emptyRegionExit).
-    const MF blank = hn::AndNot(visible, live);
+    // around the cell in its block.
+    const MF blank = hn::AndNot(hn::Or(visible, backgroundCells), live);
     if (!hn::AllFalse(df, hn::Or(blank, hiddenBlocks))) {
       const MF noBlock = hn::AndNot(hasBlock, blank);
       const MF blankInBlock = hn::And(blank, hasBlock);
@@ -631,7 +672,7 @@ bool RayPackets::resume(int lane) {
     const PacketRay::Stretch& s = ray.stretches[next_[lane]];
     const RayFrame& f = s.frame;
     auto [first, last] = latticeRange(f, ray.tStart, 1.0 / step, long(l.taken[lane]) + 1);
-    // Marcher::step() also ends a march at the first point past tExit.
+    // A stretch also ends at its first lattice point past tExit.
     while (last >= first && ray.tStart + double(last) * step > f.tExit + 1e-9) --last;
     if (last < first) continue;
     for (int a = 0; a < 3; ++a) {

@@ -4,7 +4,6 @@
 #pragma once
 
 #include "FocusEffects.h"
-#include "Marcher.h"
 #include "RayGeometry.h"
 #include "Shading.h"
 #include "SkipMap.h"
@@ -16,6 +15,22 @@
 #include <cstdint>
 
 namespace voxlens::render_internal {
+
+/// What a ray has composited.
+struct Composite {
+  Rgba out;
+  float depth = std::numeric_limits<float>::infinity();
+  bool done = false;  // opaque (early termination), or stopped by an observer
+  std::uint64_t samples = 0;
+};
+
+/// The skip maps a frame's rays are marched over. Lanes over the every-cell map
+/// (VolumeBlocks::everyCellMap) sample the background where no block is.
+struct PacketMaps {
+  const SkipMap* frame = nullptr;
+  const SkipMap* sphere = nullptr;  // the focus sphere's, past t_min where local opacity lifts values
+  bool frameEveryCell = false, sphereEveryCell = false;
+};
 
 /// A ray as the packet kernel marches it: the stretches of FrameTracer::forEachStretch() that
 /// it marches, clipped to their skip maps' boxes, with one lattice from tStart over all of them.
@@ -36,9 +51,9 @@ struct PacketRay {
 /// Lane masks: bit i is lane i.
 using LaneBits = std::uint32_t;
 
-/// Sees each visible sample of the rays a packet marches (picking, brushes, selection shares), as
-/// Marcher's observer does: the ray's id, the index position, depth, value, opacity and the weight
-/// it would add; says what to do with the sample.
+/// Sees each visible sample of the rays a packet marches (picking, brushes, selection shares):
+/// the ray's id, the index position, depth, value, opacity and the weight it would add; says
+/// what to do with the sample (Raycaster::SampleVisitor).
 struct PacketObserver {
   SampleUse (*visit)(void* context, int ray, const Vec3d& p, double depth, float value, float alpha, float weight);
   void* context;
@@ -52,28 +67,20 @@ struct PacketObserver {
 /// whose stretch ends takes the ray's next stretch, and then the tile's next ray, so lanes do not
 /// wait for the longest ray of a packet.
 ///
-/// Every lane computes what Marcher::step() computes, in the same precision and order: its
-/// positions and leaps in double precision, its samples and shading in single, the focus
-/// effects' exp and pow through the same library calls. The kernel and the march are compiled
-/// without floating-point contraction, so the two round alike and a ray composites the same
-/// bits in a packet as alone.
+/// Each lane computes its ray's positions and leaps in double precision and its samples and
+/// shading in single, in the same order on every target, and the kernel is compiled without
+/// floating-point contraction: a ray composites the same bits in a vector of 16 as alone on the
+/// one-lane target.
 class RayPackets {
  public:
   static constexpr int kMostLanes = 16;
 
-  /// Whether frames over these skip maps can be marched in packets: gathers address the block
-  /// fields densely and the values and view bits with 32-bit offsets.
-  static bool handles(const VolumeBlocks& blocks, const SkipMap& map, const SkipMap* sphereMap) {
-    return !map.field.sparse() && !(sphereMap && sphereMap->field.sparse()) && blocks.arenaIndexFits &&
-           blocks.candidates.size() * std::size_t(ViewMasks::kWords) <= std::size_t(std::numeric_limits<int>::max());
-  }
-
   /// `views`: the frame's view and grey mask (settings.view.mask or settings.grey), or none.
-  RayPackets(const VolumeBlocks& blocks, const SkipMap& map, const SkipMap* sphereMap, const TransferTable& table,
-             const SpecularPower& power, const RenderSettings& settings, const openvdb::Mat3s& gradientToWorld,
-             const FocusEffects* focus, const ViewMasks* views)
-      : blocks_(blocks), maps_{&map, sphereMap}, table_(table), power_(power), settings_(settings),
-        toWorld_(gradientToWorld), focus_(focus), views_(views), lanes_(laneCount()) {}
+  RayPackets(const VolumeBlocks& blocks, const PacketMaps& maps, const TransferTable& table, const SpecularPower& power,
+             const RenderSettings& settings, const openvdb::Mat3s& gradientToWorld, const FocusEffects* focus,
+             const ViewMasks* views)
+      : blocks_(blocks), maps_(maps), table_(table), power_(power), settings_(settings), toWorld_(gradientToWorld),
+        focus_(focus), views_(views), lanes_(laneCount()) {}
 
   /// The lanes of the SIMD target in use (SimdTarget.h).
   static int laneCount();
@@ -113,7 +120,7 @@ class RayPackets {
 
   // What the kernel reads (RayPackets.cpp).
   const VolumeBlocks& blocks_;
-  const SkipMap* maps_[2];  // the frame's, and the focus sphere's (or none)
+  const PacketMaps maps_;
   const TransferTable& table_;
   const SpecularPower& power_;
   const RenderSettings& settings_;

@@ -87,20 +87,16 @@ void Raycaster::render(const Camera& camera, const RenderSettings& settings, Ima
     return;
   }
   tbb::enumerable_thread_specific<std::uint64_t> samples(0);
-  struct TileState {
-    FrameTracer::Tile rays;
-    std::uint64_t& samples;
-  };
-  const auto makeState = [&] { return TileState{tracer.makeTile(), samples.local()}; };
-  const bool done = forEachTile(image.width, image.height, cancel, makeState, [&](TileState& tile, int x0, int y0, int x1, int y1) {
+  const auto makeState = [&]() -> std::uint64_t& { return samples.local(); };
+  const bool done = forEachTile(image.width, image.height, cancel, makeState, [&](std::uint64_t& tileSamples, int x0, int y0, int x1, int y1) {
     const int width = x1 - x0;
     NoSampleObserver none;
-    tracer.traceRays(tile.rays, width * (y1 - y0), pixelOfTile(x0, y0, width, settings.jitter), none,
+    tracer.traceRays(width * (y1 - y0), pixelOfTile(x0, y0, width, settings.jitter), none,
                      [&](int i, const Composite& acc) {
                        const int x = x0 + i % width, y = y0 + i / width;
                        image.at(x, y) = acc.out;
                        image.depth[size_t(y) * size_t(image.width) + size_t(x)] = acc.depth;
-                       tile.samples += acc.samples;
+                       tileSamples += acc.samples;
                      });
   });
   if (stats) {
@@ -121,9 +117,8 @@ std::vector<RaySample> Raycaster::probe(const Camera& camera, const RenderSettin
     samples.push_back({xform.indexToWorld(p), depth, value, alpha, weight});
     return SampleUse::Composite;
   };
-  FrameTracer::Tile tile = tracer.makeTile();
   const FrameTracer::RayAt ray{x * scale, y * scale, settings.jitter ? pixelJitter(int(x * scale), int(y * scale)) : 0.0};
-  tracer.traceRays(tile, 1, [&](int) { return ray; }, record, [](int, const Composite&) {});
+  tracer.traceRays(1, [&](int) { return ray; }, record, [](int, const Composite&) {});
   return samples;
 }
 
@@ -133,19 +128,15 @@ std::vector<float> Raycaster::maskShare(const Camera& camera, const RenderSettin
   FrameTracer tracer(*impl_, tf_, camera, settings);
   std::vector<float> share(size_t(tracer.width) * size_t(tracer.height), 0.0f);
   if (tracer.blank()) return share;
-  struct TileState {
-    FrameTracer::Tile rays;
-    openvdb::MaskGrid::ConstAccessor mask;
-  };
-  const auto makeState = [&] { return TileState{tracer.makeTile(), mask.getConstAccessor()}; };
-  forEachTile(tracer.width, tracer.height, nullptr, makeState, [&](TileState& tile, int x0, int y0, int x1, int y1) {
+  const auto makeState = [&] { return mask.getConstAccessor(); };
+  forEachTile(tracer.width, tracer.height, nullptr, makeState, [&](openvdb::MaskGrid::ConstAccessor& inMask, int x0, int y0, int x1, int y1) {
     const int width = x1 - x0;
     float inside[kTile * kTile] = {};  // per ray of the tile
     auto count = [&](int i, const Vec3d& p, double, float, float, float weight) {
-      if (tile.mask.isValueOn(Coord::round(p))) inside[i] += weight;
+      if (inMask.isValueOn(Coord::round(p))) inside[i] += weight;
       return SampleUse::Composite;
     };
-    tracer.traceRays(tile.rays, width * (y1 - y0), pixelOfTile(x0, y0, width, settings.jitter), count,
+    tracer.traceRays(width * (y1 - y0), pixelOfTile(x0, y0, width, settings.jitter), count,
                      [&](int i, const Composite& acc) {
                        if (acc.out.a > 0.0f)
                          share[size_t(y0 + i / width) * size_t(tracer.width) + size_t(x0 + i % width)] = inside[i] / acc.out.a;
@@ -163,7 +154,6 @@ void Raycaster::traceRays(const Camera& camera, const RenderSettings& settings, 
   // One matrix instead of the transform's virtual map: it runs for every visible sample.
   const openvdb::Mat4d indexToWorld = impl_->grid->transform().baseMap()->getAffineMap()->getMat4();
   tbb::parallel_for(tbb::blocked_range<size_t>(0, pixels.size(), 64), [&](const tbb::blocked_range<size_t>& range) {
-    FrameTracer::Tile tile = tracer.makeTile();
     const size_t first = range.begin();
     const auto rayAt = [&](int i) {
       const double x = pixels[first + size_t(i)].x() * scale, y = pixels[first + size_t(i)].y() * scale;
@@ -172,7 +162,7 @@ void Raycaster::traceRays(const Camera& camera, const RenderSettings& settings, 
     auto observe = [&](int i, const Vec3d& p, double depth, float value, float alpha, float weight) {
       return visit(first + size_t(i), RaySample{indexToWorld.transform(p), depth, value, alpha, weight}, Coord::round(p));
     };
-    tracer.traceRays(tile, int(range.size()), rayAt, observe, [](int, const Composite&) {});
+    tracer.traceRays(int(range.size()), rayAt, observe, [](int, const Composite&) {});
   });
 }
 

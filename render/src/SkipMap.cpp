@@ -201,6 +201,15 @@ std::shared_ptr<SkipMap> VolumeBlocks::sphereSkipMap(float lo, float hi, const o
   return sphere_.map;
 }
 
+const SkipMap& VolumeBlocks::everyCellMap() const {
+  std::call_once(everyCellOnce_, [&] {
+    const TransferFunction everything({{valueLo, 1.0f, 1.0f, 1.0f}}, {{valueLo, 1.0f}});
+    everyCell_ = std::make_unique<SkipMap>();
+    buildSkipMap(*everyCell_, std::make_unique<TransferTable>(everything, valueLo, valueHi, 1.0));
+  });
+  return *everyCell_;
+}
+
 const float* VolumeBlocks::valuesOf(int candidate) const {
   BlockValues& block = candidateValues[size_t(candidate)];
   float* values = valueArena.get() + size_t(candidate) * BlockValues::kCount;

@@ -62,17 +62,7 @@ struct VisibleBlock {
   const float* values = nullptr;
   int valuesAt = 0;  // values - VolumeBlocks::valueArena
   int visibleCells = 0;
-  bool visible(int x, int y, int z) const { return (bits[x] >> ((y << 3) | z)) & 1u; }
   bool empty() const { return visibleCells == 0; }
-  const float* at(int x, int y, int z) const { return values + (x * kSide + y) * kSide + z; }
-  /// The box [lo, hi) of voxels around the invisible cell at voxel ijk that holds no visible cell.
-  void emptyBox(const Coord& ijk, Coord& lo, Coord& hi) const {
-    const int c = ((ijk.x() & 7) << 6) | ((ijk.y() & 7) << 3) | (ijk.z() & 7);
-    const int r = int((emptyRadius[c >> 4] >> ((c & 15) * 2)) & 3u);
-    const Coord blockLo(ijk.x() & ~7, ijk.y() & ~7, ijk.z() & ~7);
-    lo = Coord::maxComponent(blockLo, ijk.offsetBy(-r));
-    hi = Coord::minComponent(blockLo.offsetBy(8), ijk.offsetBy(r + 1));
-  }
   /// Offsets of a cell's corners (bit 0: +x, 1: +y, 2: +z) in the 9^3 values.
   static constexpr int kCorner[8] = {0, 81, 9, 90, 1, 82, 10, 91};
 };
@@ -183,6 +173,11 @@ class VolumeBlocks {
   /// refinement and its opening animation (they were 3% of a lens frame of the bag).
   std::shared_ptr<SkipMap> sphereSkipMap(float lo, float hi, const openvdb::CoordBBox& within) const;
 
+  /// The skip map in which every value counts as visible, over every candidate block, for frames
+  /// that march every cell (no skipping, or skipping that would not be exact). Made on first use
+  /// and kept: it does not depend on the transfer function.
+  const SkipMap& everyCellMap() const;
+
   /// A visible block's cells and values, made on first use: a cell is visible iff the table
   /// gives some opacity to the range of its 8 corners, which holds every value interpolated in it.
   [[gnu::always_inline]] const VisibleBlock& visibleBlock(const SkipMap& map, int slot) const {
@@ -219,6 +214,8 @@ class VolumeBlocks {
   };
   mutable SphereMap sphere_;  // the last one made; dropped with the transfer function
   mutable std::mutex sphereMutex_;
+  mutable std::unique_ptr<SkipMap> everyCell_;
+  mutable std::once_flag everyCellOnce_;
 };
 
 }  // namespace voxlens::render_internal

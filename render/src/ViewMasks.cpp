@@ -37,24 +37,6 @@ int voxelsOn(MaskAccessor& mask, const Coord& origin, std::uint32_t* bits) {
 
 }  // namespace
 
-std::uint8_t cornersOn(MaskAccessor& mask, const Coord& ijk, bool on) {
-  std::uint8_t corners = 0;
-  if ((ijk.x() & 7) < 7 && (ijk.y() & 7) < 7 && (ijk.z() & 7) < 7) {
-    // All 8 corners lie in one leaf or tile of the mask: one lookup, then its bits.
-    if (const MaskLeaf* leaf = mask.probeConstLeaf(ijk)) {
-      const auto& bits = leaf->getValueMask();
-      const openvdb::Index at = MaskLeaf::coordToOffset(ijk);
-      for (int c = 0; c < 8; ++c)
-        if (bits.isOn(at + kLeafCorner[c]) == on) corners |= std::uint8_t(1u << c);
-      return corners;
-    }
-    return mask.isValueOn(ijk) == on ? 0xff : 0;
-  }
-  for (int c = 0; c < 8; ++c)
-    if (mask.isValueOn(ijk.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1)) == on) corners |= std::uint8_t(1u << c);
-  return corners;
-}
-
 ViewMasks::ViewMasks(const VolumeBlocks& blocks, const RenderSettings& settings)
     : blocks_(blocks), view_(settings.view.mask), viewOnly_(settings.view.only), grey_(settings.grey),
       states_(std::make_unique<std::atomic<int>[]>(blocks.candidates.size())),

@@ -1,6 +1,6 @@
 /// @file ViewMasks.h
 /// @brief Which voxels a frame shows (RenderSettings::view) and draws grey (RenderSettings::grey),
-/// per cell for the single-ray march and per block for the packet kernel.
+/// per block for the packet kernel.
 #pragma once
 
 #include "SkipMap.h"
@@ -12,13 +12,6 @@
 #include <memory>
 
 namespace voxlens::render_internal {
-
-/// Offsets of a cell's corners (bit 0: +x, 1: +y, 2: +z) in an OpenVDB leaf: strides x 64, y 8, z 1.
-inline constexpr openvdb::Index kLeafCorner[8] = {0, 64, 8, 72, 1, 65, 9, 73};
-
-/// Bit c: whether corner c of the cell at ijk (bit 0: +x, 1: +y, 2: +z) is on (on = true) or
-/// off (on = false) in a mask.
-std::uint8_t cornersOn(openvdb::tree::ValueAccessor<const openvdb::MaskTree, false>& mask, const Coord& ijk, bool on);
 
 /// A frame's view and grey mask over the candidate blocks' 9^3 voxels (the values a block's
 /// cells interpolate), made for each block when a ray first samples it: most blocks are shown

@@ -270,6 +270,27 @@ TEST(Raycaster, TheImageDoesNotDependOnTheThreadCount) {
   EXPECT_EQ(maxDifference(one, many), 0.0f);
 }
 
+TEST_P(OnEachTarget, AVisibleBackgroundIsSampledEverywhere) {
+  // A transfer function that gives the background (air) some opacity: rays must sample the whole
+  // volume's box, blocks or not, and skipping must not apply.
+  const Volume& bag = smallBag();
+  const test::DenseVolume dense = test::denseCopy(bag);
+  Raycaster raycaster(bag);
+  const TransferFunction haze({{-1100, 0.3f, 0.6f, 1.0f}, {3000, 1.0f, 0.8f, 0.2f}}, {{-1100, 0.004f}, {3000, 0.05f}});
+  raycaster.setTransferFunction(haze);
+  RenderSettings settings;
+  settings.width = 80;
+  settings.height = 60;
+  const Camera camera = Camera::fitted(raycaster.worldBounds(), 30, 20, 1.0);
+  const Image fast = raycaster.render(camera, settings);
+  const test::ImageDifference d = test::compareImages(fast, test::referenceRender(dense, haze, camera, settings));
+  EXPECT_LE(d.mean, 0.1 / 255.0);
+  EXPECT_LE(d.largest, 2.0 / 255.0);
+  int hazy = 0;  // pixels that see only air still get its colour
+  for (const Rgba& p : fast.pixels) hazy += p.a > 0.05f;
+  EXPECT_GT(hazy, 2000);
+}
+
 TEST_P(OnEachTarget, RaysMarchedInPacketsComposeAsRaysMarchedAlone) {
   // On this target rays are marched a vector at a time. The same kernel on the one-lane
   // baseline ("scalar") marches each ray alone, and so does the march without skipping; both
