@@ -1,6 +1,6 @@
 /// @file RayPackets.h
 /// @brief Rays marched a vector at a time: the state of the packet kernel's lanes and the
-/// kernel's entry point, compiled for every SIMD target (RayPackets.cpp) and chosen at run time.
+/// kernel's entry point, compiled for every SIMD target (RayKernel.cpp) and chosen at run time.
 #pragma once
 
 #include "FocusEffects.h"
@@ -118,7 +118,7 @@ class RayPackets {
     int samples[kMostLanes];
   };
 
-  // What the kernel reads (RayPackets.cpp).
+  // What the kernel reads (RayKernel.cpp).
   const VolumeBlocks& blocks_;
   const PacketMaps maps_;
   const TransferTable& table_;

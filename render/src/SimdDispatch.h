@@ -11,7 +11,7 @@ namespace voxlens::render_internal {
 void chooseSimdTarget();
 /// The Highway target the kernel dispatches to now (HWY_AVX3, HWY_AVX2, ...).
 std::int64_t kernelTarget();
-/// The Highway targets the kernel was compiled for (HWY_TARGETS of RayPackets.cpp).
+/// The Highway targets the kernel was compiled for (HWY_TARGETS of RayKernel.cpp).
 std::int64_t kernelTargets();
 
 }  // namespace voxlens::render_internal

@@ -7,10 +7,10 @@
 /// the current transfer function (a block can be visible if the value range of every voxel its
 /// samples interpolate meets non-zero opacity): rays leap through a chessboard-distance field of
 /// those blocks, and inside one, a mask built on first use rules out cells whose 8 corners span
-/// only zero opacity (render/src/SkipMap.h). Rays are marched a SIMD vector at a time where the
-/// frame allows (render/src/RayPackets.cpp, the target chosen at run time: Simd.h), parallel over
-/// 16x16 screen tiles with TBB; each pixel depends only on its own ray, so the image does not
-/// depend on the thread count or the SIMD target.
+/// only zero opacity (render/src/SkipMap.h). Rays are marched a SIMD vector at a time
+/// (render/src/RayKernel.cpp, the target chosen at run time: Simd.h), parallel over 16x16 screen
+/// tiles with TBB; each pixel depends only on its own ray, so the image does not depend on the
+/// thread count or the SIMD target.
 #pragma once
 
 #include <voxlens/render/Camera.h>

@@ -1,0 +1,500 @@
+// The packet kernel, written once over Highway's portable vectors and compiled for each SIMD
+// target (foreach_target); RayPackets::march dispatches to the processor's best, or to the one
+// SimdTarget.h forces.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "src/RayKernel.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include "RayKernelVectors-inl.h"
+#include "RayPackets.h"
+
+#include <atomic>
+#include <cmath>
+#include <cstddef>
+
+HWY_BEFORE_NAMESPACE();
+namespace voxlens::render_internal {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+/// A skip map as gathers read it.
+struct MapView {
+  const BlockField* field = nullptr;  // looked up lane by lane where it is sparse (no entries)
+  const int32_t* entries = nullptr;   // BlockField::entryData()
+  const int32_t* blocks = nullptr;    // SkipMap::visibleBlocks
+  VI lo[3] = {hn::Zero(di), hn::Zero(di), hn::Zero(di)}, size[3] = {hn::Zero(di), hn::Zero(di), hn::Zero(di)};
+  VI strideX = hn::Zero(di), strideY = hn::Zero(di);
+  MapView() = default;  // no map: never read
+  explicit MapView(const SkipMap& map)
+      : field(&map.field), entries(reinterpret_cast<const int32_t*>(map.field.entryData())),
+        blocks(reinterpret_cast<const int32_t*>(map.visibleBlocks.get())) {
+    const Coord fieldLo = map.field.blockLo(), fieldSize = map.field.blockSize();
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = hn::Set(di, fieldLo[a]);
+      size[a] = hn::Set(di, fieldSize[a]);
+    }
+    strideX = hn::Set(di, fieldSize.y() * fieldSize.z());
+    strideY = hn::Set(di, fieldSize.z());
+  }
+};
+
+/// What lanes found of their cells in a skip map: the field entry of the cell's block (-1
+/// outside the field), whether it is a slot, the cell's visibility, and, where asked, the
+/// block's visible cells and the empty radius around an invisible cell (VisibleBlock), and where
+/// its values lie in the arena.
+struct Cells {
+  VI entry, visibleCells, emptyRadius, valuesAt, candidate;  // candidate: VisibleBlock::candidate, with a view
+  MF hasBlock, visible;
+};
+
+LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
+  // A VisibleBlock's fields as 32-bit words from the start of slot s's record, s * stride.
+  constexpr int kWord = 4;
+  static_assert(sizeof(VisibleBlock) % kWord == 0);
+  static_assert(sizeof(std::atomic<int>) == kWord);
+  const VI recordStride = hn::Set(di, int(sizeof(VisibleBlock) / kWord));
+  const VI stateWord = hn::Set(di, int(offsetof(VisibleBlock, state) / kWord));
+  const VI bitsWord = hn::Set(di, int(offsetof(VisibleBlock, bits) / kWord));
+  const VI visibleCellsWord = hn::Set(di, int(offsetof(VisibleBlock, visibleCells) / kWord));
+  const VI emptyRadiusWord = hn::Set(di, int(offsetof(VisibleBlock, emptyRadius) / kWord));
+  const VI valuesWord = hn::Set(di, int(offsetof(VisibleBlock, valuesAt) / kWord));
+  const VI candidateWord = hn::Set(di, int(offsetof(VisibleBlock, candidate) / kWord));
+  const ViewMasks* views = packets.views_;
+  const int32_t* viewStates = views ? reinterpret_cast<const int32_t*>(views->stateData()) : nullptr;
+  const int32_t* viewBits = views ? reinterpret_cast<const int32_t*>(views->bitData()) : nullptr;
+  const bool greyMask = packets.settings_.grey != nullptr, cutAway = packets.settings_.view.mask && packets.settings_.view.cutAway;
+  const VF background = hn::Set(df, packets.blocks_.background), half = hn::Set(df, 0.5f);
+  const VF selectionGrey = hn::Set(df, kSelectionGrey);
+  const MapView frameMap(*packets.maps_.frame);
+  const MapView sphereMap = packets.maps_.sphere ? MapView(*packets.maps_.sphere) : MapView();
+  const float* arena = packets.blocks_.valueArena.get();
+  const VI one = hn::Set(di, 1), three = hn::Set(di, 3), seven = hn::Set(di, 7);
+  const VI zero = hn::Zero(di), minusOne = hn::Set(di, -1);
+  const VF zerof = hn::Zero(df), onef = hn::Set(df, 1.0f);
+  const RenderSettings& settings = packets.settings_;
+  const Doubles step = broadcast(settings.step), inverseStep = broadcast(1.0 / settings.step);
+  const Doubles leapSlack = broadcast(1e-9), infinity = broadcast(std::numeric_limits<double>::infinity());
+  const VF earlyTermination = hn::Set(df, settings.earlyTermination);
+  const TransferTable& table = packets.table_;
+  const VF tableLo = hn::Set(df, table.lo()), tableScale = hn::Set(df, table.scale());
+  const VI tableLast = hn::Set(di, TransferTable::kEntries);
+  const float* tableData = table.data();
+  const Shading& shading = settings.shading;
+  const VF ambient = hn::Set(df, shading.ambient), diffuseK = hn::Set(df, shading.diffuse),
+           specularK = hn::Set(df, shading.specular);
+  const VF powerIntervals = hn::Set(df, float(SpecularPower::kIntervals));
+  const VI powerLast = hn::Set(di, SpecularPower::kIntervals);
+  const float* powerTable = packets.power_.table();
+  VF m[9];
+  for (int i = 0; i < 9; ++i) m[i] = hn::Set(df, packets.toWorld_(i / 3, i % 3));
+
+  RayPackets::Lanes& l = packets.state_;
+  const Doubles ox = doublesAt(l.origin[0]), oy = doublesAt(l.origin[1]), oz = doublesAt(l.origin[2]);
+  const Doubles dx = doublesAt(l.direction[0]), dy = doublesAt(l.direction[1]), dz = doublesAt(l.direction[2]);
+  const Doubles tStart = doublesAt(l.tStart);
+  // Axes along which a ray moves (the others have no exit plane) and those it climbs.
+  const Doubles zerod = broadcast(0.0);
+  const auto moves = [&](const Doubles& d) { return compare(d, zerod, [](VD x, VD y) { return hn::Ne(x, y); }); };
+  const auto climbs = [&](const Doubles& d) { return compare(d, zerod, [](VD x, VD y) { return hn::Gt(x, y); }); };
+  const DoubleMask movesX = moves(dx), movesY = moves(dy), movesZ = moves(dz);
+  const DoubleMask upX = climbs(dx), upY = climbs(dy), upZ = climbs(dz);
+  const VI last = hn::Load(di, l.last);
+  VI k = hn::Load(di, l.k), taken = hn::Load(di, l.taken), samples = hn::Load(di, l.samples);
+  VF r = hn::Load(df, l.r), g = hn::Load(df, l.g), b = hn::Load(df, l.b), a = hn::Load(df, l.a);
+  VF depth = hn::Load(df, l.depth);
+  const MF sphereLanes = maskOf(packets.sphereLanes_);
+  // Lanes over the every-cell map, which sample the background where no block is.
+  const PacketMaps& maps = packets.maps_;
+  const MF everyCellLanes = maskOf((maps.sphereEveryCell ? packets.sphereLanes_ : 0) |
+                                   (maps.frameEveryCell ? ~packets.sphereLanes_ : 0));
+  const bool backgroundShown = !(packets.settings_.view.mask && packets.settings_.view.only);
+  // Arenas past 32-bit offsets are read lane by lane (VolumeBlocks::arenaIndexFits).
+  const bool wideArena = !packets.blocks_.arenaIndexFits;
+  const MF focusLanes = maskOf(packets.focus_ ? packets.focusLanes_ : 0);
+  const size_t refillAt = (hn::Lanes(df) + 1) / 2;
+
+  MF live = maskOf(liveBits);
+  MF ended = hn::FirstN(df, 0);
+  while (!hn::AllFalse(df, live) && hn::CountTrue(df, ended) < refillAt) {
+    // The lattice point, its cell and the cell's block.
+    const Doubles t = tStart + toDoubles(k) * step;
+    const Doubles px = ox + dx * t, py = oy + dy * t, pz = oz + dz * t;
+    const Doubles fx = floor(px), fy = floor(py), fz = floor(pz);
+    const VI ix = toInts(fx), iy = toInts(fy), iz = toInts(fz);
+    const VI cx = hn::ShiftRight<3>(ix), cy = hn::ShiftRight<3>(iy), cz = hn::ShiftRight<3>(iz);
+    const VI bx = hn::And(ix, seven), by = hn::And(iy, seven), bz = hn::And(iz, seven);
+    const auto cellsIn = [&](const SkipMap& map, const MapView& view, MF lanes) {
+      Cells c;
+      if (view.field->sparse()) {
+        // A table of slots, not a field: looked up lane by lane.
+        alignas(64) int32_t x[RayPackets::kMostLanes], y[RayPackets::kMostLanes], z[RayPackets::kMostLanes],
+            entries[RayPackets::kMostLanes];
+        hn::Store(cx, di, x);
+        hn::Store(cy, di, y);
+        hn::Store(cz, di, z);
+        const LaneBits in = bitsOf(lanes);
+        for (size_t lane = 0; lane < hn::Lanes(df); ++lane)
+          entries[lane] = ((in >> lane) & 1u) ? view.field->entry(Coord(x[lane], y[lane], z[lane])) : -1;
+        c.entry = hn::Load(di, entries);
+      } else {
+        const VI ax = hn::Sub(cx, view.lo[0]), ay = hn::Sub(cy, view.lo[1]), az = hn::Sub(cz, view.lo[2]);
+        const auto below = [](VI v, VI size) { return hn::RebindMask(df, hn::Lt(hn::BitCast(du, v), hn::BitCast(du, size))); };
+        const MF inField =
+            hn::And(lanes, hn::And(below(ax, view.size[0]), hn::And(below(ay, view.size[1]), below(az, view.size[2]))));
+        const VI fieldIndex = hn::Add(hn::Mul(ax, view.strideX), hn::Add(hn::Mul(ay, view.strideY), az));
+        c.entry = hn::IfThenElse(hn::RebindMask(di, inField), gatherWords(inField, view.entries, fieldIndex), minusOne);
+      }
+      c.hasBlock = hn::And(lanes, hn::RebindMask(df, hn::Gt(c.entry, minusOne)));
+      const VI record = hn::Mul(c.entry, recordStride);
+      const VI state = gatherWords(c.hasBlock, view.blocks, hn::Add(record, stateWord));
+      const MF unmade = hn::And(c.hasBlock, hn::RebindMask(df, hn::Ne(state, hn::Set(di, 2))));
+      if (!hn::AllFalse(df, unmade)) {
+        alignas(64) int slots[RayPackets::kMostLanes];
+        hn::Store(c.entry, di, slots);
+        packets.makeBlocks(map, slots, bitsOf(unmade));
+      }
+      std::atomic_thread_fence(std::memory_order_acquire);  // a block's fields after its state
+      // Cell (x, y, z) of a block is bit ((y & 3) << 3) | z of word 2x + y / 4 of its bits.
+      const VI cellWord = hn::Add(hn::Add(record, bitsWord), hn::Add(hn::ShiftLeft<1>(bx), hn::ShiftRight<2>(by)));
+      const VI cellBits = gatherWords(c.hasBlock, view.blocks, cellWord);
+      const VI cellBit = hn::Or(hn::ShiftLeft<3>(hn::And(by, three)), bz);
+      const VI shifted = hn::BitCast(di, (hn::BitCast(du, cellBits) >> hn::BitCast(du, cellBit)));
+      c.visible = hn::And(c.hasBlock, hn::RebindMask(df, hn::Ne(hn::And(shifted, one), zero)));
+      c.valuesAt = hn::AllFalse(df, c.visible) ? zero : gatherWords(c.visible, view.blocks, hn::Add(record, valuesWord));
+      c.candidate = (views || wideArena) && !hn::AllFalse(df, c.visible)
+                        ? gatherWords(c.visible, view.blocks, hn::Add(record, candidateWord))
+                        : zero;
+      const MF blankBlocks = hn::AndNot(c.visible, c.hasBlock);
+      c.visibleCells = c.emptyRadius = zero;
+      if (!hn::AllFalse(df, blankBlocks)) {
+        c.visibleCells = gatherWords(blankBlocks, view.blocks, hn::Add(record, visibleCellsWord));
+        // VisibleBlock::emptyRadius: 2 bits of cell (x << 6) | (y << 3) | z.
+        const VI cell = hn::Or(hn::ShiftLeft<6>(bx), hn::Or(hn::ShiftLeft<3>(by), bz));
+        const VI radii = gatherWords(blankBlocks, view.blocks, hn::Add(hn::Add(record, emptyRadiusWord), hn::ShiftRight<4>(cell)));
+        const VU shift = hn::BitCast(du, hn::ShiftLeft<1>(hn::And(cell, hn::Set(di, 15))));
+        c.emptyRadius = hn::And(hn::BitCast(di, hn::BitCast(du, radii) >> shift), three);
+      }
+      return c;
+    };
+    Cells cells = cellsIn(*packets.maps_.frame, frameMap, hn::AndNot(sphereLanes, live));
+    const MF inSphere = hn::And(live, sphereLanes);
+    if (!hn::AllFalse(df, inSphere)) {
+      const Cells sphere = cellsIn(*packets.maps_.sphere, sphereMap, inSphere);
+      const hn::Mask<DI> in = hn::RebindMask(di, inSphere);
+      cells.entry = hn::IfThenElse(in, sphere.entry, cells.entry);
+      cells.visibleCells = hn::IfThenElse(in, sphere.visibleCells, cells.visibleCells);
+      cells.emptyRadius = hn::IfThenElse(in, sphere.emptyRadius, cells.emptyRadius);
+      cells.valuesAt = hn::IfThenElse(in, sphere.valuesAt, cells.valuesAt);
+      cells.candidate = hn::IfThenElse(in, sphere.candidate, cells.candidate);
+      cells.hasBlock = hn::Or(hn::AndNot(inSphere, cells.hasBlock), sphere.hasBlock);
+      cells.visible = hn::Or(hn::AndNot(inSphere, cells.visible), sphere.visible);
+    }
+    const MF visible = cells.visible, hasBlock = cells.hasBlock;
+    // Cells of no block on the every-cell map hold only the background.
+    const MF backgroundCells = hn::AndNot(hasBlock, hn::And(live, everyCellLanes));
+    MF stoppedNow = hn::FirstN(df, 0);  // lanes the observer stops at this point
+    taken = hn::IfThenElse(hn::RebindMask(di, live), k, taken);
+    VI next = hn::Add(k, one);
+
+    // The frame's view and grey mask (ViewMasks): which corners of the lanes' cells are shown and
+    // grey. Blocks hidden whole are leapt over.
+    MF sampled = backgroundShown ? hn::Or(visible, backgroundCells) : visible;
+    MF hiddenBlocks = hn::FirstN(df, 0), mixed = hn::FirstN(df, 0);
+    VI shownBits[8], greyBits[8];  // per corner, 1 or 0 (read for mixed lanes)
+    for (int c = 0; c < 8; ++c) {
+      shownBits[c] = one;
+      greyBits[c] = zero;
+    }
+    if (views && !hn::AllFalse(df, visible)) {
+      const VI candidate = cells.candidate;
+      VI state = gatherWords(visible, viewStates, candidate);
+      const MF unmade = hn::And(visible, hn::RebindMask(df, hn::Lt(state, hn::Set(di, ViewMasks::kPlain))));
+      if (!hn::AllFalse(df, unmade)) {
+        alignas(64) int candidates[RayPackets::kMostLanes];
+        hn::Store(candidate, di, candidates);
+        const LaneBits lanes = bitsOf(unmade);
+        for (size_t lane = 0; lane < hn::Lanes(df); ++lane)
+          if ((lanes >> lane) & 1u) views->state(candidates[lane]);
+        state = gatherWords(visible, viewStates, candidate);
+      }
+      std::atomic_thread_fence(std::memory_order_acquire);  // a record's bits after its state
+      hiddenBlocks = hn::And(visible, hn::RebindMask(df, hn::Eq(state, hn::Set(di, ViewMasks::kHidden))));
+      mixed = hn::And(visible, hn::RebindMask(df, hn::Eq(state, hn::Set(di, ViewMasks::kMixed))));
+      sampled = hn::AndNot(hiddenBlocks, sampled);
+      if (!hn::AllFalse(df, mixed)) {
+        const VI words = hn::Mul(candidate, hn::Set(di, ViewMasks::kWords));
+        const VI cellVoxel = hn::Add(hn::Mul(bx, hn::Set(di, 81)), hn::Add(hn::Mul(by, hn::Set(di, 9)), bz));
+        VI anyShown = zero;
+        for (int c = 0; c < 8; ++c) {
+          const VI voxel = hn::Add(cellVoxel, hn::Set(di, VisibleBlock::kCorner[c]));
+          const VI word = hn::Add(words, hn::ShiftRight<5>(voxel));
+          const VU bit = hn::BitCast(du, hn::And(voxel, hn::Set(di, 31)));
+          const auto bitOf = [&](VI w) { return hn::And(hn::BitCast(di, hn::BitCast(du, gatherWords(mixed, viewBits, w)) >> bit), one); };
+          shownBits[c] = bitOf(word);
+          greyBits[c] = greyMask ? bitOf(hn::Add(word, hn::Set(di, ViewMasks::kWordsPerSet))) : zero;
+          anyShown = hn::Or(anyShown, shownBits[c]);
+        }
+        // A cell with no corner shown is not sampled.
+        sampled = hn::AndNot(hn::And(mixed, hn::RebindMask(df, hn::Eq(anyShown, zero))), sampled);
+      }
+    }
+
+    if (!hn::AllFalse(df, sampled)) {
+      // The trilinear sample, its colour and opacity (TransferTable), the focus effects, its
+      // Blinn-Phong shading with a two-sided normal, and front-to-back compositing.
+      const VI cellAt = hn::Add(cells.valuesAt, hn::Add(hn::Mul(bx, hn::Set(di, 81)), hn::Add(hn::Mul(by, hn::Set(di, 9)), bz)));
+      const MF fromBlocks = hn::AndNot(backgroundCells, sampled);
+      VF v[8];
+      if (wideArena) {
+        alignas(64) int32_t candidates[RayPackets::kMostLanes], cellOffsets[RayPackets::kMostLanes];
+        alignas(64) float corners[8][RayPackets::kMostLanes] = {};
+        hn::Store(cells.candidate, di, candidates);
+        hn::Store(hn::Sub(cellAt, cells.valuesAt), di, cellOffsets);
+        const LaneBits lanes = bitsOf(fromBlocks);
+        for (size_t lane = 0; lane < hn::Lanes(df); ++lane)
+          if ((lanes >> lane) & 1u) {
+            const float* cell = arena + size_t(candidates[lane]) * BlockValues::kCount + size_t(cellOffsets[lane]);
+            for (int c = 0; c < 8; ++c) corners[c][lane] = cell[VisibleBlock::kCorner[c]];
+          }
+        for (int c = 0; c < 8; ++c) v[c] = hn::Load(df, corners[c]);
+      } else {
+        for (int c = 0; c < 8; ++c) v[c] = gatherFloats(fromBlocks, arena, hn::Add(cellAt, hn::Set(di, VisibleBlock::kCorner[c])));
+      }
+      for (int c = 0; c < 8; ++c) v[c] = hn::IfThenElse(backgroundCells, background, v[c]);
+      const VF ux = toFloats(px - fx), uy = toFloats(py - fy), uz = toFloats(pz - fz);
+      MF greySamples = hn::FirstN(df, 0);
+      if (!hn::AllFalse(df, hn::And(sampled, mixed))) {
+        // Hidden corners hold the background, as if cut away; the view keeps or drops a sample,
+        // and the grey mask colours it, with its nearest voxel.
+        if (cutAway)
+          for (int c = 0; c < 8; ++c)
+            v[c] = hn::IfThenElse(hn::And(mixed, hn::RebindMask(df, hn::Eq(shownBits[c], zero))), background, v[c]);
+        const VI nearest = hn::Or(hn::IfThenElseZero(hn::RebindMask(di, hn::Ge(ux, half)), one),
+                                  hn::Or(hn::IfThenElseZero(hn::RebindMask(di, hn::Ge(uy, half)), hn::Set(di, 2)),
+                                         hn::IfThenElseZero(hn::RebindMask(di, hn::Ge(uz, half)), hn::Set(di, 4))));
+        VI nearestShown = zero, nearestGrey = zero;
+        for (int c = 0; c < 8; ++c) {
+          const hn::Mask<DI> isNearest = hn::Eq(nearest, hn::Set(di, c));
+          nearestShown = hn::IfThenElse(isNearest, shownBits[c], nearestShown);
+          nearestGrey = hn::IfThenElse(isNearest, greyBits[c], nearestGrey);
+        }
+        sampled = hn::AndNot(hn::And(mixed, hn::RebindMask(df, hn::Eq(nearestShown, zero))), sampled);
+        greySamples = hn::And(hn::And(sampled, mixed), hn::RebindMask(df, hn::Ne(nearestGrey, zero)));
+      }
+      const VF c00 = lerp(v[0], v[1], ux), c10 = lerp(v[2], v[3], ux);
+      const VF c01 = lerp(v[4], v[5], ux), c11 = lerp(v[6], v[7], ux);
+      const VF c0 = lerp(c00, c10, uy), c1 = lerp(c01, c11, uy);
+      const VF value = lerp(c0, c1, uz);
+      // TransferTable::index(): truncation after +0.5, clamped (lanes without a sample too).
+      const VI entryIndex = hn::Min(
+          hn::Max(hn::ConvertTo(di, hn::Add(hn::Mul(hn::Sub(value, tableLo), tableScale), hn::Set(df, 0.5f))), zero),
+          tableLast);
+      const VI entryAt = hn::ShiftLeft<2>(entryIndex);
+      VF cr = gatherFloats(sampled, tableData, entryAt);
+      VF cg = gatherFloats(sampled, tableData, hn::Add(entryAt, one));
+      VF cb = gatherFloats(sampled, tableData, hn::Add(entryAt, hn::Set(di, 2)));
+      VF ca = gatherFloats(sampled, tableData, hn::Add(entryAt, three));
+      if (!hn::AllFalse(df, greySamples)) {
+        cr = hn::IfThenElse(greySamples, selectionGrey, cr);
+        cg = hn::IfThenElse(greySamples, selectionGrey, cg);
+        cb = hn::IfThenElse(greySamples, selectionGrey, cb);
+      }
+      VF lx = hn::Load(df, l.light[0]), ly = hn::Load(df, l.light[1]), lz = hn::Load(df, l.light[2]);
+      VF hx = hn::Load(df, l.halfway[0]), hy = hn::Load(df, l.halfway[1]), hz = hn::Load(df, l.halfway[2]);
+      VF specular = specularK;
+      const MF focused = hn::And(sampled, focusLanes);
+      if (!hn::AllFalse(df, focused)) {
+        // FocusEffects: (1 - d_s) * openness of the sphere's look, by the distance to its centre.
+        const FocusEffects& focus = *packets.focus_;
+        const Doubles ds = sqrt(max((doublesAt(l.qa) * t + doublesAt(l.qb)) * t + doublesAt(l.qc), broadcast(0.0))) /
+                           broadcast(focus.radius);
+        const MF inside = hn::And(focused, lessThan(ds, broadcast(1.0)));
+        const VF nearness = hn::IfThenElseZero(inside, toFloats((broadcast(1.0) - ds) * broadcast(double(focus.openness))));
+        const MF near = hn::And(inside, hn::Gt(nearness, zerof));
+        const Doubles depthHere = doublesAt(l.depthOffset) + t * doublesAt(l.worldPerIndex);
+        const MF lifted = focus.opacity ? hn::And(near, atLeast(depthHere, broadcast(focus.opacityFrom))) : hn::FirstN(df, 0);
+        if (!hn::AllFalse(df, lifted)) {
+          // The opacity pulse Gamma around the focus' mean value, step-corrected.
+          const VF unitAlpha = gatherFloats(lifted, focus.unitTable->data(), hn::Add(entryAt, three));
+          const VF z = hn::Div(hn::Sub(value, hn::Set(df, focus.mean)), hn::Set(df, focus.sigma));
+          const MF pulsed = hn::And(lifted, hn::Lt(hn::Abs(z), hn::Set(df, 3.0f)));
+          const VF exponent = hn::Mul(hn::Mul(hn::Set(df, -0.5f), z), z);
+          const VF pulse = hn::IfThenElseZero(pulsed, eachLane(exponent, pulsed, [](float e) { return std::exp(e); }));
+          const VF raised = hn::Min(hn::Add(unitAlpha, hn::Mul(nearness, pulse)), hn::Set(df, 0.999999f));
+          const MF opaque = hn::And(lifted, hn::Gt(raised, zerof));
+          const float stepPower = focus.step;
+          const VF corrected =
+              hn::Sub(onef, eachLane(hn::Sub(onef, raised), opaque, [stepPower](float x) { return std::pow(x, stepPower); }));
+          ca = hn::IfThenElse(lifted, hn::IfThenElseZero(opaque, corrected), ca);
+        }
+        if (focus.lighting && !hn::AllFalse(df, near)) {
+          // The lens' own light, blended in by nearness.
+          const VF phi = hn::Set(df, focus.phi);
+          specular = hn::IfThenElse(near, hn::Add(specularK, hn::Mul(hn::Sub(phi, specularK), nearness)), specular);
+          const VF far = hn::Sub(onef, nearness);
+          VF nx = hn::Add(hn::Mul(hn::Set(df, focus.lensLight[0]), nearness), hn::Mul(lx, far));
+          VF ny = hn::Add(hn::Mul(hn::Set(df, focus.lensLight[1]), nearness), hn::Mul(ly, far));
+          VF nz = hn::Add(hn::Mul(hn::Set(df, focus.lensLight[2]), nearness), hn::Mul(lz, far));
+          unitOrX(nx, ny, nz);
+          VF mx = hn::Add(nx, hn::Load(df, l.view[0]));
+          VF my = hn::Add(ny, hn::Load(df, l.view[1]));
+          VF mz = hn::Add(nz, hn::Load(df, l.view[2]));
+          unitOrX(mx, my, mz);
+          lx = hn::IfThenElse(near, nx, lx);
+          ly = hn::IfThenElse(near, ny, ly);
+          lz = hn::IfThenElse(near, nz, lz);
+          hx = hn::IfThenElse(near, mx, hx);
+          hy = hn::IfThenElse(near, my, hy);
+          hz = hn::IfThenElse(near, mz, hz);
+        }
+      }
+      const MF seen = hn::And(sampled, hn::Gt(ca, zerof));
+      const MF firstSeen = hn::And(seen, hn::Eq(depth, hn::Set(df, std::numeric_limits<float>::infinity())));
+      if (!hn::AllFalse(df, firstSeen))
+        depth = hn::IfThenElse(firstSeen, toFloats(doublesAt(l.depthOffset) + t * doublesAt(l.worldPerIndex)), depth);
+      if (shading.enabled && !hn::AllFalse(df, seen)) {
+        const VF gx = lerp(lerp(hn::Sub(v[1], v[0]), hn::Sub(v[3], v[2]), uy), lerp(hn::Sub(v[5], v[4]), hn::Sub(v[7], v[6]), uy), uz);
+        const VF gy = lerp(hn::Sub(c10, c00), hn::Sub(c11, c01), uz);
+        const VF gz = hn::Sub(c1, c0);
+        const VF wx = dot(m[0], m[1], m[2], gx, gy, gz), wy = dot(m[3], m[4], m[5], gx, gy, gz),
+                 wz = dot(m[6], m[7], m[8], gx, gy, gz);
+        const VF lengthSquared = dot(wx, wy, wz, wx, wy, wz);
+        const MF shaded = hn::And(seen, hn::Gt(lengthSquared, hn::Set(df, 1e-12f)));
+        const VF inverseLength = hn::Div(onef, hn::Sqrt(lengthSquared));
+        const VF diffuse = hn::Mul(hn::Abs(dot(wx, wy, wz, lx, ly, lz)), inverseLength);
+        // SpecularPower's table.
+        const VF cosine = hn::Mul(hn::Abs(dot(wx, wy, wz, hx, hy, hz)), inverseLength);
+        const VF powerAt = hn::Mul(hn::Min(hn::Max(cosine, zerof), onef), powerIntervals);
+        // Clamped: lanes without a shaded sample may hold NaN.
+        const VI powerIndex = hn::Min(hn::Max(hn::ConvertTo(di, powerAt), zero), powerLast);
+        const VF p0 = gatherFloats(shaded, powerTable, powerIndex);
+        const VF p1 = gatherFloats(shaded, powerTable, hn::Add(powerIndex, one));
+        const VF power = hn::Add(p0, hn::Mul(hn::Sub(p1, p0), hn::Sub(powerAt, hn::ConvertTo(df, powerIndex))));
+        const VF highlight = hn::Mul(specular, power);
+        const VF lit = hn::Add(ambient, hn::Mul(diffuseK, diffuse));
+        cr = hn::IfThenElse(shaded, hn::Add(hn::Mul(cr, lit), highlight), cr);
+        cg = hn::IfThenElse(shaded, hn::Add(hn::Mul(cg, lit), highlight), cg);
+        cb = hn::IfThenElse(shaded, hn::Add(hn::Mul(cb, lit), highlight), cb);
+      }
+      const VF w = hn::Mul(hn::Sub(onef, a), ca);
+      MF composited = seen;
+      if (packets.observer_ && !hn::AllFalse(df, seen)) {
+        // The observer sees each sample before it counts, lane by lane.
+        alignas(64) double tLanes[RayPackets::kMostLanes];
+        alignas(64) float values[RayPackets::kMostLanes], alphas[RayPackets::kMostLanes], weights[RayPackets::kMostLanes];
+        for (int p = 0; p < kParts; ++p) hn::Store(t.part[p], dd, tLanes + p * hn::Lanes(dd));
+        hn::Store(value, df, values);
+        hn::Store(ca, df, alphas);
+        hn::Store(w, df, weights);
+        const LaneBits seenBits = bitsOf(seen);
+        LaneBits passed = 0, stopped = 0;
+        for (size_t lane = 0; lane < hn::Lanes(df); ++lane) {
+          if (!((seenBits >> lane) & 1u)) continue;
+          const double tl = tLanes[lane];
+          const Vec3d at(l.origin[0][lane] + l.direction[0][lane] * tl, l.origin[1][lane] + l.direction[1][lane] * tl,
+                         l.origin[2][lane] + l.direction[2][lane] * tl);
+          const SampleUse use = packets.observer_->visit(packets.observer_->context, packets.rayOf(int(lane)), at,
+                                                         l.depthOffset[lane] + tl * l.worldPerIndex[lane], values[lane],
+                                                         alphas[lane], weights[lane]);
+          if (use == SampleUse::Pass) passed |= LaneBits(1) << lane;
+          if (use == SampleUse::Stop) stopped |= LaneBits(1) << lane;
+        }
+        composited = hn::AndNot(maskOf(passed | stopped), seen);
+        packets.stoppedLanes_ |= stopped;
+        stoppedNow = hn::Or(stoppedNow, maskOf(stopped));
+      }
+      r = hn::IfThenElse(composited, hn::Add(r, hn::Mul(w, cr)), r);
+      g = hn::IfThenElse(composited, hn::Add(g, hn::Mul(w, cg)), g);
+      b = hn::IfThenElse(composited, hn::Add(b, hn::Mul(w, cb)), b);
+      a = hn::IfThenElse(composited, hn::Add(a, w), a);
+      samples = hn::IfThenElse(hn::RebindMask(di, sampled), hn::Add(samples, one), samples);
+    }
+
+    // Lanes in an invisible cell leap out of its empty region: the empty cube of blocks around
+    // a block without a slot, a block found empty or hidden by the view, or the empty cells
+    // around the cell in its block.
+    const MF blank = hn::AndNot(hn::Or(visible, backgroundCells), live);
+    if (!hn::AllFalse(df, hn::Or(blank, hiddenBlocks))) {
+      const MF noBlock = hn::AndNot(hasBlock, blank);
+      const MF blankInBlock = hn::And(blank, hasBlock);
+      const MF emptyBlock = hn::And(blankInBlock, hn::RebindMask(df, hn::Eq(cells.visibleCells, zero)));
+      const MF leaps = hn::Or(blank, hiddenBlocks);
+      {
+        // Boxes [lo, hi) (exitOfBox): cubes of 2R + 1 blocks, blocks, and the empty cells around
+        // a cell, clipped to its block (VisibleBlock::emptyBox).
+        const hn::Mask<DI> ofBlocks = hn::RebindMask(di, hn::Or(hn::Or(noBlock, hiddenBlocks), emptyBlock));
+        const VI blocks = hn::IfThenElseZero(hn::RebindMask(di, noBlock), hn::Max(hn::Sub(minusOne, cells.entry), zero));
+        const VI blocksSize = hn::ShiftLeft<3>(hn::Add(hn::ShiftLeft<1>(blocks), one));
+        const VI cellsRadius = cells.emptyRadius;
+        const auto axisExit = [&](VI i, VI c, DoubleMask up, DoubleMask axisMoves, Doubles origin, const double* inverse) {
+          const VI blockLo = hn::ShiftLeft<3>(c);
+          const VI cubeLo = hn::ShiftLeft<3>(hn::Sub(c, blocks));
+          const VI lo = hn::IfThenElse(ofBlocks, cubeLo, hn::Max(blockLo, hn::Sub(i, cellsRadius)));
+          const VI hi = hn::IfThenElse(ofBlocks, hn::Add(cubeLo, blocksSize),
+                                       hn::Min(hn::Add(blockLo, hn::Set(di, kBlock)), hn::Add(i, hn::Add(cellsRadius, one))));
+          // The plane ahead: hi where the ray climbs, lo where it falls.
+          const Doubles plane = select(up, toDoubles(lo), toDoubles(hi));
+          return select(axisMoves, infinity, (plane - origin) * doublesAt(inverse));
+        };
+        const Doubles exit = min(min(min(infinity, axisExit(ix, cx, upX, movesX, ox, l.inverse[0])),
+                                     axisExit(iy, cy, upY, movesY, oy, l.inverse[1])),
+                                 axisExit(iz, cz, upZ, movesZ, oz, l.inverse[2]));
+        // The first lattice point past the exit; past the stretch's last one is as good as any.
+        const Doubles beyond = min(ceil((exit - tStart) * inverseStep - leapSlack), toDoubles(hn::Add(last, one)));
+        const MF ahead = hn::And(leaps, greaterThan(exit, t));
+        next = hn::IfThenElse(hn::RebindMask(di, ahead), hn::Max(next, toInts(beyond)), next);
+      }
+    }
+    k = hn::IfThenElse(hn::RebindMask(di, live), next, k);
+    const MF ending =
+        hn::And(live, hn::Or(stoppedNow, hn::Or(hn::RebindMask(df, hn::Gt(k, last)), hn::Ge(a, earlyTermination))));
+    ended = hn::Or(ended, ending);
+    live = hn::AndNot(ending, live);
+  }
+  hn::Store(k, di, l.k);
+  hn::Store(taken, di, l.taken);
+  hn::Store(samples, di, l.samples);
+  hn::Store(r, df, l.r);
+  hn::Store(g, df, l.g);
+  hn::Store(b, df, l.b);
+  hn::Store(a, df, l.a);
+  hn::Store(depth, df, l.depth);
+  return bitsOf(ended);
+}
+
+int PacketLanes() { return int(hn::Lanes(df)); }
+int64_t PacketTarget() { return HWY_TARGET; }
+
+}  // namespace HWY_NAMESPACE
+}  // namespace voxlens::render_internal
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+#include "SimdDispatch.h"
+
+namespace voxlens::render_internal {
+
+HWY_EXPORT(MarchPackets);
+HWY_EXPORT(PacketLanes);
+HWY_EXPORT(PacketTarget);
+
+LaneBits RayPackets::march(LaneBits live) {
+  // The target was chosen when laneCount() made these packets.
+  return HWY_DYNAMIC_DISPATCH(MarchPackets)(*this, live);
+}
+
+int RayPackets::laneCount() {
+  chooseSimdTarget();
+  return HWY_DYNAMIC_DISPATCH(PacketLanes)();
+}
+
+std::int64_t kernelTarget() {
+  chooseSimdTarget();
+  return HWY_DYNAMIC_DISPATCH(PacketTarget)();
+}
+
+std::int64_t kernelTargets() { return HWY_TARGETS; }
+
+}  // namespace voxlens::render_internal
+#endif  // HWY_ONCE

@@ -1,0 +1,174 @@
+// Highway vectors for the packet kernel (RayKernel.cpp): one lane per ray, doubles in one or two
+// vectors per packet, lane masks as bits, gathers that read only valid addresses, and a few
+// vector formulas. Re-included for each SIMD target.
+#if defined(VOXLENS_RAY_KERNEL_VECTORS_INL_H_) == defined(HWY_TARGET_TOGGLE)
+#ifdef VOXLENS_RAY_KERNEL_VECTORS_INL_H_
+#undef VOXLENS_RAY_KERNEL_VECTORS_INL_H_
+#else
+#define VOXLENS_RAY_KERNEL_VECTORS_INL_H_
+#endif
+
+#include <hwy/highway.h>
+
+#include "RayPackets.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace voxlens::render_internal {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+using DF = hn::CappedTag<float, RayPackets::kMostLanes>;  // one lane per ray
+using DI = hn::RebindToSigned<DF>;
+using DU = hn::RebindToUnsigned<DF>;
+using VF = hn::Vec<DF>;
+using VU = hn::Vec<DU>;
+using VI = hn::Vec<DI>;
+using MF = hn::Mask<DF>;
+constexpr DF df;
+constexpr DI di;
+constexpr DU du;
+
+// Doubles take twice the bits of floats: a vector of them holds half the lanes, and a packet's
+// doubles take two vectors. On the one-lane baseline (HWY_SCALAR) one vector holds them all.
+#if HWY_TARGET == HWY_SCALAR
+constexpr int kParts = 1;
+using DFPart = DF;
+#else
+constexpr int kParts = 2;
+using DFPart = hn::Half<DF>;
+#endif
+using DIPart = hn::RebindToSigned<DFPart>;
+using DD = hn::Rebind<double, DFPart>;
+using VD = hn::Vec<DD>;
+using MD = hn::Mask<DD>;
+constexpr DFPart dfPart;
+constexpr DIPart diPart;
+constexpr DD dd;
+
+/// Part p of the lanes of a float or int vector, and the vector of its parts.
+template <class D, class V>
+HWY_INLINE auto partOf(D d, V v, int p) {
+#if HWY_TARGET == HWY_SCALAR
+  (void)d;
+  (void)p;
+  return v;
+#else
+  return p == 0 ? hn::LowerHalf(d, v) : hn::UpperHalf(d, v);
+#endif
+}
+template <class D, class VPart>
+HWY_INLINE auto joinParts(D d, VPart p0, [[maybe_unused]] VPart p1) {
+#if HWY_TARGET == HWY_SCALAR
+  (void)d;
+  return p0;
+#else
+  return hn::Combine(d, p1, p0);
+#endif
+}
+
+/// A double per lane, in kParts vectors.
+struct Doubles {
+  VD part[kParts];
+};
+template <typename F>
+HWY_INLINE Doubles each(F f) {
+  Doubles out;
+  for (int p = 0; p < kParts; ++p) out.part[p] = f(p);
+  return out;
+}
+HWY_INLINE Doubles doublesAt(const double* at) { return each([&](int p) { return hn::Load(dd, at + p * hn::Lanes(dd)); }); }
+HWY_INLINE Doubles broadcast(double v) { return each([&](int) { return hn::Set(dd, v); }); }
+HWY_INLINE Doubles operator+(Doubles a, Doubles b) { return each([&](int p) { return hn::Add(a.part[p], b.part[p]); }); }
+HWY_INLINE Doubles operator-(Doubles a, Doubles b) { return each([&](int p) { return hn::Sub(a.part[p], b.part[p]); }); }
+HWY_INLINE Doubles operator*(Doubles a, Doubles b) { return each([&](int p) { return hn::Mul(a.part[p], b.part[p]); }); }
+HWY_INLINE Doubles operator/(Doubles a, Doubles b) { return each([&](int p) { return hn::Div(a.part[p], b.part[p]); }); }
+HWY_INLINE Doubles min(Doubles a, Doubles b) { return each([&](int p) { return hn::Min(a.part[p], b.part[p]); }); }
+HWY_INLINE Doubles max(Doubles a, Doubles b) { return each([&](int p) { return hn::Max(a.part[p], b.part[p]); }); }
+HWY_INLINE Doubles sqrt(Doubles a) { return each([&](int p) { return hn::Sqrt(a.part[p]); }); }
+HWY_INLINE Doubles floor(Doubles a) { return each([&](int p) { return hn::Floor(a.part[p]); }); }
+HWY_INLINE Doubles ceil(Doubles a) { return each([&](int p) { return hn::Ceil(a.part[p]); }); }
+HWY_INLINE Doubles toDoubles(VI v) { return each([&](int p) { return hn::PromoteTo(dd, partOf(diPart, v, p)); }); }
+/// Integral doubles to ints (truncating), and doubles to floats (rounding to nearest).
+HWY_INLINE VI toInts(Doubles a) {
+  return joinParts(di, hn::DemoteTo(diPart, a.part[0]), hn::DemoteTo(diPart, a.part[kParts - 1]));
+}
+HWY_INLINE VF toFloats(Doubles a) {
+  return joinParts(df, hn::DemoteTo(dfPart, a.part[0]), hn::DemoteTo(dfPart, a.part[kParts - 1]));
+}
+/// Per part: m ? b : a.
+struct DoubleMask {
+  MD part[kParts];
+};
+HWY_INLINE Doubles select(DoubleMask m, Doubles a, Doubles b) {
+  return each([&](int p) { return hn::IfThenElse(m.part[p], b.part[p], a.part[p]); });
+}
+template <typename Compare>
+HWY_INLINE DoubleMask compare(Doubles a, Doubles b, Compare c) {
+  DoubleMask m;
+  for (int p = 0; p < kParts; ++p) m.part[p] = c(a.part[p], b.part[p]);
+  return m;
+}
+
+/// Lane masks to and from bits (bit i: lane i).
+HWY_INLINE LaneBits bitsOf(MF m) {
+  uint8_t bits[8] = {};
+  hn::StoreMaskBits(df, m, bits);
+  return LaneBits(bits[0]) | (LaneBits(bits[1]) << 8);
+}
+HWY_INLINE MF maskOf(LaneBits lanes) {
+  const uint8_t bits[8] = {uint8_t(lanes & 0xff), uint8_t(lanes >> 8)};
+  return hn::LoadMaskBits(df, bits);
+}
+/// The lane mask of a comparison of doubles.
+HWY_INLINE MF maskOf(DoubleMask m) {
+  LaneBits lanes = 0;
+  for (int p = 0; p < kParts; ++p) {
+    uint8_t bits[8] = {};
+    hn::StoreMaskBits(dd, m.part[p], bits);
+    lanes |= LaneBits(bits[0]) << (p * hn::Lanes(dd));
+  }
+  return maskOf(lanes);
+}
+HWY_INLINE MF lessThan(Doubles a, Doubles b) { return maskOf(compare(a, b, [](VD x, VD y) { return hn::Lt(x, y); })); }
+HWY_INLINE MF greaterThan(Doubles a, Doubles b) { return maskOf(compare(a, b, [](VD x, VD y) { return hn::Gt(x, y); })); }
+HWY_INLINE MF atLeast(Doubles a, Doubles b) { return maskOf(compare(a, b, [](VD x, VD y) { return hn::Ge(x, y); })); }
+
+HWY_INLINE VF lerp(VF a, VF b, VF t) { return hn::Add(a, hn::Mul(hn::Sub(b, a), t)); }
+/// a0 * b0 + a1 * b1 + a2 * b2, in that order.
+HWY_INLINE VF dot(VF a0, VF a1, VF a2, VF b0, VF b1, VF b2) {
+  return hn::Add(hn::Add(hn::Mul(a0, b0), hn::Mul(a1, b1)), hn::Mul(a2, b2));
+}
+/// (x, y, z) / |(x, y, z)|, or +x for the zero vector, in place.
+HWY_INLINE void unitOrX(VF& x, VF& y, VF& z) {
+  const VF lengthSquared = dot(x, y, z, x, y, z);
+  const MF zero = hn::Eq(lengthSquared, hn::Zero(df));
+  const VF length = hn::Sqrt(lengthSquared);
+  x = hn::IfThenElse(zero, hn::Set(df, 1.0f), hn::Div(x, length));
+  y = hn::IfThenZeroElse(zero, hn::Div(y, length));
+  z = hn::IfThenZeroElse(zero, hn::Div(z, length));
+}
+/// f(x) for the lanes `lanes` of x, by the library call the single-ray march makes.
+template <typename F>
+HWY_NOINLINE VF eachLane(VF x, MF lanes, F f) {
+  alignas(64) float v[RayPackets::kMostLanes];
+  hn::Store(x, df, v);
+  const LaneBits bits = bitsOf(lanes);
+  for (size_t lane = 0; lane < hn::Lanes(df); ++lane)
+    if ((bits >> lane) & 1u) v[lane] = f(v[lane]);
+  return hn::Load(df, v);
+}
+/// Gathers 32-bit words base[index] for the lanes `lanes` (the others read base[0], which exists,
+/// and get 0).
+HWY_INLINE VI gatherWords(MF lanes, const int32_t* base, VI index) {
+  const hn::Mask<DI> in = hn::RebindMask(di, lanes);
+  return hn::IfThenElseZero(in, hn::GatherIndex(di, base, hn::IfThenElseZero(in, index)));
+}
+HWY_INLINE VF gatherFloats(MF lanes, const float* base, VI index) {
+  return hn::IfThenElseZero(lanes, hn::GatherIndex(df, base, hn::IfThenElseZero(hn::RebindMask(di, lanes), index)));
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace voxlens::render_internal
+HWY_AFTER_NAMESPACE();
+
+#endif  // include guard
