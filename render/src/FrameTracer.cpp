@@ -99,7 +99,8 @@ bool FrameTracer::packetRay(double px, double py, double jitter, PacketRay& pack
   if (path.missesTheBox()) return false;
   forEachStretch(path, surfaceDepthAt(px, py), jitter, packet.tStart,
                  [&](bool inSphereMap, const RayFrame& f, double t0, double t1, bool inFocus) {
-                   const RayFrame piece = stretch(f, t0, t1, inSphereMap ? *maps_.sphere : *maps_.frame);
+                   const RayFrame piece = inSphereMap ? stretch(f, t0, t1, *maps_.sphere, maps_.sphereEveryCell)
+                                                      : stretch(f, t0, t1, *maps_.frame, maps_.frameEveryCell);
                    if (piece.tExit < piece.tEnter) return;
                    PacketRay::Stretch& s = packet.stretches[packet.count++];
                    s.frame = piece;

@@ -229,12 +229,12 @@ class FrameTracer {
   /// The part [t0, t1] of frame f that a march over `map` covers: nothing outside its field's box
   /// (the every-cell map: nothing outside the volume's, where the background may be visible);
   /// empty (tExit < tEnter) when it covers none.
-  RayFrame stretch(const RayFrame& f, double t0, double t1, const SkipMap& map) const {
+  static RayFrame stretch(const RayFrame& f, double t0, double t1, const SkipMap& map, bool everyCell) {
     RayFrame piece = f;
     piece.tEnter = std::max(f.tEnter, t0);
     piece.tExit = std::min(f.tExit, t1);
     if (map.skipAll) piece.tExit = -std::numeric_limits<double>::infinity();
-    if (piece.tExit >= piece.tEnter && &map != &impl_.everyCellMap())
+    if (piece.tExit >= piece.tEnter && !everyCell)
       clipToBox(piece, map.field.voxelLo(), map.field.voxelHi(), piece.tEnter, piece.tExit);
     return piece;
   }

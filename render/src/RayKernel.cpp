@@ -106,6 +106,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
   const MF sphereLanes = maskOf(packets.sphereLanes_);
   // Lanes over the every-cell map, which sample the background where no block is.
   const PacketMaps& maps = packets.maps_;
+  const bool everyCell = maps.frameEveryCell || maps.sphereEveryCell;
   const MF everyCellLanes = maskOf((maps.sphereEveryCell ? packets.sphereLanes_ : 0) |
                                    (maps.frameEveryCell ? ~packets.sphereLanes_ : 0));
   const bool backgroundShown = !(packets.settings_.view.mask && packets.settings_.view.only);
@@ -192,7 +193,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
     }
     const MF visible = cells.visible, hasBlock = cells.hasBlock;
     // Cells of no block on the every-cell map hold only the background.
-    const MF backgroundCells = hn::AndNot(hasBlock, hn::And(live, everyCellLanes));
+    const MF backgroundCells = everyCell ? hn::AndNot(hasBlock, hn::And(live, everyCellLanes)) : hn::FirstN(df, 0);
     MF stoppedNow = hn::FirstN(df, 0);  // lanes the observer stops at this point
     taken = hn::IfThenElse(hn::RebindMask(di, live), k, taken);
     VI next = hn::Add(k, one);
@@ -261,7 +262,8 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
       } else {
         for (int c = 0; c < 8; ++c) v[c] = gatherFloats(fromBlocks, arena, hn::Add(cellAt, hn::Set(di, VisibleBlock::kCorner[c])));
       }
-      for (int c = 0; c < 8; ++c) v[c] = hn::IfThenElse(backgroundCells, background, v[c]);
+      if (everyCell)
+        for (int c = 0; c < 8; ++c) v[c] = hn::IfThenElse(backgroundCells, background, v[c]);
       const VF ux = toFloats(px - fx), uy = toFloats(py - fy), uz = toFloats(pz - fz);
       MF greySamples = hn::FirstN(df, 0);
       if (!hn::AllFalse(df, hn::And(sampled, mixed))) {
