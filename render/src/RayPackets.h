@@ -113,7 +113,7 @@ class RayPackets {
     double qa[kMostLanes], qb[kMostLanes], qc[kMostLanes];
     float light[3][kMostLanes], halfway[3][kMostLanes], view[3][kMostLanes];  // ShadingFrame
     int k[kMostLanes], last[kMostLanes];  // the lattice point to take, and the stretch's last one
-    int taken[kMostLanes];                // the last lattice point taken (Composite::lastSample)
+    int taken[kMostLanes];                // the last lattice point taken: the next stretch resumes after it
     float r[kMostLanes], g[kMostLanes], b[kMostLanes], a[kMostLanes], depth[kMostLanes];
     int samples[kMostLanes];
   };
