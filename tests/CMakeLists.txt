@@ -21,9 +21,11 @@ target_link_libraries(test_ingest PRIVATE gdcmMSFF VTK::IOImage VTK::IOXML VTK::
 voxlens_test(test_robustness robustness ingest/test_robustness.cpp)
 voxlens_test(test_cli apps apps/test_cli.cpp)
 add_dependencies(test_cli voxlens)
-voxlens_test(test_render render render/ReferenceRenderer.cpp render/test_raycaster.cpp render/test_lens.cpp render/test_selection.cpp render/test_mesh.cpp render/test_surface.cpp)
-target_link_libraries(test_render PRIVATE voxlens_render
+voxlens_test(test_render render render/ReferenceRenderer.cpp render/test_raycaster.cpp render/test_skipmap.cpp render/test_lens.cpp render/test_selection.cpp render/test_mesh.cpp render/test_surface.cpp)
+target_link_libraries(test_render PRIVATE voxlens_render hwy::hwy
   VTK::FiltersCore VTK::IOPLY VTK::IOGeometry VTK::IOXML VTK::CommonDataModel)
+# test_skipmap.cpp reads the raycaster's skip structure directly.
+target_include_directories(test_render PRIVATE ${CMAKE_SOURCE_DIR}/render/src)
 # The viewer: its session model, and its window under Xvfb (xvfb-run from tools/setup-debian.sh).
 voxlens_test(test_viewer apps apps/test_viewer.cpp)
 target_link_libraries(test_viewer PRIVATE voxlens_viewer VTK::IOImage VTK::CommonDataModel)

@@ -57,6 +57,8 @@ Sample trilinear(const DenseVolume& v, const Vec3d& p) {
 
 }  // namespace
 
+double valueAt(const DenseVolume& volume, const Vec3d& p) { return trilinear(volume, p).value; }
+
 Image referenceRender(const DenseVolume& volume, const TransferFunction& tf, const Camera& camera,
                       const RenderSettings& settings) {
   Image image(settings.width, settings.height);

@@ -22,6 +22,9 @@ struct DenseVolume {
 
 DenseVolume denseCopy(const Volume& volume);
 
+/// The trilinear interpolant of the dense values at index position p (the background outside).
+double valueAt(const DenseVolume& volume, const openvdb::Vec3d& p);
+
 /// Straight rays only (settings.lens, jitter and the resolution scale are not read).
 Image referenceRender(const DenseVolume& volume, const TransferFunction& tf, const Camera& camera,
                       const RenderSettings& settings);

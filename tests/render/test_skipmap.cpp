@@ -1,0 +1,91 @@
+// The raycaster's empty-space structure on its own (render/src/SkipMap.h): whatever it says is
+// empty, the block field's cubes of blocks, empty blocks and the empty cubes of cells around
+// invisible cells, holds no value the transfer function shows. Skipping that changes nothing and
+// skipping that really skips are checked through frames (test_raycaster.cpp).
+#include "ReferenceRenderer.h"
+
+#include "SkipMap.h"
+
+#include <voxlens/ingest/Synth.h>
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+namespace voxlens {
+namespace {
+
+using openvdb::Coord;
+using openvdb::Vec3d;
+using render_internal::SkipMap;
+using render_internal::TransferTable;
+using render_internal::VisibleBlock;
+using render_internal::VolumeBlocks;
+
+/// The first voxel of block b.
+Coord voxelOf(const Coord& b) { return Coord(b.x() * 8, b.y() * 8, b.z() * 8); }
+
+/// The box [lo, hi) of voxels around the cell at ijk that the map says holds no visible value, or
+/// false where the cell can be visible.
+bool emptyBoxAround(const VolumeBlocks& blocks, const SkipMap& map, const Coord& ijk, Coord& lo, Coord& hi) {
+  const Coord block(ijk.x() >> 3, ijk.y() >> 3, ijk.z() >> 3);
+  const int entry = map.field.entry(block);
+  if (entry < 0) {  // no visible block within Chebyshev distance -entry - 1
+    const int r = -entry - 1;
+    lo = voxelOf(block - Coord(r));
+    hi = voxelOf(block + Coord(r + 1));
+    return true;
+  }
+  const VisibleBlock& visible = blocks.visibleBlock(map, entry);
+  const Coord cell(ijk.x() & 7, ijk.y() & 7, ijk.z() & 7), blockLo = voxelOf(block);
+  if (visible.empty()) {
+    lo = blockLo;
+    hi = blockLo + Coord(8);
+    return true;
+  }
+  if ((visible.bits[cell.x()] >> ((cell.y() << 3) | cell.z())) & 1u) return false;
+  const int c = (cell.x() << 6) | (cell.y() << 3) | cell.z();
+  const int r = int((visible.emptyRadius[c >> 4] >> ((c & 15) * 2)) & 3u);
+  lo = Coord::maxComponent(blockLo, ijk - Coord(r));
+  hi = Coord::minComponent(blockLo + Coord(8), ijk + Coord(r + 1));
+  return true;
+}
+
+TEST(SkipMap, WhatItRulesOutShowsNothing) {
+  const Volume bag = synthBaggage(96);
+  const test::DenseVolume dense = test::denseCopy(bag);
+  VolumeBlocks blocks(bag);
+  const Vec3d top = (bag.info.dims - Coord(1)).asVec3d();
+  std::mt19937 random(7);
+  for (double preset : {0.0, 2.0, 5.0}) {
+    blocks.setVisibility(std::make_unique<TransferTable>(baggagePreset(preset), blocks.valueLo, blocks.valueHi, 1.0));
+    const TransferTable& visibility = *blocks.skip.visibility;
+    std::uniform_real_distribution<double> inVolume(0.0, 1.0);
+    int ruledOut = 0, wide = 0, shownSampled = 0;
+    for (int n = 0; n < 20000; ++n) {
+      const Vec3d p(inVolume(random) * top.x(), inVolume(random) * top.y(), inVolume(random) * top.z());
+      Coord lo, hi;
+      if (!emptyBoxAround(blocks, blocks.skip, Coord::floor(p), lo, hi)) {
+        shownSampled += visibility(float(test::valueAt(dense, p))).a > 0.0f;
+        continue;
+      }
+      ++ruledOut;
+      wide += (hi - lo).x() > 1;
+      // Points anywhere in the box, inside the sampled volume [0, dims - 1]^3.
+      for (int q = 0; q < 8; ++q) {
+        Vec3d at;
+        for (int a = 0; a < 3; ++a)
+          at[a] = std::clamp(lo[a] + inVolume(random) * (hi[a] - lo[a]) * 0.999999, 0.0, top[a]);
+        const float value = float(test::valueAt(dense, at));
+        ASSERT_EQ(visibility(value).a, 0.0f) << "preset " << preset << ": value " << value << " at " << at
+                                             << " in the empty box " << lo << " .. " << hi;
+      }
+    }
+    EXPECT_GT(ruledOut, 2000) << "preset " << preset;
+    EXPECT_GT(wide, 500) << "preset " << preset << ": leaps wider than a cell";
+    EXPECT_GT(shownSampled, 20) << "preset " << preset << ": cells it keeps show something";
+  }
+}
+
+}  // namespace
+}  // namespace voxlens
