@@ -108,7 +108,7 @@ bool FrameTracer::packetRay(double px, double py, double jitter, PacketRay& pack
                    s.focus = inFocus;
                    if (inFocus) std::tie(s.qa, s.qb, s.qc) = focus_->quadraticAlong(f);
                  });
-  packet.light = shadingFrame(toWorld_, ray.direction, settings_.shading, specularPower_);
+  packet.light = shadingFrame(ray.direction, settings_.shading);
   return packet.count > 0;
 }
 

@@ -33,7 +33,7 @@ struct NoSampleObserver {
 inline bool viewCutsAway(const RenderSettings& settings) { return settings.view.mask && settings.view.cutAway; }
 
 /// Renders every pixel over 16x16 screen tiles in parallel: each tile makes its own state once
-/// (samplers, accessors, counters) and calls shadeTile(state, x0, y0, x1, y1) for its pixels
+/// (an accessor, a counter) and calls shadeTile(state, x0, y0, x1, y1) for its pixels
 /// [x0, x1) x [y0, y1), so that neighbouring rays share warm caches.
 template <typename MakeState, typename ShadeTile>
 bool forEachTile(int width, int height, const std::atomic<bool>* cancel, const MakeState& makeState,

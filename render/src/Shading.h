@@ -34,11 +34,8 @@ class SpecularPower {
 /// What shading needs of a ray, in single precision: shading sets colours, which need no more,
 /// and in double precision it cost 3% more of a 1280x720 frame at step 0.5.
 struct ShadingFrame {
-  openvdb::Mat3s gradientToWorld;  // index-space gradient -> world-space gradient
-  Vec3s view;                      // world, unit, towards the eye
-  Vec3s light, halfway;            // world, unit
-  const SpecularPower* power = nullptr;
-
+  Vec3s view;            // world, unit, towards the eye
+  Vec3s light, halfway;  // world, unit
 };
 
 /// World gradient = (index-to-world Jacobian)^-T * index gradient.
@@ -47,11 +44,8 @@ inline openvdb::Mat3s gradientToWorld(const openvdb::math::Transform& xform) {
   return openvdb::Mat3s(m.getMat3().inverse());  // OpenVDB's row-vector convention: this is J^-T
 }
 
-inline ShadingFrame shadingFrame(const openvdb::Mat3s& toWorld, const Vec3d& rayDirection, const Shading& shading,
-                                 const SpecularPower& power) {
+inline ShadingFrame shadingFrame(const Vec3d& rayDirection, const Shading& shading) {
   ShadingFrame frame;
-  frame.power = &power;
-  frame.gradientToWorld = toWorld;
   frame.view = Vec3s(-rayDirection);
   if (shading.lightDirection) {
     frame.light = Vec3s(shading.lightDirection->unitSafe());
