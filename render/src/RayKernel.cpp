@@ -125,7 +125,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
     const VI ix = toInts(fx), iy = toInts(fy), iz = toInts(fz);
     const VI cx = hn::ShiftRight<3>(ix), cy = hn::ShiftRight<3>(iy), cz = hn::ShiftRight<3>(iz);
     const VI bx = hn::And(ix, seven), by = hn::And(iy, seven), bz = hn::And(iz, seven);
-    const auto cellsIn = [&](const SkipMap& map, const MapView& view, MF lanes) {
+    const auto cellsIn = [&](const SkipMap& map, const MapView& view, MF lanes) VOXLENS_KERNEL_INLINE {
       Cells c;
       if (view.field->sparse()) {
         // A table of slots, not a field: looked up lane by lane.
@@ -429,7 +429,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
         const VI blocks = hn::IfThenElseZero(hn::RebindMask(di, noBlock), hn::Max(hn::Sub(minusOne, cells.entry), zero));
         const VI blocksSize = hn::ShiftLeft<3>(hn::Add(hn::ShiftLeft<1>(blocks), one));
         const VI cellsRadius = cells.emptyRadius;
-        const auto axisExit = [&](VI i, VI c, DoubleMask up, DoubleMask axisMoves, Doubles origin, const double* inverse) {
+        const auto axisExit = [&](VI i, VI c, DoubleMask up, DoubleMask axisMoves, Doubles origin, const double* inverse) VOXLENS_KERNEL_INLINE {
           const VI blockLo = hn::ShiftLeft<3>(c);
           const VI cubeLo = hn::ShiftLeft<3>(hn::Sub(c, blocks));
           const VI lo = hn::IfThenElse(ofBlocks, cubeLo, hn::Max(blockLo, hn::Sub(i, cellsRadius)));

@@ -12,6 +12,12 @@
 
 #include "RayPackets.h"
 
+#ifndef VOXLENS_KERNEL_INLINE
+// For the kernel's lambdas that GCC would otherwise call out of line, passing vectors through
+// memory: always inlined, as Highway's HWY_INLINE does for functions.
+#define VOXLENS_KERNEL_INLINE __attribute__((always_inline))
+#endif
+
 HWY_BEFORE_NAMESPACE();
 namespace voxlens::render_internal {
 namespace HWY_NAMESPACE {

@@ -21,13 +21,31 @@ struct Raycaster::Impl : VolumeBlocks {
 
 namespace {
 
-/// The rays of a tile's pixels, row-major from (x0, y0), through their centres.
-auto pixelOfTile(int x0, int y0, int width, bool jitter) {
-  return [=](int i) {
-    const int x = x0 + i % width, y = y0 + i / width;
-    return FrameTracer::RayAt{x + 0.5, y + 0.5, jitter ? pixelJitter(x, y) : 0.0};
-  };
-}
+/// The order of a tile's rays: a full tile's in Z order, so that the rays a packet marches
+/// together cover a compact block of pixels (4x2 on AVX2, 4x4 on AVX-512) and meet the same
+/// cells (2 to 4% of a frame here, against rows of 8 or 16); a partial tile's at the image's edges row
+/// by row from (x0, y0).
+struct TileOrder {
+  int x0, y0, width, height;
+  /// The image pixel of ray i.
+  std::pair<int, int> pixel(int i) const {
+    if (width != kTile || height != kTile) return {x0 + i % width, y0 + i / width};
+    int x = 0, y = 0;
+    for (int bit = 0; (1 << bit) < kTile; ++bit) {
+      x |= ((i >> (2 * bit)) & 1) << bit;
+      y |= ((i >> (2 * bit + 1)) & 1) << bit;
+    }
+    return {x0 + x, y0 + y};
+  }
+  int rays() const { return width * height; }
+  /// Where ray i goes, through its pixel's centre.
+  auto rayAt(bool jitter) const {
+    return [this, jitter](int i) {
+      const auto [x, y] = pixel(i);
+      return FrameTracer::RayAt{x + 0.5, y + 0.5, jitter ? pixelJitter(x, y) : 0.0};
+    };
+  }
+};
 
 }  // namespace
 
@@ -89,11 +107,11 @@ void Raycaster::render(const Camera& camera, const RenderSettings& settings, Ima
   tbb::enumerable_thread_specific<std::uint64_t> samples(0);
   const auto makeState = [&]() -> std::uint64_t& { return samples.local(); };
   const bool done = forEachTile(image.width, image.height, cancel, makeState, [&](std::uint64_t& tileSamples, int x0, int y0, int x1, int y1) {
-    const int width = x1 - x0;
+    const TileOrder tile{x0, y0, x1 - x0, y1 - y0};
     NoSampleObserver none;
-    tracer.traceRays(width * (y1 - y0), pixelOfTile(x0, y0, width, settings.jitter), none,
+    tracer.traceRays(tile.rays(), tile.rayAt(settings.jitter), none,
                      [&](int i, const Composite& acc) {
-                       const int x = x0 + i % width, y = y0 + i / width;
+                       const auto [x, y] = tile.pixel(i);
                        image.at(x, y) = acc.out;
                        image.depth[size_t(y) * size_t(image.width) + size_t(x)] = acc.depth;
                        tileSamples += acc.samples;
@@ -130,17 +148,16 @@ std::vector<float> Raycaster::maskShare(const Camera& camera, const RenderSettin
   if (tracer.blank()) return share;
   const auto makeState = [&] { return mask.getConstAccessor(); };
   forEachTile(tracer.width, tracer.height, nullptr, makeState, [&](openvdb::MaskGrid::ConstAccessor& inMask, int x0, int y0, int x1, int y1) {
-    const int width = x1 - x0;
+    const TileOrder tile{x0, y0, x1 - x0, y1 - y0};
     float inside[kTile * kTile] = {};  // per ray of the tile
     auto count = [&](int i, const Vec3d& p, double, float, float, float weight) {
       if (inMask.isValueOn(Coord::round(p))) inside[i] += weight;
       return SampleUse::Composite;
     };
-    tracer.traceRays(width * (y1 - y0), pixelOfTile(x0, y0, width, settings.jitter), count,
-                     [&](int i, const Composite& acc) {
-                       if (acc.out.a > 0.0f)
-                         share[size_t(y0 + i / width) * size_t(tracer.width) + size_t(x0 + i % width)] = inside[i] / acc.out.a;
-                     });
+    tracer.traceRays(tile.rays(), tile.rayAt(settings.jitter), count, [&](int i, const Composite& acc) {
+      const auto [x, y] = tile.pixel(i);
+      if (acc.out.a > 0.0f) share[size_t(y) * size_t(tracer.width) + size_t(x)] = inside[i] / acc.out.a;
+    });
   });
   return share;
 }
