@@ -73,8 +73,12 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
   const VI zero = hn::Zero(di), minusOne = hn::Set(di, -1);
   const VF zerof = hn::Zero(df), onef = hn::Set(df, 1.0f);
   const RenderSettings& settings = packets.settings_;
-  const Doubles step = broadcast(settings.step), inverseStep = broadcast(1.0 / settings.step);
-  const Doubles leapSlack = broadcast(1e-9), infinity = broadcast(std::numeric_limits<double>::infinity());
+  const Doubles step = broadcast(settings.step);
+  const VF stepF = hn::Set(df, float(settings.step)), inverseStepF = hn::Set(df, float(1.0 / settings.step));
+  const VF infinity = hn::Set(df, std::numeric_limits<float>::infinity());
+  // A leap stops this far (relative) short of its exit: float rounding of the exit (a few ulps)
+  // never carries a lattice point past it.
+  const VF leapSlack = hn::Set(df, 1.0f - 1.0f / (1 << 20));
   const VF earlyTermination = hn::Set(df, settings.earlyTermination);
   const TransferTable& table = packets.table_;
   const VF tableLo = hn::Set(df, table.lo()), tableScale = hn::Set(df, table.scale());
@@ -90,15 +94,13 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
   for (int i = 0; i < 9; ++i) m[i] = hn::Set(df, packets.toWorld_(i / 3, i % 3));
 
   RayPackets::Lanes& l = packets.state_;
-  const Doubles ox = doublesAt(l.origin[0]), oy = doublesAt(l.origin[1]), oz = doublesAt(l.origin[2]);
-  const Doubles dx = doublesAt(l.direction[0]), dy = doublesAt(l.direction[1]), dz = doublesAt(l.direction[2]);
+  // Lattice point k lies at start + heading * (k * step) (RayPackets::Lanes).
+  const VF ox = hn::Load(df, l.start[0]), oy = hn::Load(df, l.start[1]), oz = hn::Load(df, l.start[2]);
+  const VF dx = hn::Load(df, l.heading[0]), dy = hn::Load(df, l.heading[1]), dz = hn::Load(df, l.heading[2]);
   const Doubles tStart = doublesAt(l.tStart);
   // Axes along which a ray moves (the others have no exit plane) and those it climbs.
-  const Doubles zerod = broadcast(0.0);
-  const auto moves = [&](const Doubles& d) { return compare(d, zerod, [](VD x, VD y) { return hn::Ne(x, y); }); };
-  const auto climbs = [&](const Doubles& d) { return compare(d, zerod, [](VD x, VD y) { return hn::Gt(x, y); }); };
-  const DoubleMask movesX = moves(dx), movesY = moves(dy), movesZ = moves(dz);
-  const DoubleMask upX = climbs(dx), upY = climbs(dy), upZ = climbs(dz);
+  const MF movesX = hn::Ne(dx, zerof), movesY = hn::Ne(dy, zerof), movesZ = hn::Ne(dz, zerof);
+  const MF upX = hn::Gt(dx, zerof), upY = hn::Gt(dy, zerof), upZ = hn::Gt(dz, zerof);
   const VI last = hn::Load(di, l.last);
   VI k = hn::Load(di, l.k), taken = hn::Load(di, l.taken), samples = hn::Load(di, l.samples);
   VF r = hn::Load(df, l.r), g = hn::Load(df, l.g), b = hn::Load(df, l.b), a = hn::Load(df, l.a);
@@ -119,10 +121,12 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
   MF ended = hn::FirstN(df, 0);
   while (!hn::AllFalse(df, live) && hn::CountTrue(df, ended) < refillAt) {
     // The lattice point, its cell and the cell's block.
-    const Doubles t = tStart + toDoubles(k) * step;
-    const Doubles px = ox + dx * t, py = oy + dy * t, pz = oz + dz * t;
-    const Doubles fx = floor(px), fy = floor(py), fz = floor(pz);
-    const VI ix = toInts(fx), iy = toInts(fy), iz = toInts(fz);
+    const VF along = hn::Mul(hn::ConvertTo(df, k), stepF);  // t - tStart
+    const VF px = hn::Add(ox, hn::Mul(dx, along)), py = hn::Add(oy, hn::Mul(dy, along)), pz = hn::Add(oz, hn::Mul(dz, along));
+    const VF fx = hn::Floor(px), fy = hn::Floor(py), fz = hn::Floor(pz);
+    const VI ix = hn::ConvertTo(di, fx), iy = hn::ConvertTo(di, fy), iz = hn::ConvertTo(di, fz);
+    // The lattice point's ray parameter in full, for depths, the focus and observers.
+    const auto rayT = [&]() VOXLENS_KERNEL_INLINE { return tStart + toDoubles(k) * step; };
     const VI cx = hn::ShiftRight<3>(ix), cy = hn::ShiftRight<3>(iy), cz = hn::ShiftRight<3>(iz);
     const VI bx = hn::And(ix, seven), by = hn::And(iy, seven), bz = hn::And(iz, seven);
     const auto cellsIn = [&](const SkipMap& map, const MapView& view, MF lanes) VOXLENS_KERNEL_INLINE {
@@ -264,7 +268,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
       }
       if (everyCell)
         for (int c = 0; c < 8; ++c) v[c] = hn::IfThenElse(backgroundCells, background, v[c]);
-      const VF ux = toFloats(px - fx), uy = toFloats(py - fy), uz = toFloats(pz - fz);
+      const VF ux = hn::Sub(px, fx), uy = hn::Sub(py, fy), uz = hn::Sub(pz, fz);
       MF greySamples = hn::FirstN(df, 0);
       if (!hn::AllFalse(df, hn::And(sampled, mixed))) {
         // Hidden corners hold the background, as if cut away; the view keeps or drops a sample,
@@ -309,6 +313,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
       if (!hn::AllFalse(df, focused)) {
         // FocusEffects: (1 - d_s) * openness of the sphere's look, by the distance to its centre.
         const FocusEffects& focus = *packets.focus_;
+        const Doubles t = rayT();
         const Doubles ds = sqrt(max((doublesAt(l.qa) * t + doublesAt(l.qb)) * t + doublesAt(l.qc), broadcast(0.0))) /
                            broadcast(focus.radius);
         const MF inside = hn::And(focused, lessThan(ds, broadcast(1.0)));
@@ -354,7 +359,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
       const MF seen = hn::And(sampled, hn::Gt(ca, zerof));
       const MF firstSeen = hn::And(seen, hn::Eq(depth, hn::Set(df, std::numeric_limits<float>::infinity())));
       if (!hn::AllFalse(df, firstSeen))
-        depth = hn::IfThenElse(firstSeen, toFloats(doublesAt(l.depthOffset) + t * doublesAt(l.worldPerIndex)), depth);
+        depth = hn::IfThenElse(firstSeen, toFloats(doublesAt(l.depthOffset) + rayT() * doublesAt(l.worldPerIndex)), depth);
       if (shading.enabled && !hn::AllFalse(df, seen)) {
         const VF gx = lerp(lerp(hn::Sub(v[1], v[0]), hn::Sub(v[3], v[2]), uy), lerp(hn::Sub(v[5], v[4]), hn::Sub(v[7], v[6]), uy), uz);
         const VF gy = lerp(hn::Sub(c10, c00), hn::Sub(c11, c01), uz);
@@ -385,6 +390,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
         // The observer sees each sample before it counts, lane by lane.
         alignas(64) double tLanes[RayPackets::kMostLanes];
         alignas(64) float values[RayPackets::kMostLanes], alphas[RayPackets::kMostLanes], weights[RayPackets::kMostLanes];
+        const Doubles t = rayT();
         for (int p = 0; p < kParts; ++p) hn::Store(t.part[p], dd, tLanes + p * hn::Lanes(dd));
         hn::Store(value, df, values);
         hn::Store(ca, df, alphas);
@@ -429,23 +435,24 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
         const VI blocks = hn::IfThenElseZero(hn::RebindMask(di, noBlock), hn::Max(hn::Sub(minusOne, cells.entry), zero));
         const VI blocksSize = hn::ShiftLeft<3>(hn::Add(hn::ShiftLeft<1>(blocks), one));
         const VI cellsRadius = cells.emptyRadius;
-        const auto axisExit = [&](VI i, VI c, DoubleMask up, DoubleMask axisMoves, Doubles origin, const double* inverse) VOXLENS_KERNEL_INLINE {
+        const auto axisExit = [&](VI i, VI c, MF up, MF axisMoves, VF origin, const float* inverse) VOXLENS_KERNEL_INLINE {
           const VI blockLo = hn::ShiftLeft<3>(c);
           const VI cubeLo = hn::ShiftLeft<3>(hn::Sub(c, blocks));
           const VI lo = hn::IfThenElse(ofBlocks, cubeLo, hn::Max(blockLo, hn::Sub(i, cellsRadius)));
           const VI hi = hn::IfThenElse(ofBlocks, hn::Add(cubeLo, blocksSize),
                                        hn::Min(hn::Add(blockLo, hn::Set(di, kBlock)), hn::Add(i, hn::Add(cellsRadius, one))));
           // The plane ahead: hi where the ray climbs, lo where it falls.
-          const Doubles plane = select(up, toDoubles(lo), toDoubles(hi));
-          return select(axisMoves, infinity, (plane - origin) * doublesAt(inverse));
+          const VF plane = hn::ConvertTo(df, hn::IfThenElse(hn::RebindMask(di, up), hi, lo));
+          return hn::IfThenElse(axisMoves, hn::Mul(hn::Sub(plane, origin), hn::Load(df, inverse)), infinity);
         };
-        const Doubles exit = min(min(min(infinity, axisExit(ix, cx, upX, movesX, ox, l.inverse[0])),
-                                     axisExit(iy, cy, upY, movesY, oy, l.inverse[1])),
-                                 axisExit(iz, cz, upZ, movesZ, oz, l.inverse[2]));
+        // The exit, as the ray parameter t - tStart.
+        const VF exit = hn::Min(hn::Min(axisExit(ix, cx, upX, movesX, ox, l.inverseHeading[0]),
+                                        axisExit(iy, cy, upY, movesY, oy, l.inverseHeading[1])),
+                                axisExit(iz, cz, upZ, movesZ, oz, l.inverseHeading[2]));
         // The first lattice point past the exit; past the stretch's last one is as good as any.
-        const Doubles beyond = min(ceil((exit - tStart) * inverseStep - leapSlack), toDoubles(hn::Add(last, one)));
-        const MF ahead = hn::And(leaps, greaterThan(exit, t));
-        next = hn::IfThenElse(hn::RebindMask(di, ahead), hn::Max(next, toInts(beyond)), next);
+        const VF beyond = hn::Min(hn::Ceil(hn::Mul(hn::Mul(exit, leapSlack), inverseStepF)), hn::ConvertTo(df, hn::Add(last, one)));
+        const MF ahead = hn::And(leaps, hn::Gt(exit, along));
+        next = hn::IfThenElse(hn::RebindMask(di, ahead), hn::Max(next, hn::ConvertTo(di, beyond)), next);
       }
     }
     k = hn::IfThenElse(hn::RebindMask(di, live), next, k);

@@ -88,26 +88,17 @@ HWY_INLINE Doubles operator+(Doubles a, Doubles b) { return each([&](int p) { re
 HWY_INLINE Doubles operator-(Doubles a, Doubles b) { return each([&](int p) { return hn::Sub(a.part[p], b.part[p]); }); }
 HWY_INLINE Doubles operator*(Doubles a, Doubles b) { return each([&](int p) { return hn::Mul(a.part[p], b.part[p]); }); }
 HWY_INLINE Doubles operator/(Doubles a, Doubles b) { return each([&](int p) { return hn::Div(a.part[p], b.part[p]); }); }
-HWY_INLINE Doubles min(Doubles a, Doubles b) { return each([&](int p) { return hn::Min(a.part[p], b.part[p]); }); }
 HWY_INLINE Doubles max(Doubles a, Doubles b) { return each([&](int p) { return hn::Max(a.part[p], b.part[p]); }); }
 HWY_INLINE Doubles sqrt(Doubles a) { return each([&](int p) { return hn::Sqrt(a.part[p]); }); }
-HWY_INLINE Doubles floor(Doubles a) { return each([&](int p) { return hn::Floor(a.part[p]); }); }
-HWY_INLINE Doubles ceil(Doubles a) { return each([&](int p) { return hn::Ceil(a.part[p]); }); }
 HWY_INLINE Doubles toDoubles(VI v) { return each([&](int p) { return hn::PromoteTo(dd, partOf(diPart, v, p)); }); }
-/// Integral doubles to ints (truncating), and doubles to floats (rounding to nearest).
-HWY_INLINE VI toInts(Doubles a) {
-  return joinParts(di, hn::DemoteTo(diPart, a.part[0]), hn::DemoteTo(diPart, a.part[kParts - 1]));
-}
+/// Doubles to floats (rounding to nearest).
 HWY_INLINE VF toFloats(Doubles a) {
   return joinParts(df, hn::DemoteTo(dfPart, a.part[0]), hn::DemoteTo(dfPart, a.part[kParts - 1]));
 }
-/// Per part: m ? b : a.
+/// A comparison of doubles, per part.
 struct DoubleMask {
   MD part[kParts];
 };
-HWY_INLINE Doubles select(DoubleMask m, Doubles a, Doubles b) {
-  return each([&](int p) { return hn::IfThenElse(m.part[p], b.part[p], a.part[p]); });
-}
 template <typename Compare>
 HWY_INLINE DoubleMask compare(Doubles a, Doubles b, Compare c) {
   DoubleMask m;
@@ -136,7 +127,6 @@ HWY_INLINE MF maskOf(DoubleMask m) {
   return maskOf(lanes);
 }
 HWY_INLINE MF lessThan(Doubles a, Doubles b) { return maskOf(compare(a, b, [](VD x, VD y) { return hn::Lt(x, y); })); }
-HWY_INLINE MF greaterThan(Doubles a, Doubles b) { return maskOf(compare(a, b, [](VD x, VD y) { return hn::Gt(x, y); })); }
 HWY_INLINE MF atLeast(Doubles a, Doubles b) { return maskOf(compare(a, b, [](VD x, VD y) { return hn::Ge(x, y); })); }
 
 HWY_INLINE VF lerp(VF a, VF b, VF t) { return hn::Add(a, hn::Mul(hn::Sub(b, a), t)); }

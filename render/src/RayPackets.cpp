@@ -1,5 +1,7 @@
 #include "RayPackets.h"
 
+#include <algorithm>
+
 namespace voxlens::render_internal {
 
 bool RayPackets::start(int lane, int rayId) {
@@ -35,7 +37,10 @@ bool RayPackets::resume(int lane) {
     for (int a = 0; a < 3; ++a) {
       l.origin[a][lane] = f.origin[a];
       l.direction[a][lane] = f.direction[a];
-      l.inverse[a][lane] = f.inverseDirection[a];
+      l.start[a][lane] = float(f.origin[a] + f.direction[a] * ray.tStart);
+      l.heading[a][lane] = float(f.direction[a]);
+      const double inverse = 1.0 / double(l.heading[a][lane]);  // infinite along a plane: never its exit
+      l.inverseHeading[a][lane] = float(std::clamp(inverse, -1e30, 1e30));
     }
     l.tStart[lane] = ray.tStart;
     l.depthOffset[lane] = f.depthOffset;

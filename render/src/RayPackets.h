@@ -108,7 +108,10 @@ class RayPackets {
 
   /// The lanes' state, a vector per quantity (the first lanes() entries of each).
   struct alignas(64) Lanes {
-    double origin[3][kMostLanes], direction[3][kMostLanes], inverse[3][kMostLanes];  // the stretch's RayFrame
+    double origin[3][kMostLanes], direction[3][kMostLanes];  // the stretch's RayFrame
+    /// The march's own ray, in floats: lattice point k at start + heading * (k * step), start
+    /// the stretch's point at tStart; 1 / heading bounded, so that exits stay finite.
+    float start[3][kMostLanes], heading[3][kMostLanes], inverseHeading[3][kMostLanes];
     double tStart[kMostLanes], depthOffset[kMostLanes], worldPerIndex[kMostLanes];
     double qa[kMostLanes], qb[kMostLanes], qc[kMostLanes];
     float light[3][kMostLanes], halfway[3][kMostLanes], view[3][kMostLanes];  // ShadingFrame
