@@ -5,8 +5,9 @@ target_link_libraries(voxlens_render PUBLIC voxlens_sparse PRIVATE voxlens_warni
   VTK::CommonCore VTK::CommonDataModel VTK::IOXML)
 # The packet kernel without contraction into fused multiply-adds: its targets with FMA (AVX2,
 # AVX-512) would contract differently from those without, and every target must composite the
-# same bits as the one-lane baseline.
-set_source_files_properties(src/RayKernel.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# same bits as the one-lane baseline. The skip map's file decodes values as the kernel does
+# (ValueCode::decode), so that its cells' visibility is that of the values the kernel samples.
+set_source_files_properties(src/RayKernel.cpp src/SkipMap.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 # The packet kernel's targets: Highway's attainable ones but SSSE3 (processors without SSE4.1
 # are from before 2008; the portable baseline serves them).
 set_source_files_properties(src/RayKernel.cpp PROPERTIES COMPILE_DEFINITIONS HWY_DISABLED_TARGETS=HWY_SSSE3)

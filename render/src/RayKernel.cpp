@@ -68,7 +68,11 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
   const VF selectionGrey = hn::Set(df, kSelectionGrey);
   const MapView frameMap(*packets.maps_.frame);
   const MapView sphereMap = packets.maps_.sphere ? MapView(*packets.maps_.sphere) : MapView();
-  const float* arena = packets.blocks_.valueArena.get();
+  const std::uint16_t* arena = packets.blocks_.valueArena.get();
+  const ValueCode& code = packets.blocks_.code;
+  const auto decode = [&](VI codes) VOXLENS_KERNEL_INLINE {
+    return hn::Add(hn::Set(df, code.lo), hn::Mul(hn::Set(df, code.step), hn::ConvertTo(df, codes)));
+  };
   const VI one = hn::Set(di, 1), three = hn::Set(di, 3), seven = hn::Set(di, 7);
   const VI zero = hn::Zero(di), minusOne = hn::Set(di, -1);
   const VF zerof = hn::Zero(df), onef = hn::Set(df, 1.0f);
@@ -259,12 +263,21 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
         const LaneBits lanes = bitsOf(fromBlocks);
         for (size_t lane = 0; lane < hn::Lanes(df); ++lane)
           if ((lanes >> lane) & 1u) {
-            const float* cell = arena + size_t(candidates[lane]) * BlockValues::kCount + size_t(cellOffsets[lane]);
-            for (int c = 0; c < 8; ++c) corners[c][lane] = cell[VisibleBlock::kCorner[c]];
+            const std::uint16_t* cell = arena + size_t(candidates[lane]) * BlockValues::kCount + size_t(cellOffsets[lane]);
+            for (int c = 0; c < 8; ++c) corners[c][lane] = code.decode(cell[VisibleBlock::kCorner[c]]);
           }
         for (int c = 0; c < 8; ++c) v[c] = hn::Load(df, corners[c]);
       } else {
-        for (int c = 0; c < 8; ++c) v[c] = gatherFloats(fromBlocks, arena, hn::Add(cellAt, hn::Set(di, VisibleBlock::kCorner[c])));
+        // Corners c and c + 4 are neighbours along z, so one 32-bit word holds both codes
+        // (the lower address in the low half): four gathers for eight corners.
+        const hn::Mask<DI> fromBlockInts = hn::RebindMask(di, fromBlocks);
+        const int32_t* words = reinterpret_cast<const int32_t*>(arena);
+        for (int c = 0; c < 4; ++c) {
+          const VI byteOffset = hn::ShiftLeft<1>(hn::Add(cellAt, hn::Set(di, VisibleBlock::kCorner[c])));
+          const VI pair = hn::IfThenElseZero(fromBlockInts, hn::GatherOffset(di, words, hn::IfThenElseZero(fromBlockInts, byteOffset)));
+          v[c] = decode(hn::And(pair, hn::Set(di, 0xffff)));
+          v[c + 4] = decode(hn::BitCast(di, hn::ShiftRight<16>(hn::BitCast(du, pair))));
+        }
       }
       if (everyCell)
         for (int c = 0; c < 8; ++c) v[c] = hn::IfThenElse(backgroundCells, background, v[c]);

@@ -6,6 +6,12 @@
 
 namespace voxlens::render_internal {
 
+ValueCode ValueCode::forValues(float lo, float hi, bool integral) {
+  constexpr float kCodes = 65535.0f;
+  if (integral && hi - lo <= kCodes) return {lo, 1.0f};
+  return {lo, hi > lo ? (hi - lo) / kCodes : 1.0f};
+}
+
 void BlockField::build(const std::vector<Coord>& blocks) {
   openvdb::CoordBBox box;
   for (const Coord& b : blocks) box.expand(b);
@@ -118,12 +124,19 @@ VolumeBlocks::VolumeBlocks(const Volume& volume)
   // Value range of every stored 8^3 block (leaves and tiles).
   std::unordered_map<Coord, Range, CoordHash> blocks;
   const auto& tree = volume.grid->tree();
+  bool integral = background == std::nearbyint(background);
   for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
     Range r;
-    for (auto v = leaf->cbeginValueAll(); v; ++v) r.add(*v);
+    for (auto v = leaf->cbeginValueAll(); v; ++v) {
+      r.add(*v);
+      integral = integral && *v == std::nearbyint(*v);
+    }
     blocks[leaf->origin()] = r;
   }
-  forEachTileBlock(tree, [&](const Coord& origin, float value) { blocks[origin].add(value); });
+  forEachTileBlock(tree, [&](const Coord& origin, float value) {
+    blocks[origin].add(value);
+    integral = integral && value == std::nearbyint(value);
+  });
   // A sample in block B interpolates voxels of B and of its upper neighbours; so every block
   // whose upper neighbourhood holds a stored block is a candidate, with the union of ranges.
   std::unordered_map<Coord, Range, CoordHash> hulls;
@@ -144,10 +157,13 @@ VolumeBlocks::VolumeBlocks(const Volume& volume)
   for (const auto& [origin, range] : blocks) all.add(range);
   valueLo = all.lo;
   valueHi = all.hi;
+  code = ValueCode::forValues(valueLo, valueHi, integral);
+  // The codes keep the values' order, so a hull's decoded values span its decoded ends.
+  for (auto& [origin, hull] : hulls) hull = Range{code.roundTrip(hull.lo), code.roundTrip(hull.hi)};
   candidates.assign(hulls.begin(), hulls.end());
   std::sort(candidates.begin(), candidates.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
   candidateValues = std::make_unique<BlockValues[]>(candidates.size());
-  valueArena.reset(new float[candidates.size() * BlockValues::kCount]);
+  valueArena.reset(new std::uint16_t[candidates.size() * BlockValues::kCount]);
   arenaIndexFits = candidates.size() * BlockValues::kCount <= std::size_t(std::numeric_limits<int>::max());
 }
 
@@ -210,14 +226,16 @@ const SkipMap& VolumeBlocks::everyCellMap() const {
   return *everyCell_;
 }
 
-const float* VolumeBlocks::valuesOf(int candidate) const {
+const std::uint16_t* VolumeBlocks::valuesOf(int candidate) const {
   BlockValues& block = candidateValues[size_t(candidate)];
-  float* values = valueArena.get() + size_t(candidate) * BlockValues::kCount;
+  std::uint16_t* codes = valueArena.get() + size_t(candidate) * BlockValues::kCount;
   if (claim(block.state)) {
+    float values[BlockValues::kCount];
     copyValues(candidates[size_t(candidate)].first, values);
+    for (int i = 0; i < BlockValues::kCount; ++i) codes[i] = code.encode(values[i]);
     block.state.store(2, std::memory_order_release);
   }
-  return values;
+  return codes;
 }
 
 void VolumeBlocks::make(VisibleBlock& block, const SkipMap& map) const {
@@ -226,8 +244,10 @@ void VolumeBlocks::make(VisibleBlock& block, const SkipMap& map) const {
   constexpr int n = VisibleBlock::kSide;
   block.values = valuesOf(block.candidate);
   if (arenaIndexFits) block.valuesAt = int(block.values - valueArena.get());
-  // Corner ranges of the 8^3 cells, one axis at a time (a cell's range is that of its 2^3 corners).
-  const float* v = block.values;
+  // Corner ranges of the 8^3 cells, one axis at a time (a cell's range is that of its 2^3
+  // corners), over the values as the kernel decodes them.
+  float v[BlockValues::kCount];
+  for (int i = 0; i < BlockValues::kCount; ++i) v[i] = code.decode(block.values[i]);
   float lo[8 * 9 * 9], hi[8 * 9 * 9];  // reduced along x: index (x * 9 + y) * 9 + z
   for (int x = 0; x < 8; ++x)
     for (int yz = 0; yz < n * n; ++yz) {

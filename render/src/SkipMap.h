@@ -12,7 +12,9 @@
 
 #include <openvdb/openvdb.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -36,11 +38,29 @@ struct Range {
   void add(const Range& r) { lo = std::min(lo, r.lo); hi = std::max(hi, r.hi); }
 };
 
+/// Values as the raycaster's arena holds them: 16-bit codes, value = lo + step * code. Integral
+/// values over a span of at most 65535 keep step 1 and stay exact (HU, 8- and 16-bit scans);
+/// others round to 1/65535 of their span, 16 times finer than the transfer table's entries.
+/// Against floats, the arena's reads halve (91 to 45 MB for the 512^3 bag's visible blocks):
+/// 4% of a 1280x720 frame on AVX2 here, 13% on AVX-512. Everything that decides visibility
+/// reads the decoded values, so skipping stays exact for the values the kernel samples.
+struct ValueCode {
+  float lo = 0.0f, step = 1.0f;
+  /// The code for values in [lo, hi]; integral: every value is an integer.
+  static ValueCode forValues(float lo, float hi, bool integral);
+  std::uint16_t encode(float value) const {
+    return std::uint16_t(std::clamp(std::lround((value - lo) / step), 0L, 65535L));
+  }
+  /// As the kernel decodes (a product, then a sum: the kernel's file is built without FMA).
+  float decode(std::uint16_t code) const { return lo + step * float(code); }
+  float roundTrip(float value) const { return decode(encode(value)); }
+};
+
 /// A copy of the 9^3 values the cells of a candidate 8^3 block interpolate (the block and the
-/// first layer of its upper neighbours), so samples need no tree lookups. Made when a ray first
-/// needs it, in the candidate's place of one arena (VolumeBlocks::valueArena), and kept for every
-/// later transfer function: fresh memory costs page faults, and a preset animation changes the
-/// transfer function every frame.
+/// first layer of its upper neighbours) as codes (ValueCode), so samples need no tree lookups.
+/// Made when a ray first needs it, in the candidate's place of one arena
+/// (VolumeBlocks::valueArena), and kept for every later transfer function: fresh memory costs
+/// page faults, and a preset animation changes the transfer function every frame.
 struct BlockValues {
   static constexpr int kSide = 9;
   static constexpr int kCount = kSide * kSide * kSide;  // index (x * 9 + y) * 9 + z
@@ -59,7 +79,7 @@ struct VisibleBlock {
   /// Per cell c = (x << 6) | (y << 3) | z, 2 bits at bit 2 (c % 16) of word c / 16: the radius r
   /// (0 to 3) of the cube of cells around it, clipped to the block, that holds no visible cell.
   std::uint32_t emptyRadius[32] = {};
-  const float* values = nullptr;
+  const std::uint16_t* values = nullptr;  // codes (ValueCode)
   int valuesAt = 0;  // values - VolumeBlocks::valueArena
   int visibleCells = 0;
   bool empty() const { return visibleCells == 0; }
@@ -160,7 +180,9 @@ class VolumeBlocks {
   Coord dims;
   float background;
   float valueLo, valueHi;  // range of every value a sample can interpolate
-  /// Every block whose samples can see a stored value, with the range of values they interpolate.
+  ValueCode code;           // of the value arena
+  /// Every block whose samples can see a stored value, with the range of the decoded values
+  /// they interpolate.
   std::vector<std::pair<Coord, Range>> candidates;
   SkipMap skip;  // under the current transfer function
 
@@ -189,11 +211,11 @@ class VolumeBlocks {
   /// The block (voxel / 8) a voxel lies in.
   static Coord blockOf(const Coord& voxel) { return Coord(voxel.x() >> 3, voxel.y() >> 3, voxel.z() >> 3); }
 
-  /// Values of every candidate block, made on first use (BlockValues): candidate c's lie at
-  /// valueArena + c * BlockValues::kCount. The arena is left uninitialised, so only the pages of
-  /// blocks that rays have read take memory.
+  /// Values of every candidate block as codes, made on first use (BlockValues): candidate c's
+  /// lie at valueArena + c * BlockValues::kCount. The arena is left uninitialised, so only the
+  /// pages of blocks that rays have read take memory.
   std::unique_ptr<BlockValues[]> candidateValues;
-  std::unique_ptr<float[]> valueArena;
+  std::unique_ptr<std::uint16_t[]> valueArena;
   bool arenaIndexFits = false;  // whether offsets into the arena fit 32 bits (the packet kernel's gathers)
 
  private:
@@ -201,7 +223,7 @@ class VolumeBlocks {
   /// (index space; none: all of them).
   void buildSkipMap(SkipMap& map, std::unique_ptr<TransferTable> visibility,
                     const std::optional<openvdb::CoordBBox>& within = std::nullopt) const;
-  const float* valuesOf(int candidate) const;
+  const std::uint16_t* valuesOf(int candidate) const;
   [[gnu::noinline]] void make(VisibleBlock& block, const SkipMap& map) const;
   /// The 9^3 values from `origin` (index (x * 9 + y) * 9 + z): the block and the first layer of
   /// its upper neighbours, read from the 8 leaves (or tiles) they lie in.

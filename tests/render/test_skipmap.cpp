@@ -19,6 +19,7 @@ using openvdb::Coord;
 using openvdb::Vec3d;
 using render_internal::SkipMap;
 using render_internal::TransferTable;
+using render_internal::ValueCode;
 using render_internal::VisibleBlock;
 using render_internal::VolumeBlocks;
 
@@ -85,6 +86,40 @@ TEST(SkipMap, WhatItRulesOutShowsNothing) {
     EXPECT_GT(wide, 500) << "preset " << preset << ": leaps wider than a cell";
     EXPECT_GT(shownSampled, 20) << "preset " << preset << ": cells it keeps show something";
   }
+}
+
+TEST(ValueCode, IntegersOverSixteenBitsStayExactAndOthersRoundWithinHalfAStep) {
+  // HU of a CT: integers over 4,000 values keep every value.
+  const ValueCode hu = ValueCode::forValues(-1024.0f, 3071.0f, true);
+  for (int v = -1024; v <= 3071; ++v) ASSERT_EQ(hu.roundTrip(float(v)), float(v));
+  // Integers over more than 65,536 values, and fractions, round to 1/65535 of the span.
+  for (const ValueCode code : {ValueCode::forValues(0.0f, 1e6f, true), ValueCode::forValues(-2.5f, 7.25f, false)}) {
+    const float lo = code.lo, hi = code.lo + 65535.0f * code.step;
+    std::mt19937 random(3);
+    std::uniform_real_distribution<float> within(lo, hi);
+    float previous = lo;
+    std::vector<float> values(10000);
+    for (float& v : values) v = within(random);
+    std::sort(values.begin(), values.end());
+    for (float v : values) {
+      // Half a step, and the float rounding of the code's arithmetic.
+      const float rounding = 4.0f * std::numeric_limits<float>::epsilon() * std::max(std::abs(lo), std::abs(hi));
+      ASSERT_LE(std::abs(code.roundTrip(v) - v), 0.5f * code.step + rounding) << v;
+      ASSERT_GE(code.roundTrip(v), previous) << "the codes keep the values' order";
+      previous = code.roundTrip(v);
+    }
+    EXPECT_EQ(code.roundTrip(lo), lo);
+    EXPECT_EQ(code.roundTrip(hi + 1.0f), code.roundTrip(hi)) << "values past the span clamp to its end";
+  }
+}
+
+TEST(ValueCode, AVolumeOfIntegersIsCodedExactly) {
+  // A scan of whole numbers (as CT's HU are) keeps step 1; the synthetic bag's fractions do not.
+  Volume scan = synthBaggage(32);
+  for (auto v = scan.grid->beginValueAll(); v; ++v) v.setValue(std::round(*v));
+  EXPECT_EQ(VolumeBlocks(scan).code.step, 1.0f);
+  const VolumeBlocks bag(synthBaggage(32));
+  EXPECT_FLOAT_EQ(bag.code.step, (bag.valueHi - bag.valueLo) / 65535.0f);
 }
 
 }  // namespace
