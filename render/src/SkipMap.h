@@ -42,7 +42,7 @@ struct Range {
 /// values over a span of at most 65535 keep step 1 and stay exact (HU, 8- and 16-bit scans);
 /// others round to 1/65535 of their span, 16 times finer than the transfer table's entries.
 /// Against floats, the arena's reads halve (91 to 45 MB for the 512^3 bag's visible blocks):
-/// 4% of a 1280x720 frame on AVX2 here, 13% on AVX-512. Everything that decides visibility
+/// 5 to 11% of a 1280x720 frame on AVX-512 here, within the noise on AVX2. Everything that decides visibility
 /// reads the decoded values, so skipping stays exact for the values the kernel samples.
 struct ValueCode {
   float lo = 0.0f, step = 1.0f;
