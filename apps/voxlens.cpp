@@ -198,7 +198,7 @@ struct ViewOptions {
     cmd->add_option("--azimuth", azimuth, "degrees about the vertical")->capture_default_str();
     cmd->add_option("--elevation", elevation, "degrees above the horizon")->capture_default_str();
     cmd->add_option("--zoom", zoom, "> 1 moves closer")->capture_default_str();
-    cmd->add_option("--step", step, "sample step in voxels")->capture_default_str();
+    cmd->add_option("--step", step, "sample step in voxels (of the shortest voxel edge, in every direction)")->capture_default_str();
     cmd->add_option("--shading", shading, "on|off")->check(CLI::IsMember({"on", "off"}))->capture_default_str();
     cmd->add_flag("--jitter", jitter, "jitter each ray's first sample");
     cmd->add_option("--hide", hide, "selection .vdb files whose voxels the view leaves out (erased)");

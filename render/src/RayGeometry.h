@@ -20,10 +20,12 @@ using openvdb::Vec3d;
 
 /// A straight ray, or a straight piece of a bent one, in the volume's index space: positions
 /// origin + direction * t for t in [tEnter, tExit], where it is inside the sampled box
-/// [0, dims-1]^3 (and inside its piece). t is index-space arc length along the whole ray, so
-/// one sample lattice runs across the pieces; depthOffset + t * worldPerIndex is the depth.
+/// [0, dims-1]^3 (and inside its piece). t is the world distance along the whole ray in units of
+/// the volume's shortest voxel edge (IndexMap::unitWorld), so that one sample lattice runs
+/// across the pieces, and a step means the same thickness in every direction through voxels of
+/// any shape; depthOffset + t * worldPerIndex is the depth.
 struct RayFrame {
-  Vec3d origin, direction;  // index space, unit direction
+  Vec3d origin, direction;  // index space; direction: index displacement per unit of t
   Vec3d inverseDirection;   // 1 / direction per axis (infinite along axes the ray does not move)
   double worldPerIndex = 1.0;
   double depthOffset = 0.0;
@@ -31,11 +33,21 @@ struct RayFrame {
 };
 
 /// The world-to-index map as one matrix, applied inline (the Transform's virtual maps cost more
-/// per ray than the rest of the ray setup).
+/// per ray than the rest of the ray setup), and the unit of the rays' parameter.
 struct IndexMap {
   openvdb::Mat4d worldToIndex;
+  double unitWorld;  // the world length of the shortest voxel edge
   explicit IndexMap(const openvdb::math::Transform& xform)
-      : worldToIndex(xform.baseMap()->getAffineMap()->getMat4().inverse()) {}
+      : worldToIndex(xform.baseMap()->getAffineMap()->getMat4().inverse()), unitWorld(shortestEdge(xform)) {}
+
+  /// The world length of the shortest of the index axes' unit steps (OpenVDB maps row vectors:
+  /// axis a goes to row a of the matrix).
+  static double shortestEdge(const openvdb::math::Transform& xform) {
+    const openvdb::Mat4d m = xform.baseMap()->getAffineMap()->getMat4();
+    double shortest = std::numeric_limits<double>::infinity();
+    for (int a = 0; a < 3; ++a) shortest = std::min(shortest, Vec3d(m(a, 0), m(a, 1), m(a, 2)).length());
+    return shortest;
+  }
 };
 
 /// Narrows [t0, t1] to the parameters where the frame's line lies in the box [lo, hi]; t1 < t0
@@ -53,8 +65,8 @@ struct IndexMap {
   }
 }
 
-/// The frame of the straight line origin + direction * t (index space, unit direction), clipped
-/// to the sampled box of a volume of `dims` voxels and to t in [tBegin, tEnd].
+/// The frame of the straight line origin + direction * t (index space), clipped to the sampled
+/// box of a volume of `dims` voxels and to t in [tBegin, tEnd].
 [[gnu::always_inline]] inline RayFrame clippedFrame(const Vec3d& origin, const Vec3d& direction, double tBegin, double tEnd,
                                                    const Coord& dims) {
   RayFrame f;
@@ -91,7 +103,8 @@ struct RayPath {
   }
 };
 
-/// The index-space frames of a path's pieces, with one arc-length parameter over the whole path.
+/// The index-space frames of a path's pieces, with one parameter over the whole path: world arc
+/// length in units of the shortest voxel edge.
 struct IndexPath {
   RayFrame frames[2];
   int count = 0;
@@ -101,16 +114,15 @@ struct IndexPath {
     return true;
   }
   [[gnu::always_inline]] IndexPath(const RayPath& path, const IndexMap& map, const Coord& dims) : count(path.count) {
-    double arc = 0.0;  // index arc length at the start of the piece
+    double arc = 0.0;  // the parameter at the start of the piece
     for (int i = 0; i < count; ++i) {
       const RayPath::Piece& piece = path.pieces[i];
       const Vec3d start = map.worldToIndex.transform(piece.start);
-      const Vec3d ahead = map.worldToIndex.transform3x3(piece.direction);
-      const double length = ahead.length();  // index arc length per unit of t
+      const double length = piece.direction.length() / map.unitWorld;  // the parameter per unit of the piece's t
       const double inverseLength = 1.0 / length;
-      const Vec3d unit = ahead * inverseLength;
+      const Vec3d heading = map.worldToIndex.transform3x3(piece.direction) * inverseLength;
       const double arcEnd = arc + (piece.tTo - piece.tFrom) * length;
-      frames[i] = clippedFrame(start - unit * arc, unit, arc, arcEnd, dims);
+      frames[i] = clippedFrame(start - heading * arc, heading, arc, arcEnd, dims);
       frames[i].worldPerIndex = inverseLength;
       frames[i].depthOffset = piece.tFrom - arc * inverseLength;
       arc = arcEnd;

@@ -68,15 +68,18 @@ Image referenceRender(const DenseVolume& volume, const TransferFunction& tf, con
   // J^-T = M^-1 (as a matrix on column vectors).
   const openvdb::Mat3d inverse = indexToWorld.getMat3().inverse();
   const Vec3d hi = (volume.dims - openvdb::Coord(1)).asVec3d();
+  const Vec3d spacing = volume.transform->voxelSize();
+  const double unitWorld = std::min({spacing.x(), spacing.y(), spacing.z()});
   const Shading& shading = settings.shading;
   for (int y = 0; y < settings.height; ++y)
     for (int x = 0; x < settings.width; ++x) {
       const Ray ray = camera.rayThrough(x + 0.5, y + 0.5, settings.width, settings.height);
       const Vec3d start = worldToIndex.transform(ray.origin);
-      const Vec3d ahead = worldToIndex.transform3x3(ray.direction);
-      const double indexPerWorld = ahead.length();
-      const Vec3d direction = ahead / indexPerWorld;
-      // Where the ray is inside the sampled box, in index arc length from its origin.
+      // The lattice's unit is a world distance of the shortest voxel edge (ray.direction is a
+      // world unit vector): the index displacement per unit is the map of that distance.
+      const double indexPerWorld = 1.0 / unitWorld;
+      const Vec3d direction = worldToIndex.transform3x3(ray.direction * unitWorld);
+      // Where the ray is inside the sampled box, in those units from its origin.
       double t0 = 0.0, t1 = std::numeric_limits<double>::infinity();
       for (int a = 0; a < 3; ++a) {
         if (std::abs(direction[a]) < 1e-12) {

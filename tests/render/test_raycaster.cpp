@@ -58,35 +58,50 @@ class OnEachTarget : public ::testing::TestWithParam<std::string> {
 INSTANTIATE_TEST_SUITE_P(Simd, OnEachTarget, ::testing::Values("avx512", "avx2", "sse4", "scalar"),
                          [](const ::testing::TestParamInfo<std::string>& info) { return info.param; });
 
+/// The small bag in slices 2.5 times as thick as its columns are wide, as a CT's often are.
+const Volume& thickSlicedBag() {
+  static const Volume bag = [] {
+    Volume v = smallBag();
+    v.grid = smallBag().grid->deepCopy();
+    v.grid->transform().postScale(Vec3d(1.0, 1.0, 2.5));
+    v.info.spacing = Vec3d(1.0, 1.0, 2.5);
+    return v;
+  }();
+  return bag;
+}
+
 TEST_P(OnEachTarget, FramesMatchTheIndependentReference) {
-  const Volume& bag = smallBag();
-  const test::DenseVolume dense = test::denseCopy(bag);
-  Raycaster raycaster(bag);
   RenderSettings settings;
   settings.width = 96;
   settings.height = 64;
   int compared = 0;
   std::uint64_t framesWithBlocksLeftOut = 0;
-  for (double preset : {0.0, 2.0, 3.5, 5.0}) {
-    // One transfer function for the three views: the later ones march runs without the blocks
-    // the earlier ones found empty.
-    const TransferFunction tf = baggagePreset(preset);
-    raycaster.setTransferFunction(tf);
-    for (const auto& [azimuth, elevation] : {std::pair{0.0, 0.0}, std::pair{35.0, 20.0}, std::pair{200.0, -40.0}}) {
-      const Camera camera = Camera::fitted(raycaster.worldBounds(), azimuth, elevation, 1.3);
-      RenderStats stats;
-      const Image fast = raycaster.render(camera, settings, nullptr, &stats);
-      const test::ImageDifference d = test::compareImages(fast, test::referenceRender(dense, tf, camera, settings));
-      // The engine's table of 4096 colours and its interpolated x^shininess against exact ones:
-      // about 5e-4 at most on this bag.
-      EXPECT_LE(d.mean, 0.1 / 255.0) << "preset " << preset << " azimuth " << azimuth;
-      EXPECT_LE(d.largest, 2.0 / 255.0) << "preset " << preset << " azimuth " << azimuth;
-      EXPECT_GT(d.pixels, 200u);
-      ++compared;
-      framesWithBlocksLeftOut += stats.blocksLeftOut > 0;
+  for (const Volume* bag : {&smallBag(), &thickSlicedBag()}) {
+    const test::DenseVolume dense = test::denseCopy(*bag);
+    Raycaster raycaster(*bag);
+    for (double preset : {0.0, 2.0, 3.5, 5.0}) {
+      // One transfer function for the three views: the later ones march runs without the blocks
+      // the earlier ones found empty.
+      const TransferFunction tf = baggagePreset(preset);
+      raycaster.setTransferFunction(tf);
+      for (const auto& [azimuth, elevation] : {std::pair{0.0, 0.0}, std::pair{35.0, 20.0}, std::pair{200.0, -40.0}}) {
+        const Camera camera = Camera::fitted(raycaster.worldBounds(), azimuth, elevation, 1.3);
+        RenderStats stats;
+        const Image fast = raycaster.render(camera, settings, nullptr, &stats);
+        const test::ImageDifference d = test::compareImages(fast, test::referenceRender(dense, tf, camera, settings));
+        // The engine's table of 4096 colours and its interpolated x^shininess against exact ones:
+        // about 5e-4 at most on this bag.
+        const std::string where = "spacing z " + std::to_string(bag->info.spacing.z()) + ", preset " +
+                                  std::to_string(preset) + ", azimuth " + std::to_string(azimuth);
+        EXPECT_LE(d.mean, 0.1 / 255.0) << where;
+        EXPECT_LE(d.largest, 2.0 / 255.0) << where;
+        EXPECT_GT(d.pixels, 150u) << where;
+        ++compared;
+        framesWithBlocksLeftOut += stats.blocksLeftOut > 0;
+      }
     }
   }
-  EXPECT_EQ(compared, 12);
+  EXPECT_EQ(compared, 24);
   EXPECT_GE(framesWithBlocksLeftOut, 2u) << "pruning empty blocks is not exercised";
 }
 
@@ -182,6 +197,49 @@ TEST(Raycaster, SlabTransmittanceIsAnalytic) {
   const double expected = 1.0 - std::pow(1.0 - alpha, settings.step * samples);
   EXPECT_NEAR(image.at(4, 4).a, expected, 1e-5);
   EXPECT_NEAR(image.at(4, 4).r, expected, 1e-5);
+}
+
+TEST(Raycaster, OpacityIsPerWorldDistanceThroughVoxelsOfAnyShape) {
+  // Voxels 1 x 1 x 4 mm, as a CT's thick slices are. Slabs of 1s seen down k (slices) and down i
+  // (columns): the step is a world distance, in units of the shortest edge (1 mm), in every
+  // direction, so a slab's opacity follows its world thickness. Marching in index steps would
+  // see 3 slices as 2 units deep instead of 8 mm.
+  const Coord dims(32, 32, 16);
+  const auto render = [&](int axis, int from, int count) {
+    DenseSource source{dims, [&](int z0, int z1, float* out) {
+                         for (int z = z0; z < z1; ++z)
+                           for (int y = 0; y < dims.y(); ++y)
+                             for (int x = 0; x < dims.x(); ++x) {
+                               const int along = axis == 0 ? x : z;
+                               out[(size_t(z - z0) * dims.y() + y) * dims.x() + x] = along >= from && along < from + count ? 1.0f : 0.0f;
+                             }
+                       }};
+    VolumeInfo info;
+    info.spacing = Vec3d(1.0, 1.0, 4.0);
+    const float threshold = 0.5f;
+    const Volume slab = makeVolume(source, info, &threshold);
+    Raycaster raycaster(slab);
+    // Opacity 0 below 0.999 and alpha at 1: only samples whose interpolated value is 1 count.
+    raycaster.setTransferFunction(TransferFunction({{0, 1, 1, 1}, {1, 1, 1, 1}}, {{0.999f, 0.0f}, {1.0f, 0.05f}}));
+    RenderSettings settings;
+    settings.width = settings.height = 9;
+    settings.step = 0.25;
+    settings.shading.enabled = false;
+    Camera camera = Camera::fitted(raycaster.worldBounds(), axis == 0 ? 90.0 : 0.0, 0.0, 1.0);
+    camera.orthographic = true;
+    camera.orthoHeight = 8.0;
+    const Vec3d view = camera.forward();
+    EXPECT_NEAR(std::abs(view[axis]), 1.0, 1e-9) << "the camera looks down axis " << axis;
+    return raycaster.render(camera, settings).at(4, 4).a;
+  };
+  // Samples of value exactly 1 lie between the centres of the first and last voxel of 1s: 8 mm for
+  // slices 2 .. 4, 11 mm for columns 8 .. 19; thickness / step + 1 of them, the lattice falling on
+  // whole millimetres here.
+  const auto expected = [](double millimetres) { return 1.0 - std::pow(1.0 - 0.05, 0.25 * (millimetres / 0.25 + 1.0)); };
+  EXPECT_NEAR(render(2, 2, 3), expected(8.0), 1e-4);
+  EXPECT_NEAR(render(0, 8, 12), expected(11.0), 1e-4);
+  // 3 slices and 9 columns: 8 mm each, the same opacity.
+  EXPECT_NEAR(render(2, 2, 3), render(0, 8, 9), 1e-4);
 }
 
 TEST(Raycaster, SphereSilhouetteRadiusMatchesTheProjection) {

@@ -38,7 +38,9 @@ struct Shading {
 struct RenderSettings {
   int width = 640;
   int height = 360;
-  double step = 0.5;                 ///< sample spacing in voxels
+  /// Sample spacing in voxels: world distance in units of the shortest voxel edge, the same in
+  /// every direction through voxels of any shape (a transfer function's opacity is per such unit).
+  double step = 0.5;
   float earlyTermination = 0.99f;    ///< stop a ray once its opacity reaches this
   bool jitter = false;               ///< per-pixel (deterministic) offset of the first sample
   Shading shading;
