@@ -25,6 +25,10 @@ option(VOXLENS_BUILD_BENCH "Build the benchmarks under bench/" ON)
 option(VOXLENS_NATIVE "Optimise everything for this machine's processor (-march=native)" OFF)
 if(VOXLENS_NATIVE)
   add_compile_options(-march=native)
+  # On processors with AVX-512's later extensions (Ice Lake, Zen 4) the native baseline is
+  # Highway's AVX3_DL, which Highway 1.0.3 compiles only when asked to (without it, every file
+  # that includes Highway stops at "best baseline should be included in dynamic targets").
+  add_compile_definitions(HWY_WANT_AVX3_DL)
 endif()
 
 # Warnings as an interface target that every voxlens target links.

@@ -17,9 +17,11 @@ struct NamedTarget {
   const char* name;
   std::int64_t target;
 };
-// Best first. HWY_SCALAR is the portable baseline of builds made with HWY_COMPILE_ONLY_SCALAR.
-constexpr NamedTarget kTargets[] = {
-    {"avx512", HWY_AVX3}, {"avx2", HWY_AVX2}, {"sse4", HWY_SSE4}, {"scalar", HWY_EMU128}, {"scalar", HWY_SCALAR}};
+// Best first. AVX3_DL (AVX-512 with Ice Lake's extensions) is compiled only by native builds
+// on such processors (VOXLENS_NATIVE); HWY_SCALAR is the portable baseline of builds made with
+// HWY_COMPILE_ONLY_SCALAR.
+constexpr NamedTarget kTargets[] = {{"avx512", HWY_AVX3_DL}, {"avx512", HWY_AVX3}, {"avx2", HWY_AVX2},
+                                    {"sse4", HWY_SSE4},      {"scalar", HWY_EMU128}, {"scalar", HWY_SCALAR}};
 
 /// What the processor runs, read before any target is forced.
 std::int64_t processorTargets() {
@@ -40,7 +42,7 @@ std::string joined(const std::vector<std::string>& names) {
 std::vector<std::string> simdTargets() {
   std::vector<std::string> names;
   for (const NamedTarget& t : kTargets)
-    if (available() & t.target) names.push_back(t.name);
+    if ((available() & t.target) && (names.empty() || names.back() != t.name)) names.push_back(t.name);
   return names;
 }
 
