@@ -2,7 +2,8 @@
 // the same step, transfer function, shading, camera and image size, offscreen, and one frame of
 // OpenVDB's vdb_render (volume mode, on the opacity as density) at 640x360. voxlens runs once per
 // SIMD target this machine offers (forced through useSimdTarget, as VOXLENS_SIMD does), and each
-// row says how far its image is from VTK's (8-bit grey levels over the pixels either covers).
+// row says how far its image is from VTK's and from the converged image (voxlens at step 1/8), in
+// 8-bit grey levels over the pixels either covers.
 // Needs a display: run through tools/bench-render.sh (xvfb-run). Saves both images of each case.
 // Usage: voxlens_bench_render [bag sizes, e.g. 256,512] [runs=5] [outdir=bench-out] [no-vtk] [no-shading]
 #include "BenchUtil.h"
@@ -100,8 +101,8 @@ struct Row {
   std::string volume, size, renderer;
   bench::Measurement m;
   double samplesPerSecond = 0.0;
-  std::optional<Rgb8> image;  // the frame, to compare with VTK's
-  std::optional<Difference> fromVtk;
+  std::optional<Rgb8> image;  // the frame, to compare with VTK's and the converged one
+  std::optional<Difference> fromVtk, fromConverged;
 };
 
 /// The same scene in VTK: dense copy of the values, same TF points, same shading and camera.
@@ -258,7 +259,7 @@ int main(int argc, char** argv) {
           if (step != 1.0 && target != targets.front()) continue;
           useSimdTarget(target);
           s.step = step;
-          Row row{c.name, size, "voxlens " + target + " step " + std::to_string(step).substr(0, 3), {}, 0.0, {}, {}};
+          Row row{c.name, size, "voxlens " + target + " step " + std::to_string(step).substr(0, 3), {}, 0.0, {}, {}, {}};
           RenderStats stats;
           Image image;  // reused from frame to frame, as VTK reuses its buffers
           raycaster.render(camera, s, image, nullptr, &stats);  // warm-up
@@ -270,17 +271,24 @@ int main(int argc, char** argv) {
             writePng(image, out / (c.name.substr(0, c.name.find(' ')) + "-voxlens.png"));
         }
       useSimdTarget("best");
+      // The converged image (step 1/8): how far each step-1 image is from it says how much of
+      // their difference from each other is where their lattices fall (aliasing at step 1).
+      s.step = 0.125;
+      const Rgb8 converged = toRgb8(raycaster.render(camera, s));
+      for (std::size_t i = first; i < rows.size(); ++i)
+        if (rows[i].image) rows[i].fromConverged = compare(*rows[i].image, converged);
       if (!withVtk) continue;
       s.step = 1.0;
-      Row vtk{c.name, size, "VTK FixedPoint step 1", {}, 0.0, {}, {}};
+      Row vtk{c.name, size, "VTK FixedPoint step 1", {}, 0.0, {}, {}, {}};
       Rgb8 vtkFrame;
       vtk.m.seconds = timeVtk(c.volume, c.tf, camera, s, runs,
                               out / (c.name.substr(0, c.name.find(' ')) + "-vtk-" + size + ".png"), vtkFrame);
       for (std::size_t i = first; i < rows.size(); ++i)
         if (rows[i].image) rows[i].fromVtk = compare(*rows[i].image, vtkFrame);
+      vtk.fromConverged = compare(vtkFrame, converged);
       rows.push_back(vtk);
       if (w == 640) {  // vdb_render takes seconds per frame: one frame at the smaller size
-        Row vdb{c.name, size, "vdb_render step 1 (1 run)", {}, 0.0, {}, {}};
+        Row vdb{c.name, size, "vdb_render step 1 (1 run)", {}, 0.0, {}, {}, {}};
         const double t = timeVdbRender(c.volume, c.tf, camera, s, out, c.name.substr(0, c.name.find(' ')));
         if (t > 0.0) {
           vdb.m.seconds = {t};
@@ -289,8 +297,8 @@ int main(int argc, char** argv) {
       }
     }
   }
-  std::printf("\n%-22s %-10s %-28s %9s %9s %12s %12s %s\n", "volume", "size", "renderer", "min ms", "median ms",
-              "Msamples/s", "VTK/voxlens", "grey voxlens / VTK / mean |difference|");
+  std::printf("\n%-22s %-10s %-28s %9s %9s %12s %12s %-40s %s\n", "volume", "size", "renderer", "min ms", "median ms",
+              "Msamples/s", "VTK/voxlens", "grey voxlens / VTK / mean |difference|", "|difference| from step 1/8");
   for (size_t i = 0; i < rows.size(); ++i) {
     const Row& r = rows[i];
     // The VTK row of this volume and size, for the ratio at equal step.
@@ -301,8 +309,10 @@ int main(int argc, char** argv) {
     if (r.fromVtk)
       std::snprintf(difference, sizeof difference, "%.1f / %.1f / %.1f", r.fromVtk->meanA, r.fromVtk->meanB,
                     r.fromVtk->meanDifference);
-    std::printf("%-22s %-10s %-28s %9.1f %9.1f %12.1f %12.2f %s\n", r.volume.c_str(), r.size.c_str(), r.renderer.c_str(),
-                r.m.min() * 1e3, r.m.median() * 1e3, r.samplesPerSecond / 1e6, vtkMedian / r.m.median(), difference);
+    char converged[32] = "";
+    if (r.fromConverged) std::snprintf(converged, sizeof converged, "%.1f", r.fromConverged->meanDifference);
+    std::printf("%-22s %-10s %-28s %9.1f %9.1f %12.1f %12.2f %-40s %s\n", r.volume.c_str(), r.size.c_str(), r.renderer.c_str(),
+                r.m.min() * 1e3, r.m.median() * 1e3, r.samplesPerSecond / 1e6, vtkMedian / r.m.median(), difference, converged);
   }
   rusage usage{};
   ::getrusage(RUSAGE_SELF, &usage);
