@@ -39,6 +39,14 @@ void refuseOverwritingInput(const fs::path& output, const std::vector<fs::path>&
       throw errorAbout(output.string(), "is an input file; voxlens never writes over its input");
 }
 
+/// For outputs written only at the end of a session (the viewer's screenshot, state and events):
+/// a folder that does not exist is said before the session starts, not after it.
+void refuseMissingFolder(const fs::path& output) {
+  const fs::path folder = output.has_parent_path() ? output.parent_path() : fs::path(".");
+  std::error_code ec;
+  if (!fs::is_directory(folder, ec)) throw errorAbout(output.string(), "its folder " + folder.string() + " does not exist");
+}
+
 /// A rotation given as AZIMUTH ELEVATION degrees in the camera's frame (about its up, then its
 /// right axis); none: identity.
 openvdb::math::Quatd turnInView(const Camera& camera, const std::vector<double>& degrees) {
@@ -387,9 +395,9 @@ int main(int argc, char** argv) {
   viewCmd->add_option("--size", viewSize, "main view WIDTHxHEIGHT")->capture_default_str();
   viewCmd->add_option("--replay", viewer.replay, "replay the input events of a JSON script");
   viewCmd->add_option("--record", viewer.record, "save this session's input events as a JSON script");
-  viewCmd->add_option("--screenshot", viewer.screenshot, "PNG of the window once the replay has run");
+  viewCmd->add_option("--screenshot", viewer.screenshot, "PNG of the window at the first full frame (after any replay)");
   viewCmd->add_option("--state", viewer.stateOut, "JSON of the session state at exit");
-  viewCmd->add_flag("--exit-after", viewer.exitAfter, "leave once the replay and the screenshot are done");
+  viewCmd->add_flag("--exit-after", viewer.exitAfter, "leave at the first full frame (after any replay and screenshot)");
   bool freshSession = false;
   viewCmd->add_flag("--fresh", freshSession, "neither reopen nor save the session beside the data");
 
@@ -530,7 +538,10 @@ int main(int argc, char** argv) {
       std::vector<fs::path> viewInputs{viewer.file};
       if (!viewer.replay.empty()) viewInputs.push_back(viewer.replay);
       for (const fs::path& out : {viewer.screenshot, viewer.stateOut, viewer.record})
-        if (!out.empty()) refuseOverwritingInput(out, viewInputs);
+        if (!out.empty()) {
+          refuseOverwritingInput(out, viewInputs);
+          refuseMissingFolder(out);
+        }
       return runViewer(viewer);
     } else if (*infoCmd) {
       if (systemInfo) {

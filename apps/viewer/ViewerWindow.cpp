@@ -553,7 +553,7 @@ int runViewer(const ViewerOptions& options) {
           return false;
         }
       };
-      int framesAfterReplay = 0;
+      int framesSettled = 0;
       Image image, secondImage;  // the frames shown, their memory traded with the render threads
 
       auto frameKey = [&](double scale) {
@@ -675,7 +675,11 @@ int runViewer(const ViewerOptions& options) {
         glClear(GL_COLOR_BUFFER_BIT);
         ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
 
-        if (!replayPending && !script.empty() && shown >= requested && ++framesAfterReplay >= 3) {
+        // Done once the replay (if any) has run and its last request is shown at full resolution,
+        // three window frames later so that the panels have settled: then the screenshot, and the
+        // exit that --exit-after asks for.
+        const bool settled = !replayPending && requested > 0 && shown >= requested && lastScale >= 1.0;
+        if (settled && ++framesSettled >= 3) {
           if (!shotTaken) {
             writePng(readFramebuffer(fbWidth, fbHeight), options.screenshot);
             shotTaken = true;

@@ -12,9 +12,9 @@ struct ViewerOptions {
   int width = 1280, height = 720;    ///< main view, pixels
   std::filesystem::path replay;      ///< events to replay instead of waiting for input
   std::filesystem::path record;      ///< where to save the events of this session
-  std::filesystem::path screenshot;  ///< PNG of the window once the replay has run
+  std::filesystem::path screenshot;  ///< PNG of the window at the first full frame after the replay (if any)
   std::filesystem::path stateOut;    ///< JSON of the session state at exit
-  bool exitAfter = false;            ///< leave once the replay (and screenshot) are done
+  bool exitAfter = false;            ///< leave at the first full frame after the replay (if any) and the screenshot
   bool sessions = true;              ///< reopen and autosave the session beside the data (not in replays)
 };
 
@@ -22,7 +22,8 @@ struct ViewerOptions {
 /// in about 66 ms (15 frames/s) at the measured cost per pixel (0.5 before anything is measured), in [0.1, 1].
 double interactiveScale(double msPerPixel, int width, int height);
 
-/// Opens the window and runs until it is closed (or the replay ends with exitAfter).
+/// Opens the window and runs until it is closed (or, with exitAfter, until the first full frame
+/// after the replay, if any, is shown).
 /// @throw Error for files it cannot read and when no display is available.
 int runViewer(const ViewerOptions& options);
 

@@ -467,6 +467,35 @@ double meanDifference(const Png& a, const Png& b, Keep&& keep) {
   return sum / std::max(1, 3 * n);
 }
 
+TEST(Viewer, WithoutAReplayTheFirstFullFrameIsShotAndExitAfterLeaves) {
+  TempDir dir;
+  writeVolume(bag(), dir / "bag.vdb");
+  // A hang fails the test (timeout's status 124) instead of stopping the suite.
+  const auto view = [&](const std::string& options) {
+    const std::string cmd = "timeout 120 xvfb-run -a -s '-screen 0 1280x800x24' " + std::string(VOXLENS_BIN) + " view " +
+                            (dir / "bag.vdb").string() + " --size 640x360 --fresh " + options + " >" +
+                            (dir / "view.log").string() + " 2>&1";
+    const int status = std::system(cmd.c_str());
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  };
+  ASSERT_EQ(view("--screenshot " + (dir / "first.png").string() + " --exit-after"), 0) << test::readBytes(dir / "view.log").data();
+  const Png shot = readPng(dir / "first.png");
+  ASSERT_EQ(shot.width, kWidth);
+  int lit = 0;  // the bag fills much of the main view, below the toolbar
+  for (int y = kToolbarHeightForTests; y < kToolbarHeightForTests + kHeight; ++y)
+    for (int x = 0; x < kWidth; ++x) lit += shot.at(x, y)[0] + shot.at(x, y)[1] + shot.at(x, y)[2] > 60;
+  EXPECT_GT(lit, kWidth * kHeight / 10);
+  ASSERT_EQ(view("--exit-after"), 0) << test::readBytes(dir / "view.log").data();
+  // What it could not write at the end is refused before a window opens.
+  std::string err;
+  EXPECT_EQ(test::runVoxlens("view " + (dir / "bag.vdb").string() + " --screenshot " + (dir / "no/such/folder/x.png").string() +
+                                 " --exit-after",
+                             nullptr, &err),
+            1);
+  EXPECT_NE(err.find("x.png: its folder"), std::string::npos) << err;
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+}
+
 TEST(Viewer, TheWindowReplaysASessionUnderXvfb) {
   TempDir dir;
   writeVolume(bag(), dir / "bag.vdb");
