@@ -4,6 +4,8 @@
 // SIMD target this machine offers (forced through useSimdTarget, as VOXLENS_SIMD does), and each
 // row says how far its image is from VTK's and from the converged image (voxlens at step 1/8), in
 // 8-bit grey levels over the pixels either covers.
+// At 1280x720 the bag is also rendered with a mug erased and with it selected, each row giving
+// its time over the plain frame's on the same target.
 // Needs a display: run through tools/bench-render.sh (xvfb-run). Saves both images of each case.
 // Usage: voxlens_bench_render [bag sizes, e.g. 256,512] [runs=5] [outdir=bench-out] [no-vtk] [no-shading]
 #include "BenchUtil.h"
@@ -45,6 +47,14 @@ using namespace voxlens;
 namespace fs = std::filesystem;
 
 namespace {
+
+/// The mask of the first labelled object whose name holds `name` (none if the volume has none).
+openvdb::MaskGrid::Ptr firstLabelNamed(const Volume& volume, const std::string& name) {
+  if (!volume.labels) return nullptr;
+  for (const auto& [label, labelName] : volume.labelNames)
+    if (labelName.find(name) != std::string::npos) return labelMask(volume, label);
+  return nullptr;
+}
 
 double seconds(const std::function<void()>& f) {
   const auto start = std::chrono::steady_clock::now();
@@ -252,23 +262,40 @@ int main(int argc, char** argv) {
       s.shading.enabled = shading;
       const std::string size = std::to_string(w) + "x" + std::to_string(h);
       const std::size_t first = rows.size();
-      // Step 1 on every SIMD target, step 0.5 on the best.
+      // Step 1 on every SIMD target, step 0.5 on the best; at 1280x720, frames of the bag with a
+      // mug erased and with it selected (grey), beside the plain frame of the same target.
+      const auto timed = [&](const std::string& renderer, const RenderSettings& settings, Image& image) {
+        Row row{c.name, size, renderer, {}, 0.0, {}, {}, {}};
+        RenderStats stats;
+        raycaster.render(camera, settings, image, nullptr, &stats);  // warm-up; image reused, as VTK reuses its buffers
+        for (int r = 0; r < runs; ++r) row.m.seconds.push_back(seconds([&] { raycaster.render(camera, settings, image, nullptr, &stats); }));
+        row.samplesPerSecond = double(stats.samples) / row.m.median();
+        return row;
+      };
+      const openvdb::MaskGrid::Ptr mug = w == 1280 ? firstLabelNamed(c.volume, "mug") : nullptr;
       const std::vector<std::string> targets = simdTargets();
       for (const std::string& target : targets)
         for (double step : {1.0, 0.5}) {
           if (step != 1.0 && target != targets.front()) continue;
           useSimdTarget(target);
           s.step = step;
-          Row row{c.name, size, "voxlens " + target + " step " + std::to_string(step).substr(0, 3), {}, 0.0, {}, {}, {}};
-          RenderStats stats;
-          Image image;  // reused from frame to frame, as VTK reuses its buffers
-          raycaster.render(camera, s, image, nullptr, &stats);  // warm-up
-          for (int r = 0; r < runs; ++r) row.m.seconds.push_back(seconds([&] { raycaster.render(camera, s, image, nullptr, &stats); }));
-          row.samplesPerSecond = double(stats.samples) / row.m.median();
+          Image image;
+          Row row = timed("voxlens " + target + " step " + std::to_string(step).substr(0, 3), s, image);
           if (step == 1.0) row.image = toRgb8(image);
           rows.push_back(row);
           if (w == 1280 && step == 1.0 && target == targets.front())
             writePng(image, out / (c.name.substr(0, c.name.find(' ')) + "-voxlens.png"));
+          if (!mug || step != 1.0) continue;
+          RenderSettings erased = s, selected = s;
+          erased.view = VoxelView{mug.get(), false, true};
+          selected.grey = mug.get();
+          for (const auto& [what, edited] : {std::pair{"erased", &erased}, std::pair{"selected", &selected}}) {
+            Row editedRow = timed("", *edited, image);
+            char name[64];
+            std::snprintf(name, sizeof name, "voxlens %s mug %s %.2fx", target.c_str(), what, editedRow.m.median() / row.m.median());
+            editedRow.renderer = name;
+            rows.push_back(editedRow);
+          }
         }
       useSimdTarget("best");
       // The converged image (step 1/8): how far each step-1 image is from it says how much of
@@ -297,7 +324,7 @@ int main(int argc, char** argv) {
       }
     }
   }
-  std::printf("\n%-22s %-10s %-28s %9s %9s %12s %12s %-40s %s\n", "volume", "size", "renderer", "min ms", "median ms",
+  std::printf("\n%-22s %-10s %-34s %9s %9s %12s %12s %-40s %s\n", "volume", "size", "renderer", "min ms", "median ms",
               "Msamples/s", "VTK/voxlens", "grey voxlens / VTK / mean |difference|", "|difference| from step 1/8");
   for (size_t i = 0; i < rows.size(); ++i) {
     const Row& r = rows[i];
@@ -311,7 +338,7 @@ int main(int argc, char** argv) {
                     r.fromVtk->meanDifference);
     char converged[32] = "";
     if (r.fromConverged) std::snprintf(converged, sizeof converged, "%.1f", r.fromConverged->meanDifference);
-    std::printf("%-22s %-10s %-28s %9.1f %9.1f %12.1f %12.2f %-40s %s\n", r.volume.c_str(), r.size.c_str(), r.renderer.c_str(),
+    std::printf("%-22s %-10s %-34s %9.1f %9.1f %12.1f %12.2f %-40s %s\n", r.volume.c_str(), r.size.c_str(), r.renderer.c_str(),
                 r.m.min() * 1e3, r.m.median() * 1e3, r.samplesPerSecond / 1e6, vtkMedian / r.m.median(), difference, converged);
   }
   rusage usage{};
