@@ -37,8 +37,10 @@ struct RayFrame {
 struct IndexMap {
   openvdb::Mat4d worldToIndex;
   double unitWorld;  // the world length of the shortest voxel edge
+  double unitsPerWorld;  // 1 / unitWorld
   explicit IndexMap(const openvdb::math::Transform& xform)
-      : worldToIndex(xform.baseMap()->getAffineMap()->getMat4().inverse()), unitWorld(shortestEdge(xform)) {}
+      : worldToIndex(xform.baseMap()->getAffineMap()->getMat4().inverse()), unitWorld(shortestEdge(xform)),
+        unitsPerWorld(1.0 / unitWorld) {}
 
   /// The world length of the shortest of the index axes' unit steps (OpenVDB maps row vectors:
   /// axis a goes to row a of the matrix).
@@ -118,7 +120,7 @@ struct IndexPath {
     for (int i = 0; i < count; ++i) {
       const RayPath::Piece& piece = path.pieces[i];
       const Vec3d start = map.worldToIndex.transform(piece.start);
-      const double length = piece.direction.length() / map.unitWorld;  // the parameter per unit of the piece's t
+      const double length = piece.direction.length() * map.unitsPerWorld;  // the parameter per unit of the piece's t
       const double inverseLength = 1.0 / length;
       const Vec3d heading = map.worldToIndex.transform3x3(piece.direction) * inverseLength;
       const double arcEnd = arc + (piece.tTo - piece.tFrom) * length;

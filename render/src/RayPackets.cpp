@@ -39,8 +39,9 @@ bool RayPackets::resume(int lane) {
       l.direction[a][lane] = f.direction[a];
       l.start[a][lane] = float(f.origin[a] + f.direction[a] * ray.tStart);
       l.heading[a][lane] = float(f.direction[a]);
-      const double inverse = 1.0 / double(l.heading[a][lane]);  // infinite along a plane: never its exit
-      l.inverseHeading[a][lane] = float(std::clamp(inverse, -1e30, 1e30));
+      // Bounded, so that exits stay finite; axes along which the float heading does not move
+      // have no exit (the kernel's mask).
+      l.inverseHeading[a][lane] = float(std::clamp(f.inverseDirection[a], -1e30, 1e30));
     }
     l.tStart[lane] = ray.tStart;
     l.depthOffset[lane] = f.depthOffset;
