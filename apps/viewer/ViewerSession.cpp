@@ -22,10 +22,20 @@ namespace {
 constexpr double kPresetSeconds = 1.0, kLensSeconds = 0.8, kCameraSeconds = 1.0;
 constexpr double kDegreesPerPixel = 0.4;
 
-const std::vector<std::pair<Tool, const char*>> kTools = {
-    {Tool::Navigate, "navigate"}, {Tool::Select, "select"},          {Tool::Eraser, "eraser"},
-    {Tool::RangeBrush, "range brush"}, {Tool::MagicBrush, "magic brush"}, {Tool::Restore, "restore"}, {Tool::Lens, "lens"},
-    {Tool::DensityPicker, "density"}};
+struct ToolEntry {
+  Tool tool;
+  const char* name;
+  const char* does;  // for the help
+};
+const std::vector<ToolEntry> kTools = {
+    {Tool::Navigate, "navigate", "turn, pan and zoom the view"},
+    {Tool::Select, "select", "double-click an object: select it (grey) and fly to its best view"},
+    {Tool::Eraser, "eraser", "double-click an object: erase it; in the second view, bring it back"},
+    {Tool::RangeBrush, "range brush", "right drag: erase the voxels in the brush range under the brush"},
+    {Tool::MagicBrush, "magic brush", "right drag: erase the front object under the brush"},
+    {Tool::Restore, "restore", "right drag: bring erased voxels back under the brush"},
+    {Tool::Lens, "lens", "double-click: open or close the lens; right drag: turn its axis (alt: its light)"},
+    {Tool::DensityPicker, "density", "hover: read the value under the pointer"}};
 constexpr double kBrushRadius = 20.0;  // pixels
 
 /// "a, b, c": the names an error message offers.
@@ -93,9 +103,15 @@ Camera cameraBetween(const Camera& a, const Camera& b, double u) {
 }
 
 const char* toolName(Tool tool) {
-  for (const auto& [t, name] : kTools)
-    if (t == tool) return name;
+  for (const ToolEntry& t : kTools)
+    if (t.tool == tool) return t.name;
   return "?";
+}
+
+std::vector<std::pair<std::string, std::string>> ViewerSession::toolHelp() {
+  std::vector<std::pair<std::string, std::string>> help;
+  for (const ToolEntry& t : kTools) help.emplace_back(t.name, t.does);
+  return help;
 }
 
 nlohmann::json InputEvent::toJson() const {
@@ -291,13 +307,13 @@ void ViewerSession::advance(double now) {
 void ViewerSession::handle(const InputEvent& e) {
   advance(e.time);
   if (e.type == "tool") {
-    const auto it = std::find_if(kTools.begin(), kTools.end(), [&](const auto& t) { return e.value == t.second; });
+    const auto it = std::find_if(kTools.begin(), kTools.end(), [&](const ToolEntry& t) { return e.value == t.name; });
     if (it == kTools.end()) {
       std::vector<std::string> known;
-      for (const auto& [tool, name] : kTools) known.push_back(name);
+      for (const ToolEntry& t : kTools) known.push_back(t.name);
       throw Error("tool '" + e.value + "' is unknown (" + listOf(known) + ")");
     }
-    tool_ = it->first;
+    tool_ = it->tool;
     status_ = std::string("tool: ") + toolName(tool_);
   } else if (e.type == "preset") {
     const double to = std::clamp(std::atof(e.value.c_str()), 0.0, double(presetNames().size() - 1));
@@ -577,55 +593,44 @@ void ViewerSession::wheel(const InputEvent& e) {
   camera_.distance *= factor;
 }
 
-void ViewerSession::key(const InputEvent& e) {
-  if (e.value == "space") {
-    Snapshot s;
-    s.name = "snapshot " + std::to_string(snapshots_.size() + 1);
-    s.camera = camera_;
-    s.preset = preset_;
-    s.lens = lens_;
-    s.edits = edits_.state();
-    snapshots_.push_back(s);
-    ++snapshotsSerial_;
-    message_ = "saved " + s.name;
-  } else if (e.value == "escape") {
-    if (lens_ && !lensAnimation_) lensAnimation_ = LensAnimation{*lens_, now_, true};
-  } else if ((e.value == "up" || e.value == "down") && lens_) {
-    lens_->tMin *= e.value == "up" ? 1.02 : 1.0 / 1.02;
-  } else if (e.value == "z" && (e.mods & InputEvent::kCtrl)) {
-    message_ = edits_.undo() ? "undone" : "nothing to undo";
-    updateSelectedVoxels();
-  } else if (e.value == "y" && (e.mods & InputEvent::kCtrl)) {
-    message_ = edits_.redo() ? "redone" : "nothing to redo";
-    updateSelectedVoxels();
-  } else if (e.value == "l") {
-    const auto& selections = edits_.state().selections;
-    if (locked_) {
-      locked_.reset();
-      message_ = "camera unlocked";
-    } else if (selections.empty()) {
-      message_ = "select an object to lock the camera on";
-    } else {
-      // Rotation about the object's centre: the target moves there, the eye stays where it was.
-      const SelectionFacts facts = selectionFacts(*volume_.grid, *selections.back().mask);
-      locked_ = facts.boundsMm;
-      Camera to = camera_;
-      const Vec3d eye = camera_.eye();
-      to.pan = Vec2d(0.0, 0.0);
-      to.target = facts.centroidMm;
-      to.distance = (facts.centroidMm - eye).length();
-      startCameraTransition(to, kCameraSeconds);
-      message_ = "camera locked on " + selections.back().name;
-    }
-  } else if (e.value == "s") {
-    sliceView_ = !sliceView_;
-  } else if (e.value == "3") {
-    stereo_ = !stereo_;
-    message_ = stereo_ ? "stereo side by side" : "mono";
-  } else if (e.value == "home") {
-    startCameraTransition(home_, kCameraSeconds);
+void ViewerSession::takeSnapshot() {
+  Snapshot s;
+  s.name = "snapshot " + std::to_string(snapshots_.size() + 1);
+  s.camera = camera_;
+  s.preset = preset_;
+  s.lens = lens_;
+  s.edits = edits_.state();
+  snapshots_.push_back(s);
+  ++snapshotsSerial_;
+  message_ = "saved " + s.name;
+}
+
+void ViewerSession::closeLens() {
+  if (lens_ && !lensAnimation_) lensAnimation_ = LensAnimation{*lens_, now_, true};
+}
+
+void ViewerSession::toggleLock() {
+  const auto& selections = edits_.state().selections;
+  if (locked_) {
+    locked_.reset();
+    message_ = "camera unlocked";
+  } else if (selections.empty()) {
+    message_ = "select an object to lock the camera on";
+  } else {
+    // Rotation about the object's centre: the target moves there, the eye stays where it was.
+    const SelectionFacts facts = selectionFacts(*volume_.grid, *selections.back().mask);
+    locked_ = facts.boundsMm;
+    Camera to = camera_;
+    const Vec3d eye = camera_.eye();
+    to.pan = Vec2d(0.0, 0.0);
+    to.target = facts.centroidMm;
+    to.distance = (facts.centroidMm - eye).length();
+    startCameraTransition(to, kCameraSeconds);
+    message_ = "camera locked on " + selections.back().name;
   }
 }
+
+void ViewerSession::goHome() { startCameraTransition(home_, kCameraSeconds); }
 
 const std::vector<std::string>& ViewerSession::panelNames() {
   static const std::vector<std::string> names = {"transfer-function", "snapshots", "overview", "before-after"};
@@ -744,8 +749,8 @@ bool ViewerSession::restoreSession(const std::filesystem::path& scan) {
     camera_ = camera;
     preset_ = j.at("preset").get<double>();
     raycaster_.setTransferFunction(transferFunction());
-    for (const auto& [t, name] : kTools)
-      if (tool == name) tool_ = t;
+    for (const ToolEntry& t : kTools)
+      if (tool == t.name) tool_ = t.tool;
     lens_.reset();
     if (!j.at("lens").is_null()) lens_ = lensOf(j.at("lens"));
     secondView_ = j.at("second_view").get<std::string>();

@@ -29,9 +29,7 @@ const char* toolName(Tool tool);
 ///   press/release/move/double: button 0 left, 1 right, 2 middle; mods: kShift | kCtrl | kAlt;
 ///        a double with value "second" is in the second view's pixels (the eraser moves back)
 ///   wheel: wheel > 0 away from the user
-///   key: "space", "escape", "up", "down", "home", "s" (slice view), "3" (stereo), "l" (lock on
-///        the last selection),
-///        "z" (with kCtrl: undo), "y" (with kCtrl: redo)
+///   key: a key of ViewerSession::keyBindings() ("space", "escape", "z" with kCtrl, "f1", ...)
 ///   tool: value = a tool name; preset: value = a preset position (animated); blend: value = a
 ///   position set at once (dragging along the strip); restore: value = snapshot index
 ///   range: value = "LO HI", the range brush's values
@@ -128,6 +126,21 @@ class ViewerSession {
   Raycaster& raycaster() { return raycaster_; }
 
   Tool tool() const { return tool_; }
+  /// A key the session handles: its name as key events carry it, the modifiers it needs (kCtrl,
+  /// ...), what it does, and the doing. key events go through this table, and the help lists it.
+  struct KeyBinding {
+    std::string key;
+    int mods = 0;
+    std::string does;
+    void (*act)(ViewerSession&);
+  };
+  static const std::vector<KeyBinding>& keyBindings();
+  /// Each tool's name (as tool events and the toolbar carry it) and what it does, in toolbar order.
+  static std::vector<std::pair<std::string, std::string>> toolHelp();
+  /// What the mouse does in the main view under every tool, for the help.
+  static const std::vector<std::pair<std::string, std::string>>& mouseHelp();
+  /// The help overlay (F1 or ?): every tool, key and mouse action.
+  bool helpShown() const { return helpShown_; }
   const EditSession& edits() const { return edits_; }
   const std::vector<Snapshot>& snapshots() const { return snapshots_; }
   /// Changes with every snapshot taken, renamed or deleted (for the window's thumbnails).
@@ -167,6 +180,11 @@ class ViewerSession {
   void doubleClick(const InputEvent& e);
   void wheel(const InputEvent& e);
   void key(const InputEvent& e);
+  // What keys do (keyBindings).
+  void takeSnapshot();
+  void closeLens();
+  void toggleLock();
+  void goHome();
   void pickUnder(double x, double y);
   void openLens(double x, double y, double now);
   void finishStroke();
@@ -196,6 +214,7 @@ class ViewerSession {
   std::optional<BrushStroke> stroke_;  // the dabs of a brush drag, applied when it ends
   std::pair<float, float> brushRange_;
   std::string secondView_ = "off";
+  bool helpShown_ = false;
   std::optional<Camera> secondCamera_;     // none: linked to camera_
   std::vector<std::string> hiddenPanels_;  // sorted
   bool stereo_ = false, sliceView_ = false;

@@ -17,6 +17,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <map>
 #include <memory>
 #include <cstdio>
 #include <mutex>
@@ -167,6 +168,25 @@ bool secondViewPixel(GLFWwindow* w, const WindowInput& in, double& x, double& y)
   return in.session->secondView() != "off" && x >= 0 && x < width / 3 && y >= 0 && y < height / 3;
 }
 
+
+/// The GLFW keys of the key names ViewerSession::keyBindings() uses; a name not here (as "?")
+/// comes as the character it types.
+const std::map<std::string, int> kGlfwKeyOfName = {
+    {"f1", GLFW_KEY_F1},     {"space", GLFW_KEY_SPACE}, {"escape", GLFW_KEY_ESCAPE}, {"up", GLFW_KEY_UP},
+    {"down", GLFW_KEY_DOWN}, {"z", GLFW_KEY_Z},         {"y", GLFW_KEY_Y},           {"l", GLFW_KEY_L},
+    {"s", GLFW_KEY_S},       {"3", GLFW_KEY_3},         {"home", GLFW_KEY_HOME}};
+
+/// The session's key names by GLFW key, for the bindings that have one.
+const std::map<int, std::string>& glfwKeys() {
+  static const std::map<int, std::string> keys = [] {
+    std::map<int, std::string> byKey;
+    for (const ViewerSession::KeyBinding& b : ViewerSession::keyBindings())
+      if (const auto it = kGlfwKeyOfName.find(b.key); it != kGlfwKeyOfName.end()) byKey[it->second] = b.key;
+    return byKey;
+  }();
+  return keys;
+}
+
 void installCallbacks(GLFWwindow* window) {
   glfwSetDropCallback(window, [](GLFWwindow* w, int count, const char** paths) {
     if (count > 0 && !inputOf(w).replaying) inputOf(w).dropped = paths[0];
@@ -233,16 +253,27 @@ void installCallbacks(GLFWwindow* window) {
     WindowInput& in = inputOf(w);
     in.mods = modsOf(mods);
     if (action != GLFW_PRESS || ImGui::GetIO().WantCaptureKeyboard) return;
-    const char* name = key == GLFW_KEY_SPACE ? "space" : key == GLFW_KEY_ESCAPE ? "escape" : key == GLFW_KEY_UP ? "up"
-                     : key == GLFW_KEY_DOWN ? "down" : key == GLFW_KEY_Z ? "z" : key == GLFW_KEY_Y ? "y"
-                     : key == GLFW_KEY_HOME ? "home" : key == GLFW_KEY_S ? "s" : key == GLFW_KEY_3 ? "3"
-                     : key == GLFW_KEY_L ? "l" : nullptr;
-    if (!name) return;
+    const auto& keys = glfwKeys();
+    const auto it = keys.find(key);
+    if (it == keys.end()) return;
     InputEvent e;
     e.type = "key";
-    e.value = name;
+    e.value = it->second;
     e.mods = in.mods;
     in.send(e);
+  });
+  // Keys named by the character they type ("?", whatever the layout), and text for ImGui's fields.
+  glfwSetCharCallback(window, [](GLFWwindow* w, unsigned int codepoint) {
+    ImGui_ImplGlfw_CharCallback(w, codepoint);
+    if (ImGui::GetIO().WantCaptureKeyboard || codepoint >= 128) return;
+    const std::string typed(1, char(codepoint));
+    for (const ViewerSession::KeyBinding& b : ViewerSession::keyBindings())
+      if (b.key == typed && kGlfwKeyOfName.count(typed) == 0) {
+        InputEvent e;
+        e.type = "key";
+        e.value = typed;
+        inputOf(w).send(e);
+      }
   });
 }
 
@@ -328,6 +359,41 @@ float drawTransferPanel(ViewerSession& session, WindowInput& input) {
   return bottom;
 }
 
+/// The help overlay: every tool, key and mouse action, from the tables the session's input
+/// handling uses (ViewerSession::toolHelp, keyBindings, mouseHelp). It takes the main view's
+/// width up to 760 pixels and its height, and scrolls where the view is too small to show it all.
+void drawHelp(int width, int height) {
+  const ImVec2 size(std::min(float(width) - 16.0f, 760.0f), float(height) - 8.0f);
+  ImGui::SetNextWindowPos(ImVec2((float(width) - size.x) / 2.0f, float(kToolbarHeight) + 4.0f), ImGuiCond_Always);
+  ImGui::SetNextWindowSize(size, ImGuiCond_Always);
+  ImGui::SetNextWindowBgAlpha(0.94f);
+  ImGui::SetNextWindowFocus();
+  ImGui::Begin("help: F1 or ? closes it, the wheel scrolls it", nullptr,
+               ImGuiWindowFlags_NoSavedSettings | ImGuiWindowFlags_NoCollapse | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoMove);
+  const auto section = [](const char* title, const std::vector<std::pair<std::string, std::string>>& rows) {
+    ImGui::TextColored(ImVec4(1.0f, 0.6f, 0.2f, 1.0f), "%s", title);
+    if (ImGui::BeginTable(title, 2)) {
+      ImGui::TableSetupColumn("what", ImGuiTableColumnFlags_WidthFixed);
+      ImGui::TableSetupColumn("does", ImGuiTableColumnFlags_WidthStretch);
+      for (const auto& [what, does] : rows) {
+        ImGui::TableNextRow();
+        ImGui::TableNextColumn();
+        ImGui::TextUnformatted(what.c_str());
+        ImGui::TableNextColumn();
+        ImGui::TextWrapped("%s", does.c_str());
+      }
+      ImGui::EndTable();
+    }
+  };
+  std::vector<std::pair<std::string, std::string>> keys;
+  for (const ViewerSession::KeyBinding& b : ViewerSession::keyBindings())
+    keys.emplace_back(std::string(b.mods & InputEvent::kCtrl ? "ctrl+" : "") + b.key, b.does);
+  section("tools", ViewerSession::toolHelp());
+  section("keys", keys);
+  section("mouse", ViewerSession::mouseHelp());
+  ImGui::End();
+}
+
 void drawWidgets(ViewerSession& session, WindowInput& input, int width, int height, const std::string& frameInfo,
                  const Panels& panels) {
   const FrameTexture* second = panels.second;
@@ -336,10 +402,10 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
   ImGui::SetNextWindowPos(ImVec2(0, 0));
   ImGui::SetNextWindowSize(ImVec2(float(width), float(kToolbarHeight)));
   ImGui::Begin("toolbar", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoSavedSettings);
-  for (const char* name : {"navigate", "select", "eraser", "range brush", "magic brush", "restore", "lens", "density"}) {
-    const bool current = std::string(toolName(session.tool())) == name;
+  for (const auto& [name, does] : ViewerSession::toolHelp()) {
+    const bool current = toolName(session.tool()) == name;
     if (current) ImGui::PushStyleColor(ImGuiCol_Button, ImVec4(0.8f, 0.45f, 0.1f, 1.0f));
-    if (ImGui::Button(name)) input.send("tool", name);
+    if (ImGui::Button(name.c_str())) input.send("tool", name);
     if (current) ImGui::PopStyleColor();
     ImGui::SameLine();
   }
@@ -444,13 +510,16 @@ void drawWidgets(ViewerSession& session, WindowInput& input, int width, int heig
   }
 
   // The overview: the whole volume from the opening view, one-eighth of the main view, bottom right.
-  if (const FrameTexture* overview = panels.overview; overview && overview->id && session.panelShown("overview")) {
+  if (const FrameTexture* overview = panels.overview;
+      overview && overview->id && session.panelShown("overview") && !session.helpShown()) {
     const float w = float(width) / 8.0f, h = float(height) / 8.0f;
     const ImVec2 at(float(width) - w - 6.0f, float(kToolbarHeight + height) - h - 6.0f);
     ImDrawList* draw = ImGui::GetForegroundDrawList();
     draw->AddImage(overview->handle(), at, ImVec2(at.x + w, at.y + h));
     draw->AddRect(at, ImVec2(at.x + w, at.y + h), IM_COL32(200, 200, 200, 255));
   }
+
+  if (session.helpShown()) drawHelp(width, height);  // over every panel
 
   ImGui::SetNextWindowPos(ImVec2(0, float(kToolbarHeight + height)));
   ImGui::SetNextWindowSize(ImVec2(float(width), float(kStatusHeight)));

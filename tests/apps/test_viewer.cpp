@@ -338,6 +338,53 @@ TEST(Viewer, PresetsSnapshotsAndNavigation) {
   EXPECT_NE(session.status().find(" HU at voxel "), std::string::npos) << session.status();
 }
 
+TEST(Viewer, TheHelpListsEveryToolKeyAndMouseActionTheSessionHandles) {
+  ViewerSession session(bag(), kWidth, kHeight);
+  // F1 and ? show and hide the help.
+  EXPECT_FALSE(session.helpShown());
+  session.handle(event("key", 0.1, 0, 0, "f1"));
+  EXPECT_TRUE(session.helpShown());
+  session.handle(event("key", 0.2, 0, 0, "?"));
+  EXPECT_FALSE(session.helpShown());
+  // Every tool the help (and the toolbar) names is one tool events choose.
+  std::set<std::string> tools;
+  for (const auto& [name, does] : ViewerSession::toolHelp()) {
+    EXPECT_FALSE(does.empty()) << name;
+    session.handle(event("tool", 0.3, 0, 0, name));
+    EXPECT_EQ(toolName(session.tool()), name);
+    tools.insert(toolName(session.tool()));
+  }
+  EXPECT_EQ(tools.size(), 8u);
+  // Every key listed does something: it changes the state, the lens, the status line or the
+  // help; and no key is listed twice. The lens keys get an open lens, "home" a turned view.
+  std::set<std::pair<std::string, int>> keys;
+  double now = 1.0;
+  const auto fingerprint = [&] {
+    return session.state().dump() + session.message() + std::to_string(session.helpShown()) +
+           (session.lens() ? std::to_string(session.lens()->tMin) : "no lens");
+  };
+  for (const ViewerSession::KeyBinding& b : ViewerSession::keyBindings()) {
+    EXPECT_TRUE(keys.insert({b.key, b.mods}).second) << b.key;
+    EXPECT_FALSE(b.does.empty()) << b.key;
+    if ((b.key == "up" || b.key == "down" || b.key == "escape") && !session.lens()) {
+      session.handle(event("tool", now, 0, 0, "lens"));
+      session.handle(event("double", now, kWidth / 2.0, kHeight / 2.0));
+    }
+    if (b.key == "home") {
+      session.handle(event("tool", now, 0, 0, "navigate"));
+      session.handle(event("press", now, 100, 100));
+      session.handle(event("move", now, 160, 120));
+      session.handle(event("release", now, 160, 120));
+    }
+    session.advance(now += 2.0);
+    const std::string before = fingerprint();
+    session.handle(event("key", now, 0, 0, b.key, b.mods));
+    session.advance(now += 2.0);
+    EXPECT_NE(fingerprint(), before) << b.key;
+  }
+  EXPECT_FALSE(ViewerSession::mouseHelp().empty());
+}
+
 TEST(Viewer, SessionsReopenWhereTheUserLeftOffAndNeverTouchTheScan) {
   TempDir dir;
   const fs::path scan = dir / "bag.vdb";
@@ -467,7 +514,7 @@ double meanDifference(const Png& a, const Png& b, Keep&& keep) {
   return sum / std::max(1, 3 * n);
 }
 
-TEST(Viewer, WithoutAReplayTheFirstFullFrameIsShotAndExitAfterLeaves) {
+TEST(Viewer, WithoutAReplayTheFirstFullFrameIsShotAndExitAfterLeavesAndF1ShowsTheHelp) {
   TempDir dir;
   writeVolume(bag(), dir / "bag.vdb");
   // A hang fails the test (timeout's status 124) instead of stopping the suite.
@@ -486,6 +533,15 @@ TEST(Viewer, WithoutAReplayTheFirstFullFrameIsShotAndExitAfterLeaves) {
     for (int x = 0; x < kWidth; ++x) lit += shot.at(x, y)[0] + shot.at(x, y)[1] + shot.at(x, y)[2] > 60;
   EXPECT_GT(lit, kWidth * kHeight / 10);
   ASSERT_EQ(view("--exit-after"), 0) << test::readBytes(dir / "view.log").data();
+  // F1 lays the help over the view: its title bar (ImGui's blue) spans the view below the toolbar.
+  ASSERT_EQ(replayInWindow(dir / "bag.vdb", {event("key", 0.1, 0, 0, "f1")}, dir, "help"), 0);
+  const Png help = readPng(dir / "help.png");
+  int titleBlue = 0;
+  for (int x = 20; x < kWidth - 20; ++x) {
+    const unsigned char* p = help.at(x, kToolbarHeightForTests + 12);
+    titleBlue += p[2] > p[0] + 40;
+  }
+  EXPECT_GT(titleBlue, (kWidth - 40) * 3 / 4) << "the help's title bar across the view";
   // What it could not write at the end is refused before a window opens.
   std::string err;
   EXPECT_EQ(test::runVoxlens("view " + (dir / "bag.vdb").string() + " --screenshot " + (dir / "no/such/folder/x.png").string() +
