@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <iomanip>
 #include <sstream>
 
 namespace voxlens {
@@ -489,7 +490,8 @@ void ViewerSession::pickUnder(double x, double y) {
     s << "outside the view";
   } else if (const auto hit = pick(raycaster_, camera_, settings(), x, y)) {
     s << hit->value << " " << volume_.info.units << " at voxel " << hit->voxel.x() << " " << hit->voxel.y() << " "
-      << hit->voxel.z() << ", depth " << std::lround(hit->depth);
+      << hit->voxel.z() << ", " << std::fixed << std::setprecision(1) << hit->world.x() << " " << hit->world.y() << " "
+      << hit->world.z() << " mm, depth " << std::lround(hit->depth) << " mm";
   } else {
     s << "nothing visible";
   }

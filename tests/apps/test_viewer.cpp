@@ -336,6 +336,14 @@ TEST(Viewer, PresetsSnapshotsAndNavigation) {
   const auto engine = clearestPixel(session, kBagEngine);
   session.handle(event("move", 6.2, engine.x(), engine.y()));
   EXPECT_NE(session.status().find(" HU at voxel "), std::string::npos) << session.status();
+  // ... with where it is in mm: the picked sample's position, within half a voxel of its voxel.
+  const std::string& status = session.status();
+  int i = 0, j = 0, k = 0;
+  double x = 0, y = 0, z = 0;
+  ASSERT_EQ(std::sscanf(status.c_str() + status.find("at voxel "), "at voxel %d %d %d, %lf %lf %lf mm", &i, &j, &k, &x, &y, &z), 6)
+      << status;
+  const openvdb::Vec3d voxelMm = bag().grid->indexToWorld(openvdb::Coord(i, j, k));
+  for (int a = 0; a < 3; ++a) EXPECT_LE(std::abs(openvdb::Vec3d(x, y, z)[a] - voxelMm[a]), 0.5 * bag().info.spacing[a] + 0.05) << status;
 }
 
 TEST(Viewer, TheHelpListsEveryToolKeyAndMouseActionTheSessionHandles) {
