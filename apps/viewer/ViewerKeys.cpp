@@ -24,6 +24,8 @@ const std::vector<ViewerSession::KeyBinding>& ViewerSession::keyBindings() {
        }},
       {"l", 0, "lock the camera on the last selected object, or unlock it", [](ViewerSession& s) { s.toggleLock(); }},
       {"s", 0, "slice view through the focus on or off", [](ViewerSession& s) { s.sliceView_ = !s.sliceView_; }},
+      {"s", ctrl, "save the main view as a PNG beside the data (a new name each time)",
+       [](ViewerSession& s) { s.exportRequested_ = true; }},
       {"3", 0, "stereo pair on or off", [](ViewerSession& s) {
          s.stereo_ = !s.stereo_;
          s.message_ = s.stereo_ ? "stereo side by side" : "mono";
@@ -35,8 +37,10 @@ const std::vector<ViewerSession::KeyBinding>& ViewerSession::keyBindings() {
 
 void ViewerSession::key(const InputEvent& e) {
   const auto& bindings = keyBindings();
+  // Ctrl must be held exactly as the binding says (ctrl+s is not s); shift and alt are
+  // ignored, as "?" needs shift on most layouts.
   const auto it = std::find_if(bindings.begin(), bindings.end(), [&](const KeyBinding& b) {
-    return b.key == e.value && (e.mods & b.mods) == b.mods;
+    return b.key == e.value && (e.mods & InputEvent::kCtrl) == (b.mods & InputEvent::kCtrl);
   });
   if (it != bindings.end()) it->act(*this);
 }

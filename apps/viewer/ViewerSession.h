@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include <optional>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -141,6 +142,9 @@ class ViewerSession {
   static const std::vector<std::pair<std::string, std::string>>& mouseHelp();
   /// The help overlay (F1 or ?): every tool, key and mouse action.
   bool helpShown() const { return helpShown_; }
+  /// Whether Ctrl+S asked for the main view as a PNG since the last call (the window writes it,
+  /// at full resolution, beside the data).
+  bool takeExportRequest() { return std::exchange(exportRequested_, false); }
   const EditSession& edits() const { return edits_; }
   const std::vector<Snapshot>& snapshots() const { return snapshots_; }
   /// Changes with every snapshot taken, renamed or deleted (for the window's thumbnails).
@@ -215,6 +219,7 @@ class ViewerSession {
   std::pair<float, float> brushRange_;
   std::string secondView_ = "off";
   bool helpShown_ = false;
+  bool exportRequested_ = false;
   std::optional<Camera> secondCamera_;     // none: linked to camera_
   std::vector<std::string> hiddenPanels_;  // sorted
   bool stereo_ = false, sliceView_ = false;

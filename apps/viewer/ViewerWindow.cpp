@@ -169,6 +169,15 @@ bool secondViewPixel(GLFWwindow* w, const WindowInput& in, double& x, double& y)
 }
 
 
+/// <scan>.view-N.png beside the scan, N the first number not taken.
+fs::path freshExportPath(const fs::path& scan) {
+  for (int n = 1;; ++n) {
+    const fs::path candidate = scan.parent_path() / (scan.filename().string() + ".view-" + std::to_string(n) + ".png");
+    std::error_code ec;
+    if (!fs::exists(candidate, ec)) return candidate;
+  }
+}
+
 /// The GLFW keys of the key names ViewerSession::keyBindings() uses; a name not here (as "?")
 /// comes as the character it types.
 const std::map<std::string, int> kGlfwKeyOfName = {
@@ -695,6 +704,20 @@ int runViewer(const ViewerOptions& options) {
           char info[96];
           std::snprintf(info, sizeof info, "frame %.0f ms at %.0f%% resolution", lastMs, lastScale * 100.0);
           frameInfo = info;
+        }
+        if (session.takeExportRequest()) {
+          // The main view at full resolution (waited for), beside the data, under a new name.
+          requestFrame(1.0);
+          renderer.wait(requested);
+          renderer.take(shown, image, lastMs, lastScale);
+          frame.upload(image);
+          try {
+            const fs::path out = freshExportPath(scan);
+            writePng(image, out);
+            session.say("saved the view as " + out.string());
+          } catch (const Error& error) {
+            session.say(error.what());
+          }
         }
 
         if (session.sliceView()) {

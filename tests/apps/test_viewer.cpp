@@ -364,12 +364,12 @@ TEST(Viewer, TheHelpListsEveryToolKeyAndMouseActionTheSessionHandles) {
   }
   EXPECT_EQ(tools.size(), 8u);
   // Every key listed does something: it changes the state, the lens, the status line or the
-  // help; and no key is listed twice. The lens keys get an open lens, "home" a turned view.
+  // help, or asks for an export; and no key is listed twice. The lens keys get an open lens, "home" a turned view.
   std::set<std::pair<std::string, int>> keys;
   double now = 1.0;
   const auto fingerprint = [&] {
     return session.state().dump() + session.message() + std::to_string(session.helpShown()) +
-           (session.lens() ? std::to_string(session.lens()->tMin) : "no lens");
+           std::to_string(session.takeExportRequest()) + (session.lens() ? std::to_string(session.lens()->tMin) : "no lens");
   };
   for (const ViewerSession::KeyBinding& b : ViewerSession::keyBindings()) {
     EXPECT_TRUE(keys.insert({b.key, b.mods}).second) << b.key;
@@ -550,6 +550,19 @@ TEST(Viewer, WithoutAReplayTheFirstFullFrameIsShotAndExitAfterLeavesAndF1ShowsTh
     titleBlue += p[2] > p[0] + 40;
   }
   EXPECT_GT(titleBlue, (kWidth - 40) * 3 / 4) << "the help's title bar across the view";
+  // Ctrl+S saves the main view beside the data, under a new name each time, and says where.
+  for (const std::string n : {"1", "2"}) {
+    ASSERT_EQ(replayInWindow(dir / "bag.vdb", {event("key", 0.1, 0, 0, "s", InputEvent::kCtrl)}, dir, "export" + n), 0);
+    const fs::path saved = dir / ("bag.vdb.view-" + n + ".png");
+    ASSERT_TRUE(fs::exists(saved)) << saved;
+    const Png view = readPng(saved);
+    EXPECT_EQ(view.width, kWidth);
+    EXPECT_EQ(view.height, kHeight);
+    std::ifstream stateFile(dir / ("export" + n + ".state.json"));
+    const nlohmann::json state = nlohmann::json::parse(stateFile);
+    EXPECT_NE(state["message"].get<std::string>().find("saved the view as " + saved.string()), std::string::npos) << state;
+    EXPECT_FALSE(state["slice_view"].get<bool>()) << "ctrl+s is not s";
+  }
   // What it could not write at the end is refused before a window opens.
   std::string err;
   EXPECT_EQ(test::runVoxlens("view " + (dir / "bag.vdb").string() + " --screenshot " + (dir / "no/such/folder/x.png").string() +
