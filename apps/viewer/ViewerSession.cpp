@@ -2,13 +2,11 @@
 
 #include <voxlens/render/TransferFunction.h>
 
-#include <openvdb/io/File.h>
 #include <openvdb/tools/LevelSetUtil.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <iomanip>
 #include <sstream>
 
@@ -51,43 +49,6 @@ bool isCt(const VolumeInfo& info) { return info.units == "HU" && !isBaggage(info
 const std::vector<std::string> kCtPresets = {"bone", "soft-tissue", "lung"};
 const std::vector<float> kDensityTops = {1.0f, 0.5f, 0.25f, 0.1f};
 
-nlohmann::json quatJson(const Quatd& q) { return {q.x(), q.y(), q.z(), q.w()}; }
-Quatd quatOf(const nlohmann::json& j) { return Quatd(j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>(), j.at(3).get<double>()); }
-
-nlohmann::json lensJson(const LensParams& lens) {
-  return {{"center", {lens.center.x(), lens.center.y()}}, {"radius", lens.radius}, {"alpha", lens.alpha},
-          {"beta", lens.beta}, {"t_min", lens.tMin}, {"axis_rotation", quatJson(lens.axisRotation)},
-          {"light_rotation", quatJson(lens.lightRotation)}, {"local_lighting", lens.localLighting},
-          {"local_opacity", lens.localOpacity}, {"focus_specular", lens.focusSpecular}};
-}
-
-LensParams lensOf(const nlohmann::json& j) {
-  LensParams lens;
-  lens.center = Vec2d(j.at("center").at(0).get<double>(), j.at("center").at(1).get<double>());
-  lens.radius = j.at("radius").get<double>();
-  lens.alpha = j.at("alpha").get<double>();
-  lens.beta = j.at("beta").get<double>();
-  lens.tMin = j.at("t_min").get<double>();
-  lens.axisRotation = quatOf(j.at("axis_rotation"));
-  lens.lightRotation = quatOf(j.at("light_rotation"));
-  lens.localLighting = j.at("local_lighting").get<bool>();
-  lens.localOpacity = j.at("local_opacity").get<bool>();
-  lens.focusSpecular = j.at("focus_specular").get<double>();
-  return lens;
-}
-
-/// What identifies the version of a scan a session was saved for.
-nlohmann::json scanIdentity(const std::filesystem::path& scan) {
-  std::error_code ec;
-  const auto bytes = std::filesystem::is_directory(scan, ec) ? 0 : std::filesystem::file_size(scan, ec);
-  const auto modified = std::filesystem::last_write_time(scan, ec).time_since_epoch().count();
-  return {{"path", std::filesystem::absolute(scan).string()}, {"bytes", bytes}, {"modified", modified}};
-}
-
-std::filesystem::path masksPath(const std::filesystem::path& scan) {
-  return scan.parent_path() / (scan.filename().string() + ".voxlens-masks.vdb");
-}
-
 double eased(double start, double duration, double now) {
   return slowInSlowOut(std::clamp((now - start) / duration, 0.0, 1.0));
 }
@@ -109,82 +70,16 @@ const char* toolName(Tool tool) {
   return "?";
 }
 
+std::optional<Tool> toolNamed(const std::string& name) {
+  for (const ToolEntry& t : kTools)
+    if (name == t.name) return t.tool;
+  return std::nullopt;
+}
+
 std::vector<std::pair<std::string, std::string>> ViewerSession::toolHelp() {
   std::vector<std::pair<std::string, std::string>> help;
   for (const ToolEntry& t : kTools) help.emplace_back(t.name, t.does);
   return help;
-}
-
-nlohmann::json InputEvent::toJson() const {
-  nlohmann::json j = {{"type", type}, {"time", time}};
-  if (type == "press" || type == "release" || type == "move" || type == "double" || type == "wheel") {
-    j["x"] = x;
-    j["y"] = y;
-  }
-  if (type == "press" || type == "release" || type == "double") j["button"] = button;
-  if (mods) j["mods"] = mods;
-  if (type == "wheel") j["wheel"] = wheel;
-  if (!value.empty()) j["value"] = value;
-  return j;
-}
-
-InputEvent InputEvent::fromJson(const nlohmann::json& j, const std::string& what) {
-  static const std::vector<std::string> types = {"press", "release", "move",    "double", "wheel",
-                                                 "key",   "tool",    "preset", "restore", "range", "second", "instant", "blend", "open",
-                                                 "rename", "forget", "panel", "link"};
-  if (!j.is_object() || !j.contains("type") || !j["type"].is_string())
-    throw errorAbout(what, "an event is not an object with a \"type\"");
-  InputEvent e;
-  e.type = j["type"].get<std::string>();
-  if (std::find(types.begin(), types.end(), e.type) == types.end())
-    throw errorAbout(what, "unknown event type '" + e.type + "'");
-  try {
-    e.time = j.value("time", 0.0);
-    e.x = j.value("x", 0.0);
-    e.y = j.value("y", 0.0);
-    e.button = j.value("button", 0);
-    e.mods = j.value("mods", 0);
-    e.wheel = j.value("wheel", 0.0);
-    e.value = j.contains("value") ? (j["value"].is_string() ? j["value"].get<std::string>() : j["value"].dump()) : "";
-  } catch (const nlohmann::json::exception& ex) {
-    throw errorAbout(what, std::string("malformed '") + e.type + "' event: " + ex.what());
-  }
-  return e;
-}
-
-std::vector<InputEvent> loadEvents(const std::filesystem::path& path) {
-  const std::string what = path.string();
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(readTextFile(path, "event script"));
-  } catch (const nlohmann::json::exception& e) {
-    throw errorAbout(what, std::string("not valid JSON: ") + e.what());
-  }
-  const nlohmann::json& list = j.is_object() && j.contains("events") ? j["events"] : j;
-  if (!list.is_array()) throw errorAbout(what, "expected a list of events (or {\"events\": [...]})");
-  std::vector<InputEvent> events;
-  double previous = 0.0;
-  for (const auto& item : list) {
-    events.push_back(InputEvent::fromJson(item, what));
-    if (events.back().time < previous) throw errorAbout(what, "event times go backwards at event " + std::to_string(events.size()));
-    previous = events.back().time;
-  }
-  return events;
-}
-
-void saveEvents(const std::vector<InputEvent>& events, const std::filesystem::path& path) {
-  nlohmann::json list = nlohmann::json::array();
-  for (const auto& e : events) list.push_back(e.toJson());
-  writeJsonFile(path, nlohmann::json{{"events", list}}, "event script");
-}
-
-void writeJsonFile(const std::filesystem::path& path, const nlohmann::json& j, const std::string& what) {
-  const std::string text = j.dump(1) + "\n";
-  writeFileAtomically(path, [&](const std::filesystem::path& tmp) {
-    std::ofstream out(tmp);
-    out << text;
-    if (!out) throw errorAbout(path.string(), "cannot write the " + what);
-  });
 }
 
 ViewerSession::ViewerSession(Volume volume, int width, int height)
@@ -308,13 +203,13 @@ void ViewerSession::advance(double now) {
 void ViewerSession::handle(const InputEvent& e) {
   advance(e.time);
   if (e.type == "tool") {
-    const auto it = std::find_if(kTools.begin(), kTools.end(), [&](const ToolEntry& t) { return e.value == t.name; });
-    if (it == kTools.end()) {
+    const std::optional<Tool> tool = toolNamed(e.value);
+    if (!tool) {
       std::vector<std::string> known;
       for (const ToolEntry& t : kTools) known.push_back(t.name);
       throw Error("tool '" + e.value + "' is unknown (" + listOf(known) + ")");
     }
-    tool_ = it->tool;
+    tool_ = *tool;
     status_ = std::string("tool: ") + toolName(tool_);
   } else if (e.type == "preset") {
     const double to = std::clamp(std::atof(e.value.c_str()), 0.0, double(presetNames().size() - 1));
@@ -641,136 +536,6 @@ const std::vector<std::string>& ViewerSession::panelNames() {
 
 bool ViewerSession::panelShown(const std::string& name) const {
   return !std::binary_search(hiddenPanels_.begin(), hiddenPanels_.end(), name);
-}
-
-nlohmann::json ViewerSession::state() const {
-  nlohmann::json selections = nlohmann::json::array();
-  for (const auto& s : edits_.state().selections)
-    selections.push_back({{"id", s.id}, {"name", s.name}, {"voxels", s.mask ? s.mask->activeVoxelCount() : 0}});
-  nlohmann::json j = {{"tool", toolName(tool_)},
-                      {"camera", nlohmann::json::parse(camera_.toJson())},
-                      {"preset", preset_},
-                      {"selections", selections},
-                      {"erased_voxels", edits_.state().removed ? edits_.state().removed->activeVoxelCount() : 0},
-                      {"snapshots", snapshots_.size()},
-                      {"brush_range", {brushRange_.first, brushRange_.second}},
-                      {"second_view", secondView_},
-                      {"hidden_panels", hiddenPanels_},
-                      {"second_camera", secondCamera_ ? nlohmann::json::parse(secondCamera_->toJson()) : nlohmann::json("linked")},
-                      {"stereo", stereo_},
-                      {"slice_view", sliceView_},
-                      {"locked", locked_.has_value()},
-                      {"instances", instancesSerial_},
-                      {"status", status_},
-                      {"message", message_}};
-  if (lens_) {
-    j["lens"] = lensJson(*lens_);
-    j["lens"]["openness"] = lens_->openness;
-  }
-  return j;
-}
-
-std::string ViewerSession::viewKey() const {
-  nlohmann::json j = state();
-  j.erase("status");
-  j.erase("message");
-  return j.dump();
-}
-
-std::filesystem::path ViewerSession::sessionPath(const std::filesystem::path& scan) {
-  return scan.parent_path() / (scan.filename().string() + ".voxlens.json");
-}
-
-void ViewerSession::saveSession(const std::filesystem::path& scan) const {
-  nlohmann::json selections = nlohmann::json::array(), snapshots = nlohmann::json::array();
-  openvdb::GridPtrVec masks;
-  auto named = [&](openvdb::MaskGrid::ConstPtr mask, const std::string& name) {
-    auto grid = mask->deepCopy();
-    grid->setName(name);
-    masks.push_back(grid);
-  };
-  named(edits_.state().removed, "removed");
-  for (const auto& sel : edits_.state().selections) {
-    selections.push_back({{"id", sel.id}, {"name", sel.name}, {"grid", "selection_" + std::to_string(sel.id)}});
-    named(sel.mask, "selection_" + std::to_string(sel.id));
-  }
-  for (const auto& snap : snapshots_)
-    snapshots.push_back({{"name", snap.name}, {"camera", nlohmann::json::parse(snap.camera.toJson())}, {"preset", snap.preset},
-                         {"lens", snap.lens ? lensJson(*snap.lens) : nlohmann::json(nullptr)}});
-  const nlohmann::json j = {{"voxlens_session", 1},
-                            {"scan", scanIdentity(scan)},
-                            {"camera", nlohmann::json::parse(camera_.toJson())},
-                            {"preset", preset_},
-                            {"tool", toolName(tool_)},
-                            {"lens", lens_ && !lensAnimation_ ? lensJson(*lens_) : nlohmann::json(nullptr)},
-                            {"second_view", secondView_},
-                            {"hidden_panels", hiddenPanels_},
-                            {"second_camera", secondCamera_ ? nlohmann::json::parse(secondCamera_->toJson()) : nlohmann::json(nullptr)},
-                            {"brush_range", {brushRange_.first, brushRange_.second}},
-                            {"selections", selections},
-                            {"snapshots", snapshots},
-                            {"masks", masksPath(scan).filename().string()}};
-  writeFileAtomically(masksPath(scan), [&](const std::filesystem::path& tmp) { openvdb::io::File(tmp.string()).write(masks); });
-  writeJsonFile(sessionPath(scan), j, "session");
-}
-
-bool ViewerSession::restoreSession(const std::filesystem::path& scan) {
-  const auto path = sessionPath(scan);
-  std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) return false;
-  try {
-    const nlohmann::json j = nlohmann::json::parse(readTextFile(path, "session"));
-    if (j.at("scan") != scanIdentity(scan)) {
-      message_ = path.filename().string() + " was saved for another version of " + scan.filename().string() + ": starting afresh";
-      return false;
-    }
-    openvdb::io::File file(masksPath(scan).string());
-    file.open();
-    auto mask = [&](const std::string& name) { return openvdb::gridPtrCast<openvdb::MaskGrid>(file.readGrid(name)); };
-    EditSession edits;
-    if (auto removed = mask("removed"); removed && removed->activeVoxelCount() > 0) edits.removeVoxels(*removed);
-    for (const auto& sel : j.at("selections")) edits.addSelection(sel.at("name").get<std::string>(), mask(sel.at("grid").get<std::string>()));
-    std::vector<Snapshot> snapshots;
-    for (const auto& snap : j.at("snapshots")) {
-      Snapshot s;
-      s.name = snap.at("name").get<std::string>();
-      s.camera = Camera::fromJson(snap.at("camera").dump(), path.string());
-      s.preset = snap.at("preset").get<double>();
-      if (!snap.at("lens").is_null()) s.lens = lensOf(snap.at("lens"));
-      snapshots.push_back(s);
-    }
-    const Camera camera = Camera::fromJson(j.at("camera").dump(), path.string());
-    std::optional<Camera> secondCamera;  // sessions saved before it existed: linked
-    if (j.contains("second_camera") && !j.at("second_camera").is_null())
-      secondCamera = Camera::fromJson(j.at("second_camera").dump(), path.string());
-    const std::string tool = j.at("tool").get<std::string>();
-    // Everything read: now apply it.
-    edits_ = std::move(edits);
-    snapshots_ = std::move(snapshots);
-    ++snapshotsSerial_;
-    camera_ = camera;
-    preset_ = j.at("preset").get<double>();
-    raycaster_.setTransferFunction(transferFunction());
-    for (const ToolEntry& t : kTools)
-      if (tool == t.name) tool_ = t.tool;
-    lens_.reset();
-    if (!j.at("lens").is_null()) lens_ = lensOf(j.at("lens"));
-    secondView_ = j.at("second_view").get<std::string>();
-    secondCamera_ = secondCamera;
-    hiddenPanels_.clear();
-    // Sessions saved before panels could be hidden have none hidden; unknown names are dropped.
-    for (const auto& name : j.value("hidden_panels", nlohmann::json::array()))
-      if (name.is_string() && std::count(panelNames().begin(), panelNames().end(), name.get<std::string>()))
-        hiddenPanels_.push_back(name.get<std::string>());
-    std::sort(hiddenPanels_.begin(), hiddenPanels_.end());
-    brushRange_ = {j.at("brush_range").at(0).get<float>(), j.at("brush_range").at(1).get<float>()};
-    updateSelectedVoxels();
-    message_ = "reopened the session of " + scan.filename().string();
-    return true;
-  } catch (const std::exception& e) {
-    message_ = path.filename().string() + " cannot be read (" + std::string(e.what()).substr(0, 120) + "): starting afresh";
-    return false;
-  }
 }
 
 }  // namespace voxlens

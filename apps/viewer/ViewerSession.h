@@ -24,6 +24,8 @@ namespace voxlens {
 /// Restore: a brush whose right drag puts back what the eraser and brushes removed (as Shift does with a brush).
 enum class Tool { Navigate, Select, Eraser, RangeBrush, MagicBrush, Restore, Lens, DensityPicker };
 const char* toolName(Tool tool);
+/// The tool of a name toolName() gives; none for another name.
+std::optional<Tool> toolNamed(const std::string& name);
 
 /// One user action. Pointer positions are in main-view pixels (x right, y down); time in
 /// seconds since the session started.
