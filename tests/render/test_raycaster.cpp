@@ -28,6 +28,21 @@ const Volume& smallBag() {
   return bag;
 }
 
+/// White, with opacity 0 below 0.999 and `alpha` at 1: only samples whose interpolated value is 1
+/// count (the analytic slabs).
+TransferFunction onlyOnes(float alpha) {
+  return TransferFunction({{0, 1, 1, 1}, {1, 1, 1, 1}}, {{0.999f, 0.0f}, {1.0f, alpha}});
+}
+
+/// A square frame of side pixels, step 1/4, without shading (the analytic cases).
+RenderSettings unshadedSquare(int side) {
+  RenderSettings settings;
+  settings.width = settings.height = side;
+  settings.step = 0.25;
+  settings.shading.enabled = false;
+  return settings;
+}
+
 /// Makes the kernel use one SIMD target while it lives.
 struct ForcedTarget {
   explicit ForcedTarget(const std::string& name) { useSimdTarget(name); }
@@ -180,12 +195,8 @@ TEST(Raycaster, SlabTransmittanceIsAnalytic) {
   Volume slab = makeVolume(source, VolumeInfo{}, &threshold);
   Raycaster raycaster(slab);
   const float alpha = 0.1f;
-  // Opacity 0 below 0.999 and `alpha` at 1: only samples whose interpolated value is 1 count.
-  raycaster.setTransferFunction(TransferFunction({{0, 1, 1, 1}, {1, 1, 1, 1}}, {{0.999f, 0.0f}, {1.0f, alpha}}));
-  RenderSettings settings;
-  settings.width = settings.height = 9;
-  settings.step = 0.25;
-  settings.shading.enabled = false;
+  raycaster.setTransferFunction(onlyOnes(alpha));
+  const RenderSettings settings = unshadedSquare(9);
   Camera camera;
   camera.orthographic = true;
   camera.orthoHeight = 8.0;
@@ -219,12 +230,8 @@ TEST(Raycaster, OpacityIsPerWorldDistanceThroughVoxelsOfAnyShape) {
     const float threshold = 0.5f;
     const Volume slab = makeVolume(source, info, &threshold);
     Raycaster raycaster(slab);
-    // Opacity 0 below 0.999 and alpha at 1: only samples whose interpolated value is 1 count.
-    raycaster.setTransferFunction(TransferFunction({{0, 1, 1, 1}, {1, 1, 1, 1}}, {{0.999f, 0.0f}, {1.0f, 0.05f}}));
-    RenderSettings settings;
-    settings.width = settings.height = 9;
-    settings.step = 0.25;
-    settings.shading.enabled = false;
+    raycaster.setTransferFunction(onlyOnes(0.05f));
+    const RenderSettings settings = unshadedSquare(9);
     Camera camera = Camera::fitted(raycaster.worldBounds(), axis == 0 ? 90.0 : 0.0, 0.0, 1.0);
     camera.orthographic = true;
     camera.orthoHeight = 8.0;
@@ -256,10 +263,7 @@ TEST(Raycaster, SphereSilhouetteRadiusMatchesTheProjection) {
   Volume sphere = makeVolume(source, VolumeInfo{}, &threshold);
   Raycaster raycaster(sphere);
   raycaster.setTransferFunction(TransferFunction({{0, 1, 1, 1}, {1, 1, 1, 1}}, {{0.5f, 0.0f}, {0.5001f, 1.0f}}));
-  RenderSettings settings;
-  settings.width = settings.height = 201;
-  settings.step = 0.25;
-  settings.shading.enabled = false;
+  const RenderSettings settings = unshadedSquare(201);
   Camera camera;
   camera.target = Vec3d(31.5, 31.5, 31.5);
   camera.distance = 200.0;
