@@ -285,6 +285,7 @@ void printInfo(const fs::path& path, std::ostream& out) {
   out << "axes       i (" << info.orientation[0][0] << " " << info.orientation[1][0] << " " << info.orientation[2][0]
       << "), j (" << info.orientation[0][1] << " " << info.orientation[1][1] << " " << info.orientation[2][1]
       << "), k (" << info.orientation[0][2] << " " << info.orientation[1][2] << " " << info.orientation[2][2] << ")\n";
+  out << "frame      " << (info.frame.empty() ? "none stated (world = the scan's own axes)" : info.frame + " (patient)") << "\n";
   out << "modality   " << info.modality << ", values in " << info.units << "\n";
   out << "source     " << info.source << "\n";
   for (const auto& [name, value] : info.attributes) out << std::left << std::setw(10) << name << " " << value << "\n" << std::right;

@@ -27,6 +27,6 @@ target_link_libraries(test_render PRIVATE voxlens_render hwy::hwy
 # test_skipmap.cpp reads the raycaster's skip structure directly.
 target_include_directories(test_render PRIVATE ${CMAKE_SOURCE_DIR}/render/src)
 # The viewer: its session model, and its window under Xvfb (xvfb-run from tools/setup-debian.sh).
-voxlens_test(test_viewer apps apps/test_viewer.cpp)
+voxlens_test(test_viewer apps apps/test_viewer.cpp apps/test_viewer_measure.cpp)
 target_link_libraries(test_viewer PRIVATE voxlens_viewer VTK::IOImage VTK::CommonDataModel)
 add_dependencies(test_viewer voxlens)

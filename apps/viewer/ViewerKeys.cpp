@@ -31,6 +31,7 @@ const std::vector<ViewerSession::KeyBinding>& ViewerSession::keyBindings() {
          s.message_ = s.stereo_ ? "stereo side by side" : "mono";
        }},
       {"home", 0, "back to the opening view", [](ViewerSession& s) { s.goHome(); }},
+      {"delete", 0, "remove the last ruler (or the one being placed)", [](ViewerSession& s) { s.removeLastRuler(); }},
   };
   return bindings;
 }
@@ -51,6 +52,8 @@ const std::vector<std::pair<std::string, std::string>>& ViewerSession::mouseHelp
       {"middle drag", "pan"},
       {"wheel", "zoom about the pointer; lens tool: its radius (shift: fan-out beta, ctrl: gather alpha)"},
       {"double-click", "what the tool does: select, erase, open the lens"},
+      {"click", "ruler tool: a point of a ruler on the visible surface under the pointer"},
+      {"shift+click", "probe: mean, sd and range of the values in a sphere about the visible point (radius in the view menu)"},
       {"right drag", "what the tool does: brush, turn the lens axis"},
       {"drop a file", "open it in place of this one (the session is saved first)"},
   };

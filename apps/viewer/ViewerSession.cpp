@@ -34,7 +34,8 @@ const std::vector<ToolEntry> kTools = {
     {Tool::MagicBrush, "magic brush", "right drag: erase the front object under the brush"},
     {Tool::Restore, "restore", "right drag: bring erased voxels back under the brush"},
     {Tool::Lens, "lens", "double-click: open or close the lens; right drag: turn its axis (alt: its light)"},
-    {Tool::DensityPicker, "density", "hover: read the value under the pointer"}};
+    {Tool::DensityPicker, "density", "hover: read the value under the pointer"},
+    {Tool::Ruler, "ruler", "click two points on visible surfaces: the distance between them in mm"}};
 constexpr double kBrushRadius = 20.0;  // pixels
 
 /// "a, b, c": the names an error message offers.
@@ -48,6 +49,12 @@ bool isBaggage(const VolumeInfo& info) { return info.units == "HU" && info.modal
 bool isCt(const VolumeInfo& info) { return info.units == "HU" && !isBaggage(info); }
 const std::vector<std::string> kCtPresets = {"bone", "soft-tissue", "lung"};
 const std::vector<float> kDensityTops = {1.0f, 0.5f, 0.25f, 0.1f};
+
+/// Whether two edit states hold the same masks (masks are never modified once made).
+bool sameMasks(const EditState& a, const EditState& b) {
+  return a.removed == b.removed && std::equal(a.selections.begin(), a.selections.end(), b.selections.begin(), b.selections.end(),
+                                              [](const Selection& x, const Selection& y) { return x.mask == y.mask; });
+}
 
 double eased(double start, double duration, double now) {
   return slowInSlowOut(std::clamp((now - start) / duration, 0.0, 1.0));
@@ -224,6 +231,9 @@ void ViewerSession::handle(const InputEvent& e) {
     press(e);
   } else if (e.type == "release") {
     if (stroke_) finishStroke();
+    if (drag_ && drag_->button == 0 && !drag_->inSecond &&
+        std::hypot(e.x - drag_->pressX, e.y - drag_->pressY) < InputEvent::kClickPixels)
+      click(e.x, e.y, drag_->mods);
     drag_.reset();
   } else if (e.type == "instant") {
     if (!instances_) throw Error("instant: no automatic transition to move along yet");
@@ -257,6 +267,13 @@ void ViewerSession::handle(const InputEvent& e) {
     if (std::sscanf(e.value.c_str(), "%f %f", &lo, &hi) != 2 || !(lo <= hi))
       throw Error("range '" + e.value + "': expected LO HI with LO <= HI");
     brushRange_ = {lo, hi};
+  } else if (e.type == "separate") {
+    if (e.value != "on" && e.value != "off") throw Error("separate '" + e.value + "': expected on or off");
+    setSeparating(e.value == "on");
+  } else if (e.type == "probe-radius") {
+    const double radius = std::atof(e.value.c_str());
+    if (!(radius >= 0.1 && radius <= 100.0)) throw Error("probe-radius '" + e.value + "': expected 0.1 to 100 mm");
+    probeRadius_ = radius;
   } else if (e.type == "move") {
     move(e);
   } else if (e.type == "double") {
@@ -286,6 +303,7 @@ void ViewerSession::handle(const InputEvent& e) {
     startCameraTransition(s.camera, kCameraSeconds);
     startPresetTransition(s.preset, kCameraSeconds);
     lens_ = s.lens;
+    rulers_ = s.rulers;
     message_ = "restored " + s.name;
   }
 }
@@ -297,7 +315,7 @@ int ViewerSession::snapshotIndex(const std::string& text) const {
 }
 
 void ViewerSession::press(const InputEvent& e) {
-  drag_ = Drag{e.button, e.mods, e.x, e.y};
+  drag_ = Drag{e.button, e.mods, e.x, e.y, e.x, e.y};
   if (e.value == "second") {
     // Only an unlinked second view has a camera of its own to turn; brushes act on the main view.
     if (secondView_ == "off" || !secondCamera_) drag_.reset();
@@ -386,7 +404,8 @@ void ViewerSession::pickUnder(double x, double y) {
   } else if (const auto hit = pick(raycaster_, camera_, settings(), x, y)) {
     s << hit->value << " " << volume_.info.units << " at voxel " << hit->voxel.x() << " " << hit->voxel.y() << " "
       << hit->voxel.z() << ", " << std::fixed << std::setprecision(1) << hit->world.x() << " " << hit->world.y() << " "
-      << hit->world.z() << " mm, depth " << std::lround(hit->depth) << " mm";
+      << hit->world.z() << " mm" << (volume_.info.frame.empty() ? "" : " " + volume_.info.frame) << ", depth "
+      << std::lround(hit->depth) << " mm";
   } else {
     s << "nothing visible";
   }
@@ -404,11 +423,28 @@ void ViewerSession::doubleClick(const InputEvent& e) {
     if (tool_ == Tool::Eraser && secondView_ == "erased") moveBack(e.x, e.y);
     return;
   }
+  growAt(e.x, e.y, camera_, tool_);
+}
+
+void ViewerSession::setSeparating(bool on) {
+  if (on == separating_) return;
+  separating_ = on;
+  message_ = on ? "touching objects are separated" : "touching objects are kept together";
+  // The last selection or erasure grows again from its pixel when nothing was edited since.
+  if (!lastGrowth_ || !sameMasks(edits_.state(), lastGrowth_->after)) return;
+  const Growth growth = *lastGrowth_;
+  edits_.undo();
+  updateSelectedVoxels();
+  growAt(growth.x, growth.y, growth.camera, growth.tool);
+}
+
+void ViewerSession::growAt(double x, double y, const Camera& camera, Tool tool) {
   std::optional<PickHit> hit;
   openvdb::MaskGrid::Ptr mask;
+  GrowOptions options = GrowOptions::forValueRange(volume_.info.valueMin, volume_.info.valueMax);
+  if (!separating_) options.erosionSteps = 0;
   try {
-    mask = selectAt(raycaster_, camera_, settings(), e.x, e.y,
-                    GrowOptions::forValueRange(volume_.info.valueMin, volume_.info.valueMax), &hit);
+    mask = selectAt(raycaster_, camera, settings(), x, y, options, &hit);
   } catch (const Error& error) {
     message_ = error.what();
     return;
@@ -420,7 +456,7 @@ void ViewerSession::doubleClick(const InputEvent& e) {
   const SelectionFacts facts = selectionFacts(*volume_.grid, *mask);
   std::ostringstream s;
   s.precision(4);
-  if (tool_ == Tool::Eraser) {
+  if (tool == Tool::Eraser) {
     edits_.removeVoxels(*mask);
     s << "erased " << facts.voxels << " voxels (" << facts.volumeMl() << " ml)";
   } else {
@@ -435,7 +471,9 @@ void ViewerSession::doubleClick(const InputEvent& e) {
       startCameraTransition(ranked.front().camera, kCameraSeconds);
     }
   }
+  if (!separating_) s << "; touching objects kept together";
   message_ = s.str();
+  lastGrowth_ = Growth{x, y, camera, tool, edits_.state()};
 }
 
 void ViewerSession::moveBack(double x, double y) {
@@ -497,6 +535,7 @@ void ViewerSession::takeSnapshot() {
   s.preset = preset_;
   s.lens = lens_;
   s.edits = edits_.state();
+  s.rulers = rulers_;
   snapshots_.push_back(s);
   ++snapshotsSerial_;
   message_ = "saved " + s.name;

@@ -22,7 +22,7 @@
 namespace voxlens {
 
 /// Restore: a brush whose right drag puts back what the eraser and brushes removed (as Shift does with a brush).
-enum class Tool { Navigate, Select, Eraser, RangeBrush, MagicBrush, Restore, Lens, DensityPicker };
+enum class Tool { Navigate, Select, Eraser, RangeBrush, MagicBrush, Restore, Lens, DensityPicker, Ruler };
 const char* toolName(Tool tool);
 /// The tool of a name toolName() gives; none for another name.
 std::optional<Tool> toolNamed(const std::string& name);
@@ -30,12 +30,17 @@ std::optional<Tool> toolNamed(const std::string& name);
 /// One user action. Pointer positions are in main-view pixels (x right, y down); time in
 /// seconds since the session started.
 ///   press/release/move/double: button 0 left, 1 right, 2 middle; mods: kShift | kCtrl | kAlt;
-///        a double with value "second" is in the second view's pixels (the eraser moves back)
+///        a double with value "second" is in the second view's pixels (the eraser moves back);
+///        a left press and release less than kClickPixels apart are a click (ruler points;
+///        shift: the probe)
 ///   wheel: wheel > 0 away from the user
 ///   key: a key of ViewerSession::keyBindings() ("space", "escape", "z" with kCtrl, "f1", ...)
 ///   tool: value = a tool name; preset: value = a preset position (animated); blend: value = a
 ///   position set at once (dragging along the strip); restore: value = snapshot index
 ///   range: value = "LO HI", the range brush's values
+///   separate: value = "on" or "off", whether selection and the eraser split touching objects of
+///        one density (it grows the last selection or erasure again when it is the last edit)
+///   probe-radius: value = the probe's sphere radius in mm
 ///   second: value = "off", "erased" or "selected", what the second view shows
 ///   panel: value = "NAME on|off", one of panelNames() shown or hidden
 ///   link: value = "on" (the second view follows the main camera) or "off" (it keeps a camera of
@@ -55,6 +60,7 @@ struct InputEvent {
   std::string value;
 
   static constexpr int kShift = 1, kCtrl = 2, kAlt = 4;
+  static constexpr double kClickPixels = 3.0;
   nlohmann::json toJson() const;
   /// @throw Error naming `what` for malformed events.
   static InputEvent fromJson(const nlohmann::json& j, const std::string& what);
@@ -69,6 +75,19 @@ struct ViewInstance {
 /// The camera u of the way from a to b (target, distance and pan linearly, orientation by slerp).
 Camera cameraBetween(const Camera& a, const Camera& b, double u);
 
+/// A distance between two points picked on visible surfaces (world mm).
+struct Ruler {
+  openvdb::Vec3d a, b;
+  double lengthMm() const { return (b - a).length(); }
+};
+
+/// The values in a sphere about a picked point (world mm).
+struct Probe {
+  openvdb::Vec3d centre;
+  double radiusMm = 0.0;
+  SelectionFacts facts;
+};
+
 /// A saved view: everything that sets what the main view shows.
 struct Snapshot {
   std::string name;
@@ -76,6 +95,7 @@ struct Snapshot {
   double preset = 2.0;
   std::optional<LensParams> lens;
   EditState edits;
+  std::vector<Ruler> rulers;
 };
 
 class ViewerSession {
@@ -153,6 +173,14 @@ class ViewerSession {
   int snapshotsSerial() const { return snapshotsSerial_; }
   const std::optional<LensParams>& lens() const { return lens_; }
   std::pair<float, float> brushRange() const { return brushRange_; }
+  /// The rulers measured, and the first point of the one being placed.
+  const std::vector<Ruler>& rulers() const { return rulers_; }
+  const std::optional<openvdb::Vec3d>& rulerStart() const { return rulerStart_; }
+  /// The last probe (shift+click), and the radius the next one takes.
+  const std::optional<Probe>& probe() const { return probe_; }
+  double probeRadius() const { return probeRadius_; }
+  /// Whether selection and the eraser split touching objects of one density (erosion).
+  bool separating() const { return separating_; }
   const std::string& status() const { return status_; }
   const std::string& message() const { return message_; }
   /// Puts a message in the status line (the window's own news: a file it cannot open).
@@ -195,6 +223,15 @@ class ViewerSession {
   void openLens(double x, double y, double now);
   void finishStroke();
   void moveBack(double x, double y);
+  // Measuring (ViewerMeasure.cpp): a click places a ruler point or, with shift, probes.
+  void click(double x, double y, int mods);
+  void placeRulerPoint(double x, double y);
+  void probeAt(double x, double y);
+  void removeLastRuler();
+  // Selection and erasure grow the object under a pixel; the last one is kept to grow again
+  // when separation is switched.
+  void growAt(double x, double y, const Camera& camera, Tool tool);
+  void setSeparating(bool on);
 
   Volume volume_;
   Raycaster raycaster_;
@@ -214,12 +251,26 @@ class ViewerSession {
     int button;
     int mods;
     double x, y;
+    double pressX, pressY;
     bool inSecond = false;  // turns the second view's own camera
   };
   std::optional<Drag> drag_;
   std::optional<BrushStroke> stroke_;  // the dabs of a brush drag, applied when it ends
   std::pair<float, float> brushRange_;
   std::string secondView_ = "off";
+  std::vector<Ruler> rulers_;
+  std::optional<openvdb::Vec3d> rulerStart_;
+  openvdb::Vec2d rulerStartPixel_{0.0, 0.0};
+  std::optional<Probe> probe_;
+  double probeRadius_ = 5.0;
+  bool separating_ = true;
+  struct Growth {
+    double x, y;
+    Camera camera;
+    Tool tool;
+    EditState after;  // the edit state it made: it is the last edit while this is current
+  };
+  std::optional<Growth> lastGrowth_;
   bool helpShown_ = false;
   bool exportRequested_ = false;
   std::optional<Camera> secondCamera_;     // none: linked to camera_

@@ -37,6 +37,22 @@ LensParams lensOf(const nlohmann::json& j) {
   return lens;
 }
 
+nlohmann::json pointJson(const openvdb::Vec3d& p) { return {p.x(), p.y(), p.z()}; }
+openvdb::Vec3d pointOf(const nlohmann::json& j) { return {j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>()}; }
+
+nlohmann::json rulersJson(const std::vector<Ruler>& rulers) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const Ruler& r : rulers) list.push_back({{"a", pointJson(r.a)}, {"b", pointJson(r.b)}, {"mm", r.lengthMm()}});
+  return list;
+}
+
+/// The rulers of a session file (none in sessions saved before rulers existed).
+std::vector<Ruler> rulersOf(const nlohmann::json& j) {
+  std::vector<Ruler> rulers;
+  for (const auto& r : j.value("rulers", nlohmann::json::array())) rulers.push_back(Ruler{pointOf(r.at("a")), pointOf(r.at("b"))});
+  return rulers;
+}
+
 /// What identifies the version of a scan a session was saved for.
 nlohmann::json scanIdentity(const std::filesystem::path& scan) {
   std::error_code ec;
@@ -68,12 +84,21 @@ nlohmann::json ViewerSession::state() const {
                       {"stereo", stereo_},
                       {"slice_view", sliceView_},
                       {"locked", locked_.has_value()},
+                      {"rulers", rulersJson(rulers_)},
+                      {"ruler_started", rulerStart_.has_value()},
+                      {"separate", separating_},
+                      {"probe_radius_mm", probeRadius_},
                       {"instances", instancesSerial_},
                       {"status", status_},
                       {"message", message_}};
   if (lens_) {
     j["lens"] = lensJson(*lens_);
     j["lens"]["openness"] = lens_->openness;
+  }
+  if (probe_) {
+    const SelectionFacts& f = probe_->facts;
+    j["probe"] = {{"centre", pointJson(probe_->centre)}, {"radius_mm", probe_->radiusMm}, {"voxels", f.voxels},
+                  {"mean", f.mean}, {"sd", f.standardDeviation}, {"min", f.min}, {"max", f.max}};
   }
   return j;
 }
@@ -104,7 +129,7 @@ void ViewerSession::saveSession(const std::filesystem::path& scan) const {
   }
   for (const auto& snap : snapshots_)
     snapshots.push_back({{"name", snap.name}, {"camera", nlohmann::json::parse(snap.camera.toJson())}, {"preset", snap.preset},
-                         {"lens", snap.lens ? lensJson(*snap.lens) : nlohmann::json(nullptr)}});
+                         {"lens", snap.lens ? lensJson(*snap.lens) : nlohmann::json(nullptr)}, {"rulers", rulersJson(snap.rulers)}});
   const nlohmann::json j = {{"voxlens_session", 1},
                             {"scan", scanIdentity(scan)},
                             {"camera", nlohmann::json::parse(camera_.toJson())},
@@ -115,6 +140,9 @@ void ViewerSession::saveSession(const std::filesystem::path& scan) const {
                             {"hidden_panels", hiddenPanels_},
                             {"second_camera", secondCamera_ ? nlohmann::json::parse(secondCamera_->toJson()) : nlohmann::json(nullptr)},
                             {"brush_range", {brushRange_.first, brushRange_.second}},
+                            {"rulers", rulersJson(rulers_)},
+                            {"separate", separating_},
+                            {"probe_radius_mm", probeRadius_},
                             {"selections", selections},
                             {"snapshots", snapshots},
                             {"masks", masksPath(scan).filename().string()}};
@@ -145,6 +173,7 @@ bool ViewerSession::restoreSession(const std::filesystem::path& scan) {
       s.camera = Camera::fromJson(snap.at("camera").dump(), path.string());
       s.preset = snap.at("preset").get<double>();
       if (!snap.at("lens").is_null()) s.lens = lensOf(snap.at("lens"));
+      s.rulers = rulersOf(snap);
       snapshots.push_back(s);
     }
     const Camera camera = Camera::fromJson(j.at("camera").dump(), path.string());
@@ -152,6 +181,10 @@ bool ViewerSession::restoreSession(const std::filesystem::path& scan) {
     if (j.contains("second_camera") && !j.at("second_camera").is_null())
       secondCamera = Camera::fromJson(j.at("second_camera").dump(), path.string());
     const std::string tool = j.at("tool").get<std::string>();
+    std::vector<Ruler> rulers = rulersOf(j);
+    const double probeRadius = j.value("probe_radius_mm", probeRadius_);
+    const bool separating = j.value("separate", true);
+    if (!(probeRadius >= 0.1 && probeRadius <= 100.0)) throw Error("probe_radius_mm out of range");
     // Everything read: now apply it.
     edits_ = std::move(edits);
     snapshots_ = std::move(snapshots);
@@ -171,6 +204,9 @@ bool ViewerSession::restoreSession(const std::filesystem::path& scan) {
         hiddenPanels_.push_back(name.get<std::string>());
     std::sort(hiddenPanels_.begin(), hiddenPanels_.end());
     brushRange_ = {j.at("brush_range").at(0).get<float>(), j.at("brush_range").at(1).get<float>()};
+    rulers_ = std::move(rulers);
+    separating_ = separating;
+    probeRadius_ = probeRadius;
     updateSelectedVoxels();
     message_ = "reopened the session of " + scan.filename().string();
     return true;

@@ -3,14 +3,113 @@
 namespace voxlens {
 namespace {
 
+constexpr float kStatusPaddingY = 4.0f;
+
+/// The toolbar's items in order: a button per tool, the view menu, and the separation toggle.
+struct ToolbarItem {
+  std::string label;
+  bool checkbox = false;
+};
+
+std::vector<ToolbarItem> toolbarItems() {
+  std::vector<ToolbarItem> items;
+  for (const auto& [name, does] : ViewerSession::toolHelp()) items.push_back({name});
+  items.push_back({"view"});
+  items.push_back({"separate touching objects", true});
+  return items;
+}
+
+/// An item's width in ImGui's default font (the font of every frame).
+float itemWidth(const ToolbarItem& item) {
+  const ImGuiStyle& style = ImGui::GetStyle();
+  const ImFont* font = ImGui::GetIO().Fonts->Fonts[0];
+  const float text = font->CalcTextSizeA(font->FontSize, FLT_MAX, 0.0f, item.label.c_str()).x;
+  if (!item.checkbox) return text + 2.0f * style.FramePadding.x;
+  return font->FontSize + 2.0f * style.FramePadding.y + style.ItemInnerSpacing.x + text;  // the box, then its label
+}
+
+/// The toolbar: its items in the layout's rows; the current tool in orange.
+void drawToolbar(ViewerSession& session, const WidgetSend& send, const WindowLayout& layout) {
+  ImGui::SetNextWindowPos(ImVec2(0, 0));
+  ImGui::SetNextWindowSize(ImVec2(float(layout.width), float(layout.toolbarHeight)));
+  ImGui::Begin("toolbar", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoSavedSettings);
+  const std::vector<ToolbarItem> items = toolbarItems();
+  for (size_t i = 0; i < items.size(); ++i) {
+    if (i > 0 && !std::binary_search(layout.toolbarRowStarts.begin(), layout.toolbarRowStarts.end(), i)) ImGui::SameLine();
+    const std::string& label = items[i].label;
+    if (items[i].checkbox) {
+      bool separating = session.separating();
+      if (ImGui::Checkbox(label.c_str(), &separating)) send("separate", separating ? "on" : "off");
+    } else if (label == "view") {
+      if (ImGui::Button("view")) ImGui::OpenPopup("view");
+    } else {
+      const bool current = toolName(session.tool()) == label;
+      if (current) ImGui::PushStyleColor(ImGuiCol_Button, ImVec4(0.8f, 0.45f, 0.1f, 1.0f));
+      if (ImGui::Button(label.c_str())) send("tool", label);
+      if (current) ImGui::PopStyleColor();
+    }
+  }
+  // The view options: which panels show, what the second view shows, the slice view, stereo,
+  // the probe's radius.
+  if (ImGui::BeginPopup("view")) {
+    for (const std::string& name : ViewerSession::panelNames()) {
+      bool shown = session.panelShown(name);
+      if (ImGui::Checkbox(name.c_str(), &shown)) send("panel", name + (shown ? " on" : " off"));
+    }
+    ImGui::Separator();
+    ImGui::TextUnformatted("second view:");
+    for (const char* shows : {"off", "erased", "selected"}) {
+      ImGui::SameLine();
+      if (ImGui::RadioButton(shows, session.secondView() == shows)) send("second", shows);
+    }
+    bool linked = session.secondLinked();
+    if (ImGui::Checkbox("second view follows the main camera", &linked)) send("link", linked ? "on" : "off");
+    bool slice = session.sliceView(), stereo = session.stereo();
+    if (ImGui::Checkbox("slice through the focus (S)", &slice)) send("key", "s");
+    if (ImGui::Checkbox("stereo pair (3)", &stereo)) send("key", "3");
+    float radius = float(session.probeRadius());
+    ImGui::SetNextItemWidth(160.0f);
+    if (ImGui::SliderFloat("probe radius (shift+click)", &radius, 0.5f, 50.0f, "%.1f mm", ImGuiSliderFlags_Logarithmic))
+      send("probe-radius", std::to_string(radius));
+    ImGui::EndPopup();
+  }
+  ImGui::End();
+}
+
+/// The rulers over the main view (under the panels): a line between the two points, its
+/// length in mm at its middle; the first point of the one being placed as a dot. Hidden in
+/// stereo, whose eyes are not the main camera's view.
+void drawRulers(const ViewerSession& session, const WindowLayout& layout) {
+  if (session.stereo()) return;
+  ImDrawList* draw = ImGui::GetBackgroundDrawList();
+  const auto screen = [&](const openvdb::Vec3d& world) {
+    const openvdb::Vec2d at = session.camera().project(world, layout.width, layout.height);
+    return ImVec2(float(at.x()), float(at.y()) + float(layout.toolbarHeight));
+  };
+  const ImU32 yellow = IM_COL32(255, 220, 40, 255);
+  for (const Ruler& ruler : session.rulers()) {
+    const ImVec2 a = screen(ruler.a), b = screen(ruler.b);
+    draw->AddLine(a, b, yellow, 2.0f);
+    draw->AddCircleFilled(a, 3.0f, yellow);
+    draw->AddCircleFilled(b, 3.0f, yellow);
+    char label[32];
+    std::snprintf(label, sizeof label, "%.1f mm", ruler.lengthMm());
+    const ImVec2 middle((a.x + b.x) / 2.0f + 6.0f, (a.y + b.y) / 2.0f - 16.0f);
+    const ImVec2 size = ImGui::CalcTextSize(label);
+    draw->AddRectFilled(ImVec2(middle.x - 2, middle.y - 1), ImVec2(middle.x + size.x + 2, middle.y + size.y + 1), IM_COL32(0, 0, 0, 170));
+    draw->AddText(middle, yellow, label);
+  }
+  if (const auto& start = session.rulerStart()) draw->AddCircleFilled(screen(*start), 4.0f, yellow);
+}
+
 /// The transfer-function panel, top left (collapsible): the histogram of the scan's values with
 /// the transfer function over it (bars in its colours, its opacity as a line) and the brush
 /// range shaded, the range slider under it, then the preset strip (click: animated transition;
 /// drag the slider: in-between presets). Returns the panel's bottom edge.
-float drawTransferPanel(ViewerSession& session, const WidgetSend& send) {
-  if (!session.panelShown("transfer-function")) return float(kToolbarHeight);
+float drawTransferPanel(ViewerSession& session, const WidgetSend& send, int toolbarHeight) {
+  if (!session.panelShown("transfer-function")) return float(toolbarHeight);
   constexpr float kPlotWidth = 240.0f, kPlotHeight = 40.0f;
-  ImGui::SetNextWindowPos(ImVec2(4, float(kToolbarHeight + 4)), ImGuiCond_Always);
+  ImGui::SetNextWindowPos(ImVec2(4, float(toolbarHeight + 4)), ImGuiCond_Always);
   const bool open = ImGui::Begin("transfer function", nullptr, ImGuiWindowFlags_NoSavedSettings | ImGuiWindowFlags_AlwaysAutoResize |
                                                                    ImGuiWindowFlags_NoMove);
   if (open) {
@@ -77,9 +176,9 @@ float drawTransferPanel(ViewerSession& session, const WidgetSend& send) {
 /// The help overlay: every tool, key and mouse action, from the tables the session's input
 /// handling uses (ViewerSession::toolHelp, keyBindings, mouseHelp). It takes the main view's
 /// width up to 760 pixels and its height, and scrolls where the view is too small to show it all.
-void drawHelp(int width, int height) {
+void drawHelp(int width, int height, int toolbarHeight) {
   const ImVec2 size(std::min(float(width) - 16.0f, 760.0f), float(height) - 8.0f);
-  ImGui::SetNextWindowPos(ImVec2((float(width) - size.x) / 2.0f, float(kToolbarHeight) + 4.0f), ImGuiCond_Always);
+  ImGui::SetNextWindowPos(ImVec2((float(width) - size.x) / 2.0f, float(toolbarHeight) + 4.0f), ImGuiCond_Always);
   ImGui::SetNextWindowSize(size, ImGuiCond_Always);
   ImGui::SetNextWindowBgAlpha(0.94f);
   ImGui::SetNextWindowFocus();
@@ -111,44 +210,40 @@ void drawHelp(int width, int height) {
 
 }  // namespace
 
-void drawWidgets(ViewerSession& session, const WidgetSend& send, int width, int height, const std::string& frameInfo,
+WindowLayout windowLayout(int width, int height) {
+  const ImGuiStyle& style = ImGui::GetStyle();
+  const float fontSize = ImGui::GetIO().Fonts->Fonts[0]->FontSize;
+  WindowLayout layout;
+  layout.width = width;
+  layout.height = height;
+  // Items flow left to right and start a new row where the next one would pass the right edge.
+  const float right = float(width) - style.WindowPadding.x;
+  float x = style.WindowPadding.x;
+  const std::vector<ToolbarItem> items = toolbarItems();
+  for (size_t i = 0; i < items.size(); ++i) {
+    const float w = itemWidth(items[i]);
+    if (i == 0 || x + w > right) {
+      layout.toolbarRowStarts.push_back(i);
+      x = style.WindowPadding.x;
+    }
+    x += w + style.ItemSpacing.x;
+  }
+  const float rowHeight = fontSize + 2.0f * style.FramePadding.y, rows = float(layout.toolbarRowStarts.size());
+  layout.toolbarHeight = int(std::ceil(2.0f * style.WindowPadding.y + rows * rowHeight + (rows - 1.0f) * style.ItemSpacing.y));
+  // Two status lines: the readout under the pointer, then the last message and the frame's time.
+  layout.statusHeight = int(std::ceil(2.0f * kStatusPaddingY + 2.0f * fontSize + style.ItemSpacing.y));
+  return layout;
+}
+
+void drawWidgets(ViewerSession& session, const WidgetSend& send, const WindowLayout& layout, const std::string& frameInfo,
                  const Panels& panels) {
+  const int width = layout.width, height = layout.height, toolbarHeight = layout.toolbarHeight;
   const FrameTexture* second = panels.second;
   const FrameTexture* slice = panels.slice;
   const auto& instants = panels.instants;
-  ImGui::SetNextWindowPos(ImVec2(0, 0));
-  ImGui::SetNextWindowSize(ImVec2(float(width), float(kToolbarHeight)));
-  ImGui::Begin("toolbar", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoSavedSettings);
-  for (const auto& [name, does] : ViewerSession::toolHelp()) {
-    const bool current = toolName(session.tool()) == name;
-    if (current) ImGui::PushStyleColor(ImGuiCol_Button, ImVec4(0.8f, 0.45f, 0.1f, 1.0f));
-    if (ImGui::Button(name.c_str())) send("tool", name);
-    if (current) ImGui::PopStyleColor();
-    ImGui::SameLine();
-  }
-  // The view options: which panels show, what the second view shows, the slice view, stereo.
-  if (ImGui::Button("view")) ImGui::OpenPopup("view");
-  if (ImGui::BeginPopup("view")) {
-    for (const std::string& name : ViewerSession::panelNames()) {
-      bool shown = session.panelShown(name);
-      if (ImGui::Checkbox(name.c_str(), &shown)) send("panel", name + (shown ? " on" : " off"));
-    }
-    ImGui::Separator();
-    ImGui::TextUnformatted("second view:");
-    for (const char* shows : {"off", "erased", "selected"}) {
-      ImGui::SameLine();
-      if (ImGui::RadioButton(shows, session.secondView() == shows)) send("second", shows);
-    }
-    bool linked = session.secondLinked();
-    if (ImGui::Checkbox("second view follows the main camera", &linked)) send("link", linked ? "on" : "off");
-    bool slice = session.sliceView(), stereo = session.stereo();
-    if (ImGui::Checkbox("slice through the focus (S)", &slice)) send("key", "s");
-    if (ImGui::Checkbox("stereo pair (3)", &stereo)) send("key", "3");
-    ImGui::EndPopup();
-  }
-  ImGui::End();
-
-  const float transferBottom = drawTransferPanel(session, send);
+  drawToolbar(session, send, layout);
+  drawRulers(session, layout);
+  const float transferBottom = drawTransferPanel(session, send, toolbarHeight);
   if (!session.snapshots().empty() && session.panelShown("snapshots")) {
     ImGui::SetNextWindowPos(ImVec2(4, transferBottom + 4), ImGuiCond_Always);
     ImGui::Begin("snapshots", nullptr, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings);
@@ -176,7 +271,7 @@ void drawWidgets(ViewerSession& session, const WidgetSend& send, int width, int 
   // The second view, top right, a third of the main view: what was erased, or the selections.
   if (second && second->id) {
     const float w = float(width) / 3.0f, h = float(height) / 3.0f;
-    const ImVec2 at(float(width) - w - 6.0f, float(kToolbarHeight) + 6.0f);
+    const ImVec2 at(float(width) - w - 6.0f, float(toolbarHeight) + 6.0f);
     ImDrawList* draw = ImGui::GetForegroundDrawList();
     draw->AddRectFilled(at, ImVec2(at.x + w, at.y + h), IM_COL32(0, 0, 0, 255));
     draw->AddImage(second->handle(), at, ImVec2(at.x + w, at.y + h));
@@ -188,7 +283,7 @@ void drawWidgets(ViewerSession& session, const WidgetSend& send, int width, int 
   // there, drag the slider to move between them.
   if (instants.first && instants.first->id && instants.second->id && session.panelShown("before-after")) {
     const ImVec2 thumb(float(width) / 8.0f, float(height) / 8.0f);
-    ImGui::SetNextWindowPos(ImVec2(float(width) / 2.0f - thumb.x - 12.0f, float(kToolbarHeight + height) - thumb.y - 44.0f));
+    ImGui::SetNextWindowPos(ImVec2(float(width) / 2.0f - thumb.x - 12.0f, float(toolbarHeight + height) - thumb.y - 44.0f));
     ImGui::Begin("before / after", nullptr, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings |
                                                 ImGuiWindowFlags_NoTitleBar);
     const auto moveTo = [&](double u) { send("instant", std::to_string(u)); };
@@ -204,7 +299,7 @@ void drawWidgets(ViewerSession& session, const WidgetSend& send, int width, int 
   // The slice view, bottom left, half the main view's height: the plane through the lens' focus.
   if (slice && slice->id) {
     const float side = float(height) / 2.0f;
-    const ImVec2 at(6.0f, float(kToolbarHeight + height) - side - 6.0f);
+    const ImVec2 at(6.0f, float(toolbarHeight + height) - side - 6.0f);
     ImDrawList* draw = ImGui::GetForegroundDrawList();
     draw->AddImage(slice->handle(), at, ImVec2(at.x + side, at.y + side));
     draw->AddRect(at, ImVec2(at.x + side, at.y + side), IM_COL32(200, 200, 200, 255));
@@ -220,8 +315,8 @@ void drawWidgets(ViewerSession& session, const WidgetSend& send, int width, int 
       const openvdb::Vec3d p((corner & 1) ? box->max().x() : box->min().x(), (corner & 2) ? box->max().y() : box->min().y(),
                              (corner & 4) ? box->max().z() : box->min().z());
       const openvdb::Vec2d at = session.camera().project(p, width, height);
-      lo = ImVec2(std::min(lo.x, float(at.x())), std::min(lo.y, float(at.y()) + kToolbarHeight));
-      hi = ImVec2(std::max(hi.x, float(at.x())), std::max(hi.y, float(at.y()) + kToolbarHeight));
+      lo = ImVec2(std::min(lo.x, float(at.x())), std::min(lo.y, float(at.y()) + toolbarHeight));
+      hi = ImVec2(std::max(hi.x, float(at.x())), std::max(hi.y, float(at.y()) + toolbarHeight));
     }
     ImGui::GetForegroundDrawList()->AddRect(lo, hi, IM_COL32(230, 30, 30, 255), 0.0f, 0, 2.0f);
   }
@@ -230,19 +325,30 @@ void drawWidgets(ViewerSession& session, const WidgetSend& send, int width, int 
   if (const FrameTexture* overview = panels.overview;
       overview && overview->id && session.panelShown("overview") && !session.helpShown()) {
     const float w = float(width) / 8.0f, h = float(height) / 8.0f;
-    const ImVec2 at(float(width) - w - 6.0f, float(kToolbarHeight + height) - h - 6.0f);
+    const ImVec2 at(float(width) - w - 6.0f, float(toolbarHeight + height) - h - 6.0f);
     ImDrawList* draw = ImGui::GetForegroundDrawList();
     draw->AddImage(overview->handle(), at, ImVec2(at.x + w, at.y + h));
     draw->AddRect(at, ImVec2(at.x + w, at.y + h), IM_COL32(200, 200, 200, 255));
   }
 
-  if (session.helpShown()) drawHelp(width, height);  // over every panel
+  if (session.helpShown()) drawHelp(width, height, toolbarHeight);  // over every panel
 
-  ImGui::SetNextWindowPos(ImVec2(0, float(kToolbarHeight + height)));
-  ImGui::SetNextWindowSize(ImVec2(float(width), float(kStatusHeight)));
+  ImGui::SetNextWindowPos(ImVec2(0, float(toolbarHeight + height)));
+  ImGui::SetNextWindowSize(ImVec2(float(width), float(layout.statusHeight)));
+  ImGui::PushStyleVar(ImGuiStyleVar_WindowPadding, ImVec2(ImGui::GetStyle().WindowPadding.x, kStatusPaddingY));
   ImGui::Begin("status", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoSavedSettings);
-  ImGui::Text("%s  |  %s  |  %s", session.status().c_str(), session.message().c_str(), frameInfo.c_str());
+  ImGui::TextUnformatted(session.status().c_str());
+  // The frame's time at the right end of the second line, the message before it (cut short
+  // where a narrow window cannot hold both).
+  const float infoWidth = ImGui::CalcTextSize(frameInfo.c_str()).x;
+  const float infoAt = std::max(ImGui::GetCursorPosX(), ImGui::GetWindowContentRegionMax().x - infoWidth);
+  ImGui::PushClipRect(ImGui::GetCursorScreenPos(), ImVec2(ImGui::GetWindowPos().x + infoAt - 12.0f, ImGui::GetWindowPos().y + float(layout.statusHeight)), true);
+  ImGui::TextUnformatted(session.message().c_str());
+  ImGui::PopClipRect();
+  ImGui::SameLine(infoAt);
+  ImGui::TextUnformatted(frameInfo.c_str());
   ImGui::End();
+  ImGui::PopStyleVar();
 }
 
 }  // namespace voxlens

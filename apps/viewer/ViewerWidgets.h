@@ -21,7 +21,18 @@
 
 namespace voxlens {
 
-constexpr int kToolbarHeight = 34, kStatusHeight = 26;  // above and below the main view
+/// Where the widgets go around a main view of width x height pixels: the toolbar above it, its
+/// items in rows that fit the width, and the status lines below it.
+struct WindowLayout {
+  int width = 0, height = 0;  // the main view
+  int toolbarHeight = 0, statusHeight = 0;
+  std::vector<size_t> toolbarRowStarts;  // the index of each row's first toolbar item
+  int windowHeight() const { return toolbarHeight + height + statusHeight; }
+};
+
+/// The layout for a main view of width x height. It measures the toolbar's labels in ImGui's
+/// default font, so it needs an ImGui context whose font atlas is built (not a window).
+WindowLayout windowLayout(int width, int height);
 
 /// An OpenGL texture holding a frame composited over black.
 struct FrameTexture {
@@ -66,8 +77,8 @@ struct Panels {
 /// Sends an event of a type with a value to the session (the window stamps and records it).
 using WidgetSend = std::function<void(const std::string& type, const std::string& value)>;
 
-/// Draws every widget of a frame for a main view of width x height pixels.
-void drawWidgets(ViewerSession& session, const WidgetSend& send, int width, int height, const std::string& frameInfo,
+/// Draws every widget of a frame, placed as `layout` says.
+void drawWidgets(ViewerSession& session, const WidgetSend& send, const WindowLayout& layout, const std::string& frameInfo,
                  const Panels& panels);
 
 }  // namespace voxlens

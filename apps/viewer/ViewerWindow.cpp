@@ -92,6 +92,7 @@ struct WindowInput {
   double restsAt = 0.0;
   double x = 0.0, y = 0.0;
   int mods = 0;
+  int toolbarHeight = 0;  // the main view starts below it
 
   bool secondDrag = false;  // a drag that started in an unlinked second view: it turns that view's camera
   bool replaying = false;  // a replay's result must not depend on where the pointer happens to be
@@ -128,10 +129,8 @@ WindowInput& inputOf(GLFWwindow* window) { return *static_cast<WindowInput*>(glf
 
 /// Whether the pointer is over the second view (top right, a third of the main view), and the
 /// pointer in its pixels.
-bool secondViewPixel(GLFWwindow* w, const WindowInput& in, double& x, double& y) {
-  int width = 0, height = 0;
-  glfwGetWindowSize(w, &width, &height);
-  height -= kToolbarHeight + kStatusHeight;
+bool secondViewPixel(const WindowInput& in, double& x, double& y) {
+  const int width = in.session->settings().width, height = in.session->settings().height;
   const double left = width - width / 3 - 6.0, top = 6.0;
   x = in.x - left;
   y = in.y - top;
@@ -153,7 +152,7 @@ fs::path freshExportPath(const fs::path& scan) {
 const std::map<std::string, int> kGlfwKeyOfName = {
     {"f1", GLFW_KEY_F1},     {"space", GLFW_KEY_SPACE}, {"escape", GLFW_KEY_ESCAPE}, {"up", GLFW_KEY_UP},
     {"down", GLFW_KEY_DOWN}, {"z", GLFW_KEY_Z},         {"y", GLFW_KEY_Y},           {"l", GLFW_KEY_L},
-    {"s", GLFW_KEY_S},       {"3", GLFW_KEY_3},         {"home", GLFW_KEY_HOME}};
+    {"s", GLFW_KEY_S},       {"3", GLFW_KEY_3},         {"home", GLFW_KEY_HOME},     {"delete", GLFW_KEY_DELETE}};
 
 /// The session's key names by GLFW key, for the bindings that have one.
 const std::map<int, std::string>& glfwKeys() {
@@ -172,13 +171,13 @@ void installCallbacks(GLFWwindow* window) {
   });
   glfwSetCursorPosCallback(window, [](GLFWwindow* w, double x, double y) {
     WindowInput& in = inputOf(w);
-    in.x = x, in.y = y - kToolbarHeight;
+    in.x = x, in.y = y - in.toolbarHeight;
     if (ImGui::GetIO().WantCaptureMouse && !in.session->dragging()) return;
     InputEvent e;
     e.type = "move";
     e.x = in.x, e.y = in.y, e.mods = in.mods;
     if (in.secondDrag) {
-      secondViewPixel(w, in, e.x, e.y);
+      secondViewPixel(in, e.x, e.y);
       e.value = "second";
     }
     in.send(e);
@@ -192,7 +191,7 @@ void installCallbacks(GLFWwindow* window) {
     e.button = button == GLFW_MOUSE_BUTTON_RIGHT ? 1 : button == GLFW_MOUSE_BUTTON_MIDDLE ? 2 : 0;
     e.x = in.x, e.y = in.y, e.mods = in.mods = modsOf(mods);
     double secondX = 0.0, secondY = 0.0;
-    const bool overSecond = secondViewPixel(w, in, secondX, secondY);
+    const bool overSecond = secondViewPixel(in, secondX, secondY);
     if (action == GLFW_PRESS) in.secondDrag = overSecond && !in.session->secondLinked();
     if (in.secondDrag) {
       e.x = secondX, e.y = secondY;
@@ -274,19 +273,22 @@ int runViewer(const ViewerOptions& options) {
   glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 3);
   glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 0);
   glfwWindowHint(GLFW_RESIZABLE, GLFW_FALSE);
-  const int windowHeight = options.height + kToolbarHeight + kStatusHeight;
-  GLFWwindow* window = glfwCreateWindow(options.width, windowHeight, ("voxlens - " + options.file.filename().string()).c_str(),
+  // The widgets' layout is measured in ImGui's font before the window is made to hold it.
+  IMGUI_CHECKVERSION();
+  ImGui::CreateContext();
+  ImGui::GetIO().IniFilename = nullptr;
+  ImGui::StyleColorsDark();
+  ImGui::GetIO().Fonts->Build();
+  const WindowLayout layout = windowLayout(options.width, options.height);
+  GLFWwindow* window = glfwCreateWindow(options.width, layout.windowHeight(), ("voxlens - " + options.file.filename().string()).c_str(),
                                         nullptr, nullptr);
   if (!window) {
+    ImGui::DestroyContext();
     glfwTerminate();
     throw Error("voxlens view: cannot open an OpenGL 3.0 window");
   }
   glfwMakeContextCurrent(window);
   glfwSwapInterval(1);
-  IMGUI_CHECKVERSION();
-  ImGui::CreateContext();
-  ImGui::GetIO().IniFilename = nullptr;
-  ImGui::StyleColorsDark();
   ImGui_ImplGlfw_InitForOpenGL(window, false);
   ImGui_ImplOpenGL3_Init("#version 130");
 
@@ -315,6 +317,7 @@ int runViewer(const ViewerOptions& options) {
       std::vector<InputEvent> recorded;
       WindowInput input;
       input.session = &session;
+      input.toolbarHeight = layout.toolbarHeight;
       input.recorded = options.record.empty() ? nullptr : &recorded;
       input.start = std::chrono::steady_clock::now();
       input.replaying = !script.empty();
@@ -470,8 +473,8 @@ int runViewer(const ViewerOptions& options) {
         ImGui_ImplGlfw_NewFrame();
         ImGui::NewFrame();
         if (frame.id)
-          ImGui::GetBackgroundDrawList()->AddImage(frame.handle(), ImVec2(0, float(kToolbarHeight)),
-                                                   ImVec2(float(options.width), float(kToolbarHeight + options.height)));
+          ImGui::GetBackgroundDrawList()->AddImage(frame.handle(), ImVec2(0, float(layout.toolbarHeight)),
+                                                   ImVec2(float(options.width), float(layout.toolbarHeight + options.height)));
         Panels panels;
         panels.overview = &overview;
         if (session.secondView() != "off") panels.second = &second;
@@ -479,7 +482,7 @@ int runViewer(const ViewerOptions& options) {
         if (session.instances()) panels.instants = {&beforeThumb, &afterThumb};
         panels.snapshots = &snapshotThumbs;
         drawWidgets(session, [&](const std::string& type, const std::string& value) { input.send(type, value); },
-                    options.width, options.height, frameInfo, panels);
+                    layout, frameInfo, panels);
         ImGui::Render();
         int fbWidth = 0, fbHeight = 0;
         glfwGetFramebufferSize(window, &fbWidth, &fbHeight);

@@ -254,6 +254,8 @@ Volume densityVolume(openvdb::FloatGrid::Ptr grid, const KdeFrame& frame, const 
   info.source = set.source;
   info.attributes = set.attributes;
   info.attributes["length_unit"] = set.lengthUnit;
+  if (const auto frame = set.attributes.find("frame"); frame != set.attributes.end() && frame->second.find("RAS+") != std::string::npos)
+    info.frame = "RAS";
   std::ostringstream kde;
   kde << kernelName(options.kernel) << " kernel, radius " << options.radius << " voxels, "
       << (options.weightByLength ? "weighted by length" : "every segment weighs 1") << ", " << set.count()

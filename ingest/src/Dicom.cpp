@@ -212,6 +212,7 @@ Scan readDicom(const std::vector<fs::path>& inputs, const DicomOptions& options,
   VolumeInfo& info = scan.info;
   info.source = chosen->files.size() == 1 ? first.file : where;
   info.modality = chosen->modality.empty() ? "unknown" : chosen->modality;
+  info.frame = "LPS";  // ImagePositionPatient and ImageOrientationPatient are in DICOM's patient frame
   info.orientation = openvdb::Mat3d::identity();
   for (int row = 0; row < 3; ++row) {
     info.orientation[row][0] = first.rowDir[row];

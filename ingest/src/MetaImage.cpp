@@ -97,6 +97,8 @@ Scan readMetaImage(const fs::path& path) {
         for (int row = 0; row < 3; ++row) info.orientation[row][axis] = m[size_t(axis * 3 + row)];
       break;
     }
+  // ITK writes MetaImage in its LPS world; a header that names an anatomical orientation says it is one.
+  if (field("AnatomicalOrientation")) info.frame = "LPS";
   if (const auto* modality = field("Modality")) info.modality = lower(*modality).find("ct") != std::string::npos ? "CT" : *modality;
 
   bool msb = false;

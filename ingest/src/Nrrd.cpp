@@ -71,6 +71,7 @@ Scan readNrrd(const fs::path& path) {
   info.source = file;
   const std::string space = field("space") ? lower(*field("space")) : "";
   const bool ras = space == "right-anterior-superior" || space == "ras";
+  if (ras || space == "left-posterior-superior" || space == "lps") info.frame = "LPS";
   if (const auto* directions = field("space directions")) {
     const auto d = parseNumbers(file + ": space directions", *directions, 9);
     for (int axis = 0; axis < 3; ++axis) {

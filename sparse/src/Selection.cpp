@@ -377,6 +377,29 @@ openvdb::MaskGrid::Ptr growSelection(const openvdb::FloatGrid& grid, const std::
   return object;
 }
 
+openvdb::MaskGrid::Ptr sphereMask(const openvdb::math::Transform& transform, const Vec3d& centreMm, double radiusMm,
+                                  std::uint64_t maxVoxels) {
+  if (!(radiusMm > 0.0) || !std::isfinite(radiusMm)) throw Error("sphere radius " + std::to_string(radiusMm) + " mm must be positive");
+  // The index box of the sphere's world box, then the voxels whose centres are inside.
+  openvdb::BBoxd indexBox;
+  for (int corner = 0; corner < 8; ++corner)
+    indexBox.expand(transform.worldToIndex(centreMm + Vec3d(corner & 1 ? radiusMm : -radiusMm, corner & 2 ? radiusMm : -radiusMm,
+                                                            corner & 4 ? radiusMm : -radiusMm)));
+  const Coord lo = Coord::floor(indexBox.min()), hi = Coord::ceil(indexBox.max());
+  const double boxVoxels = double(hi.x() - lo.x() + 1) * double(hi.y() - lo.y() + 1) * double(hi.z() - lo.z() + 1);
+  if (boxVoxels > double(maxVoxels))
+    throw Error("a sphere of radius " + std::to_string(radiusMm) + " mm spans up to " + std::to_string(std::uint64_t(boxVoxels)) +
+                " voxels, over the limit of " + std::to_string(maxVoxels) + "; choose a smaller radius");
+  auto mask = openvdb::MaskGrid::create();
+  mask->setTransform(transform.copy());
+  auto acc = mask->getAccessor();
+  for (int x = lo.x(); x <= hi.x(); ++x)
+    for (int y = lo.y(); y <= hi.y(); ++y)
+      for (int z = lo.z(); z <= hi.z(); ++z)
+        if ((transform.indexToWorld(Coord(x, y, z)) - centreMm).lengthSqr() <= radiusMm * radiusMm) acc.setValueOn(Coord(x, y, z));
+  return mask;
+}
+
 SelectionFacts selectionFacts(const openvdb::FloatGrid& grid, const openvdb::MaskGrid& mask) {
   struct Sums {
     std::uint64_t count = 0;

@@ -255,6 +255,7 @@ void storeInfo(openvdb::GridBase& grid, const VolumeInfo& info) {
                                 info.orientation[2][axis]);
     grid.insertMeta(key("axis") + std::to_string(axis), openvdb::Vec3DMetadata(column));
   }
+  grid.insertMeta(key("frame"), openvdb::StringMetadata(info.frame));
   grid.insertMeta(key("modality"), openvdb::StringMetadata(info.modality));
   grid.insertMeta(key("units"), openvdb::StringMetadata(info.units));
   grid.insertMeta(key("source"), openvdb::StringMetadata(info.source));
@@ -294,6 +295,7 @@ VolumeInfo loadInfo(const openvdb::FloatGrid& grid, const fs::path& path) {
       if (loadMeta(grid, ("axis" + std::to_string(axis)).c_str(), column))
         for (int row = 0; row < 3; ++row) info.orientation[row][axis] = column[row];
     }
+    loadMeta(grid, "frame", info.frame);
     loadMeta(grid, "modality", info.modality);
     loadMeta(grid, "units", info.units);
     loadMeta(grid, "source", info.source);

@@ -1,65 +1,17 @@
 // The lens viewer: the session model driven by events (selection against ground-truth labels,
 // eraser, lens controls, snapshots, presets, undo), the event scripts, and the window itself
 // under Xvfb replaying a script (state and screenshot).
-#include "TestUtil.h"
+#include "ViewerTestUtil.h"
 
-#include "ViewerSession.h"
-
-#include <voxlens/ingest/Synth.h>
-#include <voxlens/render/Editing.h>
 #include <voxlens/render/Image.h>
 #include <voxlens/render/TransferFunction.h>
-
-#include <openvdb/tools/Morphology.h>
-
-#include <vtkImageData.h>
-#include <vtkNew.h>
-#include <vtkPNGReader.h>
 
 #include <fstream>
 
 namespace voxlens {
 namespace {
 
-using test::TempDir;
-namespace fs = std::filesystem;
-
-constexpr int kWidth = 640, kHeight = 360;
-constexpr int kToolbarHeightForTests = 34, kStatusHeightForTests = 26;  // ViewerWindow.cpp's layout
-
-const Volume& bag() {
-  static const Volume volume = synthBaggage(256);
-  return volume;
-}
-
-InputEvent event(const std::string& type, double time, double x = 0, double y = 0, const std::string& value = "", int mods = 0) {
-  InputEvent e;
-  e.type = type;
-  e.time = time;
-  e.x = x;
-  e.y = y;
-  e.value = value;
-  e.mods = mods;
-  return e;
-}
-
-/// The pixel of the session's current frame where `label` gives the largest share of the colour.
-openvdb::Vec2d clearestPixel(const ViewerSession& session, int label) {
-  const auto shares = session.raycaster().maskShare(session.camera(), session.settings(), *labelMask(bag(), label));
-  const size_t best = size_t(std::max_element(shares.begin(), shares.end()) - shares.begin());
-  EXPECT_GT(shares[best], 0.9f) << "label " << label << " is not visible in the opening view";
-  return {double(best % kWidth) + 0.5, double(best / kWidth) + 0.5};
-}
-
-/// Share of `mask`'s voxels that carry `label` (one voxel of rim allowed).
-double shareInLabel(const openvdb::MaskGrid& mask, int label) {
-  auto object = labelMask(bag(), label);
-  openvdb::tools::dilateActiveValues(object->tree(), 1);
-  std::uint64_t inside = 0;
-  const auto acc = object->getConstAccessor();
-  for (auto v = mask.cbeginValueOn(); v; ++v) inside += acc.isValueOn(v.getCoord());
-  return double(inside) / double(std::max<std::uint64_t>(1, mask.activeVoxelCount()));
-}
+using namespace test;
 
 TEST(Viewer, DoubleClickSelectsTheObjectAndTheEraserRemovesOne) {
   ViewerSession session(bag(), kWidth, kHeight);
@@ -362,7 +314,7 @@ TEST(Viewer, TheHelpListsEveryToolKeyAndMouseActionTheSessionHandles) {
     EXPECT_EQ(toolName(session.tool()), name);
     tools.insert(toolName(session.tool()));
   }
-  EXPECT_EQ(tools.size(), 8u);
+  EXPECT_EQ(tools.size(), size_t(Tool::Ruler) + 1) << "every tool, the ruler last";
   // Every key listed does something: it changes the state, the lens, the status line or the
   // help, or asks for an export; and no key is listed twice. The lens keys get an open lens, "home" a turned view.
   std::set<std::pair<std::string, int>> keys;
@@ -470,58 +422,6 @@ TEST(Viewer, EventScriptsRoundTripAndBadScriptsAreRefused) {
   EXPECT_NE(test::errorOf([&] { loadEvents(dir / "broken.json"); }).find("not valid JSON"), std::string::npos);
 }
 
-/// Runs the viewer under Xvfb on a script; returns its exit status.
-int replayInWindow(const fs::path& volume, const std::vector<InputEvent>& events, const TempDir& dir, const std::string& name) {
-  saveEvents(events, dir / (name + ".json"));
-  const std::string cmd = "xvfb-run -a -s '-screen 0 1280x800x24' " + std::string(VOXLENS_BIN) + " view " + volume.string() +
-                          " --size 640x360 --replay " + (dir / (name + ".json")).string() + " --screenshot " +
-                          (dir / (name + ".png")).string() + " --state " + (dir / (name + ".state.json")).string() +
-                          " --exit-after >" + (dir / (name + ".log")).string() + " 2>&1";
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-/// A PNG's pixels as 8-bit RGB rows (VTK's reader), top row first.
-struct Png {
-  int width = 0, height = 0;
-  std::vector<unsigned char> rgb;
-  const unsigned char* at(int x, int y) const { return &rgb[(size_t(y) * size_t(width) + size_t(x)) * 3]; }
-};
-
-Png readPng(const fs::path& path) {
-  vtkNew<vtkPNGReader> reader;
-  reader->SetFileName(path.c_str());
-  reader->Update();
-  vtkImageData* image = reader->GetOutput();
-  int dims[3];
-  image->GetDimensions(dims);
-  Png png;
-  png.width = dims[0];
-  png.height = dims[1];
-  const int components = image->GetNumberOfScalarComponents();
-  png.rgb.resize(size_t(dims[0]) * size_t(dims[1]) * 3);
-  for (int y = 0; y < dims[1]; ++y)
-    for (int x = 0; x < dims[0]; ++x)
-      for (int c = 0; c < std::min(3, components); ++c)  // VTK's rows run bottom to top
-        png.rgb[(size_t(y) * size_t(dims[0]) + size_t(x)) * 3 + size_t(c)] =
-            static_cast<unsigned char*>(image->GetScalarPointer(x, dims[1] - 1 - y, 0))[c];
-  return png;
-}
-
-/// Mean absolute difference of two screenshots over the pixels `keep` accepts.
-template <typename Keep>
-double meanDifference(const Png& a, const Png& b, Keep&& keep) {
-  double sum = 0.0;
-  int n = 0;
-  for (int y = 0; y < a.height; ++y)
-    for (int x = 0; x < a.width; ++x)
-      if (keep(x, y)) {
-        for (int c = 0; c < 3; ++c) sum += std::abs(int(a.at(x, y)[c]) - int(b.at(x, y)[c]));
-        ++n;
-      }
-  return sum / std::max(1, 3 * n);
-}
-
 TEST(Viewer, WithoutAReplayTheFirstFullFrameIsShotAndExitAfterLeavesAndF1ShowsTheHelp) {
   TempDir dir;
   writeVolume(bag(), dir / "bag.vdb");
@@ -537,7 +437,7 @@ TEST(Viewer, WithoutAReplayTheFirstFullFrameIsShotAndExitAfterLeavesAndF1ShowsTh
   const Png shot = readPng(dir / "first.png");
   ASSERT_EQ(shot.width, kWidth);
   int lit = 0;  // the bag fills much of the main view, below the toolbar
-  for (int y = kToolbarHeightForTests; y < kToolbarHeightForTests + kHeight; ++y)
+  for (int y = layoutFor(kWidth, kHeight).toolbarHeight; y < layoutFor(kWidth, kHeight).toolbarHeight + kHeight; ++y)
     for (int x = 0; x < kWidth; ++x) lit += shot.at(x, y)[0] + shot.at(x, y)[1] + shot.at(x, y)[2] > 60;
   EXPECT_GT(lit, kWidth * kHeight / 10);
   ASSERT_EQ(view("--exit-after"), 0) << test::readBytes(dir / "view.log").data();
@@ -546,7 +446,7 @@ TEST(Viewer, WithoutAReplayTheFirstFullFrameIsShotAndExitAfterLeavesAndF1ShowsTh
   const Png help = readPng(dir / "help.png");
   int titleBlue = 0;
   for (int x = 20; x < kWidth - 20; ++x) {
-    const unsigned char* p = help.at(x, kToolbarHeightForTests + 12);
+    const unsigned char* p = help.at(x, layoutFor(kWidth, kHeight).toolbarHeight + 12);
     titleBlue += p[2] > p[0] + 40;
   }
   EXPECT_GT(titleBlue, (kWidth - 40) * 3 / 4) << "the help's title bar across the view";
@@ -632,18 +532,18 @@ TEST(Viewer, TheWindowReplaysASessionUnderXvfb) {
       fs::copy_file(dir / name, fs::path(keep) / name, fs::copy_options::overwrite_existing);
   const Png lens = readPng(dir / "lens.png"), without = readPng(dir / "plain.png");
   ASSERT_EQ(lens.width, kWidth);
-  ASSERT_EQ(lens.height, kToolbarHeightForTests + kHeight + kStatusHeightForTests);
-  const double cx = lensAt.x(), cy = kToolbarHeightForTests + lensAt.y(), radius = kHeight / 6.0;
+  ASSERT_EQ(lens.height, layoutFor(kWidth, kHeight).toolbarHeight + kHeight + layoutFor(kWidth, kHeight).statusHeight);
+  const double cx = lensAt.x(), cy = layoutFor(kWidth, kHeight).toolbarHeight + lensAt.y(), radius = kHeight / 6.0;
   auto inDisc = [&](int x, int y) { return std::hypot(x + 0.5 - cx, y + 0.5 - cy) < radius * 0.8; };
   const double disc = meanDifference(lens, without, inDisc);
   const double corner = meanDifference(lens, without, [&](int x, int y) {
-    return x > 120 && x < 300 && y > kToolbarHeightForTests + 260 && y < kToolbarHeightForTests + kHeight - 10;
+    return x > 120 && x < 300 && y > layoutFor(kWidth, kHeight).toolbarHeight + 260 && y < layoutFor(kWidth, kHeight).toolbarHeight + kHeight - 10;
   });
   std::printf("screenshots differ by %.1f levels inside the lens disc, %.2f in a corner of the view\n", disc, corner);
   EXPECT_GT(disc, 10.0);
   EXPECT_LT(corner, 1.0);
   // The overview sits in the bottom-right corner of the main view, framed, showing the bag.
-  const int ow = kWidth / 8, oh = kHeight / 8, ox = kWidth - ow - 6, oy = kToolbarHeightForTests + kHeight - oh - 6;
+  const int ow = kWidth / 8, oh = kHeight / 8, ox = kWidth - ow - 6, oy = layoutFor(kWidth, kHeight).toolbarHeight + kHeight - oh - 6;
   int lit = 0;
   for (int y = oy + 2; y < oy + oh - 2; ++y)
     for (int x = ox + 2; x < ox + ow - 2; ++x) lit += lens.at(x, y)[0] + lens.at(x, y)[1] + lens.at(x, y)[2] > 60;

@@ -49,6 +49,7 @@ TEST(Dicom, PhilipsCtIsInHounsfieldUnitsWithTheFilesGeometry) {
   EXPECT_EQ(scan.dims, Coord(512, 512, 28));
   EXPECT_EQ(scan.info.units, "HU");
   EXPECT_EQ(scan.info.modality, "CT");
+  EXPECT_EQ(scan.info.frame, "LPS");
   EXPECT_NEAR(scan.info.spacing[0], 0.451171875, 1e-9);
   EXPECT_NEAR(scan.info.spacing[1], 0.451171875, 1e-9);
   EXPECT_NEAR(scan.info.spacing[2], 5.0, 1e-6);

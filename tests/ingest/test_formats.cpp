@@ -94,6 +94,7 @@ TEST(Nrrd, GzipObliqueScanHasManifestFacts) {
   EXPECT_NEAR(scan.info.orientation[2][2], 0.94564, 1e-4);
   EXPECT_NEAR(scan.info.spacing[0], 1.0, 1e-3);
   EXPECT_NEAR(scan.info.origin.x(), 64.898, 1e-3);
+  EXPECT_EQ(scan.info.frame, "LPS");
 }
 
 TEST(Nrrd, DetachedRawAsciiAndGzipAgree) {
@@ -125,6 +126,7 @@ TEST(Nrrd, DetachedRawAsciiAndGzipAgree) {
     const auto ours = scanValues(scan);
     for (size_t n = 0; n < 12; ++n) EXPECT_EQ(ours[n], float(values[n])) << name << " " << n;
     EXPECT_EQ(scan.info.spacing, openvdb::Vec3d(1, 2, 3)) << name;
+    EXPECT_EQ(scan.info.frame, "") << name << ": no space field, no patient frame";
   }
   // A gzip stream cut short is an error, not silent zeros.
   test::writeText(dir / "cut.nrrd", "NRRD0004\n" + common + "encoding: gzip\n\n" +

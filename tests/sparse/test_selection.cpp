@@ -317,5 +317,36 @@ TEST(EditSession, UndoAndRedoReturnBitIdenticalStates) {
   EXPECT_EQ(session.state().removed->activeVoxelCount(), 0u);
 }
 
+TEST(SphereMask, HoldsExactlyTheVoxelsWithinTheRadiusForAnySpacingAndOrientation) {
+  auto transform = openvdb::math::Transform::createLinearTransform(1.0);
+  transform->preScale(Vec3d(0.7, 1.1, 2.5));
+  transform->postRotate(0.4, openvdb::math::Z_AXIS);
+  transform->postTranslate(Vec3d(-30.0, 12.0, 5.0));
+  const Vec3d centre(-20.3, 25.1, 17.7);
+  const double radius = 9.0;
+  const auto mask = sphereMask(*transform, centre, radius);
+  // Inside: every voxel's centre; just outside: every face neighbour left out.
+  const auto acc = mask->getConstAccessor();
+  std::uint64_t outsideNeighbours = 0;
+  for (auto v = mask->cbeginValueOn(); v; ++v) {
+    ASSERT_LE((transform->indexToWorld(v.getCoord()) - centre).length(), radius);
+    for (int axis = 0; axis < 3; ++axis)
+      for (int step : {-1, 1}) {
+        Coord n = v.getCoord();
+        n[axis] += step;
+        if (acc.isValueOn(n)) continue;
+        ++outsideNeighbours;
+        EXPECT_GT((transform->indexToWorld(n) - centre).length(), radius) << n;
+      }
+  }
+  EXPECT_GT(outsideNeighbours, 100u);
+  // About the sphere's volume in voxels.
+  const double voxelVolume = 0.7 * 1.1 * 2.5;
+  EXPECT_NEAR(double(mask->activeVoxelCount()) * voxelVolume, 4.0 / 3.0 * M_PI * std::pow(radius, 3), 0.03 * 4.0 / 3.0 * M_PI * std::pow(radius, 3));
+  EXPECT_THROW(sphereMask(*transform, centre, 0.0), Error);
+  EXPECT_THROW(sphereMask(*transform, centre, std::nan("")), Error);
+  EXPECT_NE(test::errorOf([&] { sphereMask(*transform, centre, 1000.0, 1000); }).find("smaller radius"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace voxlens

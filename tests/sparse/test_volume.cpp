@@ -135,6 +135,7 @@ TEST(VolumeFile, RoundTripKeepsValuesAndFacts) {
   info.origin = openvdb::Vec3d(-10, 4, 100);
   info.orientation = openvdb::math::rotation<openvdb::Mat3d>(openvdb::Vec3d(0, 0, 1), 0.3);
   info.modality = "CT";
+  info.frame = "LPS";
   info.units = "HU";
   info.source = "field";
   const float threshold = 20.0f;
@@ -150,6 +151,7 @@ TEST(VolumeFile, RoundTripKeepsValuesAndFacts) {
   EXPECT_EQ(back.info.origin, info.origin);
   EXPECT_TRUE(back.info.orientation.eq(info.orientation));
   EXPECT_EQ(back.info.modality, "CT");
+  EXPECT_EQ(back.info.frame, "LPS");
   EXPECT_EQ(back.info.units, "HU");
   EXPECT_EQ(back.info.threshold, 20.0f);
   EXPECT_EQ(back.info.valueMin, volume.info.valueMin);

@@ -118,6 +118,12 @@ struct SelectionFacts {
 /// Facts of the voxels on in `mask` (values from `grid`, volume from its voxel size).
 SelectionFacts selectionFacts(const openvdb::FloatGrid& grid, const openvdb::MaskGrid& mask);
 
+/// @brief The voxels whose centres lie within `radiusMm` of the world point `centreMm` (the
+/// viewer's probe), for any spacing and orientation of `transform`.
+/// @throw Error for a radius that is not positive and finite, or a sphere over `maxVoxels` voxels.
+openvdb::MaskGrid::Ptr sphereMask(const openvdb::math::Transform& transform, const openvdb::Vec3d& centreMm,
+                                  double radiusMm, std::uint64_t maxVoxels = std::uint64_t(1) << 26);
+
 /// The values of `grid` under `mask`, active exactly there; background elsewhere (a selection's
 /// own volume, as exported).
 openvdb::FloatGrid::Ptr valuesUnder(const openvdb::FloatGrid& grid, const openvdb::MaskGrid& mask);

@@ -42,6 +42,9 @@ struct VolumeInfo {
   openvdb::Vec3d spacing{1.0, 1.0, 1.0};               ///< voxel size in mm along i, j, k
   openvdb::Vec3d origin{0.0, 0.0, 0.0};                ///< world position (mm) of voxel (0,0,0)
   openvdb::Mat3d orientation = openvdb::Mat3d::identity();  ///< columns: world directions of i, j, k
+  /// The patient frame world coordinates are in: "LPS" (DICOM's, as NRRD and MetaImage with an
+  /// anatomical space state it), "RAS" (tracts), or empty where the scan states none (mm of its own space).
+  std::string frame;
   std::string modality = "unknown";                    ///< CT, MR, baggage-CT, density, ...
   std::string units = "raw";                           ///< HU, raw, density, label
   std::string source;                                  ///< what it was made from
