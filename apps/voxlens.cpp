@@ -410,14 +410,18 @@ int main(int argc, char** argv) {
   bool stereo = false;
   std::vector<fs::path> brushFiles;
   renderCmd->add_option("input", renderIn, ".vdb volume")->required();
-  renderCmd->add_option("-o,--output", renderOut, "output .png")->required();
+  renderCmd->add_option("-o,--output", renderOut, "output .png (with --turntable: a folder for the frames)")->required();
   renderView.addTo(renderCmd);
   renderCmd->add_option("--brush", brushFiles, "brush stroke .json files, applied in order (range, magic or restore)");
   renderCmd->add_option("--best-view", bestViewOf, "a selection .vdb: render from the viewpoint that shows it best");
   renderCmd->add_flag("--stereo", stereo, "side-by-side stereo pair");
   renderCmd->add_option("--eye-separation", eyeSeparation, "stereo eye separation in mm (default 1/30 of the view distance)");
+  int turntable = 0;
+  renderCmd->add_option("--turntable", turntable, "N frames of a full turn about the volume's centre and its vertical (the world axis nearest the view's up), "
+                                                  "to -o FOLDER as frame-000.png ...; --auto chooses each frame's lens depth")
+      ->check(CLI::Range(1, 3600));
   std::vector<double> lensCenter, lensAxis, lensLight;
-  LensParams lens;
+  LensParams lens, lensBase;  // lensBase: as given, before --auto chose t_min and beta
   bool lensAuto = false;
   std::string localLight = "on", localOpacity = "on";
   double animFrame = -1.0, animDuration = 0.8;
@@ -552,6 +556,8 @@ int main(int argc, char** argv) {
         printInfo(infoPath, std::cout);
       }
     } else if (*renderCmd) {
+      if (turntable > 0 && renderOut.extension() == ".png")
+        throw Error("--turntable writes " + std::to_string(turntable) + " frames into a folder: give -o FOLDER, not " + renderOut.string());
       RenderSettings settings = renderView.settings();
       std::vector<fs::path> renderInputs = renderView.inputs();
       renderInputs.push_back(renderIn);
@@ -593,6 +599,7 @@ int main(int argc, char** argv) {
         lens.localOpacity = localOpacity == "on";
         lens.axisRotation = turnInView(camera, lensAxis);
         lens.lightRotation = turnInView(camera, lensLight);
+        lensBase = lens;
         if (lensAuto) lens = autoLens(raycaster, camera, settings, lens.center, lens);
         else if (tminOpt->count() == 0) throw Error("--lens needs --tmin (or --auto to choose it from the data)");
         std::cout << std::setprecision(4) << "lens: centre " << lens.center.x() << " " << lens.center.y() << ", radius "
@@ -621,14 +628,36 @@ int main(int argc, char** argv) {
         hybrid.behind = &layer;
         return raycaster.render(eye, hybrid);
       };
-      Image image;
-      if (stereo) {
-        const double separation = eyeSeparation > 0.0 ? eyeSeparation : camera.distance / 30.0;
-        image = sideBySide(view(camera.shiftedSideways(-separation / 2)), view(camera.shiftedSideways(separation / 2)));
+      // A frame from a camera: mono or a stereo pair.
+      const auto frame = [&](const Camera& eye) {
+        if (!stereo) return view(eye);
+        const double separation = eyeSeparation > 0.0 ? eyeSeparation : eye.distance / 30.0;
+        return sideBySide(view(eye.shiftedSideways(-separation / 2)), view(eye.shiftedSideways(separation / 2)));
+      };
+      if (turntable == 0) {
+        writePng(frame(camera), renderOut);
       } else {
-        image = view(camera);
+        const openvdb::Vec3d centre = raycaster.worldBounds().getCenter(), vertical = camera.vertical();
+        const Progress bar = progressBar("turntable", false);
+        writeFrameSequence(renderOut, turntable, [&](int k) {
+          const Camera turned = camera.turnedAbout(centre, vertical, 360.0 * k / turntable);
+          if (settings.lens && lensAuto) {
+            // Each view has its own occluders in front of what the lens looks for; a view whose
+            // ray meets nothing keeps the lens of the view before.
+            RenderSettings plain = settings;
+            plain.lens.reset();
+            try {
+              settings.lens = autoLens(raycaster, turned, plain, lensBase.center, lensBase);
+              if (animFrame >= 0.0) settings.lens = lensAnimationFrame(*settings.lens, animFrame, animDuration);
+            } catch (const Error&) {
+            }
+          }
+          return frame(turned);
+        }, [&](int written, int count) {
+          if (bar) bar(double(written) / double(count));
+        });
+        std::cout << renderOut.string() << ": " << turntable << " frames of a full turn\n";
       }
-      writePng(image, renderOut);
     } else if (*sliceCmd) {
       refuseOverwritingInput(sliceOut, {sliceIn});
       const Volume volume = readVolume(sliceIn);

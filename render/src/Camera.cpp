@@ -86,6 +86,22 @@ void Camera::orbit(double azimuthDeg, double elevationDeg) {
   orientation = (pitch * yaw * orientation).unit();
 }
 
+Camera Camera::turnedAbout(const Vec3d& centre, const Vec3d& axis, double degrees) const {
+  const Quatd turn(axis.unitSafe(), radians(degrees));
+  Camera c = *this;  // pan is in the camera's own frame: it turns with it
+  c.target = centre + turn.rotateVector(target - centre);
+  c.orientation = (turn * orientation).unit();
+  return c;
+}
+
+Vec3d Camera::vertical() const {
+  const Vec3d u = up();
+  const int axis = std::abs(u.x()) >= std::abs(u.y()) && std::abs(u.x()) >= std::abs(u.z()) ? 0 : std::abs(u.y()) >= std::abs(u.z()) ? 1 : 2;
+  Vec3d v(0.0);
+  v[axis] = u[axis] < 0.0 ? -1.0 : 1.0;
+  return v;
+}
+
 Camera Camera::shiftedSideways(double offset) const {
   Camera c = *this;  // parallel eyes: eye and target move together
   c.target = target + right() * offset;

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <string>
 
 namespace voxlens {
 
@@ -37,6 +38,34 @@ void writePng(const Image& image, const std::filesystem::path& path, const Rgba&
     png_destroy_write_struct(&png, &info);
     if (std::fclose(file) != 0) throw errorAbout(path.string(), "cannot write");
   });
+}
+
+void writeFrameSequence(const std::filesystem::path& folder, int count, const std::function<Image(int)>& render,
+                        const std::function<void(int, int)>& progress) {
+  namespace fs = std::filesystem;
+  if (count < 1) throw errorAbout(folder.string(), "a frame sequence needs at least one frame");
+  std::error_code ec;
+  const fs::path parent = folder.parent_path().empty() ? fs::path(".") : folder.parent_path();
+  if (!fs::is_directory(parent, ec)) throw errorAbout(folder.string(), "its parent folder " + parent.string() + " does not exist");
+  if (fs::exists(folder, ec) && !fs::is_directory(folder, ec)) throw errorAbout(folder.string(), "is a file, not a folder for frames");
+  const bool made = fs::create_directory(folder, ec);
+  if (ec) throw errorAbout(folder.string(), "cannot make the folder: " + ec.message());
+  const int digits = std::max(3, int(std::to_string(count - 1).size()));
+  std::vector<fs::path> written;
+  try {
+    for (int k = 0; k < count; ++k) {
+      std::string index = std::to_string(k);
+      index.insert(0, size_t(digits) - index.size(), '0');
+      const fs::path frame = folder / ("frame-" + index + ".png");
+      writePng(render(k), frame);
+      written.push_back(frame);
+      if (progress) progress(k + 1, count);
+    }
+  } catch (...) {
+    for (const fs::path& frame : written) fs::remove(frame, ec);
+    if (made) fs::remove(folder, ec);
+    throw;
+  }
 }
 
 Image sideBySide(const Image& left, const Image& right) {

@@ -265,5 +265,42 @@ TEST(Cli, SelectEraseIsolateBrushAndBestView) {
                      "cannot be combined with --only", png);
 }
 
+TEST(Cli, RenderTurntableWritesAFullTurnIntoAFolder) {
+  TempDir dir;
+  ASSERT_EQ(runVoxlens("synth baggage --size 128 -o " + (dir / "bag.vdb").string()), 0);
+  const std::string render = "render " + (dir / "bag.vdb").string() + " --size 64x48 --preset 3";
+  std::string out;
+  ASSERT_EQ(runVoxlens(render + " --turntable 4 -o " + (dir / "turn").string(), &out), 0) << out;
+  EXPECT_NE(out.find("4 frames of a full turn"), std::string::npos) << out;
+  std::vector<std::string> names;
+  for (const auto& entry : fs::directory_iterator(dir / "turn")) names.push_back(entry.path().filename().string());
+  std::sort(names.begin(), names.end());
+  EXPECT_EQ(names, (std::vector<std::string>{"frame-000.png", "frame-001.png", "frame-002.png", "frame-003.png"}));
+  // Frame k is the view from 90k degrees further round (the default view is from azimuth 30).
+  for (int k = 0; k < 4; ++k) {
+    const fs::path single = dir / ("az" + std::to_string(k) + ".png");
+    ASSERT_EQ(runVoxlens(render + " --azimuth " + std::to_string(30 + 90 * k) + " -o " + single.string()), 0);
+    EXPECT_EQ(test::readBytes(dir / "turn" / ("frame-00" + std::to_string(k) + ".png")), test::readBytes(single)) << "frame " << k;
+  }
+  EXPECT_NE(test::readBytes(dir / "turn/frame-000.png"), test::readBytes(dir / "turn/frame-002.png"));
+  // With a selection kept alone and an automatic lens, every frame is written.
+  ASSERT_EQ(runVoxlens("render " + (dir / "bag.vdb").string() + " --size 64x48 --turntable 3 --lens 28 30 --radius 10 --auto --only " +
+                           (dir / "bag.vdb").string() + " -o " + (dir / "lens").string(),
+                       &out),
+            0)
+      << out;
+  EXPECT_TRUE(fs::exists(dir / "lens/frame-002.png"));
+  // A PNG name or a missing parent is refused in one line, and nothing is written.
+  std::string err;
+  EXPECT_EQ(runVoxlens(render + " --turntable 4 -o " + (dir / "t.png").string(), nullptr, &err), 1);
+  EXPECT_NE(err.find("give -o FOLDER"), std::string::npos) << err;
+  EXPECT_EQ(runVoxlens(render + " --turntable 4 -o " + (dir / "no/turn").string(), nullptr, &err), 1);
+  EXPECT_NE(err.find("does not exist"), std::string::npos) << err;
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+  EXPECT_FALSE(fs::exists(dir / "no"));
+  EXPECT_NE(runVoxlens(render + " --turntable 0 -o " + (dir / "zero").string(), nullptr, &err), 0);
+  EXPECT_FALSE(fs::exists(dir / "zero"));
+}
+
 }  // namespace
 }  // namespace voxlens

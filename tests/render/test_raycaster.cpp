@@ -548,5 +548,26 @@ TEST(Camera, JsonRoundTrip) {
   EXPECT_TRUE(back.orthographic);
 }
 
+TEST(Camera, ATurntableTurnsAboutTheVerticalKeepingTheElevation) {
+  const openvdb::BBoxd box(Vec3d(0), Vec3d(10, 20, 30));
+  const Camera start = Camera::fitted(box, 30, 20);
+  EXPECT_EQ(start.vertical(), Vec3d(0, 1, 0));
+  EXPECT_EQ(Camera::fitted(box, 30, 200).vertical(), Vec3d(0, -1, 0)) << "upside down: the vertical points down";
+  // Turned by 180 degrees about y through the centre: the view from azimuth 210 at the same elevation.
+  const Camera turned = start.turnedAbout(box.getCenter(), start.vertical(), 180.0), expected = Camera::fitted(box, 210, 20);
+  EXPECT_TRUE(turned.eye().eq(expected.eye(), 1e-9)) << turned.eye() << " " << expected.eye();
+  EXPECT_TRUE(turned.forward().eq(expected.forward(), 1e-9));
+  EXPECT_TRUE(turned.up().eq(expected.up(), 1e-9));
+  // A full turn comes back; a pan turns with the camera (rigidly, about any centre).
+  Camera panned = start;
+  panned.pan = openvdb::Vec2d(3, -2);
+  const Vec3d centre(1, 2, 3);
+  const Camera quarter = panned.turnedAbout(centre, Vec3d(0, 1, 0), 90.0);
+  EXPECT_NEAR((quarter.eye() - centre).length(), (panned.eye() - centre).length(), 1e-9);
+  EXPECT_NEAR(quarter.eye().y(), panned.eye().y(), 1e-9);
+  EXPECT_NEAR((quarter.eye() - centre).dot(panned.eye() - centre), std::pow(panned.eye().y() - centre.y(), 2), 1e-6);
+  EXPECT_TRUE(panned.turnedAbout(centre, Vec3d(0, 1, 0), 360.0).eye().eq(panned.eye(), 1e-9));
+}
+
 }  // namespace
 }  // namespace voxlens

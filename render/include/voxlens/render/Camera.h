@@ -44,6 +44,13 @@ struct Camera {
   /// Rotates about the target (orbit), by angles in degrees.
   void orbit(double azimuthDeg, double elevationDeg);
 
+  /// The camera turned rigidly by `degrees` about the line through `centre` along `axis`
+  /// (right-handed): a turntable's frames.
+  Camera turnedAbout(const openvdb::Vec3d& centre, const openvdb::Vec3d& axis, double degrees) const;
+  /// The world axis (+-x, +-y or +-z) nearest to the view's up: the vertical of the scene as the
+  /// view stands it, which a turntable turns about (keeping the view's elevation).
+  openvdb::Vec3d vertical() const;
+
   /// The same camera moved sideways by `offset` (stereo eyes), keeping the same target.
   Camera shiftedSideways(double offset) const;
 

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <limits>
 #include <vector>
 
@@ -40,6 +41,14 @@ struct Image {
 /// Composites the image over a background colour and writes an 8-bit RGB PNG, atomically.
 /// @throw Error naming the path if it cannot be written.
 void writePng(const Image& image, const std::filesystem::path& path, const Rgba& background = {0, 0, 0, 1});
+
+/// @brief Writes `count` frames as FOLDER/frame-000.png, frame-001.png, ... (as many digits as
+/// the last index needs, at least 3), frame k being render(k). The folder is made where missing
+/// (its parent must exist). Each frame is written atomically; when one fails, the frames this
+/// call wrote are removed, so a sequence is whole or absent. `progress` hears each frame written.
+/// @throw Error naming the folder or the frame.
+void writeFrameSequence(const std::filesystem::path& folder, int count, const std::function<Image(int)>& render,
+                        const std::function<void(int written, int count)>& progress = {});
 
 /// Two images side by side (left, right), for stereo pairs.
 Image sideBySide(const Image& left, const Image& right);
