@@ -471,6 +471,10 @@ TEST(Viewer, WithoutAReplayTheFirstFullFrameIsShotAndExitAfterLeavesAndF1ShowsTh
             1);
   EXPECT_NE(err.find("x.png: its folder"), std::string::npos) << err;
   EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+  // A saved session opened --fresh contradicts itself.
+  EXPECT_EQ(test::runVoxlens("view " + (dir / "bag.vdb.voxlens.json").string() + " --fresh --exit-after", nullptr, &err), 1);
+  EXPECT_NE(err.find("cannot be opened --fresh"), std::string::npos) << err;
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
 }
 
 TEST(Viewer, TheWindowReplaysASessionUnderXvfb) {
