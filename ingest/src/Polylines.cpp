@@ -21,9 +21,12 @@
 #include <vtkXMLPolyDataReader.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <random>
+#include <set>
+#include <sstream>
 
 namespace voxlens {
 
@@ -298,12 +301,72 @@ PolylineSet linesOf(vtkPolyData* data, const std::string& file) {
   return set;
 }
 
+/// @brief Refuses a vector field whose geometry is damaged: a point or vector that is not finite,
+/// or a point that lies orders of magnitude away from the points it shares cells with (a
+/// flipped exponent). Such a point stretches the bounds the seeds are drawn from by as much, so
+/// nearly every seed would miss the field and the tracing would search for ever.
+void checkPlausibleField(vtkDataSet* field, vtkDataArray* vectors, const std::string& file) {
+  const vtkIdType points = field->GetNumberOfPoints(), cells = field->GetNumberOfCells();
+  for (vtkIdType i = 0; i < points; ++i) {
+    double p[3], v[3];
+    field->GetPoint(i, p);
+    vectors->GetTuple(i, v);
+    for (int a = 0; a < 3; ++a)
+      if (!std::isfinite(p[a]) || !std::isfinite(v[a]))
+        throw errorAbout(file, std::string("point ") + std::to_string(i) + (std::isfinite(p[a]) ? " has a vector" : " has a position") +
+                                   " that is NaN or infinite");
+  }
+  if (cells == 0) throw errorAbout(file, "the vector field has no cells to trace through");
+  // The typical size of a cell: the median of their bounding-box diagonals.
+  std::vector<double> sizes(static_cast<size_t>(cells));
+  for (vtkIdType c = 0; c < cells; ++c) {
+    double b[6];
+    field->GetCellBounds(c, b);
+    sizes[size_t(c)] = std::sqrt((b[1] - b[0]) * (b[1] - b[0]) + (b[3] - b[2]) * (b[3] - b[2]) + (b[5] - b[4]) * (b[5] - b[4]));
+  }
+  std::vector<double> sorted = sizes;
+  std::nth_element(sorted.begin(), sorted.begin() + cells / 2, sorted.end());
+  const double typical = sorted[size_t(cells / 2)], tooFar = 1000.0 * std::max(typical, 1e-30);
+  // In a cell a thousand times the typical size, the point farthest from the cell's median
+  // point is the one that jumped.
+  std::set<vtkIdType> outliers;
+  vtkNew<vtkIdList> ids;
+  for (vtkIdType c = 0; c < cells; ++c) {
+    if (!(sizes[size_t(c)] > tooFar)) continue;
+    field->GetCellPoints(c, ids);
+    std::array<std::vector<double>, 3> coordinates;
+    for (vtkIdType k = 0; k < ids->GetNumberOfIds(); ++k)
+      for (int a = 0; a < 3; ++a) coordinates[size_t(a)].push_back(field->GetPoint(ids->GetId(k))[a]);
+    Vec3d median;
+    for (int a = 0; a < 3; ++a) {
+      auto& values = coordinates[size_t(a)];
+      std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+      median[a] = values[values.size() / 2];
+    }
+    for (vtkIdType k = 0; k < ids->GetNumberOfIds(); ++k) {
+      const double* p = field->GetPoint(ids->GetId(k));
+      if ((Vec3d(p[0], p[1], p[2]) - median).length() > tooFar) outliers.insert(ids->GetId(k));
+    }
+  }
+  if (!outliers.empty()) {
+    const vtkIdType first = *outliers.begin();
+    const double* p = field->GetPoint(first);
+    std::ostringstream s;
+    s.precision(4);
+    s << "point " << first << " at (" << p[0] << ", " << p[1] << ", " << p[2] << ") lies orders of magnitude away from its neighbours "
+      << "(cells are about " << typical << " across; " << outliers.size() << " such point" << (outliers.size() == 1 ? "" : "s")
+      << " in all): the field's geometry is damaged";
+    throw errorAbout(file, s.str());
+  }
+}
+
 /// Streamlines of a vector field from pseudo-random seeds where the flow moves.
 PolylineSet traceStreamlines(vtkDataSet* field, const std::string& file, const StreamlineSeeding& seeding) {
   vtkDataArray* vectors = field->GetPointData()->GetVectors();
   if (!vectors || vectors->GetNumberOfComponents() != 3) throw errorAbout(file, "holds neither lines nor a vector field");
   if (seeding.seeds < 1 || seeding.seeds > 10'000'000)
     throw errorAbout(file, "seed count " + std::to_string(seeding.seeds) + " is out of range [1, 10000000]");
+  checkPlausibleField(field, vectors, file);
   double maxSpeed = 0.0;
   for (vtkIdType i = 0; i < vectors->GetNumberOfTuples(); ++i) {
     double v[3];
@@ -393,12 +456,44 @@ bool isPolylineFile(const fs::path& path) {
   return ext == ".trk" || ext == ".tck" || ext == ".vtp" || ext == ".csv" || ext == ".json";
 }
 
+PolylineSet withoutOutlierPoints(const PolylineSet& set) {
+  std::vector<float> segments;
+  for (std::size_t i = 0; i < set.count(); ++i)
+    for (std::size_t s = 1; s < set.size(i); ++s) segments.push_back((set.begin(i)[s] - set.begin(i)[s - 1]).length());
+  if (segments.empty()) return set;
+  std::nth_element(segments.begin(), segments.begin() + std::ptrdiff_t(segments.size() / 2), segments.end());
+  const double tooFar = 1000.0 * std::max(double(segments[segments.size() / 2]), 1e-30);
+  PolylineSet kept = set;
+  kept.points.clear();
+  kept.starts = {0};
+  kept.tags.clear();
+  std::size_t dropped = 0;
+  std::vector<Vec3f> line;
+  for (std::size_t i = 0; i < set.count(); ++i) {
+    const Vec3f* p = set.begin(i);
+    const std::size_t n = set.size(i);
+    const auto far = [&](std::size_t a, std::size_t b) { return double((p[a] - p[b]).length()) > tooFar; };
+    line.clear();
+    for (std::size_t s = 0; s < n; ++s) {
+      const bool outlier = n > 1 && (s == 0 ? far(0, 1) && (n == 2 || !far(1, 2))
+                                     : s + 1 == n ? far(s, s - 1) && (n == 2 || !far(s - 1, s - 2))
+                                                  : far(s, s - 1) && far(s, s + 1) && !far(s - 1, s + 1));
+      if (outlier) ++dropped;
+      else line.push_back(p[s]);
+    }
+    if (line.size() >= 2) kept.add(line, set.tags.empty() ? 0 : set.tags[i]);
+  }
+  if (!set.tags.empty()) kept.tags.resize(kept.count(), 0);
+  if (dropped > 0) kept.attributes["dropped_outlier_points"] = std::to_string(dropped);
+  return kept;
+}
+
 PolylineSet readPolylines(const fs::path& path, const PolylineReadOptions& options) {
   const std::string ext = extensionUnderGzip(path);
-  if (ext == ".trk") return readTrackVis(path);
-  if (ext == ".tck") return readTck(path);
-  if (ext == ".vtk" || ext == ".vtp") return readVtkPolylines(path, options.seeding);
-  if (ext == ".csv" || ext == ".json") return readTrajectories(path, options.trajectories);
+  if (ext == ".trk") return withoutOutlierPoints(readTrackVis(path));
+  if (ext == ".tck") return withoutOutlierPoints(readTck(path));
+  if (ext == ".vtk" || ext == ".vtp") return withoutOutlierPoints(readVtkPolylines(path, options.seeding));
+  if (ext == ".csv" || ext == ".json") return withoutOutlierPoints(readTrajectories(path, options.trajectories));
   throw errorAbout(path.string(), "not a polyline format voxlens reads (.vtk, .vtp, .trk, .tck, .csv, .json; .gz of .trk, .csv, .json)");
 }
 

@@ -120,6 +120,53 @@ TEST(Polylines, StructuredGridFlowFieldIsTracedToo) {
 
 // MANIFEST.md: 16005 points of one aircraft, lat [51.7416485285, 53.3423937781],
 // altitude [-59, 18025] ft.
+TEST(Polylines, AFlowFieldWithAPointFlungAwayIsRefusedAtOnce) {
+  // The office field with one point's y flipped to 9.67e23 (a damaged exponent; every value is
+  // still finite) once made the seeding search for minutes. It is named in one line.
+  TempDir dir;
+  std::vector<char> bytes = test::readBytes(sharedData("streamlines/office.binary.vtk"));
+  const std::string header(bytes.begin(), bytes.begin() + 400), points = "POINTS 8400 float\n";
+  ASSERT_NE(header.find(points), std::string::npos);
+  const size_t y100 = header.find(points) + points.size() + (100 * 3 + 1) * 4;  // big-endian floats
+  const float flung = 9.67e23f;
+  std::uint32_t bits;
+  std::memcpy(&bits, &flung, 4);
+  for (int b = 0; b < 4; ++b) bytes[y100 + size_t(b)] = char(bits >> (24 - 8 * b));
+  test::writeBytes(dir / "office.vtk", bytes.data(), bytes.size());
+  const std::string error = errorOf([&] { readPolylines(dir / "office.vtk"); });
+  EXPECT_NE(error.find("point 100 at (4.25, 9.67e+23, 0.01) lies orders of magnitude away"), std::string::npos) << error;
+  EXPECT_NE(error.find("1 such point"), std::string::npos) << error;
+  EXPECT_EQ(error.find('\n'), std::string::npos) << error;
+}
+
+TEST(Polylines, PointsOrdersOfMagnitudeAwayFromTheirLineAreDropped) {
+  // Unit steps along x; a spike out and back in the first line, a far end on the second.
+  PolylineSet set;
+  set.source = "lines";
+  std::vector<Vec3f> spiked, farEnd, clean;
+  for (int k = 0; k < 10; ++k) spiked.emplace_back(float(k), 0.0f, 0.0f);
+  spiked[4] = Vec3f(4.0f, 1e7f, 0.0f);
+  for (int k = 0; k < 6; ++k) farEnd.emplace_back(float(k), 5.0f, 0.0f);
+  farEnd.back() = Vec3f(-3e6f, 5.0f, 0.0f);
+  for (int k = 0; k < 5; ++k) clean.emplace_back(float(k), 9.0f, float(k));
+  set.add(spiked);
+  set.add(farEnd);
+  set.add(clean);
+  set.add({Vec3f(0.0f), Vec3f(0.0f, 0.0f, 5e6f)});  // one segment, all of it far: dropped whole
+  const PolylineSet kept = withoutOutlierPoints(set);
+  ASSERT_EQ(kept.count(), 3u);
+  EXPECT_EQ(kept.size(0), 9u);
+  EXPECT_EQ(kept.size(1), 5u);
+  EXPECT_EQ(kept.size(2), 5u);
+  EXPECT_EQ(kept.attributes.at("dropped_outlier_points"), "4");
+  EXPECT_LT(kept.bounds().extents().length(), 20.0);
+  // A clean set comes back as it was, with nothing counted.
+  PolylineSet plain;
+  plain.add(clean);
+  EXPECT_EQ(withoutOutlierPoints(plain).points, plain.points);
+  EXPECT_EQ(withoutOutlierPoints(plain).attributes.count("dropped_outlier_points"), 0u);
+}
+
 TEST(Polylines, AdsbRecordsAreProjectedAboutTheirCentre) {
   const PolylineSet set = readPolylines(sharedData("trajectories/belevingsvlucht.json.gz"));
   EXPECT_EQ(set.points.size(), 16005u);

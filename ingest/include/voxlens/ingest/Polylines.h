@@ -101,7 +101,14 @@ struct PolylineReadOptions {
   TrajectoryOptions trajectories;
 };
 
-/// Picks the reader from the extension (.vtk is read as polydata or a vector field).
+/// @brief The set without the points that lie orders of magnitude away from their polyline: over
+/// 1000 times the set's median segment length from both neighbours (a spike out and back, as a
+/// flipped exponent makes), or from the one neighbour of an end. attributes
+/// ["dropped_outlier_points"] counts them; a polyline left with one point is dropped.
+PolylineSet withoutOutlierPoints(const PolylineSet& set);
+
+/// Picks the reader from the extension (.vtk is read as polydata or a vector field), and drops
+/// outlier points (withoutOutlierPoints).
 PolylineSet readPolylines(const std::filesystem::path& path, const PolylineReadOptions& options = {});
 
 /// Seconds since the epoch from text: a number of seconds (or milliseconds, when above 1e11) or
