@@ -269,6 +269,19 @@ Scan readScan(const std::vector<fs::path>& inputs, const ScanOptions& options) {
     if (inputs.size() != 1) throw Error("raw ingest takes exactly one file");
     return readRaw(first, *options.raw);
   }
+  const auto volumeFormats = {".mhd", ".mha", ".nrrd", ".nhdr", ".vtk", ".vti", ".slc", ".raw", ".bin", ".dat", ".vdb"};
+  if (inputs.size() > 1) {
+    // Several files are the slices of one DICOM series; a volume file among them is a mistake.
+    std::vector<std::string> volumes;
+    for (const auto& input : inputs)
+      if (!fs::is_directory(input, ec) && hasExtension(input, volumeFormats)) volumes.push_back(input.filename().string());
+    if (!volumes.empty()) {
+      std::string names;
+      for (const auto& name : volumes) names += (names.empty() ? "" : ", ") + name;
+      throw Error(std::to_string(inputs.size()) + " inputs given (" + names +
+                  (volumes.size() < inputs.size() ? ", ..." : "") + "): ingest takes one volume file, or the files of one DICOM series");
+    }
+  }
   if (inputs.size() == 1 && !fs::is_directory(first, ec)) {
     if (hasExtension(first, {".mhd", ".mha"})) return readMetaImage(first);
     if (hasExtension(first, {".nrrd", ".nhdr"})) return readNrrd(first);

@@ -85,6 +85,11 @@ TEST(Cli, BadInputEndsInOneLineAndNoOutput) {
   expectCleanFailure(raw + " --dims 100000 100000 100000 --type f64", "more than half", out);
   expectCleanFailure(raw + " --dims 10 10 10 --type u12", "unknown voxel type", out);
   expectCleanFailure("ingest " + (dir / "absent").string() + " -o " + out.string(), "no such file", out);
+  // Two volumes where one is expected: said as such (not "holds no DICOM files").
+  test::writeText(dir / "a.mhd", "NDims = 3\n");
+  test::writeText(dir / "b.mhd", "NDims = 3\n");
+  expectCleanFailure("ingest " + (dir / "a.mhd").string() + " " + (dir / "b.mhd").string() + " -o " + out.string(),
+                     "2 inputs given (a.mhd, b.mhd): ingest takes one volume file, or the files of one DICOM series", out);
   expectCleanFailure("info " + (dir / "v.raw").string(), "not a readable OpenVDB file", out);
   const auto nowhere = dir / "no" / "x.vdb";
   std::string err;
