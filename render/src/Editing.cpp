@@ -108,15 +108,28 @@ BrushStroke BrushStroke::fromJson(const std::string& text, const std::string& wh
   }
 }
 
+BrushStroke BrushStroke::coalesced() const {
+  BrushStroke merged = *this;
+  merged.dabs.clear();
+  for (const Vec2d& dab : dabs)
+    if (merged.dabs.empty() || (dab - merged.dabs.back()).length() >= 0.25 * radius) merged.dabs.push_back(dab);
+  return merged;
+}
+
 BrushStroke BrushStroke::load(const std::filesystem::path& path) {
   return fromJson(readTextFile(path, "brush stroke"), path.string());
 }
 
 openvdb::MaskGrid::Ptr brushStroke(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
-                                   const openvdb::MaskGrid& removed, const BrushStroke& stroke,
+                                   const openvdb::MaskGrid& removed, const BrushStroke& given,
                                    std::vector<double>* dabMilliseconds) {
-  if (!(stroke.radius > 0.0)) throw Error("brush radius must be positive");
-  if (!(stroke.lo <= stroke.hi)) throw Error("brush range must have lo <= hi");
+  if (!(given.radius > 0.0) || !std::isfinite(given.radius)) throw Error("brush radius must be positive");
+  if (!(given.lo <= given.hi)) throw Error("brush range must have lo <= hi");
+  const BrushStroke stroke = given.coalesced();
+  if (stroke.dabs.size() > BrushStroke::kMaxDabs)
+    throw Error("a brush stroke of " + std::to_string(stroke.dabs.size()) + " dabs (" + std::to_string(given.dabs.size()) +
+                " given, merged where closer than a quarter of the radius) is over the limit of " +
+                std::to_string(BrushStroke::kMaxDabs) + "; split it into shorter strokes");
   const openvdb::FloatGrid& grid = raycaster.grid();
   const ValueIntervals visible = raycaster.transferFunction().visibleValues();
   const bool restore = stroke.mode == BrushMode::Restore;

@@ -404,6 +404,34 @@ TEST(Brush, BadStrokesAreRefused) {
   EXPECT_EQ(ok.radius, 9.0);
 }
 
+TEST(Brush, DabsCloseTogetherMergeAndOverlongStrokesAreRefused) {
+  BrushStroke stroke;
+  stroke.radius = 20.0;
+  for (int x = 0; x <= 20; ++x) stroke.dabs.emplace_back(100.0 + x, 50.0);
+  const BrushStroke merged = stroke.coalesced();
+  EXPECT_EQ(merged.dabs, (std::vector<Vec2d>{{100, 50}, {105, 50}, {110, 50}, {115, 50}, {120, 50}}));
+  for (const Vec2d& dab : stroke.dabs) {
+    double nearest = 1e9;
+    for (const Vec2d& kept : merged.dabs) nearest = std::min(nearest, (dab - kept).length());
+    EXPECT_LT(nearest, 0.25 * stroke.radius) << "every dab lies within a quarter radius of one kept";
+  }
+  // 40,000 dabs a half radius apart stay 40,000: refused at once, in one line, before any ray.
+  const Volume& bag = bag256();
+  Raycaster raycaster(bag);
+  raycaster.setTransferFunction(baggagePreset(1));
+  RenderSettings settings;
+  settings.width = settings.height = 200;
+  BrushStroke huge;
+  huge.radius = 20.0;
+  for (int y = 0; y < 200; ++y)  // 10 px apart, along a serpentine path
+    for (int x = 0; x < 200; ++x) huge.dabs.emplace_back(10.0 * (y % 2 ? 199 - x : x), 10.0 * y);
+  const std::string error = test::errorOf([&] {
+    brushStroke(raycaster, Camera::fitted(raycaster.worldBounds()), settings, *openvdb::MaskGrid::create(), huge);
+  });
+  EXPECT_NE(error.find("a brush stroke of 40000 dabs (40000 given"), std::string::npos) << error;
+  EXPECT_NE(error.find("over the limit of 2000; split it into shorter strokes"), std::string::npos) << error;
+}
+
 TEST(BestViewpoint, FindsTheSideThatShowsAHiddenObject) {
   // The shuriken hides between three mugs: from the front and the back only slivers show.
   const Volume& bag = bag256();

@@ -60,13 +60,19 @@ struct BrushStroke {
   /// @throw Error naming `what` for malformed strokes.
   static BrushStroke fromJson(const std::string& json, const std::string& what);
   static BrushStroke load(const std::filesystem::path& path);
+
+  /// The most dabs a stroke may have once merged (a longer stroke is several strokes).
+  static constexpr std::size_t kMaxDabs = 2000;
+  /// The stroke with each dab closer than a quarter of the radius to the last one kept merged
+  /// into it: the same voxels within a fraction of a dab, at a fraction of the cost.
+  BrushStroke coalesced() const;
 };
 
 /// @brief The voxels a stroke changes, given those already removed: the ones it removes (Range,
 /// Magic: rays see the main view, which hides `removed`) or the ones it puts back (Restore: rays
 /// see only `removed`). settings.view is replaced accordingly; the lens is not used.
-/// @param dabMilliseconds when given, receives the time of each dab.
-/// @throw Error for a radius that is not positive or an empty range.
+/// The dabs are coalesced() first. @param dabMilliseconds when given, receives the time of each dab.
+/// @throw Error for a radius that is not positive, an empty range, or more than kMaxDabs dabs once coalesced.
 openvdb::MaskGrid::Ptr brushStroke(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
                                    const openvdb::MaskGrid& removed, const BrushStroke& stroke,
                                    std::vector<double>* dabMilliseconds = nullptr);
