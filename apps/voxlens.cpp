@@ -26,6 +26,8 @@
 #include <sstream>
 #include <unistd.h>
 
+#include <csignal>
+
 namespace fs = std::filesystem;
 using namespace voxlens;
 
@@ -65,10 +67,22 @@ std::string noSurfaceMessage(const Volume& volume, float iso) {
   return out.str();
 }
 
-/// A progress bar on stderr, drawn only when stderr is a terminal.
+/// Set by Ctrl+C (SIGINT): long jobs stop at their next progress report, before any output is
+/// written. A second Ctrl+C ends the process at once.
+volatile std::sig_atomic_t interrupted = 0;
+
+void onInterrupt(int) {
+  if (interrupted) std::_Exit(130);
+  interrupted = 1;
+}
+
+/// The progress of a long job: it ends the job when Ctrl+C was pressed, and draws a bar on
+/// stderr when that is a terminal (and not quiet).
 Progress progressBar(const std::string& label, bool quiet) {
-  if (quiet || !::isatty(STDERR_FILENO)) return {};
-  return [label](double fraction) {
+  const bool draw = !quiet && ::isatty(STDERR_FILENO);
+  return [label, draw](double fraction) {
+    if (interrupted) throw Error(label + ": cancelled (Ctrl+C); nothing was written");
+    if (!draw) return;
     const int width = 40, done = int(fraction * width);
     std::fprintf(stderr, "\r%s [%s%s] %3d%%", label.c_str(), std::string(size_t(done), '#').c_str(),
                  std::string(size_t(width - done), ' ').c_str(), int(fraction * 100));
@@ -340,6 +354,7 @@ void printSystem(std::ostream& out) {
 }
 
 int main(int argc, char** argv) {
+  std::signal(SIGINT, onInterrupt);
   CLI::App app{"voxlens: explore volumetric scans without being blinded by occlusion"};
   app.require_subcommand(1);
   app.set_version_flag("--version", std::string("voxlens ") + VOXLENS_VERSION);
@@ -497,7 +512,9 @@ int main(int argc, char** argv) {
     if (*ingestCmd && polylines.appliesTo(inputs)) {
       if (inputs.size() != 1) throw Error("ingest --kde reads one polyline file, " + std::to_string(inputs.size()) + " were given");
       refuseOverwritingInput(output, inputs);
-      PolylineSet set = readPolylines(inputs[0], polylines.readOptions());
+      PolylineReadOptions readOptions = polylines.readOptions();
+      readOptions.seeding.progress = progressBar("tracing", quiet);
+      PolylineSet set = readPolylines(inputs[0], readOptions);
       if (polylines.minLength > 0.0 || !polylines.bbox.empty()) set = filterPolylines(set, polylines.filter());
       if (set.count() == 0) throw errorAbout(inputs[0].string(), "no polyline is left after --min-length / --bbox");
       const Volume volume = densityVolume(set, polylines.kdeOptions(), progressBar("density", quiet));
@@ -641,7 +658,7 @@ int main(int argc, char** argv) {
         writePng(frame(camera), renderOut);
       } else {
         const openvdb::Vec3d centre = raycaster.worldBounds().getCenter(), vertical = camera.vertical();
-        const Progress bar = progressBar("turntable", false);
+        const Progress bar = progressBar("turntable", false);  // also ends the turn at Ctrl+C
         writeFrameSequence(renderOut, turntable, [&](int k) {
           const Camera turned = camera.turnedAbout(centre, vertical, 360.0 * k / turntable);
           if (settings.lens && lensAuto) {
@@ -657,7 +674,7 @@ int main(int argc, char** argv) {
           }
           return frame(turned);
         }, [&](int written, int count) {
-          if (bar) bar(double(written) / double(count));
+          bar(double(written) / double(count));
         });
         std::cout << renderOut.string() << ": " << turntable << " frames of a full turn\n";
       }

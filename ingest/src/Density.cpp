@@ -1,6 +1,7 @@
 // Kernel density estimation of polylines: samples deposited into sparse per-thread grids, then
 // a separable convolution brick by brick over the bricks that deposited voxels can reach.
 #include <voxlens/ingest/Density.h>
+#include <voxlens/sparse/CoordHash.h>
 
 #include <openvdb/tools/Composite.h>
 
@@ -10,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <unordered_set>
 
 namespace voxlens {
 
@@ -20,6 +22,9 @@ namespace {
 
 constexpr int kBrick = 64;  // voxels per brick side: eight leaves, so bricks own whole leaves
 constexpr double kMaxRadius = 64.0;
+// The convolution's budget in multiply-adds: about a minute on two cores.
+constexpr double kMaxKernelOperations = 4e11;
+constexpr double kMaxDeposits = 2e9;
 using LeafT = openvdb::FloatTree::LeafNodeType;
 
 int kernelHalfWidth(double radius) { return int(std::ceil(radius)); }
@@ -80,6 +85,46 @@ std::vector<Coord> reachedBricks(const openvdb::FloatTree& deposits, int halfWid
   std::sort(bricks.begin(), bricks.end(), [](const Coord& a, const Coord& b) { return a < b; });
   bricks.erase(std::unique(bricks.begin(), bricks.end()), bricks.end());
   return bricks;
+}
+
+/// @brief Refuses, before any work, a density whose deposits (one per voxel of path) or whose
+/// convolution (three 1D passes over each brick the kernel reaches, with its halo) is over
+/// budget. The bricks are estimated by walking the polylines in steps no longer than a brick's
+/// half, marking the bricks within the kernel's reach of each step.
+void refuseOverBudget(const PolylineSet& set, const KdeFrame& frame, int halfWidth) {
+  const std::string what = set.source.empty() ? "polylines" : set.source;
+  double deposits = 0.0;
+  for (std::size_t i = 0; i < set.count(); ++i) deposits += set.length(i) / frame.voxelSize + double(set.size(i));
+  const auto refuse = [&](double work, const char* of, double budget, const std::string& why) {
+    std::ostringstream s;
+    s.precision(2);
+    s << "the density would take " << work << " " << of << why << ", over the budget of " << budget
+      << "; lower --resolution or --radius";
+    throw errorAbout(what, s.str());
+  };
+  if (deposits > kMaxDeposits) refuse(deposits, "deposits", kMaxDeposits, " (one per voxel along the polylines)");
+  const double step = std::clamp(double(halfWidth), 4.0, kBrick / 2.0), reach = halfWidth + step / 2.0 + 1.0;
+  std::unordered_set<Coord, CoordHash> bricks;
+  const auto brickOf = [](double v) { return int(std::floor(v / kBrick)); };
+  for (std::size_t i = 0; i < set.count(); ++i) {
+    const openvdb::Vec3f* p = set.begin(i);
+    for (std::size_t s = 0; s < set.size(i); ++s) {
+      const Vec3d from = frame.toIndex(p[s]), to = s + 1 < set.size(i) ? frame.toIndex(p[s + 1]) : from;
+      const int steps = int(std::ceil((to - from).length() / step));
+      for (int k = 0; k <= steps; ++k) {
+        const Vec3d at = from + (to - from) * (steps ? double(k) / steps : 0.0);
+        for (int x = brickOf(at.x() - reach); x <= brickOf(at.x() + reach); ++x)
+          for (int y = brickOf(at.y() - reach); y <= brickOf(at.y() + reach); ++y)
+            for (int z = brickOf(at.z() - reach); z <= brickOf(at.z() + reach); ++z) bricks.insert(Coord(x, y, z));
+      }
+    }
+  }
+  const double halo = double(kBrick + 2 * halfWidth);
+  const double operations = double(bricks.size()) * halo * halo * halo * 3.0 * double(2 * halfWidth + 1);
+  if (operations > kMaxKernelOperations)
+    refuse(operations, "kernel operations", kMaxKernelOperations,
+           " (" + std::to_string(bricks.size()) + " bricks of " + std::to_string(kBrick) + "^3 voxels, a kernel " +
+               std::to_string(2 * halfWidth + 1) + " voxels wide)");
 }
 
 /// Dense scratch of one brick: the deposits with their halo, and the three 1D passes
@@ -209,6 +254,7 @@ KdeFrame kdeFrame(const PolylineSet& set, const KdeOptions& options) {
 openvdb::FloatGrid::Ptr densityGrid(const PolylineSet& set, const KdeFrame& frame, const KdeOptions& options,
                                     const Progress& progress) {
   const std::vector<float> weights = kernelWeights(options.kernel, options.radius);
+  refuseOverBudget(set, frame, int(weights.size() / 2));
   const auto deposits = accumulate(set, frame, options.weightByLength, progress);
 
   const std::vector<Coord> bricks = reachedBricks(deposits->tree(), int(weights.size() / 2));

@@ -7,7 +7,9 @@
 #include "VtkErrors.h"
 #include "VtkLegacyLayout.h"
 
+#include <vtkCallbackCommand.h>
 #include <vtkCellArray.h>
+#include <vtkCommand.h>
 #include <vtkDataArray.h>
 #include <vtkDataSet.h>
 #include <vtkGenericDataObjectReader.h>
@@ -24,6 +26,7 @@
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <exception>
 #include <random>
 #include <set>
 #include <sstream>
@@ -366,6 +369,15 @@ PolylineSet traceStreamlines(vtkDataSet* field, const std::string& file, const S
   if (!vectors || vectors->GetNumberOfComponents() != 3) throw errorAbout(file, "holds neither lines nor a vector field");
   if (seeding.seeds < 1 || seeding.seeds > 10'000'000)
     throw errorAbout(file, "seed count " + std::to_string(seeding.seeds) + " is out of range [1, 10000000]");
+  // Each seed is traced both ways for at most kMaxSteps steps.
+  constexpr double kMaxSteps = 4000, kStepBudget = 4e8;
+  if (const double steps = double(seeding.seeds) * 2.0 * kMaxSteps; steps > kStepBudget) {
+    std::ostringstream s;
+    s.precision(2);
+    s << "tracing would take up to " << steps << " steps (" << seeding.seeds << " seeds x 2 directions x " << int(kMaxSteps)
+      << " steps), over the budget of " << kStepBudget << "; lower --seeds";
+    throw errorAbout(file, s.str());
+  }
   checkPlausibleField(field, vectors, file);
   double maxSpeed = 0.0;
   for (vtkIdType i = 0; i < vectors->GetNumberOfTuples(); ++i) {
@@ -400,11 +412,31 @@ PolylineSet traceStreamlines(vtkDataSet* field, const std::string& file, const S
   tracer->SetIntegrationDirectionToBoth();
   tracer->SetIntegrationStepUnit(vtkStreamTracer::CELL_LENGTH_UNIT);
   tracer->SetInitialIntegrationStep(0.25);
-  tracer->SetMaximumNumberOfSteps(4000);
+  tracer->SetMaximumNumberOfSteps(vtkIdType(kMaxSteps));
   tracer->SetMaximumPropagation(2.0 * std::sqrt((b[1] - b[0]) * (b[1] - b[0]) + (b[3] - b[2]) * (b[3] - b[2]) +
                                                 (b[5] - b[4]) * (b[5] - b[4])));
   tracer->SetTerminalSpeed(seeding.minSpeedFraction * maxSpeed * 0.1);
+  // VTK's progress events reach the caller's progress; what it throws aborts the tracer and
+  // is rethrown once VTK has unwound.
+  std::exception_ptr stopped;
+  vtkNew<vtkCallbackCommand> onProgress;
+  auto hear = [&](vtkObject*, double fraction) {
+    try {
+      if (seeding.progress && !stopped) seeding.progress(fraction);
+    } catch (...) {
+      stopped = std::current_exception();
+      tracer->AbortExecuteOn();
+    }
+  };
+  using Hear = decltype(hear);
+  onProgress->SetClientData(&hear);
+  onProgress->SetCallback([](vtkObject* caller, unsigned long, void* client, void* data) {
+    (*static_cast<Hear*>(client))(caller, *static_cast<double*>(data));
+  });
+  tracer->AddObserver(vtkCommand::ProgressEvent, onProgress);
+  if (seeding.progress) seeding.progress(0.0);
   updateOrThrow(file, "VTK stream tracer failed", tracer);
+  if (stopped) std::rethrow_exception(stopped);
   PolylineSet set = linesOf(tracer->GetOutput(), file);
   set.attributes["streamlines"] = "traced by vtkStreamTracer (RK4, both directions) from " +
                                   std::to_string(seedPoints->GetNumberOfPoints()) + " pseudo-random seeds (seed " +

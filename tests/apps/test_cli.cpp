@@ -307,5 +307,23 @@ TEST(Cli, RenderTurntableWritesAFullTurnIntoAFolder) {
   EXPECT_FALSE(fs::exists(dir / "zero"));
 }
 
+TEST(Cli, CtrlCCancelsALongJobAndLeavesNoOutput) {
+  // Tracing 40,000 streamlines takes many seconds (22 s here); SIGINT after three ends it cleanly.
+  TempDir dir;
+  const fs::path out = dir / "flow.vdb", log = dir / "err.txt";
+  const std::string cmd = "timeout --preserve-status -s INT 3 " + std::string(VOXLENS_BIN) + " ingest " +
+                          test::sharedData("streamlines/office.binary.vtk").string() + " --kde --seeds 40000 --resolution 128 -o " +
+                          out.string() + " 2>" + log.string();
+  const int status = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 1);
+  const auto err = test::readBytes(log);
+  const std::string text(err.begin(), err.end());
+  EXPECT_NE(text.find("tracing: cancelled (Ctrl+C); nothing was written"), std::string::npos) << text;
+  EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 1) << text;
+  EXPECT_FALSE(fs::exists(out));
+  for (const auto& entry : fs::directory_iterator(dir.path())) EXPECT_EQ(entry.path(), log) << "left " << entry.path();
+}
+
 }  // namespace
 }  // namespace voxlens

@@ -184,6 +184,32 @@ TEST(Density, BadParametersAndSetsAreRefused) {
 
 /// The hidden structure of each synthetic case is labelled, compact, and denser than what
 /// hides it where it lies.
+TEST(Density, WorkOverBudgetIsRefusedBeforeItStarts) {
+  // A random walk of 20,000 unit steps: at 4096 voxels and radius 64 its kernel reaches tens of
+  // thousands of bricks, some 1e14 multiply-adds. Refused at once, saying which options bound it.
+  PolylineSet set;
+  set.source = "walk";
+  std::mt19937 random(3);
+  std::normal_distribution<float> step(0.0f, 1.0f);
+  std::vector<Vec3f> walk{Vec3f(0.0f)};
+  for (int k = 0; k < 20000; ++k) walk.push_back(walk.back() + Vec3f(step(random), step(random), step(random)));
+  set.add(walk);
+  KdeOptions options;
+  options.resolution = 4096;
+  options.radius = 64;
+  std::vector<double> fractions;
+  const std::string error = test::errorOf([&] { densityVolume(set, options, [&](double f) { fractions.push_back(f); }); });
+  EXPECT_NE(error.find("walk: the density would take "), std::string::npos) << error;
+  EXPECT_NE(error.find("kernel operations"), std::string::npos) << error;
+  EXPECT_NE(error.find("; lower --resolution or --radius"), std::string::npos) << error;
+  EXPECT_TRUE(fractions.empty()) << "refused before any work";
+  // The same walk at a modest size goes through, and a progress report that throws stops it.
+  options.resolution = 128;
+  options.radius = 4;
+  EXPECT_GT(densityVolume(set, options).grid->activeVoxelCount(), 0u);
+  EXPECT_EQ(test::errorOf([&] { densityVolume(set, options, [](double f) { if (f > 0.0) throw Error("stopped"); }); }), "stopped");
+}
+
 TEST(Density, SyntheticCasesLabelTheirHiddenStructure) {
   for (const char* kind : {"flow", "flights", "fibres"}) {
     const Volume volume = synthPolylineVolume(kind, 128);

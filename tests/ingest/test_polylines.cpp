@@ -139,6 +139,23 @@ TEST(Polylines, AFlowFieldWithAPointFlungAwayIsRefusedAtOnce) {
   EXPECT_EQ(error.find('\n'), std::string::npos) << error;
 }
 
+TEST(Polylines, TracingOverBudgetIsRefusedAndItsProgressCanStopIt) {
+  PolylineReadOptions options;
+  options.seeding.seeds = 1'000'000;
+  const std::string error = errorOf([&] { readPolylines(sharedData("streamlines/office.binary.vtk"), options); });
+  EXPECT_NE(error.find("tracing would take up to 8e+09 steps (1000000 seeds x 2 directions x 4000 steps)"), std::string::npos) << error;
+  EXPECT_NE(error.find("; lower --seeds"), std::string::npos) << error;
+  options.seeding.seeds = 2000;
+  std::vector<double> heard;
+  options.seeding.progress = [&](double f) {
+    heard.push_back(f);
+    if (f > 0.0) throw Error("stopped at " + std::to_string(heard.size()));
+  };
+  EXPECT_EQ(errorOf([&] { readPolylines(sharedData("streamlines/office.binary.vtk"), options); }).rfind("stopped at", 0), 0u);
+  ASSERT_GE(heard.size(), 2u);
+  EXPECT_EQ(heard.front(), 0.0);
+}
+
 TEST(Polylines, PointsOrdersOfMagnitudeAwayFromTheirLineAreDropped) {
   // Unit steps along x; a spike out and back in the first line, a far end on the second.
   PolylineSet set;

@@ -14,6 +14,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <optional>
 #include <string>
@@ -62,6 +63,8 @@ struct StreamlineSeeding {
   int seeds = 4595;            ///< the thesis' count for its flow case
   std::uint32_t randomSeed = 1;
   double minSpeedFraction = 0.01;  ///< seeds go where the speed is above this fraction of the maximum
+  /// Hears the tracing's progress (0..1); an exception it throws stops the tracing and comes out.
+  std::function<void(double fraction)> progress;
 };
 
 /// VTK polydata with lines (legacy .vtk, XML .vtp); or a legacy .vtk / XML .vti / .vts vector field
