@@ -10,7 +10,7 @@ function(voxlens_test name label)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(${name} PRIVATE voxlens_ingest voxlens_sparse GTest::gtest_main voxlens_warnings)
   target_compile_definitions(${name} PRIVATE
-    VOXLENS_SHARED_DATA="${VOXLENS_SHARED_DATA}" VOXLENS_BIN="$<TARGET_FILE:voxlens>")
+    VOXLENS_SHARED_DATA="${VOXLENS_SHARED_DATA}" VOXLENS_BIN="$<TARGET_FILE:voxlens>" VOXLENS_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
 endfunction()
 

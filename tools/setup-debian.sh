@@ -11,4 +11,5 @@ $SUDO apt-get install -y -qq --no-install-recommends \
   libgdcm-dev libgdcm-tools libvtk9-dev \
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libpng-dev \
   libembree-dev libhwy-dev libglfw3-dev libimgui-dev libstb-dev libgl-dev xvfb xauth mesa-utils libgl1-mesa-dri \
+  clang-14 clang libclang-rt-14-dev llvm-14 \
   >/dev/null

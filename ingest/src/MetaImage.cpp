@@ -56,7 +56,7 @@ Scan readMetaImage(const fs::path& path) {
   const std::string* ndims = field("NDims");
   if (!ndims || (*ndims != "3" && *ndims != "2"))
     throw errorAbout(file, "NDims must be 2 or 3 (found " + (ndims ? *ndims : std::string("none")) + ")");
-  const size_t n = size_t(std::stoi(*ndims));
+  const size_t n = *ndims == "3" ? 3 : 2;
   if (!field("DimSize")) throw errorAbout(file, "no DimSize");
   if (!field("ElementType")) throw errorAbout(file, "no ElementType");
   if (const auto* channels = field("ElementNumberOfChannels"); channels && *channels != "1")
@@ -116,7 +116,7 @@ Scan readMetaImage(const fs::path& path) {
     offset = 0;
   }
   if (const auto* headerSize = field("HeaderSize"); headerSize && dataFile != "LOCAL")
-    offset = std::stoll(*headerSize);  // -1: the data ends the file
+    offset = parseInteger(file + ": HeaderSize", *headerSize);  // -1: the data ends the file
 
   return decodePayload(dataPath, dims, metaElementType(file, *field("ElementType")),
                        msb ? Endian::Big : Endian::Little,

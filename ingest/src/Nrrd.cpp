@@ -58,7 +58,7 @@ Scan readNrrd(const fs::path& path) {
   for (const char* required : {"type", "dimension", "sizes", "encoding"})
     if (!field(required)) throw errorAbout(file, std::string("NRRD header has no '") + required + "' field");
 
-  const int dimension = std::stoi(*field("dimension"));
+  const long long dimension = parseInteger(file + ": dimension", *field("dimension"));
   if (dimension != 3) throw errorAbout(file, "dimension " + std::to_string(dimension) + ": voxlens reads 3D scalar volumes");
   const auto sizes = parseNumbers(file + ": sizes", *field("sizes"), 3);
   openvdb::Coord dims;
@@ -108,8 +108,11 @@ Scan readNrrd(const fs::path& path) {
     dataPath = fs::path(*dataFile).is_absolute() ? fs::path(*dataFile) : path.parent_path() / *dataFile;
     offset = 0;
   }
-  if (const auto* skip = field("byte skip")) offset = std::stoll(*skip) < 0 ? -1 : offset + std::stoll(*skip);
-  if (field("line skip") && std::stoll(*field("line skip")) != 0)
+  if (const auto* skip = field("byte skip")) {
+    const long long bytes = parseInteger(file + ": byte skip", *skip);
+    offset = bytes < 0 ? -1 : offset + bytes;
+  }
+  if (field("line skip") && parseInteger(file + ": line skip", *field("line skip")) != 0)
     throw errorAbout(file, "'line skip' is not supported");
 
   return decodePayload(dataPath, dims, nrrdType(file, *field("type")), endian, enc, offset,

@@ -24,5 +24,7 @@ std::string trim(const std::string& s);
 std::string lower(std::string s);
 /// Parses exactly n numbers from text (separators: spaces, commas, parentheses). @throw Error.
 std::vector<double> parseNumbers(const std::string& what, const std::string& text, size_t n);
+/// Parses one integer (of magnitude below 2^53). @throw Error naming `what`.
+long long parseInteger(const std::string& what, const std::string& text);
 
 }  // namespace voxlens::ingest_internal

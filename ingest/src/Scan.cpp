@@ -113,6 +113,12 @@ std::vector<double> parseNumbers(const std::string& what, const std::string& tex
   return values;
 }
 
+long long parseInteger(const std::string& what, const std::string& text) {
+  const double v = parseNumbers(what, text, 1).front();
+  if (!(std::abs(v) < 9007199254740992.0) || v != std::floor(v)) throw errorAbout(what, "'" + trim(text) + "' is not an integer");
+  return (long long)v;
+}
+
 namespace {
 
 void swapBytes(std::vector<std::byte>& bytes, std::size_t size) {

@@ -64,7 +64,8 @@ class BagScene {
     // Ceramic mugs standing on the bottom of the bag, each with a handle.
     const std::pair<int, Vec3d> mugs[] = {{kBagMugA, {280, 204, 370}}, {kBagMugB, {370, 204, 370}},
                                           {kBagMugC, {325, 204, 270}}};
-    for (const auto& [label, c] : mugs) {
+    for (const auto& [label, centre] : mugs) {
+      const Vec3d c = centre;  // a copy the lambdas can capture (C++17 cannot capture a structured binding)
       const double handleX = label == kBagMugB ? 52 : -52;
       add(label, 1400, c - Vec3d(70, 48, 42), c + Vec3d(70, 48, 42), [=](const Vec3d& p) {
         const double cup = std::max(sdCylinder(p, 1, c, 40, 47.5), -sdCylinder(p, 1, c + Vec3d(0, 6, 0), 34, 47.5));

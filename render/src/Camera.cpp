@@ -128,13 +128,19 @@ Camera Camera::fromJson(const std::string& text, const std::string& what) {
     c.target = Vec3d(t.at(0), t.at(1), t.at(2));
     c.distance = j.at("distance");
     const auto& q = j.at("orientation");
-    c.orientation = Quatd(q.at(0).get<double>(), q.at(1).get<double>(), q.at(2).get<double>(), q.at(3).get<double>()).unit();
+    const Quatd raw(q.at(0).get<double>(), q.at(1).get<double>(), q.at(2).get<double>(), q.at(3).get<double>());
+    const double norm = std::sqrt(raw.x() * raw.x() + raw.y() * raw.y() + raw.z() * raw.z() + raw.w() * raw.w());
+    if (!(norm > 1e-6 && norm < 1e12)) throw errorAbout(what, "camera orientation is not a rotation (a quaternion of length " + std::to_string(norm) + ")");
+    c.orientation = raw.unit();
     c.fovYDegrees = j.value("fov_y_degrees", 30.0);
     c.orthographic = j.value("orthographic", false);
     c.orthoHeight = j.value("ortho_height", 1.0);
     if (j.contains("pan")) c.pan = openvdb::Vec2d(j["pan"].at(0), j["pan"].at(1));
-    if (!(c.distance > 0.0) || !(c.fovYDegrees > 0.0 && c.fovYDegrees < 180.0))
-      throw errorAbout(what, "camera needs distance > 0 and fov_y_degrees in (0, 180)");
+    if (!(c.distance > 0.0 && c.distance < 1e12) || !(c.fovYDegrees > 0.0 && c.fovYDegrees < 180.0) ||
+        !(c.orthoHeight > 0.0 && c.orthoHeight < 1e12))
+      throw errorAbout(what, "camera needs distance and ortho_height in (0, 1e12) and fov_y_degrees in (0, 180)");
+    for (const double v : {c.target.x(), c.target.y(), c.target.z(), c.pan.x(), c.pan.y()})
+      if (!(std::abs(v) < 1e12)) throw errorAbout(what, "camera target and pan must be finite (below 1e12)");
     return c;
   } catch (const nlohmann::json::exception& e) {
     throw errorAbout(what, std::string("malformed camera JSON (") + e.what() + ")");

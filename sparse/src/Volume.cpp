@@ -114,6 +114,14 @@ double Histogram::quantile(double fraction) const {
 }
 
 openvdb::math::Transform::Ptr makeTransform(const VolumeInfo& info) {
+  const openvdb::Vec3d& d = info.spacing;
+  for (int axis = 0; axis < 3; ++axis)
+    if (!(d[axis] > 1e-9 && d[axis] < 1e9))
+      throw errorAbout(info.source, "voxel spacing " + std::to_string(d.x()) + " x " + std::to_string(d.y()) + " x " +
+                                        std::to_string(d.z()) + " is not a positive size per voxel");
+  const double det = info.orientation.det();
+  if (!(std::abs(std::abs(det) - 1.0) < 1e-3))
+    throw errorAbout(info.source, "its axis directions are not unit and independent (determinant " + std::to_string(det) + ")");
   openvdb::Mat4d m = openvdb::Mat4d::identity();
   for (int axis = 0; axis < 3; ++axis)
     for (int row = 0; row < 3; ++row) m[axis][row] = info.orientation[row][axis] * info.spacing[axis];
@@ -431,7 +439,9 @@ Volume readVolume(const fs::path& path) {
       std::istringstream in(names);
       for (std::string entry; std::getline(in, entry, ';');) {
         const auto eq = entry.find('=');
-        if (eq != std::string::npos) volume.labelNames[std::stoi(entry.substr(0, eq))] = entry.substr(eq + 1);
+        char* end = nullptr;
+        const long id = eq == std::string::npos ? 0 : std::strtol(entry.c_str(), &end, 10);
+        if (eq != std::string::npos && end == entry.c_str() + eq) volume.labelNames[int(id)] = entry.substr(eq + 1);  // others: unreadable, left out
       }
     }
   }

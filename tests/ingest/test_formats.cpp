@@ -15,6 +15,9 @@
 namespace voxlens {
 namespace {
 
+/// An input the fuzz label once crashed a reader with (tests/fuzz/regressions).
+std::filesystem::path sharedRegression(const std::string& name) { return std::filesystem::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions" / name; }
+
 using test::sharedData;
 using test::TempDir;
 using test::errorOf;
@@ -82,6 +85,10 @@ TEST(MetaImage, MalformedHeadersAreRefused) {
   EXPECT_NE(errorOf([&] { readMetaImage(dir / "baddims.mhd"); }).find("not a list of numbers"), std::string::npos);
   test::writeText(dir / "short.mha", "NDims = 3\nDimSize = 4 4 4\nElementType = MET_UCHAR\nElementDataFile = LOCAL\nabc");
   EXPECT_NE(errorOf([&] { readMetaImage(dir / "short.mha"); }).find("truncated"), std::string::npos);
+  // Found by the fuzz label (tests/fuzz/regressions): a zero spacing reached OpenVDB's transform,
+  // whose exception ended the process; now one line naming the file.
+  const std::string flat = errorOf([&] { ingest(readMetaImage(sharedRegression("metaimage-zero-spacing.mha"))); });
+  EXPECT_NE(flat.find("metaimage-zero-spacing.mha: voxel spacing 1.000000 x 0.000000 x 2.000000 is not a positive size"), std::string::npos) << flat;
 }
 
 TEST(Nrrd, GzipObliqueScanHasManifestFacts) {
@@ -95,6 +102,12 @@ TEST(Nrrd, GzipObliqueScanHasManifestFacts) {
   EXPECT_NEAR(scan.info.spacing[0], 1.0, 1e-3);
   EXPECT_NEAR(scan.info.origin.x(), 64.898, 1e-3);
   EXPECT_EQ(scan.info.frame, "LPS");
+}
+
+TEST(Nrrd, ANumberFieldThatIsNoNumberIsNamed) {
+  // Found by the fuzz label: std::stoi's exception escaped the reader.
+  const std::string error = errorOf([&] { readNrrd(sharedRegression("nrrd-dimension-not-a-number.nrrd")); });
+  EXPECT_NE(error.find("dimension: 'three' is not a list of numbers"), std::string::npos) << error;
 }
 
 TEST(Nrrd, DetachedRawAsciiAndGzipAgree) {

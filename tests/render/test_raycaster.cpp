@@ -539,6 +539,17 @@ TEST(Camera, ProjectIsTheInverseOfRayThrough) {
   }
 }
 
+TEST(Camera, JsonThatIsNoCameraIsRefusedInOneLine) {
+  // Found by the fuzz label: a zero quaternion reached OpenVDB's normalisation, whose exception
+  // ended the process.
+  const auto error = [](const std::string& json) { return test::errorOf([&] { Camera::fromJson(json, "cam.json"); }); };
+  EXPECT_NE(error(R"({"target": [1, 2, 3], "distance": 500, "orientation": [0, 0, 0, 0, 0]})").find("cam.json: camera orientation is not a rotation"),
+            std::string::npos);
+  EXPECT_NE(error(R"({"target": [1e300, 2, 3], "distance": 500, "orientation": [0, 0, 0, 1]})").find("must be finite"), std::string::npos);
+  EXPECT_NE(error(R"({"target": [1, 2, 3], "distance": 500, "orientation": [0, 0, 0, 1], "ortho_height": 0})").find("ortho_height"),
+            std::string::npos);
+}
+
 TEST(Camera, JsonRoundTrip) {
   Camera c = Camera::fitted(openvdb::BBoxd(Vec3d(0), Vec3d(10, 20, 30)), 40, 15, 2);
   c.orthographic = true;
