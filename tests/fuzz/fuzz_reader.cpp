@@ -25,7 +25,9 @@ void read(const std::uint8_t* data, std::size_t size) {
   if (kReader == "metaimage") ingest(readMetaImage(file(".mha")));
   else if (kReader == "nrrd") ingest(readNrrd(file(".nrrd")));
   else if (kReader == "vtk-image") ingest(readVtkImage(file(".vtk")));
-  else if (kReader == "vtk-polylines") withoutOutlierPoints(readVtkPolylines(file(".vtk"), StreamlineSeeding{200}));
+  else if (kReader == "vti") ingest(readVtkImage(file(".vti")));
+  else if (kReader == "slc") ingest(readVtkImage(file(".slc")));
+  else if (kReader == "vtk-polylines") withoutOutlierPoints(readVtkPolylines(file(".vtk"), StreamlineSeeding{200, 1, 0.01, {}}));
   else if (kReader == "trackvis") withoutOutlierPoints(readTrackVis(file(".trk")));
   else if (kReader == "tck") withoutOutlierPoints(readTck(file(".tck")));
   else if (kReader == "csv-trajectories") withoutOutlierPoints(readTrajectories(file(".csv")));
