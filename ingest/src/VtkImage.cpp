@@ -4,6 +4,7 @@
 
 #include "Payload.h"
 #include "VtkErrors.h"
+#include "SlcLayout.h"
 #include "VtkLegacyLayout.h"
 
 #include <vtkDataArray.h>
@@ -67,6 +68,7 @@ Scan readVtkImage(const fs::path& path) {
   } else if (ext == ".slc") {
     auto reader = vtkSmartPointer<vtkSLCReader>::New();
     if (!reader->CanReadFile(file.c_str())) throw errorAbout(file, "not an SLC file (bad magic number)");
+    checkSlcLayout(path);
     image = runReader(file, reader);
   } else {
     auto reader = vtkSmartPointer<vtkStructuredPointsReader>::New();

@@ -37,11 +37,6 @@ voxlens_fuzz(nrrd ${seeds}/small.nrrd ${shared}/volumes/FLAIR.nrrd)
 voxlens_fuzz(vtk-image ${shared}/volumes/ironProt.vtk)
 voxlens_fuzz(vti ${shared}/volumes/hydrogen.vti)
 voxlens_fuzz(slc ${shared}/volumes/neghip.slc)
-# Open finding: VTK's SLC reader decodes a damaged run-length slice past its buffer
-# (regressions/slc-rle-overruns-vtk.slc: a heap overrun under ASan, a silently wrong volume in
-# Release), and runs 3 inputs/s. Disabled, so that ctest lists it as not run, until voxlens checks
-# SLC slices before VTK decodes them.
-set_tests_properties(Fuzz.slc PROPERTIES DISABLED TRUE)
 voxlens_fuzz(vtk-polylines ${shared}/streamlines/tract.FAT_R.vtk ${shared}/streamlines/office.binary.vtk)
 voxlens_fuzz(trackvis ${shared}/streamlines/tract.IFOF_R.trk)
 voxlens_fuzz(tck ${shared}/streamlines/tract.SLF1_R.tck)

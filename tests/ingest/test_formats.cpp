@@ -164,6 +164,20 @@ TEST(VtkImage, ClassicVolumesMatchTheManifest) {
   }
 }
 
+TEST(VtkImage, AnSlcRunPastItsSliceIsRefusedBeforeVtkDecodesIt) {
+  // Found by the fuzz label: VTK's SLC reader decoded this slice past its plane (a heap overrun
+  // under ASan, a silently wrong volume in Release).
+  const std::string error = errorOf([&] { readVtkImage(sharedRegression("slc-rle-overruns-vtk.slc")); });
+  EXPECT_NE(error.find("slc-rle-overruns-vtk.slc: SLC slice 6 has a run past its compressed bytes"), std::string::npos) << error;
+  // Cut short inside a slice, or after the header: named too.
+  TempDir dir;
+  const auto real = test::readBytes(sharedData("volumes/neghip.slc"));
+  test::writeBytes(dir / "cut.slc", real.data(), real.size() / 2);
+  EXPECT_NE(errorOf([&] { readVtkImage(dir / "cut.slc"); }).find("are left (truncated?)"), std::string::npos);
+  test::writeText(dir / "header.slc", "11111\n66 66 66 8\n1 1 1\n1 6 0 1\n");
+  EXPECT_NE(errorOf([&] { readVtkImage(dir / "header.slc"); }).find("SLC header ends before its icon width"), std::string::npos);
+}
+
 TEST(VtkImage, NonImageAndBrokenFilesAreRefused) {
   const auto tract = sharedData("streamlines/tract.FAT_R.vtk");
   EXPECT_NE(errorOf([&] { readVtkImage(tract); }).find("not STRUCTURED_POINTS"), std::string::npos);
