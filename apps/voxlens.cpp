@@ -557,8 +557,7 @@ int main(int argc, char** argv) {
       viewer.width = width;
       viewer.height = height;
       viewer.sessions = !freshSession;
-      const std::string sessionSuffix = ".voxlens.json", name = viewer.file.filename().string();
-      if (freshSession && name.size() > sessionSuffix.size() && name.compare(name.size() - sessionSuffix.size(), sessionSuffix.size(), sessionSuffix) == 0)
+      if (freshSession && isSessionFile(viewer.file))
         throw Error(viewer.file.string() + ": a saved session cannot be opened --fresh; open its scan to start afresh");
       std::vector<fs::path> viewInputs{viewer.file};
       if (!viewer.replay.empty()) viewInputs.push_back(viewer.replay);

@@ -33,6 +33,11 @@ constexpr double kDoubleClickSeconds = 0.3, kIdleSeconds = 0.15, kInteractiveFra
 
 }  // namespace
 
+bool isSessionFile(const fs::path& path) {
+  const std::string name = path.filename().string(), suffix = ".voxlens.json";
+  return name.size() > suffix.size() && name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
 double interactiveScale(double msPerPixel, int width, int height) {
   if (!(msPerPixel > 0.0)) return 0.5;
   const double fullMs = msPerPixel * double(width) * double(height);
@@ -43,9 +48,7 @@ namespace {
 
 /// The scan a path names: itself, or for a session file the scan it was saved for.
 fs::path scanOf(const fs::path& file) {
-  const std::string name = file.filename().string();
-  const std::string suffix = ".voxlens.json";
-  if (name.size() <= suffix.size() || name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0) return file;
+  if (!isSessionFile(file)) return file;
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(readTextFile(file, "session"));

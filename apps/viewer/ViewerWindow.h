@@ -22,6 +22,9 @@ struct ViewerOptions {
 /// in about 66 ms (15 frames/s) at the measured cost per pixel (0.5 before anything is measured), in [0.1, 1].
 double interactiveScale(double msPerPixel, int width, int height);
 
+/// Whether a path names a saved session (FILE.voxlens.json) rather than a scan.
+bool isSessionFile(const std::filesystem::path& path);
+
 /// Opens the window and runs until it is closed (or, with exitAfter, until the first full frame
 /// after the replay, if any, is shown).
 /// @throw Error for files it cannot read and when no display is available.

@@ -87,12 +87,15 @@ std::vector<Coord> reachedBricks(const openvdb::FloatTree& deposits, int halfWid
   return bricks;
 }
 
+/// What the set's errors name it: its source, or "polylines".
+std::string nameOf(const PolylineSet& set) { return set.source.empty() ? "polylines" : set.source; }
+
 /// @brief Refuses, before any work, a density whose deposits (one per voxel of path) or whose
 /// convolution (three 1D passes over each brick the kernel reaches, with its halo) is over
 /// budget. The bricks are estimated by walking the polylines in steps no longer than a brick's
 /// half, marking the bricks within the kernel's reach of each step.
 void refuseOverBudget(const PolylineSet& set, const KdeFrame& frame, int halfWidth) {
-  const std::string what = set.source.empty() ? "polylines" : set.source;
+  const std::string what = nameOf(set);
   double deposits = 0.0;
   for (std::size_t i = 0; i < set.count(); ++i) deposits += set.length(i) / frame.voxelSize + double(set.size(i));
   const auto refuse = [&](double work, const char* of, double budget, const std::string& why) {
@@ -223,7 +226,7 @@ std::vector<float> kernelWeights(Kernel kernel, double radius) {
 }
 
 KdeFrame kdeFrame(const PolylineSet& set, const KdeOptions& options) {
-  const std::string what = set.source.empty() ? "polylines" : set.source;
+  const std::string what = nameOf(set);
   if (!(options.radius > 0.0 && options.radius <= kMaxRadius))
     throw errorAbout(what, "kernel radius " + std::to_string(options.radius) + " voxels is out of range (0, 64]");
   const int pad = kernelHalfWidth(options.radius) + 1;
