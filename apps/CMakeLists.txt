@@ -3,10 +3,16 @@ find_package(glfw3 REQUIRED)
 find_package(OpenGL REQUIRED)
 find_library(IMGUI_LIBRARY imgui REQUIRED)  # Debian's libimgui.a, with the GLFW and OpenGL3 backends
 find_library(STB_LIBRARY stb REQUIRED)      # its font rasteriser and rectangle packer
-add_library(voxlens_viewer STATIC viewer/ViewerSession.cpp viewer/ViewerEvents.cpp viewer/ViewerSessionFiles.cpp viewer/ViewerKeys.cpp viewer/ViewerMeasure.cpp viewer/ViewerWidgets.cpp viewer/FrameRenderer.cpp viewer/ViewerWindow.cpp)
-target_include_directories(voxlens_viewer PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/viewer /usr/include/imgui)
+
+# The session model without a window (ImGui, GLFW): what the tests and the fuzz targets drive.
+add_library(voxlens_viewer_session STATIC viewer/ViewerSession.cpp viewer/ViewerEvents.cpp viewer/ViewerSessionFiles.cpp viewer/ViewerKeys.cpp viewer/ViewerMeasure.cpp viewer/FrameRenderer.cpp)
+target_include_directories(voxlens_viewer_session PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/viewer)
+target_link_libraries(voxlens_viewer_session PUBLIC voxlens_render voxlens_ingest nlohmann_json::nlohmann_json PRIVATE voxlens_warnings)
+
+add_library(voxlens_viewer STATIC viewer/ViewerWidgets.cpp viewer/ViewerWindow.cpp)
+target_include_directories(voxlens_viewer PUBLIC /usr/include/imgui)
 target_link_libraries(voxlens_viewer
-  PUBLIC voxlens_render voxlens_ingest nlohmann_json::nlohmann_json
+  PUBLIC voxlens_viewer_session
   PRIVATE ${IMGUI_LIBRARY} ${STB_LIBRARY} glfw OpenGL::GL ${CMAKE_DL_LIBS} voxlens_warnings)
 
 add_executable(voxlens voxlens.cpp)

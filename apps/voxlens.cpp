@@ -602,7 +602,7 @@ int main(int argc, char** argv) {
       settings.view = kept ? VoxelView{kept.get(), true} : VoxelView{removed.get(), false};
       if (!bestViewOf.empty()) {
         const auto selection = readMask(bestViewOf);
-        const std::vector<Viewpoint> ranked = rankViewpoints(raycaster, *selection, camera, settings);
+        const std::vector<Viewpoint> ranked = rankViewpoints(raycaster, *selection, camera, settings, 26, 64, progressBar("best view", false));
         const auto current = std::find_if(ranked.begin(), ranked.end(), [&](const Viewpoint& v) {
           return (v.direction + camera.forward()).length() < 1e-9;
         });
@@ -735,6 +735,7 @@ int main(int argc, char** argv) {
       if (!meshRegion.empty())
         options.region = openvdb::CoordBBox(openvdb::Coord(meshRegion[0], meshRegion[1], meshRegion[2]),
                                             openvdb::Coord(meshRegion[3], meshRegion[4], meshRegion[5]));
+      options.progress = progressBar("meshing", false);
       const Mesh mesh = extractIsosurface(*volume.grid, meshIso, options);
       if (mesh.triangles.empty()) throw Error(noSurfaceMessage(volume, meshIso));
       writeMesh(mesh, meshOut);

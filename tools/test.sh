@@ -15,4 +15,4 @@ ASAN_OPTIONS=detect_leaks=0 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
   ctest --test-dir build-asan --output-on-failure -j2 -L robustness
 CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVOXLENS_FUZZ=ON -DVOXLENS_BUILD_BENCH=OFF
 cmake --build build-fuzz -j2 --target fuzz-targets
-ctest --test-dir build-fuzz --output-on-failure -j2 -L fuzz
+ctest --test-dir build-fuzz --output-on-failure -j2 -L '^fuzz$'

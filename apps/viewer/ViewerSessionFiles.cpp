@@ -4,6 +4,7 @@
 #include <openvdb/io/File.h>
 
 #include <algorithm>
+#include <cmath>
 
 namespace voxlens {
 
@@ -13,7 +14,13 @@ using openvdb::math::Quatd;
 namespace {
 
 nlohmann::json quatJson(const Quatd& q) { return {q.x(), q.y(), q.z(), q.w()}; }
-Quatd quatOf(const nlohmann::json& j) { return Quatd(j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>(), j.at(3).get<double>()); }
+/// A rotation as saved, made unit again; one of no length (a damaged file) is refused.
+Quatd quatOf(const nlohmann::json& j) {
+  const Quatd q(j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>(), j.at(3).get<double>());
+  const double length = std::sqrt(q.dot(q));
+  if (!(length > 1e-9 && std::isfinite(length))) throw Error("a lens rotation of zero length");
+  return q * (1.0 / length);
+}
 
 nlohmann::json lensJson(const LensParams& lens) {
   return {{"center", {lens.center.x(), lens.center.y()}}, {"radius", lens.radius}, {"alpha", lens.alpha},
@@ -160,9 +167,12 @@ bool ViewerSession::restoreSession(const std::filesystem::path& scan) {
       message_ = path.filename().string() + " was saved for another version of " + scan.filename().string() + ": starting afresh";
       return false;
     }
-    openvdb::io::File file(masksPath(scan).string());
-    file.open();
-    auto mask = [&](const std::string& name) { return openvdb::gridPtrCast<openvdb::MaskGrid>(file.readGrid(name)); };
+    const auto masks = readMaskGrids(masksPath(scan));
+    auto mask = [&](const std::string& name) {
+      const auto found = masks.find(name);
+      if (found == masks.end()) throw errorAbout(masksPath(scan).string(), "has no mask grid '" + name + "'");
+      return found->second;
+    };
     EditSession edits;
     if (auto removed = mask("removed"); removed && removed->activeVoxelCount() > 0) edits.removeVoxels(*removed);
     for (const auto& sel : j.at("selections")) edits.addSelection(sel.at("name").get<std::string>(), mask(sel.at("grid").get<std::string>()));

@@ -1,6 +1,7 @@
 // DICOM series through GDCM: GDCM finds the files, groups nothing for us, and decodes pixel data
 // (raw, RLE, JPEG, JPEG-LS, JPEG 2000); voxlens groups by SeriesInstanceUID, orders slices along
 // the slice normal and checks the stack before building one volume from it.
+#include "DicomLayout.h"
 #include "Payload.h"
 
 #include <voxlens/sparse/Sandbox.h>
@@ -27,6 +28,10 @@ const gdcm::Tag kSeriesDescription(0x0008, 0x103e);
 const gdcm::Tag kModality(0x0008, 0x0060);
 const gdcm::Tag kRows(0x0028, 0x0010);
 const gdcm::Tag kColumns(0x0028, 0x0011);
+
+// More slices than any scanner makes in one series: a resampled stack past this comes from
+// damaged positions (one slice kilometres away), not from anatomy.
+constexpr int kMaxResampledSlices = 65536;
 
 std::string tagText(const gdcm::Scanner& scanner, const std::string& file, const gdcm::Tag& tag) {
   const char* value = scanner.GetValue(file.c_str(), tag);
@@ -97,7 +102,16 @@ Slice readSlice(const std::string& file) {
   slice.colDir = openvdb::Vec3d(cosines[3], cosines[4], cosines[5]);
   for (int a = 0; a < 3; ++a) slice.spacing[a] = spacing[a];
 
-  std::vector<char> raw(image.GetBufferLength());
+  // Rows x Columns x Frames as the header states them, checked before they are allocated: what
+  // the float copy needs must fit in memory, and native pixel data must hold every pixel.
+  checkedArrayBytes(file, openvdb::Coord(int(std::min(slice.columns, 1u << 30)), int(std::min(slice.rows, 1u << 30)),
+                                         int(std::min(slice.frames, 1u << 30))),
+                    ScalarType::F32);
+  const std::size_t bufferBytes = image.GetBufferLength();
+  if (const gdcm::ByteValue* stored = image.GetDataElement().GetByteValue(); stored && stored->GetLength() < bufferBytes)
+    throw errorAbout(file, "pixel data holds " + std::to_string(stored->GetLength()) + " bytes where Rows x Columns x Frames need " +
+                               std::to_string(bufferBytes));
+  std::vector<char> raw(bufferBytes);
   if (raw.empty() || !image.GetBuffer(raw.data()))
     throw errorAbout(file, "pixel data cannot be decoded (transfer syntax " +
                                std::string(image.GetTransferSyntax().GetString() ? image.GetTransferSyntax().GetString() : "?") + ")");
@@ -136,9 +150,20 @@ std::vector<DicomSeries> findDicomSeries(const std::vector<fs::path>& inputs) {
   gdcm::Trace::SetWarning(false);
   gdcm::Trace::SetDebug(false);
   const auto files = expandInputs(inputs);
+  // GDCM trusts declared lengths (DicomLayout.h): a file given alone, or one with DICOM's
+  // preamble, is walked before GDCM reads it; any other file of a folder (notes, thumbnails)
+  // once GDCM has taken it for DICOM.
+  std::vector<std::string> walked;
+  for (const auto& file : files)
+    if (files.size() == 1 || hasDicomPreamble(file)) {
+      checkDicomLengths(file);
+      walked.push_back(file);
+    }
   gdcm::Scanner scanner;
   for (const auto& tag : {kSeriesUid, kSeriesDescription, kModality, kRows, kColumns}) scanner.AddTag(tag);
   scanner.Scan(files);
+  for (const auto& file : files)
+    if (scanner.IsKey(file.c_str()) && std::find(walked.begin(), walked.end(), file) == walked.end()) checkDicomLengths(file);
 
   std::map<std::string, DicomSeries> byUid;
   std::vector<std::string> order;
@@ -189,10 +214,12 @@ Scan readDicom(const std::vector<fs::path>& inputs, const DicomOptions& options,
   trialParseInChild(where, [&] {
     for (const auto& file : chosen->files) readSlice(file);
   });
+  // Reading is the first half of the work when the stack is resampled afterwards.
+  const double readingShare = options.resample ? 0.5 : 1.0;
   std::vector<Slice> slices;
   for (size_t i = 0; i < chosen->files.size(); ++i) {
     slices.push_back(readSlice(chosen->files[i]));
-    if (progress) progress(double(i + 1) / double(chosen->files.size()));
+    if (progress) progress(readingShare * double(i + 1) / double(chosen->files.size()));
   }
 
   const Slice& first = slices.front();
@@ -269,7 +296,13 @@ Scan readDicom(const std::vector<fs::path>& inputs, const DicomOptions& options,
                                     "); use --resample to resample to uniform spacing");
     }
     const double span = slices.back().along - slices.front().along;
-    const int depth = uniform ? int(slices.size()) : int(std::lround(span / median)) + 1;
+    // Resampled at the median spacing; checkedArrayBytes below bounds what that may allocate.
+    const double resampledDepth = std::round(span / median) + 1.0;
+    if (!uniform && resampledDepth > kMaxResampledSlices)
+      throw errorAbout(where, "resampling " + positionText(span) + " at the median spacing " + positionText(median) +
+                                  " would make " + std::to_string(std::llround(resampledDepth)) + " slices, more than " +
+                                  std::to_string(kMaxResampledSlices) + "; the slice positions look damaged");
+    const int depth = uniform ? int(slices.size()) : int(resampledDepth);
     const double step = uniform ? span / double(slices.size() - 1) : span / double(depth - 1);
     scan.dims = openvdb::Coord(int(first.columns), int(first.rows), depth);
     checkedArrayBytes(where, scan.dims, ScalarType::F32);
@@ -291,6 +324,7 @@ Scan readDicom(const std::vector<fs::path>& inputs, const DicomOptions& options,
       const double t = std::clamp((at - a.along) / (b.along - a.along), 0.0, 1.0);
       for (size_t i = 0; i < sliceSize; ++i)
         slab[i] = float((1.0 - t) * double(a.values[i]) + t * double(b.values[i]));
+      if (progress) progress(readingShare + (1.0 - readingShare) * double(k + 1) / double(depth));
     }
     info.spacing[2] = step;
     info.origin = slices.front().position;

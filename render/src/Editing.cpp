@@ -204,8 +204,9 @@ std::vector<Vec3d> viewDirections(int count) {
 
 std::vector<Viewpoint> rankViewpoints(const Raycaster& raycaster, const openvdb::MaskGrid& selection,
                                       const Camera& current, const RenderSettings& settings, int directions,
-                                      int resolution) {
+                                      int resolution, const Progress& progress) {
   if (resolution < 8 || resolution > 1024) throw Error("view resolution must be 8..1024 pixels");
+  if (directions > 4096) throw Error("view directions: at most 4096, got " + std::to_string(directions));
   const openvdb::CoordBBox box = selection.evalActiveVoxelBoundingBox();
   if (box.empty()) throw Error("best viewpoint: the selection is empty");
   const openvdb::math::Transform& xform = raycaster.grid().transform();
@@ -236,6 +237,7 @@ std::vector<Viewpoint> rankViewpoints(const Raycaster& raycaster, const openvdb:
     });
     view.visiblePixels = shown.load();
     ranked.push_back(view);
+    if (progress) progress(double(ranked.size()) / double(candidates.size()));
   }
   std::stable_sort(ranked.begin(), ranked.end(),
                    [](const Viewpoint& a, const Viewpoint& b) { return a.visiblePixels > b.visiblePixels; });

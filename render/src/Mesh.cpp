@@ -3,15 +3,18 @@
 #include <voxlens/sparse/Error.h>
 #include <voxlens/sparse/Volume.h>
 
-
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <vtkMarchingCubesTriangleCases.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cstdint>
+#include <limits>
 #include <memory>
+#include <sstream>
+#include <unistd.h>
 
 namespace voxlens {
 
@@ -136,7 +139,25 @@ std::vector<Coord> candidateBlocks(const openvdb::FloatGrid& grid, float iso, co
   return blocks;
 }
 
+/// Runs body(n) for the blocks [0, count) in parallel, in batches, and reports after each batch,
+/// from the calling thread, the fraction `from` .. `to` of the whole extraction.
+template <typename Body>
+void forEachBlockReporting(size_t count, const Progress& progress, double from, double to, const Body& body) {
+  const size_t batch = std::max<size_t>(1024, count / 50);
+  for (size_t begin = 0; begin < count; begin += batch) {
+    const size_t end = std::min(count, begin + batch);
+    tbb::parallel_for(begin, end, body);
+    if (progress) progress(from + (to - from) * double(end) / double(count));
+  }
+}
+
 }  // namespace
+
+std::uint64_t meshVertexBudget() {
+  constexpr std::uint64_t kBytesPerVertex = 100;  // blocks' parts and the assembled mesh, both held at the end
+  const std::uint64_t memory = std::uint64_t(::sysconf(_SC_PHYS_PAGES)) * std::uint64_t(::sysconf(_SC_PAGESIZE));
+  return std::min<std::uint64_t>(std::numeric_limits<std::uint32_t>::max(), memory / 4 / kBytesPerVertex);
+}
 
 Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const IsosurfaceOptions& options) {
   if (!(iso > grid.background()))
@@ -163,6 +184,7 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
   // The index-to-world map as one matrix (the Transform's virtual maps cost more per vertex).
   const openvdb::Mat4d indexToWorld = grid.transform().baseMap()->getAffineMap()->getMat4();
   const openvdb::Mat3d gradientToWorld = indexToWorld.getMat3().inverse();
+  const bool mirrors = indexToWorld.getMat3().det() < 0.0;  // e.g. j = (0, -1, 0), as scans often are
   const auto inRegion = [&](const Coord& c) { return !options.region || options.region->isInside(c); };
   const auto edgeInRegion = [&](const Coord& c) {
     return !options.region || (c.x() >= options.region->min().x() && c.y() >= options.region->min().y() &&
@@ -173,13 +195,22 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
   tbb::enumerable_thread_specific<std::unique_ptr<BlockValues>> scratch(
       [&] { return std::make_unique<BlockValues>(grid, options.mask); });
 
-  // Pass 1: one vertex per edge crossing, owned by the block of the edge's lower end.
-  tbb::parallel_for(size_t(0), blocks.size(), [&](size_t n) {
+  // Pass 1: one vertex per edge crossing, owned by the block of the edge's lower end. The
+  // crossings are counted against the budget before any is stored.
+  const std::uint64_t maxVertices = options.maxVertices ? options.maxVertices : meshVertexBudget();
+  std::atomic<std::uint64_t> counted{0};
+  forEachBlockReporting(blocks.size(), options.progress, 0.0, 0.5, [&](size_t n) {
     BlockValues* values = scratch.local().get();
     values->fill(blocks[n]);
     if (!values->straddles(iso)) return;
     BlockPart& part = parts[n];
     const size_t crossings = values->crossings(iso);
+    if (counted.fetch_add(crossings) + crossings > maxVertices) {
+      std::ostringstream m;
+      m << "the isosurface at iso-value " << iso << " has more than " << maxVertices
+        << " vertices, the most a mesh may have on this machine; raise --iso, or mesh one object with --mask";
+      throw Error(m.str());
+    }
     part.keys.reserve(crossings);
     part.points.reserve(crossings);
     part.normals.reserve(crossings);
@@ -212,7 +243,7 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
 
   // Pass 2: the triangles of each cell from the table, on the vertices of its crossed edges.
   const vtkMarchingCubesTriangleCases* cases = vtkMarchingCubesTriangleCases::GetCases();
-  tbb::parallel_for(size_t(0), blocks.size(), [&](size_t n) {
+  forEachBlockReporting(blocks.size(), options.progress, 0.5, 1.0, [&](size_t n) {
     if (parts[n].points.empty()) {
       // A block with no crossing of its own can still hold a cell whose crossed edges all start
       // in upper neighbours (an edge-corner cell whose only odd corner is beyond two faces).
@@ -260,8 +291,10 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
               const CubeEdge& edge = kEdge[edges[e + k]];
               corner[k] = vertexOf(c.offsetBy(edge.dx, edge.dy, edge.dz), edge.axis);
             }
-            // VTK's table winds triangles counter-clockwise seen from outside (from lower values).
-            part.triangles.emplace_back(corner[0], corner[1], corner[2]);
+            // VTK's table winds triangles counter-clockwise seen from outside (from lower values)
+            // in index space; an index-to-world map that mirrors turns them clockwise in the world.
+            if (mirrors) part.triangles.emplace_back(corner[0], corner[2], corner[1]);
+            else part.triangles.emplace_back(corner[0], corner[1], corner[2]);
           }
         }
   });

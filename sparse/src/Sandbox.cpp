@@ -7,6 +7,10 @@
 
 namespace voxlens {
 
+#ifdef VOXLENS_TRIAL_PARSE_IN_PROCESS
+// Fuzz builds: the caller's own parse, which follows, runs the same code in-process.
+void trialParseInChild(const std::string&, const std::function<void()>&) {}
+#else
 void trialParseInChild(const std::string& what, const std::function<void()>& parse) {
   int channel[2];
   if (::pipe(channel) != 0) throw errorAbout(what, "cannot create a pipe for the trial parse");
@@ -42,5 +46,6 @@ void trialParseInChild(const std::string& what, const std::function<void()>& par
   if (WIFEXITED(status) && WEXITSTATUS(status) != 0)
     throw Error(message.empty() ? what + ": cannot be parsed" : message);
 }
+#endif
 
 }  // namespace voxlens

@@ -470,6 +470,14 @@ openvdb::MaskGrid::Ptr readMask(const fs::path& path) {
   return mask;
 }
 
+std::map<std::string, openvdb::MaskGrid::Ptr> readMaskGrids(const fs::path& path) {
+  const auto grids = readAllGrids(path);
+  std::map<std::string, openvdb::MaskGrid::Ptr> masks;
+  for (const auto& grid : *grids)
+    if (auto mask = openvdb::gridPtrCast<openvdb::MaskGrid>(grid)) masks[mask->getName()] = mask;
+  return masks;
+}
+
 std::vector<std::pair<std::string, std::string>> listGrids(const fs::path& path) {
   std::vector<std::pair<std::string, std::string>> out;
   const auto grids = readAllGrids(path);

@@ -391,6 +391,15 @@ TEST(Viewer, SessionsReopenWhereTheUserLeftOffAndNeverTouchTheScan) {
   test::writeText(ViewerSession::sessionPath(scan), "{ not json");
   EXPECT_FALSE(stale.restoreSession(scan));
   EXPECT_NE(stale.message().find("cannot be read"), std::string::npos) << stale.message();
+  // A truncated masks file beside it is refused the same way, without taking the viewer down.
+  first.saveSession(scan);
+  const fs::path masks = dir / "bag.vdb.voxlens-masks.vdb";
+  ASSERT_TRUE(fs::exists(masks));
+  fs::resize_file(masks, fs::file_size(masks) / 2);
+  EXPECT_FALSE(stale.restoreSession(scan));
+  EXPECT_NE(stale.message().find("cannot be read"), std::string::npos) << stale.message();
+  EXPECT_NE(stale.message().find("voxlens-masks.vdb"), std::string::npos) << stale.message();
+  EXPECT_TRUE(stale.edits().state().selections.empty());
 
   // Opening a session file whose scan is gone fails with one line.
   first.saveSession(scan);

@@ -1,16 +1,20 @@
 // One libFuzzer target per reader: VOXLENS_FUZZ_READER (a compile definition) names the reader
 // this executable feeds, so every target shares this one table of what each reader is called
-// through, as ingest, render and the viewer call it.
+// through, as ingest, render and the viewer call it. The fuzz build parses DICOM and .vdb files
+// in-process (no trial-parse child: VOXLENS_TRIAL_PARSE_IN_PROCESS), so these targets run the
+// code the child runs for users.
 #include "FuzzInput.h"
 
 #include "ViewerSession.h"
 
 #include <voxlens/ingest/Ingest.h>
 #include <voxlens/ingest/Polylines.h>
+#include <voxlens/ingest/Synth.h>
 #include <voxlens/render/Camera.h>
 #include <voxlens/render/Editing.h>
 #include <voxlens/render/TransferFunction.h>
 
+#include <chrono>
 #include <cstdlib>
 #include <string_view>
 
@@ -19,10 +23,57 @@ namespace {
 
 constexpr std::string_view kReader = VOXLENS_FUZZ_READER;
 
+InputEvent fixtureEvent(const std::string& type, double x, double y, const std::string& value = "") {
+  InputEvent event;
+  event.type = type;
+  event.x = x;
+  event.y = y;
+  event.value = value;
+  return event;
+}
+
+/// The session target's viewer, on a 64^3 bag at a fixed path and modification time: the scan
+/// seeds/session.json was saved for, so that inputs mutated from it get past the check that a
+/// session belongs to its scan. The session's masks file is written here, once; each input is
+/// then the session file restored.
+struct SessionFixture {
+  std::filesystem::path scan = "/tmp/voxlens-fuzz-session/bag.vdb";
+  std::unique_ptr<ViewerSession> viewer;
+
+  SessionFixture() {
+    std::filesystem::create_directories(scan.parent_path());
+    writeVolume(synthBaggage(64), scan);
+    std::filesystem::last_write_time(scan, std::filesystem::file_time_type(std::chrono::hours(24 * 365)));
+    viewer = std::make_unique<ViewerSession>(readVolume(scan), 640, 360);
+    // Something of each kind a session keeps: an erasure and a selection (double-clicks along the
+    // middle row until one meets an object), a snapshot.
+    const auto clickAlongTheMiddleUntil = [&](const char* tool, const auto& done) {
+      viewer->handle(fixtureEvent("tool", 0.0, 0.0, tool));
+      for (int x = 40; x < 640 && !done(); x += 40) viewer->handle(fixtureEvent("double", x, 180.0));
+    };
+    clickAlongTheMiddleUntil("eraser", [&] { return viewer->edits().state().removed->activeVoxelCount() > 0; });
+    clickAlongTheMiddleUntil("select", [&] { return !viewer->edits().state().selections.empty(); });
+    viewer->handle(fixtureEvent("key", 0.0, 0.0, "space"));
+    viewer->saveSession(scan);
+    // What seeds/session.json (and seeds/masks.vdb) were copied from, before inputs overwrite it.
+    std::filesystem::copy_file(ViewerSession::sessionPath(scan), scan.parent_path() / "saved-session.json",
+                               std::filesystem::copy_options::overwrite_existing);
+  }
+};
+
+void restoreSession(const std::uint8_t* data, std::size_t size) {
+  static SessionFixture fixture;
+  std::ofstream(ViewerSession::sessionPath(fixture.scan), std::ios::binary | std::ios::trunc)
+      .write(reinterpret_cast<const char*>(data), std::streamsize(size));
+  fixture.viewer->restoreSession(fixture.scan);  // a session it cannot use: a message and a fresh start
+}
+
 void read(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
   const auto file = [&](const char* extension) { return asFile(data, size, extension); };
-  if (kReader == "metaimage") ingest(readMetaImage(file(".mha")));
+  if (kReader == "dicom") ingest(readDicom({file(".dcm")}, DicomOptions{}));
+  else if (kReader == "vdb") readVolume(file(".vdb"));
+  else if (kReader == "metaimage") ingest(readMetaImage(file(".mha")));
   else if (kReader == "nrrd") ingest(readNrrd(file(".nrrd")));
   else if (kReader == "vtk-image") ingest(readVtkImage(file(".vtk")));
   else if (kReader == "vti") ingest(readVtkImage(file(".vti")));
@@ -36,6 +87,7 @@ void read(const std::uint8_t* data, std::size_t size) {
   else if (kReader == "camera") Camera::fromJson(text, "camera.json").eye();
   else if (kReader == "brush") BrushStroke::fromJson(text, "stroke.json").coalesced();
   else if (kReader == "events") loadEvents(file(".json"));
+  else if (kReader == "session") restoreSession(data, size);
   else std::abort();  // a target named for no reader
 }
 

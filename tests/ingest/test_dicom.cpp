@@ -172,8 +172,33 @@ TEST(Dicom, NonUniformSpacingIsRefusedUnlessResampled) {
   EXPECT_NE(message.find("non-uniform slice spacing (1.5 mm to 2 mm)"), std::string::npos) << message;
   DicomOptions resample;
   resample.resample = true;
-  const Scan scan = readDicom({dir.path()}, resample);
+  std::vector<double> reported;
+  const Scan scan = readDicom({dir.path()}, resample, [&](double f) { reported.push_back(f); });
   EXPECT_NEAR(scan.info.spacing[2] * (scan.dims.z() - 1), 13.5 + 20.0, 1e-9);
+  // Reading then resampling, reported in order: 20 files, then one report per resampled slice.
+  ASSERT_EQ(reported.size(), 20u + size_t(scan.dims.z()));
+  EXPECT_TRUE(std::is_sorted(reported.begin(), reported.end()));
+  EXPECT_DOUBLE_EQ(reported[19], 0.5);
+  EXPECT_DOUBLE_EQ(reported.back(), 1.0);
+  // A progress that throws (Ctrl+C) ends the resampling with its message.
+  const std::string cancelled = errorOf([&] {
+    readDicom({dir.path()}, resample, [](double f) {
+      if (f > 0.5) throw Error("cancelled");
+    });
+  });
+  EXPECT_EQ(cancelled, "cancelled");
+}
+
+TEST(Dicom, ResamplingDamagedPositionsIsRefusedBeforeAllocating) {
+  TempDir dir;
+  // Nine slices 1.5 mm apart and one ten kilometres away: 6.7 million slices at the median spacing.
+  for (int n = 0; n < 10; ++n)
+    copyWithPosition(ctHeadSlice(n + 1), dir / ("s" + std::to_string(n)), openvdb::Vec3d(0, 0, n < 9 ? 1.5 * n : 1e7));
+  DicomOptions resample;
+  resample.resample = true;
+  const std::string message = errorOf([&] { readDicom({dir.path()}, resample); });
+  EXPECT_NE(message.find("at the median spacing 1.5 mm would make 6666668 slices, more than 65536"), std::string::npos)
+      << message;
 }
 
 TEST(Dicom, GantryTiltIsRefused) {
@@ -207,6 +232,32 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
   const std::string cut = errorOf([&] { readDicom({dir / "cut.dcm"}, {}); });
   EXPECT_NE(cut.find("cut.dcm"), std::string::npos) << cut;
   EXPECT_NE(cut.find("no error"), 0u) << cut;
+  // A file cut inside its pixel data (8192 bytes of 64 x 64 int16 end the file) is refused, not
+  // read with the missing pixels zero.
+  const auto head = test::readBytes(ctHeadSlice(1));
+  test::writeBytes(dir / "short.dcm", head.data(), head.size() - 3000);
+  const std::string shortPixels = errorOf([&] { readDicom({dir / "short.dcm"}, {}); });
+  EXPECT_NE(shortPixels.find((dir / "short.dcm").string() + ": truncated pixel data"), std::string::npos) << shortPixels;
+  // A header that states more rows than its pixel data holds is refused before they are read.
+  {
+    gdcm::Reader reader;
+    reader.SetFileName(ctHeadSlice(1).c_str());
+    ASSERT_TRUE(reader.Read());
+    gdcm::Attribute<0x0028, 0x0010> rows;
+    rows.SetValue(128);
+    reader.GetFile().GetDataSet().Replace(rows.GetAsDataElement());
+    gdcm::Writer writer;
+    writer.SetFile(reader.GetFile());
+    writer.SetFileName((dir / "rows.dcm").c_str());
+    ASSERT_TRUE(writer.Write());
+  }
+  const std::string rows = errorOf([&] { readDicom({dir / "rows.dcm"}, {}); });
+  EXPECT_NE(rows.find("rows.dcm: pixel data holds 8192 bytes where Rows x Columns x Frames need 16384"), std::string::npos) << rows;
+  // Bytes after the pixel data that declare a 2.6 GB element (a fuzz finding: GDCM allocated it).
+  const fs::path junk = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-element-length-past-the-file.dcm";
+  const std::string damaged = errorOf([&] { readDicom({junk}, {}); });
+  EXPECT_NE(damaged.find(junk.string() + ": damaged DICOM: element (9300,97FF) at byte 9600 has no valid VR"), std::string::npos)
+      << damaged;
   const std::string rgb = errorOf([&] { readDicom({sharedData("dicom/single_pydicom/ExplVR_BigEnd.dcm")}, {}); });
   EXPECT_NE(rgb.find("samples per pixel"), std::string::npos) << rgb;
   fs::create_directories(dir / "empty");

@@ -20,6 +20,8 @@
 #include <vtkXMLPolyDataReader.h>
 
 #include <cmath>
+#include <limits>
+#include <thread>
 
 namespace voxlens {
 namespace {
@@ -29,7 +31,8 @@ using openvdb::Vec3d;
 
 /// A volume whose value at each voxel is field(world position); voxels below -3 are left out.
 template <typename Field>
-Volume fieldVolume(const Coord& dims, const Vec3d& spacing, Field&& field) {
+Volume fieldVolume(const Coord& dims, const Vec3d& spacing, Field&& field,
+                   const openvdb::Mat3d& orientation = openvdb::Mat3d::identity()) {
   DenseSource source{dims, [&](int z0, int z1, float* out) {
                        size_t n = 0;
                        for (int z = z0; z < z1; ++z)
@@ -39,6 +42,7 @@ Volume fieldVolume(const Coord& dims, const Vec3d& spacing, Field&& field) {
                      }};
   VolumeInfo info;
   info.spacing = spacing;
+  info.orientation = orientation;
   const float threshold = -3.0f;
   return makeVolume(source, info, &threshold);
 }
@@ -70,6 +74,30 @@ TEST(Mesh, SphereIsClosedAndHasTheAnalyticAreaAndVolume) {
   for (size_t i = 0; i < mesh.points.size(); i += 97)
     EXPECT_GT(Vec3d(mesh.normals[i]).dot((Vec3d(mesh.points[i]) - center).unitSafe()), 0.99);
   EXPECT_TRUE(facts.bounds.min().eq(center - Vec3d(radius), 0.05));
+}
+
+TEST(Mesh, TrianglesWindOutwardUnderAMirroringOrientation) {
+  // Scans often store rows downwards: j = (0, -1, 0), a map of negative determinant.
+  const Vec3d center(12.2, 11.8, 12.5);
+  const double radius = 9.1;
+  openvdb::Mat3d mirrored = openvdb::Mat3d::identity();
+  mirrored[1][1] = -1.0;
+  for (const openvdb::Mat3d& orientation : {openvdb::Mat3d::identity(), mirrored}) {
+    const Volume sphere = fieldVolume(Coord(26, 26, 26), Vec3d(1.0), [&](const Vec3d& p) { return radius - (p - center).length(); },
+                                      orientation);
+    const Mesh mesh = extractIsosurface(*sphere.grid, 0.0f);
+    const MeshFacts facts = meshFacts(mesh);
+    EXPECT_TRUE(facts.closed);
+    const double analytic = 4.0 / 3.0 * M_PI * std::pow(radius, 3);
+    EXPECT_NEAR(facts.volume, analytic, 0.02 * analytic) << "det " << orientation.det();
+    const Vec3d worldCenter = sphere.grid->transform().indexToWorld(center);
+    for (const auto& t : mesh.triangles) {
+      const Vec3d a(mesh.points[t[0]]), b(mesh.points[t[1]]), c(mesh.points[t[2]]);
+      const Vec3d outward = (a + b + c) / 3.0 - worldCenter;
+      ASSERT_GT((b - a).cross(c - a).dot(outward), 0.0) << "a triangle winds inward, det " << orientation.det();
+      ASSERT_GT(Vec3d(mesh.normals[t[0]]).dot(outward), 0.0) << "a normal points inward, det " << orientation.det();
+    }
+  }
 }
 
 TEST(Mesh, TorusIsClosedAndHasTheAnalyticAreaAndVolume) {
@@ -156,6 +184,37 @@ TEST(Mesh, BadInputGetsClearErrors) {
   EXPECT_NE(test::errorOf([&] { writeMesh(mesh, dir / "s.dae"); }).find("unknown mesh format"), std::string::npos);
   EXPECT_NE(test::errorOf([&] { writeMesh(mesh, dir / "missing" / "s.ply"); }).find("does not exist"), std::string::npos);
   EXPECT_FALSE(std::filesystem::exists(dir / "s.dae"));
+}
+
+TEST(Mesh, ASurfaceOverItsVertexBudgetIsRefusedAndProgressCanCancel) {
+  const Volume sphere = fieldVolume(Coord(40, 40, 40), Vec3d(1.0), [](const Vec3d& p) { return 15.2 - (p - Vec3d(19.6)).length(); });
+  const Mesh whole = extractIsosurface(*sphere.grid, 0.0f);
+  IsosurfaceOptions options;
+  // Exactly its own vertex count passes; one fewer is refused, naming what bounds it.
+  options.maxVertices = whole.points.size();
+  EXPECT_EQ(extractIsosurface(*sphere.grid, 0.0f, options).points.size(), whole.points.size());
+  options.maxVertices = whole.points.size() - 1;
+  const std::string message = test::errorOf([&] { extractIsosurface(*sphere.grid, 0.0f, options); });
+  EXPECT_NE(message.find("has more than " + std::to_string(whole.points.size() - 1) + " vertices"), std::string::npos) << message;
+  EXPECT_NE(message.find("raise --iso, or mesh one object with --mask"), std::string::npos) << message;
+  // The machine's budget: 32-bit indices at most, and some millions on any machine that runs us.
+  EXPECT_LE(meshVertexBudget(), std::uint64_t(std::numeric_limits<std::uint32_t>::max()));
+  EXPECT_GT(meshVertexBudget(), std::uint64_t(1e6));
+
+  // Progress rises to 1 and comes from the calling thread; what it throws ends the extraction.
+  options.maxVertices = 0;
+  std::vector<double> reported;
+  const auto caller = std::this_thread::get_id();
+  options.progress = [&](double f) {
+    EXPECT_EQ(std::this_thread::get_id(), caller);
+    reported.push_back(f);
+  };
+  EXPECT_EQ(extractIsosurface(*sphere.grid, 0.0f, options).triangles.size(), whole.triangles.size());
+  ASSERT_GE(reported.size(), 2u);
+  EXPECT_TRUE(std::is_sorted(reported.begin(), reported.end()));
+  EXPECT_DOUBLE_EQ(reported.back(), 1.0);
+  options.progress = [](double) { throw Error("meshing: cancelled"); };
+  EXPECT_EQ(test::errorOf([&] { extractIsosurface(*sphere.grid, 0.0f, options); }), "meshing: cancelled");
 }
 
 TEST(Mesh, MaskAndRegionLimitTheSurface) {

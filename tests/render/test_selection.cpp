@@ -460,6 +460,14 @@ TEST(BestViewpoint, FindsTheSideThatShowsAHiddenObject) {
       if (hit && inShuriken.isValueOn(hit->voxel)) ++seen;
     }
   EXPECT_EQ(seen, ranked.front().visiblePixels);
+  // One report per direction, the current one included; what progress throws ends the ranking.
+  int reports = 0;
+  rankViewpoints(raycaster, *shuriken, front, settings, 6, 8, [&](double f) { EXPECT_DOUBLE_EQ(f, ++reports / 7.0); });
+  EXPECT_EQ(reports, 7);
+  EXPECT_EQ(test::errorOf([&] { rankViewpoints(raycaster, *shuriken, front, settings, 6, 8, [](double) { throw Error("stop"); }); }),
+            "stop");
+  EXPECT_NE(test::errorOf([&] { rankViewpoints(raycaster, *shuriken, front, settings, 5000, 8); }).find("at most 4096"),
+            std::string::npos);
 }
 
 }  // namespace

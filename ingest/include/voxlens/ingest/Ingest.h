@@ -11,11 +11,11 @@
 /// points, .vti and .slc (VTK's readers), and DICOM series (GDCM).
 #pragma once
 
+#include <voxlens/sparse/Progress.h>
 #include <voxlens/sparse/Volume.h>
 
 #include <cstddef>
 #include <filesystem>
-#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -89,7 +89,6 @@ std::vector<DicomSeries> findDicomSeries(const std::vector<std::filesystem::path
 /// MONOCHROME1 inverted. @throw Error for missing slices, non-uniform spacing (unless resample),
 /// gantry tilt or non-orthogonal orientation, mixed slice sizes, duplicate positions, undecodable
 /// pixel data; DicomSeriesChoice when several series are present and none is chosen.
-using Progress = std::function<void(double fraction)>;
 Scan readDicom(const std::vector<std::filesystem::path>& inputs, const DicomOptions& options,
                const Progress& progress = {});
 

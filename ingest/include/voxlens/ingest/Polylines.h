@@ -9,12 +9,12 @@
 #pragma once
 
 #include <voxlens/sparse/Error.h>
+#include <voxlens/sparse/Progress.h>
 
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
 #include <filesystem>
-#include <functional>
 #include <map>
 #include <optional>
 #include <string>
@@ -64,7 +64,7 @@ struct StreamlineSeeding {
   std::uint32_t randomSeed = 1;
   double minSpeedFraction = 0.01;  ///< seeds go where the speed is above this fraction of the maximum
   /// Hears the tracing's progress (0..1); an exception it throws stops the tracing and comes out.
-  std::function<void(double fraction)> progress;
+  Progress progress;
 };
 
 /// VTK polydata with lines (legacy .vtk, XML .vtp); or a legacy .vtk / XML .vti / .vts vector field

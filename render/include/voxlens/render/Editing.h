@@ -9,6 +9,7 @@
 #pragma once
 
 #include <voxlens/render/Raycaster.h>
+#include <voxlens/sparse/Progress.h>
 #include <voxlens/sparse/Selection.h>
 
 #include <filesystem>
@@ -90,9 +91,10 @@ std::vector<openvdb::Vec3d> viewDirections(int count);
 
 /// @brief Best viewpoints of a selection, most visible first: each candidate direction (and the
 /// camera's own) frames the selection's bounds and renders a resolution^2 first-hit pass under
-/// the settings' transfer function and view.
+/// the settings' transfer function and view. Directions 6..4096, resolution 8..1024; progress
+/// hears the fraction of directions done (what it throws ends the ranking).
 std::vector<Viewpoint> rankViewpoints(const Raycaster& raycaster, const openvdb::MaskGrid& selection,
                                       const Camera& current, const RenderSettings& settings, int directions = 26,
-                                      int resolution = 64);
+                                      int resolution = 64, const Progress& progress = {});
 
 }  // namespace voxlens

@@ -8,8 +8,11 @@
 /// the triangles around it; normals come from the grid's gradient; positions are world (mm).
 #pragma once
 
+#include <voxlens/sparse/Progress.h>
+
 #include <openvdb/openvdb.h>
 
+#include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <vector>
@@ -25,10 +28,19 @@ struct Mesh {
 struct IsosurfaceOptions {
   const openvdb::MaskGrid* mask = nullptr;  ///< one object: values outside the mask count as background
   std::optional<openvdb::CoordBBox> region; ///< only cells whose lower corner lies in this index box
+  /// A surface with more vertices is refused as it is counted, before its triangles are made
+  /// (0: meshVertexBudget()).
+  std::uint64_t maxVertices = 0;
+  Progress progress;  ///< hears the fraction of blocks done; what it throws ends the extraction
 };
 
+/// The vertices a mesh may have on this machine: its 32-bit indices, and a quarter of the
+/// memory at about 100 bytes a vertex while the mesh is assembled.
+std::uint64_t meshVertexBudget();
+
 /// @brief The surface where the grid crosses `iso`, the object being the values at or above it.
-/// @throw Error if iso is not above the grid's background (the surface would wrap all space).
+/// @throw Error if iso is not above the grid's background (the surface would wrap all space), or
+/// when the surface has more vertices than options.maxVertices (naming --iso and --mask).
 Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const IsosurfaceOptions& options = {});
 
 struct MeshFacts {

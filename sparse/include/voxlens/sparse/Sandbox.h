@@ -5,6 +5,7 @@
 /// files: seen in tests/ingest/test_robustness.cpp with truncated DICOM and bit-flipped .vdb
 /// files. Parsing a file first in a forked child turns such a crash into a clean Error in the
 /// parent; only a file the child parsed successfully is then parsed in-process.
+/// The fuzz build (VOXLENS_FUZZ) skips the child, so that its targets run this code in-process.
 #pragma once
 
 #include <voxlens/sparse/Error.h>

@@ -139,6 +139,10 @@ void forEachTileBlock(const TreeT& tree, Visit&& visit) {
 /// there is one, else the first) as a mask. @throw Error naming the file.
 openvdb::MaskGrid::Ptr readMask(const std::filesystem::path& path);
 
+/// The mask grids of a .vdb file by name (the viewer's saved edits), read as readVolume reads:
+/// trial-parsed in a child first. @throw Error naming the file.
+std::map<std::string, openvdb::MaskGrid::Ptr> readMaskGrids(const std::filesystem::path& path);
+
 /// The voxels of a labelled volume that carry `label` (ground truth for tests and benchmarks),
 /// as a mask of voxels only (tiles voxelized). Empty when the volume has no labels.
 openvdb::MaskGrid::Ptr labelMask(const Volume& volume, int label);
