@@ -21,7 +21,7 @@ target_link_libraries(test_ingest PRIVATE gdcmMSFF VTK::IOImage VTK::IOXML VTK::
 voxlens_test(test_robustness robustness ingest/test_robustness.cpp)
 voxlens_test(test_cli apps apps/test_cli.cpp)
 add_dependencies(test_cli voxlens)
-voxlens_test(test_render render render/ReferenceRenderer.cpp render/test_raycaster.cpp render/test_skipmap.cpp render/test_lens.cpp render/test_selection.cpp render/test_mesh.cpp render/test_surface.cpp)
+voxlens_test(test_render render render/ReferenceRenderer.cpp render/test_raycaster.cpp render/test_skipmap.cpp render/test_lens.cpp render/test_selection.cpp render/test_mesh.cpp render/test_surface.cpp render/test_slice.cpp)
 target_link_libraries(test_render PRIVATE voxlens_render hwy::hwy
   VTK::FiltersCore VTK::IOPLY VTK::IOGeometry VTK::IOXML VTK::CommonDataModel)
 # test_skipmap.cpp reads the raycaster's skip structure directly.

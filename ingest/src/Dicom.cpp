@@ -150,20 +150,20 @@ std::vector<DicomSeries> findDicomSeries(const std::vector<fs::path>& inputs) {
   gdcm::Trace::SetWarning(false);
   gdcm::Trace::SetDebug(false);
   const auto files = expandInputs(inputs);
-  // GDCM trusts declared lengths (DicomLayout.h): a file given alone, or one with DICOM's
+  // GDCM trusts what a file declares (DicomLayout.h): a file given alone, or one with DICOM's
   // preamble, is walked before GDCM reads it; any other file of a folder (notes, thumbnails)
   // once GDCM has taken it for DICOM.
   std::vector<std::string> walked;
   for (const auto& file : files)
     if (files.size() == 1 || hasDicomPreamble(file)) {
-      checkDicomLengths(file);
+      checkDicomLayout(file);
       walked.push_back(file);
     }
   gdcm::Scanner scanner;
   for (const auto& tag : {kSeriesUid, kSeriesDescription, kModality, kRows, kColumns}) scanner.AddTag(tag);
   scanner.Scan(files);
   for (const auto& file : files)
-    if (scanner.IsKey(file.c_str()) && std::find(walked.begin(), walked.end(), file) == walked.end()) checkDicomLengths(file);
+    if (scanner.IsKey(file.c_str()) && std::find(walked.begin(), walked.end(), file) == walked.end()) checkDicomLayout(file);
 
   std::map<std::string, DicomSeries> byUid;
   std::vector<std::string> order;

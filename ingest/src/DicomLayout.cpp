@@ -7,7 +7,11 @@
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
+#include <optional>
 #include <string>
+#include <vector>
+
+#include <zlib.h>
 
 namespace voxlens::ingest_internal {
 
@@ -16,7 +20,9 @@ namespace {
 constexpr std::uint32_t kUndefinedLength = 0xffffffff;
 constexpr std::uint32_t kPixelData = 0x7fe00010;
 constexpr std::uint32_t kTransferSyntax = 0x00020010;
-constexpr std::uint32_t kItem = 0xfffee000, kSequenceEnd = 0xfffee0dd;
+constexpr std::uint32_t kItem = 0xfffee000, kItemEnd = 0xfffee00d, kSequenceEnd = 0xfffee0dd;
+constexpr std::uint64_t kNoEnd = ~std::uint64_t(0);
+constexpr std::size_t kMaxInflatedBytes = std::size_t(1) << 30;
 
 std::string tagText(std::uint32_t tag) {
   char text[16];
@@ -57,11 +63,20 @@ class ElementWalk {
       meta = group == 0x0002;
     }
     bool inFragments = false;  // after an undefined-length Pixel Data: items hold bytes, not elements
+    // The data sets being walked, innermost last: the file's, then each item entered. Tags ascend
+    // within each (GDCM's look-ups go wrong otherwise); a defined-length item ends at its end.
+    struct DataSet {
+      std::uint32_t lastTag;
+      std::uint64_t end;
+    };
+    std::vector<DataSet> sets{{0, kNoEnd}};
     while (at + 8 <= size_) {
       if (meta && u16(at, false) != 0x0002) {  // the meta group is over: the data set's syntax now
         meta = false;
-        if (!useTransferSyntax()) return;
+        useTransferSyntax(at);
+        continue;
       }
+      while (sets.size() > 1 && at >= sets.back().end) sets.pop_back();
       const bool bigEndian = bigEndian_ && !meta;
       const bool explicitVr = explicit_ || meta;
       const std::uint32_t tag = std::uint32_t(u16(at, bigEndian)) << 16 | u16(at + 2, bigEndian);
@@ -69,21 +84,25 @@ class ElementWalk {
         const std::uint32_t length = u32(at + 4, bigEndian);
         at += 8;
         if (tag == kSequenceEnd) inFragments = false;
-        if (tag != kItem || length == kUndefinedLength) continue;
-        fits(tag, at, length);
+        if (tag == kItemEnd && sets.size() > 1) sets.pop_back();
+        if (tag != kItem) continue;
+        if (length != kUndefinedLength) fits(tag, at, length);
         if (inFragments) at += length;  // a fragment's bytes; an item's elements are walked
+        else sets.push_back({0, length == kUndefinedLength ? kNoEnd : at + length});
         continue;
       }
+      if (tag <= sets.back().lastTag)
+        throw errorAbout(path_.string(), "damaged DICOM: element " + tagText(tag) + " at byte " + std::to_string(at) +
+                                             " follows " + tagText(sets.back().lastTag) + "; a data set's tags must ascend");
+      sets.back().lastTag = tag;
       std::string vr;
       std::uint32_t length = 0;
       std::uint64_t header = 8;
       if (explicitVr) {
         vr = bytesAt(at + 4, 2);
-        if (vr.size() != 2 || !isCapital(vr[0]) || !isCapital(vr[1])) {
-          if (onlyZerosFrom(at)) return;  // padding after the last element
+        if (vr.size() != 2 || !isCapital(vr[0]) || !isCapital(vr[1]))
           throw errorAbout(path_.string(), "damaged DICOM: element " + tagText(tag) + " at byte " + std::to_string(at) +
                                                " has no valid VR");
-        }
         if (hasLongLength(vr)) {
           length = u32(at + 8, bigEndian);
           header = 12;
@@ -96,6 +115,9 @@ class ElementWalk {
       at += header;
       if (length == kUndefinedLength) {
         if (vr == "UN") return;  // its content is implicit VR whatever the syntax (PS3.5 6.2.2)
+        if (!vr.empty() && vr != "SQ" && vr != "OB" && vr != "OW")  // GDCM asserts on the others
+          throw errorAbout(path_.string(), "damaged DICOM: element " + tagText(tag) + " (" + vr +
+                                               ") has an undefined length, which only sequences and pixel data may have");
         inFragments = tag == kPixelData;
         continue;  // a sequence's items, or pixel data's fragments, follow
       }
@@ -104,17 +126,22 @@ class ElementWalk {
       const bool sequence = vr == "SQ" || (vr.empty() && length >= 8 && u32(at, bigEndian) == kItem);
       if (!sequence) at += length;
     }
+    if (at < size_)  // GDCM asserts on a partial element header, zeros included
+      throw errorAbout(path_.string(), "damaged DICOM: " + std::to_string(size_ - at) + " stray bytes after the last element");
   }
 
  private:
-  /// Sets the data set's encoding from the meta group; false where the walk cannot follow it.
-  bool useTransferSyntax() {
+  /// Sets the data set's encoding from the meta group, which ends at `at` (for a deflated data
+  /// set, 0 afterwards: its walk starts in the inflated bytes).
+  void useTransferSyntax(std::uint64_t& at) {
     std::string uid = transferSyntax_;
     while (!uid.empty() && (uid.back() == '\0' || uid.back() == ' ')) uid.pop_back();
-    if (uid == "1.2.840.10008.1.2.1.99") return false;  // deflated: GDCM inflates it
+    if (uid == "1.2.840.10008.1.2.1.99") {  // deflated explicit VR little endian: walked inflated
+      inflateDataSet(at);
+      at = 0;
+    }
     explicit_ = uid != "1.2.840.10008.1.2";
     bigEndian_ = uid == "1.2.840.10008.1.2.2";
-    return true;
   }
 
   void fits(std::uint32_t tag, std::uint64_t at, std::uint32_t length) const {
@@ -127,17 +154,37 @@ class ElementWalk {
                                          " bytes, past the end of the file (" + left + " left)");
   }
 
-  bool onlyZerosFrom(std::uint64_t at) {
-    for (; at < size_; at += 4096) {
-      const std::string bytes = bytesAt(at, 4096);
-      if (bytes.find_first_not_of('\0') != std::string::npos) return false;
+  /// Replaces the file's bytes from `at` on by the raw deflate stream they hold, inflated.
+  void inflateDataSet(std::uint64_t at) {
+    const std::string deflated = bytesAt(at, size_ - at);
+    z_stream zs{};
+    if (inflateInit2(&zs, -15) != Z_OK) throw errorAbout(path_.string(), "cannot start zlib");
+    zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(deflated.data()));
+    zs.avail_in = uInt(deflated.size());
+    std::string inflated;
+    char chunk[1 << 16];
+    int status = Z_OK;
+    while (status == Z_OK) {
+      zs.next_out = reinterpret_cast<Bytef*>(chunk);
+      zs.avail_out = sizeof chunk;
+      status = inflate(&zs, Z_NO_FLUSH);
+      inflated.append(chunk, sizeof chunk - zs.avail_out);
+      if (inflated.size() > kMaxInflatedBytes) status = Z_MEM_ERROR;
     }
-    return true;
+    inflateEnd(&zs);
+    if (status != Z_STREAM_END)
+      throw errorAbout(path_.string(), inflated.size() > kMaxInflatedBytes
+                                           ? "damaged DICOM: its deflated data set inflates past 1 GiB"
+                                           : "damaged DICOM: its deflated data set does not inflate (zlib " +
+                                                 std::string(zs.msg ? zs.msg : "stream ends early") + ")");
+    memory_ = std::move(inflated);
+    size_ = memory_->size();
   }
 
   std::string bytesAt(std::uint64_t at, std::uint64_t count) {
     if (at >= size_) return {};
     std::string bytes(std::size_t(std::min<std::uint64_t>(count, size_ - at)), '\0');
+    if (memory_) return memory_->substr(std::size_t(at), bytes.size());
     in_.seekg(std::streamoff(at));
     in_.read(bytes.data(), std::streamsize(bytes.size()));
     return bytes;
@@ -159,11 +206,12 @@ class ElementWalk {
   std::uint64_t size_ = 0;
   bool explicit_ = true, bigEndian_ = false;
   std::string transferSyntax_;
+  std::optional<std::string> memory_;  // an inflated data set, walked in place of the file
 };
 
 }  // namespace
 
-void checkDicomLengths(const std::filesystem::path& path) { ElementWalk(path).run(); }
+void checkDicomLayout(const std::filesystem::path& path) { ElementWalk(path).run(); }
 
 bool hasDicomPreamble(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);

@@ -5,16 +5,17 @@
 
 namespace voxlens::ingest_internal {
 
-/// @brief Every data element's declared length fits in the file: the meta group (explicit VR
-/// little endian), then the data set in its transfer syntax (implicit or explicit VR, little or
-/// big endian), sequences and items entered, fragments of encapsulated pixel data skipped.
-/// GDCM allocates and zero-fills a declared length before it reads the value (up to 4 GiB for
-/// one damaged field), and reads a file that ends inside its Pixel Data with the missing pixels
-/// zero. An explicit VR that is not two capitals is refused too (zeros padding the file's end
-/// excepted). Parts the walk cannot follow (a deflated data set, an undefined-length UN) are
-/// left to GDCM.
+/// @brief Walks the meta group (explicit VR little endian), then the data set in its transfer
+/// syntax (implicit or explicit VR, little or big endian, deflated: walked inflated, up to
+/// 1 GiB), entering sequences and items and skipping the fragments of encapsulated pixel data.
+/// Refused: a declared length past the end of the file (GDCM allocates and zero-fills it first,
+/// up to 4 GiB, and reads a file that ends inside its Pixel Data with the missing pixels zero),
+/// tags that do not ascend within a data set (GDCM's look-ups then assert), an explicit VR that
+/// is not two capitals, an undefined length on a VR other than SQ, OB or OW, and stray bytes
+/// after the last element (GDCM asserts on these). An
+/// undefined-length UN is left to GDCM.
 /// @throw Error naming the file and the element at fault.
-void checkDicomLengths(const std::filesystem::path& path);
+void checkDicomLayout(const std::filesystem::path& path);
 
 /// The 128-byte preamble and "DICM" of a DICOM Part 10 file.
 bool hasDicomPreamble(const std::filesystem::path& path);

@@ -5,6 +5,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <cmath>
 
 namespace voxlens {
 
@@ -45,11 +46,20 @@ Image axisSlice(const Volume& volume, SliceAxis axis, int index, const WindowLev
     throw Error("--index " + std::to_string(index) + ": outside 0.." + std::to_string(d[a] - 1));
   // Radiological layout: axial shows i across and j down; coronal i across, k up; sagittal j across, k up.
   const int u = a == 0 ? 1 : 0, v = a == 2 ? 1 : 2;
-  return sampleImage(volume, d[u], d[v], wl, [&](int x, int y) {
+  // Square pixels in mm, the finer in-plane spacing each (a 0.5 x 2.5 mm sagittal plane is not
+  // squashed), at most kMaxSide pixels a side.
+  constexpr double kMaxSide = 8192.0;
+  const Vec3d& spacing = volume.info.spacing;
+  const double extentU = d[u] * spacing[u], extentV = d[v] * spacing[v];
+  const double pixel = std::max(std::min(spacing[u], spacing[v]), std::max(extentU, extentV) / kMaxSide);
+  const int width = std::max(1, int(std::lround(extentU / pixel))), height = std::max(1, int(std::lround(extentV / pixel)));
+  const double stepU = extentU / width / spacing[u], stepV = extentV / height / spacing[v];  // voxels per pixel
+  return sampleImage(volume, width, height, wl, [&](int x, int y) {
     Vec3d p;
     p[a] = index;
-    p[u] = x;
-    p[v] = a == 2 ? y : d[v] - 1 - y;
+    p[u] = (x + 0.5) * stepU - 0.5;  // pixel centres over voxel centres: one pixel a voxel reads each voxel
+    const double down = (y + 0.5) * stepV - 0.5;
+    p[v] = a == 2 ? down : d[v] - 1 - down;
     return p;
   });
 }

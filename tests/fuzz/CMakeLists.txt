@@ -34,11 +34,13 @@ voxlens_fuzz(dicom ${shared}/dicom/ct_head_64x64x93/CTHead1.dcm ${dicom}/CT_smal
              ${dicom}/MR_small_jpeg_ls_lossless.dcm ${dicom}/JPEG-lossy.dcm ${dicom}/image_dfl.dcm ${dicom}/no_meta.dcm
              ${dicom}/rtdose.dcm)
 voxlens_fuzz(vdb ${seeds}/small.vdb ${seeds}/masks.vdb)
-# Their findings so far all lie inside GDCM, its JPEG 2000 and JPEG-LS codecs (OpenJPEG, CharLS)
-# and OpenVDB: buffers a damaged file sizes (OpenVDB's Blosc reader allocated 128 TB), and leaks
-# on failing paths. Users never meet them in-process: voxlens parses both formats in a forked
-# child first (sparse/Sandbox.h). They run apart, as the label fuzz-dependencies, until voxlens
-# checks these files before the libraries read them (DicomLayout.cpp checks element lengths).
+# Their findings lie inside GDCM, its codecs and OpenVDB. voxlens now refuses those it can tell
+# from a DICOM file's layout (ingest/src/DicomLayout.cpp: lengths, VRs, tag order, stray
+# bytes, deflated data sets); leaks on the libraries' failing paths are named in
+# lsan-suppressions.txt; what still crashes them is kept in open-findings/ (a damaged JPEG
+# header in GDCM, a Blosc size in OpenVDB). Users never meet these in-process: voxlens parses
+# both formats in a forked child first (sparse/Sandbox.h). The two targets run apart, as the
+# label fuzz-dependencies, until open-findings/ is empty.
 set_tests_properties(Fuzz.dicom Fuzz.vdb PROPERTIES LABELS fuzz-dependencies)
 voxlens_fuzz(metaimage ${seeds}/small.mha ${shared}/volumes/HeadMRVolume.mhd ${shared}/volumes/frogtissue.mhd)
 voxlens_fuzz(nrrd ${seeds}/small.nrrd ${shared}/volumes/FLAIR.nrrd)

@@ -258,6 +258,22 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
   const std::string damaged = errorOf([&] { readDicom({junk}, {}); });
   EXPECT_NE(damaged.find(junk.string() + ": damaged DICOM: element (9300,97FF) at byte 9600 has no valid VR"), std::string::npos)
       << damaged;
+  // Four stray bytes after the pixel data: GDCM asserts on them (a fuzz finding).
+  const fs::path stray = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-partial-element-asserts-in-gdcm.dcm";
+  EXPECT_NE(errorOf([&] { readDicom({stray}, {}); }).find("damaged DICOM: 4 stray bytes after the last element"), std::string::npos);
+  // NumberOfFrames' tag damaged into (0028,4008), out of order: GDCM asserted (a fuzz finding).
+  const fs::path unordered = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-tags-out-of-order-assert-in-gdcm.dcm";
+  EXPECT_NE(errorOf([&] { readDicom({unordered}, {}); }).find("element (0028,0009) at byte 976 follows (0028,4008)"),
+            std::string::npos);
+  // Pixel data's VR damaged into OL, undefined length kept: GDCM asserted (a fuzz finding).
+  const fs::path undefinedOl = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-undefined-length-vr-asserts-in-gdcm.dcm";
+  EXPECT_NE(errorOf([&] { readDicom({undefinedOl}, {}); }).find("element (7FE0,0010) (OL) has an undefined length"),
+            std::string::npos);
+  // A deflated data set is walked inflated: the real one reads, a damaged one is named.
+  EXPECT_EQ(readDicom({sharedData("dicom/single_pydicom/image_dfl.dcm")}, {}).dims, Coord(512, 512, 1));
+  const fs::path deflated = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-deflated-length-in-gdcm.dcm";
+  const std::string inflated = errorOf([&] { readDicom({deflated}, {}); });
+  EXPECT_NE(inflated.find("damaged DICOM"), std::string::npos) << inflated;
   const std::string rgb = errorOf([&] { readDicom({sharedData("dicom/single_pydicom/ExplVR_BigEnd.dcm")}, {}); });
   EXPECT_NE(rgb.find("samples per pixel"), std::string::npos) << rgb;
   fs::create_directories(dir / "empty");

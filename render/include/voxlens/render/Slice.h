@@ -20,7 +20,8 @@ struct WindowLevel {
   float level = 40.0f;
 };
 
-/// The voxels of slice `index` along an index axis, at one pixel per voxel.
+/// Slice `index` along an index axis in square pixels of the finer in-plane spacing (one pixel a
+/// voxel where the spacing is even; the coarser axis interpolated), at most 8192 pixels a side.
 /// @throw Error if the index is outside the volume.
 Image axisSlice(const Volume& volume, SliceAxis axis, int index, const WindowLevel& wl);
 

@@ -1,0 +1,68 @@
+// Axis slices against analytic geometry: a sphere sampled on anisotropic voxels stays round,
+// and even spacing reads each voxel exactly.
+#include "TestUtil.h"
+
+#include <voxlens/render/Slice.h>
+
+namespace voxlens {
+namespace {
+
+using openvdb::Coord;
+using openvdb::Vec3d;
+
+/// A ball of value 1000 in 0 (radius in mm) at the centre of a volume with the given spacing.
+Volume ball(const Coord& dims, const Vec3d& spacing, double radius) {
+  const Vec3d centre = Vec3d(dims.asVec3d()) * spacing * 0.5;
+  DenseSource source{dims, [&](int z0, int z1, float* out) {
+                       size_t n = 0;
+                       for (int z = z0; z < z1; ++z)
+                         for (int y = 0; y < dims.y(); ++y)
+                           for (int x = 0; x < dims.x(); ++x) {
+                             const Vec3d p = (Vec3d(x, y, z) + Vec3d(0.5)) * spacing;
+                             out[n++] = (p - centre).length() <= radius ? 1000.0f : 0.0f;
+                           }
+                     }};
+  VolumeInfo info;
+  info.spacing = spacing;
+  const float threshold = 500.0f;
+  return makeVolume(source, info, &threshold);
+}
+
+/// Width and height in pixels of the bright part of an image.
+std::pair<int, int> brightExtent(const Image& image) {
+  int x0 = image.width, x1 = -1, y0 = image.height, y1 = -1;
+  for (int y = 0; y < image.height; ++y)
+    for (int x = 0; x < image.width; ++x)
+      if (image.at(x, y).r > 0.5f) x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+  return {x1 - x0 + 1, y1 - y0 + 1};
+}
+
+TEST(Slice, AnisotropicVoxelsKeepTheirPhysicalAspect) {
+  // 0.5 x 0.5 x 2.5 mm voxels, as thick-slice CT: a 40 mm ball is 80 voxels across in i and j, 16 in k.
+  const Volume volume = ball(Coord(100, 100, 20), Vec3d(0.5, 0.5, 2.5), 20.0);
+  const WindowLevel wl{1000.0f, 500.0f};
+  const Image sagittal = axisSlice(volume, SliceAxis::Sagittal, 50, wl);
+  EXPECT_EQ(sagittal.width, 100);   // j at 0.5 mm a pixel
+  EXPECT_EQ(sagittal.height, 100);  // 20 slices of 2.5 mm at 0.5 mm a pixel
+  const auto [w, h] = brightExtent(sagittal);
+  EXPECT_NEAR(w, 80, 2);
+  EXPECT_NEAR(h, 80, 6) << "interpolated between 2.5 mm slices, so rounder than 16 rows but not exact";
+  const Image axial = axisSlice(volume, SliceAxis::Axial, 10, wl);
+  EXPECT_EQ(axial.width, 100);
+  EXPECT_EQ(axial.height, 100);
+}
+
+TEST(Slice, EvenSpacingReadsOneVoxelPerPixel) {
+  const Volume volume = ball(Coord(30, 20, 10), Vec3d(1.0), 6.0);
+  const WindowLevel wl{1000.0f, 500.0f};  // grey = value / 1000
+  const Image coronal = axisSlice(volume, SliceAxis::Coronal, 10, wl);
+  ASSERT_EQ(coronal.width, 30);
+  ASSERT_EQ(coronal.height, 10);
+  auto acc = volume.grid->getConstAccessor();
+  for (int y = 0; y < coronal.height; ++y)
+    for (int x = 0; x < coronal.width; ++x)  // k runs up the image
+      ASSERT_FLOAT_EQ(coronal.at(x, y).r, acc.getValue(Coord(x, 10, 9 - y)) / 1000.0f) << x << "," << y;
+}
+
+}  // namespace
+}  // namespace voxlens
