@@ -206,8 +206,9 @@ struct PolylineIngestOptions {
 /// What a view shows, shared by the commands that render or query one (render, select): image
 /// size, transfer function, camera, sampling, and which voxels it hides or shows alone.
 struct ViewOptions {
-  std::string size = "1280x720", tf = "baggage", shading = "on";
-  double preset = 2.0, azimuth = 30.0, elevation = 20.0, zoom = 1.0, step = 0.5;
+  std::string size = "1280x720", tf = "baggage", shading = "on", view;
+  double preset = 2.0, azimuth = 0.0, elevation = 0.0, zoom = 1.0, step = 0.5;
+  CLI::Option *azimuthOption = nullptr, *elevationOption = nullptr;  // given, or the opening view's own
   fs::path camera;
   bool jitter = false;
   std::vector<fs::path> hide, only;
@@ -216,9 +217,11 @@ struct ViewOptions {
     cmd->add_option("--size", size, "WIDTHxHEIGHT")->capture_default_str();
     cmd->add_option("--tf", tf, "baggage | ct:bone | ct:soft-tissue | ct:lung | density | FILE.json")->capture_default_str();
     cmd->add_option("--preset", preset, "baggage preset position 0..5 (fractions blend)")->capture_default_str();
-    cmd->add_option("--camera", camera, "camera JSON (instead of azimuth/elevation/zoom)");
-    cmd->add_option("--azimuth", azimuth, "degrees about the vertical")->capture_default_str();
-    cmd->add_option("--elevation", elevation, "degrees above the horizon")->capture_default_str();
+    cmd->add_option("--camera", camera, "camera JSON (instead of view/azimuth/elevation/zoom)");
+    cmd->add_option("--view", view, "anterior|posterior|left|right|superior|inferior: a patient view "
+                                    "(scans in a patient frame open anterior, head up)");
+    azimuthOption = cmd->add_option("--azimuth", azimuth, "degrees about the vertical (default 30; 0 from a patient view)");
+    elevationOption = cmd->add_option("--elevation", elevation, "degrees above the horizon (default 20; 0 from a patient view)");
     cmd->add_option("--zoom", zoom, "> 1 moves closer")->capture_default_str();
     cmd->add_option("--step", step, "sample step in voxels (of the shortest voxel edge, in every direction)")->capture_default_str();
     cmd->add_option("--shading", shading, "on|off")->check(CLI::IsMember({"on", "off"}))->capture_default_str();
@@ -251,8 +254,13 @@ struct ViewOptions {
     throw Error("--tf " + tf + ": unknown (baggage, ct:bone, ct:soft-tissue, ct:lung, density or a .json file)");
   }
 
-  Camera makeCamera(const Raycaster& raycaster) const {
-    return camera.empty() ? Camera::fitted(raycaster.worldBounds(), azimuth, elevation, zoom) : Camera::load(camera);
+  Camera makeCamera(const Raycaster& raycaster, const VolumeInfo& info) const {
+    if (!camera.empty()) return Camera::load(camera);
+    const auto given = [](const CLI::Option* option, double value) {
+      return option->count() ? std::optional<double>(value) : std::nullopt;
+    };
+    return Camera::opening(raycaster.worldBounds(), info.frame, view, given(azimuthOption, azimuth),
+                           given(elevationOption, elevation), zoom);
   }
 
   /// The voxels --hide leaves out (a fresh mask, empty without --hide).
@@ -416,6 +424,8 @@ int main(int argc, char** argv) {
   viewCmd->add_flag("--exit-after", viewer.exitAfter, "leave at the first full frame (after any replay and screenshot)");
   bool freshSession = false;
   viewCmd->add_flag("--fresh", freshSession, "neither reopen nor save the session beside the data");
+  viewCmd->add_option("--view", viewer.view, "anterior|posterior|left|right|superior|inferior: the opening view of a patient "
+                                             "(scans in a patient frame open anterior, head up; a reopened session keeps its own)");
 
   // voxlens render
   auto* renderCmd = app.add_subcommand("render", "Direct volume rendering of a .vdb to a PNG");
@@ -586,7 +596,7 @@ int main(int argc, char** argv) {
       const TransferFunction tf = renderView.transferFunction(volume);
       Raycaster raycaster(volume);
       raycaster.setTransferFunction(tf);
-      Camera camera = renderView.makeCamera(raycaster);
+      Camera camera = renderView.makeCamera(raycaster, volume.info);
       // The view's voxels: --hide and brush strokes leave voxels out, --only keeps some alone.
       const openvdb::MaskGrid::Ptr kept = renderView.kept();
       openvdb::MaskGrid::Ptr removed = renderView.hidden();
@@ -703,7 +713,7 @@ int main(int argc, char** argv) {
       Volume volume = readVolume(selectIn);
       Raycaster raycaster(volume);
       raycaster.setTransferFunction(selectView.transferFunction(volume));
-      const Camera camera = selectView.makeCamera(raycaster);
+      const Camera camera = selectView.makeCamera(raycaster, volume.info);
       const openvdb::MaskGrid::Ptr kept = selectView.kept(), hidden = selectView.hidden();
       settings.view = kept ? VoxelView{kept.get(), true} : VoxelView{hidden.get(), false};
       GrowOptions options = GrowOptions::forValueRange(volume.info.valueMin, volume.info.valueMax);

@@ -89,9 +89,9 @@ std::vector<std::pair<std::string, std::string>> ViewerSession::toolHelp() {
   return help;
 }
 
-ViewerSession::ViewerSession(Volume volume, int width, int height)
+ViewerSession::ViewerSession(Volume volume, int width, int height, const std::string& view)
     : volume_(std::move(volume)), raycaster_(volume_), width_(width), height_(height) {
-  home_ = camera_ = Camera::fitted(raycaster_.worldBounds(), 30.0, 20.0, 1.0);
+  home_ = camera_ = Camera::opening(raycaster_.worldBounds(), volume_.info.frame, view);
   blendingPresets_ = isBaggage(volume_.info);
   preset_ = isBaggage(volume_.info) ? 2.0 : isCt(volume_.info) ? 1.0 : 0.0;
   raycaster_.setTransferFunction(transferFunction());

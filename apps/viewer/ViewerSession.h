@@ -100,7 +100,8 @@ struct Snapshot {
 
 class ViewerSession {
  public:
-  ViewerSession(Volume volume, int width, int height);
+  /// `view`: the opening patient view (Camera::opening; "" for the volume's default).
+  ViewerSession(Volume volume, int width, int height, const std::string& view = "");
   // The raycaster refers to the session's own volume: a session stays where it was made.
   ViewerSession(const ViewerSession&) = delete;
   ViewerSession& operator=(const ViewerSession&) = delete;

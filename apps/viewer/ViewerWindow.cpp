@@ -302,7 +302,7 @@ int runViewer(const ViewerOptions& options) {
   for (std::optional<std::pair<fs::path, Volume>> next;; next.reset()) {
     // The pass's session and render threads end before its volume is replaced.
     {
-      ViewerSession session(volume, options.width, options.height);
+      ViewerSession session(volume, options.width, options.height, options.view);
       if (sessions) session.restoreSession(scan);
       std::string savedState = session.viewKey(), saveProblem;
       // Autosave once the user rests, and at exit; a folder we cannot write to is said once.

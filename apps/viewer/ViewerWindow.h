@@ -16,6 +16,7 @@ struct ViewerOptions {
   std::filesystem::path stateOut;    ///< JSON of the session state at exit
   bool exitAfter = false;            ///< leave at the first full frame after the replay (if any) and the screenshot
   bool sessions = true;              ///< reopen and autosave the session beside the data (not in replays)
+  std::string view;                  ///< the opening patient view (Camera::opening); "" for the default
 };
 
 /// The resolution scale of frames while the view moves: the fraction of each side that renders

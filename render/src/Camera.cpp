@@ -3,8 +3,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <iterator>
 
 namespace voxlens {
 
@@ -23,6 +25,39 @@ Camera Camera::fitted(const openvdb::BBoxd& bounds, double azimuthDeg, double el
   c.orthoHeight = 2.0 * radius / std::max(zoom, 1e-3);
   c.orbit(azimuthDeg, elevationDeg);
   return c;
+}
+
+Camera Camera::patientView(const openvdb::BBoxd& bounds, const std::string& frame, const std::string& view, double zoom) {
+  if (frame != "LPS" && frame != "RAS")
+    throw Error("--view " + view + ": the volume states no patient frame (LPS or RAS) to take it in");
+  struct Named {
+    const char* name;
+    Vec3d forward, up;  // in LPS: x to the patient's left, y to the back, z to the head
+  };
+  static const Named kViews[] = {{"anterior", {0, 1, 0}, {0, 0, 1}},  {"posterior", {0, -1, 0}, {0, 0, 1}},
+                                 {"left", {-1, 0, 0}, {0, 0, 1}},     {"right", {1, 0, 0}, {0, 0, 1}},
+                                 {"superior", {0, 0, -1}, {0, -1, 0}}, {"inferior", {0, 0, 1}, {0, -1, 0}}};
+  const auto named = std::find_if(std::begin(kViews), std::end(kViews), [&](const Named& n) { return view == n.name; });
+  if (named == std::end(kViews))
+    throw Error("--view " + view + ": use anterior, posterior, left, right, superior or inferior");
+  const Vec3d toRas(frame == "RAS" ? -1.0 : 1.0, frame == "RAS" ? -1.0 : 1.0, 1.0);
+  const Vec3d forward = named->forward * toRas, up = named->up * toRas;
+  Camera c = fitted(bounds, 0.0, 0.0, zoom);
+  // The rotation taking the default view (right x, up y, forward -z) to this one;
+  openvdb::Mat3d rotation;
+  rotation.setRows(forward.cross(up), up, -forward);  // OpenVDB multiplies row vectors: its rows are the images of x, y, z
+  c.orientation = Quatd(rotation).unit();
+  return c;
+}
+
+Camera Camera::opening(const openvdb::BBoxd& bounds, const std::string& frame, const std::string& view,
+                       std::optional<double> azimuthDeg, std::optional<double> elevationDeg, double zoom) {
+  if (view.empty() && frame != "LPS" && frame != "RAS")
+    return fitted(bounds, azimuthDeg.value_or(30.0), elevationDeg.value_or(20.0), zoom);
+  Camera c = patientView(bounds, frame, view.empty() ? "anterior" : view, zoom);
+  // As orbit() turns the default view about y then its own x: about this view's up, then right.
+  c = c.turnedAbout(c.target, c.up(), azimuthDeg.value_or(0.0));
+  return c.turnedAbout(c.target, c.right(), -elevationDeg.value_or(0.0));
 }
 
 Vec3d Camera::forward() const { return orientation.rotateVector(Vec3d(0, 0, -1)); }

@@ -1,7 +1,5 @@
 #include <voxlens/render/Slice.h>
 
-#include <openvdb/tools/Interpolation.h>
-
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -25,14 +23,31 @@ Rgba grey(float value, const WindowLevel& wl) {
   return {g, g, g, 1.0f};
 }
 
+/// Trilinear interpolation of the stored voxels at an index-space position, every voxel that is
+/// not stored (inactive in a leaf, or in no leaf at all) counting as the background: air looks
+/// the same whether or not its block was kept, as in the 3D view.
+float storedSample(const openvdb::FloatGrid::ConstAccessor& acc, const Vec3d& p, float background) {
+  const Vec3d base(std::floor(p.x()), std::floor(p.y()), std::floor(p.z()));
+  const Vec3d t = p - base;
+  const openvdb::Coord origin(int(base.x()), int(base.y()), int(base.z()));
+  double sum = 0.0;
+  for (int corner = 0; corner < 8; ++corner) {
+    const int dx = corner & 1, dy = (corner >> 1) & 1, dz = (corner >> 2) & 1;
+    float value = background;
+    if (!acc.probeValue(origin.offsetBy(dx, dy, dz), value)) value = background;
+    sum += double(value) * (dx ? t.x() : 1.0 - t.x()) * (dy ? t.y() : 1.0 - t.y()) * (dz ? t.z() : 1.0 - t.z());
+  }
+  return float(sum);
+}
+
 /// Fills an image from index-space positions: position(x, y) -> ijk.
 template <typename Position>
 Image sampleImage(const Volume& volume, int width, int height, const WindowLevel& wl, const Position& position) {
   Image image(width, height);
+  const float background = volume.grid->background();
   tbb::parallel_for(0, height, [&](int y) {
     auto acc = volume.grid->getConstAccessor();
-    for (int x = 0; x < width; ++x)
-      image.at(x, y) = grey(openvdb::tools::BoxSampler::sample(acc, position(x, y)), wl);
+    for (int x = 0; x < width; ++x) image.at(x, y) = grey(storedSample(acc, position(x, y), background), wl);
   });
   return image;
 }

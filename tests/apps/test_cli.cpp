@@ -270,6 +270,22 @@ TEST(Cli, SelectEraseIsolateBrushAndBestView) {
                      "cannot be combined with --only", png);
 }
 
+TEST(Cli, PatientScansOpenAnteriorAndTakeNamedViews) {
+  TempDir dir;
+  const auto head = dir / "head.vdb";
+  ASSERT_EQ(runVoxlens("ingest " + test::sharedData("dicom/ct_head_64x64x93").string() + " -q -o " + head.string()), 0);
+  const std::string render = "render " + head.string() + " --tf ct:bone --size 96x96";
+  ASSERT_EQ(runVoxlens(render + " -o " + (dir / "default.png").string()), 0);
+  ASSERT_EQ(runVoxlens(render + " --view anterior -o " + (dir / "anterior.png").string()), 0);
+  ASSERT_EQ(runVoxlens(render + " --view left -o " + (dir / "left.png").string()), 0);
+  EXPECT_EQ(test::readBytes(dir / "default.png"), test::readBytes(dir / "anterior.png")) << "a patient scan opens anterior";
+  EXPECT_NE(test::readBytes(dir / "left.png"), test::readBytes(dir / "anterior.png"));
+  expectCleanFailure(render + " --view front -o " + (dir / "x.png").string(), "--view front: use anterior, posterior", dir / "x.png");
+  ASSERT_EQ(runVoxlens("synth baggage --size 128 -o " + (dir / "bag.vdb").string()), 0);
+  expectCleanFailure("render " + (dir / "bag.vdb").string() + " --view anterior -o " + (dir / "x.png").string(),
+                     "the volume states no patient frame", dir / "x.png");
+}
+
 TEST(Cli, RenderTurntableWritesAFullTurnIntoAFolder) {
   TempDir dir;
   ASSERT_EQ(runVoxlens("synth baggage --size 128 -o " + (dir / "bag.vdb").string()), 0);

@@ -414,6 +414,21 @@ TEST(Viewer, SessionsReopenWhereTheUserLeftOffAndNeverTouchTheScan) {
   EXPECT_NE(err.find("view size 320x200 is out of range (640x360 to 8192x8192)"), std::string::npos) << err;
 }
 
+TEST(Viewer, APatientScanOpensAnteriorOrInTheViewAsked) {
+  Volume patient = bag();  // the same voxels, said to be in DICOM's patient frame
+  patient.info.frame = "LPS";
+  const ViewerSession anterior(patient, kWidth, kHeight);
+  EXPECT_TRUE(anterior.camera().forward().eq(openvdb::Vec3d(0, 1, 0), 1e-9)) << "towards the back: the eye is in front";
+  EXPECT_TRUE(anterior.camera().up().eq(openvdb::Vec3d(0, 0, 1), 1e-9)) << "head up";
+  const ViewerSession left(patient, kWidth, kHeight, "left");
+  EXPECT_TRUE(left.camera().forward().eq(openvdb::Vec3d(-1, 0, 0), 1e-9)) << "from the patient's left (+x in LPS)";
+  // A bag states no patient frame: it opens as before, and a patient view is refused.
+  const ViewerSession plain(bag(), kWidth, kHeight);
+  EXPECT_TRUE(plain.camera().eye().eq(Camera::fitted(Raycaster(bag()).worldBounds(), 30, 20).eye(), 1e-9));
+  EXPECT_NE(test::errorOf([&] { ViewerSession(bag(), kWidth, kHeight, "anterior"); }).find("states no patient frame"),
+            std::string::npos);
+}
+
 TEST(Viewer, EventScriptsRoundTripAndBadScriptsAreRefused) {
   TempDir dir;
   std::vector<InputEvent> events{event("tool", 0.0, 0, 0, "lens"), event("double", 0.5, 10, 20), event("key", 1.0, 0, 0, "space")};

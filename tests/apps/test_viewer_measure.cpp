@@ -102,11 +102,11 @@ TEST(Viewer, ShiftClickProbesTheMeanOfASphereCutByTheSurface) {
   constexpr float kTissue = 40.0f, kAir = -1000.0f;
   constexpr double kSpacing = 0.5, kSurfaceMm = 40 * kSpacing - 0.5 * kSpacing;  // between voxel centres 39 and 40
   const Volume slab = analyticVolume(Coord(64, 64, 64), Vec3d(kSpacing), "HU", [](int, int, int z) { return z < 40 ? kTissue : kAir; });
-  ViewerSession session(slab, kWidth, kHeight);
+  ViewerSession session(slab, kWidth, kHeight, "superior");  // looking down on the surface
   session.handle(event("probe-radius", 0.0, 0, 0, "8"));
   EXPECT_THROW(session.handle(event("probe-radius", 0.01, 0, 0, "-1")), Error);
   EXPECT_EQ(session.probeRadius(), 8.0);
-  // The centre of the surface, where the opening view's ray meets it.
+  // The centre of the surface, where the view's ray meets it.
   const Vec3d middle(15.75, 15.75, kSurfaceMm);
   const auto pixel = session.camera().project(middle, kWidth, kHeight);
   click(session, 0.1, pixel, InputEvent::kShift);

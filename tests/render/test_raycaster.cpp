@@ -580,5 +580,39 @@ TEST(Camera, ATurntableTurnsAboutTheVerticalKeepingTheElevation) {
   EXPECT_TRUE(panned.turnedAbout(centre, Vec3d(0, 1, 0), 360.0).eye().eq(panned.eye(), 1e-9));
 }
 
+TEST(Camera, PatientViewsStandThePatientAsSlicerDoes) {
+  const openvdb::BBoxd box(Vec3d(-100, -120, 600), Vec3d(100, 80, 800));
+  // Where the eye stands and which way is up, in LPS (x to the patient's left, y to the back,
+  // z to the head): written out from the views' definitions, not from the code's table.
+  struct Expected {
+    const char* view;
+    Vec3d eyeSide, up;
+  };
+  for (const Expected& e : {Expected{"anterior", {0, -1, 0}, {0, 0, 1}}, Expected{"posterior", {0, 1, 0}, {0, 0, 1}},
+                            Expected{"left", {1, 0, 0}, {0, 0, 1}}, Expected{"right", {-1, 0, 0}, {0, 0, 1}},
+                            Expected{"superior", {0, 0, 1}, {0, -1, 0}}, Expected{"inferior", {0, 0, -1}, {0, -1, 0}}}) {
+    const Camera lps = Camera::patientView(box, "LPS", e.view);
+    EXPECT_TRUE((lps.eye() - box.getCenter()).unitSafe().eq(e.eyeSide, 1e-9)) << e.view << " " << lps.eye();
+    EXPECT_TRUE(lps.up().eq(e.up, 1e-9)) << e.view << " " << lps.up();
+    EXPECT_NEAR(lps.right().dot(lps.forward().cross(lps.up())), 1.0, 1e-9) << "a rotation, not a mirror";
+    // In RAS the patient's left and back are -x and -y: the same view, mirrored in x and y.
+    const Camera ras = Camera::patientView(box, "RAS", e.view);
+    const Vec3d flip(-1, -1, 1);
+    EXPECT_TRUE((ras.eye() - box.getCenter()).unitSafe().eq(e.eyeSide * flip, 1e-9)) << e.view;
+    EXPECT_TRUE(ras.up().eq(e.up * flip, 1e-9)) << e.view;
+    EXPECT_NEAR((lps.eye() - box.getCenter()).length(), (Camera::fitted(box).eye() - box.getCenter()).length(), 1e-9)
+        << "framed as fitted() frames the box";
+  }
+  // Patient scans open anterior; turned 90 degrees about the view's vertical, the eye reaches the
+  // patient's left. Other volumes open as before, 30 round and 20 up.
+  EXPECT_TRUE(Camera::opening(box, "LPS").eye().eq(Camera::patientView(box, "LPS", "anterior").eye(), 1e-9));
+  EXPECT_TRUE(Camera::opening(box, "LPS", "", 90.0).eye().eq(Camera::patientView(box, "LPS", "left").eye(), 1e-6));
+  EXPECT_TRUE(Camera::opening(box, "LPS", "anterior", 0.0, 30.0).eye().z() > box.getCenter().z()) << "elevation looks down";
+  EXPECT_TRUE(Camera::opening(box, "none").eye().eq(Camera::fitted(box, 30, 20).eye(), 1e-12));
+  EXPECT_NE(test::errorOf([&] { Camera::patientView(box, "LPS", "front"); }).find("--view front: use anterior, posterior"),
+            std::string::npos);
+  EXPECT_NE(test::errorOf([&] { Camera::opening(box, "none", "anterior"); }).find("states no patient frame"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace voxlens

@@ -60,8 +60,43 @@ TEST(Slice, EvenSpacingReadsOneVoxelPerPixel) {
   ASSERT_EQ(coronal.height, 10);
   auto acc = volume.grid->getConstAccessor();
   for (int y = 0; y < coronal.height; ++y)
-    for (int x = 0; x < coronal.width; ++x)  // k runs up the image
-      ASSERT_FLOAT_EQ(coronal.at(x, y).r, acc.getValue(Coord(x, 10, 9 - y)) / 1000.0f) << x << "," << y;
+    for (int x = 0; x < coronal.width; ++x) {  // k runs up the image; unstored voxels show the background
+      const Coord voxel(x, 10, 9 - y);
+      const float value = acc.isValueOn(voxel) ? acc.getValue(voxel) : volume.grid->background();
+      ASSERT_FLOAT_EQ(coronal.at(x, y).r, value / 1000.0f) << x << "," << y;
+    }
+}
+
+TEST(Slice, AirIsTheBackgroundWhetherOrNotItsBlockWasStored) {
+  // Air from -1024 to -994 HU around a 4 mm cube of 500: the blocks beside the cube are stored
+  // (their air voxels inactive), the others not. A lung window would show the stored ones.
+  const Coord dims(48, 48, 16);
+  DenseSource source{dims, [&](int z0, int z1, float* out) {
+                       size_t n = 0;
+                       for (int z = z0; z < z1; ++z)
+                         for (int y = 0; y < dims.y(); ++y)
+                           for (int x = 0; x < dims.x(); ++x) {
+                             const bool cube = x >= 20 && x < 24 && y >= 20 && y < 24 && z >= 6 && z < 10;
+                             out[n++] = cube ? 500.0f : -1024.0f + float((x * 7 + y * 3 + z) % 31);
+                           }
+                     }};
+  VolumeInfo info;
+  info.modality = "CT";
+  const float threshold = -900.0f;
+  const Volume volume = makeVolume(source, info, &threshold);
+  ASSERT_EQ(volume.grid->background(), -1024.0f);
+  const WindowLevel lung{1500.0f, -600.0f};
+  const Image axial = axisSlice(volume, SliceAxis::Axial, 8, lung);
+  const float air = (-1024.0f - (-600.0f - 750.0f)) / 1500.0f;
+  int airPixels = 0;
+  for (int y = 0; y < axial.height; ++y)
+    for (int x = 0; x < axial.width; ++x) {
+      if (x >= 19 && x <= 24 && y >= 19 && y <= 24) continue;  // the cube and the voxels it blends into
+      ASSERT_FLOAT_EQ(axial.at(x, y).r, air) << x << "," << y;
+      ++airPixels;
+    }
+  EXPECT_EQ(airPixels, 48 * 48 - 36);
+  EXPECT_FLOAT_EQ(axial.at(21, 21).r, 1.0f) << "the cube itself, clamped white";
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <openvdb/math/Quat.h>
 
 #include <filesystem>
+#include <optional>
 #include <string>
 
 namespace voxlens {
@@ -29,6 +30,21 @@ struct Camera {
   /// A camera that frames the box from the given azimuth/elevation (degrees), zoom > 1 closer.
   static Camera fitted(const openvdb::BBoxd& worldBounds, double azimuthDeg = 0.0, double elevationDeg = 0.0,
                        double zoom = 1.0);
+
+  /// @brief A patient view, as 3D Slicer stands the patient: "anterior" (from the front, head
+  /// up), "posterior", "left" and "right" (from the patient's left or right side, head up),
+  /// "superior" (from above, face up) and "inferior" (from below, face up), framing the box.
+  /// `frame` is the patient frame of world positions, "LPS" or "RAS".
+  /// @throw Error for another view name or a volume in no patient frame.
+  static Camera patientView(const openvdb::BBoxd& worldBounds, const std::string& frame, const std::string& view,
+                            double zoom = 1.0);
+
+  /// The camera a volume opens in: `view` if given; otherwise the anterior view where world
+  /// positions are in a patient frame (LPS, RAS), and else the box seen from 30 degrees round
+  /// and 20 up. Then turned by the given azimuth (about the view's vertical) and elevation.
+  static Camera opening(const openvdb::BBoxd& worldBounds, const std::string& frame, const std::string& view = "",
+                        std::optional<double> azimuthDeg = std::nullopt, std::optional<double> elevationDeg = std::nullopt,
+                        double zoom = 1.0);
 
   openvdb::Vec3d forward() const;  ///< unit view direction
   openvdb::Vec3d up() const;

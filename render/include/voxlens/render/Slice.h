@@ -14,7 +14,8 @@ enum class SliceAxis { Axial, Coronal, Sagittal };
 /// "axial" (k), "coronal" (j), "sagittal" (i). @throw Error for other names.
 SliceAxis parseSliceAxis(const std::string& name);
 
-/// Grey levels (v - (level - window/2)) / window, clamped, from trilinear samples.
+/// Grey levels (v - (level - window/2)) / window, clamped, from trilinear samples of the stored
+/// voxels (every other voxel counts as the grid's background, so unstored air shows no blocks).
 struct WindowLevel {
   float window = 400.0f;
   float level = 40.0f;
