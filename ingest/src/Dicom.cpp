@@ -11,10 +11,13 @@
 #include <gdcmTrace.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
 #include <cmath>
 #include <map>
 #include <sstream>
+#include <utility>
+#include <vector>
 
 namespace voxlens {
 
@@ -64,9 +67,64 @@ struct Slice {
   unsigned columns = 0, rows = 0, frames = 1;
   openvdb::Vec3d position, rowDir, colDir;
   double spacing[3] = {1, 1, 1};
+  std::string inPlaneFrom, depthFrom;  // the fields the spacing was read from ("" where none states it)
   double along = 0.0;  // position along the slice normal
   std::vector<float> values;
 };
+
+/// A decimal string's numbers (DS, backslash-separated) where the data set has the element and
+/// every number is positive; empty otherwise.
+std::vector<double> positiveDecimals(const gdcm::DataSet& ds, const gdcm::Tag& tag) {
+  if (!ds.FindDataElement(tag)) return {};
+  const gdcm::ByteValue* bytes = ds.GetDataElement(tag).GetByteValue();
+  if (!bytes) return {};
+  std::vector<double> values;
+  std::istringstream in(std::string(bytes->GetPointer(), bytes->GetLength()));
+  for (std::string field; std::getline(in, field, '\\');) {
+    char* end = nullptr;
+    const double v = std::strtod(field.c_str(), &end);
+    if (end == field.c_str() || !(v > 0.0) || !std::isfinite(v)) return {};
+    values.push_back(v);
+  }
+  return values;
+}
+
+/// The spacing a file states, from every place DICOM puts it: in-plane PixelSpacing, else
+/// ImagerPixelSpacing (projection images such as NM), else what GDCM found (per-frame functional
+/// groups); across slices, for one frame, SpacingBetweenSlices, else SliceThickness, and for
+/// several frames GDCM's (frame offsets, functional groups). GDCM's 1 mm with no field behind it
+/// is no statement: the field's name is left empty then.
+void readSpacing(const gdcm::DataSet& ds, const gdcm::Image& image, Slice& slice) {
+  const double* gdcmSpacing = image.GetSpacing();
+  for (int a = 0; a < 3; ++a) slice.spacing[a] = gdcmSpacing[a];
+  if (const auto pixel = positiveDecimals(ds, gdcm::Tag(0x0028, 0x0030)); pixel.size() == 2) {
+    slice.spacing[0] = pixel[1];  // PixelSpacing is row spacing (along j) \ column spacing (along i)
+    slice.spacing[1] = pixel[0];
+    slice.inPlaneFrom = "PixelSpacing";
+  } else if (const auto imager = positiveDecimals(ds, gdcm::Tag(0x0018, 0x1164)); imager.size() == 2) {
+    slice.spacing[0] = imager[1];
+    slice.spacing[1] = imager[0];
+    slice.inPlaneFrom = "ImagerPixelSpacing";
+  } else if (gdcmSpacing[0] != 1.0 || gdcmSpacing[1] != 1.0) {
+    slice.inPlaneFrom = "functional groups";
+  }
+  if (slice.frames > 1 && gdcmSpacing[2] != 1.0) {
+    slice.depthFrom = "frame offsets";
+    return;
+  }
+  for (const auto& [tag, name] : {std::pair{gdcm::Tag(0x0018, 0x0088), "SpacingBetweenSlices"}, std::pair{gdcm::Tag(0x0018, 0x0050), "SliceThickness"}})
+    if (const auto depth = positiveDecimals(ds, tag); depth.size() == 1) {
+      slice.spacing[2] = depth[0];
+      slice.depthFrom = name;
+      return;
+    }
+}
+
+/// What info says of where the spacing came from ("spacing_from").
+std::string spacingFrom(const std::string& inPlane, const std::string& depth) {
+  const auto stated = [](const std::string& from) { return from.empty() ? std::string("not stated, 1 mm assumed") : from; };
+  return "in-plane " + stated(inPlane) + "; across slices " + stated(depth);
+}
 
 template <typename T>
 void rescaleInto(const std::vector<char>& raw, std::vector<float>& out, double slope, double intercept,
@@ -96,11 +154,10 @@ Slice readSlice(const std::string& file) {
   slice.frames = image.GetNumberOfDimensions() > 2 ? dims[2] : 1;
   const double* origin = image.GetOrigin();
   const double* cosines = image.GetDirectionCosines();
-  const double* spacing = image.GetSpacing();
   slice.position = openvdb::Vec3d(origin[0], origin[1], origin[2]);
   slice.rowDir = openvdb::Vec3d(cosines[0], cosines[1], cosines[2]);
   slice.colDir = openvdb::Vec3d(cosines[3], cosines[4], cosines[5]);
-  for (int a = 0; a < 3; ++a) slice.spacing[a] = spacing[a];
+  readSpacing(reader.GetFile().GetDataSet(), image, slice);
 
   // Rows x Columns x Frames as the header states them, checked before they are allocated: what
   // the float copy needs must fit in memory, and native pixel data must hold every pixel.
@@ -252,6 +309,7 @@ Scan readDicom(const std::vector<fs::path>& inputs, const DicomOptions& options,
   if (slices.size() == 1) {  // one file: a single image or a multi-frame volume
     scan.dims = openvdb::Coord(int(first.columns), int(first.rows), int(first.frames));
     info.origin = first.position;
+    info.attributes["spacing_from"] = spacingFrom(first.inPlaneFrom, first.depthFrom);
     checkedArrayBytes(first.file, scan.dims, ScalarType::F32);
     scan.type = ScalarType::F32;
     scan.bytes.resize(first.values.size() * sizeof(float));
@@ -328,6 +386,7 @@ Scan readDicom(const std::vector<fs::path>& inputs, const DicomOptions& options,
     }
     info.spacing[2] = step;
     info.origin = slices.front().position;
+    info.attributes["spacing_from"] = spacingFrom(first.inPlaneFrom, "slice positions");
   }
   info.dims = scan.dims;
   // CT values count as Hounsfield units when calibrated: air then lies near -1000.

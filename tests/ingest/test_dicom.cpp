@@ -135,6 +135,43 @@ TEST(Dicom, SeveralSeriesAreListedAndOneCanBeChosen) {
   EXPECT_NE(errorOf([&] { readDicom({dir.path()}, options); }).find("no series 7"), std::string::npos);
 }
 
+TEST(Dicom, SpacingComesFromEveryFieldThatStatesItAndIsNeverOneMmSilently) {
+  // MANIFEST.md: CT_small states PixelSpacing 0.661468 and SpacingBetweenSlices (and SliceThickness) 5 mm.
+  const Scan ct = readDicom({sharedData("dicom/single_pydicom/CT_small.dcm")}, {});
+  EXPECT_NEAR(ct.info.spacing[0], 0.661468, 1e-9);
+  EXPECT_NEAR(ct.info.spacing[2], 5.0, 1e-9) << "one slice is as deep as the file says";
+  EXPECT_EQ(ct.info.attributes.at("spacing_from"), "in-plane PixelSpacing; across slices SpacingBetweenSlices");
+  // The NM file states a pixel spacing of 2.26 mm (GDCM alone gave 1 mm) and no depth.
+  const Scan nm = readDicom({sharedData("dicom/single_pydicom/JPEG-lossy.dcm")}, {});
+  EXPECT_NEAR(nm.info.spacing[0], 2.26, 1e-9);
+  EXPECT_NEAR(nm.info.spacing[1], 2.26, 1e-9);
+  EXPECT_EQ(nm.info.attributes.at("spacing_from"), "in-plane PixelSpacing; across slices not stated, 1 mm assumed");
+  // A series' depth comes from its slice positions.
+  const Scan head = readDicom({sharedData("dicom/ct_head_64x64x93")}, {});
+  EXPECT_EQ(head.info.attributes.at("spacing_from"), "in-plane PixelSpacing; across slices slice positions");
+  // CTHead1 also states ImagerPixelSpacing (3.2 mm): without PixelSpacing that is used; without
+  // either, and without a depth, info says so.
+  TempDir dir;
+  const auto without = [&](const fs::path& to, std::initializer_list<gdcm::Tag> tags) {
+    gdcm::Reader reader;
+    reader.SetFileName(ctHeadSlice(1).c_str());
+    ASSERT_TRUE(reader.Read());
+    for (const gdcm::Tag& tag : tags) reader.GetFile().GetDataSet().Remove(tag);
+    gdcm::Writer writer;
+    writer.SetFile(reader.GetFile());
+    writer.SetFileName(to.c_str());
+    ASSERT_TRUE(writer.Write());
+  };
+  without(dir / "imager.dcm", {gdcm::Tag(0x0028, 0x0030)});
+  const Scan imager = readDicom({dir / "imager.dcm"}, {});
+  EXPECT_NEAR(imager.info.spacing[0], 3.2, 1e-9);
+  EXPECT_EQ(imager.info.attributes.at("spacing_from"), "in-plane ImagerPixelSpacing; across slices SliceThickness");
+  EXPECT_NEAR(imager.info.spacing[2], 1.5, 1e-9);
+  without(dir / "none.dcm", {gdcm::Tag(0x0028, 0x0030), gdcm::Tag(0x0018, 0x1164), gdcm::Tag(0x0018, 0x0050), gdcm::Tag(0x0018, 0x0088)});
+  const Scan none = readDicom({dir / "none.dcm"}, {});
+  EXPECT_EQ(none.info.attributes.at("spacing_from"), "in-plane not stated, 1 mm assumed; across slices not stated, 1 mm assumed");
+}
+
 TEST(Dicom, MissingSliceIsNamedAndCanBeResampled) {
   TempDir dir;
   for (int n = 1; n <= 93; ++n)
