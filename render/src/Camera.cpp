@@ -43,9 +43,10 @@ Camera Camera::patientView(const openvdb::BBoxd& bounds, const std::string& fram
   const Vec3d toRas(frame == "RAS" ? -1.0 : 1.0, frame == "RAS" ? -1.0 : 1.0, 1.0);
   const Vec3d forward = named->forward * toRas, up = named->up * toRas;
   Camera c = fitted(bounds, 0.0, 0.0, zoom);
-  // The rotation taking the default view (right x, up y, forward -z) to this one;
+  // The rotation taking the default view (right x, up y, forward -z) to this one. OpenVDB
+  // multiplies row vectors: the matrix's rows are the images of x, y and z.
   openvdb::Mat3d rotation;
-  rotation.setRows(forward.cross(up), up, -forward);  // OpenVDB multiplies row vectors: its rows are the images of x, y, z
+  rotation.setRows(forward.cross(up), up, -forward);
   c.orientation = Quatd(rotation).unit();
   return c;
 }

@@ -197,7 +197,8 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
 
   // Pass 1: one vertex per edge crossing, owned by the block of the edge's lower end. The
   // crossings are counted against the budget before any is stored.
-  const std::uint64_t maxVertices = options.maxVertices ? options.maxVertices : meshVertexBudget();
+  const std::uint64_t maxVertices = std::min<std::uint64_t>(options.maxVertices ? options.maxVertices : meshVertexBudget(),
+                                                            std::numeric_limits<std::uint32_t>::max());  // 32-bit indices
   std::atomic<std::uint64_t> counted{0};
   forEachBlockReporting(blocks.size(), options.progress, 0.0, 0.5, [&](size_t n) {
     BlockValues* values = scratch.local().get();

@@ -33,7 +33,7 @@ float storedSample(const openvdb::FloatGrid::ConstAccessor& acc, const Vec3d& p,
   double sum = 0.0;
   for (int corner = 0; corner < 8; ++corner) {
     const int dx = corner & 1, dy = (corner >> 1) & 1, dz = (corner >> 2) & 1;
-    float value = background;
+    float value;
     if (!acc.probeValue(origin.offsetBy(dx, dy, dz), value)) value = background;
     sum += double(value) * (dx ? t.x() : 1.0 - t.x()) * (dy ? t.y() : 1.0 - t.y()) * (dz ? t.z() : 1.0 - t.z());
   }

@@ -29,7 +29,7 @@ struct IsosurfaceOptions {
   const openvdb::MaskGrid* mask = nullptr;  ///< one object: values outside the mask count as background
   std::optional<openvdb::CoordBBox> region; ///< only cells whose lower corner lies in this index box
   /// A surface with more vertices is refused as it is counted, before its triangles are made
-  /// (0: meshVertexBudget()).
+  /// (0: meshVertexBudget(); never more than 32-bit indices reach).
   std::uint64_t maxVertices = 0;
   Progress progress;  ///< hears the fraction of blocks done; what it throws ends the extraction
 };
