@@ -4,7 +4,6 @@
 #include <openvdb/io/File.h>
 
 #include <algorithm>
-#include <cmath>
 
 namespace voxlens {
 
@@ -14,12 +13,9 @@ using openvdb::math::Quatd;
 namespace {
 
 nlohmann::json quatJson(const Quatd& q) { return {q.x(), q.y(), q.z(), q.w()}; }
-/// A rotation as saved, made unit again; one of no length (a damaged file) is refused.
 Quatd quatOf(const nlohmann::json& j) {
-  const Quatd q(j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>(), j.at(3).get<double>());
-  const double length = std::sqrt(q.dot(q));
-  if (!(length > 1e-9 && std::isfinite(length))) throw Error("a lens rotation of zero length");
-  return q * (1.0 / length);
+  return savedRotation(Quatd(j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>(), j.at(3).get<double>()),
+                       "a lens rotation");
 }
 
 nlohmann::json lensJson(const LensParams& lens) {

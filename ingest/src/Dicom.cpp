@@ -97,17 +97,14 @@ std::vector<double> positiveDecimals(const gdcm::DataSet& ds, const gdcm::Tag& t
 void readSpacing(const gdcm::DataSet& ds, const gdcm::Image& image, Slice& slice) {
   const double* gdcmSpacing = image.GetSpacing();
   for (int a = 0; a < 3; ++a) slice.spacing[a] = gdcmSpacing[a];
-  if (const auto pixel = positiveDecimals(ds, gdcm::Tag(0x0028, 0x0030)); pixel.size() == 2) {
-    slice.spacing[0] = pixel[1];  // PixelSpacing is row spacing (along j) \ column spacing (along i)
-    slice.spacing[1] = pixel[0];
-    slice.inPlaneFrom = "PixelSpacing";
-  } else if (const auto imager = positiveDecimals(ds, gdcm::Tag(0x0018, 0x1164)); imager.size() == 2) {
-    slice.spacing[0] = imager[1];
-    slice.spacing[1] = imager[0];
-    slice.inPlaneFrom = "ImagerPixelSpacing";
-  } else if (gdcmSpacing[0] != 1.0 || gdcmSpacing[1] != 1.0) {
-    slice.inPlaneFrom = "functional groups";
-  }
+  for (const auto& [tag, name] : {std::pair{gdcm::Tag(0x0028, 0x0030), "PixelSpacing"}, std::pair{gdcm::Tag(0x0018, 0x1164), "ImagerPixelSpacing"}})
+    if (const auto pixel = positiveDecimals(ds, tag); pixel.size() == 2) {
+      slice.spacing[0] = pixel[1];  // row spacing (along j) \ column spacing (along i)
+      slice.spacing[1] = pixel[0];
+      slice.inPlaneFrom = name;
+      break;
+    }
+  if (slice.inPlaneFrom.empty() && (gdcmSpacing[0] != 1.0 || gdcmSpacing[1] != 1.0)) slice.inPlaneFrom = "functional groups";
   if (slice.frames > 1 && gdcmSpacing[2] != 1.0) {
     slice.depthFrom = "frame offsets";
     return;
@@ -210,17 +207,17 @@ std::vector<DicomSeries> findDicomSeries(const std::vector<fs::path>& inputs) {
   // GDCM trusts what a file declares (DicomLayout.h): a file given alone, or one with DICOM's
   // preamble, is walked before GDCM reads it; any other file of a folder (notes, thumbnails)
   // once GDCM has taken it for DICOM.
-  std::vector<std::string> walked;
-  for (const auto& file : files)
-    if (files.size() == 1 || hasDicomPreamble(file)) {
-      checkDicomLayout(file);
-      walked.push_back(file);
+  std::vector<bool> walked(files.size());
+  for (size_t i = 0; i < files.size(); ++i)
+    if (files.size() == 1 || hasDicomPreamble(files[i])) {
+      checkDicomLayout(files[i]);
+      walked[i] = true;
     }
   gdcm::Scanner scanner;
   for (const auto& tag : {kSeriesUid, kSeriesDescription, kModality, kRows, kColumns}) scanner.AddTag(tag);
   scanner.Scan(files);
-  for (const auto& file : files)
-    if (scanner.IsKey(file.c_str()) && std::find(walked.begin(), walked.end(), file) == walked.end()) checkDicomLayout(file);
+  for (size_t i = 0; i < files.size(); ++i)
+    if (!walked[i] && scanner.IsKey(files[i].c_str())) checkDicomLayout(files[i]);
 
   std::map<std::string, DicomSeries> byUid;
   std::vector<std::string> order;

@@ -27,6 +27,12 @@ Camera Camera::fitted(const openvdb::BBoxd& bounds, double azimuthDeg, double el
   return c;
 }
 
+Quatd savedRotation(const Quatd& raw, const std::string& what) {
+  const double norm = std::sqrt(raw.dot(raw));
+  if (!(norm > 1e-6 && norm < 1e12)) throw Error(what + " is not a rotation (a quaternion of length " + std::to_string(norm) + ")");
+  return raw.unit();
+}
+
 Camera Camera::patientView(const openvdb::BBoxd& bounds, const std::string& frame, const std::string& view, double zoom) {
   if (frame != "LPS" && frame != "RAS")
     throw Error("--view " + view + ": the volume states no patient frame (LPS or RAS) to take it in");
@@ -165,9 +171,7 @@ Camera Camera::fromJson(const std::string& text, const std::string& what) {
     c.distance = j.at("distance");
     const auto& q = j.at("orientation");
     const Quatd raw(q.at(0).get<double>(), q.at(1).get<double>(), q.at(2).get<double>(), q.at(3).get<double>());
-    const double norm = std::sqrt(raw.x() * raw.x() + raw.y() * raw.y() + raw.z() * raw.z() + raw.w() * raw.w());
-    if (!(norm > 1e-6 && norm < 1e12)) throw errorAbout(what, "camera orientation is not a rotation (a quaternion of length " + std::to_string(norm) + ")");
-    c.orientation = raw.unit();
+    c.orientation = savedRotation(raw, what + ": camera orientation");
     c.fovYDegrees = j.value("fov_y_degrees", 30.0);
     c.orthographic = j.value("orthographic", false);
     c.orthoHeight = j.value("ortho_height", 1.0);

@@ -77,6 +77,10 @@ struct Camera {
   void save(const std::filesystem::path& path) const;
 };
 
+/// A rotation read from a file, made unit again. @throw Error "<what> is not a rotation (a
+/// quaternion of length L)" for one of no length, or of an absurd one.
+openvdb::math::Quatd savedRotation(const openvdb::math::Quatd& raw, const std::string& what);
+
 /// The rays of one image: the camera's frame computed once rather than for every ray.
 class RayGenerator {
  public:
