@@ -388,7 +388,7 @@ int main(int argc, char** argv) {
   ingestCmd->add_option("--threshold", threshold, "air cut: voxels above it are active (default from the histogram)");
   ingestCmd->add_option("--series", dicom.series, "DICOM: series number (from the listing) or SeriesInstanceUID");
   ingestCmd->add_flag("--resample", dicom.resample, "DICOM: resample non-uniform slice spacing to uniform");
-  ingestCmd->add_flag("-q,--quiet", quiet, "no progress bar");
+  ingestCmd->add_flag("-q,--quiet", quiet, "no progress bar, no warnings, no facts printed");
   PolylineIngestOptions polylines;
   polylines.addTo(ingestCmd);
 
@@ -534,6 +534,7 @@ int main(int argc, char** argv) {
       ScanOptions options;
       options.dicom = dicom;
       options.progress = progressBar("reading", quiet);
+      options.warn = stderrWarnings(quiet);
       if (!dims.empty()) {
         RawLayout raw;
         raw.dims = openvdb::Coord(dims[0], dims[1], dims[2]);

@@ -65,7 +65,9 @@ fs::path scanOf(const fs::path& file) {
 Volume openVolume(const fs::path& file) {
   std::string ext = file.extension().string();
   if (ext == ".vdb") return readVolume(file);
-  return ingest(readScan({file}, {}));
+  ScanOptions options;
+  options.warn = stderrWarnings(/*quiet=*/false);
+  return ingest(readScan({file}, options));
 }
 
 

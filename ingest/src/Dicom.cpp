@@ -2,7 +2,9 @@
 // (raw, RLE, JPEG, JPEG-LS, JPEG 2000); voxlens groups by SeriesInstanceUID, orders slices along
 // the slice normal and checks the stack before building one volume from it.
 #include "DicomLayout.h"
+#include "DicomStack.h"
 #include "Payload.h"
+#include "StderrCapture.h"
 
 #include <voxlens/sparse/Sandbox.h>
 
@@ -15,6 +17,7 @@
 #include <cstring>
 #include <cmath>
 #include <map>
+#include <set>
 #include <sstream>
 #include <utility>
 #include <vector>
@@ -31,10 +34,6 @@ const gdcm::Tag kSeriesDescription(0x0008, 0x103e);
 const gdcm::Tag kModality(0x0008, 0x0060);
 const gdcm::Tag kRows(0x0028, 0x0010);
 const gdcm::Tag kColumns(0x0028, 0x0011);
-
-// More slices than any scanner makes in one series: a resampled stack past this comes from
-// damaged positions (one slice kilometres away), not from anatomy.
-constexpr int kMaxResampledSlices = 65536;
 
 std::string tagText(const gdcm::Scanner& scanner, const std::string& file, const gdcm::Tag& tag) {
   const char* value = scanner.GetValue(file.c_str(), tag);
@@ -62,16 +61,6 @@ std::vector<std::string> expandInputs(const std::vector<fs::path>& inputs) {
   return files;
 }
 
-struct Slice {
-  std::string file;
-  unsigned columns = 0, rows = 0, frames = 1;
-  openvdb::Vec3d position, rowDir, colDir;
-  double spacing[3] = {1, 1, 1};
-  std::string inPlaneFrom, depthFrom;  // the fields the spacing was read from ("" where none states it)
-  double along = 0.0;  // position along the slice normal
-  std::vector<float> values;
-};
-
 /// A decimal string's numbers (DS, backslash-separated) where the data set has the element and
 /// every number is positive; empty otherwise.
 std::vector<double> positiveDecimals(const gdcm::DataSet& ds, const gdcm::Tag& tag) {
@@ -94,7 +83,7 @@ std::vector<double> positiveDecimals(const gdcm::DataSet& ds, const gdcm::Tag& t
 /// groups); across slices, for one frame, SpacingBetweenSlices, else SliceThickness, and for
 /// several frames GDCM's (frame offsets, functional groups). GDCM's 1 mm with no field behind it
 /// is no statement: the field's name is left empty then.
-void readSpacing(const gdcm::DataSet& ds, const gdcm::Image& image, Slice& slice) {
+void readSpacing(const gdcm::DataSet& ds, const gdcm::Image& image, DicomSlice& slice) {
   const double* gdcmSpacing = image.GetSpacing();
   for (int a = 0; a < 3; ++a) slice.spacing[a] = gdcmSpacing[a];
   for (const auto& [tag, name] : {std::pair{gdcm::Tag(0x0028, 0x0030), "PixelSpacing"}, std::pair{gdcm::Tag(0x0018, 0x1164), "ImagerPixelSpacing"}})
@@ -134,7 +123,7 @@ void rescaleInto(const std::vector<char>& raw, std::vector<float>& out, double s
   }
 }
 
-Slice readSlice(const std::string& file) {
+DicomSlice readSlice(const std::string& file) {
   gdcm::ImageReader reader;
   reader.SetFileName(file.c_str());
   if (!reader.Read()) throw errorAbout(file, "not a readable DICOM image (corrupt, or no pixel data)");
@@ -143,7 +132,7 @@ Slice readSlice(const std::string& file) {
   if (format.GetSamplesPerPixel() != 1)
     throw errorAbout(file, "has " + std::to_string(format.GetSamplesPerPixel()) +
                                " samples per pixel (colour); voxlens reads greyscale scans");
-  Slice slice;
+  DicomSlice slice;
   slice.file = file;
   const unsigned* dims = image.GetDimensions();
   slice.columns = dims[0];
@@ -190,12 +179,35 @@ Slice readSlice(const std::string& file) {
   return slice;
 }
 
-std::string positionText(double along) {
-  std::ostringstream s;
-  s.precision(6);
-  s << along << " mm";
-  return s.str();
-}
+/// What GDCM's codecs print of each file (libjpeg: "Unsupported JPEG data precision 12"), said
+/// once per message: a series of 500 slices that all carry the same odd stream gives one line.
+class LibraryMessages {
+ public:
+  void add(const std::string& file, const std::vector<std::string>& lines) {
+    for (const auto& line : lines) {
+      auto [it, inserted] = seen_.try_emplace(line, Seen{file, {}});
+      if (inserted) order_.push_back(line);
+      it->second.files.insert(file);
+    }
+  }
+  void sayThrough(const Warnings& warn) const {
+    if (!warn) return;
+    for (const auto& line : order_) {
+      const Seen& seen = seen_.at(line);
+      const size_t others = seen.files.size() - 1;
+      warn(seen.first + ": GDCM's decoder says: " + line +
+           (others ? " (and so of " + std::to_string(others) + " more files of the series)" : ""));
+    }
+  }
+
+ private:
+  struct Seen {
+    std::string first;
+    std::set<std::string> files;
+  };
+  std::map<std::string, Seen> seen_;
+  std::vector<std::string> order_;
+};
 
 }  // namespace
 
@@ -246,7 +258,8 @@ std::vector<DicomSeries> findDicomSeries(const std::vector<fs::path>& inputs) {
   return out;
 }
 
-Scan readDicom(const std::vector<fs::path>& inputs, const DicomOptions& options, const Progress& progress) {
+Scan readDicom(const std::vector<fs::path>& inputs, const DicomOptions& options, const Progress& progress,
+               const Warnings& warn) {
   // GDCM asserts on some damaged files: each GDCM pass runs once in a child process first.
   const std::string where = inputs.empty() ? std::string("DICOM input") : inputs.front().string();
   trialParseInChild(where, [&] { findDicomSeries(inputs); });
@@ -264,20 +277,28 @@ Scan readDicom(const std::vector<fs::path>& inputs, const DicomOptions& options,
     chosen = &all.front();
   }
 
-  // Read and decode every slice of the series.
-  trialParseInChild(where, [&] {
-    for (const auto& file : chosen->files) readSlice(file);
-  });
-  // Reading is the first half of the work when the stack is resampled afterwards.
-  const double readingShare = options.resample ? 0.5 : 1.0;
-  std::vector<Slice> slices;
-  for (size_t i = 0; i < chosen->files.size(); ++i) {
-    slices.push_back(readSlice(chosen->files[i]));
-    if (progress) progress(readingShare * double(i + 1) / double(chosen->files.size()));
+  // Read and decode every slice of the series. The trial pass's library messages are dropped:
+  // the pass in-process says them again.
+  {
+    StderrCapture quiet;
+    trialParseInChild(where, [&] {
+      for (const auto& file : chosen->files) readSlice(file);
+    });
   }
+  // Reading is most of the work; stacking (and any resampling) the rest.
+  constexpr double kReadingShare = 0.8;
+  std::vector<DicomSlice> slices;
+  LibraryMessages messages;
+  for (size_t i = 0; i < chosen->files.size(); ++i) {
+    StderrCapture capture;
+    slices.push_back(readSlice(chosen->files[i]));
+    messages.add(chosen->files[i], capture.lines());
+    if (progress) progress(kReadingShare * double(i + 1) / double(chosen->files.size()));
+  }
+  messages.sayThrough(warn);
 
-  const Slice& first = slices.front();
-  for (const Slice& s : slices) {
+  const DicomSlice& first = slices.front();
+  for (const DicomSlice& s : slices) {
     if (s.columns != first.columns || s.rows != first.rows)
       throw errorAbout(s.file, "mixed slice sizes in one series: " + std::to_string(s.columns) + "x" +
                                    std::to_string(s.rows) + " here, " + std::to_string(first.columns) + "x" +
@@ -301,7 +322,6 @@ Scan readDicom(const std::vector<fs::path>& inputs, const DicomOptions& options,
     info.orientation[row][2] = normal[row];
   }
   info.spacing = openvdb::Vec3d(first.spacing[0], first.spacing[1], first.spacing[2]);
-  const size_t sliceSize = size_t(first.columns) * first.rows;
 
   if (slices.size() == 1) {  // one file: a single image or a multi-frame volume
     scan.dims = openvdb::Coord(int(first.columns), int(first.rows), int(first.frames));
@@ -312,77 +332,8 @@ Scan readDicom(const std::vector<fs::path>& inputs, const DicomOptions& options,
     scan.bytes.resize(first.values.size() * sizeof(float));
     std::memcpy(scan.bytes.data(), first.values.data(), scan.bytes.size());
   } else {
-    for (auto& s : slices) {
-      if (s.frames != 1) throw errorAbout(s.file, "multi-frame file inside a series of single slices");
-      s.along = s.position.dot(normal);
-    }
-    std::sort(slices.begin(), slices.end(), [](const Slice& a, const Slice& b) { return a.along < b.along; });
-    std::vector<double> gaps;
-    for (size_t i = 1; i < slices.size(); ++i) {
-      const double gap = slices[i].along - slices[i - 1].along;
-      if (gap < 1e-3)
-        throw errorAbout(slices[i].file, "duplicate slice position " + positionText(slices[i].along) +
-                                             " (also in " + slices[i - 1].file + ")");
-      gaps.push_back(gap);
-    }
-    // Slices must be stacked along the normal: a sideways drift between them is gantry tilt.
-    const openvdb::Vec3d stack = slices.back().position - slices.front().position;
-    const double tiltDegrees = std::acos(std::clamp(std::abs(stack.unitSafe().dot(normal)), 0.0, 1.0)) * 180.0 / M_PI;
-    if (tiltDegrees > 0.5) {
-      std::ostringstream m;
-      m.precision(3);
-      m << "gantry tilt or sheared stack: slices drift " << tiltDegrees
-        << " degrees away from the slice normal; voxlens needs an orthogonal stack";
-      throw errorAbout(where, m.str());
-    }
-    std::vector<double> sorted = gaps;
-    std::nth_element(sorted.begin(), sorted.begin() + std::ptrdiff_t(sorted.size() / 2), sorted.end());
-    const double median = sorted[sorted.size() / 2];
-    const auto [minGap, maxGap] = std::minmax_element(gaps.begin(), gaps.end());
-    bool uniform = (*maxGap - *minGap) <= 0.01 * median;
-    if (!options.resample) {
-      for (size_t i = 0; i < gaps.size(); ++i)
-        if (gaps[i] > 1.5 * median)
-          throw errorAbout(where, "missing slices: a gap of " + positionText(gaps[i]) + " between positions " +
-                                      positionText(slices[i].along) + " and " + positionText(slices[i + 1].along) +
-                                      " (median spacing " + positionText(median) + "); use --resample to interpolate");
-      if (!uniform)
-        throw errorAbout(where, "non-uniform slice spacing (" + positionText(*minGap) + " to " + positionText(*maxGap) +
-                                    "); use --resample to resample to uniform spacing");
-    }
-    const double span = slices.back().along - slices.front().along;
-    // Resampled at the median spacing; checkedArrayBytes below bounds what that may allocate.
-    const double resampledDepth = std::round(span / median) + 1.0;
-    if (!uniform && resampledDepth > kMaxResampledSlices)
-      throw errorAbout(where, "resampling " + positionText(span) + " at the median spacing " + positionText(median) +
-                                  " would make " + std::to_string(std::llround(resampledDepth)) + " slices, more than " +
-                                  std::to_string(kMaxResampledSlices) + "; the slice positions look damaged");
-    const int depth = uniform ? int(slices.size()) : int(resampledDepth);
-    const double step = uniform ? span / double(slices.size() - 1) : span / double(depth - 1);
-    scan.dims = openvdb::Coord(int(first.columns), int(first.rows), depth);
-    checkedArrayBytes(where, scan.dims, ScalarType::F32);
-    scan.type = ScalarType::F32;
-    scan.bytes.resize(sliceSize * size_t(depth) * sizeof(float));
-    float* out = reinterpret_cast<float*>(scan.bytes.data());
-    size_t below = 0;
-    for (int k = 0; k < depth; ++k) {
-      float* slab = out + size_t(k) * sliceSize;
-      if (uniform) {
-        std::copy(slices[size_t(k)].values.begin(), slices[size_t(k)].values.end(), slab);
-        continue;
-      }
-      // Linear interpolation between the two acquired slices around this position.
-      const double at = slices.front().along + step * k;
-      while (below + 2 < slices.size() && slices[below + 1].along <= at) ++below;
-      const Slice& a = slices[below];
-      const Slice& b = slices[below + 1];
-      const double t = std::clamp((at - a.along) / (b.along - a.along), 0.0, 1.0);
-      for (size_t i = 0; i < sliceSize; ++i)
-        slab[i] = float((1.0 - t) * double(a.values[i]) + t * double(b.values[i]));
-      if (progress) progress(readingShare + (1.0 - readingShare) * double(k + 1) / double(depth));
-    }
-    info.spacing[2] = step;
-    info.origin = slices.front().position;
+    const Progress stacking = [&](double f) { if (progress) progress(kReadingShare + (1.0 - kReadingShare) * f); };
+    stackSlices(slices, where, options.resample, warn, stacking, scan);
     info.attributes["spacing_from"] = spacingFrom(first.inPlaneFrom, "slice positions");
   }
   info.dims = scan.dims;

@@ -295,7 +295,7 @@ Scan readScan(const std::vector<fs::path>& inputs, const ScanOptions& options) {
     if (hasExtension(first, {".raw", ".bin", ".dat"}))
       throw errorAbout(first.string(), "raw data needs its layout: give --dims and --type");
   }
-  return readDicom(inputs, options.dicom, options.progress);
+  return readDicom(inputs, options.dicom, options.progress, options.warn);
 }
 
 Volume ingest(const Scan& scan, std::optional<float> threshold) {

@@ -133,6 +133,20 @@ TEST(Cli, SeveralDicomSeriesAreListed) {
   EXPECT_FALSE(fs::exists(dir / "x.vdb"));
 }
 
+TEST(Cli, LibraryMessagesAreWarningsThatQuietSilences) {
+  // libjpeg inside GDCM complains of this 12-bit JPEG stream (MANIFEST.md) and decodes it.
+  TempDir dir;
+  const fs::path jpeg = test::sharedData("dicom/single_pydicom/JPEG-lossy.dcm");
+  std::string err;
+  ASSERT_EQ(runVoxlens("ingest " + jpeg.string() + " -o " + (dir / "a.vdb").string(), nullptr, &err), 0) << err;
+  EXPECT_EQ(err, "voxlens: warning: " + jpeg.string() + ": GDCM's decoder says: Unsupported JPEG data precision 12\n" +
+                     "voxlens: warning: " + jpeg.string() + ": GDCM's decoder says: Invalid SOS parameters for sequential JPEG\n");
+  std::string quietErr;
+  ASSERT_EQ(runVoxlens("ingest -q " + jpeg.string() + " -o " + (dir / "b.vdb").string(), nullptr, &quietErr), 0);
+  EXPECT_EQ(quietErr, "");
+  EXPECT_TRUE(fs::exists(dir / "b.vdb"));
+}
+
 TEST(Cli, SynthBaggageWritesALabelledBag) {
   TempDir dir;
   ASSERT_EQ(runVoxlens("synth baggage --size 256 -o " + (dir / "a.vdb").string()), 0);

@@ -1,6 +1,7 @@
 // DICOM series ingest against the files' own facts (MANIFEST.md) and the raw pixel bytes, plus
 // every defect of a series that voxlens must name: several series, gaps, non-uniform spacing,
-// tilt, mixed sizes, duplicates, corrupt and unsupported files.
+// mixed sizes, duplicates, corrupt and unsupported files; tilted series resampled against an
+// analytic field.
 #include "TestUtil.h"
 
 #include <voxlens/ingest/Ingest.h>
@@ -215,12 +216,12 @@ TEST(Dicom, NonUniformSpacingIsRefusedUnlessResampled) {
   // Reading then resampling, reported in order: 20 files, then one report per resampled slice.
   ASSERT_EQ(reported.size(), 20u + size_t(scan.dims.z()));
   EXPECT_TRUE(std::is_sorted(reported.begin(), reported.end()));
-  EXPECT_DOUBLE_EQ(reported[19], 0.5);
+  EXPECT_DOUBLE_EQ(reported[19], 0.8);
   EXPECT_DOUBLE_EQ(reported.back(), 1.0);
   // A progress that throws (Ctrl+C) ends the resampling with its message.
   const std::string cancelled = errorOf([&] {
     readDicom({dir.path()}, resample, [](double f) {
-      if (f > 0.5) throw Error("cancelled");
+      if (f > 0.8) throw Error("cancelled");
     });
   });
   EXPECT_EQ(cancelled, "cancelled");
@@ -238,12 +239,144 @@ TEST(Dicom, ResamplingDamagedPositionsIsRefusedBeforeAllocating) {
       << message;
 }
 
-TEST(Dicom, GantryTiltIsRefused) {
+/// A tilted CT series written slice by slice with GDCM, as a scanner with a tilted gantry writes
+/// it: the image planes tilt by `degrees` about the patient's x axis, while the table moves each
+/// slice's origin along z by `tableSteps` (mm from the first). Every pixel stores the analytic
+/// field `tiltField` at its own patient position.
+struct TiltedSeries {
+  static constexpr double kPixel = 2.0;  // mm
+  static constexpr int kSide = 64;
+  openvdb::Vec3d row{1, 0, 0}, col;
+  std::vector<openvdb::Vec3d> origins;
+
+  static double tiltField(const openvdb::Vec3d& p) { return 2.0 * p.x() + 3.0 * p.y() - 1.5 * p.z() + 200.0; }
+
+  TiltedSeries(const fs::path& dir, double degrees, const std::vector<double>& tableSteps) {
+    const double t = degrees * M_PI / 180.0;
+    col = openvdb::Vec3d(0, std::cos(t), std::sin(t));
+    gdcm::Reader reader;  // a real CT slice as the template: its UIDs, modality, 64x64 int16
+    reader.SetFileName(ctHeadSlice(1).c_str());
+    EXPECT_TRUE(reader.Read());
+    for (size_t n = 0; n < tableSteps.size(); ++n) {
+      origins.emplace_back(-60, -60, tableSteps[n]);
+      gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+      gdcm::Attribute<0x0020, 0x0032> ipp;
+      gdcm::Attribute<0x0020, 0x0037> iop;
+      gdcm::Attribute<0x0028, 0x0030> pixelSpacing;
+      for (unsigned a = 0; a < 3; ++a) {
+        ipp.SetValue(origins.back()[int(a)], a);
+        iop.SetValue(row[int(a)], a);
+        iop.SetValue(col[int(a)], a + 3);
+      }
+      pixelSpacing.SetValue(kPixel, 0);
+      pixelSpacing.SetValue(kPixel, 1);
+      std::vector<std::int16_t> pixels(size_t(kSide) * kSide);
+      for (int j = 0; j < kSide; ++j)
+        for (int i = 0; i < kSide; ++i)
+          pixels[size_t(j) * kSide + size_t(i)] =
+              std::int16_t(std::lround(tiltField(origins.back() + i * kPixel * row + j * kPixel * col)));
+      gdcm::DataElement pixelData(gdcm::Tag(0x7fe0, 0x0010));
+      pixelData.SetVR(gdcm::VR::OW);
+      pixelData.SetByteValue(reinterpret_cast<const char*>(pixels.data()), uint32_t(pixels.size() * 2));
+      for (const auto& element : {ipp.GetAsDataElement(), iop.GetAsDataElement(), pixelSpacing.GetAsDataElement(), pixelData})
+        ds.Replace(element);
+      gdcm::Writer writer;
+      writer.SetFile(reader.GetFile());
+      writer.SetFileName((dir / ("s" + std::to_string(n))).c_str());
+      EXPECT_TRUE(writer.Write());
+    }
+  }
+
+  /// Where a patient point falls in slice n: its pixel coordinates, and its distance off the plane.
+  openvdb::Vec3d inSlice(size_t n, const openvdb::Vec3d& p) const {
+    const openvdb::Vec3d d = p - origins[n];
+    return {d.dot(row) / kPixel, d.dot(col) / kPixel, d.dot(row.cross(col))};
+  }
+};
+
+/// The patient position of voxel (i, j, k) from the scan's own geometry.
+openvdb::Vec3d patientPosition(const VolumeInfo& info, int i, int j, int k) {
+  return info.origin + info.orientation * openvdb::Vec3d(i * info.spacing[0], j * info.spacing[1], k * info.spacing[2]);
+}
+
+TEST(Dicom, GantryTiltIsResampledOntoAnOrthogonalGridWithTheAnalyticValues) {
   TempDir dir;
-  for (int n = 0; n < 10; ++n)
-    copyWithPosition(ctHeadSlice(n + 1), dir / ("s" + std::to_string(n)), openvdb::Vec3d(0, 0.15 * n, 1.5 * n));
+  std::vector<double> table;
+  for (int n = 0; n < 10; ++n) table.push_back(3.0 * n);
+  const TiltedSeries series(dir.path(), 20.0, table);
+  std::vector<std::string> warnings;
+  const Scan scan = readDicom({dir.path()}, {}, {}, [&](const std::string& line) { warnings.push_back(line); });
+
+  // The grid keeps the image planes' axes; one slice each, 3 cos(20) mm apart along the normal.
+  // Sideways the slices drift 27 sin(20) = 9.23 mm = 4.6 pixels: five more rows hold them all.
+  EXPECT_EQ(scan.dims, Coord(64, 69, 10));
+  EXPECT_NEAR(scan.info.spacing[2], 3.0 * std::cos(20.0 * M_PI / 180.0), 1e-6);
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_NEAR(scan.info.orientation[a][0], series.row[a], 1e-9);
+    EXPECT_NEAR(scan.info.orientation[a][1], series.col[a], 1e-9);
+  }
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_NE(warnings[0].find(dir.path().string() + ": gantry tilt of 20 degrees (slices drift 9.23 mm sideways): resampled onto "
+                             "an orthogonal 64x69 grid"), std::string::npos) << warnings[0];
+  EXPECT_EQ(scan.info.attributes.at("resampled"), warnings[0].substr(dir.path().string().size() + 2));
+
+  // Each voxel lies in the plane of its slice; inside that slice's pixels it holds the field
+  // there (within the int16 rounding of the stored pixels), outside it the lowest stored value.
+  const auto values = scanValues(scan);
+  const float lowest = *std::min_element(values.begin(), values.end());
+  int inside = 0, outside = 0;
+  for (int k = 0; k < scan.dims.z(); ++k)
+    for (int j = 0; j < scan.dims.y(); ++j)
+      for (int i = 0; i < scan.dims.x(); ++i) {
+        const openvdb::Vec3d p = patientPosition(scan.info, i, j, k);
+        const openvdb::Vec3d at = series.inSlice(size_t(k), p);
+        ASSERT_NEAR(at.z(), 0.0, 1e-6) << "voxel " << i << " " << j << " " << k << " is off its slice's plane";
+        const float value = values[size_t(i) + 64 * (size_t(j) + 69 * size_t(k))];
+        if (at.x() >= 0 && at.x() <= 63 && at.y() >= 0 && at.y() <= 63) {
+          ASSERT_NEAR(value, TiltedSeries::tiltField(p), 1.0) << "voxel " << i << " " << j << " " << k;
+          ++inside;
+        } else if (at.y() < -1e-3 || at.y() > 63 + 1e-3) {
+          ASSERT_EQ(value, lowest) << "voxel " << i << " " << j << " " << k;
+          ++outside;
+        }
+      }
+  EXPECT_GT(inside, 64 * 60 * 10);
+  EXPECT_GT(outside, 64 * 4 * 10);
+}
+
+TEST(Dicom, TiltedAndUnevenlySpacedSlicesAreResampledWhenAsked) {
+  TempDir dir;
+  const TiltedSeries series(dir.path(), 15.0, {0, 3, 6, 9, 14, 17, 20, 23, 26, 29});
   const std::string message = errorOf([&] { readDicom({dir.path()}, {}); });
-  EXPECT_NE(message.find("gantry tilt"), std::string::npos) << message;
+  EXPECT_NE(message.find("missing slices"), std::string::npos) << message;
+  DicomOptions resample;
+  resample.resample = true;
+  const Scan scan = readDicom({dir.path()}, resample);
+  // 29 cos(15) mm along the normal, at about the median 3 cos(15): 11 slices 2.9 cos(15) mm
+  // apart. The field is linear, so interpolating within and between slices recovers it wherever
+  // both slices hold the point.
+  ASSERT_EQ(scan.dims.z(), 11);
+  EXPECT_NE(scan.info.attributes.at("resampled").find("gantry tilt of 15 degrees"), std::string::npos);
+  EXPECT_NE(scan.info.attributes.at("resampled").find("slice spacing 2.898 to 4.83 mm: resampled to 11 slices 2.801 mm apart"), std::string::npos)
+      << scan.info.attributes.at("resampled");
+  const auto values = scanValues(scan);
+  int checked = 0;
+  for (int k = 0; k < scan.dims.z(); ++k)
+    for (int j = 0; j < scan.dims.y(); ++j)
+      for (int i = 0; i < scan.dims.x(); ++i) {
+        const openvdb::Vec3d p = patientPosition(scan.info, i, j, k);
+        bool held = true;
+        for (size_t n = 0; n < series.origins.size(); ++n) {
+          const openvdb::Vec3d at = series.inSlice(n, p);
+          held = held && at.y() >= 0 && at.y() <= 63;
+        }
+        if (!held) continue;
+        ASSERT_NEAR(values[size_t(i) + size_t(scan.dims.x()) * (size_t(j) + size_t(scan.dims.y()) * size_t(k))],
+                    TiltedSeries::tiltField(p), 1.0)
+            << "voxel " << i << " " << j << " " << k;
+        ++checked;
+      }
+  EXPECT_GT(checked, 64 * 50 * 11);
 }
 
 TEST(Dicom, MixedSliceSizesAreRefused) {

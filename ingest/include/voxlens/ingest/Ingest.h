@@ -13,6 +13,7 @@
 
 #include <voxlens/sparse/Progress.h>
 #include <voxlens/sparse/Volume.h>
+#include <voxlens/sparse/Warnings.h>
 
 #include <cstddef>
 #include <filesystem>
@@ -86,17 +87,21 @@ class DicomSeriesChoice : public Error {
 std::vector<DicomSeries> findDicomSeries(const std::vector<std::filesystem::path>& inputs);
 
 /// One series as a volume: slices ordered along the slice normal, rescale applied (HU for CT),
-/// MONOCHROME1 inverted. @throw Error for missing slices, non-uniform spacing (unless resample),
-/// gantry tilt or non-orthogonal orientation, mixed slice sizes, duplicate positions, undecodable
-/// pixel data; DicomSeriesChoice when several series are present and none is chosen.
+/// MONOCHROME1 inverted. A gantry-tilted stack is resampled onto an orthogonal grid, and so is
+/// uneven spacing with resample; each is said through warn and named in info.attributes
+/// ("resampled"), as is what GDCM's codecs print of the files. @throw Error for missing slices
+/// or non-uniform spacing (unless resample), non-orthogonal orientation, mixed slice sizes,
+/// duplicate positions, undecodable pixel data; DicomSeriesChoice when several series are
+/// present and none is chosen.
 Scan readDicom(const std::vector<std::filesystem::path>& inputs, const DicomOptions& options,
-               const Progress& progress = {});
+               const Progress& progress = {}, const Warnings& warn = {});
 
 /// What readScan needs beyond the path: a raw layout for raw files, DICOM choices.
 struct ScanOptions {
   std::optional<RawLayout> raw;
   DicomOptions dicom;
   Progress progress;
+  Warnings warn;
 };
 
 /// Picks the reader from the path: a folder or .dcm (or a file without a known extension) is
