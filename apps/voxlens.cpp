@@ -2,6 +2,7 @@
 // the libraries; every error reaches the user as one line and a non-zero exit.
 #include <voxlens/ingest/Density.h>
 #include <voxlens/ingest/Ingest.h>
+#include <voxlens/ingest/Nifti.h>
 #include <voxlens/ingest/Polylines.h>
 #include <voxlens/ingest/Synth.h>
 #include <voxlens/render/Editing.h>
@@ -388,6 +389,8 @@ int main(int argc, char** argv) {
   ingestCmd->add_option("--threshold", threshold, "air cut: voxels above it are active (default from the histogram)");
   ingestCmd->add_option("--series", dicom.series, "DICOM: series number (from the listing) or SeriesInstanceUID");
   ingestCmd->add_flag("--resample", dicom.resample, "DICOM: resample non-uniform slice spacing to uniform");
+  int frame = 0;
+  ingestCmd->add_option("--frame", frame, "NIfTI: the volume of a 4D file (0: the first)")->capture_default_str();
   ingestCmd->add_flag("-q,--quiet", quiet, "no progress bar, no warnings, no facts printed");
   PolylineIngestOptions polylines;
   polylines.addTo(ingestCmd);
@@ -505,7 +508,9 @@ int main(int argc, char** argv) {
   int separate = 1;
   selectCmd->add_option("input", selectIn, ".vdb volume")->required();
   selectCmd->add_option("--pixel", pixel, "X Y in pixels of the view (--size)")->expected(2)->required();
-  selectCmd->add_option("-o,--output", selectOut, "output .vdb: the values under the selection, and its mask")->required();
+  selectCmd->add_option("-o,--output", selectOut,
+                        "output .vdb (the values under the selection, and its mask), or .nii/.nii.gz (a label map on the scan's grid)")
+      ->required();
   selectView.addTo(selectCmd);
   selectCmd->add_option("--max-gradient", maxGradient, "largest value step between neighbours (default 2.5% of the value range)");
   selectCmd->add_option("--tolerance", tolerance, "largest distance from the picked value (default 2.5% of the value range)");
@@ -533,6 +538,7 @@ int main(int argc, char** argv) {
     } else if (*ingestCmd) {
       ScanOptions options;
       options.dicom = dicom;
+      options.frame = frame;
       options.progress = progressBar("reading", quiet);
       options.warn = stderrWarnings(quiet);
       if (!dims.empty()) {
@@ -727,12 +733,16 @@ int main(int argc, char** argv) {
       if (selection->activeVoxelCount() == 0)
         throw Error("--pixel: the ray meets value " + std::to_string(hit->value) + " but no object grows there");
       const SelectionFacts facts = selectionFacts(*volume.grid, *selection);
-      Volume cut;
-      cut.grid = valuesUnder(*volume.grid, *selection);
-      cut.info = volume.info;
-      cut.info.source = "selection of " + selectIn.string();
-      cut.mask = selection;
-      writeVolume(cut, selectOut);
+      if (isNiftiPath(selectOut)) {
+        writeNiftiLabelMap(*selection, volume.info, selectOut);
+      } else {
+        Volume cut;
+        cut.grid = valuesUnder(*volume.grid, *selection);
+        cut.info = volume.info;
+        cut.info.source = "selection of " + selectIn.string();
+        cut.mask = selection;
+        writeVolume(cut, selectOut);
+      }
       printSelection(hit->voxel, hit->value, hit->depth, facts, volume.info.units, selectJson, std::cout);
     } else if (*meshCmd) {
       refuseOverwritingInput(meshOut, {meshIn, meshMask});

@@ -15,7 +15,7 @@ function(voxlens_test name label)
 endfunction()
 
 voxlens_test(test_sparse sparse sparse/test_volume.cpp sparse/test_selection.cpp)
-voxlens_test(test_ingest ingest ingest/test_raw.cpp ingest/test_formats.cpp ingest/test_dicom.cpp
+voxlens_test(test_ingest ingest ingest/test_raw.cpp ingest/test_formats.cpp ingest/test_dicom.cpp ingest/test_nifti.cpp
   ingest/test_polylines.cpp ingest/test_density.cpp)
 target_link_libraries(test_ingest PRIVATE gdcmMSFF VTK::IOImage VTK::IOXML VTK::CommonDataModel ZLIB::ZLIB)
 voxlens_test(test_robustness robustness ingest/test_robustness.cpp)

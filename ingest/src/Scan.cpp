@@ -1,5 +1,7 @@
 #include "Payload.h"
 
+#include <voxlens/ingest/Nifti.h>
+
 #include <zlib.h>
 
 #include <algorithm>
@@ -275,12 +277,13 @@ Scan readScan(const std::vector<fs::path>& inputs, const ScanOptions& options) {
     if (inputs.size() != 1) throw Error("raw ingest takes exactly one file");
     return readRaw(first, *options.raw);
   }
-  const auto volumeFormats = {".mhd", ".mha", ".nrrd", ".nhdr", ".vtk", ".vti", ".slc", ".raw", ".bin", ".dat", ".vdb"};
+  const auto volumeFormats = {".mhd", ".mha", ".nrrd", ".nhdr", ".vtk", ".vti", ".slc", ".raw", ".bin", ".dat", ".vdb", ".nii"};
   if (inputs.size() > 1) {
     // Several files are the slices of one DICOM series; a volume file among them is a mistake.
     std::vector<std::string> volumes;
     for (const auto& input : inputs)
-      if (!fs::is_directory(input, ec) && hasExtension(input, volumeFormats)) volumes.push_back(input.filename().string());
+      if (!fs::is_directory(input, ec) && (hasExtension(input, volumeFormats) || isNiftiPath(input)))
+        volumes.push_back(input.filename().string());
     if (!volumes.empty()) {
       std::string names;
       for (const auto& name : volumes) names += (names.empty() ? "" : ", ") + name;
@@ -292,6 +295,7 @@ Scan readScan(const std::vector<fs::path>& inputs, const ScanOptions& options) {
     if (hasExtension(first, {".mhd", ".mha"})) return readMetaImage(first);
     if (hasExtension(first, {".nrrd", ".nhdr"})) return readNrrd(first);
     if (hasExtension(first, {".vtk", ".vti", ".slc"})) return readVtkImage(first);
+    if (isNiftiPath(first)) return readNifti(first, options.frame);
     if (hasExtension(first, {".raw", ".bin", ".dat"}))
       throw errorAbout(first.string(), "raw data needs its layout: give --dims and --type");
   }

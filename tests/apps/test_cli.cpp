@@ -147,6 +147,17 @@ TEST(Cli, LibraryMessagesAreWarningsThatQuietSilences) {
   EXPECT_TRUE(fs::exists(dir / "b.vdb"));
 }
 
+TEST(Cli, NiftiIngestTakesAFrame) {
+  TempDir dir;
+  const fs::path nifti = test::sharedData("volumes/nifti/example4d.nii.gz");
+  std::string out;
+  ASSERT_EQ(runVoxlens("ingest " + nifti.string() + " --frame 1 -o " + (dir / "f1.vdb").string(), &out), 0);
+  EXPECT_NE(out.find("volume     1 of 2 (--frame N)"), std::string::npos) << out;
+  EXPECT_NE(out.find("affine_from sform (scanner)"), std::string::npos) << out;
+  expectCleanFailure("ingest " + nifti.string() + " --frame 5 -o " + (dir / "f5.vdb").string(), "--frame 5: the file holds 2 volumes",
+                     dir / "f5.vdb");
+}
+
 TEST(Cli, SynthBaggageWritesALabelledBag) {
   TempDir dir;
   ASSERT_EQ(runVoxlens("synth baggage --size 256 -o " + (dir / "a.vdb").string()), 0);
@@ -258,6 +269,13 @@ TEST(Cli, SelectEraseIsolateBrushAndBestView) {
   ASSERT_EQ(runVoxlens("select " + bag.string() + view + " --pixel 250 190 --json -o " + (dir / "e2.vdb").string(), &out), 0);
   EXPECT_NE(out.find("\"volume_ml\""), std::string::npos) << out;
   EXPECT_NE(out.find("\"pick\""), std::string::npos) << out;
+  // The same selection as a NIfTI label map: one byte per voxel of the 256^3 bag after the
+  // 352-byte header, as many 1s as the selection has voxels.
+  const long long voxels = std::stoll(out.substr(out.find("\"voxels\": ") + 10));
+  ASSERT_EQ(runVoxlens("select " + bag.string() + view + " --pixel 250 190 -o " + (dir / "engine.nii").string()), 0);
+  const auto labels = test::readBytes(dir / "engine.nii");
+  ASSERT_EQ(labels.size(), 352u + 256u * 256u * 256u);
+  EXPECT_EQ(std::count(labels.begin() + 352, labels.end(), 1), voxels);
 
   const auto png = dir / "v.png";
   ASSERT_EQ(runVoxlens("render " + bag.string() + view + " --hide " + sel.string() + " -o " + png.string()), 0);

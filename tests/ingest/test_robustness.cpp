@@ -93,6 +93,11 @@ auto ingestPolylines = [](const fs::path& path) {
   densityVolume(readPolylines(path), options);
 };
 
+TEST(Robustness, DamagedNifti) {
+  expectReadOrCleanError(test::sharedData("volumes/nifti/anatomical.nii"), ingestScan, 24);         // big-endian NIfTI-1
+  expectReadOrCleanError(test::sharedData("volumes/nifti/example_nifti2.nii.gz"), ingestScan, 24);  // gzipped NIfTI-2
+}
+
 TEST(Robustness, DamagedTractsAndTrajectories) {
   expectReadOrCleanError(test::sharedData("streamlines/tract.IFOF_R.trk"), ingestPolylines, 24);
   expectReadOrCleanError(test::sharedData("streamlines/tract.SLF1_R.tck"), ingestPolylines, 24);

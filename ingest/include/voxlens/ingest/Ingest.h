@@ -8,7 +8,7 @@
 ///
 /// Formats: raw (caller gives the layout), MetaImage .mhd/.mha and NRRD .nrrd/.nhdr (own small
 /// header parsers; raw, gzip and zlib payloads, detached or attached), legacy VTK structured
-/// points, .vti and .slc (VTK's readers), and DICOM series (GDCM).
+/// points, .vti and .slc (VTK's readers), NIfTI-1/2 (the NIfTI C library) and DICOM series (GDCM).
 #pragma once
 
 #include <voxlens/sparse/Progress.h>
@@ -59,6 +59,12 @@ Scan readMetaImage(const std::filesystem::path& path);
 Scan readNrrd(const std::filesystem::path& path);
 /// Legacy .vtk structured points, .vti image data and .slc, through VTK's readers.
 Scan readVtkImage(const std::filesystem::path& path);
+/// NIfTI-1 or NIfTI-2 (.nii, .nii.gz), through Debian's NIfTI C library: volume `frame` of a 4D
+/// file (0: the first), scaling slope and intercept applied (as float), the sform (where its
+/// code is set, else the qform) turned from RAS+ into LPS. info names the affine used
+/// ("affine_from"), the scaling and the frame. @throw Error for damaged headers, truncated data,
+/// 5D+ data, unsupported voxel types, sheared affines and a frame the file lacks.
+Scan readNifti(const std::filesystem::path& path, int frame = 0);
 
 struct DicomOptions {
   std::string series;     ///< SeriesInstanceUID, or its 1-based number in the listing
@@ -100,12 +106,14 @@ Scan readDicom(const std::vector<std::filesystem::path>& inputs, const DicomOpti
 struct ScanOptions {
   std::optional<RawLayout> raw;
   DicomOptions dicom;
+  int frame = 0;  ///< the volume of a 4D NIfTI file
   Progress progress;
   Warnings warn;
 };
 
 /// Picks the reader from the path: a folder or .dcm (or a file without a known extension) is
-/// DICOM; .mhd/.mha, .nrrd/.nhdr, .vtk/.vti/.slc by extension; anything with options.raw is raw.
+/// DICOM; .mhd/.mha, .nrrd/.nhdr, .vtk/.vti/.slc, .nii/.nii.gz by extension; anything with
+/// options.raw is raw.
 Scan readScan(const std::vector<std::filesystem::path>& inputs, const ScanOptions& options);
 
 /// The sparse volume of a scan; threshold is the air cut (default chosen from the histogram).
