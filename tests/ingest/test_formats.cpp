@@ -110,6 +110,50 @@ TEST(Nrrd, ANumberFieldThatIsNoNumberIsNamed) {
   EXPECT_NE(error.find("dimension: 'three' is not a list of numbers"), std::string::npos) << error;
 }
 
+TEST(Nrrd, MultiFileHeadEqualsTheDicomSeriesInReverseFileOrder) {
+  // The CT head's 93 slices, each the last 64 x 64 x 2 bytes (its uncompressed int16 pixels) of
+  // its DICOM file, CTHead<n> at z = 1.5 (n - 1) mm. Slice k goes to file slice<93 - k>.raw, so
+  // the headers count the files down.
+  TempDir dir;
+  const Scan dicom = readDicom({sharedData("dicom/ct_head_64x64x93")}, {});
+  std::string listed;
+  for (int n = 1; n <= 93; ++n) {
+    const auto bytes = test::readBytes(sharedData("dicom/ct_head_64x64x93/CTHead" + std::to_string(n) + ".dcm"));
+    char name[32];
+    std::snprintf(name, sizeof name, "slice%03d.raw", 94 - n);
+    test::writeBytes(dir / name, bytes.data() + bytes.size() - 64 * 64 * 2, 64 * 64 * 2);
+    listed += std::string(name) + "\n";  // the files of slices 0, 1, ... in turn
+  }
+  const std::string common =
+      "NRRD0004\ntype: short\ndimension: 3\nsizes: 64 64 93\nendian: little\nencoding: raw\nspace: left-posterior-superior\n"
+      "space directions: (3.2,0,0) (0,3.2,0) (0,0,1.5)\nspace origin: (0,0,0)\n";
+  test::writeText(dir / "counted.nhdr", common + "data file: slice%03d.raw 93 1 -1\n\n");
+  test::writeText(dir / "listed.nhdr", common + "data file: LIST\n" + listed);
+  for (const char* header : {"counted.nhdr", "listed.nhdr"}) {
+    const Scan nrrd = readNrrd(dir / header);
+    ASSERT_EQ(nrrd.dims, dicom.dims) << header;
+    EXPECT_EQ(scanValues(nrrd), scanValues(dicom)) << header;
+    EXPECT_TRUE(nrrd.info.origin.eq(dicom.info.origin)) << header;
+    EXPECT_TRUE(nrrd.info.spacing.eq(dicom.info.spacing, 1e-6)) << header;
+    EXPECT_EQ(nrrd.info.attributes.at("data_files"), "93 (slice093.raw ... slice001.raw)") << header;
+  }
+  // A LIST with subdim 3: its one file holds the whole volume.
+  test::writeText(dir / "halves.nhdr", "NRRD0004\ntype: short\ndimension: 3\nsizes: 64 64 1\nencoding: raw\ndata file: LIST 3\nslice001.raw\n");
+  EXPECT_EQ(readNrrd(dir / "halves.nhdr").dims, Coord(64, 64, 1));
+
+  const auto refused = [&](const std::string& dataFile) {
+    test::writeText(dir / "bad.nhdr", common + "data file: " + dataFile + "\n\n");
+    return errorOf([&] { readNrrd(dir / "bad.nhdr"); });
+  };
+  EXPECT_NE(refused("slice%03d.raw 93 2 -1").find("data file names 92 files, but the sizes make 93 slabs of 2 dimensions"), std::string::npos);
+  EXPECT_NE(refused("slice%s.raw 1 93 1").find("must hold one integer conversion such as %03d"), std::string::npos);
+  EXPECT_NE(refused("slice%03d%03d.raw 1 93 1").find("must hold one integer conversion"), std::string::npos);
+  EXPECT_NE(refused("slice%03d.raw 1 93 -1").find("names no files"), std::string::npos);
+  EXPECT_NE(refused("slice%03d.raw 2 94 1").find("slice094.raw: no such file"), std::string::npos);
+  EXPECT_NE(refused("slice%03d.raw 1 93 1 4").find("subdim 4 must be 1, 2 or 3"), std::string::npos);
+  EXPECT_NE(refused("LIST").find("data file: LIST is followed by no file names"), std::string::npos);
+}
+
 TEST(Nrrd, DetachedRawAsciiAndGzipAgree) {
   TempDir dir;
   const std::int16_t values[3 * 2 * 2] = {-5, 0, 7, 300, -32768, 32767, 1, 2, 3, 4, 5, 6};
