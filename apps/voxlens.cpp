@@ -148,7 +148,7 @@ struct PolylineIngestOptions {
   PolylineReadOptions read;
 
   void addTo(CLI::App* cmd) {
-    cmd->add_flag("--kde", kde, "polylines to a density volume (implied for .trk .tck .vtp .csv .json; needed for .vtk lines or flow fields)");
+    cmd->add_flag("--kde", kde, "polylines to a density volume (implied for .trk .tck .trx .vtp .csv .json; needed for .vtk lines or flow fields)");
     cmd->add_option("--resolution", kde_.resolution, "KDE: voxels along the longest side")->capture_default_str();
     cmd->add_option("--radius", kde_.radius, "KDE: kernel radius in voxels")->capture_default_str();
     cmd->add_option("--kernel", kernel, "KDE: gaussian | epanechnikov")->check(CLI::IsMember({"gaussian", "epanechnikov"}))->capture_default_str();

@@ -17,8 +17,9 @@ endfunction()
 voxlens_test(test_sparse sparse sparse/test_volume.cpp sparse/test_selection.cpp)
 voxlens_test(test_ingest ingest ingest/test_raw.cpp ingest/test_formats.cpp ingest/test_dicom.cpp ingest/test_nifti.cpp
   ingest/test_polylines.cpp ingest/test_density.cpp)
-target_link_libraries(test_ingest PRIVATE gdcmMSFF VTK::IOImage VTK::IOXML VTK::CommonDataModel ZLIB::ZLIB)
+target_link_libraries(test_ingest PRIVATE voxlens_zip gdcmMSFF VTK::IOImage VTK::IOXML VTK::CommonDataModel ZLIB::ZLIB)
 voxlens_test(test_robustness robustness ingest/test_robustness.cpp)
+target_link_libraries(test_robustness PRIVATE voxlens_zip)  # TRX test files are written with libzip
 voxlens_test(test_cli apps apps/test_cli.cpp)
 add_dependencies(test_cli voxlens)
 voxlens_test(test_render render render/ReferenceRenderer.cpp render/test_raycaster.cpp render/test_skipmap.cpp render/test_lens.cpp render/test_selection.cpp render/test_mesh.cpp render/test_surface.cpp render/test_slice.cpp)

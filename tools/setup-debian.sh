@@ -8,7 +8,7 @@ $SUDO apt-get update -qq
 $SUDO apt-get install -y -qq --no-install-recommends \
   build-essential cmake ninja-build ccache pkg-config git \
   libopenvdb-dev libopenvdb-tools libtbb-dev libblosc-dev libboost-iostreams-dev zlib1g-dev \
-  libgdcm-dev libgdcm-tools libvtk9-dev libnifti2-dev \
+  libgdcm-dev libgdcm-tools libvtk9-dev libnifti2-dev libzip-dev \
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libpng-dev \
   libembree-dev libhwy-dev libglfw3-dev libimgui-dev libstb-dev libgl-dev xvfb xauth mesa-utils libgl1-mesa-dri \
   clang-14 clang libclang-rt-14-dev llvm-14 \

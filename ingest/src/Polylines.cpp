@@ -485,7 +485,7 @@ std::string extensionUnderGzip(const fs::path& path) {
 
 bool isPolylineFile(const fs::path& path) {
   const std::string ext = extensionUnderGzip(path);
-  return ext == ".trk" || ext == ".tck" || ext == ".vtp" || ext == ".csv" || ext == ".json";
+  return ext == ".trk" || ext == ".tck" || ext == ".trx" || ext == ".vtp" || ext == ".csv" || ext == ".json";
 }
 
 PolylineSet withoutOutlierPoints(const PolylineSet& set) {
@@ -524,9 +524,10 @@ PolylineSet readPolylines(const fs::path& path, const PolylineReadOptions& optio
   const std::string ext = extensionUnderGzip(path);
   if (ext == ".trk") return withoutOutlierPoints(readTrackVis(path));
   if (ext == ".tck") return withoutOutlierPoints(readTck(path));
+  if (ext == ".trx") return withoutOutlierPoints(readTrx(path));
   if (ext == ".vtk" || ext == ".vtp") return withoutOutlierPoints(readVtkPolylines(path, options.seeding));
   if (ext == ".csv" || ext == ".json") return withoutOutlierPoints(readTrajectories(path, options.trajectories));
-  throw errorAbout(path.string(), "not a polyline format voxlens reads (.vtk, .vtp, .trk, .tck, .csv, .json; .gz of .trk, .csv, .json)");
+  throw errorAbout(path.string(), "not a polyline format voxlens reads (.vtk, .vtp, .trk, .tck, .trx, .csv, .json; .gz of .trk, .csv, .json)");
 }
 
 }  // namespace voxlens

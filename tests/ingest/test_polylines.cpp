@@ -2,6 +2,7 @@
 // verified there with nibabel and VTK), trajectories and their projection, filters, and the
 // one-line errors for malformed inputs.
 #include "TestUtil.h"
+#include "TrxWriter.h"
 
 #include <voxlens/ingest/Polylines.h>
 
@@ -56,6 +57,72 @@ TEST(Polylines, TrackVisAndMrtrixTracts) {
   EXPECT_EQ(af.count(), 50u);
   EXPECT_EQ(af.points.size(), 1000u);
   expectBounds(af, Vec3d(-59.7, -34.0, -44.8), Vec3d(-22.7, 46.0, 24.7), 0.06);
+}
+
+TEST(Polylines, TrxInEachStoredTypeMatchesTheSameTracksAsTck) {
+  // The MRtrix tract written as TRX: positions as float32 and as float64, offsets as uint64
+  // (one per streamline) and as uint32 with NB_VERTICES after the last (older writers).
+  TempDir dir;
+  const PolylineSet tck = readTck(sharedData("streamlines/tract.SLF1_R.tck"));
+  std::vector<float> singles;
+  std::vector<double> doubles;
+  for (const auto& p : tck.points)
+    for (int a = 0; a < 3; ++a) singles.push_back(p[a]), doubles.push_back(double(p[a]));
+  std::vector<std::uint64_t> offsets(tck.starts.begin(), tck.starts.end() - 1);
+  std::vector<std::uint32_t> ended(tck.starts.begin(), tck.starts.end());
+  const std::string header = test::trxHeader(tck.points.size(), tck.count());
+  test::writeZip(dir / "f32.trx", {{"header.json", header}, {"positions.3.float32", test::bytesOf(singles)}, {"offsets.uint64", test::bytesOf(offsets)}});
+  test::writeZip(dir / "f64.trx", {{"header.json", header}, {"positions.3.float64", test::bytesOf(doubles)}, {"offsets.uint32", test::bytesOf(ended)}});
+  for (const char* name : {"f32.trx", "f64.trx"}) {
+    const PolylineSet trx = readPolylines(dir / name);
+    ASSERT_EQ(trx.count(), tck.count()) << name;
+    EXPECT_EQ(trx.starts, tck.starts) << name;
+    EXPECT_NEAR(trx.totalLength(), tck.totalLength(), 1e-4 * tck.totalLength()) << name;
+    EXPECT_EQ(trx.attributes.at("frame"), "RAS+ mm (TRX)");
+    EXPECT_NE(trx.attributes.at("trx_reference").find("DIMENSIONS [100,120,90]"), std::string::npos);
+  }
+}
+
+TEST(Polylines, TrxHalfFloatsDecodeExactly) {
+  // float16 bit patterns and their values: 1, -2, 65504 (the largest), 2^-24 (the smallest
+  // subnormal), 0.5 + 2^-11 (a mantissa bit below one), 1/3 rounded (0x3555), 0, -0.
+  TempDir dir;
+  const std::vector<std::uint16_t> halves = {0x3C00, 0xC000, 0x7BFF, 0x0001, 0x3801, 0x3555, 0x0000, 0x8000, 0x3C00};
+  const std::vector<float> values = {1.0f, -2.0f, 65504.0f, std::ldexp(1.0f, -24), 0.5f + std::ldexp(1.0f, -11),
+                                     0.333251953125f, 0.0f, -0.0f, 1.0f};
+  test::writeZip(dir / "half.trx", {{"header.json", test::trxHeader(3, 2)}, {"positions.3.float16", test::bytesOf(halves)},
+                                    {"offsets.uint32", test::bytesOf(std::vector<std::uint32_t>{0, 1})}});
+  const PolylineSet trx = readTrx(dir / "half.trx");
+  ASSERT_EQ(trx.points.size(), 3u);
+  for (size_t i = 0; i < values.size(); ++i) EXPECT_EQ(trx.points[i / 3][int(i % 3)], values[i]) << "half " << i;
+  EXPECT_EQ(trx.size(0), 1u);
+  EXPECT_EQ(trx.size(1), 2u);
+}
+
+TEST(Polylines, DamagedTrxIsRefusedWithTheFileNamed) {
+  TempDir dir;
+  const std::string positions = test::bytesOf(std::vector<float>{0, 0, 0, 1, 0, 0, 2, 0, 0, 3, 0, 0});
+  const std::string offsets = test::bytesOf(std::vector<std::uint32_t>{0, 2});
+  const auto refused = [&](const std::vector<std::pair<std::string, std::string>>& members) {
+    test::writeZip(dir / "bad.trx", members);
+    return errorOf([&] { readTrx(dir / "bad.trx"); });
+  };
+  const std::string prefix = (dir / "bad.trx").string() + ": ";
+  EXPECT_EQ(refused({{"positions.3.float32", positions}, {"offsets.uint32", offsets}}), prefix + "TRX has no header.json");
+  EXPECT_EQ(refused({{"header.json", test::trxHeader(5, 2)}, {"positions.3.float32", positions}, {"offsets.uint32", offsets}}),
+            prefix + "TRX member positions.3.float32 holds 48 bytes where the header's counts need 60");
+  EXPECT_EQ(refused({{"header.json", test::trxHeader(4, 2)}, {"positions.3.int8", positions}, {"offsets.uint32", offsets}}),
+            prefix + "TRX positions of type 'int8' (float16, float32 or float64 expected)");
+  EXPECT_EQ(refused({{"header.json", test::trxHeader(4, 2)}, {"positions.3.float32", positions},
+                     {"offsets.uint32", test::bytesOf(std::vector<std::uint32_t>{0, 9})}}),
+            prefix + "TRX offset 1 (9) is out of order or past the 4 vertices");
+  EXPECT_EQ(refused({{"header.json", "{\"NB_VERTICES\": 4}"}, {"positions.3.float32", positions}, {"offsets.uint32", offsets}}).rfind(
+                prefix + "TRX header.json is not valid: ", 0),
+            0u);
+  EXPECT_EQ(refused({{"header.json", R"({"NB_VERTICES": 4, "NB_STREAMLINES": 2})"}, {"positions.3.float32", positions}, {"offsets.uint32", offsets}}),
+            prefix + "TRX header.json needs VOXEL_TO_RASMM (4x4 finite numbers) and DIMENSIONS (3 numbers)");
+  test::writeText(dir / "text.trx", "not a zip");
+  EXPECT_EQ(errorOf([&] { readTrx(dir / "text.trx"); }).rfind((dir / "text.trx").string() + ": not a readable TRX zip (", 0), 0u);
 }
 
 TEST(Polylines, VtkLegacyAndXmlPolydata) {

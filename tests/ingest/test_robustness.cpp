@@ -1,6 +1,7 @@
 // Robustness: real files truncated and bit-flipped must be read or refused with voxlens::Error,
 // never crash, hang or throw anything else. Run under ASan+UBSan in CI (label "robustness").
 #include "TestUtil.h"
+#include "TrxWriter.h"
 
 #include <voxlens/ingest/Density.h>
 #include <voxlens/ingest/Ingest.h>
@@ -101,6 +102,16 @@ TEST(Robustness, DamagedNifti) {
 TEST(Robustness, DamagedTractsAndTrajectories) {
   expectReadOrCleanError(test::sharedData("streamlines/tract.IFOF_R.trk"), ingestPolylines, 24);
   expectReadOrCleanError(test::sharedData("streamlines/tract.SLF1_R.tck"), ingestPolylines, 24);
+  {  // the same tract as TRX (a zip): damaged headers, CRCs and sizes
+    TempDir dir;
+    const PolylineSet tck = readTck(test::sharedData("streamlines/tract.SLF1_R.tck"));
+    std::vector<float> positions;
+    for (const auto& p : tck.points) positions.insert(positions.end(), {p.x(), p.y(), p.z()});
+    test::writeZip(dir / "tract.trx", {{"header.json", test::trxHeader(tck.points.size(), tck.count())},
+                                       {"positions.3.float32", test::bytesOf(positions)},
+                                       {"offsets.uint64", test::bytesOf(std::vector<std::uint64_t>(tck.starts.begin(), tck.starts.end() - 1))}});
+    expectReadOrCleanError(dir / "tract.trx", ingestPolylines, 24);
+  }
   expectReadOrCleanError(test::sharedData("streamlines/tract.FAT_R.vtk"), ingestPolylines, 16);
   expectReadOrCleanError(test::sharedData("trajectories/ajaccio.json.gz"), ingestPolylines, 16);
   expectReadOrCleanError(test::sharedData("trajectories/trace_full_ac671b.json"), ingestPolylines, 16);

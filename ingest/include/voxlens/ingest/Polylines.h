@@ -58,6 +58,12 @@ PolylineSet readTrackVis(const std::filesystem::path& path);
 /// MRtrix .tck: Float32/Float64, little or big endian, scanner-space mm.
 PolylineSet readTck(const std::filesystem::path& path);
 
+/// TRX (.trx, a zip with header.json, positions.3.float16|float32|float64 in RAS+ mm and
+/// offsets.uint32|uint64), through libzip. VOXEL_TO_RASMM and DIMENSIONS, the reference grid,
+/// are checked and kept in attributes["trx_reference"]; per-vertex and per-streamline data and
+/// groups are not read.
+PolylineSet readTrx(const std::filesystem::path& path);
+
 /// Seeds for tracing streamlines in a vector field.
 struct StreamlineSeeding {
   int seeds = 4595;            ///< the thesis' count for its flow case
