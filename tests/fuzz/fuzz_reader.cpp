@@ -82,6 +82,7 @@ void read(const std::uint8_t* data, std::size_t size) {
   else if (kReader == "vtk-polylines") withoutOutlierPoints(readVtkPolylines(file(".vtk"), StreamlineSeeding{200, 1, 0.01, {}}));
   else if (kReader == "trackvis") withoutOutlierPoints(readTrackVis(file(".trk")));
   else if (kReader == "tck") withoutOutlierPoints(readTck(file(".tck")));
+  else if (kReader == "trx") withoutOutlierPoints(readTrx(file(".trx")));
   else if (kReader == "csv-trajectories") withoutOutlierPoints(readTrajectories(file(".csv")));
   else if (kReader == "json-trajectories") withoutOutlierPoints(readTrajectories(file(".json")));
   else if (kReader == "transfer-function") TransferFunction::fromJson(text, "tf.json").visibleValues();
