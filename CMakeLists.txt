@@ -56,7 +56,7 @@ endif()
 # TBB's own config first: VTK needs all its targets, and OpenVDB's FindTBB then reuses them.
 find_package(TBB CONFIG REQUIRED)
 # VTK: readers for ingest; its CPU ray caster is the peer in bench/render.
-find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOLegacy IOXML IOImage IOPLY IOGeometry
+find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOLegacy IOXML IOImage IOParallel IOPLY IOGeometry
   FiltersCore FiltersFlowPaths RenderingVolume RenderingVolumeOpenGL2 RenderingOpenGL2 InteractionStyle)
 find_package(embree 3 REQUIRED CONFIG)
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)

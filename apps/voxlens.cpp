@@ -164,7 +164,11 @@ struct PolylineIngestOptions {
     cmd->add_option("--random-seed", read.seeding.randomSeed, "flow fields: seed of the pseudo-random seeding")->capture_default_str();
   }
 
-  bool appliesTo(const std::vector<fs::path>& inputs) const { return kde || (inputs.size() == 1 && isPolylineFile(inputs[0])); }
+  /// Polyline files, and a PLOT3D grid with its solution, are density jobs without --kde.
+  bool appliesTo(const std::vector<fs::path>& inputs) const {
+    return kde || (inputs.size() == 1 && isPolylineFile(inputs[0])) || isPlot3d(inputs);
+  }
+  static bool isPlot3d(const std::vector<fs::path>& inputs) { return inputs.size() == 2 && isPlot3dGrid(inputs[0]); }
 
   KdeOptions kdeOptions() const {
     KdeOptions k = kde_;
@@ -525,11 +529,14 @@ int main(int argc, char** argv) {
 
   try {
     if (*ingestCmd && polylines.appliesTo(inputs)) {
-      if (inputs.size() != 1) throw Error("ingest --kde reads one polyline file, " + std::to_string(inputs.size()) + " were given");
+      const bool plot3d = PolylineIngestOptions::isPlot3d(inputs);
+      if (inputs.size() != 1 && !plot3d)
+        throw Error("ingest --kde reads one polyline file (or a PLOT3D grid and its Q file), " + std::to_string(inputs.size()) + " were given");
       refuseOverwritingInput(output, inputs);
       PolylineReadOptions readOptions = polylines.readOptions();
       readOptions.seeding.progress = progressBar("tracing", quiet);
-      PolylineSet set = readPolylines(inputs[0], readOptions);
+      PolylineSet set = plot3d ? withoutOutlierPoints(readPlot3dFlow(inputs[0], inputs[1], readOptions.seeding))
+                               : readPolylines(inputs[0], readOptions);
       if (polylines.minLength > 0.0 || !polylines.bbox.empty()) set = filterPolylines(set, polylines.filter());
       if (set.count() == 0) throw errorAbout(inputs[0].string(), "no polyline is left after --min-length / --bbox");
       const Volume volume = densityVolume(set, polylines.kdeOptions(), progressBar("density", quiet));

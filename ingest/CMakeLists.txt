@@ -1,8 +1,8 @@
 add_library(voxlens_ingest
   src/Scan.cpp src/MetaImage.cpp src/Nrrd.cpp src/VtkImage.cpp src/Dicom.cpp src/SynthBaggage.cpp src/SynthChest.cpp
-  src/TextFile.cpp src/VtkLegacyLayout.cpp src/SlcLayout.cpp src/DicomLayout.cpp src/DicomStack.cpp src/StderrCapture.cpp src/Nifti.cpp src/Trx.cpp src/Polylines.cpp src/Trajectories.cpp src/Density.cpp src/SynthPolylines.cpp)
+  src/TextFile.cpp src/VtkLegacyLayout.cpp src/SlcLayout.cpp src/DicomLayout.cpp src/DicomStack.cpp src/StderrCapture.cpp src/Nifti.cpp src/Trx.cpp src/Polylines.cpp src/Streamlines.cpp src/Plot3d.cpp src/Trajectories.cpp src/Density.cpp src/SynthPolylines.cpp)
 target_include_directories(voxlens_ingest PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(voxlens_ingest
   PUBLIC voxlens_sparse
   PRIVATE voxlens_warnings ZLIB::ZLIB voxlens_nifti voxlens_zip gdcmMSFF nlohmann_json::nlohmann_json
-          VTK::CommonCore VTK::CommonDataModel VTK::IOLegacy VTK::IOXML VTK::IOImage VTK::FiltersFlowPaths)
+          VTK::CommonCore VTK::CommonDataModel VTK::IOLegacy VTK::IOXML VTK::IOImage VTK::IOParallel VTK::FiltersFlowPaths)

@@ -1,6 +1,7 @@
 #include "Payload.h"
 
 #include <voxlens/ingest/Nifti.h>
+#include <voxlens/ingest/Polylines.h>
 
 #include <zlib.h>
 
@@ -296,6 +297,9 @@ Scan readScan(const std::vector<fs::path>& inputs, const ScanOptions& options) {
     if (hasExtension(first, {".nrrd", ".nhdr"})) return readNrrd(first);
     if (hasExtension(first, {".vtk", ".vti", ".slc"})) return readVtkImage(first);
     if (isNiftiPath(first)) return readNifti(first, options.frame);
+    if (isPlot3dGrid(first))
+      throw errorAbout(first.string(), "a PLOT3D grid (XYZ file) without its flow solution: give the Q file after it "
+                                       "(voxlens ingest GRID Q -o flow.vdb) to trace its velocity");
     if (hasExtension(first, {".raw", ".bin", ".dat"}))
       throw errorAbout(first.string(), "raw data needs its layout: give --dims and --type");
   }

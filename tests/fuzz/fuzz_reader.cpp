@@ -75,7 +75,7 @@ void read(const std::uint8_t* data, std::size_t size) {
   else if (kReader == "vdb") readVolume(file(".vdb"));
   else if (kReader == "metaimage") ingest(readMetaImage(file(".mha")));
   else if (kReader == "nrrd") ingest(readNrrd(file(".nrrd")));
-  else if (kReader == "nifti") ingest(readNifti(file(".nii.gz")))  // gzread takes plain files too;
+  else if (kReader == "nifti") ingest(readNifti(file(".nii.gz")));  // gzread takes plain files too
   else if (kReader == "vtk-image") ingest(readVtkImage(file(".vtk")));
   else if (kReader == "vti") ingest(readVtkImage(file(".vti")));
   else if (kReader == "slc") ingest(readVtkImage(file(".slc")));

@@ -4,6 +4,7 @@
 #include "TestUtil.h"
 #include "TrxWriter.h"
 
+#include <voxlens/ingest/Ingest.h>
 #include <voxlens/ingest/Polylines.h>
 
 #include <vtkCellArray.h>
@@ -123,6 +124,68 @@ TEST(Polylines, DamagedTrxIsRefusedWithTheFileNamed) {
             prefix + "TRX header.json needs VOXEL_TO_RASMM (4x4 finite numbers) and DIMENSIONS (3 numbers)");
   test::writeText(dir / "text.trx", "not a zip");
   EXPECT_EQ(errorOf([&] { readTrx(dir / "text.trx"); }).rfind((dir / "text.trx").string() + ": not a readable TRX zip (", 0), 0u);
+}
+
+/// A PLOT3D pair written from the format's layout: one 3D grid, float32, each block a Fortran
+/// record (4-byte lengths around it) or plain C binary. The grid spans [-1, 1]^2 x [0, 0.5]; the
+/// solution turns about z: velocity (-y, x, 0), density 1 + z, momentum = density x velocity.
+void writePlot3dRotation(const fs::path& grid, const fs::path& solution, bool fortranRecords) {
+  const int nx = 21, ny = 21, nz = 6, n = nx * ny * nz;
+  std::vector<float> xyz(3 * size_t(n)), q(5 * size_t(n));
+  for (int k = 0; k < nz; ++k)
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) {
+        const size_t at = size_t(i + nx * (j + ny * k));
+        const float x = -1.0f + 0.1f * float(i), y = -1.0f + 0.1f * float(j), z = 0.1f * float(k), density = 1.0f + z;
+        xyz[at] = x, xyz[size_t(n) + at] = y, xyz[2 * size_t(n) + at] = z;
+        const float values[5] = {density, -density * y, density * x, 0.0f, 2.5f};
+        for (int c = 0; c < 5; ++c) q[size_t(c) * size_t(n) + at] = values[c];
+      }
+  const auto write = [&](const fs::path& path, const std::vector<std::string>& records) {
+    std::string bytes;
+    for (const auto& record : records) {
+      const std::int32_t length = std::int32_t(record.size());
+      const std::string mark(reinterpret_cast<const char*>(&length), 4);
+      bytes += fortranRecords ? mark + record + mark : record;
+    }
+    test::writeText(path, bytes);
+  };
+  const std::string dims = test::bytesOf(std::vector<std::int32_t>{nx, ny, nz});
+  write(grid, {dims, test::bytesOf(xyz)});
+  write(solution, {dims, test::bytesOf(std::vector<float>{0.5f, 0.0f, 1e6f, 0.0f}), test::bytesOf(q)});
+}
+
+TEST(Polylines, Plot3dSolutionIsTracedAlongItsVelocity) {
+  TempDir dir;
+  for (const bool fortran : {true, false}) {
+    const fs::path grid = dir / (fortran ? "rot.xyz" : "rot.bin"), solution = dir / (fortran ? "rot.q" : "rotq.bin");
+    writePlot3dRotation(grid, solution, fortran);
+    ASSERT_TRUE(isPlot3dGrid(grid)) << grid;
+    EXPECT_FALSE(isPlot3dGrid(solution)) << solution;
+    StreamlineSeeding seeding;
+    seeding.seeds = 60;
+    const PolylineSet set = readPlot3dFlow(grid, solution, seeding);
+    ASSERT_GT(set.count(), 30u) << grid;
+    EXPECT_NE(set.attributes.at("plot3d").find("grid 21x21x6"), std::string::npos);
+    // Streamlines of a rotation are circles about z: every point keeps its line's radius and height.
+    for (size_t i = 0; i < set.count(); ++i) {
+      const Vec3f* p = set.begin(i);
+      const float radius = std::hypot(p[0].x(), p[0].y());
+      for (size_t s = 1; s < set.size(i); ++s) {
+        ASSERT_NEAR(std::hypot(p[s].x(), p[s].y()), radius, 0.01f) << "streamline " << i << " point " << s;
+        ASSERT_NEAR(p[s].z(), p[0].z(), 1e-4f) << "streamline " << i << " point " << s;
+      }
+    }
+  }
+  // The grid alone is named for what it is, not taken for raw data.
+  for (const char* alone : {"rot.xyz", "rot.bin"}) {
+    const std::string message = errorOf([&] { readScan({dir / alone}, {}); });
+    EXPECT_NE(message.find(std::string(alone) + ": a PLOT3D grid (XYZ file) without its flow solution: give the Q file after it"),
+              std::string::npos) << message;
+  }
+  test::writeText(dir / "short.q", "not a solution");
+  const std::string bad = errorOf([&] { readPlot3dFlow(dir / "rot.xyz", dir / "short.q"); });
+  EXPECT_EQ(bad.rfind((dir / "short.q").string() + " (the PLOT3D solution of " + (dir / "rot.xyz").string() + "): ", 0), 0u) << bad;
 }
 
 TEST(Polylines, VtkLegacyAndXmlPolydata) {

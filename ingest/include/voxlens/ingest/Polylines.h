@@ -78,6 +78,16 @@ struct StreamlineSeeding {
 /// from pseudo-random seeds.
 PolylineSet readVtkPolylines(const std::filesystem::path& path, const StreamlineSeeding& seeding = {});
 
+/// Whether path is a PLOT3D grid (XYZ) file: named .xyz, .x, .g, .p3d, .bin or .dat, with a
+/// size that fits a layout vtkMultiBlockPLOT3DReader detects.
+bool isPlot3dGrid(const std::filesystem::path& path);
+
+/// A PLOT3D flow solution: the XYZ grid and the Q file (density, momentum, energy) through
+/// vtkMultiBlockPLOT3DReader with its layout detected, the velocity (momentum / density) of the
+/// first grid traced as readVtkPolylines traces a vector field. @throw Error naming the file.
+PolylineSet readPlot3dFlow(const std::filesystem::path& grid, const std::filesystem::path& solution,
+                           const StreamlineSeeding& seeding = {});
+
 /// Names of the trajectory fields, and how to cut and project them.
 struct TrajectoryOptions {
   std::string timestamp = "timestamp";  ///< seconds or milliseconds since the epoch, or ISO 8601 UTC
