@@ -500,6 +500,8 @@ int main(int argc, char** argv) {
   meshCmd->add_option("--iso", meshIso, "iso-value, in the volume's units")->required();
   meshCmd->add_option("--mask", meshMask, "a .vdb selection: only the object under its active voxels");
   meshCmd->add_option("--region", meshRegion, "index box X0 Y0 Z0 X1 Y1 Z1")->expected(6);
+  bool meshClose = false;
+  meshCmd->add_flag("--close", meshClose, "cap the surface where objects meet the scan's faces (for printing); by default it ends open there, as VTK's");
   meshCmd->add_option("-o,--output", meshOut, "output .ply | .obj | .stl | .vtp")->required();
 
   // voxlens select
@@ -763,6 +765,9 @@ int main(int argc, char** argv) {
       if (!meshRegion.empty())
         options.region = openvdb::CoordBBox(openvdb::Coord(meshRegion[0], meshRegion[1], meshRegion[2]),
                                             openvdb::Coord(meshRegion[3], meshRegion[4], meshRegion[5]));
+      const openvdb::Coord dims = volume.info.dims;
+      if (!meshClose && dims.x() > 0 && dims.y() > 0 && dims.z() > 0)
+        options.domain = openvdb::CoordBBox(openvdb::Coord(0), dims.offsetBy(-1));
       options.progress = progressBar("meshing", false);
       const Mesh mesh = extractIsosurface(*volume.grid, meshIso, options);
       if (mesh.triangles.empty()) throw Error(noSurfaceMessage(volume, meshIso));

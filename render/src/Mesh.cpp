@@ -164,9 +164,17 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
     throw Error("iso-value " + std::to_string(iso) + " is not above the background " +
                 std::to_string(grid.background()) + ": the surface would wrap all space");
   std::vector<Coord> blocks = candidateBlocks(grid, iso, options.mask);
-  if (options.region) {
-    // Edges of the region's cells start up to one voxel past its upper faces.
-    openvdb::CoordBBox withEdges = *options.region;
+  // The cells to mesh, by their lower corners: the region's, within the domain's.
+  std::optional<openvdb::CoordBBox> cells = options.region;
+  if (options.domain) {
+    const openvdb::CoordBBox inside(options.domain->min(), options.domain->max().offsetBy(-1));
+    cells = cells ? openvdb::CoordBBox(openvdb::Coord::maxComponent(cells->min(), inside.min()),
+                                       openvdb::Coord::minComponent(cells->max(), inside.max()))
+                  : inside;
+  }
+  if (cells) {
+    // The corners of those cells reach one voxel past their upper faces.
+    openvdb::CoordBBox withEdges = *cells;
     withEdges.max().offset(1);
     blocks.erase(std::remove_if(blocks.begin(), blocks.end(),
                                 [&](const Coord& o) {
@@ -185,11 +193,15 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
   const openvdb::Mat4d indexToWorld = grid.transform().baseMap()->getAffineMap()->getMat4();
   const openvdb::Mat3d gradientToWorld = indexToWorld.getMat3().inverse();
   const bool mirrors = indexToWorld.getMat3().det() < 0.0;  // e.g. j = (0, -1, 0), as scans often are
-  const auto inRegion = [&](const Coord& c) { return !options.region || options.region->isInside(c); };
-  const auto edgeInRegion = [&](const Coord& c) {
-    return !options.region || (c.x() >= options.region->min().x() && c.y() >= options.region->min().y() &&
-                               c.z() >= options.region->min().z() && c.x() <= options.region->max().x() + 1 &&
-                               c.y() <= options.region->max().y() + 1 && c.z() <= options.region->max().z() + 1);
+  const auto inRegion = [&](const Coord& c) { return !cells || cells->isInside(c); };
+  // An edge of some meshed cell: both its ends are corners of those cells.
+  const auto edgeInRegion = [&](const Coord& c, int axis) {
+    if (!cells) return true;
+    openvdb::CoordBBox corners = *cells;
+    corners.max().offset(1);
+    Coord end = c;
+    end[axis] += 1;
+    return corners.isInside(c) && corners.isInside(end);
   };
 
   tbb::enumerable_thread_specific<std::unique_ptr<BlockValues>> scratch(
@@ -219,12 +231,11 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
       for (int y = 0; y < kBlock; ++y)
         for (int z = 0; z < kBlock; ++z) {
           const Coord c = blocks[n].offsetBy(x, y, z);
-          if (!edgeInRegion(c)) continue;
           const float v0 = values->at(x, y, z);
           for (int axis = 0; axis < 3; ++axis) {
             const int nx = x + (axis == 0), ny = y + (axis == 1), nz = z + (axis == 2);
             const float v1 = values->at(nx, ny, nz);
-            if ((v0 >= iso) == (v1 >= iso)) continue;
+            if ((v0 >= iso) == (v1 >= iso) || !edgeInRegion(c, axis)) continue;
             // Kept off the corners so that crossings on different edges never coincide.
             const double t = std::clamp(double(iso - v0) / double(v1 - v0), 1e-4, 1.0 - 1e-4);
             Vec3d p(c.x(), c.y(), c.z());

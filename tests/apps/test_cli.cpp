@@ -237,6 +237,13 @@ TEST(Cli, MeshWritesASurfaceAndRefusesBadInput) {
   EXPECT_TRUE(fs::exists(dir / "metal.stl"));
   ASSERT_EQ(runVoxlens("render " + bag.string() + " --size 64x48 --surface 2000 -o " + (dir / "s.png").string()), 0);
   EXPECT_TRUE(fs::exists(dir / "s.png"));
+  // The CT head's skull is cut by the first and last slices: open there, unless --close caps it.
+  const auto head = dir / "head.vdb";
+  ASSERT_EQ(runVoxlens("ingest -q " + test::sharedData("dicom/ct_head_64x64x93").string() + " -o " + head.string()), 0);
+  ASSERT_EQ(runVoxlens("mesh " + head.string() + " --iso 1500 -o " + (dir / "open.ply").string(), &out), 0);
+  EXPECT_NE(out.find("volume     open surface ("), std::string::npos) << out;
+  ASSERT_EQ(runVoxlens("mesh " + head.string() + " --iso 1500 --close -o " + (dir / "closed.ply").string(), &out), 0);
+  EXPECT_NE(out.find("ml), closed"), std::string::npos) << out;
 
   const auto ply = dir / "m.ply";
   expectCleanFailure("mesh " + bag.string() + " --iso 5000 -o " + ply.string(),

@@ -2,6 +2,7 @@
 // edges on the same dense volume, export round trips through VTK's readers, bad input.
 #include "TestUtil.h"
 
+#include <voxlens/ingest/Ingest.h>
 #include <voxlens/ingest/Synth.h>
 #include <voxlens/ingest/VtkImage.h>
 #include <voxlens/render/Mesh.h>
@@ -147,6 +148,49 @@ TEST(Mesh, MatchesVtkOnTheSameDenseVolume) {
     EXPECT_NEAR(facts.area, area, 0.005 * area);
     EXPECT_NEAR(double(facts.triangles), double(peer->GetNumberOfPolys()), 0.01 * double(peer->GetNumberOfPolys()));
   }
+}
+
+/// The flying-edges area of a volume's dense image at iso.
+double flyingEdgesArea(const Volume& volume, float iso) {
+  const vtkSmartPointer<vtkImageData> image = toVtkImage(volume);
+  vtkNew<vtkFlyingEdges3D> flying;
+  flying->SetInputData(image);
+  flying->SetValue(0, iso);
+  flying->Update();
+  return vtkArea(flying->GetOutput());
+}
+
+TEST(Mesh, AnObjectCutByTheScansFacesEndsOpenThereLikeVtkUnlessClosed) {
+  // A cylinder of radius 12.3 about z through the whole 40 x 40 x 20 scan: cut by its top and
+  // bottom faces, as a scan cuts a body.
+  const Coord dims(40, 40, 20);
+  const Volume cylinder = fieldVolume(dims, Vec3d(1.0), [](const Vec3d& p) { return 12.3 - std::hypot(p.x() - 19.5, p.y() - 19.5); });
+  IsosurfaceOptions domain;
+  domain.domain = openvdb::CoordBBox(Coord(0), dims.offsetBy(-1));
+  const MeshFacts open = meshFacts(extractIsosurface(*cylinder.grid, 0.0f, domain));
+  EXPECT_FALSE(open.closed);
+  EXPECT_NEAR(open.bounds.min().z(), 0.0, 1e-6);
+  EXPECT_NEAR(open.bounds.max().z(), 19.0, 1e-6);
+  // The side of a cylinder 19 mm high, as flying edges meshes it (and analytically within 1%).
+  const double vtk = flyingEdgesArea(cylinder, 0.0f);
+  EXPECT_NEAR(open.area, vtk, 0.005 * vtk);
+  EXPECT_NEAR(open.area, 2.0 * M_PI * 12.3 * 19.0, 0.01 * 2.0 * M_PI * 12.3 * 19.0);
+  // Closed (mesh --close): capped beyond the faces, enclosing at least the cylinder's 19 mm.
+  const MeshFacts closed = meshFacts(extractIsosurface(*cylinder.grid, 0.0f));
+  EXPECT_TRUE(closed.closed);
+  EXPECT_GT(closed.area, open.area + 2.0 * 0.95 * M_PI * 12.3 * 12.3);
+  EXPECT_GT(closed.volume, 0.98 * M_PI * 12.3 * 12.3 * 19.0);
+}
+
+TEST(Mesh, TheCtPhantomCutByItsFirstAndLastSlicesHasFlyingEdgesArea) {
+  const Volume phantom = ingest(readDicom({test::sharedData("dicom/ct_philips_phantom_s2010")}, {}));
+  IsosurfaceOptions domain;
+  domain.domain = openvdb::CoordBBox(Coord(0), phantom.info.dims.offsetBy(-1));
+  const MeshFacts facts = meshFacts(extractIsosurface(*phantom.grid, -500.0f, domain));
+  const double vtk = flyingEdgesArea(phantom, -500.0f);
+  std::printf("voxlens %.1f mm^2 (%zu open edges); vtkFlyingEdges3D %.1f mm^2\n", facts.area, facts.openEdges, vtk);
+  EXPECT_FALSE(facts.closed);
+  EXPECT_NEAR(facts.area, vtk, 0.005 * vtk);
 }
 
 TEST(Mesh, EveryFormatReadsBackWithTheSameCounts) {

@@ -28,6 +28,10 @@ struct Mesh {
 struct IsosurfaceOptions {
   const openvdb::MaskGrid* mask = nullptr;  ///< one object: values outside the mask count as background
   std::optional<openvdb::CoordBBox> region; ///< only cells whose lower corner lies in this index box
+  /// The scan's voxels (VolumeInfo::dims): only cells with all eight corners inside, so that the
+  /// surface ends open where an object meets the scan's faces, as VTK's and OpenVDB's meshers
+  /// make it. Unset, the values beyond the scan are the background and close it there (mesh --close).
+  std::optional<openvdb::CoordBBox> domain;
   /// A surface with more vertices is refused as it is counted, before its triangles are made
   /// (0: meshVertexBudget(); never more than 32-bit indices reach).
   std::uint64_t maxVertices = 0;
