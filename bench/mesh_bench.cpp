@@ -67,8 +67,11 @@ int main(int argc, char** argv) {
   std::vector<Row> rows;
   for (const Case& c : cases) {
     const auto& grid = *c.volume.grid;
+    // The scan's domain, as the CLI meshes it: the surface VTK makes of the dense copy.
+    IsosurfaceOptions options;
+    options.domain = openvdb::CoordBBox(openvdb::Coord(0), c.volume.info.dims.offsetBy(-1));
     rows.push_back(timeMesher(c.name, "voxlens marching cubes", runs,
-                              [&] { return extractIsosurface(grid, c.iso).triangles.size(); }));
+                              [&] { return extractIsosurface(grid, c.iso, options).triangles.size(); }));
     rows.push_back(timeMesher(c.name, "OpenVDB volumeToMesh", runs, [&] {
       std::vector<openvdb::Vec3s> points;
       std::vector<openvdb::Vec3I> triangles;
@@ -83,7 +86,7 @@ int main(int argc, char** argv) {
       rows.push_back(timeMesher(c.name, "VTK vtkMarchingCubes", runs, [&] { return vtkTriangles<vtkMarchingCubes>(image, c.iso); }));
     }
     // Embree: BVH build and one 1280x720 frame of the voxlens mesh.
-    const Mesh mesh = extractIsosurface(grid, c.iso);
+    const Mesh mesh = extractIsosurface(grid, c.iso, options);
     std::vector<double> builds, frames;
     RenderSettings s;
     s.width = 1280;

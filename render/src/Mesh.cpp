@@ -42,6 +42,7 @@ struct BlockPart {
   std::vector<std::uint16_t> keys;
   std::vector<Vec3f> points, normals;
   std::vector<openvdb::Vec3I> triangles;
+  std::vector<std::uint8_t> cases;  // each cell's cube case (x, y, z order), where some cell straddles iso
   std::uint32_t base = 0;  // index of this block's first point in the whole mesh
 };
 
@@ -85,25 +86,33 @@ class BlockValues {
   Vec3d gradient(int x, int y, int z) const {  // central differences, index space
     return Vec3d(at(x + 1, y, z) - at(x - 1, y, z), at(x, y + 1, z) - at(x, y - 1, z), at(x, y, z + 1) - at(x, y, z - 1)) * 0.5;
   }
-  /// How many edges starting in the block cross iso.
-  size_t crossings(float iso) const {
+  /// Marks which of the 9^3 corners the block's cells read lie at or above iso, and says whether
+  /// some cell straddles it (has corners on both sides).
+  bool classify(float iso) {
+    int count = 0;
+    for (int x = 0; x <= kBlock; ++x)
+      for (int y = 0; y <= kBlock; ++y)
+        for (int z = 0; z <= kBlock; ++z) count += above_[(x * kCorners + y) * kCorners + z] = at(x, y, z) >= iso;
+    return count > 0 && count < kCorners * kCorners * kCorners;
+  }
+  /// After classify: whether corner (x, y, z) lies at or above iso.
+  bool above(int x, int y, int z) const { return above_[(x * kCorners + y) * kCorners + z]; }
+  /// After classify: how many edges starting in the block cross iso.
+  size_t crossings() const {
     size_t count = 0;
     for (int x = 0; x < kBlock; ++x)
       for (int y = 0; y < kBlock; ++y)
         for (int z = 0; z < kBlock; ++z) {
-          const bool above = at(x, y, z) >= iso;
-          count += ((at(x + 1, y, z) >= iso) != above) + ((at(x, y + 1, z) >= iso) != above) +
-                   ((at(x, y, z + 1) >= iso) != above);
+          const bool here = above(x, y, z);
+          count += (above(x + 1, y, z) != here) + (above(x, y + 1, z) != here) + (above(x, y, z + 1) != here);
         }
     return count;
   }
-  /// Whether some cell of the block has corners on both sides of iso.
-  bool straddles(float iso) const {
-    bool below = false, above = false;
-    for (int x = 0; x <= kBlock; ++x)
-      for (int y = 0; y <= kBlock; ++y)
-        for (int z = 0; z <= kBlock; ++z) (at(x, y, z) >= iso ? above : below) = true;
-    return below && above;
+  /// After classify: the cube case of cell (x, y, z), VTK's corner order.
+  std::uint8_t cubeCase(int x, int y, int z) const {
+    int index = 0;
+    for (int v = 0; v < 8; ++v) index |= int(above(x + kCorner[v][0], y + kCorner[v][1], z + kCorner[v][2])) << v;
+    return std::uint8_t(index);
   }
 
  private:
@@ -111,6 +120,8 @@ class BlockValues {
   std::optional<openvdb::MaskGrid::ConstAccessor> mask_;
   float background_;
   float block_[kSide * kSide * kSide];
+  static constexpr int kCorners = kBlock + 1;  // corners along each axis of the block's cells
+  bool above_[kCorners * kCorners * kCorners];
 };
 
 /// Origins of the blocks whose cells can straddle iso: below and behind every stored block that
@@ -195,10 +206,10 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
   const bool mirrors = indexToWorld.getMat3().det() < 0.0;  // e.g. j = (0, -1, 0), as scans often are
   const auto inRegion = [&](const Coord& c) { return !cells || cells->isInside(c); };
   // An edge of some meshed cell: both its ends are corners of those cells.
+  openvdb::CoordBBox corners = cells ? *cells : openvdb::CoordBBox();
+  corners.max().offset(1);
   const auto edgeInRegion = [&](const Coord& c, int axis) {
     if (!cells) return true;
-    openvdb::CoordBBox corners = *cells;
-    corners.max().offset(1);
     Coord end = c;
     end[axis] += 1;
     return corners.isInside(c) && corners.isInside(end);
@@ -215,9 +226,9 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
   forEachBlockReporting(blocks.size(), options.progress, 0.0, 0.5, [&](size_t n) {
     BlockValues* values = scratch.local().get();
     values->fill(blocks[n]);
-    if (!values->straddles(iso)) return;
+    if (!values->classify(iso)) return;
     BlockPart& part = parts[n];
-    const size_t crossings = values->crossings(iso);
+    const size_t crossings = values->crossings();
     if (counted.fetch_add(crossings) + crossings > maxVertices) {
       std::ostringstream m;
       m << "the isosurface at iso-value " << iso << " has more than " << maxVertices
@@ -227,6 +238,11 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
     part.keys.reserve(crossings);
     part.points.reserve(crossings);
     part.normals.reserve(crossings);
+    // The cube case of every cell, for pass 2, which then needs no values.
+    part.cases.resize(kBlock * kBlock * kBlock);
+    for (int x = 0, cell = 0; x < kBlock; ++x)
+      for (int y = 0; y < kBlock; ++y)
+        for (int z = 0; z < kBlock; ++z, ++cell) part.cases[size_t(cell)] = values->cubeCase(x, y, z);
     for (int x = 0; x < kBlock; ++x)
       for (int y = 0; y < kBlock; ++y)
         for (int z = 0; z < kBlock; ++z) {
@@ -234,8 +250,8 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
           const float v0 = values->at(x, y, z);
           for (int axis = 0; axis < 3; ++axis) {
             const int nx = x + (axis == 0), ny = y + (axis == 1), nz = z + (axis == 2);
+            if (values->above(x, y, z) == values->above(nx, ny, nz) || !edgeInRegion(c, axis)) continue;
             const float v1 = values->at(nx, ny, nz);
-            if ((v0 >= iso) == (v1 >= iso) || !edgeInRegion(c, axis)) continue;
             // Kept off the corners so that crossings on different edges never coincide.
             const double t = std::clamp(double(iso - v0) / double(v1 - v0), 1e-4, 1.0 - 1e-4);
             Vec3d p(c.x(), c.y(), c.z());
@@ -254,21 +270,11 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
   }
 
   // Pass 2: the triangles of each cell from the table, on the vertices of its crossed edges.
-  const vtkMarchingCubesTriangleCases* cases = vtkMarchingCubesTriangleCases::GetCases();
+  const vtkMarchingCubesTriangleCases* table = vtkMarchingCubesTriangleCases::GetCases();
   forEachBlockReporting(blocks.size(), options.progress, 0.5, 1.0, [&](size_t n) {
-    if (parts[n].points.empty()) {
-      // A block with no crossing of its own can still hold a cell whose crossed edges all start
-      // in upper neighbours (an edge-corner cell whose only odd corner is beyond two faces).
-      bool neighbourCrossed = false;
-      for (int d = 1; d < 8 && !neighbourCrossed; ++d) {
-        const BlockPart* upper = blockOf(blocks[n].offsetBy((d & 1) * kBlock, ((d >> 1) & 1) * kBlock, ((d >> 2) & 1) * kBlock));
-        neighbourCrossed = upper && !upper->points.empty();
-      }
-      if (!neighbourCrossed) return;
-    }
-    BlockValues* values = scratch.local().get();
-    values->fill(blocks[n]);
+    // Only a block that straddles iso has cells with triangles (their corners are its values).
     BlockPart& part = parts[n];
+    if (part.cases.empty()) return;
     auto vertexOf = [&](const Coord& c, int axis) {
       const Coord local(c.x() & (kBlock - 1), c.y() & (kBlock - 1), c.z() & (kBlock - 1));
       const Coord ownerOrigin = c - local;
@@ -276,27 +282,18 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
       const auto key = std::uint16_t(((local.x() * kBlock + local.y()) * kBlock + local.z()) * 3 + axis);
       return owner.base + std::uint32_t(std::lower_bound(owner.keys.begin(), owner.keys.end(), key) - owner.keys.begin());
     };
-    // The cube case of every cell first, to size the block's triangles once.
-    std::uint8_t caseOf[kBlock * kBlock * kBlock];
     size_t triangles = 0;
-    for (int x = 0, cell = 0; x < kBlock; ++x)
-      for (int y = 0; y < kBlock; ++y)
-        for (int z = 0; z < kBlock; ++z, ++cell) {
-          int index = 0;
-          for (int v = 0; v < 8; ++v)
-            if (values->at(x + kCorner[v][0], y + kCorner[v][1], z + kCorner[v][2]) >= iso) index |= 1 << v;
-          caseOf[cell] = std::uint8_t(index);
-          for (const int* e = cases[index].edges; *e >= 0; e += 3) ++triangles;
-        }
+    for (const std::uint8_t index : part.cases)
+      for (const int* e = table[index].edges; *e >= 0; e += 3) ++triangles;
     part.triangles.reserve(triangles);
     for (int x = 0, cell = 0; x < kBlock; ++x)
       for (int y = 0; y < kBlock; ++y)
         for (int z = 0; z < kBlock; ++z, ++cell) {
-          const int index = caseOf[cell];
+          const int index = part.cases[size_t(cell)];
           if (index == 0 || index == 255) continue;
           const Coord c = blocks[n].offsetBy(x, y, z);
           if (!inRegion(c)) continue;
-          const int* edges = cases[index].edges;
+          const int* edges = table[index].edges;
           for (int e = 0; edges[e] >= 0; e += 3) {
             std::uint32_t corner[3];
             for (int k = 0; k < 3; ++k) {
@@ -309,6 +306,7 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
             else part.triangles.emplace_back(corner[0], corner[1], corner[2]);
           }
         }
+    std::vector<std::uint8_t>().swap(part.cases);
   });
 
   Mesh mesh;
