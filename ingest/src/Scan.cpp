@@ -176,6 +176,12 @@ void parseAscii(const fs::path& path, std::ifstream& in, std::vector<std::byte>&
     if (!(in >> v))
       throw errorAbout(path.string(), "ASCII data ends after " + std::to_string(i) + " of " +
                                           std::to_string(n) + " values");
+    // A value the type cannot hold (a fuzz finding: converting it is undefined behaviour).
+    if (!(v >= double(std::numeric_limits<T>::lowest()) && v <= double(std::numeric_limits<T>::max()))) {
+      std::ostringstream m;
+      m << "ASCII value " << i + 1 << " (" << v << ") does not fit the voxel type";
+      throw errorAbout(path.string(), m.str());
+    }
     values[i] = T(v);
   }
 }

@@ -42,7 +42,10 @@ class LayoutWalker {
     line();  // the title
     std::string encoding;
     while (encoding.empty() && at_ < bytes_.size()) encoding = trim(line());
-    if (lower(encoding) != "binary") return;  // ASCII files are parsed as text, and VTK reports what it cannot parse
+    // VTK takes any line that starts with "binary" for BINARY (a fuzz finding: "BINARY" and two
+    // stray bytes crashed it unchecked); ASCII files are parsed as text, and VTK reports what it
+    // cannot parse.
+    if (lower(encoding).rfind("binary", 0) != 0) return;
     const bool offsetsAndConnectivity = std::strtod(version.c_str() + 22, nullptr) >= 5.0;
     std::uint64_t points = 0, count = 0;
     while (at_ < bytes_.size()) {

@@ -108,6 +108,9 @@ TEST(Nrrd, ANumberFieldThatIsNoNumberIsNamed) {
   // Found by the fuzz label: std::stoi's exception escaped the reader.
   const std::string error = errorOf([&] { readNrrd(sharedRegression("nrrd-dimension-not-a-number.nrrd")); });
   EXPECT_NE(error.find("dimension: 'three' is not a list of numbers"), std::string::npos) << error;
+  // Found by the fuzz label: an ASCII value beyond the voxel type (UB when converted).
+  const std::string beyond = errorOf([&] { readNrrd(sharedRegression("nrrd-ascii-value-beyond-the-type.nrrd")); });
+  EXPECT_NE(beyond.find("ASCII value 1 (7.77778e+72) does not fit the voxel type"), std::string::npos) << beyond;
 }
 
 TEST(Nrrd, MultiFileHeadEqualsTheDicomSeriesInReverseFileOrder) {

@@ -461,6 +461,13 @@ std::string track(const std::vector<float>& xyz) {
   return t;
 }
 
+TEST(Polylines, ABinaryLegacyFileWithStrayBytesAfterBinaryIsCheckedAsBinary) {
+  // Found by the fuzz label: VTK reads "BINARY" and two stray bytes as BINARY, and crashed on
+  // its damaged cells, which the layout check skipped as not binary.
+  const fs::path file = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/vtk-polylines-binary-with-stray-bytes-crashes-vtk.vtk";
+  EXPECT_EQ(errorOf([&] { readVtkPolylines(file); }), file.string() + ": LINES cell 20 refers to a point beyond the 60 points");
+}
+
 TEST(Polylines, MalformedInputsGetOneLineErrors) {
   TempDir dir;
   auto write = [&](const std::string& name, const std::string& text) {
