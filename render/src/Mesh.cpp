@@ -35,6 +35,7 @@ constexpr CubeEdge kEdge[12] = {{0, 0, 0, 0}, {1, 0, 0, 1}, {0, 1, 0, 0}, {0, 0,
 
 constexpr int kBlock = 8;       // cells of one block: those whose lower corner lies in an 8^3 leaf
 constexpr int kSide = kBlock + 3;  // the values one block needs: from -1 (gradients) to 9
+constexpr int kCorners = kBlock + 1;  // corners along each axis of the block's cells
 
 /// The edge crossings whose lower end lies in one block, in the order of their keys (voxel
 /// offset * 3 + axis), and the triangles of the block's cells.
@@ -120,7 +121,6 @@ class BlockValues {
   std::optional<openvdb::MaskGrid::ConstAccessor> mask_;
   float background_;
   float block_[kSide * kSide * kSide];
-  static constexpr int kCorners = kBlock + 1;  // corners along each axis of the block's cells
   bool above_[kCorners * kCorners * kCorners];
 };
 
@@ -271,17 +271,28 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
 
   // Pass 2: the triangles of each cell from the table, on the vertices of its crossed edges.
   const vtkMarchingCubesTriangleCases* table = vtkMarchingCubesTriangleCases::GetCases();
+  tbb::enumerable_thread_specific<std::vector<std::uint32_t>> vertexSlots(std::vector<std::uint32_t>(kCorners * kCorners * kCorners * 3));
   forEachBlockReporting(blocks.size(), options.progress, 0.5, 1.0, [&](size_t n) {
     // Only a block that straddles iso has cells with triangles (their corners are its values).
     BlockPart& part = parts[n];
     if (part.cases.empty()) return;
-    auto vertexOf = [&](const Coord& c, int axis) {
-      const Coord local(c.x() & (kBlock - 1), c.y() & (kBlock - 1), c.z() & (kBlock - 1));
-      const Coord ownerOrigin = c - local;
-      const BlockPart& owner = ownerOrigin == blocks[n] ? part : *blockOf(ownerOrigin);  // exists: see candidateBlocks
-      const auto key = std::uint16_t(((local.x() * kBlock + local.y()) * kBlock + local.z()) * 3 + axis);
-      return owner.base + std::uint32_t(std::lower_bound(owner.keys.begin(), owner.keys.end(), key) - owner.keys.begin());
-    };
+    // The vertex of every crossed edge from the block's corners (0 .. 8 along each axis): its
+    // own crossings, and those its upper neighbours own on the faces they share. Only crossed
+    // edges are read, and each is written first, so the table is never cleared.
+    std::uint32_t* vertex = vertexSlots.local().data();
+    const auto slot = [](int x, int y, int z, int axis) { return ((x * kCorners + y) * kCorners + z) * 3 + axis; };
+    for (int d = 0; d < 8; ++d) {
+      const int ox = (d & 1) * kBlock, oy = ((d >> 1) & 1) * kBlock, oz = ((d >> 2) & 1) * kBlock;
+      const BlockPart* owner = d == 0 ? &part : blockOf(blocks[n].offsetBy(ox, oy, oz));
+      if (!owner) continue;
+      for (size_t i = 0; i < owner->keys.size(); ++i) {
+        const int key = owner->keys[i], axis = key % 3, voxel = key / 3;
+        const int x = voxel >> 6, y = (voxel >> 3) & 7, z = voxel & 7;
+        if ((ox && x) || (oy && y) || (oz && z)) continue;  // not on a face this block shares
+        vertex[slot(x + ox, y + oy, z + oz, axis)] = owner->base + std::uint32_t(i);
+      }
+    }
+    auto vertexOf = [&](int x, int y, int z, int axis) { return vertex[slot(x, y, z, axis)]; };
     size_t triangles = 0;
     for (const std::uint8_t index : part.cases)
       for (const int* e = table[index].edges; *e >= 0; e += 3) ++triangles;
@@ -298,7 +309,7 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
             std::uint32_t corner[3];
             for (int k = 0; k < 3; ++k) {
               const CubeEdge& edge = kEdge[edges[e + k]];
-              corner[k] = vertexOf(c.offsetBy(edge.dx, edge.dy, edge.dz), edge.axis);
+              corner[k] = vertexOf(x + edge.dx, y + edge.dy, z + edge.dz, edge.axis);
             }
             // VTK's table winds triangles counter-clockwise seen from outside (from lower values)
             // in index space; an index-to-world map that mirrors turns them clockwise in the world.
