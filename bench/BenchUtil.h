@@ -55,4 +55,18 @@ inline Measurement measure(const std::string& name, int runs, const std::functio
   return m;
 }
 
+/// Runs body once untimed, then `runs` timed times, all in this process: the steady state a
+/// program that meshes or renders again and again sees (no peak RSS of its own).
+inline Measurement measureWarm(const std::string& name, int runs, const std::function<void()>& body) {
+  Measurement m;
+  m.name = name;
+  body();
+  for (int r = 0; r < runs; ++r) {
+    const auto start = std::chrono::steady_clock::now();
+    body();
+    m.seconds.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+  }
+  return m;
+}
+
 }  // namespace voxlens::bench

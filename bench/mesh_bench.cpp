@@ -1,6 +1,6 @@
 // bench/mesh: marching cubes on the sparse grid beside OpenVDB's tools::volumeToMesh on the same
 // grid and VTK's vtkFlyingEdges3D and vtkMarchingCubes on its dense copy, in the same run (each
-// timed run in a forked child: min/median seconds, triangles, peak RSS); then Embree's BVH build
+// timed run in a forked child, and warm, repeated in-process: min/median seconds, triangles, peak RSS); then Embree's BVH build
 // and a 1280x720 surface frame. Cases: the synthetic bag (metal) and a real CT (bone).
 // Usage: voxlens_bench_mesh [bag size=512] [runs=3] [outdir=bench-out]
 #include "BenchUtil.h"
@@ -28,17 +28,18 @@ namespace fs = std::filesystem;
 namespace {
 
 struct Row {
-  std::string volume, method;
+  std::string volume, method, mode;  // mode: "cold" (a fresh child each run) or "warm" (repeated in-process)
   bench::Measurement m;
   std::size_t triangles = 0;
 };
 
-/// Runs a mesher in children; the triangle count comes back from one run in this process.
+/// Times a mesher both ways: cold, each run in a fresh child, and warm, repeated in this process
+/// after one untimed run; the triangle count comes from one run here.
 template <typename Mesher>
-Row timeMesher(const std::string& volume, const std::string& method, int runs, Mesher&& mesher) {
-  Row row{volume, method, bench::measure(method, runs, [&] { mesher(); }), 0};
-  row.triangles = mesher();
-  return row;
+void timeMesher(std::vector<Row>& rows, const std::string& volume, const std::string& method, int runs, Mesher&& mesher) {
+  rows.push_back({volume, method, "cold", bench::measure(method, runs, [&] { mesher(); }), 0});
+  rows.push_back({volume, method, "warm", bench::measureWarm(method, runs, [&] { mesher(); }), 0});
+  rows[rows.size() - 2].triangles = rows.back().triangles = mesher();
 }
 
 template <typename Filter>
@@ -70,20 +71,19 @@ int main(int argc, char** argv) {
     // The scan's domain, as the CLI meshes it: the surface VTK makes of the dense copy.
     IsosurfaceOptions options;
     options.domain = openvdb::CoordBBox(openvdb::Coord(0), c.volume.info.dims.offsetBy(-1));
-    rows.push_back(timeMesher(c.name, "voxlens marching cubes", runs,
-                              [&] { return extractIsosurface(grid, c.iso, options).triangles.size(); }));
-    rows.push_back(timeMesher(c.name, "OpenVDB volumeToMesh", runs, [&] {
+    timeMesher(rows, c.name, "voxlens marching cubes", runs, [&] { return extractIsosurface(grid, c.iso, options).triangles.size(); });
+    timeMesher(rows, c.name, "OpenVDB volumeToMesh", runs, [&] {
       std::vector<openvdb::Vec3s> points;
       std::vector<openvdb::Vec3I> triangles;
       std::vector<openvdb::Vec4I> quads;
       openvdb::tools::volumeToMesh(grid, points, triangles, quads, double(c.iso));
       return triangles.size() + 2 * quads.size();
-    }));
+    });
     {
       // VTK works on the dense array (made once, here, outside the timed runs).
       const vtkSmartPointer<vtkImageData> image = toVtkImage(c.volume);
-      rows.push_back(timeMesher(c.name, "VTK vtkFlyingEdges3D", runs, [&] { return vtkTriangles<vtkFlyingEdges3D>(image, c.iso); }));
-      rows.push_back(timeMesher(c.name, "VTK vtkMarchingCubes", runs, [&] { return vtkTriangles<vtkMarchingCubes>(image, c.iso); }));
+      timeMesher(rows, c.name, "VTK vtkFlyingEdges3D", runs, [&] { return vtkTriangles<vtkFlyingEdges3D>(image, c.iso); });
+      timeMesher(rows, c.name, "VTK vtkMarchingCubes", runs, [&] { return vtkTriangles<vtkMarchingCubes>(image, c.iso); });
     }
     // Embree: BVH build and one 1280x720 frame of the voxlens mesh.
     const Mesh mesh = extractIsosurface(grid, c.iso, options);
@@ -102,19 +102,20 @@ int main(int argc, char** argv) {
       frames.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
     }
     writePng(image, out / (c.name.substr(0, c.name.find(' ')) + "-surface.png"));
-    rows.push_back({c.name, "Embree BVH build", bench::Measurement{"", builds, 0.0}, mesh.triangles.size()});
-    rows.push_back({c.name, "Embree 1280x720 frame", bench::Measurement{"", frames, 0.0}, mesh.triangles.size()});
+    rows.push_back({c.name, "Embree BVH build", "warm", bench::Measurement{"", builds, 0.0}, mesh.triangles.size()});
+    rows.push_back({c.name, "Embree 1280x720 frame", "warm", bench::Measurement{"", frames, 0.0}, mesh.triangles.size()});
   }
-  std::printf("\n%-24s %-24s %10s %10s %11s %10s %16s\n", "volume", "method", "min s", "median s", "triangles",
+  std::printf("\n%-24s %-24s %-5s %10s %10s %11s %10s %16s\n", "volume", "method", "mode", "min s", "median s", "triangles",
               "peak MiB", "time / voxlens");
   for (const Row& r : rows) {
-    double voxlens = 0.0;
+    double voxlens = 0.0;  // voxlens' median in the same mode (Embree's rows: the warm mesher)
     for (const Row& o : rows)
-      if (o.volume == r.volume && o.method == "voxlens marching cubes") voxlens = o.m.median();
-    std::printf("%-24s %-24s %10.4f %10.4f %11zu %10.0f %16.2f\n", r.volume.c_str(), r.method.c_str(), r.m.min(),
-                r.m.median(), r.triangles, r.m.peakRssMiB, r.m.median() / voxlens);
+      if (o.volume == r.volume && o.method == "voxlens marching cubes" && o.mode == r.mode) voxlens = o.m.median();
+    std::printf("%-24s %-24s %-5s %10.4f %10.4f %11zu %10.0f %16.2f\n", r.volume.c_str(), r.method.c_str(), r.mode.c_str(),
+                r.m.min(), r.m.median(), r.triangles, r.m.peakRssMiB, r.m.median() / voxlens);
   }
-  std::printf("peak RSS is each child's: it includes the volume (and for VTK its dense copy) made before it.\n"
+  std::printf("cold: each run in a fresh child (a CLI call); warm: repeated in this process after one untimed run (a viewer\n"
+              "or script meshing again). Peak RSS is each cold child's: it includes the volume (and for VTK its dense copy).\n"
               "target: at least as fast as volumeToMesh on the sparse bag, so >= 3x faster than vtkFlyingEdges3D\n");
   return 0;
 }
