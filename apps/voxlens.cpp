@@ -488,8 +488,8 @@ int main(int argc, char** argv) {
   sliceCmd->add_option("--index", sliceIndex, "slice number along the axis (default: the middle)");
   sliceCmd->add_option("--point", point, "oblique plane: a world point (mm)")->expected(3);
   sliceCmd->add_option("--normal", normal, "oblique plane: its normal")->expected(3);
-  sliceCmd->add_option("--window", windowLevel.window, "window width")->capture_default_str();
-  sliceCmd->add_option("--level", windowLevel.level, "window centre")->capture_default_str();
+  auto* windowOption = sliceCmd->add_option("--window", windowLevel.window, "window width (default: 400 for CT in HU, else the 1st..99th percentile)");
+  auto* levelOption = sliceCmd->add_option("--level", windowLevel.level, "window centre (default: 40 for CT in HU, else the percentiles' middle)");
 
   // voxlens mesh
   auto* meshCmd = app.add_subcommand("mesh", "Marching-cubes isosurface of a .vdb to a mesh file");
@@ -706,6 +706,11 @@ int main(int argc, char** argv) {
     } else if (*sliceCmd) {
       refuseOverwritingInput(sliceOut, {sliceIn});
       const Volume volume = readVolume(sliceIn);
+      // Each of --window and --level given replaces its half of the scan's default.
+      const WindowLevel given = windowLevel;
+      windowLevel = defaultWindowLevel(volume.info);
+      if (windowOption->count()) windowLevel.window = given.window;
+      if (levelOption->count()) windowLevel.level = given.level;
       Image image;
       if (!point.empty() || !normal.empty()) {
         if (point.size() != 3 || normal.size() != 3) throw Error("an oblique slice needs both --point and --normal");

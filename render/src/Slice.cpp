@@ -54,6 +54,13 @@ Image sampleImage(const Volume& volume, int width, int height, const WindowLevel
 
 }  // namespace
 
+WindowLevel defaultWindowLevel(const VolumeInfo& info) {
+  if (info.units == "HU" || info.histogram.counts.empty()) return {};
+  const double lo = info.histogram.quantile(0.01), hi = info.histogram.quantile(0.99);
+  if (!(hi > lo)) return {std::max(1.0f, info.valueMax - info.valueMin), 0.5f * (info.valueMin + info.valueMax)};
+  return {float(hi - lo), float(0.5 * (lo + hi))};
+}
+
 Image axisSlice(const Volume& volume, SliceAxis axis, int index, const WindowLevel& wl) {
   const openvdb::Coord d = volume.info.dims;
   const int a = axis == SliceAxis::Axial ? 2 : axis == SliceAxis::Coronal ? 1 : 0;

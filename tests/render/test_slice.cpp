@@ -37,6 +37,22 @@ std::pair<int, int> brightExtent(const Image& image) {
   return {x1 - x0 + 1, y1 - y0 + 1};
 }
 
+TEST(Slice, TheDefaultWindowIsSoftTissueForCtAndThePercentilesOtherwise) {
+  VolumeInfo ct;
+  ct.units = "HU";
+  ct.histogram = {-1000.0, 1000.0, std::vector<std::uint64_t>(200, 1)};
+  EXPECT_EQ(defaultWindowLevel(ct).window, 400.0f);
+  EXPECT_EQ(defaultWindowLevel(ct).level, 40.0f);
+  // Raw MR values spread evenly over 0 .. 1000 in 100 bins: the 1st and 99th percentiles lie at
+  // 10 and 990, so the window is 980 wide about 500 (within a bin).
+  VolumeInfo mr;
+  mr.units = "raw";
+  mr.histogram = {0.0, 1000.0, std::vector<std::uint64_t>(100, 50)};
+  const WindowLevel wl = defaultWindowLevel(mr);
+  EXPECT_NEAR(wl.window, 980.0f, 20.0f);
+  EXPECT_NEAR(wl.level, 500.0f, 10.0f);
+}
+
 TEST(Slice, AnisotropicVoxelsKeepTheirPhysicalAspect) {
   // 0.5 x 0.5 x 2.5 mm voxels, as thick-slice CT: a 40 mm ball is 80 voxels across in i and j, 16 in k.
   const Volume volume = ball(Coord(100, 100, 20), Vec3d(0.5, 0.5, 2.5), 20.0);

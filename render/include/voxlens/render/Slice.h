@@ -21,6 +21,11 @@ struct WindowLevel {
   float level = 40.0f;
 };
 
+/// The window a slice opens with: CT in HU gets the soft-tissue window (400 / 40); any other
+/// scan (MR, raw units, densities) the range from the 1st to the 99th percentile of its values,
+/// as viewers' automatic window/level does.
+WindowLevel defaultWindowLevel(const VolumeInfo& info);
+
 /// Slice `index` along an index axis in square pixels of the finer in-plane spacing (one pixel a
 /// voxel where the spacing is even; the coarser axis interpolated), at most 8192 pixels a side.
 /// @throw Error if the index is outside the volume.
