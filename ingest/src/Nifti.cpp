@@ -139,9 +139,9 @@ Scan readNifti(const fs::path& path, int frame) {
   trialParseInChild(path.string(), [&] { readHeader(path); });
   const NiftiPtr nim = readHeader(path);
   const ScalarType stored = scalarTypeOf(path, nim->datatype);
-  const openvdb::Coord dims(int(nim->nx), int(nim->ny), int(nim->nz));
   for (int a = 1; a <= 3; ++a)
     if (nim->dim[a] > (1 << 30)) throw errorAbout(path.string(), "dimension " + std::to_string(nim->dim[a]) + " is absurd");
+  const openvdb::Coord dims(int(nim->nx), int(nim->ny), int(nim->nz));
   const std::size_t bytes = checkedArrayBytes(path.string(), dims, stored);
   const int64_t frames = nim->dim[0] >= 4 ? std::max<int64_t>(nim->nt, 1) : 1;
   if (frame < 0 || frame >= frames)
