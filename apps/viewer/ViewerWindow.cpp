@@ -453,11 +453,7 @@ int runViewer(const ViewerOptions& options) {
           const std::string key = std::to_string(point.x()) + std::to_string(point.y()) + std::to_string(point.z()) +
                                   std::to_string(normal.x()) + std::to_string(normal.y()) + std::to_string(normal.z());
           if (key != sliceKey) {
-            const VolumeInfo& info = session.info();
-            WindowLevel wl;
-            wl.window = std::max(1e-6f, info.valueMax - info.valueMin);
-            wl.level = 0.5f * (info.valueMin + info.valueMax);
-            slice.upload(obliqueSlice(volume, point, normal, wl, 256));
+            slice.upload(obliqueSlice(volume, point, normal, defaultWindowLevel(session.info()), 256));
             sliceKey = key;
           }
         }
