@@ -164,10 +164,9 @@ struct PolylineIngestOptions {
     cmd->add_option("--random-seed", read.seeding.randomSeed, "flow fields: seed of the pseudo-random seeding")->capture_default_str();
   }
 
-  /// Polyline files, and a PLOT3D grid with its solution, are density jobs without --kde.
-  bool appliesTo(const std::vector<fs::path>& inputs) const {
-    return kde || (inputs.size() == 1 && isPolylineFile(inputs[0])) || isPlot3d(inputs);
-  }
+  /// Polyline files are density jobs without --kde (and so is a PLOT3D pair: see isPlot3d).
+  bool appliesTo(const std::vector<fs::path>& inputs) const { return kde || (inputs.size() == 1 && isPolylineFile(inputs[0])); }
+  /// A PLOT3D grid and its solution (the grid's layout is checked by a trial read: asked once).
   static bool isPlot3d(const std::vector<fs::path>& inputs) { return inputs.size() == 2 && isPlot3dGrid(inputs[0]); }
 
   KdeOptions kdeOptions() const {
@@ -530,8 +529,8 @@ int main(int argc, char** argv) {
   }
 
   try {
-    if (*ingestCmd && polylines.appliesTo(inputs)) {
-      const bool plot3d = PolylineIngestOptions::isPlot3d(inputs);
+    const bool plot3d = *ingestCmd && PolylineIngestOptions::isPlot3d(inputs);
+    if (*ingestCmd && (plot3d || polylines.appliesTo(inputs))) {
       if (inputs.size() != 1 && !plot3d)
         throw Error("ingest --kde reads one polyline file (or a PLOT3D grid and its Q file), " + std::to_string(inputs.size()) + " were given");
       refuseOverwritingInput(output, inputs);

@@ -118,12 +118,6 @@ void readVolumeBytes(const fs::path& path, const nifti_image& nim, int64_t frame
     nifti_swap_Nbytes(int64_t(out.size()) / nim.swapsize, nim.swapsize, out.data());
 }
 
-template <typename T>
-void scaleInto(const std::byte* in, float* out, std::size_t count, double slope, double intercept) {
-  const T* values = reinterpret_cast<const T*>(in);
-  for (std::size_t i = 0; i < count; ++i) out[i] = float(double(values[i]) * slope + intercept);
-}
-
 }  // namespace
 
 bool isNiftiPath(const fs::path& path) {
@@ -158,19 +152,12 @@ Scan readNifti(const fs::path& path, int frame) {
   const double slope = nim->scl_slope, intercept = nim->scl_inter;
   VolumeInfo& info = scan.info;
   if (std::isfinite(slope) && slope != 0.0 && std::isfinite(intercept) && (slope != 1.0 || intercept != 0.0)) {
-    std::vector<std::byte> scaled(scalarSize(ScalarType::F32) * (bytes / scalarSize(stored)));
-    float* out = reinterpret_cast<float*>(scaled.data());
+    // The stored values as floats (the conversion every scan's voxels take), then scaled.
     const std::size_t count = bytes / scalarSize(stored);
-    switch (stored) {
-      case ScalarType::U8: scaleInto<std::uint8_t>(scan.bytes.data(), out, count, slope, intercept); break;
-      case ScalarType::I8: scaleInto<std::int8_t>(scan.bytes.data(), out, count, slope, intercept); break;
-      case ScalarType::U16: scaleInto<std::uint16_t>(scan.bytes.data(), out, count, slope, intercept); break;
-      case ScalarType::I16: scaleInto<std::int16_t>(scan.bytes.data(), out, count, slope, intercept); break;
-      case ScalarType::U32: scaleInto<std::uint32_t>(scan.bytes.data(), out, count, slope, intercept); break;
-      case ScalarType::I32: scaleInto<std::int32_t>(scan.bytes.data(), out, count, slope, intercept); break;
-      case ScalarType::F32: scaleInto<float>(scan.bytes.data(), out, count, slope, intercept); break;
-      case ScalarType::F64: scaleInto<double>(scan.bytes.data(), out, count, slope, intercept); break;
-    }
+    std::vector<std::byte> scaled(count * sizeof(float));
+    float* out = reinterpret_cast<float*>(scaled.data());
+    scan.source().fill(0, dims.z(), out);
+    for (std::size_t i = 0; i < count; ++i) out[i] = float(double(out[i]) * slope + intercept);
     scan.bytes = std::move(scaled);
     scan.type = ScalarType::F32;
     std::ostringstream s;
