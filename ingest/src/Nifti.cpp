@@ -104,18 +104,32 @@ bool placeFromAffine(const nifti_dmat44& ras, double scale, VolumeInfo& info) {
   return true;
 }
 
-/// Volume `frame`'s voxels, read here rather than by nifti_read_collapsed_image, which frees
-/// the caller's buffer when a read comes up short; swapped into this machine's byte order.
-void readVolumeBytes(const fs::path& path, const nifti_image& nim, int64_t frame, std::vector<std::byte>& out) {
-  znzFile in = znzopen(nim.iname, "rb", nifti_is_gzfile(nim.iname));
+/// Volume `frame`'s `bytes` voxel bytes, read here rather than by nifti_read_collapsed_image,
+/// which frees the caller's buffer when a read comes up short; swapped into this machine's byte
+/// order. The buffer grows only as data arrives, so that a header claiming gigabytes in a small
+/// file is refused without allocating them.
+std::vector<std::byte> readVolumeBytes(const fs::path& path, const nifti_image& nim, int64_t frame, std::size_t bytes) {
+  const bool compressed = nifti_is_gzfile(nim.iname);
+  znzFile in = znzopen(nim.iname, "rb", compressed);
   if (znz_isnull(in)) throw errorAbout(path.string(), std::string("cannot open its voxel data ") + nim.iname);
-  const int64_t offset = nim.iname_offset + frame * int64_t(out.size());
-  const bool read = offset >= 0 && znzseek(in, znz_off_t(offset), SEEK_SET) >= 0 &&
-                    znzread(out.data(), 1, out.size(), in) == out.size();
+  const int64_t offset = nim.iname_offset + frame * int64_t(bytes);
+  bool read = offset >= 0 && znzseek(in, znz_off_t(offset), SEEK_SET) >= 0;
+  std::vector<std::byte> out;
+  // A plain file's size says at once whether it holds them; a compressed one's is read to find out.
+  std::error_code error;
+  const auto fileBytes = fs::file_size(nim.iname, error);
+  if (!compressed && !error && offset >= 0 && fileBytes >= std::uintmax_t(offset) + bytes) out.reserve(bytes);
+  constexpr std::size_t kChunk = std::size_t(64) << 20;
+  while (read && out.size() < bytes) {
+    const std::size_t done = out.size(), next = std::min(bytes - done, kChunk);
+    out.resize(done + next);
+    read = znzread(out.data() + done, 1, next, in) == next;
+  }
   znzclose(in);
   if (!read) throw errorAbout(path.string(), "voxel data is truncated or its compression is damaged");
   if (nim.byteorder != nifti_short_order() && nim.swapsize > 1)
     nifti_swap_Nbytes(int64_t(out.size()) / nim.swapsize, nim.swapsize, out.data());
+  return out;
 }
 
 }  // namespace
@@ -145,8 +159,7 @@ Scan readNifti(const fs::path& path, int frame) {
   Scan scan;
   scan.dims = dims;
   scan.type = stored;
-  scan.bytes.resize(bytes);
-  readVolumeBytes(path, *nim, frame, scan.bytes);
+  scan.bytes = readVolumeBytes(path, *nim, frame, bytes);
 
   // Scaling as nibabel applies it: a slope of 0 (or not finite) means none.
   const double slope = nim->scl_slope, intercept = nim->scl_inter;

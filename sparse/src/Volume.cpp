@@ -119,6 +119,8 @@ openvdb::math::Transform::Ptr makeTransform(const VolumeInfo& info) {
     if (!(d[axis] > 1e-9 && d[axis] < 1e9))
       throw errorAbout(info.source, "voxel spacing " + std::to_string(d.x()) + " x " + std::to_string(d.y()) + " x " +
                                         std::to_string(d.z()) + " is not a positive size per voxel");
+  if (!std::isfinite(info.origin.x()) || !std::isfinite(info.origin.y()) || !std::isfinite(info.origin.z()))
+    throw errorAbout(info.source, "its origin is not a finite position");
   const double det = info.orientation.det();
   if (!(std::abs(std::abs(det) - 1.0) < 1e-3))
     throw errorAbout(info.source, "its axis directions are not unit and independent (determinant " + std::to_string(det) + ")");
@@ -126,7 +128,14 @@ openvdb::math::Transform::Ptr makeTransform(const VolumeInfo& info) {
   for (int axis = 0; axis < 3; ++axis)
     for (int row = 0; row < 3; ++row) m[axis][row] = info.orientation[row][axis] * info.spacing[axis];
   m.setTranslation(info.origin);
-  return openvdb::math::Transform::createLinearTransform(m);
+  try {
+    return openvdb::math::Transform::createLinearTransform(m);
+  } catch (const openvdb::ArithmeticError& e) {
+    // OpenVDB's maps judge scales against absolute tolerances (a voxel volume under 3e-15, an
+    // axis entry under 1e-8 counts as none), which plausible-looking spacings can fall under.
+    throw errorAbout(info.source, "voxel spacing " + std::to_string(d.x()) + " x " + std::to_string(d.y()) + " x " +
+                                      std::to_string(d.z()) + " is too small for OpenVDB to place (" + e.what() + ")");
+  }
 }
 
 ValueStatistics computeStatistics(const DenseSource& source, int bins) {

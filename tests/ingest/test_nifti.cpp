@@ -196,6 +196,13 @@ TEST(Nifti, DamagedFilesAreRefusedWithTheFileNamed) {
   fiveD.dims[5] = 3;
   fiveD.write(dir / "vectors.nii");
   EXPECT_NE(errorOf([&] { readNifti(dir / "vectors.nii"); }).find("5-dimensional data"), std::string::npos);
+  // 4 GB of voxels claimed by a header with none: refused from the file's size, not allocated.
+  HandWritten claims;
+  claims.dims[1] = claims.dims[2] = 2000;
+  claims.dims[3] = 500;
+  claims.withVoxels = false;
+  claims.write(dir / "claims.nii");
+  EXPECT_EQ(errorOf([&] { readNifti(dir / "claims.nii"); }), (dir / "claims.nii").string() + ": voxel data is truncated or its compression is damaged");
   HandWritten huge;
   huge.dims[1] = huge.dims[2] = huge.dims[3] = 32000;
   huge.withVoxels = false;

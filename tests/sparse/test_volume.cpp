@@ -6,6 +6,7 @@
 #include <tbb/global_control.h>
 
 #include <cmath>
+#include <limits>
 
 namespace voxlens {
 namespace {
@@ -125,6 +126,31 @@ TEST(Volume, RefusesNonFiniteValues) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("nan.raw: 1 voxels are NaN"), std::string::npos) << e.what();
   }
+}
+
+TEST(Volume, RefusesGeometryNoTransformCanHold) {
+  const auto errorFor = [](const VolumeInfo& info) {
+    try {
+      makeTransform(info);
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  VolumeInfo info;
+  info.source = "scan.nii";
+  // Each axis alone is a plausible size, but a 1e-18 cubic voxel is below OpenVDB's tolerance,
+  // which would otherwise throw its own ArithmeticError from deep inside the map.
+  info.spacing = openvdb::Vec3d(1e-6);
+  EXPECT_EQ(errorFor(info), "scan.nii: voxel spacing 0.000001 x 0.000001 x 0.000001 is too small for OpenVDB to place "
+                            "(ArithmeticError: Tried to initialize an affine transform from a nearly singular matrix)");
+  info.spacing = openvdb::Vec3d(1e-4);  // 0.1 micrometre voxels still place
+  EXPECT_EQ(errorFor(info), "accepted");
+  info.origin = openvdb::Vec3d(0, std::numeric_limits<double>::infinity(), 0);
+  EXPECT_EQ(errorFor(info), "scan.nii: its origin is not a finite position");
+  info.origin = openvdb::Vec3d(0);
+  info.spacing = openvdb::Vec3d(0, 1, 1);
+  EXPECT_EQ(errorFor(info), "scan.nii: voxel spacing 0.000000 x 1.000000 x 1.000000 is not a positive size per voxel");
 }
 
 TEST(VolumeFile, RoundTripKeepsValuesAndFacts) {
