@@ -5,15 +5,23 @@
 
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+
+#include <openvdb/tree/LeafManager.h>
 
 #include <vtkMarchingCubesTriangleCases.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cstdint>
+#include <cstdlib>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <sstream>
+#include <type_traits>
+#include <sys/mman.h>
 #include <unistd.h>
 
 namespace voxlens {
@@ -24,9 +32,9 @@ using openvdb::Vec3f;
 
 namespace {
 
-// VTK's cube: corner v sits at kCorner[v]; cube edge e runs from kEdge[e]'s lower corner along
-// its axis (VTK's edges {0,1} {1,2} {3,2} {0,3} {4,5} {5,6} {7,6} {4,7} {0,4} {1,5} {3,7} {2,6}).
-constexpr int kCorner[8][3] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}};
+// VTK's cube: corners 0 to 3 go round the lower z face as (0, 0), (1, 0), (1, 1), (0, 1), and
+// 4 to 7 the same on the upper one. Cube edge e runs from kEdge[e]'s lower corner along its axis
+// (VTK's edges {0,1} {1,2} {3,2} {0,3} {4,5} {5,6} {7,6} {4,7} {0,4} {1,5} {3,7} {2,6}).
 struct CubeEdge {
   int dx, dy, dz, axis;
 };
@@ -37,14 +45,47 @@ constexpr int kBlock = 8;       // cells of one block: those whose lower corner 
 constexpr int kSide = kBlock + 3;  // the values one block needs: from -1 (gradients) to 9
 constexpr int kCorners = kBlock + 1;  // corners along each axis of the block's cells
 
-/// The edge crossings whose lower end lies in one block, in the order of their keys (voxel
-/// offset * 3 + axis), and the triangles of the block's cells.
+/// Which of a block's lower faces (x = 0, y = 0, z = 0: bits 0, 1, 2) a voxel lies on. The
+/// vertices on them are the ones the block's lower neighbours also use.
+int lowerFaces(int x, int y, int z) { return (x == 0) | (y == 0) << 1 | (z == 0) << 2; }
+
+/// One block's share of the mesh, found in pass 1: the edge crossings whose lower end lies in
+/// it (their edge slots: the order of its vertices, grouped by the lower faces their voxel lies
+/// on), each cell's cube case, and where its vertices and triangles start in the
+/// whole mesh.
 struct BlockPart {
   std::vector<std::uint16_t> keys;
-  std::vector<Vec3f> points, normals;
-  std::vector<openvdb::Vec3I> triangles;
-  std::vector<std::uint8_t> cases;  // each cell's cube case (x, y, z order), where some cell straddles iso
-  std::uint32_t base = 0;  // index of this block's first point in the whole mesh
+  std::array<std::uint16_t, 9> groupStart{};  // keys[groupStart[f] .. groupStart[f + 1]) lie on faces f
+  std::vector<std::uint8_t> cases;  // x, y, z order; empty where no cell straddles iso
+  std::uint32_t triangleCount = 0;
+  std::uint32_t firstVertex = 0;
+  std::size_t firstTriangle = 0;
+};
+
+/// Which of a block's 9^3 cell corners lie at or above iso: bit z of row(x, y).
+class CornerBits {
+ public:
+  std::uint16_t& row(int x, int y) { return rows_[x * kCorners + y]; }
+  std::uint16_t row(int x, int y) const { return rows_[x * kCorners + y]; }
+  /// The edges from corners (x, y, 0 .. 7) along `axis` that cross iso, as bits of z.
+  std::uint8_t crossed(int x, int y, int axis) const {
+    const std::uint16_t here = row(x, y);
+    const std::uint16_t there = axis == 0 ? row(x + 1, y) : axis == 1 ? row(x, y + 1) : std::uint16_t(here >> 1);
+    return std::uint8_t((here ^ there) & 0xFF);
+  }
+  /// The cube cases of cells (x, y, 0 .. 7), in VTK's corner order; false where all eight are 0
+  /// or all 255 (no triangles).
+  bool cubeCases(int x, int y, std::uint8_t* cases) const {
+    const std::uint16_t r0 = row(x, y), r1 = row(x + 1, y), r2 = row(x + 1, y + 1), r3 = row(x, y + 1);
+    if ((r0 | r1 | r2 | r3) == 0 || (r0 & r1 & r2 & r3) == (1 << kCorners) - 1) return false;
+    std::uint8_t face[kCorners];  // corners 0 to 3 of the square at each z
+    for (int z = 0; z < kCorners; ++z) face[z] = std::uint8_t((r0 >> z & 1) | (r1 >> z & 1) << 1 | (r2 >> z & 1) << 2 | (r3 >> z & 1) << 3);
+    for (int z = 0; z < kBlock; ++z) cases[z] = std::uint8_t(face[z] | face[z + 1] << 4);
+    return true;
+  }
+
+ private:
+  std::uint16_t rows_[kCorners * kCorners];
 };
 
 /// The values a block of cells reads, copied from the (up to 27) leaves around it: the grid's
@@ -56,64 +97,68 @@ class BlockValues {
     if (mask) mask_.emplace(mask->getConstAccessor());
   }
 
-  void fill(const Coord& origin) {
+  /// What a fill copies: the cells' corners (0 .. 8 along each axis, from the block's own leaf
+  /// and its 7 upper neighbours), or those and the layer around them that gradients read
+  /// (-1 .. 9, from all 27).
+  enum class Reach { kCorners, kGradients };
+
+  void fill(const Coord& origin, Reach reach) {
     using Leaf = openvdb::FloatTree::LeafNodeType;
-    for (int i = -1; i <= 1; ++i)
-      for (int j = -1; j <= 1; ++j)
-        for (int k = -1; k <= 1; ++k) {
+    const bool margin = reach == Reach::kGradients;
+    const int first = margin ? -1 : 0, last = margin ? kBlock + 1 : kBlock;
+    for (int i = first; i <= 1; ++i)
+      for (int j = first; j <= 1; ++j)
+        for (int k = first; k <= 1; ++k) {
           const Coord neighbour = origin.offsetBy(i * kBlock, j * kBlock, k * kBlock);
           // The part of this neighbour the block reads, in block coordinates.
-          const int x0 = i < 0 ? -1 : i * kBlock, x1 = i < 0 ? -1 : (i == 0 ? kBlock - 1 : kBlock + 1);
-          const int y0 = j < 0 ? -1 : j * kBlock, y1 = j < 0 ? -1 : (j == 0 ? kBlock - 1 : kBlock + 1);
-          const int z0 = k < 0 ? -1 : k * kBlock, z1 = k < 0 ? -1 : (k == 0 ? kBlock - 1 : kBlock + 1);
+          const auto range = [&](int n) { return n < 0 ? std::pair(-1, -1) : n == 0 ? std::pair(0, kBlock - 1) : std::pair(kBlock, last); };
+          const auto [x0, x1] = range(i);
+          const auto [y0, y1] = range(j);
+          const int z0 = range(k).first;
           const Leaf* leaf = values_.probeConstLeaf(neighbour);
-          const float* data = leaf ? leaf->buffer().data() : nullptr;
           const float constant = leaf ? 0.0f : values_.getValue(neighbour);
+          const float* data = leaf ? leaf->buffer().data() : nullptr;
+          // Runs along z of 1, 2 or 8 values, copied at a size known when compiled (as calls to
+          // memmove, these short copies cost more than the rest of the fill).
+          const auto copyRun = [&](auto length, float* out, int offset) {
+            if (data) std::memcpy(out, data + offset, sizeof(float) * length);
+            else std::fill_n(out, length(), constant);
+          };
           for (int x = x0; x <= x1; ++x)
             for (int y = y0; y <= y1; ++y) {
-              const int row = ((x - i * kBlock) << 6) | ((y - j * kBlock) << 3);  // the leaf's x * 64 + y * 8
-              for (int z = z0; z <= z1; ++z) at(x, y, z) = data ? data[row | (z - k * kBlock)] : constant;
+              float* out = &at(x, y, z0);
+              const int offset = ((x - i * kBlock) << 6) | ((y - j * kBlock) << 3) | (z0 - k * kBlock);
+              if (k == 0) copyRun(std::integral_constant<int, kBlock>(), out, offset);
+              else if (k > 0 && margin) copyRun(std::integral_constant<int, 2>(), out, offset);
+              else copyRun(std::integral_constant<int, 1>(), out, offset);
             }
         }
     if (!mask_) return;
-    for (int x = -1; x <= kBlock + 1; ++x)
-      for (int y = -1; y <= kBlock + 1; ++y)
-        for (int z = -1; z <= kBlock + 1; ++z)
+    for (int x = first; x <= last; ++x)
+      for (int y = first; y <= last; ++y)
+        for (int z = first; z <= last; ++z)
           if (!mask_->isValueOn(origin.offsetBy(x, y, z))) at(x, y, z) = background_;
   }
 
   float& at(int x, int y, int z) { return block_[((x + 1) * kSide + (y + 1)) * kSide + (z + 1)]; }
   float at(int x, int y, int z) const { return block_[((x + 1) * kSide + (y + 1)) * kSide + (z + 1)]; }
-  Vec3d gradient(int x, int y, int z) const {  // central differences, index space
-    return Vec3d(at(x + 1, y, z) - at(x - 1, y, z), at(x, y + 1, z) - at(x, y - 1, z), at(x, y, z + 1) - at(x, y, z - 1)) * 0.5;
+  Vec3f gradient(int x, int y, int z) const {  // central differences, index space
+    return Vec3f(at(x + 1, y, z) - at(x - 1, y, z), at(x, y + 1, z) - at(x, y - 1, z), at(x, y, z + 1) - at(x, y, z - 1)) * 0.5f;
   }
-  /// Marks which of the 9^3 corners the block's cells read lie at or above iso, and says whether
-  /// some cell straddles it (has corners on both sides).
-  bool classify(float iso) {
-    int count = 0;
+  /// The block's corners at or above iso; false where no cell straddles iso (every corner on one side).
+  bool classify(float iso, CornerBits& bits) const {
+    constexpr std::uint16_t kFullRow = (1 << kCorners) - 1;
+    std::uint16_t anyAbove = 0, allAbove = kFullRow;
     for (int x = 0; x <= kBlock; ++x)
-      for (int y = 0; y <= kBlock; ++y)
-        for (int z = 0; z <= kBlock; ++z) count += above_[(x * kCorners + y) * kCorners + z] = at(x, y, z) >= iso;
-    return count > 0 && count < kCorners * kCorners * kCorners;
-  }
-  /// After classify: whether corner (x, y, z) lies at or above iso.
-  bool above(int x, int y, int z) const { return above_[(x * kCorners + y) * kCorners + z]; }
-  /// After classify: how many edges starting in the block cross iso.
-  size_t crossings() const {
-    size_t count = 0;
-    for (int x = 0; x < kBlock; ++x)
-      for (int y = 0; y < kBlock; ++y)
-        for (int z = 0; z < kBlock; ++z) {
-          const bool here = above(x, y, z);
-          count += (above(x + 1, y, z) != here) + (above(x, y + 1, z) != here) + (above(x, y, z + 1) != here);
-        }
-    return count;
-  }
-  /// After classify: the cube case of cell (x, y, z), VTK's corner order.
-  std::uint8_t cubeCase(int x, int y, int z) const {
-    int index = 0;
-    for (int v = 0; v < 8; ++v) index |= int(above(x + kCorner[v][0], y + kCorner[v][1], z + kCorner[v][2])) << v;
-    return std::uint8_t(index);
+      for (int y = 0; y <= kBlock; ++y) {
+        const float* column = &block_[((x + 1) * kSide + (y + 1)) * kSide + 1];  // z = 0 up
+        std::uint16_t row = 0;
+        for (int z = 0; z <= kBlock; ++z) row |= std::uint16_t(column[z] >= iso) << z;
+        bits.row(x, y) = row;
+        anyAbove |= row;
+        allAbove &= row;
+      }
+    return anyAbove != 0 && allAbove != kFullRow;
   }
 
  private:
@@ -121,7 +166,30 @@ class BlockValues {
   std::optional<openvdb::MaskGrid::ConstAccessor> mask_;
   float background_;
   float block_[kSide * kSide * kSide];
-  bool above_[kCorners * kCorners * kCorners];
+};
+
+/// An edge of a block's corner lattice (0 .. 8 along each axis) by its lower corner and axis:
+/// linear in x, y and z, so that an edge seen from a neighbouring block is a fixed offset away.
+constexpr int edgeSlot(int x, int y, int z, int axis) { return ((x * kCorners + y) * kCorners + z) * 3 + axis; }
+constexpr int kEdgeSlots = kCorners * kCorners * kCorners * 3;
+
+/// VTK's triangle table with each cube edge given as its slot relative to the cell's lower
+/// corner: triangles[case] lists three per triangle, ended by -1; count[case] says how many.
+struct CaseTable {
+  std::array<std::array<std::int16_t, 16>, 256> triangles;
+  std::array<std::uint8_t, 256> count{};
+  CaseTable() {
+    const vtkMarchingCubesTriangleCases* table = vtkMarchingCubesTriangleCases::GetCases();
+    for (int index = 0; index < 256; ++index) {
+      int n = 0;
+      for (const int* e = table[index].edges; *e >= 0; ++e, ++n) {
+        const CubeEdge& edge = kEdge[*e];
+        triangles[size_t(index)][size_t(n)] = std::int16_t(edgeSlot(edge.dx, edge.dy, edge.dz, edge.axis));
+      }
+      triangles[size_t(index)][size_t(n)] = -1;
+      count[size_t(index)] = std::uint8_t(n / 3);
+    }
+  }
 };
 
 /// Origins of the blocks whose cells can straddle iso: below and behind every stored block that
@@ -133,10 +201,16 @@ std::vector<Coord> candidateBlocks(const openvdb::FloatGrid& grid, float iso, co
     for (auto leaf = mask->tree().cbeginLeaf(); leaf; ++leaf) reaching.push_back(leaf->origin());
     forEachTileBlock(mask->tree(), [&](const Coord& origin, bool) { reaching.push_back(origin); });
   } else {
-    for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) {
-      const float* v = leaf->buffer().data();
-      if (*std::max_element(v, v + leaf->SIZE) >= iso) reaching.push_back(leaf->origin());
-    }
+    openvdb::tree::LeafManager<const openvdb::FloatTree> leaves(grid.tree());
+    std::vector<std::uint8_t> reaches(leaves.leafCount());
+    leaves.foreach([&](const openvdb::FloatTree::LeafNodeType& leaf, size_t n) {
+      const float* v = leaf.buffer().data();
+      bool any = false;  // an OR over all values (no early exit), which vectorises
+      for (openvdb::Index i = 0; i < leaf.SIZE; ++i) any |= v[i] >= iso;
+      reaches[n] = any;
+    });
+    for (size_t n = 0; n < reaches.size(); ++n)
+      if (reaches[n]) reaching.push_back(leaves.leaf(n).origin());
     forEachTileBlock(grid.tree(), [&](const Coord& origin, float value) {
       if (value >= iso) reaching.push_back(origin);
     });
@@ -145,7 +219,7 @@ std::vector<Coord> candidateBlocks(const openvdb::FloatGrid& grid, float iso, co
   blocks.reserve(reaching.size() * 8);
   for (const Coord& origin : reaching)
     for (int d = 0; d < 8; ++d) blocks.push_back(origin.offsetBy(-(d & 1) * kBlock, -((d >> 1) & 1) * kBlock, -((d >> 2) & 1) * kBlock));
-  std::sort(blocks.begin(), blocks.end());
+  tbb::parallel_sort(blocks.begin(), blocks.end());
   blocks.erase(std::unique(blocks.begin(), blocks.end()), blocks.end());
   return blocks;
 }
@@ -164,8 +238,23 @@ void forEachBlockReporting(size_t count, const Progress& progress, double from, 
 
 }  // namespace
 
+void* allocateMeshMemory(std::size_t bytes) {
+  constexpr std::size_t kHugePage = std::size_t(2) << 20;
+  if (bytes < 2 * kHugePage) return ::operator new(bytes);
+  const std::size_t rounded = (bytes + kHugePage - 1) / kHugePage * kHugePage;
+  void* memory = std::aligned_alloc(kHugePage, rounded);
+  if (!memory) throw std::bad_alloc();
+  ::madvise(memory, rounded, MADV_HUGEPAGE);  // a hint: where the kernel has none, 4 KB pages
+  return memory;
+}
+
+void releaseMeshMemory(void* memory, std::size_t bytes) {
+  if (bytes < 2 * (std::size_t(2) << 20)) ::operator delete(memory);
+  else std::free(memory);
+}
+
 std::uint64_t meshVertexBudget() {
-  constexpr std::uint64_t kBytesPerVertex = 100;  // blocks' parts and the assembled mesh, both held at the end
+  constexpr std::uint64_t kBytesPerVertex = 100;  // the mesh (about 50: a point, a normal, two triangles), twice over for what writing or drawing it copies
   const std::uint64_t memory = std::uint64_t(::sysconf(_SC_PHYS_PAGES)) * std::uint64_t(::sysconf(_SC_PAGESIZE));
   return std::min<std::uint64_t>(std::numeric_limits<std::uint32_t>::max(), memory / 4 / kBytesPerVertex);
 }
@@ -200,16 +289,16 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
     return at != blocks.end() && *at == origin ? &parts[size_t(at - blocks.begin())] : nullptr;
   };
 
-  // The index-to-world map as one matrix (the Transform's virtual maps cost more per vertex).
-  const openvdb::Mat4d indexToWorld = grid.transform().baseMap()->getAffineMap()->getMat4();
-  const openvdb::Mat3d gradientToWorld = indexToWorld.getMat3().inverse();
-  const bool mirrors = indexToWorld.getMat3().det() < 0.0;  // e.g. j = (0, -1, 0), as scans often are
+  // Whether a block's cells, and so its corners, all lie in the meshed cells (most do; the
+  // others test each cell and edge).
+  const auto wholeBlockMeshed = [&](const Coord& origin) {
+    return !cells || cells->isInside(openvdb::CoordBBox(origin, origin.offsetBy(kBlock - 1)));
+  };
   const auto inRegion = [&](const Coord& c) { return !cells || cells->isInside(c); };
   // An edge of some meshed cell: both its ends are corners of those cells.
   openvdb::CoordBBox corners = cells ? *cells : openvdb::CoordBBox();
   corners.max().offset(1);
-  const auto edgeInRegion = [&](const Coord& c, int axis) {
-    if (!cells) return true;
+  const auto edgeMeshed = [&](const Coord& c, int axis) {
     Coord end = c;
     end[axis] += 1;
     return corners.isInside(c) && corners.isInside(end);
@@ -218,119 +307,137 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
   tbb::enumerable_thread_specific<std::unique_ptr<BlockValues>> scratch(
       [&] { return std::make_unique<BlockValues>(grid, options.mask); });
 
-  // Pass 1: one vertex per edge crossing, owned by the block of the edge's lower end. The
-  // crossings are counted against the budget before any is stored.
+  // Pass 1: each block's crossed edges (one vertex each, owned by the block of the edge's lower
+  // end), counted against the budget before the mesh is allocated, and its cells' cube cases.
   const std::uint64_t maxVertices = std::min<std::uint64_t>(options.maxVertices ? options.maxVertices : meshVertexBudget(),
                                                             std::numeric_limits<std::uint32_t>::max());  // 32-bit indices
+  static const CaseTable kCases;
   std::atomic<std::uint64_t> counted{0};
   forEachBlockReporting(blocks.size(), options.progress, 0.0, 0.5, [&](size_t n) {
     BlockValues* values = scratch.local().get();
-    values->fill(blocks[n]);
-    if (!values->classify(iso)) return;
-    BlockPart& part = parts[n];
-    const size_t crossings = values->crossings();
+    const Coord& origin = blocks[n];
+    values->fill(origin, BlockValues::Reach::kCorners);
+    CornerBits bits;
+    if (!values->classify(iso, bits)) return;
+    const bool whole = wholeBlockMeshed(origin);
+    // The crossings, bucketed by the lower faces their voxel lies on.
+    std::uint16_t keys[8][kBlock * kBlock * kBlock * 3];  // each crossing's edge slot
+    std::array<size_t, 8> inGroup{};
+    for (int x = 0; x < kBlock; ++x)
+      for (int y = 0; y < kBlock; ++y) {
+        const std::uint8_t crossed[3] = {bits.crossed(x, y, 0), bits.crossed(x, y, 1), bits.crossed(x, y, 2)};
+        for (unsigned any = crossed[0] | crossed[1] | crossed[2]; any; any &= any - 1) {
+          const int z = __builtin_ctz(any), faces = lowerFaces(x, y, z);
+          for (int axis = 0; axis < 3; ++axis)
+            if ((crossed[axis] >> z & 1) && (whole || edgeMeshed(origin.offsetBy(x, y, z), axis)))
+              keys[faces][inGroup[size_t(faces)]++] = std::uint16_t(edgeSlot(x, y, z, axis));
+        }
+      }
+    size_t crossings = 0;
+    for (size_t n : inGroup) crossings += n;
     if (counted.fetch_add(crossings) + crossings > maxVertices) {
       std::ostringstream m;
       m << "the isosurface at iso-value " << iso << " has more than " << maxVertices
         << " vertices, the most a mesh may have on this machine; raise --iso, or mesh one object with --mask";
       throw Error(m.str());
     }
-    part.keys.reserve(crossings);
-    part.points.reserve(crossings);
-    part.normals.reserve(crossings);
-    // The cube case of every cell, for pass 2, which then needs no values.
-    part.cases.resize(kBlock * kBlock * kBlock);
-    for (int x = 0, cell = 0; x < kBlock; ++x)
-      for (int y = 0; y < kBlock; ++y)
-        for (int z = 0; z < kBlock; ++z, ++cell) part.cases[size_t(cell)] = values->cubeCase(x, y, z);
-    for (int x = 0; x < kBlock; ++x)
-      for (int y = 0; y < kBlock; ++y)
-        for (int z = 0; z < kBlock; ++z) {
-          const Coord c = blocks[n].offsetBy(x, y, z);
-          const float v0 = values->at(x, y, z);
-          for (int axis = 0; axis < 3; ++axis) {
-            const int nx = x + (axis == 0), ny = y + (axis == 1), nz = z + (axis == 2);
-            if (values->above(x, y, z) == values->above(nx, ny, nz) || !edgeInRegion(c, axis)) continue;
-            const float v1 = values->at(nx, ny, nz);
-            // Kept off the corners so that crossings on different edges never coincide.
-            const double t = std::clamp(double(iso - v0) / double(v1 - v0), 1e-4, 1.0 - 1e-4);
-            Vec3d p(c.x(), c.y(), c.z());
-            p[axis] += t;
-            const Vec3d g = values->gradient(x, y, z) * (1.0 - t) + values->gradient(nx, ny, nz) * t;
-            part.keys.push_back(std::uint16_t(((x * kBlock + y) * kBlock + z) * 3 + axis));
-            part.points.push_back(Vec3f(indexToWorld.transform(p)));
-            part.normals.push_back(Vec3f(-(gradientToWorld * g).unitSafe()));
-          }
-        }
-  });
-  std::uint32_t total = 0;
-  for (BlockPart& part : parts) {
-    part.base = total;
-    total += std::uint32_t(part.points.size());
-  }
-
-  // Pass 2: the triangles of each cell from the table, on the vertices of its crossed edges.
-  const vtkMarchingCubesTriangleCases* table = vtkMarchingCubesTriangleCases::GetCases();
-  tbb::enumerable_thread_specific<std::vector<std::uint32_t>> vertexSlots(std::vector<std::uint32_t>(kCorners * kCorners * kCorners * 3));
-  forEachBlockReporting(blocks.size(), options.progress, 0.5, 1.0, [&](size_t n) {
-    // Only a block that straddles iso has cells with triangles (their corners are its values).
     BlockPart& part = parts[n];
+    part.keys.reserve(crossings);
+    for (int faces = 0; faces < 8; ++faces) {
+      part.groupStart[size_t(faces)] = std::uint16_t(part.keys.size());
+      part.keys.insert(part.keys.end(), keys[faces], keys[faces] + inGroup[size_t(faces)]);
+    }
+    part.groupStart[8] = std::uint16_t(part.keys.size());
+    // The cube case of every meshed cell (0, no triangles, for the others), so that pass 2
+    // needs no classification.
+    part.cases.assign(kBlock * kBlock * kBlock, 0);
+    for (int x = 0; x < kBlock; ++x)
+      for (int y = 0; y < kBlock; ++y) {
+        std::uint8_t* cases = &part.cases[size_t((x * kBlock + y) * kBlock)];
+        if (!bits.cubeCases(x, y, cases)) continue;
+        for (int z = 0; z < kBlock; ++z) {
+          if (!whole && !inRegion(origin.offsetBy(x, y, z))) cases[z] = 0;
+          part.triangleCount += kCases.count[cases[z]];
+        }
+      }
+  });
+
+  // The mesh, allocated once at its size; each block fills its own ranges of it.
+  std::uint32_t vertices = 0;
+  std::size_t triangles = 0;
+  for (BlockPart& part : parts) {
+    part.firstVertex = vertices;
+    part.firstTriangle = triangles;
+    vertices += std::uint32_t(part.keys.size());
+    triangles += part.triangleCount;
+  }
+  Mesh mesh;
+  mesh.points.resize(vertices);
+  mesh.normals.resize(vertices);
+  mesh.triangles.resize(triangles);
+
+  // Pass 2: each block's vertices, then the triangles of its cells from the table, on the
+  // vertices of their crossed edges. Positions are kept relative to the block's origin in
+  // floats, then placed by the index-to-world map as one matrix (the Transform's virtual maps
+  // cost more per vertex).
+  const openvdb::Mat4d indexToWorld = grid.transform().baseMap()->getAffineMap()->getMat4();
+  const openvdb::Mat3s axesToWorld(indexToWorld.getMat3());
+  const openvdb::Mat3s gradientToWorld(indexToWorld.getMat3().inverse());
+  const bool mirrors = indexToWorld.getMat3().det() < 0.0;  // e.g. j = (0, -1, 0), as scans often are
+  tbb::enumerable_thread_specific<std::vector<std::uint32_t>> vertexSlots{std::vector<std::uint32_t>(kEdgeSlots)};
+  forEachBlockReporting(blocks.size(), options.progress, 0.5, 1.0, [&](size_t n) {
+    const BlockPart& part = parts[n];
     if (part.cases.empty()) return;
+    BlockValues* values = scratch.local().get();
+    const Coord& origin = blocks[n];
+    values->fill(origin, BlockValues::Reach::kGradients);
+    const Vec3f originInWorld(indexToWorld.transform(Vec3d(origin.x(), origin.y(), origin.z())));
+    for (size_t i = 0; i < part.keys.size(); ++i) {
+      const int key = part.keys[i], axis = key % 3, corner = key / 3;
+      const int x = corner / (kCorners * kCorners), y = corner / kCorners % kCorners, z = corner % kCorners;
+      const int nx = x + (axis == 0), ny = y + (axis == 1), nz = z + (axis == 2);
+      const float v0 = values->at(x, y, z), v1 = values->at(nx, ny, nz);
+      // Kept off the corners so that crossings on different edges never coincide.
+      const float t = std::clamp((iso - v0) / (v1 - v0), 1e-4f, 1.0f - 1e-4f);
+      Vec3f local{float(x), float(y), float(z)};
+      local[axis] += t;
+      const Vec3f g = values->gradient(x, y, z) * (1.0f - t) + values->gradient(nx, ny, nz) * t;
+      mesh.points[part.firstVertex + i] = originInWorld + local * axesToWorld;
+      mesh.normals[part.firstVertex + i] = -(gradientToWorld * g).unitSafe();
+    }
+
     // The vertex of every crossed edge from the block's corners (0 .. 8 along each axis): its
     // own crossings, and those its upper neighbours own on the faces they share. Only crossed
     // edges are read, and each is written first, so the table is never cleared.
     std::uint32_t* vertex = vertexSlots.local().data();
-    const auto slot = [](int x, int y, int z, int axis) { return ((x * kCorners + y) * kCorners + z) * 3 + axis; };
     for (int d = 0; d < 8; ++d) {
       const int ox = (d & 1) * kBlock, oy = ((d >> 1) & 1) * kBlock, oz = ((d >> 2) & 1) * kBlock;
-      const BlockPart* owner = d == 0 ? &part : blockOf(blocks[n].offsetBy(ox, oy, oz));
+      const BlockPart* owner = d == 0 ? &part : blockOf(origin.offsetBy(ox, oy, oz));
       if (!owner) continue;
-      for (size_t i = 0; i < owner->keys.size(); ++i) {
-        const int key = owner->keys[i], axis = key % 3, voxel = key / 3;
-        const int x = voxel >> 6, y = (voxel >> 3) & 7, z = voxel & 7;
-        if ((ox && x) || (oy && y) || (oz && z)) continue;  // not on a face this block shares
-        vertex[slot(x + ox, y + oy, z + oz, axis)] = owner->base + std::uint32_t(i);
+      // The owner's crossings on the faces it shares with this block (all of its own), moved
+      // into this block's lattice.
+      const int shared = (ox != 0) | (oy != 0) << 1 | (oz != 0) << 2, offset = edgeSlot(ox, oy, oz, 0);
+      for (int faces = 0; faces < 8; ++faces) {
+        if ((faces & shared) != shared) continue;
+        for (size_t i = owner->groupStart[size_t(faces)]; i < owner->groupStart[size_t(faces) + 1]; ++i)
+          vertex[owner->keys[i] + offset] = owner->firstVertex + std::uint32_t(i);
       }
     }
-    auto vertexOf = [&](int x, int y, int z, int axis) { return vertex[slot(x, y, z, axis)]; };
-    size_t triangles = 0;
-    for (const std::uint8_t index : part.cases)
-      for (const int* e = table[index].edges; *e >= 0; e += 3) ++triangles;
-    part.triangles.reserve(triangles);
+    openvdb::Vec3I* out = mesh.triangles.data() + part.firstTriangle;
     for (int x = 0, cell = 0; x < kBlock; ++x)
       for (int y = 0; y < kBlock; ++y)
         for (int z = 0; z < kBlock; ++z, ++cell) {
           const int index = part.cases[size_t(cell)];
           if (index == 0 || index == 255) continue;
-          const Coord c = blocks[n].offsetBy(x, y, z);
-          if (!inRegion(c)) continue;
-          const int* edges = table[index].edges;
-          for (int e = 0; edges[e] >= 0; e += 3) {
-            std::uint32_t corner[3];
-            for (int k = 0; k < 3; ++k) {
-              const CubeEdge& edge = kEdge[edges[e + k]];
-              corner[k] = vertexOf(x + edge.dx, y + edge.dy, z + edge.dz, edge.axis);
-            }
+          const std::uint32_t* cellEdges = vertex + edgeSlot(x, y, z, 0);
+          for (const std::int16_t* e = kCases.triangles[size_t(index)].data(); *e >= 0; e += 3) {
             // VTK's table winds triangles counter-clockwise seen from outside (from lower values)
             // in index space; an index-to-world map that mirrors turns them clockwise in the world.
-            if (mirrors) part.triangles.emplace_back(corner[0], corner[2], corner[1]);
-            else part.triangles.emplace_back(corner[0], corner[1], corner[2]);
+            const std::uint32_t a = cellEdges[e[0]], b = cellEdges[e[1]], c = cellEdges[e[2]];
+            *out++ = mirrors ? openvdb::Vec3I(a, c, b) : openvdb::Vec3I(a, b, c);
           }
         }
-    std::vector<std::uint8_t>().swap(part.cases);
   });
-
-  Mesh mesh;
-  mesh.points.reserve(total);
-  mesh.normals.reserve(total);
-  size_t triangles = 0;
-  for (const BlockPart& part : parts) triangles += part.triangles.size();
-  mesh.triangles.reserve(triangles);
-  for (const BlockPart& part : parts) {
-    mesh.points.insert(mesh.points.end(), part.points.begin(), part.points.end());
-    mesh.normals.insert(mesh.normals.end(), part.normals.begin(), part.normals.end());
-    mesh.triangles.insert(mesh.triangles.end(), part.triangles.begin(), part.triangles.end());
-  }
   return mesh;
 }
 

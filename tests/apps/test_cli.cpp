@@ -364,9 +364,11 @@ TEST(Cli, RenderTurntableWritesAFullTurnIntoAFolder) {
 
 TEST(Cli, CtrlCCancelsALongJobAndLeavesNoOutput) {
   // Tracing 40,000 streamlines takes many seconds (22 s here); SIGINT after three ends it cleanly.
+  // One SIGINT, as Ctrl+C sends: without --foreground, timeout signals the process and then its
+  // whole group, and a second SIGINT that lands after the first is the "end at once" one.
   TempDir dir;
   const fs::path out = dir / "flow.vdb", log = dir / "err.txt";
-  const std::string cmd = "timeout --preserve-status -s INT 3 " + std::string(VOXLENS_BIN) + " ingest " +
+  const std::string cmd = "timeout --foreground --preserve-status -s INT 3 " + std::string(VOXLENS_BIN) + " ingest " +
                           test::sharedData("streamlines/office.binary.vtk").string() + " --kde --seeds 40000 --resolution 128 -o " +
                           out.string() + " 2>" + log.string();
   const int status = std::system(cmd.c_str());

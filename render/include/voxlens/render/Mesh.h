@@ -15,14 +15,45 @@
 #include <cstdint>
 #include <filesystem>
 #include <optional>
+#include <utility>
 #include <vector>
 
 namespace voxlens {
 
+/// Memory for a mesh's arrays. Arrays of several megabytes are aligned to 2 MB and offered huge
+/// pages (madvise): a mesh's first writes would otherwise fault in thousands of 4 KB pages, at a
+/// few microseconds each.
+void* allocateMeshMemory(std::size_t bytes);
+void releaseMeshMemory(void* memory, std::size_t bytes);
+
+/// The allocator of a mesh's arrays: elements made without a value are left uninitialised, as
+/// `new T` leaves them. The mesher sizes each array once and then writes every element in
+/// parallel; std::vector's resize would first zero them all, serially.
+template <typename T>
+struct MeshAllocator {
+  using value_type = T;
+  MeshAllocator() = default;
+  template <typename U>
+  MeshAllocator(const MeshAllocator<U>&) {}
+  T* allocate(std::size_t n) { return static_cast<T*>(allocateMeshMemory(n * sizeof(T))); }
+  void deallocate(T* p, std::size_t n) { releaseMeshMemory(p, n * sizeof(T)); }
+  template <typename U, typename... Args>
+  void construct(U* p, Args&&... args) {
+    if constexpr (sizeof...(Args) == 0) ::new (static_cast<void*>(p)) U;
+    else ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+  template <typename U>
+  bool operator==(const MeshAllocator<U>&) const { return true; }
+  template <typename U>
+  bool operator!=(const MeshAllocator<U>&) const { return false; }
+};
+template <typename T>
+using MeshArray = std::vector<T, MeshAllocator<T>>;
+
 struct Mesh {
-  std::vector<openvdb::Vec3f> points;     ///< world coordinates (mm)
-  std::vector<openvdb::Vec3f> normals;    ///< unit, pointing out of the object (towards lower values)
-  std::vector<openvdb::Vec3I> triangles;  ///< counter-clockwise seen from outside
+  MeshArray<openvdb::Vec3f> points;     ///< world coordinates (mm)
+  MeshArray<openvdb::Vec3f> normals;    ///< unit, pointing out of the object (towards lower values)
+  MeshArray<openvdb::Vec3I> triangles;  ///< counter-clockwise seen from outside
 };
 
 struct IsosurfaceOptions {
