@@ -116,6 +116,7 @@ int main(int argc, char** argv) {
   }
   std::printf("cold: each run in a fresh child (a CLI call); warm: repeated in this process after one untimed run (a viewer\n"
               "or script meshing again). Peak RSS is each cold child's: it includes the volume (and for VTK its dense copy).\n"
-              "target: at least as fast as volumeToMesh on the sparse bag, so >= 3x faster than vtkFlyingEdges3D\n");
+              "targets: on the dense CT at least as fast as vtkFlyingEdges3D, cold and warm; on the sparse bag faster than\n"
+              "vtkFlyingEdges3D and volumeToMesh in both modes\n");
   return 0;
 }

@@ -13,7 +13,6 @@
 
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
@@ -192,46 +191,72 @@ struct CaseTable {
   }
 };
 
-/// Origins of the blocks whose cells can straddle iso: below and behind every stored block that
-/// holds a value at or above iso (a cell reads its own block and its upper neighbours), in a
-/// fixed order. With a mask, every block of the mask's.
+/// The blocks offset by -8 along the axes of `d` (bit 0 x, 1 y, 2 z) from a block at `origin`:
+/// those whose cells' corners reach into it.
+Coord lowerNeighbour(const Coord& origin, int d) {
+  return origin.offsetBy(-(d & 1) * kBlock, -((d >> 1) & 1) * kBlock, -((d >> 2) & 1) * kBlock);
+}
+
+/// For each d, whether a leaf holds a value at or above iso where lowerNeighbour(d)'s cells
+/// read it: anywhere for d = 0, on its x = 0 face for d = 1, along its x = y = 0 edge for d = 3,
+/// at voxel 0 for d = 7, and so on (bit d of the result).
+std::uint8_t reachesIso(const float* v, float iso) {
+  // ORs over whole ranges (no early exit), which vectorise.
+  bool any = false, x0 = false, y0 = false, z0 = false, xy0 = false, xz0 = false, yz0 = false;
+  for (int i = 0; i < kBlock * kBlock * kBlock; ++i) any |= v[i] >= iso;
+  for (int i = 0; i < kBlock * kBlock; ++i) x0 |= v[i] >= iso;
+  for (int x = 0; x < kBlock; ++x)
+    for (int k = 0; k < kBlock; ++k) {
+      y0 |= v[x * 64 + k] >= iso;      // y = 0, z = k
+      z0 |= v[x * 64 + k * 8] >= iso;  // y = k, z = 0
+    }
+  for (int k = 0; k < kBlock; ++k) {
+    xy0 |= v[k] >= iso;
+    xz0 |= v[k * 8] >= iso;
+    yz0 |= v[k * 64] >= iso;
+  }
+  return std::uint8_t(any | x0 << 1 | y0 << 2 | xy0 << 3 | z0 << 4 | xz0 << 5 | yz0 << 6 | (v[0] >= iso) << 7);
+}
+
+/// Origins of the blocks whose cells can straddle iso: those with a corner at or above iso,
+/// from their own leaf or where they reach into an upper neighbour's, in a fixed order. With a
+/// mask, every block of the mask's and those below and behind them.
 std::vector<Coord> candidateBlocks(const openvdb::FloatGrid& grid, float iso, const openvdb::MaskGrid* mask) {
-  std::vector<Coord> reaching;
+  std::vector<std::pair<Coord, std::uint8_t>> reaching;  // a block, and which lower neighbours it reaches
   if (mask) {
-    for (auto leaf = mask->tree().cbeginLeaf(); leaf; ++leaf) reaching.push_back(leaf->origin());
-    forEachTileBlock(mask->tree(), [&](const Coord& origin, bool) { reaching.push_back(origin); });
+    for (auto leaf = mask->tree().cbeginLeaf(); leaf; ++leaf) reaching.emplace_back(leaf->origin(), 0xFF);
+    forEachTileBlock(mask->tree(), [&](const Coord& origin, bool) { reaching.emplace_back(origin, 0xFF); });
   } else {
     openvdb::tree::LeafManager<const openvdb::FloatTree> leaves(grid.tree());
     std::vector<std::uint8_t> reaches(leaves.leafCount());
-    leaves.foreach([&](const openvdb::FloatTree::LeafNodeType& leaf, size_t n) {
-      const float* v = leaf.buffer().data();
-      bool any = false;  // an OR over all values (no early exit), which vectorises
-      for (openvdb::Index i = 0; i < leaf.SIZE; ++i) any |= v[i] >= iso;
-      reaches[n] = any;
-    });
+    leaves.foreach([&](const openvdb::FloatTree::LeafNodeType& leaf, size_t n) { reaches[n] = reachesIso(leaf.buffer().data(), iso); });
     for (size_t n = 0; n < reaches.size(); ++n)
-      if (reaches[n]) reaching.push_back(leaves.leaf(n).origin());
+      if (reaches[n]) reaching.emplace_back(leaves.leaf(n).origin(), reaches[n]);
     forEachTileBlock(grid.tree(), [&](const Coord& origin, float value) {
-      if (value >= iso) reaching.push_back(origin);
+      if (value >= iso) reaching.emplace_back(origin, 0xFF);
     });
   }
   std::vector<Coord> blocks;
   blocks.reserve(reaching.size() * 8);
-  for (const Coord& origin : reaching)
-    for (int d = 0; d < 8; ++d) blocks.push_back(origin.offsetBy(-(d & 1) * kBlock, -((d >> 1) & 1) * kBlock, -((d >> 2) & 1) * kBlock));
+  for (const auto& [origin, reached] : reaching)
+    for (int d = 0; d < 8; ++d)
+      if (reached >> d & 1) blocks.push_back(lowerNeighbour(origin, d));
   tbb::parallel_sort(blocks.begin(), blocks.end());
   blocks.erase(std::unique(blocks.begin(), blocks.end()), blocks.end());
   return blocks;
 }
 
-/// Runs body(n) for the blocks [0, count) in parallel, in batches, and reports after each batch,
-/// from the calling thread, the fraction `from` .. `to` of the whole extraction.
-template <typename Body>
-void forEachBlockReporting(size_t count, const Progress& progress, double from, double to, const Body& body) {
+/// Runs body(n) for the blocks [0, count) in parallel, in batches of at most a fiftieth of them.
+/// After each batch, from the calling thread, it calls afterBatch(begin, end) and reports the
+/// fraction `from` .. `to` of the whole extraction.
+template <typename Body, typename AfterBatch>
+void forEachBlockReporting(size_t count, const Progress& progress, double from, double to, const Body& body,
+                           const AfterBatch& afterBatch) {
   const size_t batch = std::max<size_t>(1024, count / 50);
   for (size_t begin = 0; begin < count; begin += batch) {
     const size_t end = std::min(count, begin + batch);
     tbb::parallel_for(begin, end, body);
+    afterBatch(begin, end);
     if (progress) progress(from + (to - from) * double(end) / double(count));
   }
 }
@@ -308,11 +333,20 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
       [&] { return std::make_unique<BlockValues>(grid, options.mask); });
 
   // Pass 1: each block's crossed edges (one vertex each, owned by the block of the edge's lower
-  // end), counted against the budget before the mesh is allocated, and its cells' cube cases.
+  // end) and its cells' cube cases. The crossings are counted against the budget after each
+  // batch, before the mesh is allocated.
   const std::uint64_t maxVertices = std::min<std::uint64_t>(options.maxVertices ? options.maxVertices : meshVertexBudget(),
                                                             std::numeric_limits<std::uint32_t>::max());  // 32-bit indices
   static const CaseTable kCases;
-  std::atomic<std::uint64_t> counted{0};
+  std::uint64_t counted = 0;
+  const auto countAgainstTheBudget = [&](size_t begin, size_t end) {
+    for (size_t n = begin; n < end; ++n) counted += parts[n].keys.size();
+    if (counted <= maxVertices) return;
+    std::ostringstream m;
+    m << "the isosurface at iso-value " << iso << " has more than " << maxVertices
+      << " vertices, the most a mesh may have on this machine; raise --iso, or mesh one object with --mask";
+    throw Error(m.str());
+  };
   forEachBlockReporting(blocks.size(), options.progress, 0.0, 0.5, [&](size_t n) {
     BlockValues* values = scratch.local().get();
     const Coord& origin = blocks[n];
@@ -334,13 +368,7 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
         }
       }
     size_t crossings = 0;
-    for (size_t n : inGroup) crossings += n;
-    if (counted.fetch_add(crossings) + crossings > maxVertices) {
-      std::ostringstream m;
-      m << "the isosurface at iso-value " << iso << " has more than " << maxVertices
-        << " vertices, the most a mesh may have on this machine; raise --iso, or mesh one object with --mask";
-      throw Error(m.str());
-    }
+    for (size_t inOne : inGroup) crossings += inOne;
     BlockPart& part = parts[n];
     part.keys.reserve(crossings);
     for (int faces = 0; faces < 8; ++faces) {
@@ -360,7 +388,7 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
           part.triangleCount += kCases.count[cases[z]];
         }
       }
-  });
+  }, countAgainstTheBudget);
 
   // The mesh, allocated once at its size; each block fills its own ranges of it.
   std::uint32_t vertices = 0;
@@ -437,7 +465,7 @@ Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const Isosurfa
             *out++ = mirrors ? openvdb::Vec3I(a, c, b) : openvdb::Vec3I(a, b, c);
           }
         }
-  });
+  }, [](size_t, size_t) {});
   return mesh;
 }
 
