@@ -47,6 +47,15 @@ if(VOXLENS_FUZZ)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# The Python module (apps/python). Sanitized and fuzzing builds leave it out: a module loaded
+# into an uninstrumented interpreter cannot carry their runtimes.
+if(VOXLENS_SANITIZE OR VOXLENS_FUZZ)
+  set(python_default OFF)
+else()
+  set(python_default ON)
+endif()
+option(VOXLENS_BUILD_PYTHON "Build the Python module voxlens (pybind11, numpy)" ${python_default})
+
 if(VOXLENS_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)

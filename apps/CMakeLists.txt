@@ -18,3 +18,7 @@ target_link_libraries(voxlens_viewer
 add_executable(voxlens voxlens.cpp)
 target_compile_definitions(voxlens PRIVATE VOXLENS_VERSION="${PROJECT_VERSION}")
 target_link_libraries(voxlens PRIVATE voxlens_viewer voxlens_render voxlens_ingest voxlens_sparse CLI11::CLI11 nlohmann_json::nlohmann_json voxlens_warnings)
+
+if(VOXLENS_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()

@@ -251,11 +251,7 @@ struct ViewOptions {
   }
 
   TransferFunction transferFunction(const Volume& volume) const {
-    if (tf == "baggage") return baggagePreset(preset);
-    if (tf.rfind("ct:", 0) == 0) return ctPreset(tf.substr(3));
-    if (tf == "density") return densityPreset(volume.info.valueMin, volume.info.valueMax);
-    if (fs::path(tf).extension() == ".json") return TransferFunction::load(tf);
-    throw Error("--tf " + tf + ": unknown (baggage, ct:bone, ct:soft-tissue, ct:lung, density or a .json file)");
+    return namedTransferFunction(tf, preset, volume.info.valueMin, volume.info.valueMax);
   }
 
   Camera makeCamera(const Raycaster& raycaster, const VolumeInfo& info) const {
@@ -268,11 +264,11 @@ struct ViewOptions {
   }
 
   /// The voxels --hide leaves out (a fresh mask, empty without --hide).
-  openvdb::MaskGrid::Ptr hidden() const { return unionOf(hide); }
+  openvdb::MaskGrid::Ptr hidden() const { return readMaskUnion(hide); }
   /// What --only keeps (none without --only), less what --hide leaves out.
   openvdb::MaskGrid::Ptr kept() const {
     if (only.empty()) return nullptr;
-    auto mask = unionOf(only);
+    auto mask = readMaskUnion(only);
     mask->topologyDifference(*hidden());
     return mask;
   }
@@ -280,13 +276,6 @@ struct ViewOptions {
     std::vector<fs::path> all = hide;
     all.insert(all.end(), only.begin(), only.end());
     return all;
-  }
-
- private:
-  static openvdb::MaskGrid::Ptr unionOf(const std::vector<fs::path>& paths) {
-    auto mask = openvdb::MaskGrid::create();
-    for (const auto& path : paths) mask->topologyUnion(*readMask(path));
-    return mask;
   }
 };
 
@@ -343,13 +332,6 @@ void printInfo(const fs::path& path, std::ostream& out) {
     for (const auto& [id, name] : volume.labelNames) out << " " << id << "=" << name << (id == volume.labelNames.rbegin()->first ? "" : ",");
     out << "\n";
   }
-}
-
-/// A synthetic case by name: scans with labels, or a polyline case's density with its hidden structure.
-Volume synthVolume(const std::string& kind, int size, const Progress& progress) {
-  if (kind == "baggage") return synthBaggage(size);
-  if (kind == "chest") return synthChest(size);
-  return synthPolylineVolume(kind, size, progress);
 }
 
 }  // namespace

@@ -31,3 +31,10 @@ target_include_directories(test_render PRIVATE ${CMAKE_SOURCE_DIR}/render/src)
 voxlens_test(test_viewer apps apps/test_viewer.cpp apps/test_viewer_measure.cpp)
 target_link_libraries(test_viewer PRIVATE voxlens_viewer VTK::IOImage VTK::CommonDataModel)
 add_dependencies(test_viewer voxlens)
+
+# The Python module: pytest, against the CLI for the same arguments.
+if(VOXLENS_BUILD_PYTHON)
+  add_test(NAME Python.module COMMAND ${VOXLENS_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(Python.module PROPERTIES LABELS python TIMEOUT 600 ENVIRONMENT
+    "PYTHONPATH=${CMAKE_BINARY_DIR}/python;VOXLENS_BIN=$<TARGET_FILE:voxlens>;VOXLENS_SHARED_DATA=${VOXLENS_SHARED_DATA}")
+endif()

@@ -227,4 +227,14 @@ Volume synthPolylineVolume(const std::string& kind, int size, const Progress& pr
   throw Error("synthetic polyline case '" + kind + "' is unknown (flow, flights, fibres)");
 }
 
+Volume synthVolume(const std::string& kind, int size, const Progress& progress) {
+  if (kind == "baggage") return synthBaggage(size);
+  if (kind == "chest") return synthChest(size);
+  if (kind == "flow" || kind == "flights" || kind == "fibres") {
+    if (size < 32 || size > 1024) throw Error("synth " + kind + " --size " + std::to_string(size) + ": must be in 32..1024");
+    return synthPolylineVolume(kind, size, progress);
+  }
+  throw Error("synthetic case '" + kind + "' is unknown (baggage, chest, flow, flights, fibres)");
+}
+
 }  // namespace voxlens

@@ -9,8 +9,8 @@
 
 namespace voxlens {
 
-void writePng(const Image& image, const std::filesystem::path& path, const Rgba& background) {
-  if (image.width <= 0 || image.height <= 0) throw errorAbout(path.string(), "empty image");
+std::vector<unsigned char> encodePng(const Image& image, const Rgba& background) {
+  if (image.width <= 0 || image.height <= 0) throw Error("cannot encode an empty image as PNG");
   std::vector<png_byte> rgb(size_t(image.width) * size_t(image.height) * 3);
   auto to8 = [](float v) { return png_byte(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f)); };
   for (size_t n = 0; n < image.pixels.size(); ++n) {
@@ -19,24 +19,37 @@ void writePng(const Image& image, const std::filesystem::path& path, const Rgba&
     rgb[3 * n + 1] = to8(p.g + (1.0f - p.a) * background.g);
     rgb[3 * n + 2] = to8(p.b + (1.0f - p.a) * background.b);
   }
+  std::vector<unsigned char> bytes;
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+  png_infop info = png ? png_create_info_struct(png) : nullptr;
+  if (!png || !info || setjmp(png_jmpbuf(png))) {
+    png_destroy_write_struct(&png, &info);
+    throw Error("PNG encoding failed");
+  }
+  png_set_write_fn(
+      png, &bytes,
+      [](png_structp png, png_bytep data, png_size_t length) {
+        auto* out = static_cast<std::vector<unsigned char>*>(png_get_io_ptr(png));
+        out->insert(out->end(), data, data + length);
+      },
+      nullptr);
+  png_set_IHDR(png, info, png_uint_32(image.width), png_uint_32(image.height), 8, PNG_COLOR_TYPE_RGB,
+               PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_write_info(png, info);
+  for (int y = 0; y < image.height; ++y) png_write_row(png, rgb.data() + size_t(y) * size_t(image.width) * 3);
+  png_write_end(png, nullptr);
+  png_destroy_write_struct(&png, &info);
+  return bytes;
+}
+
+void writePng(const Image& image, const std::filesystem::path& path, const Rgba& background) {
+  if (image.width <= 0 || image.height <= 0) throw errorAbout(path.string(), "empty image");
+  const std::vector<unsigned char> bytes = encodePng(image, background);
   writeFileAtomically(path, [&](const std::filesystem::path& tmp) {
     FILE* file = std::fopen(tmp.c_str(), "wb");
     if (!file) throw errorAbout(path.string(), "cannot open for writing");
-    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
-    png_infop info = png ? png_create_info_struct(png) : nullptr;
-    if (!png || !info || setjmp(png_jmpbuf(png))) {
-      png_destroy_write_struct(&png, &info);
-      std::fclose(file);
-      throw errorAbout(path.string(), "PNG encoding failed");
-    }
-    png_init_io(png, file);
-    png_set_IHDR(png, info, png_uint_32(image.width), png_uint_32(image.height), 8, PNG_COLOR_TYPE_RGB,
-                 PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
-    png_write_info(png, info);
-    for (int y = 0; y < image.height; ++y) png_write_row(png, rgb.data() + size_t(y) * size_t(image.width) * 3);
-    png_write_end(png, nullptr);
-    png_destroy_write_struct(&png, &info);
-    if (std::fclose(file) != 0) throw errorAbout(path.string(), "cannot write");
+    const bool written = std::fwrite(bytes.data(), 1, bytes.size(), file) == bytes.size();
+    if (std::fclose(file) != 0 || !written) throw errorAbout(path.string(), "cannot write");
   });
 }
 

@@ -188,4 +188,12 @@ TransferFunction densityPreset(float lo, float hi) {
                           {{at(0.02f), 0.0f}, {at(0.2f), 0.05f}, {at(1.0f), 0.6f}});
 }
 
+TransferFunction namedTransferFunction(const std::string& name, double baggagePosition, float valueMin, float valueMax) {
+  if (name == "baggage") return baggagePreset(baggagePosition);
+  if (name.rfind("ct:", 0) == 0) return ctPreset(name.substr(3));
+  if (name == "density") return densityPreset(valueMin, valueMax);
+  if (std::filesystem::path(name).extension() == ".json") return TransferFunction::load(name);
+  throw Error("--tf " + name + ": unknown (baggage, ct:bone, ct:soft-tissue, ct:lung, density or a .json file)");
+}
+
 }  // namespace voxlens

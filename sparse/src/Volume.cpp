@@ -479,6 +479,12 @@ openvdb::MaskGrid::Ptr readMask(const fs::path& path) {
   return mask;
 }
 
+openvdb::MaskGrid::Ptr readMaskUnion(const std::vector<fs::path>& paths) {
+  auto mask = openvdb::MaskGrid::create();
+  for (const auto& path : paths) mask->topologyUnion(*readMask(path));
+  return mask;
+}
+
 std::map<std::string, openvdb::MaskGrid::Ptr> readMaskGrids(const fs::path& path) {
   const auto grids = readAllGrids(path);
   std::map<std::string, openvdb::MaskGrid::Ptr> masks;

@@ -66,4 +66,9 @@ Volume synthDensity(const PolylineSet& set, const KdeOptions& options, const std
 /// @throw Error for other kinds.
 Volume synthPolylineVolume(const std::string& kind, int size, const Progress& progress = {});
 
+/// A synthetic case by name, as `voxlens synth` makes it: the scans "baggage" and "chest" (size
+/// voxels along each side), or a polyline case's density with its hidden structure (above).
+/// @throw Error for other kinds, or a size outside 32..1024.
+Volume synthVolume(const std::string& kind, int size, const Progress& progress = {});
+
 }  // namespace voxlens

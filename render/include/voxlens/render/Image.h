@@ -38,6 +38,9 @@ struct Image {
   const Rgba& at(int x, int y) const { return pixels[size_t(y) * size_t(width) + size_t(x)]; }
 };
 
+/// The image composited over a background colour, as the bytes of an 8-bit RGB PNG file.
+std::vector<unsigned char> encodePng(const Image& image, const Rgba& background = {0, 0, 0, 1});
+
 /// Composites the image over a background colour and writes an 8-bit RGB PNG, atomically.
 /// @throw Error naming the path if it cannot be written.
 void writePng(const Image& image, const std::filesystem::path& path, const Rgba& background = {0, 0, 0, 1});

@@ -59,4 +59,9 @@ TransferFunction ctPreset(const std::string& name);
 /// A perceptual (viridis-like) map over [lo, hi] with opacity rising with density.
 TransferFunction densityPreset(float lo, float hi);
 
+/// A transfer function by the name the CLI's --tf takes: "baggage" (at `baggagePosition`, as
+/// --preset), "ct:bone", "ct:soft-tissue", "ct:lung", "density" (over the values' range
+/// valueMin .. valueMax), or a .json file. @throw Error for other names.
+TransferFunction namedTransferFunction(const std::string& name, double baggagePosition, float valueMin, float valueMax);
+
 }  // namespace voxlens

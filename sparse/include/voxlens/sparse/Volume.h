@@ -139,6 +139,9 @@ void forEachTileBlock(const TreeT& tree, Visit&& visit) {
 /// there is one, else the first) as a mask. @throw Error naming the file.
 openvdb::MaskGrid::Ptr readMask(const std::filesystem::path& path);
 
+/// The voxels of any of the selections (readMask of each): a fresh mask, empty for none.
+openvdb::MaskGrid::Ptr readMaskUnion(const std::vector<std::filesystem::path>& paths);
+
 /// The mask grids of a .vdb file by name (the viewer's saved edits), read as readVolume reads:
 /// trial-parsed in a child first. @throw Error naming the file.
 std::map<std::string, openvdb::MaskGrid::Ptr> readMaskGrids(const std::filesystem::path& path);

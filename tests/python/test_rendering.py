@@ -1,0 +1,86 @@
+"""Frames and meshes from Python against the CLI's for the same arguments."""
+import pathlib
+import re
+import subprocess
+import sys
+
+import numpy as np
+import voxlens
+
+from conftest import run_cli
+
+
+def test_a_frame_is_the_clis_png_pixel_for_pixel(bag, tmp_path):
+    volume = voxlens.open(bag)
+    for tf, cli_tf in ((None, []), (voxlens.TransferFunction.named("baggage", 4.0), ["--preset", "4"]),
+                       (voxlens.TransferFunction.ct("bone"), ["--tf", "ct:bone"])):
+        image = volume.render(size=(320, 180), tf=tf)
+        run_cli("render", bag, "--size", "320x180", *cli_tf, "-o", tmp_path / "cli.png")
+        assert voxlens.encode_png(image) == (tmp_path / "cli.png").read_bytes()
+    # A camera turned in Python and saved is the CLI's --camera.
+    camera = voxlens.Camera.opening(volume, azimuth=60, elevation=10)
+    camera.orbit(15, -5)
+    camera.save(tmp_path / "camera.json")
+    run_cli("render", bag, "--size", "320x180", "--camera", tmp_path / "camera.json", "--shading", "off", "-o", tmp_path / "cli.png")
+    image = volume.render(camera=voxlens.Camera.load(tmp_path / "camera.json"), size=(320, 180), shading=False)
+    assert voxlens.encode_png(image) == (tmp_path / "cli.png").read_bytes()
+
+
+def test_frames_are_premultiplied_rgba_and_show_in_jupyter(bag):
+    volume = voxlens.open(bag)
+    image = volume.render(size=(160, 90))
+    assert isinstance(image, voxlens.Image) and image.shape == (90, 160, 4) and image.dtype == np.uint8
+    floats = volume.render(size=(160, 90), dtype="float32")
+    assert floats.dtype == np.float32 and floats.max() <= 1.0
+    assert np.abs(np.rint(floats * 255) - image).max() <= 1
+    assert np.all(image[..., :3] <= image[..., 3:4])  # premultiplied: colour never above opacity
+    assert image._repr_png_().startswith(b"\x89PNG\r\n\x1a\n")
+
+
+def test_hiding_a_selection_is_the_clis_hide(bag, tmp_path):
+    # The most opaque pixel of the view shows some object.
+    y, x = np.unravel_index(np.argmax(voxlens.open(bag).render(size=(320, 180))[..., 3]), (180, 320))
+    selection = tmp_path / "object.vdb"
+    run_cli("select", bag, "--pixel", x, y, "--size", "320x180", "-o", selection)
+    run_cli("render", bag, "--size", "320x180", "--hide", selection, "-o", tmp_path / "cli.png")
+    image = voxlens.open(bag).render(size=(320, 180), hide=[selection])
+    assert voxlens.encode_png(image) == (tmp_path / "cli.png").read_bytes()
+    assert not np.array_equal(image, voxlens.open(bag).render(size=(320, 180)))
+
+
+def test_a_mesh_is_the_clis_mesh(bag, tmp_path):
+    points, triangles, normals = voxlens.open(bag).mesh(2000.0)
+    printed = run_cli("mesh", bag, "--iso", "2000", "-o", tmp_path / "m.ply")
+    count = lambda name: int(re.search(name + r"\s+([\d,]+)", printed).group(1).replace(",", ""))
+    assert (len(points), len(triangles)) == (count("points"), count("triangles"))
+    a, b, c = (points[triangles[:, k]].astype(np.float64) for k in range(3))
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum()
+    assert abs(area - float(re.search(r"area\s+([\d.e+]+)", printed).group(1))) < 1e-4 * area
+    assert np.allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-5)
+    assert triangles.max() < len(points)
+
+
+def test_kde_of_arrays_is_the_density_of_the_same_lines_from_a_file(tmp_path):
+    # Two straight lines, also written as a legacy VTK polydata file the CLI reads.
+    lines = [np.array([[0, 0, 0], [40, 0, 0]], np.float32), np.array([[0, 10, 5], [0, 30, 5], [20, 30, 5]], np.float32)]
+    text = ["# vtk DataFile Version 3.0", "lines", "ASCII", "DATASET POLYDATA", "POINTS 5 float"]
+    text += [" ".join(map(str, p)) for line in lines for p in line]
+    text += ["LINES 2 7", "2 0 1", "3 2 3 4"]
+    (tmp_path / "lines.vtk").write_text("\n".join(text) + "\n")
+    run_cli("ingest", tmp_path / "lines.vtk", "--kde", "--resolution", "48", "--radius", "2", "-o", tmp_path / "cli.vdb")
+    mine = voxlens.kde(lines, resolution=48, radius=2)
+    cli = voxlens.open(tmp_path / "cli.vdb")
+    assert (mine.dims, mine.spacing, mine.origin) == (cli.dims, cli.spacing, cli.origin)
+    assert np.allclose(mine.to_numpy(), cli.to_numpy(), rtol=1e-6, atol=1e-9)
+
+
+def test_the_flight_density_example_draws_the_traffic(shared_data, tmp_path):
+    example = pathlib.Path(__file__).parents[2] / "apps" / "python" / "examples" / "flight_density.py"
+    out = tmp_path / "zurich.png"
+    done = subprocess.run([sys.executable, example, shared_data / "trajectories" / "zurich_airport.json.gz", out],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "10 flights of 10 aircraft" in done.stdout
+    shown = int(re.search(r"(\d+) of 230400 pixels show traffic", done.stdout).group(1))
+    assert 2000 < shown < 100000  # trails, not an empty or a filled frame
+    assert out.read_bytes().startswith(b"\x89PNG")
