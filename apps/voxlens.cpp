@@ -708,9 +708,6 @@ int main(int argc, char** argv) {
       std::vector<fs::path> selectInputs = selectView.inputs();
       selectInputs.push_back(selectIn);
       refuseOverwritingInput(selectOut, selectInputs);
-      if (!(pixel[0] >= 0.0 && pixel[0] < settings.width && pixel[1] >= 0.0 && pixel[1] < settings.height))
-        throw Error("--pixel " + std::to_string(pixel[0]) + " " + std::to_string(pixel[1]) + ": outside the " +
-                    selectView.size + " view");
       if (separate < 0) throw Error("--separate must be 0 or more");
       Volume volume = readVolume(selectIn);
       Raycaster raycaster(volume);
@@ -722,23 +719,10 @@ int main(int argc, char** argv) {
       if (maxGradient) options.maxGradient = *maxGradient;
       if (tolerance) options.valueTolerance = *tolerance;
       options.erosionSteps = separate;
-      std::optional<PickHit> hit;
-      const auto selection = selectAt(raycaster, camera, settings, pixel[0], pixel[1], options, &hit);
-      if (!hit) throw Error("--pixel " + std::to_string(pixel[0]) + " " + std::to_string(pixel[1]) + ": the ray meets nothing visible");
-      if (selection->activeVoxelCount() == 0)
-        throw Error("--pixel: the ray meets value " + std::to_string(hit->value) + " but no object grows there");
-      const SelectionFacts facts = selectionFacts(*volume.grid, *selection);
-      if (isNiftiPath(selectOut)) {
-        writeNiftiLabelMap(*selection, volume.info, selectOut);
-      } else {
-        Volume cut;
-        cut.grid = valuesUnder(*volume.grid, *selection);
-        cut.info = volume.info;
-        cut.info.source = "selection of " + selectIn.string();
-        cut.mask = selection;
-        writeVolume(cut, selectOut);
-      }
-      printSelection(hit->voxel, hit->value, hit->depth, facts, volume.info.units, selectJson, std::cout);
+      const PickedObject picked = selectObject(raycaster, camera, settings, pixel[0], pixel[1], options);
+      volume.info.source = selectIn.string();
+      writeSelection(volume, picked.mask, selectOut);
+      printSelection(picked.hit.voxel, picked.hit.value, picked.hit.depth, picked.facts, volume.info.units, selectJson, std::cout);
     } else if (*meshCmd) {
       refuseOverwritingInput(meshOut, {meshIn, meshMask});
       const Volume volume = readVolume(meshIn);

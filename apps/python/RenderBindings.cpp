@@ -2,7 +2,9 @@
 // render and mesh, with images and meshes as numpy arrays.
 #include "Bindings.h"
 
+#include <voxlens/ingest/Nifti.h>
 #include <voxlens/render/Camera.h>
+#include <voxlens/render/Editing.h>
 #include <voxlens/render/Image.h>
 #include <voxlens/render/Mesh.h>
 #include <voxlens/render/TransferFunction.h>
@@ -66,33 +68,69 @@ Image imageOf(const py::array& array) {
   return image;
 }
 
-py::object render(PyVolume& self, std::optional<Camera> camera, std::optional<TransferFunction> tf,
-                  std::pair<int, int> size, double step, bool shading, bool jitter, const std::vector<fs::path>& hide,
-                  const std::vector<fs::path>& only, const std::string& dtype) {
-  if (dtype != "uint8" && dtype != "float32") throw Error("render: dtype '" + dtype + "' is not uint8 or float32");
+/// What the view's settings are for render and select: size, sampling, and the voxels hidden or
+/// kept alone (the masks live as long as the settings are used).
+struct ViewSettings {
   RenderSettings settings;
-  settings.width = size.first;
-  settings.height = size.second;
-  settings.step = step;
-  settings.shading.enabled = shading;
-  settings.jitter = jitter;
-  validateRenderSettings(settings);
-  const TransferFunction transfer = tf ? *tf : namedTransferFunction("baggage", 2.0, 0.0f, 0.0f);  // the CLI's default
-  Image image;
-  {
-    py::gil_scoped_release release;
-    const openvdb::MaskGrid::Ptr hidden = readMaskUnion(hide);
-    openvdb::MaskGrid::Ptr kept;
+  openvdb::MaskGrid::Ptr hidden, kept;
+  ViewSettings(std::pair<int, int> size, double step, bool shading, bool jitter, const std::vector<fs::path>& hide,
+               const std::vector<fs::path>& only) {
+    settings.width = size.first;
+    settings.height = size.second;
+    settings.step = step;
+    settings.shading.enabled = shading;
+    settings.jitter = jitter;
+    validateRenderSettings(settings);
+    hidden = readMaskUnion(hide);
     if (!only.empty()) {
       kept = readMaskUnion(only);
       kept->topologyDifference(*hidden);
     }
     settings.view = kept ? VoxelView{kept.get(), true} : VoxelView{hidden.get(), false};
+  }
+};
+
+/// The CLI's view of a volume: --camera, or the opening view.
+Camera cameraOr(const std::optional<Camera>& camera, const Raycaster& raycaster, const VolumeInfo& info) {
+  return camera ? *camera : Camera::opening(raycaster.worldBounds(), info.frame, "", std::nullopt, std::nullopt, 1.0);
+}
+
+/// A selection in Python: the object a pixel showed, its facts, and the volume it was made of
+/// (kept alive with it).
+struct PySelection {
+  std::shared_ptr<PyVolume> volume;
+  PickedObject picked;
+};
+
+PySelection select(const std::shared_ptr<PyVolume>& self, std::pair<double, double> pixel, std::optional<Camera> camera,
+                   std::optional<TransferFunction> tf, std::pair<int, int> size, double step, const std::vector<fs::path>& hide,
+                   const std::vector<fs::path>& only, std::optional<float> tolerance, std::optional<float> maxGradient, int separate) {
+  if (separate < 0) throw Error("select: separate must be 0 or more");
+  const TransferFunction transfer = tf ? *tf : namedTransferFunction("baggage", 2.0, 0.0f, 0.0f);
+  const VolumeInfo& info = self->volume().info;
+  GrowOptions options = GrowOptions::forValueRange(info.valueMin, info.valueMax);
+  if (maxGradient) options.maxGradient = *maxGradient;
+  if (tolerance) options.valueTolerance = *tolerance;
+  options.erosionSteps = separate;
+  py::gil_scoped_release release;
+  const ViewSettings view(size, step, true, false, hide, only);
+  std::lock_guard<std::mutex> lock(self->renderLock());
+  const Raycaster& raycaster = self->raycaster(transfer);
+  return PySelection{self, selectObject(raycaster, cameraOr(camera, raycaster, info), view.settings, pixel.first, pixel.second, options)};
+}
+
+py::object render(PyVolume& self, std::optional<Camera> camera, std::optional<TransferFunction> tf,
+                  std::pair<int, int> size, double step, bool shading, bool jitter, const std::vector<fs::path>& hide,
+                  const std::vector<fs::path>& only, const std::string& dtype) {
+  if (dtype != "uint8" && dtype != "float32") throw Error("render: dtype '" + dtype + "' is not uint8 or float32");
+  const TransferFunction transfer = tf ? *tf : namedTransferFunction("baggage", 2.0, 0.0f, 0.0f);  // the CLI's default
+  Image image;
+  {
+    py::gil_scoped_release release;
+    const ViewSettings view(size, step, shading, jitter, hide, only);
     std::lock_guard<std::mutex> lock(self.renderLock());
     const Raycaster& raycaster = self.raycaster(transfer);
-    const Camera eye = camera ? *camera
-                              : Camera::opening(raycaster.worldBounds(), self.volume().info.frame, "", std::nullopt, std::nullopt, 1.0);
-    image = raycaster.render(eye, settings);
+    image = raycaster.render(cameraOr(camera, raycaster, self.volume().info), view.settings);
   }
   return frameArray(image, dtype);
 }
@@ -157,6 +195,63 @@ void bindRendering(py::module_& m) {
   volume.def("mesh", &mesh, py::arg("iso"), py::kw_only(), py::arg("mask") = std::nullopt, py::arg("close") = false,
              py::arg("progress") = py::none(),
              "The isosurface as `voxlens mesh` makes it: (points (n, 3) mm, triangles (m, 3), normals (n, 3))");
+
+  const auto vec = [](const openvdb::Vec3d& v) { return py::make_tuple(v.x(), v.y(), v.z()); };
+  const auto coord = [](const openvdb::Coord& c) { return py::make_tuple(c.x(), c.y(), c.z()); };
+  py::class_<PySelection>(m, "Selection", "An object picked in a view and grown, as `voxlens select` makes it")
+      .def_property_readonly("voxels", [](const PySelection& s) { return s.picked.facts.voxels; })
+      .def_property_readonly("volume_mm3", [](const PySelection& s) { return s.picked.facts.volumeMm3; })
+      .def_property_readonly("volume_ml", [](const PySelection& s) { return s.picked.facts.volumeMl(); })
+      .def_property_readonly("min", [](const PySelection& s) { return s.picked.facts.min; })
+      .def_property_readonly("mean", [](const PySelection& s) { return s.picked.facts.mean; })
+      .def_property_readonly("max", [](const PySelection& s) { return s.picked.facts.max; })
+      .def_property_readonly("std", [](const PySelection& s) { return s.picked.facts.standardDeviation; })
+      .def_property_readonly("bounds_voxels", [coord](const PySelection& s) {
+        return py::make_tuple(coord(s.picked.facts.boundsVoxels.min()), coord(s.picked.facts.boundsVoxels.max()));
+      }, "inclusive index box ((x0, y0, z0), (x1, y1, z1))")
+      .def_property_readonly("bounds_mm", [vec](const PySelection& s) {
+        return py::make_tuple(vec(s.picked.facts.boundsMm.min()), vec(s.picked.facts.boundsMm.max()));
+      })
+      .def_property_readonly("centroid_mm", [vec](const PySelection& s) { return vec(s.picked.facts.centroidMm); })
+      .def_property_readonly("pick", [coord](const PySelection& s) {
+        py::dict pick;
+        pick["voxel"] = coord(s.picked.hit.voxel);
+        pick["value"] = s.picked.hit.value;
+        pick["depth_mm"] = s.picked.hit.depth;
+        return pick;
+      }, "the pixel's first visible sample: its voxel, value and depth")
+      .def("coordinates", [](const PySelection& s) {
+        py::array_t<std::int32_t> out({py::ssize_t(s.picked.mask->activeVoxelCount()), py::ssize_t(3)});
+        std::int32_t* row = out.mutable_data();
+        for (auto voxel = s.picked.mask->cbeginValueOn(); voxel; ++voxel) {
+          const openvdb::Coord c = voxel.getCoord();
+          *row++ = c.x();
+          *row++ = c.y();
+          *row++ = c.z();
+        }
+        return out;
+      }, "the selected voxels' (x, y, z) indices, (n, 3)")
+      .def("to_numpy", [](const PySelection& s) {
+        const openvdb::Coord dims = s.volume->volume().info.dims;
+        py::array_t<bool> out({py::ssize_t(dims.z()), py::ssize_t(dims.y()), py::ssize_t(dims.x())});
+        bool* data = out.mutable_data();
+        std::fill(data, data + out.size(), false);
+        for (auto voxel = s.picked.mask->cbeginValueOn(); voxel; ++voxel) {
+          const openvdb::Coord c = voxel.getCoord();
+          if (c.x() >= 0 && c.y() >= 0 && c.z() >= 0 && c.x() < dims.x() && c.y() < dims.y() && c.z() < dims.z())
+            data[(std::size_t(c.z()) * std::size_t(dims.y()) + std::size_t(c.y())) * std::size_t(dims.x()) + std::size_t(c.x())] = true;
+        }
+        return out;
+      }, "the selection as a (z, y, x) boolean array over the volume")
+      .def("save", [](const PySelection& s, const fs::path& path) {
+        py::gil_scoped_release release;
+        writeSelection(s.volume->volume(), s.picked.mask, path);
+      }, py::arg("path"), "as `voxlens select -o`: a .vdb of the values under it, or a .nii/.nii.gz label map");
+
+  volume.def("select", &select, py::kw_only(), py::arg("pixel"), py::arg("camera") = std::nullopt, py::arg("tf") = std::nullopt,
+             py::arg("size") = std::pair<int, int>(1280, 720), py::arg("step") = 0.5, py::arg("hide") = std::vector<fs::path>{},
+             py::arg("only") = std::vector<fs::path>{}, py::arg("tolerance") = std::nullopt, py::arg("max_gradient") = std::nullopt,
+             py::arg("separate") = 1, "Picks the object pixel (x, y) of the view shows and grows it, as `voxlens select`");
 
   m.def(
       "encode_png", [](const py::array& array) {

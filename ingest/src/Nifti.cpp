@@ -6,6 +6,7 @@
 
 #include <voxlens/ingest/Nifti.h>
 #include <voxlens/sparse/Sandbox.h>
+#include <voxlens/sparse/Selection.h>
 
 extern "C" {
 #include <nifti2_io.h>
@@ -261,6 +262,16 @@ void writeNiftiLabelMap(const openvdb::MaskGrid& mask, const VolumeInfo& info, c
                          znzwrite(nim->data, 1, voxels, out) == voxels;
     if (znzclose(out) != 0 || !written) throw errorAbout(path.string(), "write failed (disk full?)");
   });
+}
+
+void writeSelection(const Volume& volume, const openvdb::MaskGrid::Ptr& mask, const fs::path& path) {
+  if (isNiftiPath(path)) return writeNiftiLabelMap(*mask, volume.info, path);
+  Volume cut;
+  cut.grid = valuesUnder(*volume.grid, *mask);
+  cut.info = volume.info;
+  cut.info.source = "selection of " + volume.info.source;
+  cut.mask = mask;
+  writeVolume(cut, path);
 }
 
 }  // namespace voxlens

@@ -82,6 +82,22 @@ openvdb::MaskGrid::Ptr selectAt(const Raycaster& raycaster, const Camera& camera
   return growSelection(raycaster.grid(), hit->shown, options);
 }
 
+PickedObject selectObject(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings, double x,
+                          double y, const GrowOptions& options) {
+  const std::string pixel = "pixel " + std::to_string(x) + " " + std::to_string(y);
+  if (!(x >= 0.0 && x < settings.width && y >= 0.0 && y < settings.height))
+    throw Error(pixel + ": outside the " + std::to_string(settings.width) + "x" + std::to_string(settings.height) + " view");
+  std::optional<PickHit> hit;
+  PickedObject picked;
+  picked.mask = selectAt(raycaster, camera, settings, x, y, options, &hit);
+  if (!hit) throw Error(pixel + ": the ray meets nothing visible");
+  if (picked.mask->activeVoxelCount() == 0)
+    throw Error(pixel + ": the ray meets value " + std::to_string(hit->value) + " but no object grows there");
+  picked.hit = *hit;
+  picked.facts = selectionFacts(raycaster.grid(), *picked.mask);
+  return picked;
+}
+
 BrushStroke BrushStroke::fromJson(const std::string& text, const std::string& what) {
   try {
     const auto j = nlohmann::json::parse(text);

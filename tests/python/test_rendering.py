@@ -1,10 +1,12 @@
 """Frames and meshes from Python against the CLI's for the same arguments."""
+import json
 import pathlib
 import re
 import subprocess
 import sys
 
 import numpy as np
+import pytest
 import voxlens
 
 from conftest import run_cli
@@ -84,3 +86,30 @@ def test_the_flight_density_example_draws_the_traffic(shared_data, tmp_path):
     shown = int(re.search(r"(\d+) of 230400 pixels show traffic", done.stdout).group(1))
     assert 2000 < shown < 100000  # trails, not an empty or a filled frame
     assert out.read_bytes().startswith(b"\x89PNG")
+
+
+def test_a_selection_has_the_clis_facts_and_file(bag, tmp_path):
+    volume = voxlens.open(bag)
+    y, x = np.unravel_index(np.argmax(volume.render(size=(320, 180))[..., 3]), (180, 320))
+    printed = json.loads(run_cli("select", bag, "--pixel", x, y, "--size", "320x180", "--json", "-o", tmp_path / "cli.vdb"))
+    selection = volume.select(pixel=(x, y), size=(320, 180))
+    assert selection.voxels == printed["voxels"] and selection.voxels == len(selection.coordinates())
+    assert selection.pick["voxel"] == tuple(printed["pick"]["voxel"])
+    for name in ("volume_mm3", "min", "mean", "max", "std"):
+        assert getattr(selection, name) == pytest.approx(printed[name], rel=1e-6)
+    assert selection.bounds_voxels == tuple(map(tuple, printed["bounds_voxels"]))
+    assert selection.centroid_mm == pytest.approx(printed["centroid_mm"])
+    # The boolean array holds the same voxels as the coordinates.
+    mask = selection.to_numpy()
+    assert mask.sum() == selection.voxels
+    assert np.all(mask[tuple(selection.coordinates()[:, ::-1].T)])
+    # Saved, it is the CLI's file: hiding either gives the same frame.
+    selection.save(tmp_path / "mine.vdb")
+    frames = [volume.render(size=(320, 180), hide=[tmp_path / name]) for name in ("cli.vdb", "mine.vdb")]
+    assert np.array_equal(*frames)
+    # A pixel that shows nothing is the CLI's error.
+    with pytest.raises(voxlens.Error, match="the ray meets nothing visible"):
+        volume.select(pixel=(0, 0), size=(320, 180))
+    # The selection keeps its volume alive.
+    del volume
+    assert selection.to_numpy().sum() == selection.voxels

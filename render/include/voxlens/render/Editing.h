@@ -43,6 +43,18 @@ std::optional<PickHit> pick(const Raycaster& raycaster, const Camera& camera, co
 openvdb::MaskGrid::Ptr selectAt(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
                                 double x, double y, GrowOptions options, std::optional<PickHit>* hit = nullptr);
 
+/// A selection as `voxlens select` makes it: the object pixel (x, y) shows, grown, with its pick.
+struct PickedObject {
+  openvdb::MaskGrid::Ptr mask;
+  PickHit hit;
+  SelectionFacts facts;
+};
+
+/// selectAt, refusing in one line a pixel outside the view, a ray that meets nothing visible and
+/// a pick from which no object grows.
+PickedObject selectObject(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings, double x,
+                          double y, const GrowOptions& options);
+
 enum class BrushMode {
   Range,    ///< removes visible voxels with values in [lo, hi]; the first one outside shields the rest
   Magic,    ///< Range with [-inf, density of the first voxel the stroke meets]
