@@ -11,6 +11,7 @@
 #include <voxlens/sparse/Error.h>
 
 #include <pybind11/numpy.h>
+#include <tbb/parallel_for.h>
 #include <pybind11/stl.h>
 #include <pybind11/stl/filesystem.h>
 
@@ -32,22 +33,26 @@ Camera openingCamera(PyVolume& self, const std::string& view, std::optional<doub
 }
 
 /// The rendered frame as an (h, w, 4) array: premultiplied RGBA, 8-bit (the CLI's PNG is its RGB
-/// over black) or float32 in [0, 1]; shown as a PNG in Jupyter (voxlens.Image).
-py::object frameArray(const Image& image, const std::string& dtype) {
+/// over black) or float32 in [0, 1], which is the frame's own memory (no copy); shown as a PNG
+/// in Jupyter (voxlens.Image).
+py::object frameArray(Image image, const std::string& dtype) {
   const std::vector<py::ssize_t> shape{image.height, image.width, 4};
   py::array array;
   if (dtype == "float32") {
-    py::array_t<float> out(shape);
-    std::copy(&image.pixels.front().r, &image.pixels.front().r + image.pixels.size() * 4, out.mutable_data());
-    array = out;
+    auto* owned = new Image(std::move(image));
+    const py::capsule free(owned, [](void* frame) { delete static_cast<Image*>(frame); });
+    array = py::array_t<float>(shape, &owned->pixels.front().r, free);
   } else {
     py::array_t<std::uint8_t> out(shape);
     std::uint8_t* data = out.mutable_data();
-    const auto to8 = [](float v) { return std::uint8_t(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f)); };
-    for (std::size_t n = 0; n < image.pixels.size(); ++n) {
-      const Rgba& p = image.pixels[n];
-      data[4 * n] = to8(p.r), data[4 * n + 1] = to8(p.g), data[4 * n + 2] = to8(p.b), data[4 * n + 3] = to8(p.a);
-    }
+    const std::vector<Rgba>& pixels = image.pixels;
+    py::gil_scoped_release release;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pixels.size(), 1 << 14), [&](const tbb::blocked_range<std::size_t>& range) {
+      for (std::size_t n = range.begin(); n < range.end(); ++n) {
+        const Rgba& p = pixels[n];
+        data[4 * n] = toByte(p.r), data[4 * n + 1] = toByte(p.g), data[4 * n + 2] = toByte(p.b), data[4 * n + 3] = toByte(p.a);
+      }
+    });
     array = out;
   }
   return array.attr("view")(py::module_::import("voxlens").attr("Image"));
@@ -132,7 +137,7 @@ py::object render(PyVolume& self, std::optional<Camera> camera, std::optional<Tr
     const Raycaster& raycaster = self.raycaster(transfer);
     image = raycaster.render(cameraOr(camera, raycaster, self.volume().info), view.settings);
   }
-  return frameArray(image, dtype);
+  return frameArray(std::move(image), dtype);
 }
 
 py::tuple mesh(const PyVolume& self, float iso, const std::optional<fs::path>& mask, bool close, const py::object& progress) {

@@ -12,12 +12,11 @@ namespace voxlens {
 std::vector<unsigned char> encodePng(const Image& image, const Rgba& background) {
   if (image.width <= 0 || image.height <= 0) throw Error("cannot encode an empty image as PNG");
   std::vector<png_byte> rgb(size_t(image.width) * size_t(image.height) * 3);
-  auto to8 = [](float v) { return png_byte(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f)); };
   for (size_t n = 0; n < image.pixels.size(); ++n) {
     const Rgba& p = image.pixels[n];  // premultiplied: over the background
-    rgb[3 * n + 0] = to8(p.r + (1.0f - p.a) * background.r);
-    rgb[3 * n + 1] = to8(p.g + (1.0f - p.a) * background.g);
-    rgb[3 * n + 2] = to8(p.b + (1.0f - p.a) * background.b);
+    rgb[3 * n + 0] = toByte(p.r + (1.0f - p.a) * background.r);
+    rgb[3 * n + 1] = toByte(p.g + (1.0f - p.a) * background.g);
+    rgb[3 * n + 2] = toByte(p.b + (1.0f - p.a) * background.b);
   }
   std::vector<unsigned char> bytes;
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);

@@ -2,6 +2,8 @@
 /// @brief RGBA float images with per-pixel depth, and PNG output.
 #pragma once
 
+#include <algorithm>
+#include <cstdint>
 #include <filesystem>
 #include <functional>
 #include <limits>
@@ -37,6 +39,9 @@ struct Image {
   Rgba& at(int x, int y) { return pixels[size_t(y) * size_t(width) + size_t(x)]; }
   const Rgba& at(int x, int y) const { return pixels[size_t(y) * size_t(width) + size_t(x)]; }
 };
+
+/// A channel value in [0, 1] (clamped) as 8 bits, rounded to nearest (the PNGs' quantisation).
+inline std::uint8_t toByte(float v) { return std::uint8_t(std::min(std::max(v, 0.0f), 1.0f) * 255.0f + 0.5f); }
 
 /// The image composited over a background colour, as the bytes of an 8-bit RGB PNG file.
 std::vector<unsigned char> encodePng(const Image& image, const Rgba& background = {0, 0, 0, 1});
