@@ -10,6 +10,7 @@
 
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 
 namespace voxlens::python {
@@ -28,12 +29,16 @@ class PyVolume {
   const Raycaster& raycaster();
   /// The raycaster with this transfer function.
   const Raycaster& raycaster(const TransferFunction& tf);
+  /// The world bounds of what can be seen (Raycaster::worldBounds, which walks the whole tree),
+  /// found once.
+  const openvdb::BBoxd& worldBounds();
   std::mutex& renderLock() { return renderLock_; }
 
  private:
   Volume volume_;
   std::unique_ptr<Raycaster> raycaster_;
   std::string tfJson_;
+  std::optional<openvdb::BBoxd> worldBounds_;
   std::mutex renderLock_;
 };
 

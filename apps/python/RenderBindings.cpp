@@ -29,7 +29,7 @@ Camera openingCamera(PyVolume& self, const std::string& view, std::optional<doub
                      std::optional<double> elevation, double zoom) {
   py::gil_scoped_release release;
   std::lock_guard<std::mutex> lock(self.renderLock());
-  return Camera::opening(self.raycaster().worldBounds(), self.volume().info.frame, view, azimuth, elevation, zoom);
+  return Camera::opening(self.worldBounds(), self.volume().info.frame, view, azimuth, elevation, zoom);
 }
 
 /// The rendered frame as an (h, w, 4) array: premultiplied RGBA, 8-bit (the CLI's PNG is its RGB
@@ -96,8 +96,8 @@ struct ViewSettings {
 };
 
 /// The CLI's view of a volume: --camera, or the opening view.
-Camera cameraOr(const std::optional<Camera>& camera, const Raycaster& raycaster, const VolumeInfo& info) {
-  return camera ? *camera : Camera::opening(raycaster.worldBounds(), info.frame, "", std::nullopt, std::nullopt, 1.0);
+Camera cameraOr(const std::optional<Camera>& camera, PyVolume& volume) {
+  return camera ? *camera : Camera::opening(volume.worldBounds(), volume.volume().info.frame, "", std::nullopt, std::nullopt, 1.0);
 }
 
 /// A selection in Python: the object a pixel showed, its facts, and the volume it was made of
@@ -121,7 +121,7 @@ PySelection select(const std::shared_ptr<PyVolume>& self, std::pair<double, doub
   const ViewSettings view(size, step, true, false, hide, only);
   std::lock_guard<std::mutex> lock(self->renderLock());
   const Raycaster& raycaster = self->raycaster(transfer);
-  return PySelection{self, selectObject(raycaster, cameraOr(camera, raycaster, info), view.settings, pixel.first, pixel.second, options)};
+  return PySelection{self, selectObject(raycaster, cameraOr(camera, *self), view.settings, pixel.first, pixel.second, options)};
 }
 
 py::object render(PyVolume& self, std::optional<Camera> camera, std::optional<TransferFunction> tf,
@@ -135,7 +135,7 @@ py::object render(PyVolume& self, std::optional<Camera> camera, std::optional<Tr
     const ViewSettings view(size, step, shading, jitter, hide, only);
     std::lock_guard<std::mutex> lock(self.renderLock());
     const Raycaster& raycaster = self.raycaster(transfer);
-    image = raycaster.render(cameraOr(camera, raycaster, self.volume().info), view.settings);
+    image = raycaster.render(cameraOr(camera, self), view.settings);
   }
   return frameArray(std::move(image), dtype);
 }

@@ -26,6 +26,11 @@ const Raycaster& PyVolume::raycaster() {
   return *raycaster_;
 }
 
+const openvdb::BBoxd& PyVolume::worldBounds() {
+  if (!worldBounds_) worldBounds_ = raycaster().worldBounds();
+  return *worldBounds_;
+}
+
 const Raycaster& PyVolume::raycaster(const TransferFunction& tf) {
   const std::string json = tf.toJson();
   raycaster();

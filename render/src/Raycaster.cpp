@@ -86,6 +86,19 @@ openvdb::BBoxd Raycaster::worldBounds() const {
   return box;
 }
 
+namespace {
+
+/// The settings with a view that hides nothing (an empty mask, not "only") taken as no view: a
+/// frame with a view mask marches every cell when cut-away voxels could show, and tests each
+/// sample's voxel, which a frame with nothing erased need not pay for.
+RenderSettings withoutEmptyView(const RenderSettings& settings) {
+  RenderSettings used = settings;
+  if (used.view.mask && !used.view.only && used.view.mask->empty()) used.view.mask = nullptr;
+  return used;
+}
+
+}  // namespace
+
 Image Raycaster::render(const Camera& camera, const RenderSettings& settings, const std::atomic<bool>* cancel,
                         RenderStats* stats) const {
   Image image;
@@ -96,7 +109,8 @@ Image Raycaster::render(const Camera& camera, const RenderSettings& settings, co
 void Raycaster::render(const Camera& camera, const RenderSettings& settings, Image& image,
                        const std::atomic<bool>* cancel, RenderStats* stats) const {
   validateRenderSettings(settings);
-  FrameTracer tracer(*impl_, tf_, camera, settings);
+  const RenderSettings used = withoutEmptyView(settings);
+  FrameTracer tracer(*impl_, tf_, camera, used);
   image.resize(tracer.width, tracer.height);
   if (tracer.blank()) {
     std::fill(image.pixels.begin(), image.pixels.end(), Rgba{});
@@ -126,7 +140,8 @@ void Raycaster::render(const Camera& camera, const RenderSettings& settings, Ima
 
 std::vector<RaySample> Raycaster::probe(const Camera& camera, const RenderSettings& settings, double x, double y) const {
   validateRenderSettings(settings);
-  FrameTracer tracer(*impl_, tf_, camera, settings);
+  const RenderSettings used = withoutEmptyView(settings);
+  FrameTracer tracer(*impl_, tf_, camera, used);
   std::vector<RaySample> samples;
   if (tracer.blank()) return samples;
   const double scale = double(tracer.width) / double(settings.width);
@@ -143,7 +158,8 @@ std::vector<RaySample> Raycaster::probe(const Camera& camera, const RenderSettin
 std::vector<float> Raycaster::maskShare(const Camera& camera, const RenderSettings& settings,
                                         const openvdb::MaskGrid& mask) const {
   validateRenderSettings(settings);
-  FrameTracer tracer(*impl_, tf_, camera, settings);
+  const RenderSettings used = withoutEmptyView(settings);
+  FrameTracer tracer(*impl_, tf_, camera, used);
   std::vector<float> share(size_t(tracer.width) * size_t(tracer.height), 0.0f);
   if (tracer.blank()) return share;
   const auto makeState = [&] { return mask.getConstAccessor(); };
@@ -165,7 +181,8 @@ std::vector<float> Raycaster::maskShare(const Camera& camera, const RenderSettin
 void Raycaster::traceRays(const Camera& camera, const RenderSettings& settings, const std::vector<openvdb::Vec2d>& pixels,
                           const SampleVisitor& visit) const {
   validateRenderSettings(settings);
-  FrameTracer tracer(*impl_, tf_, camera, settings);
+  const RenderSettings used = withoutEmptyView(settings);
+  FrameTracer tracer(*impl_, tf_, camera, used);
   if (tracer.blank()) return;
   const double scale = double(tracer.width) / double(settings.width);
   // One matrix instead of the transform's virtual map: it runs for every visible sample.
