@@ -68,7 +68,7 @@ find_package(TBB CONFIG REQUIRED)
 find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOLegacy IOXML IOImage IOParallel IOPLY IOGeometry
   FiltersCore FiltersFlowPaths RenderingVolume RenderingVolumeOpenGL2 RenderingOpenGL2 InteractionStyle)
 find_package(embree 3 REQUIRED CONFIG)
-list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+include(cmake/voxlensOpenVDB.cmake)
 find_package(OpenVDB REQUIRED)
 find_package(GDCM REQUIRED)
 # NIfTI-1/2 (nifti2_io and znzlib). Debian 12's NIFTIConfig.cmake names /usr/lib/libznz.so.3.0.0,
@@ -88,10 +88,24 @@ find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(hwy CONFIG REQUIRED)  # Google Highway: the raycast kernel's SIMD, dispatched at run time
 
+include(GNUInstallDirs)
 add_subdirectory(sparse)
 add_subdirectory(ingest)
 add_subdirectory(render)
 add_subdirectory(apps)
+
+# The libraries as a CMake package: find_package(voxlens) gives voxlens::sparse, voxlens::ingest
+# and voxlens::render (the same names as the aliases inside this build), with their headers.
+include(CMakePackageConfigHelpers)
+install(TARGETS voxlens_sparse voxlens_ingest voxlens_render EXPORT voxlensTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY sparse/include/ ingest/include/ render/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+set(VOXLENS_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/voxlens)
+install(EXPORT voxlensTargets NAMESPACE voxlens:: DESTINATION ${VOXLENS_CMAKE_DIR})
+configure_package_config_file(cmake/voxlensConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/voxlensConfig.cmake INSTALL_DESTINATION ${VOXLENS_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/voxlensConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/voxlensConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/voxlensConfigVersion.cmake
+  cmake/voxlensOpenVDB.cmake DESTINATION ${VOXLENS_CMAKE_DIR})
 
 if(VOXLENS_BUILD_TESTS)
   enable_testing()

@@ -2,6 +2,7 @@
 find_package(glfw3 REQUIRED)
 find_package(OpenGL REQUIRED)
 find_library(IMGUI_LIBRARY imgui REQUIRED)  # Debian's libimgui.a, with the GLFW and OpenGL3 backends
+find_path(IMGUI_INCLUDE_DIR imgui.h PATH_SUFFIXES imgui REQUIRED)
 find_library(STB_LIBRARY stb REQUIRED)      # its font rasteriser and rectangle packer
 
 # The session model without a window (ImGui, GLFW): what the tests and the fuzz targets drive.
@@ -10,7 +11,7 @@ target_include_directories(voxlens_viewer_session PUBLIC ${CMAKE_CURRENT_SOURCE_
 target_link_libraries(voxlens_viewer_session PUBLIC voxlens_render voxlens_ingest nlohmann_json::nlohmann_json PRIVATE voxlens_warnings)
 
 add_library(voxlens_viewer STATIC viewer/ViewerWidgets.cpp viewer/ViewerWindow.cpp)
-target_include_directories(voxlens_viewer PUBLIC /usr/include/imgui)
+target_include_directories(voxlens_viewer PUBLIC ${IMGUI_INCLUDE_DIR})
 target_link_libraries(voxlens_viewer
   PUBLIC voxlens_viewer_session
   PRIVATE ${IMGUI_LIBRARY} ${STB_LIBRARY} glfw OpenGL::GL ${CMAKE_DL_LIBS} voxlens_warnings)

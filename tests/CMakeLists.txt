@@ -38,3 +38,8 @@ if(VOXLENS_BUILD_PYTHON)
   set_tests_properties(Python.module PROPERTIES LABELS python TIMEOUT 600 ENVIRONMENT
     "PYTHONPATH=${CMAKE_BINARY_DIR}/python;VOXLENS_BIN=$<TARGET_FILE:voxlens>;VOXLENS_SHARED_DATA=${VOXLENS_SHARED_DATA}")
 endif()
+
+# The installed package: a consumer's CMake project finds it and builds and runs against it.
+add_test(NAME Install.AConsumerBuildsAndRunsAgainstTheInstalledPackage
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/run.sh ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR})
+set_tests_properties(Install.AConsumerBuildsAndRunsAgainstTheInstalledPackage PROPERTIES LABELS install TIMEOUT 600)
