@@ -259,6 +259,33 @@ void bindRendering(py::module_& m) {
              py::arg("separate") = 1, "Picks the object pixel (x, y) of the view shows and grows it, as `voxlens select`");
 
   m.def(
+      "write_mesh", [](const fs::path& path, const py::array& points, const py::array& triangles, const py::array& normals) {
+        // The arrays as mesh() gives them, checked, then written as `voxlens mesh -o` writes.
+        const auto rowsOf = [](const py::array& array, const char* name, auto scalar) {
+          using T = decltype(scalar);
+          const auto rows = py::array_t<T, py::array::c_style | py::array::forcecast>::ensure(array);
+          if (!rows || rows.ndim() != 2 || rows.shape(1) != 3) throw Error(std::string("write_mesh: ") + name + " must be an (n, 3) array");
+          return rows;
+        };
+        const auto p = rowsOf(points, "points", float()), n = rowsOf(normals, "normals", float());
+        const auto t = rowsOf(triangles, "triangles", std::int64_t());
+        if (n.shape(0) != p.shape(0)) throw Error("write_mesh: normals must be as many as points");
+        Mesh surface;
+        surface.points.resize(std::size_t(p.shape(0)));
+        surface.normals.resize(std::size_t(p.shape(0)));
+        std::copy(p.data(), p.data() + p.size(), &surface.points.front()[0]);
+        std::copy(n.data(), n.data() + n.size(), &surface.normals.front()[0]);
+        surface.triangles.resize(std::size_t(t.shape(0)));
+        for (py::ssize_t k = 0; k < t.size(); ++k) {
+          if (t.data()[k] < 0 || t.data()[k] >= p.shape(0)) throw Error("write_mesh: triangle corner " + std::to_string(t.data()[k]) + " is not a point");
+          surface.triangles[std::size_t(k / 3)][int(k % 3)] = std::uint32_t(t.data()[k]);
+        }
+        py::gil_scoped_release release;
+        writeMesh(surface, path);
+      },
+      py::arg("path"), py::arg("points"), py::arg("triangles"), py::arg("normals"),
+      "Writes a mesh as `voxlens mesh -o` does: .ply, .obj, .stl or .vtp by the extension, atomically");
+  m.def(
       "encode_png", [](const py::array& array) {
         const std::vector<unsigned char> bytes = encodePng(imageOf(array));
         return py::bytes(reinterpret_cast<const char*>(bytes.data()), bytes.size());

@@ -60,6 +60,14 @@ def test_a_mesh_is_the_clis_mesh(bag, tmp_path):
     assert abs(area - float(re.search(r"area\s+([\d.e+]+)", printed).group(1))) < 1e-4 * area
     assert np.allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-5)
     assert triangles.max() < len(points)
+    # Written from Python, it is the CLI's file byte for byte.
+    voxlens.write_mesh(tmp_path / "mine.ply", points, triangles, normals)
+    assert (tmp_path / "mine.ply").read_bytes() == (tmp_path / "m.ply").read_bytes()
+    with pytest.raises(voxlens.Error, match="triangle corner .* is not a point"):
+        voxlens.write_mesh(tmp_path / "bad.ply", points, triangles + len(points), normals)
+    with pytest.raises(voxlens.Error, match="unknown mesh format"):
+        voxlens.write_mesh(tmp_path / "m.dae", points, triangles, normals)
+    assert not (tmp_path / "bad.ply").exists()
 
 
 def test_kde_of_arrays_is_the_density_of_the_same_lines_from_a_file(tmp_path):
