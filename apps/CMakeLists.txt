@@ -16,7 +16,8 @@ target_link_libraries(voxlens_viewer
   PUBLIC voxlens_viewer_session
   PRIVATE ${IMGUI_LIBRARY} ${STB_LIBRARY} glfw OpenGL::GL ${CMAKE_DL_LIBS} voxlens_warnings)
 
-add_executable(voxlens voxlens.cpp)
+add_executable(voxlens voxlens.cpp cli/CliSupport.cpp cli/IngestCommand.cpp cli/InfoCommand.cpp cli/SynthCommand.cpp
+  cli/ViewCommand.cpp cli/RenderCommand.cpp cli/SliceCommand.cpp cli/MeshCommand.cpp cli/SelectCommand.cpp)
 target_compile_definitions(voxlens PRIVATE VOXLENS_VERSION="${PROJECT_VERSION}")
 target_link_libraries(voxlens PRIVATE voxlens_viewer voxlens_render voxlens_ingest voxlens_sparse CLI11::CLI11 nlohmann_json::nlohmann_json voxlens_warnings)
 

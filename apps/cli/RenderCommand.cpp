@@ -1,0 +1,196 @@
+// voxlens render: a direct volume rendering to a PNG, with the lens, a surface, stereo, brushes, the best view or a turntable.
+#include "Command.h"
+#include "ViewOptions.h"
+
+#include <CLI/CLI.hpp>
+
+#include <voxlens/render/Editing.h>
+#include <voxlens/render/Lens.h>
+#include <voxlens/render/Mesh.h>
+#include <voxlens/render/Surface.h>
+
+#include <algorithm>
+#include <cmath>
+#include <iomanip>
+#include <iostream>
+
+namespace voxlens::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+/// A rotation given as AZIMUTH ELEVATION degrees in the camera's frame (about its up, then its
+/// right axis); none: identity.
+openvdb::math::Quatd turnInView(const Camera& camera, const std::vector<double>& degrees) {
+  if (degrees.empty()) return openvdb::math::Quatd::identity();
+  const double toRadians = M_PI / 180.0;
+  const openvdb::math::Quatd azimuth(camera.up(), degrees[0] * toRadians);
+  const openvdb::math::Quatd elevation(camera.right(), degrees[1] * toRadians);
+  return elevation * azimuth;
+}
+
+/// The options and the job of `voxlens render`.
+class RenderCommand final : public Command {
+ public:
+  explicit RenderCommand(CLI::App& cli) {
+    renderCmd = cli.add_subcommand("render", "Direct volume rendering of a .vdb to a PNG");
+    renderCmd->add_option("input", renderIn, ".vdb volume")->required();
+    renderCmd->add_option("-o,--output", renderOut, "output .png (with --turntable: a folder for the frames)")->required();
+    renderView.addTo(renderCmd);
+    renderCmd->add_option("--brush", brushFiles, "brush stroke .json files, applied in order (range, magic or restore)");
+    renderCmd->add_option("--best-view", bestViewOf, "a selection .vdb: render from the viewpoint that shows it best");
+    renderCmd->add_flag("--stereo", stereo, "side-by-side stereo pair");
+    renderCmd->add_option("--eye-separation", eyeSeparation, "stereo eye separation in mm (default 1/30 of the view distance)");
+    renderCmd->add_option("--turntable", turntable, "N frames of a full turn about the volume's centre and its vertical (the world axis nearest the view's up), "
+                                                    "to -o FOLDER as frame-000.png ...; --auto chooses each frame's lens depth")
+        ->check(CLI::Range(1, 3600));
+    renderCmd->add_option("--lens", lensCenter, "lens centre FX FY in pixels")->expected(2)->group(lensGroup);
+    renderCmd->add_option("--radius", lens.radius, "lens radius in pixels")->capture_default_str()->group(lensGroup);
+    renderCmd->add_option("--alpha", lens.alpha, "gathering in [0, 1]: 0 all rays follow the lens axis, 1 straight")->capture_default_str()->group(lensGroup);
+    betaOpt = renderCmd->add_option("--beta", lens.beta, "scattering past t_min: rim rays spread beta per unit depth")->capture_default_str()->group(lensGroup);
+    tminOpt = renderCmd->add_option("--tmin", lens.tMin, "depth (mm from the eye along the lens axis) where rays fan out")->group(lensGroup);
+    renderCmd->add_flag("--auto", lensAuto, "choose t_min and beta from the data at the lens centre")->excludes(betaOpt, tminOpt)->group(lensGroup);
+    renderCmd->add_option("--lens-axis", lensAxis, "turn the fan about the focus point: AZIMUTH ELEVATION degrees")->expected(2)->group(lensGroup);
+    renderCmd->add_option("--lens-light", lensLight, "turn the local light: AZIMUTH ELEVATION degrees")->expected(2)->group(lensGroup);
+    renderCmd->add_option("--local-light", localLight, "on|off: specular and light vector vary in the focus sphere")->check(CLI::IsMember({"on", "off"}))->capture_default_str()->group(lensGroup);
+    renderCmd->add_option("--local-opacity", localOpacity, "on|off: a Gaussian opacity pulse at the focus density")->check(CLI::IsMember({"on", "off"}))->capture_default_str()->group(lensGroup);
+    renderCmd->add_option("--anim-frame", animFrame, "render the lens T seconds into its opening animation")->group(lensGroup);
+    surfaceOpt = renderCmd->add_option("--surface", surfaceIso, "also draw the isosurface at this value (Embree), volume rays stop at it");
+    renderCmd->add_flag("--surface-only", surfaceOnly, "draw the isosurface alone")->needs(surfaceOpt);
+    renderCmd->add_option("--anim-duration", animDuration, "seconds the opening animation lasts")->capture_default_str()->group(lensGroup);
+    app = renderCmd;
+  }
+
+  int run() override {
+    if (turntable > 0 && renderOut.extension() == ".png")
+      throw Error("--turntable writes " + std::to_string(turntable) + " frames into a folder: give -o FOLDER, not " + renderOut.string());
+    RenderSettings settings = renderView.settings();
+    std::vector<fs::path> renderInputs = renderView.inputs();
+    renderInputs.push_back(renderIn);
+    if (!bestViewOf.empty()) renderInputs.push_back(bestViewOf);
+    refuseOverwritingInput(renderOut, renderInputs);
+    const Volume volume = readVolume(renderIn);
+    const TransferFunction tf = renderView.transferFunction(volume);
+    Raycaster raycaster(volume);
+    raycaster.setTransferFunction(tf);
+    Camera camera = renderView.makeCamera(raycaster, volume.info);
+    // The view's voxels: --hide and brush strokes leave voxels out, --only keeps some alone.
+    const openvdb::MaskGrid::Ptr kept = renderView.kept();
+    openvdb::MaskGrid::Ptr removed = renderView.hidden();
+    for (const auto& file : brushFiles) {
+      if (kept) throw Error("--brush works on the main view; it cannot be combined with --only");
+      const BrushStroke stroke = BrushStroke::load(file);
+      const auto changed = brushStroke(raycaster, camera, settings, *removed, stroke);
+      if (stroke.mode == BrushMode::Restore) removed->topologyDifference(*changed);
+      else removed->topologyUnion(*changed);
+      std::cout << file.string() << ": " << (stroke.mode == BrushMode::Restore ? "restored " : "removed ")
+                << withThousands(changed->activeVoxelCount()) << " voxels\n";
+    }
+    settings.view = kept ? VoxelView{kept.get(), true} : VoxelView{removed.get(), false};
+    if (!bestViewOf.empty()) {
+      const auto selection = readMask(bestViewOf);
+      const std::vector<Viewpoint> ranked = rankViewpoints(raycaster, *selection, camera, settings, 26, 64, progressBar("best view", false));
+      const auto current = std::find_if(ranked.begin(), ranked.end(), [&](const Viewpoint& v) {
+        return (v.direction + camera.forward()).length() < 1e-9;
+      });
+      const openvdb::Vec3d& d = ranked.front().direction;
+      std::cout << std::setprecision(3) << "best view: from direction (" << d.x() << ", " << d.y() << ", " << d.z()
+                << "), " << ranked.front().visiblePixels << " of " << 64 * 64 << " pixels show the selection first ("
+                << current->visiblePixels << " from the current direction)\n";
+      camera = ranked.front().camera;
+    }
+    if (!lensCenter.empty()) {
+      lens.center = openvdb::Vec2d(lensCenter[0], lensCenter[1]);
+      lens.localLighting = localLight == "on";
+      lens.localOpacity = localOpacity == "on";
+      lens.axisRotation = turnInView(camera, lensAxis);
+      lens.lightRotation = turnInView(camera, lensLight);
+      lensBase = lens;
+      if (lensAuto) lens = autoLens(raycaster, camera, settings, lens.center, lens);
+      else if (tminOpt->count() == 0) throw Error("--lens needs --tmin (or --auto to choose it from the data)");
+      std::cout << std::setprecision(4) << "lens: centre " << lens.center.x() << " " << lens.center.y() << ", radius "
+                << lens.radius << " px, alpha " << lens.alpha << ", beta " << lens.beta << ", tmin " << lens.tMin
+                << " mm\n";
+      if (animFrame >= 0.0) lens = lensAnimationFrame(lens, animFrame, animDuration);
+      settings.lens = lens;
+    } else if (lensAuto || animFrame >= 0.0 || tminOpt->count() > 0) {
+      throw Error("lens options need --lens FX FY");
+    }
+    std::optional<Mesh> mesh;
+    std::optional<SurfaceRenderer> surface;
+    if (surfaceOpt->count() > 0) {
+      if (settings.lens) throw Error("--surface cannot be combined with --lens yet");
+      mesh = extractIsosurface(*volume.grid, surfaceIso);
+      if (mesh->triangles.empty()) throw Error(noSurfaceMessage(volume, surfaceIso));
+      surface.emplace(*mesh);
+    }
+    // One view: the volume, the surface alone, or the volume drawn into the surface.
+    const auto view = [&](const Camera& eye) {
+      if (!surface) return raycaster.render(eye, settings);
+      const Rgba colour = tf.evaluate(surfaceIso);
+      const Image layer = surface->render(eye, settings, Rgba{colour.r, colour.g, colour.b, 1.0f});
+      if (surfaceOnly) return layer;
+      RenderSettings hybrid = settings;
+      hybrid.behind = &layer;
+      return raycaster.render(eye, hybrid);
+    };
+    // A frame from a camera: mono or a stereo pair.
+    const auto frame = [&](const Camera& eye) {
+      if (!stereo) return view(eye);
+      const double separation = eyeSeparation > 0.0 ? eyeSeparation : eye.distance / 30.0;
+      return sideBySide(view(eye.shiftedSideways(-separation / 2)), view(eye.shiftedSideways(separation / 2)));
+    };
+    if (turntable == 0) {
+      writePng(frame(camera), renderOut);
+    } else {
+      const openvdb::Vec3d centre = raycaster.worldBounds().getCenter(), vertical = camera.vertical();
+      const Progress bar = progressBar("turntable", false);  // also ends the turn at Ctrl+C
+      writeFrameSequence(renderOut, turntable, [&](int k) {
+        const Camera turned = camera.turnedAbout(centre, vertical, 360.0 * k / turntable);
+        if (settings.lens && lensAuto) {
+          // Each view has its own occluders in front of what the lens looks for; a view whose
+          // ray meets nothing keeps the lens of the view before.
+          RenderSettings plain = settings;
+          plain.lens.reset();
+          try {
+            settings.lens = autoLens(raycaster, turned, plain, lensBase.center, lensBase);
+            if (animFrame >= 0.0) settings.lens = lensAnimationFrame(*settings.lens, animFrame, animDuration);
+          } catch (const Error&) {
+          }
+        }
+        return frame(turned);
+      }, [&](int written, int count) {
+        bar(double(written) / double(count));
+      });
+      std::cout << renderOut.string() << ": " << turntable << " frames of a full turn\n";
+    }
+    return 0;
+  }
+
+ private:
+  CLI::App* renderCmd = nullptr;
+  fs::path renderIn, renderOut, bestViewOf;
+  ViewOptions renderView;
+  double eyeSeparation = 0.0;
+  bool stereo = false;
+  std::vector<fs::path> brushFiles;
+  int turntable = 0;
+  std::vector<double> lensCenter, lensAxis, lensLight;
+  LensParams lens, lensBase;  // lensBase: as given, before --auto chose t_min and beta
+  bool lensAuto = false;
+  std::string localLight = "on", localOpacity = "on";
+  double animFrame = -1.0, animDuration = 0.8;
+  const std::string lensGroup = "Obstruction-free lens";
+  CLI::Option* betaOpt = nullptr;
+  CLI::Option* tminOpt = nullptr;
+  float surfaceIso = 0.0f;
+  bool surfaceOnly = false;
+  CLI::Option* surfaceOpt = nullptr;
+};
+
+}  // namespace
+
+std::unique_ptr<Command> renderCommand(CLI::App& cli) { return std::make_unique<RenderCommand>(cli); }
+
+}  // namespace voxlens::cli

@@ -1,0 +1,92 @@
+// The options of a view, shared by the commands that render or query one (render, select).
+#pragma once
+
+#include <voxlens/render/Camera.h>
+#include <voxlens/render/Raycaster.h>
+#include <voxlens/render/TransferFunction.h>
+#include <voxlens/sparse/Volume.h>
+
+#include <CLI/CLI.hpp>
+
+#include <filesystem>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace voxlens::cli {
+
+namespace fs = std::filesystem;
+
+/// What a view shows, shared by the commands that render or query one (render, select): image
+/// size, transfer function, camera, sampling, and which voxels it hides or shows alone.
+struct ViewOptions {
+  std::string size = "1280x720", tf = "baggage", shading = "on", view;
+  double preset = 2.0, azimuth = 0.0, elevation = 0.0, zoom = 1.0, step = 0.5;
+  CLI::Option *azimuthOption = nullptr, *elevationOption = nullptr;  // given, or the opening view's own
+  fs::path camera;
+  bool jitter = false;
+  std::vector<fs::path> hide, only;
+
+  void addTo(CLI::App* cmd) {
+    cmd->add_option("--size", size, "WIDTHxHEIGHT")->capture_default_str();
+    cmd->add_option("--tf", tf, "baggage | ct:bone | ct:soft-tissue | ct:lung | density | FILE.json")->capture_default_str();
+    cmd->add_option("--preset", preset, "baggage preset position 0..5 (fractions blend)")->capture_default_str();
+    cmd->add_option("--camera", camera, "camera JSON (instead of view/azimuth/elevation/zoom)");
+    cmd->add_option("--view", view, "anterior|posterior|left|right|superior|inferior: a patient view "
+                                    "(scans in a patient frame open anterior, head up)");
+    azimuthOption = cmd->add_option("--azimuth", azimuth, "degrees about the vertical (default 30; 0 from a patient view)");
+    elevationOption = cmd->add_option("--elevation", elevation, "degrees above the horizon (default 20; 0 from a patient view)");
+    cmd->add_option("--zoom", zoom, "> 1 moves closer")->capture_default_str();
+    cmd->add_option("--step", step, "sample step in voxels (of the shortest voxel edge, in every direction)")->capture_default_str();
+    cmd->add_option("--shading", shading, "on|off")->check(CLI::IsMember({"on", "off"}))->capture_default_str();
+    cmd->add_flag("--jitter", jitter, "jitter each ray's first sample");
+    cmd->add_option("--hide", hide, "selection .vdb files whose voxels the view leaves out (erased)");
+    cmd->add_option("--only", only, "selection .vdb files: the view shows only their voxels (isolate)");
+  }
+
+  RenderSettings settings() const {
+    RenderSettings s;
+    int width = 0, height = 0;
+    char x = 0;
+    std::istringstream in(size);
+    if (!(in >> width >> x >> height) || x != 'x' || !in.eof())
+      throw Error("--size " + size + ": expected WIDTHxHEIGHT, e.g. 1280x720");
+    s.width = width;
+    s.height = height;
+    s.step = step;
+    s.shading.enabled = shading == "on";
+    s.jitter = jitter;
+    validateRenderSettings(s);
+    return s;
+  }
+
+  TransferFunction transferFunction(const Volume& volume) const {
+    return namedTransferFunction(tf, preset, volume.info.valueMin, volume.info.valueMax);
+  }
+
+  Camera makeCamera(const Raycaster& raycaster, const VolumeInfo& info) const {
+    if (!camera.empty()) return Camera::load(camera);
+    const auto given = [](const CLI::Option* option, double value) {
+      return option->count() ? std::optional<double>(value) : std::nullopt;
+    };
+    return Camera::opening(raycaster.worldBounds(), info.frame, view, given(azimuthOption, azimuth),
+                           given(elevationOption, elevation), zoom);
+  }
+
+  /// The voxels --hide leaves out (a fresh mask, empty without --hide).
+  openvdb::MaskGrid::Ptr hidden() const { return readMaskUnion(hide); }
+  /// What --only keeps (none without --only), less what --hide leaves out.
+  openvdb::MaskGrid::Ptr kept() const {
+    if (only.empty()) return nullptr;
+    auto mask = readMaskUnion(only);
+    mask->topologyDifference(*hidden());
+    return mask;
+  }
+  std::vector<fs::path> inputs() const {
+    std::vector<fs::path> all = hide;
+    all.insert(all.end(), only.begin(), only.end());
+    return all;
+  }
+};
+
+}  // namespace voxlens::cli
