@@ -12,8 +12,15 @@ set(shared ${VOXLENS_SHARED_DATA})
 # Every fuzz target, to build them alone: cmake --build build-fuzz --target fuzz-targets.
 add_custom_target(fuzz-targets)
 
-# voxlens_fuzz(READER SEED...): the target fuzz-READER and its test Fuzz.READER.
+# voxlens_fuzz(READER [FULL_LEAK_STACKS] SEED...): the target fuzz-READER and its test Fuzz.READER.
+# FULL_LEAK_STACKS unwinds every allocation's whole stack (slower), for a target whose leaks in a
+# dependency are suppressed by a function the fast unwinder does not reach.
 function(voxlens_fuzz reader)
+  cmake_parse_arguments(fuzz "FULL_LEAK_STACKS" "" "" ${ARGN})
+  set(asan detect_leaks=1:allocator_may_return_null=1)
+  if(fuzz_FULL_LEAK_STACKS)
+    string(APPEND asan :fast_unwind_on_malloc=0)
+  endif()
   add_executable(fuzz-${reader} fuzz_reader.cpp)
   target_compile_definitions(fuzz-${reader} PRIVATE VOXLENS_FUZZ_READER="${reader}")
   target_link_libraries(fuzz-${reader} PRIVATE voxlens_viewer_session voxlens_render voxlens_ingest voxlens_sparse voxlens_warnings)
@@ -23,9 +30,9 @@ function(voxlens_fuzz reader)
   file(GLOB regressions ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${reader}-*)
   add_test(NAME Fuzz.${reader}
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run-fuzz.sh $<TARGET_FILE:fuzz-${reader}> ${VOXLENS_FUZZ_RUNS}
-                   ${CMAKE_CURRENT_BINARY_DIR}/corpus/${reader} ${regressions} ${ARGN}
+                   ${CMAKE_CURRENT_BINARY_DIR}/corpus/${reader} ${regressions} ${fuzz_UNPARSED_ARGUMENTS}
            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
-  set_tests_properties(Fuzz.${reader} PROPERTIES LABELS fuzz ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=1;LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan-suppressions.txt;UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1")
+  set_tests_properties(Fuzz.${reader} PROPERTIES LABELS fuzz ENVIRONMENT "ASAN_OPTIONS=${asan};LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan-suppressions.txt;UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1")
 endfunction()
 
 set(dicom ${shared}/dicom/single_pydicom)
@@ -48,7 +55,8 @@ voxlens_fuzz(nifti ${shared}/volumes/nifti/anatomical.nii ${shared}/volumes/nift
 voxlens_fuzz(vtk-image ${shared}/volumes/ironProt.vtk)
 voxlens_fuzz(vti ${shared}/volumes/hydrogen.vti)
 voxlens_fuzz(slc ${shared}/volumes/neghip.slc)
-voxlens_fuzz(vtk-polylines ${shared}/streamlines/tract.FAT_R.vtk ${shared}/streamlines/office.binary.vtk)
+# A flow field small enough for -max_len (office.binary.vtk is 235 KB), so that tracing is fuzzed.
+voxlens_fuzz(vtk-polylines FULL_LEAK_STACKS ${shared}/streamlines/tract.FAT_R.vtk ${seeds}/vortex.vtk)
 voxlens_fuzz(trackvis ${shared}/streamlines/tract.IFOF_R.trk)
 voxlens_fuzz(tck ${shared}/streamlines/tract.SLF1_R.tck)
 voxlens_fuzz(trx ${seeds}/small.trx)

@@ -79,7 +79,8 @@ void read(const std::uint8_t* data, std::size_t size) {
   else if (kReader == "vtk-image") ingest(readVtkImage(file(".vtk")));
   else if (kReader == "vti") ingest(readVtkImage(file(".vti")));
   else if (kReader == "slc") ingest(readVtkImage(file(".slc")));
-  else if (kReader == "vtk-polylines") withoutOutlierPoints(readVtkPolylines(file(".vtk"), StreamlineSeeding{200, 1, 0.01, {}}));
+  // Flow fields: 20 streamlines an input, so that tracing fits its 10,000 executions in about 90 s.
+  else if (kReader == "vtk-polylines") withoutOutlierPoints(readVtkPolylines(file(".vtk"), StreamlineSeeding{20, 1, 0.01, {}}));
   else if (kReader == "trackvis") withoutOutlierPoints(readTrackVis(file(".trk")));
   else if (kReader == "tck") withoutOutlierPoints(readTck(file(".tck")));
   else if (kReader == "trx") withoutOutlierPoints(readTrx(file(".trx")));
