@@ -76,10 +76,10 @@ class RenderCommand final : public Command {
     raycaster.setTransferFunction(tf);
     Camera camera = renderView.makeCamera(raycaster, volume.info);
     // The view's voxels: --hide and brush strokes leave voxels out, --only keeps some alone.
-    const openvdb::MaskGrid::Ptr kept = renderView.kept();
-    openvdb::MaskGrid::Ptr removed = renderView.hidden();
+    const ViewedVoxels voxels = renderView.voxels();
+    const openvdb::MaskGrid::Ptr& removed = voxels.hidden;
     for (const auto& file : brushFiles) {
-      if (kept) throw Error("--brush works on the main view; it cannot be combined with --only");
+      if (voxels.kept) throw Error("--brush works on the main view; it cannot be combined with --only");
       const BrushStroke stroke = BrushStroke::load(file);
       const auto changed = brushStroke(raycaster, camera, settings, *removed, stroke);
       if (stroke.mode == BrushMode::Restore) removed->topologyDifference(*changed);
@@ -87,7 +87,7 @@ class RenderCommand final : public Command {
       std::cout << file.string() << ": " << (stroke.mode == BrushMode::Restore ? "restored " : "removed ")
                 << withThousands(changed->activeVoxelCount()) << " voxels\n";
     }
-    settings.view = kept ? VoxelView{kept.get(), true} : VoxelView{removed.get(), false};
+    settings.view = voxels.view();
     if (!bestViewOf.empty()) {
       const auto selection = readMask(bestViewOf);
       const std::vector<Viewpoint> ranked = rankViewpoints(raycaster, *selection, camera, settings, 26, 64, progressBar("best view", false));

@@ -77,8 +77,8 @@ class SelectCommand final : public Command {
     Raycaster raycaster(volume);
     raycaster.setTransferFunction(selectView.transferFunction(volume));
     const Camera camera = selectView.makeCamera(raycaster, volume.info);
-    const openvdb::MaskGrid::Ptr kept = selectView.kept(), hidden = selectView.hidden();
-    settings.view = kept ? VoxelView{kept.get(), true} : VoxelView{hidden.get(), false};
+    const ViewedVoxels voxels = selectView.voxels();
+    settings.view = voxels.view();
     GrowOptions options = GrowOptions::forValueRange(volume.info.valueMin, volume.info.valueMax);
     if (maxGradient) options.maxGradient = *maxGradient;
     if (tolerance) options.valueTolerance = *tolerance;

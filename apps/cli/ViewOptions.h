@@ -4,6 +4,7 @@
 #include <voxlens/render/Camera.h>
 #include <voxlens/render/Raycaster.h>
 #include <voxlens/render/TransferFunction.h>
+#include <voxlens/sparse/Selection.h>
 #include <voxlens/sparse/Volume.h>
 
 #include <CLI/CLI.hpp>
@@ -73,15 +74,8 @@ struct ViewOptions {
                            given(elevationOption, elevation), zoom);
   }
 
-  /// The voxels --hide leaves out (a fresh mask, empty without --hide).
-  openvdb::MaskGrid::Ptr hidden() const { return readMaskUnion(hide); }
-  /// What --only keeps (none without --only), less what --hide leaves out.
-  openvdb::MaskGrid::Ptr kept() const {
-    if (only.empty()) return nullptr;
-    auto mask = readMaskUnion(only);
-    mask->topologyDifference(*hidden());
-    return mask;
-  }
+  /// The voxels --hide leaves out and --only keeps alone.
+  ViewedVoxels voxels() const { return readViewedVoxels(hide, only); }
   std::vector<fs::path> inputs() const {
     std::vector<fs::path> all = hide;
     all.insert(all.end(), only.begin(), only.end());

@@ -77,23 +77,22 @@ Image imageOf(const py::array& array) {
 /// kept alone (the masks live as long as the settings are used).
 struct ViewSettings {
   RenderSettings settings;
-  openvdb::MaskGrid::Ptr hidden, kept;
+  ViewedVoxels voxels;
   ViewSettings(std::pair<int, int> size, double step, bool shading, bool jitter, const std::vector<fs::path>& hide,
-               const std::vector<fs::path>& only) {
+               const std::vector<fs::path>& only)
+      : voxels(readViewedVoxels(hide, only)) {
     settings.width = size.first;
     settings.height = size.second;
     settings.step = step;
     settings.shading.enabled = shading;
     settings.jitter = jitter;
     validateRenderSettings(settings);
-    hidden = readMaskUnion(hide);
-    if (!only.empty()) {
-      kept = readMaskUnion(only);
-      kept->topologyDifference(*hidden);
-    }
-    settings.view = kept ? VoxelView{kept.get(), true} : VoxelView{hidden.get(), false};
+    settings.view = voxels.view();
   }
 };
+
+/// The CLI's transfer function without --tf: what tf=None gives.
+TransferFunction clisDefaultTransferFunction() { return namedTransferFunction("baggage", 2.0, 0.0f, 0.0f); }
 
 /// The CLI's view of a volume: --camera, or the opening view.
 Camera cameraOr(const std::optional<Camera>& camera, PyVolume& volume) {
@@ -111,7 +110,7 @@ PySelection select(const std::shared_ptr<PyVolume>& self, std::pair<double, doub
                    std::optional<TransferFunction> tf, std::pair<int, int> size, double step, const std::vector<fs::path>& hide,
                    const std::vector<fs::path>& only, std::optional<float> tolerance, std::optional<float> maxGradient, int separate) {
   if (separate < 0) throw Error("select: separate must be 0 or more");
-  const TransferFunction transfer = tf ? *tf : namedTransferFunction("baggage", 2.0, 0.0f, 0.0f);
+  const TransferFunction transfer = tf ? *tf : clisDefaultTransferFunction();
   const VolumeInfo& info = self->volume().info;
   GrowOptions options = GrowOptions::forValueRange(info.valueMin, info.valueMax);
   if (maxGradient) options.maxGradient = *maxGradient;
@@ -128,7 +127,7 @@ py::object render(PyVolume& self, std::optional<Camera> camera, std::optional<Tr
                   std::pair<int, int> size, double step, bool shading, bool jitter, const std::vector<fs::path>& hide,
                   const std::vector<fs::path>& only, const std::string& dtype) {
   if (dtype != "uint8" && dtype != "float32") throw Error("render: dtype '" + dtype + "' is not uint8 or float32");
-  const TransferFunction transfer = tf ? *tf : namedTransferFunction("baggage", 2.0, 0.0f, 0.0f);  // the CLI's default
+  const TransferFunction transfer = tf ? *tf : clisDefaultTransferFunction();
   Image image;
   {
     py::gil_scoped_release release;

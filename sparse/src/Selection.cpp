@@ -553,4 +553,14 @@ bool EditSession::redo() {
   return true;
 }
 
+ViewedVoxels readViewedVoxels(const std::vector<std::filesystem::path>& hide, const std::vector<std::filesystem::path>& only) {
+  ViewedVoxels voxels;
+  voxels.hidden = readMaskUnion(hide);
+  if (!only.empty()) {
+    voxels.kept = readMaskUnion(only);
+    voxels.kept->topologyDifference(*voxels.hidden);
+  }
+  return voxels;
+}
+
 }  // namespace voxlens

@@ -48,6 +48,17 @@ struct VoxelView {
   bool keeps(bool inMask) const { return !mask || inMask == only; }
 };
 
+/// The voxels selection files leave out of a view and keep alone in it (the CLI's --hide and
+/// --only, Python's hide= and only=).
+struct ViewedVoxels {
+  openvdb::MaskGrid::Ptr hidden;  ///< never null: empty when nothing is hidden (brushes add to it)
+  openvdb::MaskGrid::Ptr kept;    ///< null without files to keep; else their voxels less the hidden
+  /// The view over them: only the kept voxels where some are kept, else all but the hidden.
+  VoxelView view() const { return kept ? VoxelView{kept.get(), true} : VoxelView{hidden.get(), false}; }
+};
+/// @throw Error naming a file that cannot be read as a mask.
+ViewedVoxels readViewedVoxels(const std::vector<std::filesystem::path>& hide, const std::vector<std::filesystem::path>& only);
+
 /// The 512 voxels of an 8^3 block as bits, in OpenVDB's leaf order: word x, bit y * 8 + z.
 using BlockBits = std::array<std::uint64_t, 8>;
 
