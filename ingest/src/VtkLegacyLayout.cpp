@@ -10,6 +10,7 @@
 
 #include <cctype>
 #include <cstring>
+#include <iomanip>
 #include <map>
 #include <sstream>
 
@@ -130,9 +131,11 @@ class LayoutWalker {
   const char* take(const std::string& what, std::uint64_t n, std::uint64_t width, std::size_t size) {
     const long double need = (long double)n * (long double)width * (long double)size;
     const std::size_t left = bytes_.size() - at_;
-    if (need > (long double)left)
-      throw errorAbout(file_, "truncated: " + what + " needs " + std::to_string((unsigned long long)need) +
-                                  " bytes, " + std::to_string(left) + " are left");
+    if (need > (long double)left) {
+      std::ostringstream bytes;  // as digits: a damaged count can need more bytes than 64 bits hold
+      bytes << std::fixed << std::setprecision(0) << need;
+      throw errorAbout(file_, "truncated: " + what + " needs " + bytes.str() + " bytes, " + std::to_string(left) + " are left");
+    }
     const char* data = bytes_.data() + at_;
     at_ += std::size_t(need);
     return data;
