@@ -22,7 +22,7 @@ voxlens_test(test_robustness robustness ingest/test_robustness.cpp)
 target_link_libraries(test_robustness PRIVATE voxlens_zip)  # TRX test files are written with libzip
 voxlens_test(test_cli apps apps/test_cli.cpp)
 add_dependencies(test_cli voxlens)
-voxlens_test(test_render render render/ReferenceRenderer.cpp render/test_raycaster.cpp render/test_skipmap.cpp render/test_lens.cpp render/test_selection.cpp render/test_mesh.cpp render/test_surface.cpp render/test_slice.cpp)
+voxlens_test(test_render render render/ReferenceRenderer.cpp render/test_raycaster.cpp render/test_skipmap.cpp render/test_lens.cpp render/test_selection.cpp render/test_mesh.cpp render/test_surface.cpp render/test_slice.cpp render/test_render_job.cpp)
 target_link_libraries(test_render PRIVATE voxlens_render hwy::hwy
   VTK::FiltersCore VTK::IOPLY VTK::IOGeometry VTK::IOXML VTK::CommonDataModel)
 # test_skipmap.cpp reads the raycaster's skip structure directly.

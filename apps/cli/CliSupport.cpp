@@ -32,14 +32,6 @@ void refuseMissingFolder(const fs::path& output) {
 }
 
 
-/// Why an isosurface came out empty, with the range the volume's values span.
-std::string noSurfaceMessage(const Volume& volume, float iso) {
-  std::ostringstream out;
-  out << "empty mesh: no surface at iso-value " << iso << " (values span " << volume.info.valueMin << " .. "
-      << volume.info.valueMax << " " << volume.info.units << ")";
-  return out.str();
-}
-
 /// Set by Ctrl+C (SIGINT): long jobs stop at their next progress report, before any output is
 /// written. A second Ctrl+C ends the process at once.
 volatile std::sig_atomic_t interrupted = 0;

@@ -42,8 +42,6 @@ std::unique_ptr<Command> selectCommand(CLI::App& cli);
 void refuseOverwritingInput(const std::filesystem::path& output, const std::vector<std::filesystem::path>& inputs);
 /// For outputs written only at the end of a session: a missing folder is said before it starts.
 void refuseMissingFolder(const std::filesystem::path& output);
-/// Why an isosurface came out empty, with the range the volume's values span.
-std::string noSurfaceMessage(const Volume& volume, float iso);
 
 /// Set by Ctrl+C (SIGINT): long jobs stop at their next progress report, before any output is
 /// written. A second Ctrl+C ends the process at once.

@@ -44,7 +44,7 @@ class MeshCommand final : public Command {
       options.domain = openvdb::CoordBBox(openvdb::Coord(0), dims.offsetBy(-1));
     options.progress = progressBar("meshing", false);
     const Mesh mesh = extractIsosurface(*volume.grid, meshIso, options);
-    if (mesh.triangles.empty()) throw Error(noSurfaceMessage(volume, meshIso));
+    if (mesh.triangles.empty()) throw Error(emptySurfaceMessage(volume.info, meshIso));
     writeMesh(mesh, meshOut);
     const MeshFacts facts = meshFacts(mesh);
     std::cout << std::setprecision(6) << "wrote " << meshOut.string() << "\n"

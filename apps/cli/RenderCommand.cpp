@@ -4,12 +4,9 @@
 
 #include <CLI/CLI.hpp>
 
-#include <voxlens/render/Editing.h>
 #include <voxlens/render/Lens.h>
-#include <voxlens/render/Mesh.h>
-#include <voxlens/render/Surface.h>
+#include <voxlens/render/RenderJob.h>
 
-#include <algorithm>
 #include <cmath>
 #include <iomanip>
 #include <iostream>
@@ -40,7 +37,7 @@ class RenderCommand final : public Command {
     renderView.addTo(renderCmd);
     renderCmd->add_option("--brush", brushFiles, "brush stroke .json files, applied in order (range, magic or restore)");
     renderCmd->add_option("--best-view", bestViewOf, "a selection .vdb: render from the viewpoint that shows it best");
-    renderCmd->add_flag("--stereo", stereo, "side-by-side stereo pair");
+    renderCmd->add_flag("--stereo", stereo, "side-by-side stereo pair within --size: each eye half the width");
     renderCmd->add_option("--eye-separation", eyeSeparation, "stereo eye separation in mm (default 1/30 of the view distance)");
     renderCmd->add_option("--turntable", turntable, "N frames of a full turn about the volume's centre and its vertical (the world axis nearest the view's up), "
                                                     "to -o FOLDER as frame-000.png ...; --auto chooses each frame's lens depth")
@@ -65,106 +62,59 @@ class RenderCommand final : public Command {
   int run() override {
     if (turntable > 0 && renderOut.extension() == ".png")
       throw Error("--turntable writes " + std::to_string(turntable) + " frames into a folder: give -o FOLDER, not " + renderOut.string());
-    RenderSettings settings = renderView.settings();
+    if (lensCenter.empty() && (lensAuto || animFrame >= 0.0 || tminOpt->count() > 0)) throw Error("lens options need --lens FX FY");
+    if (!lensCenter.empty() && !lensAuto && tminOpt->count() == 0) throw Error("--lens needs --tmin (or --auto to choose it from the data)");
     std::vector<fs::path> renderInputs = renderView.inputs();
     renderInputs.push_back(renderIn);
     if (!bestViewOf.empty()) renderInputs.push_back(bestViewOf);
     refuseOverwritingInput(renderOut, renderInputs);
     const Volume volume = readVolume(renderIn);
-    const TransferFunction tf = renderView.transferFunction(volume);
     Raycaster raycaster(volume);
-    raycaster.setTransferFunction(tf);
-    Camera camera = renderView.makeCamera(raycaster, volume.info);
-    // The view's voxels: --hide and brush strokes leave voxels out, --only keeps some alone.
-    const ViewedVoxels voxels = renderView.voxels();
-    const openvdb::MaskGrid::Ptr& removed = voxels.hidden;
-    for (const auto& file : brushFiles) {
-      if (voxels.kept) throw Error("--brush works on the main view; it cannot be combined with --only");
-      const BrushStroke stroke = BrushStroke::load(file);
-      const auto changed = brushStroke(raycaster, camera, settings, *removed, stroke);
-      if (stroke.mode == BrushMode::Restore) removed->topologyDifference(*changed);
-      else removed->topologyUnion(*changed);
-      std::cout << file.string() << ": " << (stroke.mode == BrushMode::Restore ? "restored " : "removed ")
-                << withThousands(changed->activeVoxelCount()) << " voxels\n";
-    }
-    settings.view = voxels.view();
-    if (!bestViewOf.empty()) {
-      const auto selection = readMask(bestViewOf);
-      const std::vector<Viewpoint> ranked = rankViewpoints(raycaster, *selection, camera, settings, 26, 64, progressBar("best view", false));
-      const auto current = std::find_if(ranked.begin(), ranked.end(), [&](const Viewpoint& v) {
-        return (v.direction + camera.forward()).length() < 1e-9;
-      });
-      const openvdb::Vec3d& d = ranked.front().direction;
-      std::cout << std::setprecision(3) << "best view: from direction (" << d.x() << ", " << d.y() << ", " << d.z()
-                << "), " << ranked.front().visiblePixels << " of " << 64 * 64 << " pixels show the selection first ("
-                << current->visiblePixels << " from the current direction)\n";
-      camera = ranked.front().camera;
-    }
+    raycaster.setTransferFunction(renderView.transferFunction(volume));
+
+    RenderJob job;
+    job.settings = renderView.settings();
+    job.camera = renderView.makeCamera(raycaster, volume.info);
+    job.voxels = renderView.voxels();
+    for (const auto& file : brushFiles) job.brushes.push_back(BrushStroke::load(file));
+    if (!bestViewOf.empty()) job.bestViewOf = readMask(bestViewOf);
     if (!lensCenter.empty()) {
       lens.center = openvdb::Vec2d(lensCenter[0], lensCenter[1]);
       lens.localLighting = localLight == "on";
       lens.localOpacity = localOpacity == "on";
-      lens.axisRotation = turnInView(camera, lensAxis);
-      lens.lightRotation = turnInView(camera, lensLight);
-      lensBase = lens;
-      if (lensAuto) lens = autoLens(raycaster, camera, settings, lens.center, lens);
-      else if (tminOpt->count() == 0) throw Error("--lens needs --tmin (or --auto to choose it from the data)");
-      std::cout << std::setprecision(4) << "lens: centre " << lens.center.x() << " " << lens.center.y() << ", radius "
-                << lens.radius << " px, alpha " << lens.alpha << ", beta " << lens.beta << ", tmin " << lens.tMin
+      lens.axisRotation = turnInView(job.camera, lensAxis);
+      lens.lightRotation = turnInView(job.camera, lensLight);
+      job.lens = LensRequest{lens, lensAuto, animFrame >= 0.0 ? std::optional<double>(animFrame) : std::nullopt, animDuration};
+    }
+    if (stereo) job.stereo = StereoPair{eyeSeparation};
+    if (surfaceOpt->count() > 0) job.surfaceIso = surfaceIso;
+    job.surfaceAlone = surfaceOnly;
+    RenderView view(volume, raycaster, std::move(job), progressBar("best view", false));
+
+    for (std::size_t k = 0; k < brushFiles.size(); ++k) {
+      const BrushResult& brushed = view.brushResults()[k];
+      std::cout << brushFiles[k].string() << ": " << (brushed.mode == BrushMode::Restore ? "restored " : "removed ")
+                << withThousands(brushed.voxels) << " voxels\n";
+    }
+    if (const auto& best = view.bestView()) {
+      const openvdb::Vec3d& d = best->best.direction;
+      std::cout << std::setprecision(3) << "best view: from direction (" << d.x() << ", " << d.y() << ", " << d.z()
+                << "), " << best->best.visiblePixels << " of " << best->resolution * best->resolution
+                << " pixels show the selection first (" << best->pixelsFromGivenView << " from the current direction)\n";
+    }
+    if (const auto& opened = view.openedLens()) {
+      std::cout << std::setprecision(4) << "lens: centre " << opened->center.x() << " " << opened->center.y() << ", radius "
+                << opened->radius << " px, alpha " << opened->alpha << ", beta " << opened->beta << ", tmin " << opened->tMin
                 << " mm\n";
-      if (animFrame >= 0.0) lens = lensAnimationFrame(lens, animFrame, animDuration);
-      settings.lens = lens;
-    } else if (lensAuto || animFrame >= 0.0 || tminOpt->count() > 0) {
-      throw Error("lens options need --lens FX FY");
     }
-    std::optional<Mesh> mesh;
-    std::optional<SurfaceRenderer> surface;
-    if (surfaceOpt->count() > 0) {
-      if (settings.lens) throw Error("--surface cannot be combined with --lens yet");
-      mesh = extractIsosurface(*volume.grid, surfaceIso);
-      if (mesh->triangles.empty()) throw Error(noSurfaceMessage(volume, surfaceIso));
-      surface.emplace(*mesh);
-    }
-    // One view: the volume, the surface alone, or the volume drawn into the surface.
-    const auto view = [&](const Camera& eye) {
-      if (!surface) return raycaster.render(eye, settings);
-      const Rgba colour = tf.evaluate(surfaceIso);
-      const Image layer = surface->render(eye, settings, Rgba{colour.r, colour.g, colour.b, 1.0f});
-      if (surfaceOnly) return layer;
-      RenderSettings hybrid = settings;
-      hybrid.behind = &layer;
-      return raycaster.render(eye, hybrid);
-    };
-    // A frame from a camera: mono or a stereo pair.
-    const auto frame = [&](const Camera& eye) {
-      if (!stereo) return view(eye);
-      const double separation = eyeSeparation > 0.0 ? eyeSeparation : eye.distance / 30.0;
-      return sideBySide(view(eye.shiftedSideways(-separation / 2)), view(eye.shiftedSideways(separation / 2)));
-    };
     if (turntable == 0) {
-      writePng(frame(camera), renderOut);
-    } else {
-      const openvdb::Vec3d centre = raycaster.worldBounds().getCenter(), vertical = camera.vertical();
-      const Progress bar = progressBar("turntable", false);  // also ends the turn at Ctrl+C
-      writeFrameSequence(renderOut, turntable, [&](int k) {
-        const Camera turned = camera.turnedAbout(centre, vertical, 360.0 * k / turntable);
-        if (settings.lens && lensAuto) {
-          // Each view has its own occluders in front of what the lens looks for; a view whose
-          // ray meets nothing keeps the lens of the view before.
-          RenderSettings plain = settings;
-          plain.lens.reset();
-          try {
-            settings.lens = autoLens(raycaster, turned, plain, lensBase.center, lensBase);
-            if (animFrame >= 0.0) settings.lens = lensAnimationFrame(*settings.lens, animFrame, animDuration);
-          } catch (const Error&) {
-          }
-        }
-        return frame(turned);
-      }, [&](int written, int count) {
-        bar(double(written) / double(count));
-      });
-      std::cout << renderOut.string() << ": " << turntable << " frames of a full turn\n";
+      writePng(view.frame(), renderOut);
+      return 0;
     }
+    const Progress bar = progressBar("turntable", false);  // also ends the turn at Ctrl+C
+    writeFrameSequence(renderOut, turntable, [&](int k) { return view.turntableFrame(k, turntable); },
+                       [&](int written, int count) { bar(double(written) / double(count)); });
+    std::cout << renderOut.string() << ": " << turntable << " frames of a full turn\n";
     return 0;
   }
 
@@ -177,7 +127,7 @@ class RenderCommand final : public Command {
   std::vector<fs::path> brushFiles;
   int turntable = 0;
   std::vector<double> lensCenter, lensAxis, lensLight;
-  LensParams lens, lensBase;  // lensBase: as given, before --auto chose t_min and beta
+  LensParams lens;
   bool lensAuto = false;
   std::string localLight = "on", localOpacity = "on";
   double animFrame = -1.0, animDuration = 0.8;

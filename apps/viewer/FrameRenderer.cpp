@@ -13,7 +13,7 @@ FrameRequest mainViewRequest(const ViewerSession& session, double scale) {
   r.tf = session.transferFunction();
   r.removed = session.edits().state().removed;
   r.grey = session.selectedVoxels();
-  r.stereo = session.stereo();
+  if (session.stereo()) r.stereo = StereoPair{};
   return r;
 }
 
@@ -71,21 +71,13 @@ void FrameRenderer::loop() {
       ++tfChanges_;
     }
     const auto start = std::chrono::steady_clock::now();
-    RenderStats stats, otherEye;
-    if (r.stereo) {
-      RenderSettings eye = r.settings;
-      eye.width = std::max(8, r.settings.width / 2);
-      const double separation = r.camera.distance / 30.0;
-      back_ = sideBySide(raycaster_.render(r.camera.shiftedSideways(-separation / 2), eye, &cancel_, &stats),
-                         raycaster_.render(r.camera.shiftedSideways(separation / 2), eye, &cancel_, &otherEye));
-    } else {
-      raycaster_.render(r.camera, r.settings, back_, &cancel_, &stats);
-    }
+    RenderStats stats;
+    renderFrame(raycaster_, r.camera, r.settings, FrameLayout{r.stereo}, back_, &cancel_, &stats);
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     {
       std::lock_guard<std::mutex> lock(mutex_);
       renderingScale_ = 1.0;
-      if (stats.cancelled || otherEye.cancelled) continue;  // a newer request waits
+      if (stats.cancelled) continue;  // a newer request waits
       std::swap(done_, back_);
       doneSerial_ = r.serial;
       doneMs_ = ms;

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <voxlens/render/Raycaster.h>
+#include <voxlens/render/RenderJob.h>
 
 #include <atomic>
 #include <condition_variable>
@@ -25,7 +26,7 @@ struct FrameRequest {
   TransferFunction tf;
   openvdb::MaskGrid::ConstPtr removed;  // keeps settings.view.mask alive
   openvdb::MaskGrid::ConstPtr grey;     // keeps settings.grey alive
-  bool stereo = false;                  // a side-by-side pair, each eye half the width
+  std::optional<StereoPair> stereo;     // a side-by-side pair within the frame's size
   std::uint64_t serial = 0;
 };
 

@@ -494,4 +494,11 @@ MeshFacts meshFacts(const Mesh& mesh) {
   return facts;
 }
 
+std::string emptySurfaceMessage(const VolumeInfo& info, float iso) {
+  std::ostringstream out;
+  out << "empty mesh: no surface at iso-value " << iso << " (values span " << info.valueMin << " .. " << info.valueMax
+      << " " << info.units << ")";
+  return out.str();
+}
+
 }  // namespace voxlens

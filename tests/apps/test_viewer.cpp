@@ -3,10 +3,14 @@
 // under Xvfb replaying a script (state and screenshot).
 #include "ViewerTestUtil.h"
 
+#include "FrameRenderer.h"
+
 #include <voxlens/render/Image.h>
 #include <voxlens/render/TransferFunction.h>
 
 #include <fstream>
+#include <iomanip>
+#include <sstream>
 
 namespace voxlens {
 namespace {
@@ -185,6 +189,49 @@ TEST(Viewer, LensOpensAnimatedAndFollowsWheelKeysAndEscape) {
   EXPECT_TRUE(session.lens());
   session.advance(4.0);
   EXPECT_FALSE(session.lens());
+}
+
+/// The window's frame of a session, from its render thread, as the bytes of its PNG.
+std::vector<char> windowFramePng(const ViewerSession& session) {
+  FrameRenderer renderer(bag());
+  FrameRequest request = mainViewRequest(session, 1.0);
+  request.serial = 1;
+  renderer.request(std::move(request));
+  renderer.wait(1);
+  std::uint64_t serial = 0;
+  Image frame;
+  double ms = 0.0, scale = 0.0;
+  EXPECT_TRUE(renderer.take(serial, frame, ms, scale));
+  const std::vector<unsigned char> png = encodePng(frame);
+  return std::vector<char>(png.begin(), png.end());
+}
+
+TEST(Viewer, RenderReproducesTheWindowsStereoAndLensFrames) {
+  TempDir dir;
+  const auto volume = dir / "bag.vdb", camera = dir / "camera.json", tf = dir / "tf.json", png = dir / "frame.png";
+  ASSERT_EQ(runVoxlens("synth baggage --size 256 -o " + volume.string()), 0);  // the volume bag() makes
+  ViewerSession session(bag(), kWidth, kHeight);
+  session.camera().save(camera);
+  std::ofstream(tf) << session.transferFunction().toJson();
+  const std::string render = "render " + volume.string() + " --camera " + camera.string() + " --tf " + tf.string() +
+                             " --size " + std::to_string(kWidth) + "x" + std::to_string(kHeight) + " -o " + png.string();
+  // Stereo: the pair in the window's frame, each eye half its width.
+  session.handle(event("key", 0.1, 0, 0, "3"));
+  ASSERT_TRUE(session.stereo());
+  ASSERT_EQ(runVoxlens(render + " --stereo"), 0);
+  EXPECT_TRUE(test::readBytes(png) == windowFramePng(session)) << "voxlens render --stereo draws the window's stereo frame";
+  session.handle(event("key", 0.2, 0, 0, "3"));
+  // The lens the viewer chose at a double click, given to render as numbers.
+  session.handle(event("tool", 0.3, 0, 0, "lens"));
+  session.handle(event("double", 0.4, kWidth / 2.0, kHeight / 2.0));
+  session.advance(5.0);
+  ASSERT_TRUE(session.lens());
+  const LensParams& lens = *session.lens();
+  std::ostringstream options;
+  options << std::setprecision(17) << " --lens " << lens.center.x() << " " << lens.center.y() << " --radius " << lens.radius
+          << " --alpha " << lens.alpha << " --beta " << lens.beta << " --tmin " << lens.tMin;
+  ASSERT_EQ(runVoxlens(render + options.str()), 0);
+  EXPECT_TRUE(test::readBytes(png) == windowFramePng(session)) << "voxlens render" << options.str() << " draws the window's lens frame";
 }
 
 TEST(Viewer, PresetsSnapshotsAndNavigation) {

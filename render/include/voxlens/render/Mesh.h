@@ -9,12 +9,14 @@
 #pragma once
 
 #include <voxlens/sparse/Progress.h>
+#include <voxlens/sparse/Volume.h>
 
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
 #include <filesystem>
 #include <optional>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -77,6 +79,9 @@ std::uint64_t meshVertexBudget();
 /// @throw Error if iso is not above the grid's background (the surface would wrap all space), or
 /// when the surface has more vertices than options.maxVertices (naming --iso and --mask).
 Mesh extractIsosurface(const openvdb::FloatGrid& grid, float iso, const IsosurfaceOptions& options = {});
+
+/// Why an isosurface came out empty, with the range the volume's values span.
+std::string emptySurfaceMessage(const VolumeInfo& info, float iso);
 
 struct MeshFacts {
   std::size_t points = 0, triangles = 0;

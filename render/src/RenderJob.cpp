@@ -1,0 +1,134 @@
+#include <voxlens/render/RenderJob.h>
+
+#include <voxlens/render/Lens.h>
+#include <voxlens/sparse/Error.h>
+
+#include <algorithm>
+
+namespace voxlens {
+
+namespace {
+
+/// One view of the volume: alone, drawn into the surface layer, or the layer alone.
+void renderView(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
+                const SurfaceLayer* layer, Image& image, const std::atomic<bool>* cancel, RenderStats* stats) {
+  if (!layer) return raycaster.render(camera, settings, image, cancel, stats);
+  Image surface = layer->surface.render(camera, settings, layer->colour);
+  if (layer->alone) {
+    image = std::move(surface);
+    return;
+  }
+  RenderSettings into = settings;
+  into.behind = &surface;
+  raycaster.render(camera, into, image, cancel, stats);
+}
+
+void addStats(RenderStats& total, const RenderStats& eye) {
+  total.samples += eye.samples;
+  total.blocksLeftOut += eye.blocksLeftOut;
+  total.cancelled = total.cancelled || eye.cancelled;
+}
+
+}  // namespace
+
+void renderFrame(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
+                 const FrameLayout& layout, Image& image, const std::atomic<bool>* cancel, RenderStats* stats) {
+  if (settings.lens && layout.stereo) throw Error("the lens cannot be combined with a stereo pair: it is placed in one view's pixels");
+  if (settings.lens && layout.surface) throw Error("the lens cannot be combined with a surface yet");
+  if (!layout.stereo) return renderView(raycaster, camera, settings, layout.surface, image, cancel, stats);
+  if (settings.width < 2) throw Error("a stereo pair needs a frame at least 2 pixels wide");
+  // The left eye takes the first half of the width, the right eye the rest.
+  const double separation = layout.stereo->eyeSeparation > 0.0 ? layout.stereo->eyeSeparation : camera.distance / 30.0;
+  RenderSettings left = settings, right = settings;
+  left.width = settings.width / 2;
+  right.width = settings.width - left.width;
+  Image leftEye, rightEye;
+  RenderStats leftStats, rightStats;
+  renderView(raycaster, camera.shiftedSideways(-separation / 2), left, layout.surface, leftEye, cancel, &leftStats);
+  renderView(raycaster, camera.shiftedSideways(separation / 2), right, layout.surface, rightEye, cancel, &rightStats);
+  image = sideBySide(leftEye, rightEye);
+  if (!stats) return;
+  *stats = RenderStats{};
+  addStats(*stats, leftStats);
+  addStats(*stats, rightStats);
+}
+
+RenderView::RenderView(const Volume& volume, const Raycaster& raycaster, RenderJob job, const Progress& progress)
+    : raycaster_(raycaster), job_(std::move(job)), camera_(job_.camera), settings_(job_.settings) {
+  validateRenderSettings(settings_);
+  if (!job_.voxels.hidden) job_.voxels.hidden = openvdb::MaskGrid::create();
+  if (job_.lens && job_.stereo) throw Error("the lens cannot be combined with a stereo pair: it is placed in one view's pixels");
+  if (job_.lens && job_.surfaceIso) throw Error("the lens cannot be combined with a surface yet");
+  if (job_.surfaceAlone && !job_.surfaceIso) throw Error("the surface alone needs an iso-value");
+
+  openvdb::MaskGrid& hidden = *job_.voxels.hidden;
+  for (const BrushStroke& stroke : job_.brushes) {
+    if (job_.voxels.kept) throw Error("a brush works on the main view; it cannot be combined with --only (voxels kept alone)");
+    const openvdb::MaskGrid::Ptr changed = brushStroke(raycaster_, camera_, settings_, hidden, stroke);
+    if (stroke.mode == BrushMode::Restore) hidden.topologyDifference(*changed);
+    else hidden.topologyUnion(*changed);
+    brushResults_.push_back(BrushResult{stroke.mode, changed->activeVoxelCount()});
+  }
+  settings_.view = job_.voxels.view();
+
+  if (job_.bestViewOf) {
+    BestViewResult result;
+    const std::vector<Viewpoint> ranked = rankViewpoints(raycaster_, *job_.bestViewOf, camera_, settings_, 26, result.resolution, progress);
+    // The ranking includes the given camera's own direction.
+    const auto given = std::find_if(ranked.begin(), ranked.end(), [&](const Viewpoint& v) {
+      return (v.direction + camera_.forward()).length() < 1e-9;
+    });
+    result.best = ranked.front();
+    result.pixelsFromGivenView = given == ranked.end() ? 0 : given->visiblePixels;
+    camera_ = result.best.camera;
+    bestView_ = result;
+  }
+
+  if (job_.lens) {
+    openedLens_ = job_.lens->automatic ? autoLens(raycaster_, camera_, settings_, job_.lens->params.center, job_.lens->params)
+                                       : job_.lens->params;
+    settings_.lens = job_.lens->animationSeconds
+                         ? lensAnimationFrame(*openedLens_, *job_.lens->animationSeconds, job_.lens->animationDuration)
+                         : *openedLens_;
+    validateLens(*settings_.lens, settings_.width, settings_.height);
+  }
+
+  if (job_.surfaceIso) {
+    mesh_ = extractIsosurface(raycaster_.grid(), *job_.surfaceIso);
+    if (mesh_->triangles.empty()) throw Error(emptySurfaceMessage(volume.info, *job_.surfaceIso));
+    surface_ = std::make_unique<SurfaceRenderer>(*mesh_);
+    const Rgba colour = raycaster_.transferFunction().evaluate(*job_.surfaceIso);
+    layer_.emplace(SurfaceLayer{*surface_, Rgba{colour.r, colour.g, colour.b, 1.0f}, job_.surfaceAlone});
+  }
+}
+
+RenderView::~RenderView() = default;
+
+Image RenderView::frameAt(const Camera& camera, const RenderSettings& settings) const {
+  Image image;
+  renderFrame(raycaster_, camera, settings, FrameLayout{job_.stereo, layer_ ? &*layer_ : nullptr}, image);
+  return image;
+}
+
+Image RenderView::frame() const { return frameAt(camera_, settings_); }
+
+Image RenderView::turntableFrame(int k, int count) {
+  if (count < 1 || k < 0 || k >= count) throw Error("turntable frame " + std::to_string(k) + " of " + std::to_string(count) + " does not exist");
+  if (!turnCentre_) turnCentre_ = raycaster_.worldBounds().getCenter();
+  const Camera turned = camera_.turnedAbout(*turnCentre_, camera_.vertical(), 360.0 * k / count);
+  if (job_.lens && job_.lens->automatic) {
+    // Each view has its own occluders in front of what the lens looks for.
+    RenderSettings plain = settings_;
+    plain.lens.reset();
+    try {
+      const LensParams opened = autoLens(raycaster_, turned, plain, job_.lens->params.center, job_.lens->params);
+      settings_.lens = job_.lens->animationSeconds
+                           ? lensAnimationFrame(opened, *job_.lens->animationSeconds, job_.lens->animationDuration)
+                           : opened;
+    } catch (const Error&) {
+    }
+  }
+  return frameAt(turned, settings_);
+}
+
+}  // namespace voxlens
