@@ -20,6 +20,10 @@ add_executable(voxlens voxlens.cpp cli/CliSupport.cpp cli/IngestCommand.cpp cli/
   cli/ViewCommand.cpp cli/RenderCommand.cpp cli/SliceCommand.cpp cli/MeshCommand.cpp cli/SelectCommand.cpp)
 target_compile_definitions(voxlens PRIVATE VOXLENS_VERSION="${PROJECT_VERSION}")
 target_link_libraries(voxlens PRIVATE voxlens_viewer voxlens_render voxlens_ingest voxlens_sparse CLI11::CLI11 nlohmann_json::nlohmann_json voxlens_warnings)
+# Installed as PREFIX/bin/voxlens, finding its libraries in PREFIX/lib... wherever the prefix is.
+file(RELATIVE_PATH VOXLENS_LIBS_FROM_BIN /${CMAKE_INSTALL_BINDIR} /${CMAKE_INSTALL_LIBDIR})
+set_target_properties(voxlens PROPERTIES INSTALL_RPATH "$ORIGIN/${VOXLENS_LIBS_FROM_BIN}")
+install(TARGETS voxlens RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 if(VOXLENS_BUILD_PYTHON)
   add_subdirectory(python)

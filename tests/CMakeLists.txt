@@ -40,6 +40,10 @@ if(VOXLENS_BUILD_PYTHON)
 endif()
 
 # The installed package: a consumer's CMake project finds it and builds and runs against it.
+# The installed CLI runs, and the installed Python module (where built) renders its frame.
+if(VOXLENS_BUILD_PYTHON)
+  set(VOXLENS_INSTALLED_PYTHON ${VOXLENS_PYTHON_EXECUTABLE} ${VOXLENS_PYTHON_INSTALL_DIR})
+endif()
 add_test(NAME Install.AConsumerBuildsAndRunsAgainstTheInstalledPackage
-  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/run.sh ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR})
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/run.sh ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR} ${VOXLENS_INSTALLED_PYTHON})
 set_tests_properties(Install.AConsumerBuildsAndRunsAgainstTheInstalledPackage PROPERTIES LABELS install TIMEOUT 600)

@@ -17,16 +17,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-/// A rotation given as AZIMUTH ELEVATION degrees in the camera's frame (about its up, then its
-/// right axis); none: identity.
-openvdb::math::Quatd turnInView(const Camera& camera, const std::vector<double>& degrees) {
-  if (degrees.empty()) return openvdb::math::Quatd::identity();
-  const double toRadians = M_PI / 180.0;
-  const openvdb::math::Quatd azimuth(camera.up(), degrees[0] * toRadians);
-  const openvdb::math::Quatd elevation(camera.right(), degrees[1] * toRadians);
-  return elevation * azimuth;
-}
-
 /// The options and the job of `voxlens render`.
 class RenderCommand final : public Command {
  public:
@@ -82,9 +72,8 @@ class RenderCommand final : public Command {
       lens.center = openvdb::Vec2d(lensCenter[0], lensCenter[1]);
       lens.localLighting = localLight == "on";
       lens.localOpacity = localOpacity == "on";
-      lens.axisRotation = turnInView(job.camera, lensAxis);
-      lens.lightRotation = turnInView(job.camera, lensLight);
-      job.lens = LensRequest{lens, lensAuto, animFrame >= 0.0 ? std::optional<double>(animFrame) : std::nullopt, animDuration};
+      job.lens = LensRequest{lens, lensAuto, turn(lensAxis), turn(lensLight), animFrame >= 0.0 ? std::optional<double>(animFrame) : std::nullopt,
+                             animDuration};
     }
     if (stereo) job.stereo = StereoPair{eyeSeparation};
     if (surfaceOpt->count() > 0) job.surfaceIso = surfaceIso;
@@ -119,6 +108,11 @@ class RenderCommand final : public Command {
   }
 
  private:
+  /// AZIMUTH ELEVATION degrees as given, or none.
+  static openvdb::Vec2d turn(const std::vector<double>& degrees) {
+    return degrees.empty() ? openvdb::Vec2d(0.0) : openvdb::Vec2d(degrees[0], degrees[1]);
+  }
+
   CLI::App* renderCmd = nullptr;
   fs::path renderIn, renderOut, bestViewOf;
   ViewOptions renderView;

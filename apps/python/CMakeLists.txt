@@ -15,3 +15,13 @@ target_link_libraries(_voxlens PRIVATE voxlens_render voxlens_ingest voxlens_spa
 set_target_properties(_voxlens PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${VOXLENS_PYTHON_PACKAGE})
 configure_file(voxlens/__init__.py ${VOXLENS_PYTHON_PACKAGE}/__init__.py COPYONLY)
 set(VOXLENS_PYTHON_EXECUTABLE ${Python3_EXECUTABLE} CACHE INTERNAL "the interpreter the module is built for (its tests run under it)")
+
+# `cmake --install` puts the package where the interpreter looks under the prefix: Debian's
+# python3 reads PREFIX/lib/python3.X/dist-packages for /usr/local (and -DVOXLENS_PYTHON_INSTALL_DIR
+# takes any other place), and the module finds the libraries in PREFIX/lib... from there.
+set(VOXLENS_PYTHON_INSTALL_DIR lib/python${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}/dist-packages CACHE STRING
+  "where cmake --install puts the voxlens Python package, under the prefix")
+file(RELATIVE_PATH VOXLENS_LIBS_FROM_MODULE /${VOXLENS_PYTHON_INSTALL_DIR}/voxlens /${CMAKE_INSTALL_LIBDIR})
+set_target_properties(_voxlens PROPERTIES INSTALL_RPATH "$ORIGIN/${VOXLENS_LIBS_FROM_MODULE}")
+install(TARGETS _voxlens LIBRARY DESTINATION ${VOXLENS_PYTHON_INSTALL_DIR}/voxlens)
+install(FILES voxlens/__init__.py DESTINATION ${VOXLENS_PYTHON_INSTALL_DIR}/voxlens)

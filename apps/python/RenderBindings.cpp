@@ -6,7 +6,9 @@
 #include <voxlens/render/Camera.h>
 #include <voxlens/render/Editing.h>
 #include <voxlens/render/Image.h>
+#include <voxlens/render/Lens.h>
 #include <voxlens/render/Mesh.h>
+#include <voxlens/render/RenderJob.h>
 #include <voxlens/render/TransferFunction.h>
 #include <voxlens/sparse/Error.h>
 
@@ -16,6 +18,8 @@
 #include <pybind11/stl/filesystem.h>
 
 #include <cmath>
+#include <limits>
+#include <sstream>
 
 namespace voxlens::python {
 
@@ -123,20 +127,91 @@ PySelection select(const std::shared_ptr<PyVolume>& self, std::pair<double, doub
   return PySelection{self, selectObject(raycaster, cameraOr(camera, *self), view.settings, pixel.first, pixel.second, options)};
 }
 
+/// A brush stroke as Python gives it: a .json file, or a dict in its format.
+struct BrushSource {
+  std::optional<fs::path> file;
+  std::string json;
+  BrushStroke load() const { return file ? BrushStroke::load(*file) : BrushStroke::fromJson(json, "brush stroke"); }
+};
+
+std::vector<BrushSource> brushSources(const py::list& brushes) {
+  std::vector<BrushSource> sources;
+  const py::object dumps = py::module_::import("json").attr("dumps");
+  for (const py::handle item : brushes) {
+    if (py::isinstance<py::dict>(item)) sources.push_back({std::nullopt, dumps(item).cast<std::string>()});
+    else sources.push_back({item.cast<fs::path>(), ""});
+  }
+  return sources;
+}
+
+/// What a frame was rendered with, kept on the image: its camera (the best view's, when asked
+/// for), its lens (with the parameters chosen automatically), and what the brushes changed.
+void describe(py::object& image, const RenderView& view) {
+  image.attr("camera") = py::cast(view.camera());
+  image.attr("lens") = view.openedLens() ? py::cast(*view.openedLens()) : py::none();
+  py::list brushed;
+  for (const BrushResult& b : view.brushResults()) {
+    py::dict result;
+    result["mode"] = b.mode == BrushMode::Restore ? "restore" : "remove";
+    result["voxels"] = b.voxels;
+    brushed.append(result);
+  }
+  image.attr("brushed") = brushed;
+  if (const auto& best = view.bestView()) {
+    py::dict result;
+    result["direction"] = py::make_tuple(best->best.direction.x(), best->best.direction.y(), best->best.direction.z());
+    result["visible_pixels"] = best->best.visiblePixels;
+    result["pixels"] = best->resolution * best->resolution;
+    result["visible_pixels_from_given_view"] = best->pixelsFromGivenView;
+    image.attr("best_view") = result;
+  } else {
+    image.attr("best_view") = py::none();
+  }
+}
+
 py::object render(PyVolume& self, std::optional<Camera> camera, std::optional<TransferFunction> tf,
                   std::pair<int, int> size, double step, bool shading, bool jitter, const std::vector<fs::path>& hide,
-                  const std::vector<fs::path>& only, const std::string& dtype) {
+                  const std::vector<fs::path>& only, std::optional<LensRequest> lens, bool stereo, double eyeSeparation,
+                  std::optional<float> surface, bool surfaceOnly, const py::list& brushes, const py::object& bestView,
+                  std::optional<int> turntable, const std::string& dtype) {
   if (dtype != "uint8" && dtype != "float32") throw Error("render: dtype '" + dtype + "' is not uint8 or float32");
+  if (turntable && (*turntable < 1 || *turntable > 3600)) throw Error("render: turntable takes 1 to 3600 frames");
+  if (surfaceOnly && !surface) throw Error("render: surface_only needs surface=ISO");
+  if (eyeSeparation < 0.0) throw Error("render: eye_separation must not be negative");
   const TransferFunction transfer = tf ? *tf : clisDefaultTransferFunction();
-  Image image;
+  const std::vector<BrushSource> strokes = brushSources(brushes);
+  openvdb::MaskGrid::ConstPtr bestViewMask;
+  std::optional<fs::path> bestViewFile;
+  if (py::isinstance<PySelection>(bestView)) bestViewMask = bestView.cast<const PySelection&>().picked.mask;
+  else if (!bestView.is_none()) bestViewFile = bestView.cast<fs::path>();
+  std::vector<Image> frames;
+  std::unique_ptr<RenderView> view;
   {
     py::gil_scoped_release release;
-    const ViewSettings view(size, step, shading, jitter, hide, only);
+    const ViewSettings viewSettings(size, step, shading, jitter, hide, only);
+    RenderJob job;
+    job.settings = viewSettings.settings;
+    job.voxels = viewSettings.voxels;
+    for (const BrushSource& stroke : strokes) job.brushes.push_back(stroke.load());
+    job.bestViewOf = bestViewFile ? readMask(*bestViewFile) : bestViewMask;
+    job.lens = lens;
+    if (stereo) job.stereo = StereoPair{eyeSeparation};
+    job.surfaceIso = surface;
+    job.surfaceAlone = surfaceOnly;
     std::lock_guard<std::mutex> lock(self.renderLock());
     const Raycaster& raycaster = self.raycaster(transfer);
-    image = raycaster.render(cameraOr(camera, self), view.settings);
+    job.camera = cameraOr(camera, self);
+    view = std::make_unique<RenderView>(self.volume(), raycaster, std::move(job));
+    if (!turntable) frames.push_back(view->frame());
+    for (int k = 0; turntable && k < *turntable; ++k) frames.push_back(view->turntableFrame(k, *turntable));
   }
-  return frameArray(std::move(image), dtype);
+  py::list images;
+  for (Image& frame : frames) {
+    py::object image = frameArray(std::move(frame), dtype);
+    describe(image, *view);
+    images.append(image);
+  }
+  return turntable ? py::object(images) : images[0];
 }
 
 py::tuple mesh(const PyVolume& self, float iso, const std::optional<fs::path>& mask, bool close, const py::object& progress) {
@@ -190,12 +265,56 @@ void bindRendering(py::module_& m) {
       .def_readwrite("fov_y_degrees", &Camera::fovYDegrees);
 
   py::class_<PyVolume, std::shared_ptr<PyVolume>> volume = py::reinterpret_borrow<py::class_<PyVolume, std::shared_ptr<PyVolume>>>(m.attr("Volume"));
+  py::class_<LensParams>(m, "LensParams", "The parameters a frame's lens was rendered with")
+      .def_property_readonly("center", [](const LensParams& l) { return py::make_tuple(l.center.x(), l.center.y()); })
+      .def_readonly("radius", &LensParams::radius)
+      .def_readonly("alpha", &LensParams::alpha)
+      .def_readonly("beta", &LensParams::beta)
+      .def_readonly("t_min", &LensParams::tMin)
+      .def("__repr__", [](const LensParams& l) {
+        std::ostringstream out;
+        out << "LensParams(center=(" << l.center.x() << ", " << l.center.y() << "), radius=" << l.radius << ", alpha=" << l.alpha
+            << ", beta=" << l.beta << ", t_min=" << l.tMin << ")";
+        return out.str();
+      });
+  py::class_<LensRequest>(m, "Lens", "The obstruction-free lens, as `voxlens render --lens` takes it")
+      .def(py::init([](std::pair<double, double> center, double radius, double alpha, std::optional<double> beta,
+                       std::optional<double> tMin, bool automatic, std::pair<double, double> axis, std::pair<double, double> light,
+                       bool localLight, bool localOpacity, std::optional<double> animationSeconds, double animationDuration) {
+             if (automatic && (beta || tMin)) throw Error("Lens: auto=True chooses t_min and beta; give them or auto, not both");
+             if (!automatic && !tMin) throw Error("Lens: give t_min (mm from the eye along the lens axis), or auto=True to choose it from the data");
+             LensRequest lens;
+             lens.params.center = openvdb::Vec2d(center.first, center.second);
+             lens.params.radius = radius;
+             lens.params.alpha = alpha;
+             if (beta) lens.params.beta = *beta;
+             if (tMin) lens.params.tMin = *tMin;
+             lens.params.localLighting = localLight;
+             lens.params.localOpacity = localOpacity;
+             validateLens(lens.params, std::numeric_limits<int>::max(), std::numeric_limits<int>::max());
+             lens.automatic = automatic;
+             lens.axisTurn = openvdb::Vec2d(axis.first, axis.second);
+             lens.lightTurn = openvdb::Vec2d(light.first, light.second);
+             lens.animationSeconds = animationSeconds;
+             lens.animationDuration = animationDuration;
+             return lens;
+           }),
+           py::kw_only(), py::arg("center"), py::arg("radius") = 60.0, py::arg("alpha") = 0.0, py::arg("beta") = std::nullopt,
+           py::arg("t_min") = std::nullopt, py::arg("auto") = false, py::arg("axis") = std::pair<double, double>(0.0, 0.0),
+           py::arg("light") = std::pair<double, double>(0.0, 0.0), py::arg("local_light") = true, py::arg("local_opacity") = true,
+           py::arg("animation_seconds") = std::nullopt, py::arg("animation_duration") = 0.8,
+           "center (x, y) px, radius px, alpha (gathering), beta (scattering) and t_min (mm), or auto=True; axis and light "
+           "turn the fan and the local light (azimuth, elevation degrees); animation_seconds renders the opening animation");
+
   volume.def("render", &render, py::kw_only(), py::arg("camera") = std::nullopt, py::arg("tf") = std::nullopt,
              py::arg("size") = std::pair<int, int>(1280, 720), py::arg("step") = 0.5, py::arg("shading") = true,
              py::arg("jitter") = false, py::arg("hide") = std::vector<fs::path>{}, py::arg("only") = std::vector<fs::path>{},
-             py::arg("dtype") = "uint8",
-             "A direct volume rendering as `voxlens render` makes it: (h, w, 4) premultiplied RGBA (the CLI's PNG is its RGB). "
-             "hide and only take selection .vdb files.");
+             py::arg("lens") = std::nullopt, py::arg("stereo") = false, py::arg("eye_separation") = 0.0,
+             py::arg("surface") = std::nullopt, py::arg("surface_only") = false, py::arg("brushes") = py::list(),
+             py::arg("best_view") = py::none(), py::arg("turntable") = std::nullopt, py::arg("dtype") = "uint8",
+             "A direct volume rendering as `voxlens render` makes it: (h, w, 4) premultiplied RGBA (the CLI's PNG is its RGB), "
+             "or a list of turntable frames. hide and only take selection .vdb files, brushes stroke .json files or dicts, "
+             "best_view a Selection or .vdb. The image keeps camera, lens, brushed and best_view.");
   volume.def("mesh", &mesh, py::arg("iso"), py::kw_only(), py::arg("mask") = std::nullopt, py::arg("close") = false,
              py::arg("progress") = py::none(),
              "The isosurface as `voxlens mesh` makes it: (points (n, 3) mm, triangles (m, 3), normals (n, 3))");

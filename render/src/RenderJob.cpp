@@ -4,6 +4,7 @@
 #include <voxlens/sparse/Error.h>
 
 #include <algorithm>
+#include <cmath>
 
 namespace voxlens {
 
@@ -21,6 +22,14 @@ void renderView(const Raycaster& raycaster, const Camera& camera, const RenderSe
   RenderSettings into = settings;
   into.behind = &surface;
   raycaster.render(camera, into, image, cancel, stats);
+}
+
+/// A turn of azimuth, elevation degrees in the camera's frame: about its up, then its right axis.
+openvdb::math::Quatd turnInView(const Camera& camera, const openvdb::Vec2d& degrees) {
+  const double toRadians = M_PI / 180.0;
+  const openvdb::math::Quatd azimuth(camera.up(), degrees[0] * toRadians);
+  const openvdb::math::Quatd elevation(camera.right(), degrees[1] * toRadians);
+  return elevation * azimuth;
 }
 
 void addStats(RenderStats& total, const RenderStats& eye) {
@@ -85,6 +94,8 @@ RenderView::RenderView(const Volume& volume, const Raycaster& raycaster, RenderJ
   }
 
   if (job_.lens) {
+    job_.lens->params.axisRotation = turnInView(camera_, job_.lens->axisTurn);
+    job_.lens->params.lightRotation = turnInView(camera_, job_.lens->lightTurn);
     openedLens_ = job_.lens->automatic ? autoLens(raycaster_, camera_, settings_, job_.lens->params.center, job_.lens->params)
                                        : job_.lens->params;
     settings_.lens = job_.lens->animationSeconds

@@ -121,3 +121,73 @@ def test_a_selection_has_the_clis_facts_and_file(bag, tmp_path):
     # The selection keeps its volume alive.
     del volume
     assert selection.to_numpy().sum() == selection.voxels
+
+
+def test_the_lens_stereo_and_surface_are_the_clis(bag, tmp_path):
+    volume = voxlens.open(bag)
+    y, x = np.unravel_index(np.argmax(volume.render(size=(320, 180))[..., 3]), (180, 320))
+    cli = lambda *options: (run_cli("render", bag, "--size", "320x180", *options, "-o", tmp_path / "cli.png"),
+                            (tmp_path / "cli.png").read_bytes())
+    printed, png = cli("--lens", x, y, "--radius", 30, "--auto")
+    image = volume.render(size=(320, 180), lens=voxlens.Lens(center=(x, y), radius=30, auto=True))
+    assert voxlens.encode_png(image) == png
+    # The parameters it chose, as the CLI prints them (4 significant digits).
+    t_min, beta = (float(re.search(name + r" ([\d.e+-]+)", printed).group(1)) for name in ("tmin", "beta"))
+    assert image.lens.t_min == pytest.approx(t_min, rel=1e-3) and image.lens.beta == pytest.approx(beta, rel=1e-3)
+    _, png = cli("--lens", x, y, "--radius", 30, "--tmin", 200, "--beta", 0.5, "--alpha", 0.2, "--lens-axis", 10, -5)
+    lens = voxlens.Lens(center=(x, y), radius=30, t_min=200, beta=0.5, alpha=0.2, axis=(10, -5))
+    assert voxlens.encode_png(volume.render(size=(320, 180), lens=lens)) == png
+    _, png = cli("--stereo", "--eye-separation", 12)
+    assert voxlens.encode_png(volume.render(size=(320, 180), stereo=True, eye_separation=12)) == png
+    _, png = cli("--surface", 2000)
+    assert voxlens.encode_png(volume.render(size=(320, 180), surface=2000)) == png
+    _, png = cli("--surface", 2000, "--surface-only")
+    assert voxlens.encode_png(volume.render(size=(320, 180), surface=2000, surface_only=True)) == png
+
+
+def test_brushes_best_view_and_turntables_are_the_clis(bag, tmp_path):
+    volume = voxlens.open(bag)
+    y, x = np.unravel_index(np.argmax(volume.render(size=(320, 180))[..., 3]), (180, 320))
+    stroke = {"mode": "range", "range": [-1000, 3000], "radius": 15, "dabs": [[int(x), int(y)], [int(x) + 10, int(y)]]}
+    (tmp_path / "stroke.json").write_text(json.dumps(stroke))
+    printed = run_cli("render", bag, "--size", "320x180", "--brush", tmp_path / "stroke.json", "-o", tmp_path / "cli.png")
+    image = volume.render(size=(320, 180), brushes=[stroke])
+    assert voxlens.encode_png(image) == (tmp_path / "cli.png").read_bytes()
+    removed = int(re.search(r"removed ([\d,]+) voxels", printed).group(1).replace(",", ""))
+    assert image.brushed == [{"mode": "remove", "voxels": removed}] and removed > 0
+    assert voxlens.encode_png(volume.render(size=(320, 180), brushes=[tmp_path / "stroke.json"])) == (tmp_path / "cli.png").read_bytes()
+
+    # The metal the "dense" preset shows most, seen best from another side.
+    dense = voxlens.TransferFunction.named("baggage", 3.0)
+    y, x = np.unravel_index(np.argmax(volume.render(size=(320, 180), tf=dense)[..., 3]), (180, 320))
+    selection = volume.select(pixel=(x, y), size=(320, 180), tf=dense)
+    selection.save(tmp_path / "object.vdb")
+    printed = run_cli("render", bag, "--size", "160x90", "--preset", 3, "--best-view", tmp_path / "object.vdb", "-o", tmp_path / "cli.png")
+    image = volume.render(size=(160, 90), tf=dense, best_view=selection)
+    assert voxlens.encode_png(image) == (tmp_path / "cli.png").read_bytes()
+    best = image.best_view
+    assert f"{best['visible_pixels']} of {best['pixels']} pixels show the selection first ({best['visible_pixels_from_given_view']} from" in printed
+    assert best["visible_pixels"] > best["visible_pixels_from_given_view"] > 0
+    assert image.camera.to_json() != voxlens.Camera.opening(volume).to_json()
+
+    run_cli("render", bag, "--size", "64x48", "--turntable", 3, "-o", tmp_path / "turn")
+    frames = volume.render(size=(64, 48), turntable=3)
+    assert [voxlens.encode_png(f) for f in frames] == [(tmp_path / "turn" / f"frame-00{k}.png").read_bytes() for k in range(3)]
+
+
+def test_bad_render_options_raise_the_clis_errors(bag):
+    volume = voxlens.open(bag)
+    with pytest.raises(voxlens.Error, match="give t_min"):
+        voxlens.Lens(center=(10, 10))
+    with pytest.raises(voxlens.Error, match="not both"):
+        voxlens.Lens(center=(10, 10), auto=True, t_min=3.0)
+    with pytest.raises(voxlens.Error, match="radius"):
+        voxlens.Lens(center=(10, 10), radius=-1, t_min=3.0)
+    with pytest.raises(voxlens.Error, match="cannot be combined with a stereo pair"):
+        volume.render(size=(64, 48), lens=voxlens.Lens(center=(10, 10), t_min=100.0), stereo=True)
+    with pytest.raises(voxlens.Error, match="empty mesh: no surface at iso-value 9000"):
+        volume.render(size=(64, 48), surface=9000)
+    with pytest.raises(voxlens.Error, match="a range brush needs"):
+        volume.render(size=(64, 48), brushes=[{"mode": "range", "dabs": [[1, 2]]}])
+    with pytest.raises(voxlens.Error, match="turntable takes 1 to 3600"):
+        volume.render(size=(64, 48), turntable=0)

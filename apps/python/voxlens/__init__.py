@@ -5,9 +5,9 @@ frames and meshes as numpy arrays. See apps/python/README.md.
 """
 import numpy as np
 
-from ._voxlens import Camera, Error, Selection, TransferFunction, Volume, __version__, encode_png, ingest, kde, open, synth, write_mesh
+from ._voxlens import Camera, Error, Lens, LensParams, Selection, TransferFunction, Volume, __version__, encode_png, ingest, kde, open, synth, write_mesh
 
-__all__ = ["Camera", "Error", "Image", "Selection", "TransferFunction", "Volume", "__version__", "encode_png", "ingest", "kde", "open", "synth", "write_mesh"]
+__all__ = ["Camera", "Error", "Image", "Lens", "LensParams", "Selection", "TransferFunction", "Volume", "__version__", "encode_png", "ingest", "kde", "open", "synth", "write_mesh"]
 
 
 class Image(np.ndarray):

@@ -54,9 +54,13 @@ void renderFrame(const Raycaster& raycaster, const Camera& camera, const RenderS
 
 /// The lens a job asks for.
 struct LensRequest {
-  /// Centre, radius, alpha, rotations and local effects; beta and t_min too unless automatic.
+  /// Centre, radius, alpha and local effects; beta and t_min too unless automatic. Its rotations
+  /// are set from the turns below, in the frame of the camera the job renders from.
   LensParams params;
   bool automatic = false;  ///< choose t_min and beta from the data at the centre (autoLens)
+  /// Turns of the fan about the focus point and of the local light: azimuth and elevation in
+  /// degrees, about the view's up and then its right axis.
+  openvdb::Vec2d axisTurn{0.0, 0.0}, lightTurn{0.0, 0.0};
   std::optional<double> animationSeconds;  ///< render the lens this far into its opening animation
   double animationDuration = 0.8;          ///< seconds the opening animation lasts
 };
