@@ -60,25 +60,18 @@ struct Series {
 template <typename ScaleOf>
 Series drag(Window& window, int moves, ScaleOf&& scaleOf, double& meanScale) {
   ViewerSession& session = window.session;
-  InputEvent e;
-  e.type = "press";
-  e.x = 640, e.y = 360;
-  session.handle(e);
+  session.handle(InputEvent{0.0, input::Press{{640.0, 360.0}}});
   Series series;
   double msPerPixel = 0.0, scales = 0.0;
   for (int m = 1; m <= moves; ++m) {
-    e.type = "move";
-    e.x = 640 + 6 * m;
-    e.time = m * 0.1;
-    session.handle(e);
+    session.handle(InputEvent{m * 0.1, input::Move{{640.0 + 6 * m, 360.0}}});
     const double scale = scaleOf(msPerPixel);
     int pixels = 0;
     series.ms.push_back(renderMs(window, scale, &pixels));
     msPerPixel = series.ms.back() / std::max(1, pixels);
     scales += scale;
   }
-  e.type = "release";
-  session.handle(e);
+  session.handle(InputEvent{moves * 0.1, input::Release{{640.0 + 6 * moves, 360.0}}});
   meanScale = scales / moves;
   return series;
 }

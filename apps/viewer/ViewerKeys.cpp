@@ -6,7 +6,7 @@
 namespace voxlens {
 
 const std::vector<ViewerSession::KeyBinding>& ViewerSession::keyBindings() {
-  constexpr int ctrl = InputEvent::kCtrl;
+  constexpr int ctrl = input::kCtrl;
   static const std::vector<KeyBinding> bindings = {
       {"f1", 0, "show or hide this help (also ?)", [](ViewerSession& s) { s.helpShown_ = !s.helpShown_; }},
       {"?", 0, "show or hide this help", [](ViewerSession& s) { s.helpShown_ = !s.helpShown_; }},
@@ -36,12 +36,12 @@ const std::vector<ViewerSession::KeyBinding>& ViewerSession::keyBindings() {
   return bindings;
 }
 
-void ViewerSession::key(const InputEvent& e) {
+void ViewerSession::act(const input::Key& e) {
   const auto& bindings = keyBindings();
   // Ctrl must be held exactly as the binding says (ctrl+s is not s); shift and alt are
   // ignored, as "?" needs shift on most layouts.
   const auto it = std::find_if(bindings.begin(), bindings.end(), [&](const KeyBinding& b) {
-    return b.key == e.value && (e.mods & InputEvent::kCtrl) == (b.mods & InputEvent::kCtrl);
+    return b.key == e.name && (e.mods & input::kCtrl) == (b.mods & input::kCtrl);
   });
   if (it != bindings.end()) it->act(*this);
 }

@@ -20,13 +20,13 @@ std::string millimetres(const openvdb::Vec3d& p) {
 }  // namespace
 
 void ViewerSession::click(double x, double y, int mods) {
-  if (mods & InputEvent::kShift) probeAt(x, y);
+  if (mods & input::kShift) probeAt(x, y);
   else if (tool_ == Tool::Ruler) placeRulerPoint(x, y);
 }
 
 void ViewerSession::placeRulerPoint(double x, double y) {
   // A double-click's second press lands on the first point again: it places nothing.
-  if (rulerStart_ && std::hypot(x - rulerStartPixel_.x(), y - rulerStartPixel_.y()) < InputEvent::kClickPixels) return;
+  if (rulerStart_ && std::hypot(x - rulerStartPixel_.x(), y - rulerStartPixel_.y()) < input::kClickPixels) return;
   const auto hit = pick(raycaster_, camera_, settings(), x, y);
   if (!hit) {
     message_ = "ruler: nothing visible there to measure from";

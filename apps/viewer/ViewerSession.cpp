@@ -38,13 +38,6 @@ const std::vector<ToolEntry> kTools = {
     {Tool::Ruler, "ruler", "click two points on visible surfaces: the distance between them in mm"}};
 constexpr double kBrushRadius = 20.0;  // pixels
 
-/// "a, b, c": the names an error message offers.
-std::string listOf(const std::vector<std::string>& names) {
-  std::string list;
-  for (const auto& name : names) list += (list.empty() ? "" : ", ") + name;
-  return list;
-}
-
 bool isBaggage(const VolumeInfo& info) { return info.units == "HU" && info.modality == "baggage-CT"; }
 bool isCt(const VolumeInfo& info) { return info.units == "HU" && !isBaggage(info); }
 const std::vector<std::string> kCtPresets = {"bone", "soft-tissue", "lung"};
@@ -209,114 +202,97 @@ void ViewerSession::advance(double now) {
 
 void ViewerSession::handle(const InputEvent& e) {
   advance(e.time);
-  if (e.type == "tool") {
-    const std::optional<Tool> tool = toolNamed(e.value);
-    if (!tool) {
-      std::vector<std::string> known;
-      for (const ToolEntry& t : kTools) known.push_back(t.name);
-      throw Error("tool '" + e.value + "' is unknown (" + listOf(known) + ")");
-    }
-    tool_ = *tool;
-    status_ = std::string("tool: ") + toolName(tool_);
-  } else if (e.type == "preset") {
-    const double to = std::clamp(std::atof(e.value.c_str()), 0.0, double(presetNames().size() - 1));
-    startPresetTransition(blendingPresets_ ? to : std::round(to), kPresetSeconds);
-    recordInstances({camera_, presetTransition_->to});
-  } else if (e.type == "blend") {
-    presetTransition_.reset();
-    preset_ = std::clamp(std::atof(e.value.c_str()), 0.0, double(presetNames().size() - 1));
-    if (!blendingPresets_) preset_ = std::round(preset_);
-    raycaster_.setTransferFunction(transferFunction());
-  } else if (e.type == "press") {
-    press(e);
-  } else if (e.type == "release") {
-    if (stroke_) finishStroke();
-    if (drag_ && drag_->button == 0 && !drag_->inSecond &&
-        std::hypot(e.x - drag_->pressX, e.y - drag_->pressY) < InputEvent::kClickPixels)
-      click(e.x, e.y, drag_->mods);
-    drag_.reset();
-  } else if (e.type == "instant") {
-    if (!instances_) throw Error("instant: no automatic transition to move along yet");
-    const double u = std::clamp(std::atof(e.value.c_str()), 0.0, 1.0);
-    const auto& [before, after] = *instances_;
-    cameraTransition_.reset();
-    presetTransition_.reset();
-    instantPosition_ = u;
-    camera_ = cameraBetween(before.camera, after.camera, u);
-    preset_ = before.preset + (after.preset - before.preset) * u;
-    raycaster_.setTransferFunction(transferFunction());
-  } else if (e.type == "second") {
-    if (e.value != "off" && e.value != "erased" && e.value != "selected")
-      throw Error("second view '" + e.value + "': expected off, erased or selected");
-    secondView_ = e.value;
-    updateSelectedVoxels();
-  } else if (e.type == "link") {
-    if (e.value != "on" && e.value != "off") throw Error("link '" + e.value + "': expected on or off");
-    if (e.value == "on") secondCamera_.reset();
-    else if (!secondCamera_) secondCamera_ = camera_;
-  } else if (e.type == "panel") {
-    const auto space = e.value.find(' ');
-    const std::string name = e.value.substr(0, space), onOff = space == std::string::npos ? "" : e.value.substr(space + 1);
-    const auto& names = panelNames();
-    if (std::find(names.begin(), names.end(), name) == names.end() || (onOff != "on" && onOff != "off"))
-      throw Error("panel '" + e.value + "': expected NAME on|off, NAME one of " + listOf(names));
-    hiddenPanels_.erase(std::remove(hiddenPanels_.begin(), hiddenPanels_.end(), name), hiddenPanels_.end());
-    if (onOff == "off") hiddenPanels_.insert(std::lower_bound(hiddenPanels_.begin(), hiddenPanels_.end(), name), name);
-  } else if (e.type == "range") {
-    float lo = 0.0f, hi = 0.0f;
-    if (std::sscanf(e.value.c_str(), "%f %f", &lo, &hi) != 2 || !(lo <= hi))
-      throw Error("range '" + e.value + "': expected LO HI with LO <= HI");
-    brushRange_ = {lo, hi};
-  } else if (e.type == "separate") {
-    if (e.value != "on" && e.value != "off") throw Error("separate '" + e.value + "': expected on or off");
-    setSeparating(e.value == "on");
-  } else if (e.type == "probe-radius") {
-    const double radius = std::atof(e.value.c_str());
-    if (!(radius >= 0.1 && radius <= 100.0)) throw Error("probe-radius '" + e.value + "': expected 0.1 to 100 mm");
-    probeRadius_ = radius;
-  } else if (e.type == "move") {
-    move(e);
-  } else if (e.type == "double") {
-    doubleClick(e);
-  } else if (e.type == "wheel") {
-    wheel(e);
-  } else if (e.type == "key") {
-    key(e);
-  } else if (e.type == "rename") {
-    const auto space = e.value.find(' ');
-    const int index = snapshotIndex(e.value.substr(0, space));
-    const std::string name = space == std::string::npos ? "" : e.value.substr(space + 1);
-    if (index < 0 || name.empty()) throw Error("rename '" + e.value + "': expected INDEX NAME of a snapshot");
-    snapshots_[size_t(index)].name = name;
-    ++snapshotsSerial_;
-  } else if (e.type == "forget") {
-    const int index = snapshotIndex(e.value);
-    if (index < 0) throw Error("forget: no snapshot " + e.value);
-    message_ = "deleted " + snapshots_[size_t(index)].name;
-    snapshots_.erase(snapshots_.begin() + index);
-    ++snapshotsSerial_;
-  } else if (e.type == "restore") {
-    const int index = snapshotIndex(e.value);
-    if (index < 0) throw Error("restore: no snapshot " + e.value);
-    const Snapshot& s = snapshots_[size_t(index)];
-    recordInstances({s.camera, s.preset});
-    startCameraTransition(s.camera, kCameraSeconds);
-    startPresetTransition(s.preset, kCameraSeconds);
-    lens_ = s.lens;
-    rulers_ = s.rulers;
-    message_ = "restored " + s.name;
-  }
+  std::visit([this](const auto& action) { act(action); }, e.action);
 }
 
-int ViewerSession::snapshotIndex(const std::string& text) const {
-  char* end = nullptr;
-  const long index = std::strtol(text.c_str(), &end, 10);
-  return end != text.c_str() && *end == '\0' && index >= 0 && index < long(snapshots_.size()) ? int(index) : -1;
+void ViewerSession::act(const input::ChooseTool& e) {
+  tool_ = e.tool;
+  status_ = std::string("tool: ") + toolName(tool_);
 }
 
-void ViewerSession::press(const InputEvent& e) {
+void ViewerSession::act(const input::Preset& e) {
+  const double to = std::clamp(e.position, 0.0, double(presetNames().size() - 1));
+  startPresetTransition(blendingPresets_ ? to : std::round(to), kPresetSeconds);
+  recordInstances({camera_, presetTransition_->to});
+}
+
+void ViewerSession::act(const input::Blend& e) {
+  presetTransition_.reset();
+  preset_ = std::clamp(e.position, 0.0, double(presetNames().size() - 1));
+  if (!blendingPresets_) preset_ = std::round(preset_);
+  raycaster_.setTransferFunction(transferFunction());
+}
+
+void ViewerSession::act(const input::Release& e) {
+  if (stroke_) finishStroke();
+  if (drag_ && drag_->button == 0 && !drag_->inSecond && std::hypot(e.x - drag_->pressX, e.y - drag_->pressY) < input::kClickPixels)
+    click(e.x, e.y, drag_->mods);
+  drag_.reset();
+}
+
+void ViewerSession::act(const input::Instant& e) {
+  if (!instances_) throw Error("instant: no automatic transition to move along yet");
+  const auto& [before, after] = *instances_;
+  cameraTransition_.reset();
+  presetTransition_.reset();
+  instantPosition_ = e.u;
+  camera_ = cameraBetween(before.camera, after.camera, e.u);
+  preset_ = before.preset + (after.preset - before.preset) * e.u;
+  raycaster_.setTransferFunction(transferFunction());
+}
+
+void ViewerSession::act(const input::SecondView& e) {
+  secondView_ = e.shows;
+  updateSelectedVoxels();
+}
+
+void ViewerSession::act(const input::LinkSecondView& e) {
+  if (e.linked) secondCamera_.reset();
+  else if (!secondCamera_) secondCamera_ = camera_;
+}
+
+void ViewerSession::act(const input::Panel& e) {
+  hiddenPanels_.erase(std::remove(hiddenPanels_.begin(), hiddenPanels_.end(), e.name), hiddenPanels_.end());
+  if (!e.shown) hiddenPanels_.insert(std::lower_bound(hiddenPanels_.begin(), hiddenPanels_.end(), e.name), e.name);
+}
+
+void ViewerSession::act(const input::BrushRange& e) { brushRange_ = {e.lo, e.hi}; }
+
+void ViewerSession::act(const input::Separate& e) { setSeparating(e.on); }
+
+void ViewerSession::act(const input::ProbeRadius& e) { probeRadius_ = e.mm; }
+
+std::size_t ViewerSession::snapshotAt(int index, const std::string& action) const {
+  if (index < 0 || std::size_t(index) >= snapshots_.size()) throw Error(action + ": no snapshot " + std::to_string(index));
+  return std::size_t(index);
+}
+
+void ViewerSession::act(const input::RenameSnapshot& e) {
+  if (e.name.empty()) throw Error("rename: a snapshot's name cannot be empty");
+  snapshots_[snapshotAt(e.index, "rename")].name = e.name;
+  ++snapshotsSerial_;
+}
+
+void ViewerSession::act(const input::ForgetSnapshot& e) {
+  const std::size_t index = snapshotAt(e.index, "forget");
+  message_ = "deleted " + snapshots_[index].name;
+  snapshots_.erase(snapshots_.begin() + std::ptrdiff_t(index));
+  ++snapshotsSerial_;
+}
+
+void ViewerSession::act(const input::RestoreSnapshot& e) {
+  const Snapshot& s = snapshots_[snapshotAt(e.index, "restore")];
+  recordInstances({s.camera, s.preset});
+  startCameraTransition(s.camera, kCameraSeconds);
+  startPresetTransition(s.preset, kCameraSeconds);
+  lens_ = s.lens;
+  rulers_ = s.rulers;
+  message_ = "restored " + s.name;
+}
+
+void ViewerSession::act(const input::Press& e) {
   drag_ = Drag{e.button, e.mods, e.x, e.y, e.x, e.y};
-  if (e.value == "second") {
+  if (e.inSecondView) {
     // Only an unlinked second view has a camera of its own to turn; brushes act on the main view.
     if (secondView_ == "off" || !secondCamera_) drag_.reset();
     else drag_->inSecond = true;
@@ -325,7 +301,7 @@ void ViewerSession::press(const InputEvent& e) {
   // Right drag with a brush: a stroke (shift: restore what was removed).
   if (e.button == 1 && (tool_ == Tool::RangeBrush || tool_ == Tool::MagicBrush || tool_ == Tool::Restore)) {
     BrushStroke stroke;
-    stroke.mode = (e.mods & InputEvent::kShift) || tool_ == Tool::Restore ? BrushMode::Restore
+    stroke.mode = (e.mods & input::kShift) || tool_ == Tool::Restore ? BrushMode::Restore
                   : tool_ == Tool::MagicBrush                               ? BrushMode::Magic
                                                                             : BrushMode::Range;
     if (stroke.mode != BrushMode::Magic) stroke.lo = brushRange_.first, stroke.hi = brushRange_.second;
@@ -356,7 +332,7 @@ void ViewerSession::finishStroke() {
   message_ = std::string(stroke.mode == BrushMode::Restore ? "restored " : "brushed away ") + std::to_string(voxels) + " voxels";
 }
 
-void ViewerSession::move(const InputEvent& e) {
+void ViewerSession::act(const input::Move& e) {
   if (!drag_) {
     pickUnder(e.x, e.y);
     return;
@@ -390,7 +366,7 @@ void ViewerSession::move(const InputEvent& e) {
     // Right drag turns the lens axis (alt: the local light) as a trackball about the focus point.
     const Quatd turn = Quatd(camera_.up(), dx * kDegreesPerPixel * M_PI / 180.0) *
                        Quatd(camera_.right(), dy * kDegreesPerPixel * M_PI / 180.0);
-    if (drag_->mods & InputEvent::kAlt) lens_->lightRotation = turn * lens_->lightRotation;
+    if (drag_->mods & input::kAlt) lens_->lightRotation = turn * lens_->lightRotation;
     else lens_->axisRotation = turn * lens_->axisRotation;
   }
 }
@@ -412,14 +388,14 @@ void ViewerSession::pickUnder(double x, double y) {
   status_ = s.str();
 }
 
-void ViewerSession::doubleClick(const InputEvent& e) {
+void ViewerSession::act(const input::DoubleClick& e) {
   if (tool_ == Tool::Lens) {
     if (lens_ && !lensAnimation_) lensAnimation_ = LensAnimation{*lens_, now_, true};
     else openLens(e.x, e.y, now_);
     return;
   }
   if (tool_ != Tool::Select && tool_ != Tool::Eraser) return;
-  if (e.value == "second") {
+  if (e.inSecondView) {
     if (tool_ == Tool::Eraser && secondView_ == "erased") moveBack(e.x, e.y);
     return;
   }
@@ -511,18 +487,18 @@ void ViewerSession::openLens(double x, double y, double now) {
   }
 }
 
-void ViewerSession::wheel(const InputEvent& e) {
+void ViewerSession::act(const input::Wheel& e) {
   if (lens_ && tool_ == Tool::Lens) {
-    if (e.mods & InputEvent::kCtrl) lens_->alpha = std::clamp(lens_->alpha + 0.05 * e.wheel, 0.0, 1.0);
-    else if (e.mods & InputEvent::kShift) lens_->beta = std::max(0.0, lens_->beta * std::pow(1.1, e.wheel));
-    else lens_->radius = std::clamp(lens_->radius * std::pow(1.1, e.wheel), 4.0, double(std::max(width_, height_)));
+    if (e.mods & input::kCtrl) lens_->alpha = std::clamp(lens_->alpha + 0.05 * e.steps, 0.0, 1.0);
+    else if (e.mods & input::kShift) lens_->beta = std::max(0.0, lens_->beta * std::pow(1.1, e.steps));
+    else lens_->radius = std::clamp(lens_->radius * std::pow(1.1, e.steps), 4.0, double(std::max(width_, height_)));
     return;
   }
   // Zoom about the pointer: the point of the target plane under it stays where it is.
   const RayGenerator rays(camera_, width_, height_);
   const Vec3d offset = rays.planePoint(e.x, e.y) - camera_.forward();
   const Vec2d along(offset.dot(camera_.right()), offset.dot(camera_.up()));
-  const double factor = std::pow(0.9, e.wheel);
+  const double factor = std::pow(0.9, e.steps);
   cameraTransition_.reset();
   camera_.pan += along * camera_.distance * (1.0 - factor);
   camera_.distance *= factor;

@@ -1,9 +1,11 @@
 /// @file ViewerSession.h
 /// @brief What the lens viewer knows and does, without a window: the volume, the camera, the
 /// transfer-function preset, the tool, selections and erased voxels (undoable), the lens and
-/// its animation, snapshots, and the status line. Every user action arrives as an InputEvent,
-/// from the window or from a recorded script, so a replay reproduces a session exactly.
+/// its animation, snapshots, and the status line. Every user action arrives as a typed
+/// InputEvent (InputEvent.h), from the window or from a recorded script, so a replay reproduces a session exactly.
 #pragma once
+
+#include "InputEvent.h"
 
 #include <voxlens/render/Camera.h>
 #include <voxlens/render/Editing.h>
@@ -20,51 +22,6 @@
 #include <vector>
 
 namespace voxlens {
-
-/// Restore: a brush whose right drag puts back what the eraser and brushes removed (as Shift does with a brush).
-enum class Tool { Navigate, Select, Eraser, RangeBrush, MagicBrush, Restore, Lens, DensityPicker, Ruler };
-const char* toolName(Tool tool);
-/// The tool of a name toolName() gives; none for another name.
-std::optional<Tool> toolNamed(const std::string& name);
-
-/// One user action. Pointer positions are in main-view pixels (x right, y down); time in
-/// seconds since the session started.
-///   press/release/move/double: button 0 left, 1 right, 2 middle; mods: kShift | kCtrl | kAlt;
-///        a double with value "second" is in the second view's pixels (the eraser moves back);
-///        a left press and release less than kClickPixels apart are a click (ruler points;
-///        shift: the probe)
-///   wheel: wheel > 0 away from the user
-///   key: a key of ViewerSession::keyBindings() ("space", "escape", "z" with kCtrl, "f1", ...)
-///   tool: value = a tool name; preset: value = a preset position (animated); blend: value = a
-///   position set at once (dragging along the strip); restore: value = snapshot index
-///   range: value = "LO HI", the range brush's values
-///   separate: value = "on" or "off", whether selection and the eraser split touching objects of
-///        one density (it grows the last selection or erasure again when it is the last edit)
-///   probe-radius: value = the probe's sphere radius in mm
-///   second: value = "off", "erased" or "selected", what the second view shows
-///   panel: value = "NAME on|off", one of panelNames() shown or hidden
-///   link: value = "on" (the second view follows the main camera) or "off" (it keeps a camera of
-///        its own, starting from the main one); a press with value "second" starts a drag in the
-///        second view (its pixels; the moves and release of that drag are in them too), which
-///        turns (left) or pans (middle) the second view's own camera
-///   rename: value = "INDEX NAME" of a snapshot; forget: value = the index of a snapshot to delete
-///   open: value = a file to open instead (the window handles it, as a file dropped on it)
-///   instant: value = u in [0, 1], the view between the last automatic transition's before (0)
-///            and after (1)
-struct InputEvent {
-  std::string type;
-  double time = 0.0;
-  double x = 0.0, y = 0.0;
-  int button = 0, mods = 0;
-  double wheel = 0.0;
-  std::string value;
-
-  static constexpr int kShift = 1, kCtrl = 2, kAlt = 4;
-  static constexpr double kClickPixels = 3.0;
-  nlohmann::json toJson() const;
-  /// @throw Error naming `what` for malformed events.
-  static InputEvent fromJson(const nlohmann::json& j, const std::string& what);
-};
 
 /// A view the camera and the preset make: the before and after of an automatic transition.
 struct ViewInstance {
@@ -210,11 +167,27 @@ class ViewerSession {
   static std::filesystem::path sessionPath(const std::filesystem::path& scan);
 
  private:
-  void press(const InputEvent& e);
-  void move(const InputEvent& e);
-  void doubleClick(const InputEvent& e);
-  void wheel(const InputEvent& e);
-  void key(const InputEvent& e);
+  // What each action does (handle).
+  void act(const input::Press& e);
+  void act(const input::Release& e);
+  void act(const input::Move& e);
+  void act(const input::DoubleClick& e);
+  void act(const input::Wheel& e);
+  void act(const input::Key& e);  // ViewerKeys.cpp
+  void act(const input::ChooseTool& e);
+  void act(const input::Preset& e);
+  void act(const input::Blend& e);
+  void act(const input::Instant& e);
+  void act(const input::BrushRange& e);
+  void act(const input::Separate& e);
+  void act(const input::ProbeRadius& e);
+  void act(const input::SecondView& e);
+  void act(const input::LinkSecondView& e);
+  void act(const input::Panel& e);
+  void act(const input::RestoreSnapshot& e);
+  void act(const input::RenameSnapshot& e);
+  void act(const input::ForgetSnapshot& e);
+  void act(const input::Open&) {}  // the window opens files
   // What keys do (keyBindings).
   void takeSnapshot();
   void closeLens();
@@ -245,7 +218,8 @@ class ViewerSession {
   std::optional<LensParams> lens_;
   std::vector<Snapshot> snapshots_;
   int snapshotsSerial_ = 0;
-  int snapshotIndex(const std::string& text) const;
+  /// The index when there is such a snapshot. @throw Error naming the action otherwise.
+  std::size_t snapshotAt(int index, const std::string& action) const;
   std::string status_, message_;
 
   struct Drag {

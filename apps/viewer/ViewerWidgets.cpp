@@ -39,13 +39,13 @@ void drawToolbar(ViewerSession& session, const WidgetSend& send, const WindowLay
     const std::string& label = items[i].label;
     if (items[i].checkbox) {
       bool separating = session.separating();
-      if (ImGui::Checkbox(label.c_str(), &separating)) send("separate", separating ? "on" : "off");
+      if (ImGui::Checkbox(label.c_str(), &separating)) send(input::Separate{separating});
     } else if (label == "view") {
       if (ImGui::Button("view")) ImGui::OpenPopup("view");
     } else {
       const bool current = toolName(session.tool()) == label;
       if (current) ImGui::PushStyleColor(ImGuiCol_Button, ImVec4(0.8f, 0.45f, 0.1f, 1.0f));
-      if (ImGui::Button(label.c_str())) send("tool", label);
+      if (ImGui::Button(label.c_str())) send(input::ChooseTool{*toolNamed(label)});
       if (current) ImGui::PopStyleColor();
     }
   }
@@ -54,23 +54,23 @@ void drawToolbar(ViewerSession& session, const WidgetSend& send, const WindowLay
   if (ImGui::BeginPopup("view")) {
     for (const std::string& name : ViewerSession::panelNames()) {
       bool shown = session.panelShown(name);
-      if (ImGui::Checkbox(name.c_str(), &shown)) send("panel", name + (shown ? " on" : " off"));
+      if (ImGui::Checkbox(name.c_str(), &shown)) send(input::Panel{name, shown});
     }
     ImGui::Separator();
     ImGui::TextUnformatted("second view:");
     for (const char* shows : {"off", "erased", "selected"}) {
       ImGui::SameLine();
-      if (ImGui::RadioButton(shows, session.secondView() == shows)) send("second", shows);
+      if (ImGui::RadioButton(shows, session.secondView() == shows)) send(input::SecondView{shows});
     }
     bool linked = session.secondLinked();
-    if (ImGui::Checkbox("second view follows the main camera", &linked)) send("link", linked ? "on" : "off");
+    if (ImGui::Checkbox("second view follows the main camera", &linked)) send(input::LinkSecondView{linked});
     bool slice = session.sliceView(), stereo = session.stereo();
-    if (ImGui::Checkbox("slice through the focus (S)", &slice)) send("key", "s");
-    if (ImGui::Checkbox("stereo pair (3)", &stereo)) send("key", "3");
+    if (ImGui::Checkbox("slice through the focus (S)", &slice)) send(input::Key{"s"});
+    if (ImGui::Checkbox("stereo pair (3)", &stereo)) send(input::Key{"3"});
     float radius = float(session.probeRadius());
     ImGui::SetNextItemWidth(160.0f);
     if (ImGui::SliderFloat("probe radius (shift+click)", &radius, 0.5f, 50.0f, "%.1f mm", ImGuiSliderFlags_Logarithmic))
-      send("probe-radius", std::to_string(radius));
+      send(input::ProbeRadius{radius});
     ImGui::EndPopup();
   }
   ImGui::End();
@@ -148,7 +148,7 @@ float drawTransferPanel(ViewerSession& session, const WidgetSend& send, int tool
     float rangeLo = brushLo, rangeHi = brushHi;
     ImGui::SetNextItemWidth(plotWidth);
     if (ImGui::DragFloatRange2("##range", &rangeLo, &rangeHi, (hi - lo) / 500.0f, lo, hi, "%.0f"))
-      send("range", std::to_string(rangeLo) + " " + std::to_string(rangeHi));
+      send(input::BrushRange{rangeLo, rangeHi});
     // The preset strip, wrapping to the panel's width.
     const auto names = session.presetNames();
     const float right = ImGui::GetCursorScreenPos().x + plotWidth;
@@ -160,13 +160,13 @@ float drawTransferPanel(ViewerSession& session, const WidgetSend& send, int tool
       }
       const bool current = std::lround(session.presetPosition()) == long(p);
       if (current) ImGui::PushStyleColor(ImGuiCol_Button, ImVec4(0.8f, 0.45f, 0.1f, 1.0f));
-      if (ImGui::Button(names[p].c_str())) send("preset", std::to_string(p));
+      if (ImGui::Button(names[p].c_str())) send(input::Preset{double(p)});
       if (current) ImGui::PopStyleColor();
     }
     float position = float(session.presetPosition());
     ImGui::SetNextItemWidth(plotWidth);
     if (ImGui::SliderFloat("##strip", &position, 0.0f, float(names.size() - 1), "preset %.2f"))
-      send("blend", std::to_string(position));
+      send(input::Blend{position});
   }
   const float bottom = ImGui::GetWindowPos().y + ImGui::GetWindowSize().y;
   ImGui::End();
@@ -201,7 +201,7 @@ void drawHelp(int width, int height, int toolbarHeight) {
   };
   std::vector<std::pair<std::string, std::string>> keys;
   for (const ViewerSession::KeyBinding& b : ViewerSession::keyBindings())
-    keys.emplace_back(std::string(b.mods & InputEvent::kCtrl ? "ctrl+" : "") + b.key, b.does);
+    keys.emplace_back(std::string(b.mods & input::kCtrl ? "ctrl+" : "") + b.key, b.does);
   section("tools", ViewerSession::toolHelp());
   section("keys", keys);
   section("mouse", ViewerSession::mouseHelp());
@@ -253,15 +253,15 @@ void drawWidgets(ViewerSession& session, const WidgetSend& send, const WindowLay
       ImGui::PushID(int(s));
       const FrameTexture* picture = panels.snapshots && s < panels.snapshots->size() ? (*panels.snapshots)[s].get() : nullptr;
       if (picture && picture->id ? ImGui::ImageButton(picture->handle(), thumb) : ImGui::Button("view", thumb))
-        send("restore", std::to_string(s));
+        send(input::RestoreSnapshot{int(s)});
       ImGui::SameLine();
       ImGui::BeginGroup();
       char name[64];
       std::snprintf(name, sizeof name, "%s", session.snapshots()[s].name.c_str());
       ImGui::SetNextItemWidth(120.0f);
       if (ImGui::InputText("##name", name, sizeof name, ImGuiInputTextFlags_EnterReturnsTrue) && name[0])
-        send("rename", std::to_string(s) + " " + name);
-      if (ImGui::SmallButton("x")) send("forget", std::to_string(s));
+        send(input::RenameSnapshot{int(s), name});
+      if (ImGui::SmallButton("x")) send(input::ForgetSnapshot{int(s)});
       ImGui::EndGroup();
       ImGui::PopID();
     }
@@ -286,7 +286,7 @@ void drawWidgets(ViewerSession& session, const WidgetSend& send, const WindowLay
     ImGui::SetNextWindowPos(ImVec2(float(width) / 2.0f - thumb.x - 12.0f, float(toolbarHeight + height) - thumb.y - 44.0f));
     ImGui::Begin("before / after", nullptr, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings |
                                                 ImGuiWindowFlags_NoTitleBar);
-    const auto moveTo = [&](double u) { send("instant", std::to_string(u)); };
+    const auto moveTo = [&](double u) { send(input::Instant{u}); };
     if (ImGui::ImageButton(instants.first->handle(), thumb)) moveTo(0.0);
     ImGui::SameLine();
     if (ImGui::ImageButton(instants.second->handle(), thumb)) moveTo(1.0);

@@ -1,7 +1,7 @@
 /// @file ViewerWidgets.h
 /// @brief The viewer's widgets around and over the main view (Dear ImGui): the toolbar, the
 /// transfer-function panel, snapshots, the second, slice and overview views, the help and the
-/// status line. What a widget does goes out as a session event through `send`.
+/// status line. What a widget does goes out as a typed session action through `send`.
 #pragma once
 
 #include "ViewerSession.h"
@@ -74,8 +74,8 @@ struct Panels {
   const std::vector<std::unique_ptr<FrameTexture>>* snapshots = nullptr;
 };
 
-/// Sends an event of a type with a value to the session (the window stamps and records it).
-using WidgetSend = std::function<void(const std::string& type, const std::string& value)>;
+/// Sends an action to the session (the window stamps, records and hands it on).
+using WidgetSend = std::function<void(InputAction)>;
 
 /// Draws every widget of a frame, placed as `layout` says.
 void drawWidgets(ViewerSession& session, const WidgetSend& send, const WindowLayout& layout, const std::string& frameInfo,

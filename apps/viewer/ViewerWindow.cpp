@@ -104,30 +104,23 @@ struct WindowInput {
   fs::path dropped;        // a file dropped on the window, to open next
 
   double now() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); }
-  void send(InputEvent e) {
+  void send(InputAction action) {
     if (replaying) return;
-    e.time = now();
+    InputEvent e{now(), std::move(action)};
     lastInput = e.time;
-    restsAt = e.type == "release" ? e.time : e.time + kIdleSeconds;
+    restsAt = std::holds_alternative<input::Release>(e.action) ? e.time : e.time + kIdleSeconds;
     try {
       session->handle(e);
     } catch (const Error&) {
-      // A refused action (an unknown snapshot, a tool name) leaves the session as it was.
+      // A refused action (an unknown snapshot) leaves the session as it was.
     }
     if (recorded) recorded->push_back(e);
-  }
-  /// What a widget does: an event of a type with a value.
-  void send(const std::string& type, const std::string& value) {
-    InputEvent e;
-    e.type = type;
-    e.value = value;
-    send(std::move(e));
   }
 };
 
 int modsOf(int glfwMods) {
-  return (glfwMods & GLFW_MOD_SHIFT ? InputEvent::kShift : 0) | (glfwMods & GLFW_MOD_CONTROL ? InputEvent::kCtrl : 0) |
-         (glfwMods & GLFW_MOD_ALT ? InputEvent::kAlt : 0);
+  return (glfwMods & GLFW_MOD_SHIFT ? input::kShift : 0) | (glfwMods & GLFW_MOD_CONTROL ? input::kCtrl : 0) |
+         (glfwMods & GLFW_MOD_ALT ? input::kAlt : 0);
 }
 
 WindowInput& inputOf(GLFWwindow* window) { return *static_cast<WindowInput*>(glfwGetWindowUserPointer(window)); }
@@ -178,12 +171,11 @@ void installCallbacks(GLFWwindow* window) {
     WindowInput& in = inputOf(w);
     in.x = x, in.y = y - in.toolbarHeight;
     if (ImGui::GetIO().WantCaptureMouse && !in.session->dragging()) return;
-    InputEvent e;
-    e.type = "move";
+    input::Move e;
     e.x = in.x, e.y = in.y, e.mods = in.mods;
     if (in.secondDrag) {
       secondViewPixel(in, e.x, e.y);
-      e.value = "second";
+      e.inSecondView = true;
     }
     in.send(e);
   });
@@ -191,8 +183,7 @@ void installCallbacks(GLFWwindow* window) {
     ImGui_ImplGlfw_MouseButtonCallback(w, button, action, mods);
     WindowInput& in = inputOf(w);
     if (ImGui::GetIO().WantCaptureMouse && action == GLFW_PRESS) return;
-    InputEvent e;
-    e.type = action == GLFW_PRESS ? "press" : "release";
+    input::Pointer e;
     e.button = button == GLFW_MOUSE_BUTTON_RIGHT ? 1 : button == GLFW_MOUSE_BUTTON_MIDDLE ? 2 : 0;
     e.x = in.x, e.y = in.y, e.mods = in.mods = modsOf(mods);
     double secondX = 0.0, secondY = 0.0;
@@ -200,22 +191,19 @@ void installCallbacks(GLFWwindow* window) {
     if (action == GLFW_PRESS) in.secondDrag = overSecond && !in.session->secondLinked();
     if (in.secondDrag) {
       e.x = secondX, e.y = secondY;
-      e.value = "second";
+      e.inSecondView = true;
     }
-    in.send(e);
+    if (action == GLFW_PRESS) in.send(input::Press{e});
+    else in.send(input::Release{e});
     if (action == GLFW_RELEASE) in.secondDrag = false;
     if (action == GLFW_PRESS && e.button == 0) {
       const double t = in.now();
       if (t - in.lastPressTime < kDoubleClickSeconds && std::abs(in.x - in.lastPressX) < 4 && std::abs(in.y - in.lastPressY) < 4) {
-        e.type = "double";
         // Inside the second view: in its own pixels.
-        e.x = in.x, e.y = in.y;
-        e.value.clear();
-        if (overSecond) {
-          e.value = "second";
-          e.x = secondX, e.y = secondY;
-        }
-        in.send(e);
+        input::DoubleClick twice{e};
+        twice.x = overSecond ? secondX : in.x, twice.y = overSecond ? secondY : in.y;
+        twice.inSecondView = overSecond;
+        in.send(twice);
         in.lastPressTime = -1.0;
       } else {
         in.lastPressTime = t, in.lastPressX = in.x, in.lastPressY = in.y;
@@ -226,10 +214,7 @@ void installCallbacks(GLFWwindow* window) {
     ImGui_ImplGlfw_ScrollCallback(w, dx, dy);
     WindowInput& in = inputOf(w);
     if (ImGui::GetIO().WantCaptureMouse) return;
-    InputEvent e;
-    e.type = "wheel";
-    e.x = in.x, e.y = in.y, e.wheel = dy, e.mods = in.mods;
-    in.send(e);
+    in.send(input::Wheel{in.x, in.y, dy, in.mods});
   });
   glfwSetKeyCallback(window, [](GLFWwindow* w, int key, int scancode, int action, int mods) {
     ImGui_ImplGlfw_KeyCallback(w, key, scancode, action, mods);
@@ -239,11 +224,7 @@ void installCallbacks(GLFWwindow* window) {
     const auto& keys = glfwKeys();
     const auto it = keys.find(key);
     if (it == keys.end()) return;
-    InputEvent e;
-    e.type = "key";
-    e.value = it->second;
-    e.mods = in.mods;
-    in.send(e);
+    in.send(input::Key{it->second, in.mods});
   });
   // Keys named by the character they type ("?", whatever the layout), and text for ImGui's fields.
   glfwSetCharCallback(window, [](GLFWwindow* w, unsigned int codepoint) {
@@ -252,10 +233,7 @@ void installCallbacks(GLFWwindow* window) {
     const std::string typed(1, char(codepoint));
     for (const ViewerSession::KeyBinding& b : ViewerSession::keyBindings())
       if (b.key == typed && kGlfwKeyOfName.count(typed) == 0) {
-        InputEvent e;
-        e.type = "key";
-        e.value = typed;
-        inputOf(w).send(e);
+        inputOf(w).send(input::Key{typed});
       }
   });
 }
@@ -407,7 +385,8 @@ int runViewer(const ViewerOptions& options) {
           replayPending = false;
           for (const InputEvent& e : script) {
             if (input.recorded) recorded.push_back(e);
-            if (e.type == "open" ? openNext(e.value) : (session.handle(e), false)) break;
+            const auto* open = std::get_if<input::Open>(&e.action);
+            if (open ? openNext(open->file) : (session.handle(e), false)) break;
           }
           if (next) break;
           session.advance(script.back().time + 5.0);
@@ -482,7 +461,7 @@ int runViewer(const ViewerOptions& options) {
         if (session.sliceView()) panels.slice = &slice;
         if (session.instances()) panels.instants = {&beforeThumb, &afterThumb};
         panels.snapshots = &snapshotThumbs;
-        drawWidgets(session, [&](const std::string& type, const std::string& value) { input.send(type, value); },
+        drawWidgets(session, [&](InputAction action) { input.send(std::move(action)); },
                     layout, frameInfo, panels);
         ImGui::Render();
         int fbWidth = 0, fbHeight = 0;

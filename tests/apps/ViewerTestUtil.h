@@ -43,15 +43,17 @@ inline const Volume& bag() {
   return volume;
 }
 
-inline InputEvent event(const std::string& type, double time, double x = 0, double y = 0, const std::string& value = "", int mods = 0) {
-  InputEvent e;
-  e.type = type;
-  e.time = time;
-  e.x = x;
-  e.y = y;
-  e.value = value;
-  e.mods = mods;
-  return e;
+/// An event as a script writes it (InputEvent::fromJson checks it as a replay does).
+inline InputEvent event(const std::string& type, double time, double x = 0, double y = 0, const std::string& value = "", int mods = 0,
+                        int button = 0) {
+  nlohmann::json j = {{"type", type}, {"time", time}, {"x", x}, {"y", y}, {"mods", mods}, {"button", button}};
+  if (!value.empty()) j["value"] = value;
+  return InputEvent::fromJson(j, "test event");
+}
+
+/// A wheel turned by `steps` (> 0 away from the user) over pixel (x, y).
+inline InputEvent wheelEvent(double time, double x, double y, double steps, int mods = 0) {
+  return InputEvent{time, input::Wheel{x, y, steps, mods}};
 }
 
 /// The pixel of the session's current frame where `label` gives the largest share of the colour.

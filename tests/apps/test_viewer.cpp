@@ -86,9 +86,9 @@ TEST(Viewer, DoubleClickSelectsTheObjectAndTheEraserRemovesOne) {
                       double(inSecondBest / size_t(second.width)) + 0.5, "second"));
   EXPECT_LT(eraser.edits().state().removed->activeVoxelCount(), removed.activeVoxelCount() / 20) << eraser.message();
   EXPECT_NE(eraser.message().find("back to the main view"), std::string::npos) << eraser.message();
-  eraser.handle(event("key", 0.27, 0, 0, "z", InputEvent::kCtrl));  // undo the move back
+  eraser.handle(event("key", 0.27, 0, 0, "z", input::kCtrl));  // undo the move back
   EXPECT_EQ(eraser.edits().state().removed->activeVoxelCount(), removed.activeVoxelCount());
-  eraser.handle(event("key", 0.3, 0, 0, "z", InputEvent::kCtrl));
+  eraser.handle(event("key", 0.3, 0, 0, "z", input::kCtrl));
   EXPECT_EQ(eraser.edits().state().removed->activeVoxelCount(), 0u);
 }
 
@@ -107,13 +107,9 @@ TEST(Viewer, RightDragBrushesClothesAwayAndShiftDragRestoresThem) {
   session.handle(event("tool", 2.2, 0, 0, "range brush"));
   session.handle(event("range", 2.3, 0, 0, "-300 -100"));  // the clothes' values (-210 .. -130)
   auto stroke = [&](double t, int mods) {
-    InputEvent press = event("press", t, clothes.x() - 30, clothes.y(), "", mods);
-    press.button = 1;
-    session.handle(press);
+    session.handle(event("press", t, clothes.x() - 30, clothes.y(), "", mods, 1));
     for (int k = 1; k <= 6; ++k) session.handle(event("move", t + 0.01 * k, clothes.x() - 30 + 10 * k, clothes.y()));
-    InputEvent release = event("release", t + 0.1, clothes.x() + 30, clothes.y());
-    release.button = 1;
-    session.handle(release);
+    session.handle(event("release", t + 0.1, clothes.x() + 30, clothes.y(), "", 0, 1));
   };
   stroke(2.4, 0);
   const auto removed = session.edits().state().removed;
@@ -126,10 +122,10 @@ TEST(Viewer, RightDragBrushesClothesAwayAndShiftDragRestoresThem) {
   for (auto v = erased->cbeginValueOn(); v; ++v) brushedOnly->tree().setValueOff(v.getCoord());
   EXPECT_GT(shareInLabel(*brushedOnly, kBagClothes), 0.97);
   // Shift + right drag puts them back; so does a right drag with the restore tool.
-  stroke(3.0, InputEvent::kShift);
+  stroke(3.0, input::kShift);
   EXPECT_LT(session.edits().state().removed->activeVoxelCount(), removed->activeVoxelCount() - brushed / 2);
   EXPECT_NE(session.message().find("restored"), std::string::npos) << session.message();
-  session.handle(event("key", 3.5, 0, 0, "z", InputEvent::kCtrl));  // undo the restore
+  session.handle(event("key", 3.5, 0, 0, "z", input::kCtrl));  // undo the restore
   ASSERT_EQ(session.edits().state().removed->activeVoxelCount(), removed->activeVoxelCount());
   session.handle(event("tool", 3.6, 0, 0, "restore"));
   stroke(3.7, 0);
@@ -151,22 +147,16 @@ TEST(Viewer, LensOpensAnimatedAndFollowsWheelKeysAndEscape) {
   EXPECT_DOUBLE_EQ(session.lens()->openness, 1.0);
   EXPECT_DOUBLE_EQ(session.lens()->radius, kHeight / 6.0);
   const LensParams opened = *session.lens();
-  InputEvent wheel = event("wheel", 2.1, 320, 180);
-  wheel.wheel = 1.0;
-  session.handle(wheel);
+  session.handle(wheelEvent(2.1, 320, 180, 1.0));
   EXPECT_NEAR(session.lens()->radius, opened.radius * 1.1, 1e-9);
-  wheel.mods = InputEvent::kCtrl;
-  session.handle(wheel);
+  session.handle(wheelEvent(2.1, 320, 180, 1.0, input::kCtrl));
   EXPECT_NEAR(session.lens()->alpha, opened.alpha + 0.05, 1e-9);
-  wheel.mods = InputEvent::kShift;
-  session.handle(wheel);
+  session.handle(wheelEvent(2.1, 320, 180, 1.0, input::kShift));
   EXPECT_NEAR(session.lens()->beta, opened.beta * 1.1, 1e-9);
   session.handle(event("key", 2.2, 0, 0, "up"));
   EXPECT_NEAR(session.lens()->tMin, opened.tMin * 1.02, 1e-6);
   // Right drag turns the lens axis.
-  InputEvent press = event("press", 2.3, 300, 180);
-  press.button = 1;
-  session.handle(press);
+  session.handle(event("press", 2.3, 300, 180, "", 0, 1));
   session.handle(event("move", 2.4, 340, 180));
   session.handle(event("release", 2.5, 340, 180));
   EXPECT_GT(std::abs(session.lens()->axisRotation.w()), 0.0);
@@ -268,13 +258,10 @@ TEST(Viewer, PresetsSnapshotsAndNavigation) {
   session.handle(event("press", 3.1, 100, 100));
   session.handle(event("move", 3.2, 200, 120));
   session.handle(event("release", 3.3, 200, 120));
-  InputEvent pan = event("press", 3.4, 100, 100);
-  pan.button = 2;
-  session.handle(pan);
+  session.handle(event("press", 3.4, 100, 100, "", 0, 2));
   session.handle(event("move", 3.5, 150, 100));
   session.handle(event("release", 3.6, 150, 100));
-  InputEvent zoom = event("wheel", 3.7, 500, 100);
-  zoom.wheel = 2.0;
+  const InputEvent zoom = wheelEvent(3.7, 500, 100, 2.0);
   // The point of the target plane under the pointer stays under it.
   const Camera unzoomed = session.camera();
   const Ray ray = unzoomed.rayThrough(500, 100, kWidth, kHeight);
@@ -482,15 +469,87 @@ TEST(Viewer, EventScriptsRoundTripAndBadScriptsAreRefused) {
   saveEvents(events, dir / "events.json");
   const auto back = loadEvents(dir / "events.json");
   ASSERT_EQ(back.size(), 3u);
-  EXPECT_EQ(back[1].type, "double");
-  EXPECT_DOUBLE_EQ(back[1].x, 10.0);
-  EXPECT_EQ(back[2].value, "space");
+  ASSERT_TRUE(std::holds_alternative<input::DoubleClick>(back[1].action));
+  EXPECT_DOUBLE_EQ(std::get<input::DoubleClick>(back[1].action).x, 10.0);
+  ASSERT_TRUE(std::holds_alternative<input::Key>(back[2].action));
+  EXPECT_EQ(std::get<input::Key>(back[2].action).name, "space");
   test::writeText(dir / "bad.json", R"([{"type": "teleport"}])");
   EXPECT_NE(test::errorOf([&] { loadEvents(dir / "bad.json"); }).find("unknown event type 'teleport'"), std::string::npos);
-  test::writeText(dir / "back.json", R"([{"type": "key", "time": 2}, {"type": "key", "time": 1}])");
+  test::writeText(dir / "back.json", R"([{"type": "key", "time": 2, "value": "a"}, {"type": "key", "time": 1, "value": "a"}])");
   EXPECT_NE(test::errorOf([&] { loadEvents(dir / "back.json"); }).find("event times go backwards"), std::string::npos);
   test::writeText(dir / "broken.json", "[{");
   EXPECT_NE(test::errorOf([&] { loadEvents(dir / "broken.json"); }).find("not valid JSON"), std::string::npos);
+}
+
+TEST(Viewer, EveryEventTypeRoundTripsAndIllFormedValuesAreRefusedAsTheScriptIsRead) {
+  // One of each type as a script holds it; reading and writing it again gives the same JSON.
+  const nlohmann::json script = nlohmann::json::parse(R"([
+    {"type": "press", "time": 0.5, "x": 10.5, "y": 20, "button": 1, "mods": 3},
+    {"type": "move", "time": 0.6, "x": 11, "y": 21, "value": "second"},
+    {"type": "release", "time": 0.7, "x": 12, "y": 22, "button": 2},
+    {"type": "double", "time": 0.8, "x": 13, "y": 23, "value": "second"},
+    {"type": "wheel", "time": 0.9, "x": 14, "y": 24, "wheel": -1.5, "mods": 2},
+    {"type": "key", "time": 1, "value": "z", "mods": 2},
+    {"type": "tool", "time": 1, "value": "magic brush"},
+    {"type": "preset", "time": 1, "value": "3.25"},
+    {"type": "blend", "time": 1, "value": "0.10000000000000001"},
+    {"type": "instant", "time": 1, "value": "0.5"},
+    {"type": "range", "time": 1, "value": "-300 -100"},
+    {"type": "separate", "time": 1, "value": "off"},
+    {"type": "probe-radius", "time": 1, "value": "7.5"},
+    {"type": "second", "time": 1, "value": "erased"},
+    {"type": "link", "time": 1, "value": "off"},
+    {"type": "panel", "time": 1, "value": "snapshots off"},
+    {"type": "restore", "time": 1, "value": "2"},
+    {"type": "rename", "time": 1, "value": "0 the red case"},
+    {"type": "forget", "time": 1, "value": "1"},
+    {"type": "open", "time": 1, "value": "next.vdb"}])");
+  for (const nlohmann::json& j : script) EXPECT_EQ(InputEvent::fromJson(j, "script.json").toJson(), j) << j.dump();
+  const InputEvent press = InputEvent::fromJson(script[0], "script.json");
+  const auto& pointer = std::get<input::Press>(press.action);
+  EXPECT_EQ(pointer.button, 1);
+  EXPECT_EQ(pointer.mods, input::kShift | input::kCtrl);
+  EXPECT_FALSE(pointer.inSecondView);
+  EXPECT_TRUE(std::get<input::Move>(InputEvent::fromJson(script[1], "script.json").action).inSecondView);
+  EXPECT_EQ(std::get<input::ChooseTool>(InputEvent::fromJson(script[6], "script.json").action).tool, Tool::MagicBrush);
+  const auto range = std::get<input::BrushRange>(InputEvent::fromJson(script[10], "script.json").action);
+  EXPECT_EQ(range.lo, -300.0f);
+  EXPECT_EQ(range.hi, -100.0f);
+  const auto rename = std::get<input::RenameSnapshot>(InputEvent::fromJson(script[17], "script.json").action);
+  EXPECT_EQ(rename.index, 0);
+  EXPECT_EQ(rename.name, "the red case");
+
+  // Values out of their range are refused in one line naming the script, before any reaches a session.
+  const std::vector<std::pair<std::string, std::string>> refused = {
+      {R"({"type": "preset", "value": "abc"})", "script.json: preset 'abc': expected a preset position"},
+      {R"({"type": "instant", "value": "1.5"})", "expected a position 0 to 1"},
+      {R"({"type": "press", "button": 7})", "button must be an integer 0 to 2"},
+      {R"({"type": "press", "x": "left"})", "x is not a number"},
+      {R"({"type": "press", "value": "third"})", "or \"second\" for the second view"},
+      {R"({"type": "tool", "value": "hammer"})", "expected a tool: navigate, select, eraser"},
+      {R"({"type": "range", "value": "5 1"})", "expected LO HI with LO <= HI"},
+      {R"({"type": "range", "value": "1 2 3"})", "expected LO HI"},
+      {R"({"type": "separate", "value": "maybe"})", "expected on or off"},
+      {R"({"type": "probe-radius", "value": "500"})", "expected 0.1 to 100 mm"},
+      {R"({"type": "second", "value": "both"})", "expected off, erased or selected"},
+      {R"({"type": "panel", "value": "toolbar off"})", "NAME one of transfer-function"},
+      {R"({"type": "restore", "value": "-1"})", "expected a snapshot's index"},
+      {R"({"type": "rename", "value": "0"})", "expected INDEX NAME"},
+      {R"({"type": "key"})", "expected a key name"},
+      {R"({"type": "open"})", "expected a file"},
+      {R"({"type": "wheel", "mods": 9})", "mods must be an integer 0 to 7"}};
+  for (const auto& [json, message] : refused) {
+    const std::string error = test::errorOf([&] { InputEvent::fromJson(nlohmann::json::parse(json), "script.json"); });
+    EXPECT_NE(error.find(message), std::string::npos) << json << " gave: " << error;
+    EXPECT_EQ(error.rfind("script.json: ", 0), 0u) << error;
+  }
+  // A well-formed action the session cannot carry out is refused by the session, which stays as it was.
+  ViewerSession session(bag(), kWidth, kHeight);
+  EXPECT_NE(test::errorOf([&] { session.handle(InputEvent{0.1, input::RestoreSnapshot{4}}); }).find("restore: no snapshot 4"),
+            std::string::npos);
+  EXPECT_NE(test::errorOf([&] { session.handle(InputEvent{0.2, input::RenameSnapshot{0, ""}}); }).find("cannot be empty"),
+            std::string::npos);
+  EXPECT_TRUE(session.snapshots().empty());
 }
 
 TEST(Viewer, WithoutAReplayTheFirstFullFrameIsShotAndExitAfterLeavesAndF1ShowsTheHelp) {
@@ -523,7 +582,7 @@ TEST(Viewer, WithoutAReplayTheFirstFullFrameIsShotAndExitAfterLeavesAndF1ShowsTh
   EXPECT_GT(titleBlue, (kWidth - 40) * 3 / 4) << "the help's title bar across the view";
   // Ctrl+S saves the main view beside the data, under a new name each time, and says where.
   for (const std::string n : {"1", "2"}) {
-    ASSERT_EQ(replayInWindow(dir / "bag.vdb", {event("key", 0.1, 0, 0, "s", InputEvent::kCtrl)}, dir, "export" + n), 0);
+    ASSERT_EQ(replayInWindow(dir / "bag.vdb", {event("key", 0.1, 0, 0, "s", input::kCtrl)}, dir, "export" + n), 0);
     const fs::path saved = dir / ("bag.vdb.view-" + n + ".png");
     ASSERT_TRUE(fs::exists(saved)) << saved;
     const Png view = readPng(saved);
@@ -570,13 +629,9 @@ TEST(Viewer, TheWindowReplaysASessionUnderXvfb) {
   const auto clothes = clearestPixel(model, kBagClothes);
   plain.push_back(event("tool", 5.7, 0, 0, "range brush"));
   plain.push_back(event("range", 5.8, 0, 0, "-300 -100"));
-  InputEvent press = event("press", 5.9, clothes.x() - 20, clothes.y());
-  press.button = 1;
-  plain.push_back(press);
+  plain.push_back(event("press", 5.9, clothes.x() - 20, clothes.y(), "", 0, 1));
   plain.push_back(event("move", 6.0, clothes.x() + 20, clothes.y()));
-  InputEvent release = event("release", 6.1, clothes.x() + 20, clothes.y());
-  release.button = 1;
-  plain.push_back(release);
+  plain.push_back(event("release", 6.1, clothes.x() + 20, clothes.y(), "", 0, 1));
   plain.push_back(event("preset", 6.2, 0, 0, "2"));
   for (size_t n = plain.size() - 6; n < plain.size(); ++n) model.handle(plain[n]);
   const std::uint64_t erasedBefore = model.edits().state().removed->activeVoxelCount();

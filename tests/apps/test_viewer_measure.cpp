@@ -109,7 +109,7 @@ TEST(Viewer, ShiftClickProbesTheMeanOfASphereCutByTheSurface) {
   // The centre of the surface, where the view's ray meets it.
   const Vec3d middle(15.75, 15.75, kSurfaceMm);
   const auto pixel = session.camera().project(middle, kWidth, kHeight);
-  click(session, 0.1, pixel, InputEvent::kShift);
+  click(session, 0.1, pixel, input::kShift);
   ASSERT_TRUE(session.probe()) << session.message();
   const Probe& probe = *session.probe();
   EXPECT_LT((probe.centre - middle).length(), 1.5) << "the probe is centred on the visible point";
@@ -169,10 +169,10 @@ TEST(Viewer, SeparationIsAToggleThatGrowsTheLastSelectionAgain) {
   EXPECT_EQ(count(apart, inB), 0u) << "separated, cube B is left out";
   EXPECT_TRUE(session.state()["separate"].get<bool>());
   // Undo leaves no selection behind: the first one was replaced, not stacked.
-  session.handle(event("key", 0.4, 0, 0, "z", InputEvent::kCtrl));
+  session.handle(event("key", 0.4, 0, 0, "z", input::kCtrl));
   EXPECT_TRUE(session.edits().state().selections.empty());
   // The eraser's last erasure grows again too.
-  session.handle(event("key", 0.5, 0, 0, "y", InputEvent::kCtrl));
+  session.handle(event("key", 0.5, 0, 0, "y", input::kCtrl));
   session.handle(event("tool", 0.6, 0, 0, "eraser"));
   const auto onB = session.camera().project(Vec3d(41.5, 31.5, 31.5), kWidth, kHeight);
   session.handle(event("double", 0.7, onB.x(), onB.y()));
@@ -183,7 +183,7 @@ TEST(Viewer, SeparationIsAToggleThatGrowsTheLastSelectionAgain) {
   EXPECT_GE(count(*session.edits().state().removed, inA), kCube * 95 / 100);
   EXPECT_EQ(session.edits().state().selections.size(), 1u);
   // Once something else changed the edits (here an undo), the toggle changes only what the next pick does.
-  session.handle(event("key", 0.85, 0, 0, "z", InputEvent::kCtrl));
+  session.handle(event("key", 0.85, 0, 0, "z", input::kCtrl));
   session.handle(event("separate", 0.86, 0, 0, "on"));
   EXPECT_EQ(session.edits().state().removed->activeVoxelCount(), 0u);
   EXPECT_EQ(session.edits().state().selections.size(), 1u);

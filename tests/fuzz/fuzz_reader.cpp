@@ -24,12 +24,9 @@ namespace {
 constexpr std::string_view kReader = VOXLENS_FUZZ_READER;
 
 InputEvent fixtureEvent(const std::string& type, double x, double y, const std::string& value = "") {
-  InputEvent event;
-  event.type = type;
-  event.x = x;
-  event.y = y;
-  event.value = value;
-  return event;
+  nlohmann::json j = {{"type", type}, {"x", x}, {"y", y}};
+  if (!value.empty()) j["value"] = value;
+  return InputEvent::fromJson(j, "fixture event");
 }
 
 /// The session target's viewer, on a 64^3 bag at a fixed path and modification time: the scan
