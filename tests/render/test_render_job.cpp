@@ -10,33 +10,11 @@
 namespace voxlens {
 namespace {
 
+using test::frontCamera;
+using test::shellAndSphere;
+
 using openvdb::Coord;
 using openvdb::Vec3d;
-
-/// A 64^3 volume, 1 mm voxels: a soft shell (0.3) filling the box around a solid sphere (1.0)
-/// of radius 20 at the centre (31.5, 31.5, 31.5).
-Volume shellAndSphere() {
-  DenseSource source{Coord(64), [](int z0, int z1, float* out) {
-                       size_t n = 0;
-                       for (int z = z0; z < z1; ++z)
-                         for (int y = 0; y < 64; ++y)
-                           for (int x = 0; x < 64; ++x) {
-                             const double d = Vec3d(x - 31.5, y - 31.5, z - 31.5).length();
-                             out[n++] = float(0.3 + 0.7 * std::clamp(20.5 - d, 0.0, 1.0));
-                           }
-                     }};
-  const float threshold = 0.1f;
-  return makeVolume(source, VolumeInfo{}, &threshold);
-}
-
-/// Looks down -z at the sphere's centre from 200 mm.
-Camera frontCamera() {
-  Camera camera;
-  camera.target = Vec3d(31.5);
-  camera.distance = 200.0;
-  camera.fovYDegrees = 20.0;
-  return camera;
-}
 
 /// Only the sphere is visible: opaque white above 0.6.
 TransferFunction sphereOnly() {
