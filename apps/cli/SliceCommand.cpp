@@ -29,23 +29,16 @@ class SliceCommand final : public Command {
 
   int run() override {
     refuseOverwritingInput(sliceOut, {sliceIn});
-    const Volume volume = readVolume(sliceIn);
-    // Each of --window and --level given replaces its half of the scan's default.
-    const WindowLevel given = windowLevel;
-    windowLevel = defaultWindowLevel(volume.info);
-    if (windowOption->count()) windowLevel.window = given.window;
-    if (levelOption->count()) windowLevel.level = given.level;
-    Image image;
+    SliceRequest request;
     if (!point.empty() || !normal.empty()) {
       if (point.size() != 3 || normal.size() != 3) throw Error("an oblique slice needs both --point and --normal");
-      image = obliqueSlice(volume, openvdb::Vec3d(point[0], point[1], point[2]),
-                           openvdb::Vec3d(normal[0], normal[1], normal[2]), windowLevel);
-    } else {
-      const SliceAxis axis = parseSliceAxis(axisName);
-      const int a = axis == SliceAxis::Axial ? 2 : axis == SliceAxis::Coronal ? 1 : 0;
-      image = axisSlice(volume, axis, sliceIndex >= 0 ? sliceIndex : volume.info.dims[a] / 2, windowLevel);
+      request.plane = SliceRequest::Plane{openvdb::Vec3d(point[0], point[1], point[2]), openvdb::Vec3d(normal[0], normal[1], normal[2])};
     }
-    writePng(image, sliceOut);
+    request.axis = parseSliceAxis(axisName);
+    if (sliceIndex >= 0) request.index = sliceIndex;
+    if (windowOption->count()) request.window = windowLevel.window;
+    if (levelOption->count()) request.level = windowLevel.level;
+    writePng(sliceOf(readVolume(sliceIn), request), sliceOut);
     return 0;
   }
 

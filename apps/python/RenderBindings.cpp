@@ -9,6 +9,7 @@
 #include <voxlens/render/Lens.h>
 #include <voxlens/render/Mesh.h>
 #include <voxlens/render/RenderJob.h>
+#include <voxlens/render/Slice.h>
 #include <voxlens/render/TransferFunction.h>
 #include <voxlens/sparse/Error.h>
 
@@ -17,6 +18,7 @@
 #include <pybind11/stl.h>
 #include <pybind11/stl/filesystem.h>
 
+#include <array>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -214,6 +216,26 @@ py::object render(PyVolume& self, std::optional<Camera> camera, std::optional<Tr
   return turntable ? py::object(images) : images[0];
 }
 
+py::object slice(const PyVolume& self, const std::string& axis, std::optional<int> index,
+                 std::optional<std::array<double, 3>> point, std::optional<std::array<double, 3>> normal,
+                 std::optional<float> window, std::optional<float> level, const std::string& dtype) {
+  if (dtype != "uint8" && dtype != "float32") throw Error("slice: dtype '" + dtype + "' is not uint8 or float32");
+  if (point.has_value() != normal.has_value()) throw Error("slice: an oblique slice needs both point and normal");
+  SliceRequest request;
+  request.axis = parseSliceAxis(axis);
+  request.index = index;
+  if (point) request.plane = SliceRequest::Plane{openvdb::Vec3d((*point)[0], (*point)[1], (*point)[2]),
+                                                 openvdb::Vec3d((*normal)[0], (*normal)[1], (*normal)[2])};
+  request.window = window;
+  request.level = level;
+  Image image;
+  {
+    py::gil_scoped_release release;
+    image = sliceOf(self.volume(), request);
+  }
+  return frameArray(std::move(image), dtype);
+}
+
 py::tuple mesh(const PyVolume& self, float iso, const std::optional<fs::path>& mask, bool close, const py::object& progress) {
   IsosurfaceOptions options;
   options.progress = progressFrom(progress);
@@ -315,6 +337,12 @@ void bindRendering(py::module_& m) {
              "A direct volume rendering as `voxlens render` makes it: (h, w, 4) premultiplied RGBA (the CLI's PNG is its RGB), "
              "or a list of turntable frames. hide and only take selection .vdb files, brushes stroke .json files or dicts, "
              "best_view a Selection or .vdb. The image keeps camera, lens, brushed and best_view.");
+  volume.def("slice", &slice, py::kw_only(), py::arg("axis") = "axial", py::arg("index") = std::nullopt,
+             py::arg("point") = std::nullopt, py::arg("normal") = std::nullopt, py::arg("window") = std::nullopt,
+             py::arg("level") = std::nullopt, py::arg("dtype") = "uint8",
+             "A slice with window/level as `voxlens slice` makes it: axis (axial, coronal, sagittal) and index (the middle "
+             "one by default), or an oblique plane through point with normal (mm); window and level each replace the "
+             "scan's default");
   volume.def("mesh", &mesh, py::arg("iso"), py::kw_only(), py::arg("mask") = std::nullopt, py::arg("close") = false,
              py::arg("progress") = py::none(),
              "The isosurface as `voxlens mesh` makes it: (points (n, 3) mm, triangles (m, 3), normals (n, 3))");

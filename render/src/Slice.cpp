@@ -100,4 +100,16 @@ Image obliqueSlice(const Volume& volume, const Vec3d& point, const Vec3d& normal
   });
 }
 
+Image sliceOf(const Volume& volume, const SliceRequest& request) {
+  if (request.window && !(*request.window > 0.0f && std::isfinite(*request.window)))
+    throw Error("window " + std::to_string(*request.window) + ": the window must be positive");
+  if (request.level && !std::isfinite(*request.level)) throw Error("the level must be a finite value");
+  WindowLevel wl = defaultWindowLevel(volume.info);  // a constant scan's may be 0 wide: a threshold
+  if (request.window) wl.window = *request.window;
+  if (request.level) wl.level = *request.level;
+  if (request.plane) return obliqueSlice(volume, request.plane->point, request.plane->normal, wl);
+  const int a = request.axis == SliceAxis::Axial ? 2 : request.axis == SliceAxis::Coronal ? 1 : 0;
+  return axisSlice(volume, request.axis, request.index ? *request.index : volume.info.dims[a] / 2, wl);
+}
+
 }  // namespace voxlens

@@ -198,6 +198,7 @@ TEST(Cli, RenderAndSliceWritePngsAndRefuseBadArguments) {
   expectCleanFailure("slice " + bag.string() + " --index 999 -o " + png.string(), "outside 0..255", png);
   expectCleanFailure("slice " + bag.string() + " --point 1 2 3 --normal 0 0 0 -o " + png.string(),
                      "must not be the zero vector", png);
+  expectCleanFailure("slice " + bag.string() + " --window -5 -o " + png.string(), "window -5.000000: the window must be positive", png);
 }
 
 TEST(Cli, RenderWithTheLensAndRefuseBadLensParameters) {

@@ -191,3 +191,22 @@ def test_bad_render_options_raise_the_clis_errors(bag):
         volume.render(size=(64, 48), brushes=[{"mode": "range", "dabs": [[1, 2]]}])
     with pytest.raises(voxlens.Error, match="turntable takes 1 to 3600"):
         volume.render(size=(64, 48), turntable=0)
+
+
+def test_a_slice_is_the_clis_slice(bag, tmp_path):
+    volume = voxlens.open(bag)
+    for options, cli in (({}, []), ({"axis": "coronal", "index": 40, "window": 2000}, ["--axis", "coronal", "--index", 40, "--window", 2000]),
+                         ({"point": (64, 64, 64), "normal": (1, 1, 0), "level": 500}, ["--point", 64, 64, 64, "--normal", 1, 1, 0, "--level", 500])):
+        image = volume.slice(**options)
+        run_cli("slice", bag, *cli, "-o", tmp_path / "cli.png")
+        assert voxlens.encode_png(image) == (tmp_path / "cli.png").read_bytes(), options
+    # The middle axial slice of the 128^3 bag is 128 x 128, grey (r = g = b) and opaque.
+    middle = volume.slice()
+    assert middle.shape == (128, 128, 4) and np.all(middle[..., 3] == 255)
+    assert np.array_equal(middle[..., 0], middle[..., 1]) and np.array_equal(middle[..., 1], middle[..., 2])
+    with pytest.raises(voxlens.Error, match="needs both point and normal"):
+        volume.slice(point=(1, 2, 3))
+    with pytest.raises(voxlens.Error, match="the window must be positive"):
+        volume.slice(window=0)
+    with pytest.raises(voxlens.Error, match="frontal"):
+        volume.slice(axis="frontal")

@@ -5,6 +5,7 @@
 #include <voxlens/render/Image.h>
 #include <voxlens/sparse/Volume.h>
 
+#include <optional>
 #include <string>
 
 namespace voxlens {
@@ -35,5 +36,21 @@ Image axisSlice(const Volume& volume, SliceAxis axis, int index, const WindowLev
 /// volume's diagonal. @throw Error for a zero normal.
 Image obliqueSlice(const Volume& volume, const openvdb::Vec3d& point, const openvdb::Vec3d& normal,
                    const WindowLevel& wl, int size = 512);
+
+/// What `voxlens slice` is asked for: an axis slice, or an oblique plane where one is given.
+struct SliceRequest {
+  SliceAxis axis = SliceAxis::Axial;
+  std::optional<int> index;  ///< along the axis; none: the middle slice
+  struct Plane {
+    openvdb::Vec3d point, normal;
+  };
+  std::optional<Plane> plane;
+  /// Each replaces its half of the scan's default (defaultWindowLevel).
+  std::optional<float> window, level;
+};
+
+/// The slice a request asks for (axisSlice or obliqueSlice). @throw Error as they do, and for
+/// a given window that is not positive.
+Image sliceOf(const Volume& volume, const SliceRequest& request);
 
 }  // namespace voxlens
