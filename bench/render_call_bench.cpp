@@ -22,7 +22,7 @@ int main(int argc, char** argv) {
   settings.height = std::atoi(argv[3]);
   const int runs = std::atoi(argv[4]);
   Raycaster raycaster(volume);
-  raycaster.setTransferFunction(namedTransferFunction("baggage", 2.0, volume.info.valueMin, volume.info.valueMax));
+  raycaster.setTransferFunction(namedTransferFunction("baggage", 2.0, volume.info));
   const Camera camera = Camera::opening(raycaster.worldBounds(), volume.info.frame);
   const bench::Measurement m = bench::measureWarm("render", runs, [&] { raycaster.render(camera, settings); });
   std::printf("%.3f %.3f\n", m.min() * 1e3, m.median() * 1e3);

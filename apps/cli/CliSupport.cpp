@@ -32,6 +32,14 @@ void refuseMissingFolder(const fs::path& output) {
 }
 
 
+std::pair<int, int> parseImageSize(const std::string& size) {
+  int width = 0, height = 0;
+  char x = 0;
+  std::istringstream in(size);
+  if (!(in >> width >> x >> height) || x != 'x' || !in.eof()) throw Error("--size " + size + ": expected WIDTHxHEIGHT, e.g. 1280x720");
+  return {width, height};
+}
+
 /// Set by Ctrl+C (SIGINT): long jobs stop at their next progress report, before any output is
 /// written. A second Ctrl+C ends the process at once.
 volatile std::sig_atomic_t interrupted = 0;

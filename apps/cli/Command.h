@@ -43,6 +43,9 @@ void refuseOverwritingInput(const std::filesystem::path& output, const std::vect
 /// For outputs written only at the end of a session: a missing folder is said before it starts.
 void refuseMissingFolder(const std::filesystem::path& output);
 
+/// --size WIDTHxHEIGHT as (width, height). @throw Error for any other text.
+std::pair<int, int> parseImageSize(const std::string& size);
+
 /// Set by Ctrl+C (SIGINT): long jobs stop at their next progress report, before any output is
 /// written. A second Ctrl+C ends the process at once.
 extern volatile std::sig_atomic_t interrupted;

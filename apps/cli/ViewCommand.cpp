@@ -31,12 +31,7 @@ class ViewCommand final : public Command {
   }
 
   int run() override {
-    int width = 0, height = 0;
-    char x = 0;
-    std::istringstream in(viewSize);
-    if (!(in >> width >> x >> height) || x != 'x') throw Error("--size " + viewSize + ": expected WIDTHxHEIGHT");
-    viewer.width = width;
-    viewer.height = height;
+    std::tie(viewer.width, viewer.height) = parseImageSize(viewSize);
     viewer.sessions = !freshSession;
     if (freshSession && isSessionFile(viewer.file))
       throw Error(viewer.file.string() + ": a saved session cannot be opened --fresh; open its scan to start afresh");

@@ -7,6 +7,8 @@
 #include <voxlens/sparse/Selection.h>
 #include <voxlens/sparse/Volume.h>
 
+#include "Command.h"
+
 #include <CLI/CLI.hpp>
 
 #include <filesystem>
@@ -21,17 +23,20 @@ namespace fs = std::filesystem;
 /// What a view shows, shared by the commands that render or query one (render, select): image
 /// size, transfer function, camera, sampling, and which voxels it hides or shows alone.
 struct ViewOptions {
-  std::string size = "1280x720", tf = "baggage", shading = "on", view;
-  double preset = 2.0, azimuth = 0.0, elevation = 0.0, zoom = 1.0, step = 0.5;
-  CLI::Option *azimuthOption = nullptr, *elevationOption = nullptr;  // given, or the opening view's own
+  std::string size = "1280x720", tf = "auto", shading = "on", view;
+  double preset = 0.0, azimuth = 0.0, elevation = 0.0, zoom = 1.0, step = 0.5;
+  // Given, or the transfer function's and the opening view's own.
+  CLI::Option *presetOption = nullptr, *azimuthOption = nullptr, *elevationOption = nullptr;
   fs::path camera;
   bool jitter = false;
   std::vector<fs::path> hide, only;
 
   void addTo(CLI::App* cmd) {
     cmd->add_option("--size", size, "WIDTHxHEIGHT")->capture_default_str();
-    cmd->add_option("--tf", tf, "baggage | ct:bone | ct:soft-tissue | ct:lung | density | FILE.json")->capture_default_str();
-    cmd->add_option("--preset", preset, "baggage preset position 0..5 (fractions blend)")->capture_default_str();
+    cmd->add_option("--tf", tf, "auto (the viewer's presets for the volume's modality) | baggage | ct:bone | ct:soft-tissue | "
+                                "ct:lung | density | FILE.json")->capture_default_str();
+    presetOption = cmd->add_option("--preset", preset, "position among the presets: auto's (as the viewer's strip, default where it "
+                                                       "opens) or baggage's 0..5 (default 2); baggage fractions blend");
     cmd->add_option("--camera", camera, "camera JSON (instead of view/azimuth/elevation/zoom)");
     cmd->add_option("--view", view, "anterior|posterior|left|right|superior|inferior: a patient view "
                                     "(scans in a patient frame open anterior, head up)");
@@ -47,13 +52,7 @@ struct ViewOptions {
 
   RenderSettings settings() const {
     RenderSettings s;
-    int width = 0, height = 0;
-    char x = 0;
-    std::istringstream in(size);
-    if (!(in >> width >> x >> height) || x != 'x' || !in.eof())
-      throw Error("--size " + size + ": expected WIDTHxHEIGHT, e.g. 1280x720");
-    s.width = width;
-    s.height = height;
+    std::tie(s.width, s.height) = parseImageSize(size);
     s.step = step;
     s.shading.enabled = shading == "on";
     s.jitter = jitter;
@@ -62,7 +61,7 @@ struct ViewOptions {
   }
 
   TransferFunction transferFunction(const Volume& volume) const {
-    return namedTransferFunction(tf, preset, volume.info.valueMin, volume.info.valueMax);
+    return namedTransferFunction(tf, presetOption->count() ? std::optional<double>(preset) : std::nullopt, volume.info);
   }
 
   Camera makeCamera(const Raycaster& raycaster, const VolumeInfo& info) const {

@@ -97,8 +97,9 @@ struct ViewSettings {
   }
 };
 
-/// The CLI's transfer function without --tf: what tf=None gives.
-TransferFunction clisDefaultTransferFunction() { return namedTransferFunction("baggage", 2.0, 0.0f, 0.0f); }
+/// The CLI's transfer function without --tf, what tf=None gives: the volume's modality's presets
+/// where the viewer opens them.
+TransferFunction clisDefaultTransferFunction(const PyVolume& volume) { return namedTransferFunction("auto", std::nullopt, volume.volume().info); }
 
 /// The CLI's view of a volume: --camera, or the opening view.
 Camera cameraOr(const std::optional<Camera>& camera, PyVolume& volume) {
@@ -116,7 +117,7 @@ PySelection select(const std::shared_ptr<PyVolume>& self, std::pair<double, doub
                    std::optional<TransferFunction> tf, std::pair<int, int> size, double step, const std::vector<fs::path>& hide,
                    const std::vector<fs::path>& only, std::optional<float> tolerance, std::optional<float> maxGradient, int separate) {
   if (separate < 0) throw Error("select: separate must be 0 or more");
-  const TransferFunction transfer = tf ? *tf : clisDefaultTransferFunction();
+  const TransferFunction transfer = tf ? *tf : clisDefaultTransferFunction(*self);
   const VolumeInfo& info = self->volume().info;
   GrowOptions options = GrowOptions::forValueRange(info.valueMin, info.valueMax);
   if (maxGradient) options.maxGradient = *maxGradient;
@@ -180,7 +181,7 @@ py::object render(PyVolume& self, std::optional<Camera> camera, std::optional<Tr
   if (turntable && (*turntable < 1 || *turntable > 3600)) throw Error("render: turntable takes 1 to 3600 frames");
   if (surfaceOnly && !surface) throw Error("render: surface_only needs surface=ISO");
   if (eyeSeparation < 0.0) throw Error("render: eye_separation must not be negative");
-  const TransferFunction transfer = tf ? *tf : clisDefaultTransferFunction();
+  const TransferFunction transfer = tf ? *tf : clisDefaultTransferFunction(self);
   const std::vector<BrushSource> strokes = brushSources(brushes);
   openvdb::MaskGrid::ConstPtr bestViewMask;
   std::optional<fs::path> bestViewFile;
@@ -265,8 +266,12 @@ py::tuple mesh(const PyVolume& self, float iso, const std::optional<fs::path>& m
 
 void bindRendering(py::module_& m) {
   py::class_<TransferFunction>(m, "TransferFunction", "Colour and opacity by value")
-      .def_static("named", &namedTransferFunction, py::arg("name"), py::arg("baggage_position") = 2.0, py::arg("value_min") = 0.0f,
-                  py::arg("value_max") = 1.0f, "As the CLI's --tf: baggage, ct:bone, ct:soft-tissue, ct:lung, density, or a .json file")
+      .def_static("named", [](const std::string& name, std::optional<double> position, const std::shared_ptr<PyVolume>& volume) {
+        if (!volume && (name == "auto" || name == "density")) throw Error("TransferFunction.named('" + name + "') needs the volume it is for");
+        return namedTransferFunction(name, position, volume ? volume->volume().info : VolumeInfo{});
+      }, py::arg("name"), py::arg("position") = std::nullopt, py::arg("volume") = nullptr,
+                  "As the CLI's --tf and --preset: auto (the volume's modality's presets), baggage, ct:bone, ct:soft-tissue, "
+                  "ct:lung, density, or a .json file")
       .def_static("baggage", &baggagePreset, py::arg("position") = 2.0, "The baggage preset at position 0 (every density) .. 5 (metal only)")
       .def_static("ct", &ctPreset, py::arg("name"), "bone, soft-tissue or lung, in HU")
       .def_static("density", &densityPreset, py::arg("lo"), py::arg("hi"), "A perceptual map over lo .. hi")

@@ -38,10 +38,6 @@ const std::vector<ToolEntry> kTools = {
     {Tool::Ruler, "ruler", "click two points on visible surfaces: the distance between them in mm"}};
 constexpr double kBrushRadius = 20.0;  // pixels
 
-bool isBaggage(const VolumeInfo& info) { return info.units == "HU" && info.modality == "baggage-CT"; }
-bool isCt(const VolumeInfo& info) { return info.units == "HU" && !isBaggage(info); }
-const std::vector<std::string> kCtPresets = {"bone", "soft-tissue", "lung"};
-const std::vector<float> kDensityTops = {1.0f, 0.5f, 0.25f, 0.1f};
 
 /// Whether two edit states hold the same masks (masks are never modified once made).
 bool sameMasks(const EditState& a, const EditState& b) {
@@ -83,36 +79,14 @@ std::vector<std::pair<std::string, std::string>> ViewerSession::toolHelp() {
 }
 
 ViewerSession::ViewerSession(Volume volume, int width, int height, const std::string& view)
-    : volume_(std::move(volume)), raycaster_(volume_), width_(width), height_(height) {
+    : volume_(std::move(volume)), raycaster_(volume_), presets_(volume_.info), width_(width), height_(height) {
   home_ = camera_ = Camera::opening(raycaster_.worldBounds(), volume_.info.frame, view);
-  blendingPresets_ = isBaggage(volume_.info);
-  preset_ = isBaggage(volume_.info) ? 2.0 : isCt(volume_.info) ? 1.0 : 0.0;
+  preset_ = presets_.opening();
   raycaster_.setTransferFunction(transferFunction());
   status_ = std::string("tool: ") + toolName(tool_);
   updateSelectedVoxels();
   // The range brush starts on the lower half of the values (in a bag: organic matter, clothes).
   brushRange_ = {volume_.info.valueMin, 0.5f * (volume_.info.valueMin + volume_.info.valueMax)};
-}
-
-std::vector<std::string> ViewerSession::presetNames() const {
-  if (isBaggage(volume_.info)) return {"all", "organic", "default", "dense", "metal+", "metal"};
-  if (isCt(volume_.info)) return kCtPresets;
-  std::vector<std::string> names;
-  for (float top : kDensityTops) {
-    std::ostringstream s;
-    s << "0.." << top << " of peak";
-    names.push_back(s.str());
-  }
-  return names;
-}
-
-TransferFunction ViewerSession::transferFunctionAt(double preset) const {
-  if (isBaggage(volume_.info)) return baggagePreset(preset);
-  const int n = int(presetNames().size());
-  const int index = std::clamp(int(std::lround(preset)), 0, n - 1);
-  if (isCt(volume_.info)) return ctPreset(kCtPresets[size_t(index)]);
-  const float lo = volume_.info.valueMin, hi = volume_.info.valueMax;
-  return densityPreset(lo, lo + kDensityTops[size_t(index)] * (hi - lo));
 }
 
 RenderSettings ViewerSession::settings(double resolutionScale) const {
@@ -212,14 +186,14 @@ void ViewerSession::act(const input::ChooseTool& e) {
 
 void ViewerSession::act(const input::Preset& e) {
   const double to = std::clamp(e.position, 0.0, double(presetNames().size() - 1));
-  startPresetTransition(blendingPresets_ ? to : std::round(to), kPresetSeconds);
+  startPresetTransition(presets_.blends() ? to : std::round(to), kPresetSeconds);
   recordInstances({camera_, presetTransition_->to});
 }
 
 void ViewerSession::act(const input::Blend& e) {
   presetTransition_.reset();
   preset_ = std::clamp(e.position, 0.0, double(presetNames().size() - 1));
-  if (!blendingPresets_) preset_ = std::round(preset_);
+  if (!presets_.blends()) preset_ = std::round(preset_);
   raycaster_.setTransferFunction(transferFunction());
 }
 

@@ -74,7 +74,7 @@ class ViewerSession {
   const Camera& camera() const { return camera_; }
   double presetPosition() const { return preset_; }
   TransferFunction transferFunction() const { return transferFunctionAt(preset_); }
-  TransferFunction transferFunctionAt(double preset) const;
+  TransferFunction transferFunctionAt(double preset) const { return presets_.at(preset); }
   RenderSettings settings(double resolutionScale = 1.0) const;
   /// The second view (a third of the main view's size, same camera): the erased voxels alone or
   /// the selections alone; none when it is off.
@@ -143,8 +143,8 @@ class ViewerSession {
   const std::string& message() const { return message_; }
   /// Puts a message in the status line (the window's own news: a file it cannot open).
   void say(std::string message) { message_ = std::move(message); }
-  /// Names of the preset strip's entries, and whether positions between them blend.
-  std::vector<std::string> presetNames() const;
+  /// Names of the preset strip's entries (the modality's presets: ModalityPresets).
+  const std::vector<std::string>& presetNames() const { return presets_.names(); }
   const VolumeInfo& info() const { return volume_.info; }
 
   /// The state tests and the session file read: tool, camera, preset, lens, selections, erased
@@ -209,10 +209,10 @@ class ViewerSession {
 
   Volume volume_;
   Raycaster raycaster_;
+  ModalityPresets presets_;
   int width_, height_;
   Camera camera_, home_;
   double preset_ = 2.0;
-  bool blendingPresets_ = true;
   Tool tool_ = Tool::Navigate;
   EditSession edits_;
   std::optional<LensParams> lens_;

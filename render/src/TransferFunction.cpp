@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <limits>
 #include <cmath>
+#include <sstream>
 
 namespace voxlens {
 
@@ -188,12 +189,60 @@ TransferFunction densityPreset(float lo, float hi) {
                           {{at(0.02f), 0.0f}, {at(0.2f), 0.05f}, {at(1.0f), 0.6f}});
 }
 
-TransferFunction namedTransferFunction(const std::string& name, double baggagePosition, float valueMin, float valueMax) {
-  if (name == "baggage") return baggagePreset(baggagePosition);
+namespace {
+
+bool isBaggage(const VolumeInfo& info) { return info.units == "HU" && info.modality == "baggage-CT"; }
+bool isCt(const VolumeInfo& info) { return info.units == "HU" && !isBaggage(info); }
+const std::vector<std::string> kCtPresets = {"bone", "soft-tissue", "lung"};
+const std::vector<float> kDensityTops = {1.0f, 0.5f, 0.25f, 0.1f};  // of the value range
+
+}  // namespace
+
+ModalityPresets::ModalityPresets(const VolumeInfo& info) : info_(info) {
+  if (isBaggage(info)) {
+    names_ = {"all", "organic", "default", "dense", "metal+", "metal"};
+    blends_ = true;
+    opening_ = 2.0;
+  } else if (isCt(info)) {
+    names_ = kCtPresets;
+    opening_ = 1.0;
+  } else {
+    for (float top : kDensityTops) {
+      std::ostringstream s;
+      s << "0.." << top << " of peak";
+      names_.push_back(s.str());
+    }
+  }
+}
+
+TransferFunction ModalityPresets::at(double position) const {
+  const double last = double(names_.size() - 1);
+  const double p = std::clamp(std::isfinite(position) ? position : 0.0, 0.0, last);
+  if (blends_) return baggagePreset(p);
+  const std::size_t index = std::size_t(std::lround(p));
+  if (isCt(info_)) return ctPreset(kCtPresets[index]);
+  const float lo = info_.valueMin, hi = info_.valueMax;
+  return densityPreset(lo, lo + kDensityTops[index] * (hi - lo));
+}
+
+TransferFunction namedTransferFunction(const std::string& name, std::optional<double> position, const VolumeInfo& info) {
+  if (name == "auto") {
+    const ModalityPresets presets(info);
+    const double last = double(presets.names().size() - 1);
+    if (position && !(*position >= 0.0 && *position <= last)) {
+      std::ostringstream message;
+      message << "--preset " << *position << ": this volume's presets are 0 .. " << last << " (";
+      for (std::size_t k = 0; k < presets.names().size(); ++k) message << (k ? ", " : "") << presets.names()[k];
+      message << ")";
+      throw Error(message.str());
+    }
+    return presets.at(position.value_or(presets.opening()));
+  }
+  if (name == "baggage") return baggagePreset(position.value_or(2.0));
   if (name.rfind("ct:", 0) == 0) return ctPreset(name.substr(3));
-  if (name == "density") return densityPreset(valueMin, valueMax);
+  if (name == "density") return densityPreset(info.valueMin, info.valueMax);
   if (std::filesystem::path(name).extension() == ".json") return TransferFunction::load(name);
-  throw Error("--tf " + name + ": unknown (baggage, ct:bone, ct:soft-tissue, ct:lung, density or a .json file)");
+  throw Error("--tf " + name + ": unknown (auto, baggage, ct:bone, ct:soft-tissue, ct:lung, density or a .json file)");
 }
 
 }  // namespace voxlens

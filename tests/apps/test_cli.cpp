@@ -187,7 +187,8 @@ TEST(Cli, RenderAndSliceWritePngsAndRefuseBadArguments) {
   const std::string render = "render " + bag.string() + " -o " + png.string();
   expectCleanFailure(render + " --size 0x10", "image sides must be 1..16384", png);
   expectCleanFailure(render + " --size 640by480", "expected WIDTHxHEIGHT", png);
-  expectCleanFailure(render + " --preset 7", "baggage presets run from 0 to 5", png);
+  expectCleanFailure(render + " --preset 7", "--preset 7: this volume's presets are 0 .. 5 (all, organic", png);
+  expectCleanFailure(render + " --tf baggage --preset 7", "baggage presets run from 0 to 5", png);
   expectCleanFailure(render + " --tf ct:brain", "unknown CT preset", png);
   test::writeText(dir / "cam.json", "{\"target\": [1, 2");
   expectCleanFailure(render + " --camera " + (dir / "cam.json").string(), "malformed camera JSON", png);
@@ -324,6 +325,30 @@ TEST(Cli, PatientScansOpenAnteriorAndTakeNamedViews) {
   ASSERT_EQ(runVoxlens("synth baggage --size 128 -o " + (dir / "bag.vdb").string()), 0);
   expectCleanFailure("render " + (dir / "bag.vdb").string() + " --view anterior -o " + (dir / "x.png").string(),
                      "the volume states no patient frame", dir / "x.png");
+}
+
+TEST(Cli, WithoutATransferFunctionEachModalityOpensAsInTheViewer) {
+  TempDir dir;
+  const auto phantom = dir / "phantom.vdb", head = dir / "head.vdb", bag = dir / "bag.vdb", flow = dir / "flow.vdb";
+  ASSERT_EQ(runVoxlens("ingest -q " + test::sharedData("dicom/ct_philips_phantom_s2010").string() + " -o " + phantom.string()), 0);
+  ASSERT_EQ(runVoxlens("ingest -q " + test::sharedData("dicom/ct_head_64x64x93").string() + " -o " + head.string()), 0);
+  ASSERT_EQ(runVoxlens("synth baggage --size 128 -o " + bag.string()), 0);
+  ASSERT_EQ(runVoxlens("synth flow --size 128 -o " + flow.string()), 0);
+  const auto same = [&](const fs::path& volume, const std::string& plain, const std::string& named) {
+    const auto a = dir / "a.png", b = dir / "b.png";
+    EXPECT_EQ(runVoxlens("render " + volume.string() + " --size 64x48 " + plain + " -o " + a.string()), 0);
+    EXPECT_EQ(runVoxlens("render " + volume.string() + " --size 64x48 " + named + " -o " + b.string()), 0);
+    EXPECT_TRUE(test::readBytes(a) == test::readBytes(b)) << volume.filename() << ": '" << plain << "' is not '" << named << "'";
+  };
+  same(phantom, "", "--tf ct:soft-tissue");  // CT in HU opens on soft tissue, as the viewer does
+  same(phantom, "--preset 0", "--tf ct:bone");
+  same(head, "", "--tf density");  // this head's values are raw, not HU: a density
+  same(bag, "", "--tf baggage --preset 2");
+  same(bag, "--preset 3.5", "--tf baggage --preset 3.5");
+  same(flow, "", "--tf density");  // a density over its whole range
+  std::string err;
+  EXPECT_EQ(runVoxlens("render " + bag.string() + " --tf sepia -o " + (dir / "x.png").string(), nullptr, &err), 1);
+  EXPECT_NE(err.find("--tf sepia: unknown (auto, baggage"), std::string::npos) << err;
 }
 
 TEST(Cli, RenderTurntableWritesAFullTurnIntoAFolder) {

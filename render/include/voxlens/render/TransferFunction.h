@@ -4,8 +4,10 @@
 
 #include <voxlens/render/Image.h>
 #include <voxlens/sparse/Selection.h>
+#include <voxlens/sparse/Volume.h>
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -59,9 +61,35 @@ TransferFunction ctPreset(const std::string& name);
 /// A perceptual (viridis-like) map over [lo, hi] with opacity rising with density.
 TransferFunction densityPreset(float lo, float hi);
 
-/// A transfer function by the name the CLI's --tf takes: "baggage" (at `baggagePosition`, as
-/// --preset), "ct:bone", "ct:soft-tissue", "ct:lung", "density" (over the values' range
-/// valueMin .. valueMax), or a .json file. @throw Error for other names.
-TransferFunction namedTransferFunction(const std::string& name, double baggagePosition, float valueMin, float valueMax);
+/// The presets a volume's modality offers, as the viewer's strip shows them and `--tf auto`
+/// takes them: baggage CT (HU, modality "baggage-CT") the six baggage positions, which blend;
+/// other CT in HU bone, soft tissue and lung; any other scan density maps over 0..1, 0.5, 0.25
+/// and 0.1 of its value range.
+class ModalityPresets {
+ public:
+  explicit ModalityPresets(const VolumeInfo& info);
+  const std::vector<std::string>& names() const { return names_; }
+  /// Whether positions between presets blend (baggage); else they round to the nearest one.
+  bool blends() const { return blends_; }
+  /// Where a view opens: baggage "default", CT soft tissue, densities over the whole range.
+  double opening() const { return opening_; }
+  /// The transfer function at a position, clamped to 0 .. names().size() - 1.
+  TransferFunction at(double position) const;
+
+ private:
+  VolumeInfo info_;
+  std::vector<std::string> names_;
+  bool blends_ = false;
+  double opening_ = 0.0;
+};
+
+/// @brief A transfer function by the name the CLI's --tf takes, for a volume:
+/// - "auto": its modality's presets (ModalityPresets) at `position`, or where they open;
+/// - "baggage": the baggage preset at `position` (default 2);
+/// - "ct:bone", "ct:soft-tissue", "ct:lung";
+/// - "density": over the volume's value range;
+/// - a .json file.
+/// @throw Error for other names, or a position a preset does not have.
+TransferFunction namedTransferFunction(const std::string& name, std::optional<double> position, const VolumeInfo& info);
 
 }  // namespace voxlens
