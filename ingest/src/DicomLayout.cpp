@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -30,7 +31,26 @@ std::string tagText(std::uint32_t tag) {
   return text;
 }
 
-bool isCapital(char c) { return c >= 'A' && c <= 'Z'; }
+/// Bytes as a message shows them: printable ASCII as it is, any other byte as \xNN.
+std::string printable(const std::string& bytes) {
+  std::string text;
+  for (const unsigned char c : bytes) {
+    char hex[8];
+    std::snprintf(hex, sizeof hex, "\\x%02X", unsigned(c));
+    text += c >= 0x20 && c < 0x7f ? std::string(1, char(c)) : std::string(hex);
+  }
+  return text;
+}
+
+/// The value representations DICOM defines (PS3.5 6.2). Another pair of capitals is not one:
+/// GDCM reads its length differently from the walk (a 4-byte length from the value's bytes: a
+/// "UH" for "UI" once made it zero-fill 800 MB), so the walk could not vouch for the file.
+bool isDefinedVr(const std::string& vr) {
+  for (const char* v : {"AE", "AS", "AT", "CS", "DA", "DS", "DT", "FD", "FL", "IS", "LO", "LT", "OB", "OD", "OF", "OL", "OV",
+                        "OW", "PN", "SH", "SL", "SQ", "SS", "ST", "SV", "TM", "UC", "UI", "UL", "UN", "UR", "US", "UT", "UV"})
+    if (vr == v) return true;
+  return false;
+}
 
 /// The explicit VRs whose length takes 4 bytes after 2 reserved ones (PS3.5 7.1.2).
 bool hasLongLength(const std::string& vr) {
@@ -38,6 +58,16 @@ bool hasLongLength(const std::string& vr) {
     if (vr == v) return true;
   return false;
 }
+
+/// The VR of each element GDCM reads to describe an image (size, sampling, geometry, rescale),
+/// through gdcm::Attribute, which asserts when the file's VR is another (a fuzz finding:
+/// RescaleSlope as DA).
+const std::map<std::uint32_t, const char*> kImageElementVrs = {
+    {0x00180050, "DS"}, {0x00180088, "DS"}, {0x00181164, "DS"}, {0x00200013, "IS"}, {0x00200032, "DS"},
+    {0x00200037, "DS"}, {0x00280002, "US"}, {0x00280004, "CS"}, {0x00280006, "US"}, {0x00280008, "IS"},
+    {0x00280010, "US"}, {0x00280011, "US"}, {0x00280030, "DS"}, {0x00280034, "IS"}, {0x00280100, "US"},
+    {0x00280101, "US"}, {0x00280102, "US"}, {0x00280103, "US"}, {0x00281050, "DS"}, {0x00281051, "DS"},
+    {0x00281052, "DS"}, {0x00281053, "DS"}, {0x00281054, "LO"}, {0x3004000C, "DS"}, {0x3004000E, "DS"}};
 
 class ElementWalk {
  public:
@@ -49,7 +79,7 @@ class ElementWalk {
 
   void run() {
     // Part 10: a 128-byte preamble and "DICM", then the meta group. Other files start with the
-    // meta group or the data set (group 8); explicit VR is told by two capitals after the tag.
+    // meta group or the data set (group 8); explicit VR is told by a defined VR after the tag.
     std::uint64_t at = 0;
     bool meta = false;
     if (bytesAt(128, 4) == "DICM") {
@@ -59,7 +89,7 @@ class ElementWalk {
       const std::uint16_t group = u16(0, false);
       if (group != 0x0002 && group != 0x0008) return;  // not DICOM as far as the walk can tell: GDCM decides
       const std::string vr = bytesAt(4, 2);
-      explicit_ = vr.size() == 2 && isCapital(vr[0]) && isCapital(vr[1]);
+      explicit_ = isDefinedVr(vr);
       meta = group == 0x0002;
     }
     bool inFragments = false;  // after an undefined-length Pixel Data: items hold bytes, not elements
@@ -100,9 +130,13 @@ class ElementWalk {
       std::uint64_t header = 8;
       if (explicitVr) {
         vr = bytesAt(at + 4, 2);
-        if (vr.size() != 2 || !isCapital(vr[0]) || !isCapital(vr[1]))
+        if (!isDefinedVr(vr))
           throw errorAbout(path_.string(), "damaged DICOM: element " + tagText(tag) + " at byte " + std::to_string(at) +
-                                               " has no valid VR");
+                                               " has no VR DICOM defines ('" + printable(vr) + "')");
+        const auto image = kImageElementVrs.find(tag);
+        if (image != kImageElementVrs.end() && vr != image->second && vr != "UN")
+          throw errorAbout(path_.string(), "damaged DICOM: element " + tagText(tag) + " at byte " + std::to_string(at) + " has VR " +
+                                               vr + " where DICOM defines " + image->second);
         if (hasLongLength(vr)) {
           length = u32(at + 8, bigEndian);
           header = 12;

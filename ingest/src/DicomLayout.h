@@ -11,9 +11,9 @@ namespace voxlens::ingest_internal {
 /// Refused: a declared length past the end of the file (GDCM allocates and zero-fills it first,
 /// up to 4 GiB, and reads a file that ends inside its Pixel Data with the missing pixels zero),
 /// tags that do not ascend within a data set (GDCM's look-ups then assert), an explicit VR that
-/// is not two capitals, an undefined length on a VR other than SQ, OB or OW, and stray bytes
-/// after the last element (GDCM asserts on these). An
-/// undefined-length UN is left to GDCM.
+/// DICOM does not define (GDCM reads such an element's length otherwise), an undefined length
+/// on a VR other than SQ, OB or OW, and stray bytes after the last element (GDCM asserts on
+/// these). An undefined-length UN is left to GDCM.
 /// @throw Error naming the file and the element at fault.
 void checkDicomLayout(const std::filesystem::path& path);
 

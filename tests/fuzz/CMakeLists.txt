@@ -49,6 +49,9 @@ voxlens_fuzz(vdb ${seeds}/small.vdb ${seeds}/masks.vdb)
 # both formats in a forked child first (sparse/Sandbox.h). The two targets run apart, as the
 # label fuzz-dependencies, until open-findings/ is empty.
 set_tests_properties(Fuzz.dicom Fuzz.vdb PROPERTIES LABELS fuzz-dependencies)
+# Series stacking (slice order, positions, spacing, orientation): three slices of the real CT head
+# in one input, in order and out of it, each file followed by a separator (fuzz_reader.cpp).
+voxlens_fuzz(dicom-series ${seeds}/ct-head-3-slices.dcmseries ${seeds}/ct-head-slices-out-of-order.dcmseries)
 voxlens_fuzz(metaimage ${seeds}/small.mha ${shared}/volumes/HeadMRVolume.mhd ${shared}/volumes/frogtissue.mhd)
 voxlens_fuzz(nrrd ${seeds}/small.nrrd ${shared}/volumes/FLAIR.nrrd)
 voxlens_fuzz(nifti ${shared}/volumes/nifti/anatomical.nii ${shared}/volumes/nifti/example_nifti2.nii.gz)

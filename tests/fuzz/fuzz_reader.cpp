@@ -14,6 +14,7 @@
 #include <voxlens/render/Editing.h>
 #include <voxlens/render/TransferFunction.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <string_view>
@@ -65,10 +66,31 @@ void restoreSession(const std::uint8_t* data, std::size_t size) {
   fixture.viewer->restoreSession(fixture.scan);  // a session it cannot use: a message and a fresh start
 }
 
+/// A DICOM series as one input: its files one after another, each followed by kSliceEnd (at most
+/// 64), written into this process's own folder, which the reader walks and stacks as it does a
+/// user's series folder.
+constexpr std::string_view kSliceEnd = "\nVOXLENS-SLICE-END\n";
+
+std::filesystem::path asSeriesFolder(const std::uint8_t* data, std::size_t size) {
+  const auto folder = std::filesystem::temp_directory_path() / ("voxlens-fuzz-series-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(folder);
+  std::filesystem::create_directories(folder);
+  const std::string_view input(reinterpret_cast<const char*>(data), size);
+  std::size_t start = 0;
+  for (int slice = 0; slice < 64 && start < input.size(); ++slice) {
+    const std::size_t end = std::min(input.find(kSliceEnd, start), input.size());
+    std::ofstream(folder / ("slice-" + std::to_string(slice) + ".dcm"), std::ios::binary)
+        .write(input.data() + start, std::streamsize(end - start));
+    start = end + kSliceEnd.size();
+  }
+  return folder;
+}
+
 void read(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
   const auto file = [&](const char* extension) { return asFile(data, size, extension); };
   if (kReader == "dicom") ingest(readDicom({file(".dcm")}, DicomOptions{}));
+  else if (kReader == "dicom-series") ingest(readDicom({asSeriesFolder(data, size)}, DicomOptions{}));
   else if (kReader == "vdb") readVolume(file(".vdb"));
   else if (kReader == "metaimage") ingest(readMetaImage(file(".mha")));
   else if (kReader == "nrrd") ingest(readNrrd(file(".nrrd")));

@@ -426,8 +426,17 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
   // Bytes after the pixel data that declare a 2.6 GB element (a fuzz finding: GDCM allocated it).
   const fs::path junk = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-element-length-past-the-file.dcm";
   const std::string damaged = errorOf([&] { readDicom({junk}, {}); });
-  EXPECT_NE(damaged.find(junk.string() + ": damaged DICOM: element (9300,97FF) at byte 9600 has no valid VR"), std::string::npos)
+  EXPECT_NE(damaged.find(junk.string() + ": damaged DICOM: element (9300,97FF) at byte 9600 has no VR DICOM defines ('\\xFF\\x98')"), std::string::npos)
       << damaged;
+  // StudyInstanceUID's VR damaged from UI into UH, which DICOM does not define: GDCM read a
+  // 4-byte length from the UID's first bytes and zero-filled 800 MB, 7 s a read (a fuzz finding).
+  const fs::path unknownVr = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-unknown-vr-gdcm-zero-fills-800-mb.dcm";
+  EXPECT_NE(errorOf([&] { readDicom({unknownVr}, {}); }).find("damaged DICOM: element (0020,000D) at byte 982 has no VR DICOM defines ('UH')"),
+            std::string::npos);
+  // RescaleSlope's VR damaged from DS into UL: GDCM's attribute reader asserted (a fuzz finding).
+  const fs::path slope = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-rescale-slope-as-ul-asserts-in-gdcm.dcm";
+  EXPECT_NE(errorOf([&] { readDicom({slope}, {}); }).find("element (0028,1053) at byte 1346 has VR UL where DICOM defines DS"),
+            std::string::npos);
   // Four stray bytes after the pixel data: GDCM asserts on them (a fuzz finding).
   const fs::path stray = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-partial-element-asserts-in-gdcm.dcm";
   EXPECT_NE(errorOf([&] { readDicom({stray}, {}); }).find("damaged DICOM: 4 stray bytes after the last element"), std::string::npos);
