@@ -1,13 +1,16 @@
 #!/usr/bin/env bash
-# fuzz-coverage.sh: line coverage of each reader by its fuzz corpus (llvm-cov). Builds the fuzz
-# targets with clang's source-based coverage in build-cov, runs each target once over the corpus
+# fuzz-coverage.sh [READER...]: line coverage of each reader (or those named) by its fuzz corpus
+# (llvm-cov). Builds the fuzz targets with clang's source-based coverage in build-cov, runs each target once over the corpus
 # the fuzz label left in build-fuzz (run `ctest --test-dir build-fuzz -L fuzz` first) and its
 # seeds, and prints the lines covered in the reader's own source files.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CC=clang CXX=clang++ cmake -S . -B build-cov -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVOXLENS_FUZZ=ON \
   -DVOXLENS_BUILD_BENCH=OFF -DCMAKE_CXX_FLAGS="-fprofile-instr-generate -fcoverage-mapping" > /dev/null
-cmake --build build-cov -j2 --target fuzz-targets > /dev/null
+readers=("$@")
+[ ${#readers[@]} -gt 0 ] || readers=(dicom dicom-series vdb metaimage nrrd nifti vtk-image vti slc vtk-polylines trackvis tck trx
+                                     csv-trajectories json-trajectories transfer-function camera)
+cmake --build build-cov -j2 --target "${readers[@]/#/fuzz-}" > /dev/null
 profiles=build-cov/prof
 rm -rf "$profiles" && mkdir -p "$profiles"
 objects=()
@@ -17,6 +20,7 @@ done
 # reader: the source files that are its own
 declare -A sources=(
   [dicom]="ingest/src/Dicom.cpp ingest/src/DicomLayout.cpp ingest/src/DicomStack.cpp"
+  [dicom-series]="ingest/src/Dicom.cpp ingest/src/DicomLayout.cpp ingest/src/DicomStack.cpp"
   [vdb]="sparse/src/Volume.cpp"
   [metaimage]="ingest/src/MetaImage.cpp"
   [nrrd]="ingest/src/Nrrd.cpp"
@@ -34,7 +38,7 @@ declare -A sources=(
   [camera]="render/src/Camera.cpp"
 )
 printf "%-18s %-32s %8s %8s %8s\n" reader file lines missed covered
-for reader in dicom vdb metaimage nrrd nifti vtk-image vti slc vtk-polylines trackvis tck trx csv-trajectories json-trajectories transfer-function camera; do
+for reader in "${readers[@]}"; do
   corpus=build-fuzz/tests/fuzz/corpus/$reader
   [ -d "$corpus" ] || { echo "$reader: no corpus in $corpus (run the fuzz label first)"; continue; }
   LLVM_PROFILE_FILE="$profiles/$reader-%p.profraw" build-cov/tests/fuzz/fuzz-$reader -runs=0 -timeout=10 "$corpus" \
