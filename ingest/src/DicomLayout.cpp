@@ -21,6 +21,7 @@ namespace {
 constexpr std::uint32_t kUndefinedLength = 0xffffffff;
 constexpr std::uint32_t kPixelData = 0x7fe00010;
 constexpr std::uint32_t kTransferSyntax = 0x00020010;
+constexpr std::uint32_t kSamplesPerPixel = 0x00280002;
 constexpr std::uint32_t kItem = 0xfffee000, kItemEnd = 0xfffee00d, kSequenceEnd = 0xfffee0dd;
 constexpr std::uint64_t kNoEnd = ~std::uint64_t(0);
 constexpr std::size_t kMaxInflatedBytes = std::size_t(1) << 30;
@@ -94,10 +95,13 @@ class ElementWalk {
     }
     bool inFragments = false;  // after an undefined-length Pixel Data: items hold bytes, not elements
     // The data sets being walked, innermost last: the file's, then each item entered. Tags ascend
-    // within each (GDCM's look-ups go wrong otherwise); a defined-length item ends at its end.
+    // within each (GDCM's look-ups go wrong otherwise); a defined-length item ends at its end. A
+    // sequence delimiter ends an undefined-length sequence of the innermost data set: GDCM
+    // asserts on one that comes while an item of that sequence is still open.
     struct DataSet {
       std::uint32_t lastTag;
       std::uint64_t end;
+      int openSequences = 0;  // undefined-length sequences begun in this data set, not yet ended
     };
     std::vector<DataSet> sets{{0, kNoEnd}};
     while (at + 8 <= size_) {
@@ -112,6 +116,15 @@ class ElementWalk {
       const std::uint32_t tag = std::uint32_t(u16(at, bigEndian)) << 16 | u16(at + 2, bigEndian);
       if (tag >> 16 == 0xfffe) {  // items and delimiters: no VR, a 4-byte length
         const std::uint32_t length = u32(at + 4, bigEndian);
+        if (tag != kItem && tag != kItemEnd && tag != kSequenceEnd)  // GDCM asserts on what follows
+          throw errorAbout(path_.string(), "damaged DICOM: " + tagText(tag) + " at byte " + std::to_string(at) +
+                                               " is neither an item nor a delimiter");
+        if (tag == kSequenceEnd && !inFragments) {
+          if (sets.back().openSequences == 0)
+            throw errorAbout(path_.string(), "damaged DICOM: a sequence delimiter at byte " + std::to_string(at) +
+                                                 (sets.size() > 1 ? " ends no sequence: an item is still open" : " ends no sequence"));
+          --sets.back().openSequences;
+        }
         at += 8;
         if (tag == kSequenceEnd) inFragments = false;
         if (tag == kItemEnd && sets.size() > 1) sets.pop_back();
@@ -153,10 +166,17 @@ class ElementWalk {
           throw errorAbout(path_.string(), "damaged DICOM: element " + tagText(tag) + " (" + vr +
                                                ") has an undefined length, which only sequences and pixel data may have");
         inFragments = tag == kPixelData;
+        if (!inFragments) ++sets.back().openSequences;
         continue;  // a sequence's items, or pixel data's fragments, follow
       }
       fits(tag, at, length);
       if (tag == kTransferSyntax) transferSyntax_ = bytesAt(at, length);
+      if (tag == kSamplesPerPixel && length == 2) {  // GDCM asserts on any other count (a fuzz finding)
+        const std::uint16_t samples = u16(at, bigEndian);
+        if (samples != 1 && samples != 3 && samples != 4)
+          throw errorAbout(path_.string(), "damaged DICOM: SamplesPerPixel " + std::to_string(samples) +
+                                               " is not 1, 3 or 4, the counts DICOM allows");
+      }
       const bool sequence = vr == "SQ" || (vr.empty() && length >= 8 && u32(at, bigEndian) == kItem);
       if (!sequence) at += length;
     }

@@ -433,6 +433,36 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
   const fs::path unknownVr = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-unknown-vr-gdcm-zero-fills-800-mb.dcm";
   EXPECT_NE(errorOf([&] { readDicom({unknownVr}, {}); }).find("damaged DICOM: element (0020,000D) at byte 982 has no VR DICOM defines ('UH')"),
             std::string::npos);
+  // An item's delimiter damaged into another (FFFE,xxxx) tag, or left out, so that its sequence
+  // ends while the item is open: GDCM asserted on what followed (a fuzz finding). Made from the
+  // real slice, whose first sequence holds one item.
+  {
+    const auto slice = test::readBytes(test::sharedData("dicom/ct_head_64x64x93/CTHead1.dcm"));
+    const std::string ends("\xfe\xff\x0d\xe0\x00\x00\x00\x00\xfe\xff\xdd\xe0", 12);
+    const auto at = std::search(slice.begin(), slice.end(), ends.begin(), ends.end());
+    ASSERT_NE(at, slice.end());
+    const std::size_t offset = std::size_t(at - slice.begin());
+    auto unknown = slice;
+    unknown[offset + 2] = '\x2c';  // (FFFE,E00D) into (FFFE,E02C)
+    test::writeBytes(dir / "unknown-item-tag.dcm", unknown.data(), unknown.size());
+    EXPECT_NE(errorOf([&] { readDicom({dir / "unknown-item-tag.dcm"}, {}); })
+                  .find("damaged DICOM: (FFFE,E02C) at byte " + std::to_string(offset) + " is neither an item nor a delimiter"),
+              std::string::npos);
+    auto open = slice;
+    open.erase(open.begin() + std::ptrdiff_t(offset), open.begin() + std::ptrdiff_t(offset + 8));
+    test::writeBytes(dir / "item-left-open.dcm", open.data(), open.size());
+    EXPECT_NE(errorOf([&] { readDicom({dir / "item-left-open.dcm"}, {}); })
+                  .find("a sequence delimiter at byte " + std::to_string(offset) + " ends no sequence: an item is still open"),
+              std::string::npos);
+    // SamplesPerPixel (0028,0002) US 1 damaged into 0: GDCM asserted (a fuzz finding).
+    const std::string samples("\x28\x00\x02\x00US\x02\x00\x01\x00", 10);
+    auto none = slice;
+    const auto element = std::search(none.begin(), none.end(), samples.begin(), samples.end());
+    ASSERT_NE(element, none.end());
+    element[8] = '\0';
+    test::writeBytes(dir / "no-samples.dcm", none.data(), none.size());
+    EXPECT_NE(errorOf([&] { readDicom({dir / "no-samples.dcm"}, {}); }).find("SamplesPerPixel 0 is not 1, 3 or 4"), std::string::npos);
+  }
   // RescaleSlope's VR damaged from DS into UL: GDCM's attribute reader asserted (a fuzz finding).
   const fs::path slope = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-rescale-slope-as-ul-asserts-in-gdcm.dcm";
   EXPECT_NE(errorOf([&] { readDicom({slope}, {}); }).find("element (0028,1053) at byte 1346 has VR UL where DICOM defines DS"),
