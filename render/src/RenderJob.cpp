@@ -32,6 +32,17 @@ openvdb::math::Quatd turnInView(const Camera& camera, const openvdb::Vec2d& degr
   return elevation * azimuth;
 }
 
+/// The lens is placed in the pixels of one mono volume view.
+void refuseLensWith(bool lens, bool stereo, bool surface) {
+  if (lens && stereo) throw Error("the lens cannot be combined with a stereo pair: it is placed in one view's pixels");
+  if (lens && surface) throw Error("the lens cannot be combined with a surface yet");
+}
+
+/// The opened lens at the request's moment of its opening animation, if it names one.
+LensParams atItsMoment(const LensRequest& request, const LensParams& opened) {
+  return request.animationSeconds ? lensAnimationFrame(opened, *request.animationSeconds, request.animationDuration) : opened;
+}
+
 void addStats(RenderStats& total, const RenderStats& eye) {
   total.samples += eye.samples;
   total.blocksLeftOut += eye.blocksLeftOut;
@@ -42,8 +53,7 @@ void addStats(RenderStats& total, const RenderStats& eye) {
 
 void renderFrame(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
                  const FrameLayout& layout, Image& image, const std::atomic<bool>* cancel, RenderStats* stats) {
-  if (settings.lens && layout.stereo) throw Error("the lens cannot be combined with a stereo pair: it is placed in one view's pixels");
-  if (settings.lens && layout.surface) throw Error("the lens cannot be combined with a surface yet");
+  refuseLensWith(settings.lens.has_value(), layout.stereo.has_value(), layout.surface != nullptr);
   if (!layout.stereo) return renderView(raycaster, camera, settings, layout.surface, image, cancel, stats);
   if (settings.width < 2) throw Error("a stereo pair needs a frame at least 2 pixels wide");
   // The left eye takes the first half of the width, the right eye the rest.
@@ -66,8 +76,7 @@ RenderView::RenderView(const Volume& volume, const Raycaster& raycaster, RenderJ
     : raycaster_(raycaster), job_(std::move(job)), camera_(job_.camera), settings_(job_.settings) {
   validateRenderSettings(settings_);
   if (!job_.voxels.hidden) job_.voxels.hidden = openvdb::MaskGrid::create();
-  if (job_.lens && job_.stereo) throw Error("the lens cannot be combined with a stereo pair: it is placed in one view's pixels");
-  if (job_.lens && job_.surfaceIso) throw Error("the lens cannot be combined with a surface yet");
+  refuseLensWith(job_.lens.has_value(), job_.stereo.has_value(), job_.surfaceIso.has_value());  // before the costly steps
   if (job_.surfaceAlone && !job_.surfaceIso) throw Error("the surface alone needs an iso-value");
 
   openvdb::MaskGrid& hidden = *job_.voxels.hidden;
@@ -98,9 +107,7 @@ RenderView::RenderView(const Volume& volume, const Raycaster& raycaster, RenderJ
     job_.lens->params.lightRotation = turnInView(camera_, job_.lens->lightTurn);
     openedLens_ = job_.lens->automatic ? autoLens(raycaster_, camera_, settings_, job_.lens->params.center, job_.lens->params)
                                        : job_.lens->params;
-    settings_.lens = job_.lens->animationSeconds
-                         ? lensAnimationFrame(*openedLens_, *job_.lens->animationSeconds, job_.lens->animationDuration)
-                         : *openedLens_;
+    settings_.lens = atItsMoment(*job_.lens, *openedLens_);
     validateLens(*settings_.lens, settings_.width, settings_.height);
   }
 
@@ -132,10 +139,7 @@ Image RenderView::turntableFrame(int k, int count) {
     RenderSettings plain = settings_;
     plain.lens.reset();
     try {
-      const LensParams opened = autoLens(raycaster_, turned, plain, job_.lens->params.center, job_.lens->params);
-      settings_.lens = job_.lens->animationSeconds
-                           ? lensAnimationFrame(opened, *job_.lens->animationSeconds, job_.lens->animationDuration)
-                           : opened;
+      settings_.lens = atItsMoment(*job_.lens, autoLens(raycaster_, turned, plain, job_.lens->params.center, job_.lens->params));
     } catch (const Error&) {
     }
   }
