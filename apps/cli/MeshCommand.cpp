@@ -39,9 +39,7 @@ class MeshCommand final : public Command {
     if (!meshRegion.empty())
       options.region = openvdb::CoordBBox(openvdb::Coord(meshRegion[0], meshRegion[1], meshRegion[2]),
                                           openvdb::Coord(meshRegion[3], meshRegion[4], meshRegion[5]));
-    const openvdb::Coord dims = volume.info.dims;
-    if (!meshClose && dims.x() > 0 && dims.y() > 0 && dims.z() > 0)
-      options.domain = openvdb::CoordBBox(openvdb::Coord(0), dims.offsetBy(-1));
+    if (!meshClose) options.domain = scanDomain(volume.info);
     options.progress = progressBar("meshing", false);
     const Mesh mesh = extractIsosurface(*volume.grid, meshIso, options);
     if (mesh.triangles.empty()) throw Error(emptySurfaceMessage(volume.info, meshIso));

@@ -248,9 +248,7 @@ py::tuple mesh(const PyVolume& self, float iso, const std::optional<fs::path>& m
       object = readMask(*mask);
       options.mask = object.get();
     }
-    // The scan's domain, as `voxlens mesh` meshes it unless --close.
-    const openvdb::Coord dims = self.volume().info.dims;
-    if (!close && dims.x() > 0 && dims.y() > 0 && dims.z() > 0) options.domain = openvdb::CoordBBox(openvdb::Coord(0), dims.offsetBy(-1));
+    if (!close) options.domain = scanDomain(self.volume().info);  // as `voxlens mesh` meshes it unless --close
     surface = extractIsosurface(*self.volume().grid, iso, options);
   }
   const auto rows = [](const auto& values, auto scalar) {

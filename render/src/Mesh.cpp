@@ -494,6 +494,12 @@ MeshFacts meshFacts(const Mesh& mesh) {
   return facts;
 }
 
+std::optional<openvdb::CoordBBox> scanDomain(const VolumeInfo& info) {
+  const openvdb::Coord dims = info.dims;
+  if (dims.x() <= 0 || dims.y() <= 0 || dims.z() <= 0) return std::nullopt;
+  return openvdb::CoordBBox(openvdb::Coord(0), dims.offsetBy(-1));
+}
+
 std::string emptySurfaceMessage(const VolumeInfo& info, float iso) {
   std::ostringstream out;
   out << "empty mesh: no surface at iso-value " << iso << " (values span " << info.valueMin << " .. " << info.valueMax

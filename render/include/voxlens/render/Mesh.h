@@ -71,6 +71,10 @@ struct IsosurfaceOptions {
   Progress progress;  ///< hears the fraction of blocks done; what it throws ends the extraction
 };
 
+/// A scan's voxels as an IsosurfaceOptions::domain: none when the volume states no dims (a
+/// density, a grid made in memory), whose surfaces close at the background.
+std::optional<openvdb::CoordBBox> scanDomain(const VolumeInfo& info);
+
 /// The vertices a mesh may have on this machine: its 32-bit indices, and a quarter of the
 /// memory at about 100 bytes a vertex while the mesh is assembled.
 std::uint64_t meshVertexBudget();
