@@ -115,11 +115,9 @@ class IngestCommand final : public Command {
       refuseOverwritingInput(output, inputs);
       PolylineReadOptions readOptions = polylines.readOptions();
       readOptions.seeding.progress = progressBar("tracing", quiet);
-      PolylineSet set = plot3d ? withoutOutlierPoints(readPlot3dFlow(inputs[0], inputs[1], readOptions.seeding))
-                               : readPolylines(inputs[0], readOptions);
-      if (polylines.minLength > 0.0 || !polylines.bbox.empty()) set = filterPolylines(set, polylines.filter());
-      if (set.count() == 0) throw errorAbout(inputs[0].string(), "no polyline is left after --min-length / --bbox");
-      const Volume volume = densityVolume(set, polylines.kdeOptions(), progressBar("density", quiet));
+      const PolylineSet set = plot3d ? withoutOutlierPoints(readPlot3dFlow(inputs[0], inputs[1], readOptions.seeding))
+                                     : readPolylines(inputs[0], readOptions);
+      const Volume volume = densityVolume(set, polylines.filter(), polylines.kdeOptions(), progressBar("density", quiet));
       writeVolume(volume, output);
       if (!quiet) printInfo(output, std::cout);
     } else {

@@ -230,7 +230,8 @@ void bindVolumes(py::module_& m) {
       "Reads a scan as `voxlens ingest` does (a DICOM folder or files, .mhd/.mha, .nrrd/.nhdr, .vtk/.vti/.slc, .nii/.nii.gz)");
   m.def(
       "kde", [](const py::object& polylines, int resolution, double radius, const std::string& kernel,
-                const std::string& normalise, const std::string& weight, const py::object& progress) {
+                const std::string& normalise, const std::string& weight, double minLength,
+                const std::optional<std::pair<Vec3, Vec3>>& bbox, const py::object& progress) {
         if (kernel != "gaussian" && kernel != "epanechnikov") throw Error("kde: kernel '" + kernel + "' is not gaussian or epanechnikov");
         if (normalise != "count" && normalise != "peak") throw Error("kde: normalise '" + normalise + "' is not count or peak");
         if (weight != "length" && weight != "segments") throw Error("kde: weight '" + weight + "' is not length or segments");
@@ -240,14 +241,20 @@ void bindVolumes(py::module_& m) {
         options.kernel = kernel == "epanechnikov" ? Kernel::Epanechnikov : Kernel::Gaussian;
         options.normalisation = normalise == "peak" ? Normalisation::Peak : Normalisation::Count;
         options.weightByLength = weight == "length";
+        PolylineFilter filter;
+        filter.minLength = minLength;
+        if (bbox) filter.bounds = openvdb::BBoxd(openvdb::Vec3d(bbox->first[0], bbox->first[1], bbox->first[2]),
+                                                 openvdb::Vec3d(bbox->second[0], bbox->second[1], bbox->second[2]));
         const PolylineSet set = polylinesOf(polylines);
         const Progress bar = progressFrom(progress);
         py::gil_scoped_release release;
-        return std::make_shared<PyVolume>(densityVolume(set, options, bar));
+        return std::make_shared<PyVolume>(densityVolume(set, filter, options, bar));
       },
       py::arg("polylines"), py::kw_only(), py::arg("resolution") = 256, py::arg("radius") = 8.0, py::arg("kernel") = "gaussian",
-      py::arg("normalise") = "count", py::arg("weight") = "length", py::arg("progress") = py::none(),
-      "The density of polylines (a .trk/.tck/.trx/.vtk/.csv/.json file, or a list of (n, 3) arrays in mm), as `voxlens ingest --kde`");
+      py::arg("normalise") = "count", py::arg("weight") = "length", py::arg("min_length") = 0.0, py::arg("bbox") = std::nullopt,
+      py::arg("progress") = py::none(),
+      "The density of polylines (a .trk/.tck/.trx/.vtk/.csv/.json file, or a list of (n, 3) arrays in mm), as `voxlens ingest --kde`; "
+      "min_length (mm) and bbox ((x0, y0, z0), (x1, y1, z1)) keep some, as --min-length and --bbox");
   m.def(
       "synth", [](const std::string& kind, int size, const py::object& progress) {
         const Progress bar = progressFrom(progress);

@@ -282,6 +282,15 @@ Volume densityVolume(const PolylineSet& set, const KdeOptions& options, const Pr
   return volume;
 }
 
+Volume densityVolume(const PolylineSet& set, const PolylineFilter& filter, const KdeOptions& options,
+                     const Progress& progress) {
+  if (filter.minLength <= 0.0 && !filter.bounds) return densityVolume(set, options, progress);
+  const PolylineSet kept = filterPolylines(set, filter);
+  if (kept.count() == 0)
+    throw errorAbout(set.source, "no polyline is left after the minimum length and the box (--min-length, --bbox)");
+  return densityVolume(kept, options, progress);
+}
+
 Volume densityVolume(openvdb::FloatGrid::Ptr grid, const KdeFrame& frame, const PolylineSet& set,
                      const KdeOptions& options) {
   float peak = 0.0f;

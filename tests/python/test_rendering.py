@@ -82,6 +82,15 @@ def test_kde_of_arrays_is_the_density_of_the_same_lines_from_a_file(tmp_path):
     cli = voxlens.open(tmp_path / "cli.vdb")
     assert (mine.dims, mine.spacing, mine.origin) == (cli.dims, cli.spacing, cli.origin)
     assert np.allclose(mine.to_numpy(), cli.to_numpy(), rtol=1e-6, atol=1e-9)
+    # The filters, as --min-length and --bbox: the 40 mm line alone (the other is 40 mm too, but
+    # lies outside the box), and nothing left above 50 mm.
+    run_cli("ingest", tmp_path / "lines.vtk", "--kde", "--resolution", "48", "--radius", "2", "--bbox", -1, -1, -1, 41, 1, 1,
+            "-o", tmp_path / "boxed.vdb")
+    boxed = voxlens.kde(lines, resolution=48, radius=2, bbox=((-1, -1, -1), (41, 1, 1)))
+    assert np.allclose(boxed.to_numpy(), voxlens.open(tmp_path / "boxed.vdb").to_numpy(), rtol=1e-6, atol=1e-9)
+    assert np.allclose(boxed.to_numpy(), voxlens.kde(lines[:1], resolution=48, radius=2).to_numpy(), rtol=1e-6, atol=1e-9)
+    with pytest.raises(voxlens.Error, match="no polyline is left after the minimum length and the box"):
+        voxlens.kde(lines, resolution=48, radius=2, min_length=50)
 
 
 def test_the_flight_density_example_draws_the_traffic(shared_data, tmp_path):

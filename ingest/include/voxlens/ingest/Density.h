@@ -62,6 +62,10 @@ openvdb::FloatGrid::Ptr densityGrid(const PolylineSet& set, const KdeFrame& fram
 /// The density volume of a set: modality "density", units after the normalisation and weight
 /// ("mm/voxel", "segments/voxel", "peak=1"), active where the density is above zero.
 Volume densityVolume(const PolylineSet& set, const KdeOptions& options, const Progress& progress = {});
+/// `voxlens ingest --kde` once the polylines are read: those the filter keeps (a minimum length,
+/// a box), then their density. @throw Error naming the set's source when the filter keeps none.
+Volume densityVolume(const PolylineSet& set, const PolylineFilter& filter, const KdeOptions& options,
+                     const Progress& progress = {});
 /// The same from a density computed by densityGrid (it is normalised in place).
 Volume densityVolume(openvdb::FloatGrid::Ptr density, const KdeFrame& frame, const PolylineSet& set,
                      const KdeOptions& options);
