@@ -32,6 +32,17 @@ std::size_t vtkTypeSize(const std::string& file, const std::string& type) {
   return it->second;
 }
 
+/// The section a keyword names as VTK's legacy readers take it: by its first letters, so that
+/// "field" followed by binary garbage up to the next space is FIELD to them (a fuzz finding:
+/// its header then crashed vtkStructuredPointsReader). Another word is returned as it is.
+std::string sectionNamed(const std::string& word) {
+  for (const char* section : {"metadata", "points", "vertices", "lines", "polygons", "triangle_strips", "cells", "cell_types",
+                              "point_data", "cell_data", "scalars", "vectors", "normals", "tensors", "texture_coordinates",
+                              "color_scalars", "lookup_table", "field"})
+    if (word.rfind(section, 0) == 0) return section;
+  return word;
+}
+
 /// Walks the sections of a BINARY legacy file, skipping each array after checking it fits.
 class LayoutWalker {
  public:
@@ -53,7 +64,7 @@ class LayoutWalker {
       std::istringstream words(line());
       std::string keyword;
       if (!(words >> keyword)) continue;
-      keyword = lower(keyword);
+      keyword = sectionNamed(lower(keyword));
       if (keyword == "metadata") return;  // text blocks VTK skips itself; nothing binary is checked past them
       if (keyword == "points") {
         std::string type;
@@ -106,8 +117,8 @@ class LayoutWalker {
         skipArray("LOOKUP_TABLE", entries, 4, 1);
       } else if (keyword == "field") {
         std::string name;
-        int arrays = 0;
-        words >> name >> arrays;
+        int arrays = -1;
+        if (!(words >> name >> arrays) || arrays < 0) throw errorAbout(file_, "FIELD header is malformed (expected FIELD NAME ARRAYS)");
         for (int a = 0; a < arrays; ++a) {
           std::istringstream array(line());
           std::string arrayName, type;

@@ -225,6 +225,14 @@ TEST(VtkImage, AnSlcRunPastItsSliceIsRefusedBeforeVtkDecodesIt) {
   EXPECT_NE(errorOf([&] { readVtkImage(dir / "header.slc"); }).find("SLC header ends before its icon width"), std::string::npos);
 }
 
+TEST(VtkImage, AKeywordRunIntoBinaryBytesIsTheSectionVtkTakesItFor) {
+  // Found by the fuzz label: "field" followed by binary bytes up to the next space is FIELD to
+  // VTK's reader, which crashed on the header after it (a segmentation fault in Release too);
+  // the layout check took the whole word for an unknown keyword and let it pass.
+  const std::string error = errorOf([&] { readVtkImage(sharedRegression("vtk-image-field-keyword-run-into-binary-crashes-vtk.vtk")); });
+  EXPECT_NE(error.find("crashes-vtk.vtk: FIELD header is malformed (expected FIELD NAME ARRAYS)"), std::string::npos) << error;
+}
+
 TEST(VtkImage, NonImageAndBrokenFilesAreRefused) {
   const auto tract = sharedData("streamlines/tract.FAT_R.vtk");
   EXPECT_NE(errorOf([&] { readVtkImage(tract); }).find("not STRUCTURED_POINTS"), std::string::npos);
