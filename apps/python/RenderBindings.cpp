@@ -148,10 +148,11 @@ std::vector<BrushSource> brushSources(const py::list& brushes) {
 }
 
 /// What a frame was rendered with, kept on the image: its camera (the best view's, when asked
-/// for), its lens (with the parameters chosen automatically), and what the brushes changed.
-void describe(py::object& image, const RenderView& view) {
-  image.attr("camera") = py::cast(view.camera());
-  image.attr("lens") = view.openedLens() ? py::cast(*view.openedLens()) : py::none();
+/// for; a turntable frame's own), its lens (with the parameters chosen automatically), and what
+/// the brushes changed.
+void describe(py::object& image, const RenderView& view, const FrameView& seen) {
+  image.attr("camera") = py::cast(seen.camera);
+  image.attr("lens") = seen.openedLens ? py::cast(*seen.openedLens) : py::none();
   py::list brushed;
   for (const BrushResult& b : view.brushResults()) {
     py::dict result;
@@ -188,6 +189,7 @@ py::object render(PyVolume& self, std::optional<Camera> camera, std::optional<Tr
   if (py::isinstance<PySelection>(bestView)) bestViewMask = bestView.cast<const PySelection&>().picked.mask;
   else if (!bestView.is_none()) bestViewFile = bestView.cast<fs::path>();
   std::vector<Image> frames;
+  std::vector<FrameView> seen;
   std::unique_ptr<RenderView> view;
   {
     py::gil_scoped_release release;
@@ -205,13 +207,19 @@ py::object render(PyVolume& self, std::optional<Camera> camera, std::optional<Tr
     const Raycaster& raycaster = self.raycaster(transfer);
     job.camera = cameraOr(camera, self);
     view = std::make_unique<RenderView>(self.volume(), raycaster, std::move(job));
-    if (!turntable) frames.push_back(view->frame());
-    for (int k = 0; turntable && k < *turntable; ++k) frames.push_back(view->turntableFrame(k, *turntable));
+    if (!turntable) {
+      frames.push_back(view->frame());
+      seen.push_back(FrameView{view->camera(), view->openedLens()});
+    }
+    for (int k = 0; turntable && k < *turntable; ++k) {
+      seen.emplace_back();
+      frames.push_back(view->turntableFrame(k, *turntable, &seen.back()));
+    }
   }
   py::list images;
-  for (Image& frame : frames) {
-    py::object image = frameArray(std::move(frame), dtype);
-    describe(image, *view);
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    py::object image = frameArray(std::move(frames[k]), dtype);
+    describe(image, *view, seen[k]);
     images.append(image);
   }
   return turntable ? py::object(images) : images[0];

@@ -130,19 +130,22 @@ Image RenderView::frameAt(const Camera& camera, const RenderSettings& settings) 
 
 Image RenderView::frame() const { return frameAt(camera_, settings_); }
 
-Image RenderView::turntableFrame(int k, int count) {
+Image RenderView::turntableFrame(int k, int count, FrameView* seen) {
   if (count < 1 || k < 0 || k >= count) throw Error("turntable frame " + std::to_string(k) + " of " + std::to_string(count) + " does not exist");
   if (!turnCentre_) turnCentre_ = raycaster_.worldBounds().getCenter();
+  if (!turnOpenedLens_) turnOpenedLens_ = openedLens_;
   const Camera turned = camera_.turnedAbout(*turnCentre_, camera_.vertical(), 360.0 * k / count);
   if (job_.lens && job_.lens->automatic) {
     // Each view has its own occluders in front of what the lens looks for.
     RenderSettings plain = settings_;
     plain.lens.reset();
     try {
-      settings_.lens = atItsMoment(*job_.lens, autoLens(raycaster_, turned, plain, job_.lens->params.center, job_.lens->params));
+      turnOpenedLens_ = autoLens(raycaster_, turned, plain, job_.lens->params.center, job_.lens->params);
+      settings_.lens = atItsMoment(*job_.lens, *turnOpenedLens_);
     } catch (const Error&) {
     }
   }
+  if (seen) *seen = FrameView{turned, turnOpenedLens_};
   return frameAt(turned, settings_);
 }
 

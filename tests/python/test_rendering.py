@@ -182,6 +182,9 @@ def test_brushes_best_view_and_turntables_are_the_clis(bag, tmp_path):
     run_cli("render", bag, "--size", "64x48", "--turntable", 3, "-o", tmp_path / "turn")
     frames = volume.render(size=(64, 48), turntable=3)
     assert [voxlens.encode_png(f) for f in frames] == [(tmp_path / "turn" / f"frame-00{k}.png").read_bytes() for k in range(3)]
+    # Each frame keeps its own camera: the first is the view's, the others turned from it.
+    assert frames[0].camera.to_json() == voxlens.Camera.opening(volume).to_json()
+    assert len({f.camera.to_json() for f in frames}) == 3
 
 
 def test_bad_render_options_raise_the_clis_errors(bag):

@@ -93,6 +93,12 @@ struct BestViewResult {
   int resolution = 64;  ///< of the ranking's first-hit pass (resolution^2 pixels)
 };
 
+/// Where a frame was rendered from: its camera, and its lens before the animation moment.
+struct FrameView {
+  Camera camera;
+  std::optional<LensParams> openedLens;
+};
+
 /// A render job made ready: its edits applied, its camera and lens chosen, its surface meshed.
 class RenderView {
  public:
@@ -118,8 +124,8 @@ class RenderView {
   /// Frame k of a full turn in `count` views about the volume's centre and the view's vertical
   /// (the world axis nearest its up). An automatic lens is chosen anew for each view; a view
   /// whose centre ray meets nothing keeps the lens of the frame rendered before it, so render
-  /// the frames in order.
-  Image turntableFrame(int k, int count);
+  /// the frames in order. `seen`, when given, receives where the frame was rendered from.
+  Image turntableFrame(int k, int count, FrameView* seen = nullptr);
 
  private:
   Image frameAt(const Camera& camera, const RenderSettings& settings) const;
@@ -135,6 +141,7 @@ class RenderView {
   std::unique_ptr<SurfaceRenderer> surface_;
   std::optional<SurfaceLayer> layer_;
   std::optional<openvdb::Vec3d> turnCentre_;  // the centre of the volume's bounds, found on the first turn
+  std::optional<LensParams> turnOpenedLens_;  // the lens the last turntable frame opened
 };
 
 }  // namespace voxlens
