@@ -2,6 +2,8 @@
 // so the walk costs a few reads per element whatever the size of the pixel data.
 #include "DicomLayout.h"
 
+#include "JpegHeader.h"
+
 #include <voxlens/sparse/Error.h>
 
 #include <cstdint>
@@ -130,7 +132,10 @@ class ElementWalk {
         if (tag == kItemEnd && sets.size() > 1) sets.pop_back();
         if (tag != kItem) continue;
         if (length != kUndefinedLength) fits(tag, at, length);
-        if (inFragments) at += length;  // a fragment's bytes; an item's elements are walked
+        if (inFragments) {  // a fragment's bytes; an item's elements are walked
+          checkJpegFragment(at, length, bigEndian);
+          at += length;
+        }
         else sets.push_back({0, length == kUndefinedLength ? kNoEnd : at + length});
         continue;
       }
@@ -196,6 +201,27 @@ class ElementWalk {
     }
     explicit_ = uid != "1.2.840.10008.1.2";
     bigEndian_ = uid == "1.2.840.10008.1.2.2";
+    jpegProcess_ = isJpegProcessSyntax(uid);
+  }
+
+  /// The JPEG processes' syntaxes (1.2.840.10008.1.2.4.50 to .70), whose frames GDCM reads with
+  /// libjpeg; JPEG-LS and JPEG 2000 (.80 and up) have codecs of their own.
+  static bool isJpegProcessSyntax(const std::string& uid) {
+    const std::string prefix = "1.2.840.10008.1.2.4.";
+    if (uid.rfind(prefix, 0) != 0 || uid.size() != prefix.size() + 2) return false;
+    const std::string process = uid.substr(prefix.size());
+    return process >= "50" && process <= "70";
+  }
+
+  /// A fragment that starts a JPEG frame (with its start-of-image) has its header walked: GDCM's
+  /// codecs assert on what libjpeg only warns about (JpegHeader.h).
+  void checkJpegFragment(std::uint64_t at, std::uint32_t length, bool bigEndian) {
+    if (!jpegProcess_ || length < 2 || bytesAt(at, 2) != "\xff\xd8") return;
+    const std::uint32_t next = std::uint32_t(u16(at + length, bigEndian)) << 16 | u16(at + length + 2, bigEndian);
+    const auto problem = jpegHeaderProblem(bytesAt(at, length), next != kItem);
+    if (problem)
+      throw errorAbout(path_.string(), "damaged DICOM: the JPEG stream of the pixel data fragment at byte " +
+                                           std::to_string(at) + " has " + *problem);
   }
 
   void fits(std::uint32_t tag, std::uint64_t at, std::uint32_t length) const {
@@ -259,6 +285,7 @@ class ElementWalk {
   std::ifstream in_;
   std::uint64_t size_ = 0;
   bool explicit_ = true, bigEndian_ = false;
+  bool jpegProcess_ = false;  // the data set's pixel data is in a JPEG process libjpeg decodes
   std::string transferSyntax_;
   std::optional<std::string> memory_;  // an inflated data set, walked in place of the file
 };

@@ -41,14 +41,13 @@ voxlens_fuzz(dicom ${shared}/dicom/ct_head_64x64x93/CTHead1.dcm ${dicom}/CT_smal
              ${dicom}/MR_small_jpeg_ls_lossless.dcm ${dicom}/JPEG-lossy.dcm ${dicom}/image_dfl.dcm ${dicom}/no_meta.dcm
              ${dicom}/rtdose.dcm)
 voxlens_fuzz(vdb ${seeds}/small.vdb ${seeds}/masks.vdb)
-# Their findings lie inside GDCM, its codecs and OpenVDB. voxlens now refuses those it can tell
-# from a DICOM file's layout (ingest/src/DicomLayout.cpp: lengths, VRs, tag order, stray
-# bytes, deflated data sets); leaks on the libraries' failing paths are named in
-# lsan-suppressions.txt; what still crashes them is kept in open-findings/ (a damaged JPEG
-# header in GDCM, a Blosc size in OpenVDB). Users never meet these in-process: voxlens parses
-# both formats in a forked child first (sparse/Sandbox.h). The two targets run apart, as the
-# label fuzz-dependencies, until open-findings/ is empty.
-set_tests_properties(Fuzz.dicom Fuzz.vdb PROPERTIES LABELS fuzz-dependencies)
+# OpenVDB allocates what a damaged Blosc size asks for; users get std::bad_alloc, ASan aborts.
+target_sources(fuzz-vdb PRIVATE ThrowingNew.cpp)
+# Their findings lay inside GDCM, its codecs and OpenVDB. voxlens refuses those it can tell from
+# a DICOM file's layout (ingest/src/DicomLayout.cpp: lengths, VRs, tag order, stray bytes,
+# deflated data sets) and from its JPEG headers (ingest/src/JpegHeader.cpp); leaks on the
+# libraries' failing paths are named in lsan-suppressions.txt. Users never meet a crash of
+# theirs in-process: voxlens parses both formats in a forked child first (sparse/Sandbox.h).
 # Series stacking (slice order, positions, spacing, orientation): three slices of the real CT head
 # in one input, in order and out of it, each file followed by a separator (fuzz_reader.cpp).
 voxlens_fuzz(dicom-series ${seeds}/ct-head-3-slices.dcmseries ${seeds}/ct-head-slices-out-of-order.dcmseries)

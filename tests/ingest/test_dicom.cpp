@@ -10,6 +10,7 @@
 #include <gdcmReader.h>
 #include <gdcmWriter.h>
 
+#include <algorithm>
 #include <cstring>
 
 namespace voxlens {
@@ -390,6 +391,48 @@ TEST(Dicom, MixedSliceSizesAreRefused) {
   copyWithPosition(sharedData("dicom/single_pydicom/CT_small.dcm"), dir / "s11", openvdb::Vec3d(0, 0, 15),
                    std::string(uid.GetValue()));
   EXPECT_NE(errorOf([&] { readDicom({dir.path()}, {}); }).find("mixed slice sizes"), std::string::npos);
+}
+
+// GDCM's JPEG codecs assert on any libjpeg warning while they read a header, and on precisions
+// and component counts they have no codec for (a fuzz finding: a damaged lossless header aborted
+// GDCM's 16-bit codec). Each is made here from a real file by changing one byte of its JPEG
+// header, and is refused, naming the byte; the real files read as before.
+TEST(Dicom, JpegHeadersGdcmCannotReadAreRefusedBeforeIt) {
+  TempDir dir;
+  const fs::path lossless = sharedData("dicom/transfer_syntax_mr/5.dcm");  // JFIF, then a 16-bit lossless frame
+  const fs::path lossy = sharedData("dicom/single_pydicom/JPEG-lossy.dcm");  // a 12-bit extended frame
+  EXPECT_EQ(readDicom({lossless}, {}).dims, Coord(384, 384, 1));
+  EXPECT_EQ(readDicom({lossy}, {}).dims, Coord(256, 1024, 1));  // 256 columns, 1024 rows
+  // Sets the byte `offset` bytes into the first JPEG stream of `file` and reads the copy.
+  const auto damaged = [&](const fs::path& file, std::size_t offset, char value, const std::string& name) {
+    auto bytes = test::readBytes(file);
+    const std::string soi("\xff\xd8\xff", 3);
+    const auto start = std::search(bytes.begin(), bytes.end(), soi.begin(), soi.end());
+    EXPECT_NE(start, bytes.end());
+    *(start + std::ptrdiff_t(offset)) = value;
+    test::writeBytes(dir / name, bytes.data(), bytes.size());
+    return errorOf([&] { readDicom({dir / name}, {}); });
+  };
+  const std::string prefix = "damaged DICOM: the JPEG stream of the pixel data fragment at byte ";
+  // 5.dcm: SOI, APP0 JFIF (bytes 2..19), SOF3 (20..32), DHT, SOS.
+  const std::string jfif = damaged(lossless, 11, '\x02', "jfif-2.dcm");
+  EXPECT_NE(jfif.find(prefix), std::string::npos) << jfif;
+  EXPECT_NE(jfif.find("has JFIF version 2 (libjpeg reads 1) at byte 2"), std::string::npos) << jfif;
+  EXPECT_NE(damaged(lossless, 20, '\x00', "stray.dcm").find("stray bytes before a marker at byte 20"), std::string::npos);
+  EXPECT_NE(damaged(lossless, 29, '\x02', "two-components.dcm").find("has 2 components (DICOM's JPEG frames have 1 or 3) at byte 20"),
+            std::string::npos);
+  EXPECT_NE(damaged(lossless, 24, '\x11', "17-bit.dcm").find("has 17-bit samples in a lossless frame (2 to 16 bits) at byte 20"),
+            std::string::npos);
+  EXPECT_NE(damaged(lossless, 3, '\xd9', "early-end.dcm").find("has an end of image before any scan at byte 2"), std::string::npos);
+  // JPEG-lossy.dcm: SOI, SOF1 (bytes 2..14), DQT, DHT, SOS.
+  EXPECT_NE(damaged(lossy, 6, '\x0a', "10-bit.dcm").find("has 10-bit samples in a DCT frame (8 or 12 bits) at byte 2"),
+            std::string::npos);
+  EXPECT_NE(damaged(lossy, 3, '\xc9', "arithmetic.dcm").find("has a hierarchical or arithmetic-coded frame (FFC9), which GDCM does not decode at byte 2"),
+            std::string::npos);
+  // The fuzz finding itself.
+  const fs::path finding = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-jpeg16-header-asserts-in-gdcm.dcm";
+  const std::string found = errorOf([&] { readDicom({finding}, {}); });
+  EXPECT_NE(found.find(finding.string() + ": " + prefix), std::string::npos) << found;
 }
 
 TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
