@@ -16,7 +16,10 @@
 namespace voxlens {
 
 /// @brief Runs parse() in a forked child. Returns if it succeeded there; throws the child's
-/// voxlens::Error message, or Error("<what>: ... the parser crashed") if the child died.
+/// voxlens::Error message, or Error("<what>: ... the parser crashed") if the child died. A child
+/// that has not finished after a minute (and a second per 20 MB of the file `what` names) is
+/// killed and the trial made once more: forked from a process whose other threads held locks
+/// at that moment, it can wait on one forever.
 void trialParseInChild(const std::string& what, const std::function<void()>& parse);
 
 }  // namespace voxlens
