@@ -16,10 +16,23 @@ target_link_libraries(voxlens_viewer
   PUBLIC voxlens_viewer_session
   PRIVATE ${IMGUI_LIBRARY} ${STB_LIBRARY} glfw OpenGL::GL ${CMAKE_DL_LIBS} voxlens_warnings)
 
+# voxlens serve: the viewer in a web browser (Boost.Beast for HTTP and WebSocket, libjpeg-turbo
+# for moving frames), its page built into the binary.
+find_package(Boost 1.74 REQUIRED)
+find_package(Threads REQUIRED)
+find_library(TURBOJPEG_LIBRARY turbojpeg REQUIRED)  # Debian's libturbojpeg0-dev
+find_path(TURBOJPEG_INCLUDE_DIR turbojpeg.h REQUIRED)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS serve/page/index.html)
+file(READ serve/page/index.html VOXLENS_SERVE_PAGE)
+configure_file(serve/ServePage.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/ServePage.cpp @ONLY)
+add_library(voxlens_serve STATIC serve/Server.cpp serve/ClientSession.cpp serve/ServeClient.cpp serve/FrameCodec.cpp ${CMAKE_CURRENT_BINARY_DIR}/ServePage.cpp)
+target_include_directories(voxlens_serve PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/serve PRIVATE ${TURBOJPEG_INCLUDE_DIR})
+target_link_libraries(voxlens_serve PUBLIC voxlens_viewer_session PRIVATE Boost::headers Threads::Threads ${TURBOJPEG_LIBRARY} voxlens_warnings)
+
 add_executable(voxlens voxlens.cpp cli/CliSupport.cpp cli/IngestCommand.cpp cli/InfoCommand.cpp cli/SynthCommand.cpp
-  cli/ViewCommand.cpp cli/RenderCommand.cpp cli/SliceCommand.cpp cli/MeshCommand.cpp cli/SelectCommand.cpp)
+  cli/ViewCommand.cpp cli/RenderCommand.cpp cli/SliceCommand.cpp cli/MeshCommand.cpp cli/SelectCommand.cpp cli/ServeCommand.cpp)
 target_compile_definitions(voxlens PRIVATE VOXLENS_VERSION="${PROJECT_VERSION}")
-target_link_libraries(voxlens PRIVATE voxlens_viewer voxlens_render voxlens_ingest voxlens_sparse CLI11::CLI11 nlohmann_json::nlohmann_json voxlens_warnings)
+target_link_libraries(voxlens PRIVATE voxlens_viewer voxlens_serve voxlens_render voxlens_ingest voxlens_sparse CLI11::CLI11 nlohmann_json::nlohmann_json voxlens_warnings)
 # Installed as PREFIX/bin/voxlens, finding its libraries in PREFIX/lib... wherever the prefix is.
 file(RELATIVE_PATH VOXLENS_LIBS_FROM_BIN /${CMAKE_INSTALL_BINDIR} /${CMAKE_INSTALL_LIBDIR})
 set_target_properties(voxlens PROPERTIES INSTALL_RPATH "$ORIGIN/${VOXLENS_LIBS_FROM_BIN}")

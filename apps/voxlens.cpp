@@ -14,7 +14,7 @@ int main(int argc, char** argv) {
   cli.require_subcommand(1);
   cli.set_version_flag("--version", std::string("voxlens ") + VOXLENS_VERSION);
   std::unique_ptr<Command> commands[] = {ingestCommand(cli), infoCommand(cli), synthCommand(cli), viewCommand(cli),
-                                         renderCommand(cli), sliceCommand(cli), meshCommand(cli), selectCommand(cli)};
+                                         renderCommand(cli), sliceCommand(cli), meshCommand(cli), selectCommand(cli), serveCommand(cli)};
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

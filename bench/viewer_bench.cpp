@@ -7,7 +7,6 @@
 // Usage: voxlens_bench_viewer [bag size] [moves]. Timed in-process (TBB does not work in forked children).
 #include "FrameRenderer.h"
 #include "ViewerSession.h"
-#include "ViewerWindow.h"
 
 #include <voxlens/ingest/Synth.h>
 #include <voxlens/render/Simd.h>

@@ -32,6 +32,16 @@ voxlens_test(test_viewer apps apps/test_viewer.cpp apps/test_viewer_measure.cpp)
 target_link_libraries(test_viewer PRIVATE voxlens_viewer VTK::IOImage VTK::CommonDataModel)
 add_dependencies(test_viewer voxlens)
 
+# voxlens serve over loopback: a WebSocket client in C++ (protocol), and Chromium headless
+# driven over the DevTools protocol (the page).
+voxlens_test(test_serve serve apps/test_serve.cpp)
+target_link_libraries(test_serve PRIVATE voxlens_serve)
+add_dependencies(test_serve voxlens)
+if(VOXLENS_BUILD_PYTHON)  # the interpreter Debian's python3-websocket is installed for
+  add_test(NAME Serve.browser COMMAND ${VOXLENS_PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/serve/browser_test.py ${CMAKE_CURRENT_BINARY_DIR}/serve)
+  set_tests_properties(Serve.browser PROPERTIES LABELS serve TIMEOUT 300 ENVIRONMENT "VOXLENS_BIN=$<TARGET_FILE:voxlens>")
+endif()
+
 # The Python module: pytest, against the CLI for the same arguments.
 if(VOXLENS_BUILD_PYTHON)
   add_test(NAME Python.module COMMAND ${VOXLENS_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)

@@ -37,6 +37,7 @@ std::unique_ptr<Command> renderCommand(CLI::App& cli);
 std::unique_ptr<Command> sliceCommand(CLI::App& cli);
 std::unique_ptr<Command> meshCommand(CLI::App& cli);
 std::unique_ptr<Command> selectCommand(CLI::App& cli);
+std::unique_ptr<Command> serveCommand(CLI::App& cli);
 
 /// Refuses an output path that is one of the inputs: voxlens never writes over a scan.
 void refuseOverwritingInput(const std::filesystem::path& output, const std::vector<std::filesystem::path>& inputs);

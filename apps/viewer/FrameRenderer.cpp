@@ -2,9 +2,23 @@
 
 #include "ViewerSession.h"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 
 namespace voxlens {
+
+namespace {
+
+constexpr double kInteractiveFrameMs = 66.0;  // 15 frames/s while the view moves
+
+}  // namespace
+
+double interactiveScale(double msPerPixel, int width, int height) {
+  if (!(msPerPixel > 0.0)) return 0.5;
+  const double fullMs = msPerPixel * double(width) * double(height);
+  return std::clamp(std::sqrt(kInteractiveFrameMs / fullMs), 0.1, 1.0);
+}
 
 FrameRequest mainViewRequest(const ViewerSession& session, double scale) {
   FrameRequest r;

@@ -33,6 +33,10 @@ struct FrameRequest {
 /// The main view's request for a session at a resolution scale.
 FrameRequest mainViewRequest(const ViewerSession& session, double scale);
 
+/// The resolution scale of frames while the view moves: the fraction of each side that renders
+/// in about 66 ms (15 frames/s) at the measured cost per pixel (0.5 before anything is measured), in [0.1, 1].
+double interactiveScale(double msPerPixel, int width, int height);
+
 /// Renders the latest request on its own thread with its own raycaster over the same grid.
 class FrameRenderer {
  public:

@@ -55,6 +55,10 @@ struct Snapshot {
   std::vector<Ruler> rulers;
 };
 
+/// A file as the viewer opens it: a .vdb read as it is, any other scan ingested (its warnings on stderr).
+/// @throw Error naming the file.
+Volume openForViewing(const std::filesystem::path& file);
+
 class ViewerSession {
  public:
   /// `view`: the opening patient view (Camera::opening; "" for the volume's default).
@@ -159,12 +163,13 @@ class ViewerSession {
   /// @brief Sessions beside the data: `<scan>.voxlens.json` (camera, preset, tool, lens, second
   /// view, brush range, selections, snapshots, and the scan's size and time to recognise it) and
   /// `<scan>.voxlens-masks.vdb` (erased voxels and selections). Both are written atomically; the
-  /// scan itself is never written.
-  void saveSession(const std::filesystem::path& scan) const;
+  /// scan itself is never written. A named session (one of `voxlens serve`'s clients) is
+  /// `<scan>.voxlens-NAME.json` and `<scan>.voxlens-NAME-masks.vdb`.
+  void saveSession(const std::filesystem::path& scan, const std::string& name = "") const;
   /// Restores a session saved for this scan. Returns false (and says why in message()) when
   /// there is none, or it was saved for another version of the scan; throws nothing for those.
-  bool restoreSession(const std::filesystem::path& scan);
-  static std::filesystem::path sessionPath(const std::filesystem::path& scan);
+  bool restoreSession(const std::filesystem::path& scan, const std::string& name = "");
+  static std::filesystem::path sessionPath(const std::filesystem::path& scan, const std::string& name = "");
 
  private:
   // What each action does (handle).

@@ -1,6 +1,8 @@
 // The session as JSON (state(), the view key) and as files beside the data.
 #include "ViewerSession.h"
 
+#include <voxlens/ingest/Ingest.h>
+
 #include <openvdb/io/File.h>
 
 #include <algorithm>
@@ -64,8 +66,8 @@ nlohmann::json scanIdentity(const std::filesystem::path& scan) {
   return {{"path", std::filesystem::absolute(scan).string()}, {"bytes", bytes}, {"modified", modified}};
 }
 
-std::filesystem::path masksPath(const std::filesystem::path& scan) {
-  return scan.parent_path() / (scan.filename().string() + ".voxlens-masks.vdb");
+std::filesystem::path masksPath(const std::filesystem::path& scan, const std::string& name) {
+  return scan.parent_path() / (scan.filename().string() + ".voxlens" + (name.empty() ? "" : "-" + name) + "-masks.vdb");
 }
 
 }  // namespace
@@ -113,11 +115,18 @@ std::string ViewerSession::viewKey() const {
   return j.dump();
 }
 
-std::filesystem::path ViewerSession::sessionPath(const std::filesystem::path& scan) {
-  return scan.parent_path() / (scan.filename().string() + ".voxlens.json");
+Volume openForViewing(const std::filesystem::path& file) {
+  if (file.extension() == ".vdb") return readVolume(file);
+  ScanOptions options;
+  options.warn = stderrWarnings(/*quiet=*/false);
+  return ingest(readScan({file}, options));
 }
 
-void ViewerSession::saveSession(const std::filesystem::path& scan) const {
+std::filesystem::path ViewerSession::sessionPath(const std::filesystem::path& scan, const std::string& name) {
+  return scan.parent_path() / (scan.filename().string() + ".voxlens" + (name.empty() ? "" : "-" + name) + ".json");
+}
+
+void ViewerSession::saveSession(const std::filesystem::path& scan, const std::string& name) const {
   nlohmann::json selections = nlohmann::json::array(), snapshots = nlohmann::json::array();
   openvdb::GridPtrVec masks;
   auto named = [&](openvdb::MaskGrid::ConstPtr mask, const std::string& name) {
@@ -148,13 +157,13 @@ void ViewerSession::saveSession(const std::filesystem::path& scan) const {
                             {"probe_radius_mm", probeRadius_},
                             {"selections", selections},
                             {"snapshots", snapshots},
-                            {"masks", masksPath(scan).filename().string()}};
-  writeFileAtomically(masksPath(scan), [&](const std::filesystem::path& tmp) { openvdb::io::File(tmp.string()).write(masks); });
-  writeJsonFile(sessionPath(scan), j, "session");
+                            {"masks", masksPath(scan, name).filename().string()}};
+  writeFileAtomically(masksPath(scan, name), [&](const std::filesystem::path& tmp) { openvdb::io::File(tmp.string()).write(masks); });
+  writeJsonFile(sessionPath(scan, name), j, "session");
 }
 
-bool ViewerSession::restoreSession(const std::filesystem::path& scan) {
-  const auto path = sessionPath(scan);
+bool ViewerSession::restoreSession(const std::filesystem::path& scan, const std::string& name) {
+  const auto path = sessionPath(scan, name);
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) return false;
   try {
@@ -163,10 +172,10 @@ bool ViewerSession::restoreSession(const std::filesystem::path& scan) {
       message_ = path.filename().string() + " was saved for another version of " + scan.filename().string() + ": starting afresh";
       return false;
     }
-    const auto masks = readMaskGrids(masksPath(scan));
-    auto mask = [&](const std::string& name) {
-      const auto found = masks.find(name);
-      if (found == masks.end()) throw errorAbout(masksPath(scan).string(), "has no mask grid '" + name + "'");
+    const auto masks = readMaskGrids(masksPath(scan, name));
+    auto mask = [&](const std::string& grid) {
+      const auto found = masks.find(grid);
+      if (found == masks.end()) throw errorAbout(masksPath(scan, name).string(), "has no mask grid '" + grid + "'");
       return found->second;
     };
     EditSession edits;

@@ -29,19 +29,13 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr double kDoubleClickSeconds = 0.3, kIdleSeconds = 0.15, kInteractiveFrameMs = 66.0;  // 15 frames/s while the view moves
+constexpr double kDoubleClickSeconds = 0.3, kIdleSeconds = 0.15;
 
 }  // namespace
 
 bool isSessionFile(const fs::path& path) {
   const std::string name = path.filename().string(), suffix = ".voxlens.json";
   return name.size() > suffix.size() && name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
-
-double interactiveScale(double msPerPixel, int width, int height) {
-  if (!(msPerPixel > 0.0)) return 0.5;
-  const double fullMs = msPerPixel * double(width) * double(height);
-  return std::clamp(std::sqrt(kInteractiveFrameMs / fullMs), 0.1, 1.0);
 }
 
 namespace {
@@ -60,14 +54,6 @@ fs::path scanOf(const fs::path& file) {
   std::error_code ec;
   if (!fs::exists(scan, ec)) throw errorAbout(file.string(), "its scan " + scan.string() + " is missing");
   return scan;
-}
-
-Volume openVolume(const fs::path& file) {
-  std::string ext = file.extension().string();
-  if (ext == ".vdb") return readVolume(file);
-  ScanOptions options;
-  options.warn = stderrWarnings(/*quiet=*/false);
-  return ingest(readScan({file}, options));
 }
 
 
@@ -249,7 +235,7 @@ int runViewer(const ViewerOptions& options) {
   std::vector<InputEvent> script;
   if (!options.replay.empty()) script = loadEvents(options.replay);
   fs::path scan = scanOf(options.file);
-  Volume volume = openVolume(scan);
+  Volume volume = openForViewing(scan);
   const bool sessions = options.sessions && script.empty();
 
   if (!glfwInit()) throw Error("voxlens view: no display (set DISPLAY, or run under xvfb-run)");
@@ -330,7 +316,7 @@ int runViewer(const ViewerOptions& options) {
       auto openNext = [&](const fs::path& path) {
         try {
           const fs::path nextScan = scanOf(path);
-          next.emplace(nextScan, openVolume(nextScan));
+          next.emplace(nextScan, openForViewing(nextScan));
           return true;
         } catch (const Error& error) {
           session.say(error.what());

@@ -19,10 +19,6 @@ struct ViewerOptions {
   std::string view;                  ///< the opening patient view (Camera::opening); "" for the default
 };
 
-/// The resolution scale of frames while the view moves: the fraction of each side that renders
-/// in about 66 ms (15 frames/s) at the measured cost per pixel (0.5 before anything is measured), in [0.1, 1].
-double interactiveScale(double msPerPixel, int width, int height);
-
 /// Whether a path names a saved session (FILE.voxlens.json) rather than a scan.
 bool isSessionFile(const std::filesystem::path& path);
 

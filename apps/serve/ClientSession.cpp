@@ -1,0 +1,254 @@
+#include "ClientSession.h"
+
+#include "FrameCodec.h"
+
+#include <voxlens/sparse/Error.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <random>
+#include <set>
+
+namespace voxlens::serve {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr double kIdleSeconds = 0.15;        // after the last input, as in the window
+constexpr double kSaveAfterSeconds = 2.0;    // at rest this long, a changed session is saved
+constexpr int kMovingJpegQuality = 80;
+constexpr auto kTick = std::chrono::milliseconds(10);
+
+/// A session's name in the files beside the data: web-ID, where ID is 32 hex digits this server
+/// made. A client's id is used only when it has that form, so it never makes a path of its own.
+bool isSessionId(const std::string& id) {
+  return id.size() == 32 && std::all_of(id.begin(), id.end(), [](char c) { return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'); });
+}
+
+}  // namespace
+
+std::string randomHex(int bytes) {
+  std::random_device device;
+  std::string hex;
+  for (int i = 0; i < bytes; ++i) {
+    char digits[3];
+    std::snprintf(digits, sizeof digits, "%02x", unsigned(device() & 0xff));
+    hex += digits;
+  }
+  return hex;
+}
+
+FileShelf::FileShelf(std::vector<fs::path> files) : files_(std::move(files)) {
+  if (files_.empty()) throw Error("voxlens serve needs at least one file to serve");
+  std::set<std::string> seen;
+  for (const fs::path& file : files_) {
+    std::error_code ec;
+    if (!fs::exists(file, ec)) throw errorAbout(file.string(), "does not exist");
+    const std::string name = file.filename().string();
+    if (!seen.insert(name).second) throw errorAbout(file.string(), "has the name of another file served ('" + name + "'); clients open files by name");
+    names_.push_back(name);
+  }
+}
+
+std::optional<std::size_t> FileShelf::find(const nlohmann::json& file) const {
+  if (file.is_number_unsigned() && file.get<std::uint64_t>() < files_.size()) return std::size_t(file.get<std::uint64_t>());
+  if (file.is_string()) {
+    const auto named = std::find(names_.begin(), names_.end(), file.get<std::string>());
+    if (named != names_.end()) return std::size_t(named - names_.begin());
+  }
+  return std::nullopt;
+}
+
+const Volume& FileShelf::volume(std::size_t index) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto& volume = volumes_[index];
+  if (!volume) volume = std::make_unique<Volume>(openForViewing(files_.at(index)));
+  return *volume;
+}
+
+ClientSession::ClientSession(FileShelf& shelf, ServeLimits limits, Replies replies)
+    : shelf_(shelf), limits_(limits), replies_(std::move(replies)), worker_([this] { work(); }) {}
+
+ClientSession::~ClientSession() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  wake_.notify_all();
+  worker_.join();
+}
+
+void ClientSession::receive(nlohmann::json message) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    inbox_.push_back(std::move(message));
+  }
+  wake_.notify_all();
+}
+
+double ClientSession::now() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count(); }
+
+void ClientSession::work() {
+  for (;;) {
+    std::deque<nlohmann::json> batch;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      wake_.wait_for(lock, kTick, [&] { return stop_ || !inbox_.empty(); });
+      if (stop_) break;
+      batch.swap(inbox_);
+    }
+    for (const nlohmann::json& message : batch) {
+      try {
+        handle(message);
+      } catch (const std::exception& e) {  // a message the session cannot use: said, and dropped
+        refuse(message, e.what());
+      }
+    }
+    try {
+      step();
+    } catch (const std::exception& e) {
+      replies_.message(nlohmann::json{{"type", "error"}, {"message", e.what()}, {"request", ""}}.dump());
+    }
+  }
+  save();
+}
+
+void ClientSession::refuse(const nlohmann::json& message, const std::string& why) {
+  const std::string type = message.is_object() && message.contains("type") && message["type"].is_string() ? message["type"].get<std::string>() : "";
+  replies_.message(nlohmann::json{{"type", "error"}, {"message", why}, {"request", type}}.dump());
+}
+
+void ClientSession::handle(const nlohmann::json& message) {
+  const std::string type = message.at("type").get<std::string>();
+  if (type == "hello") {
+    if (greeted_) return refuse(message, "hello was sent already");
+    return hello(message);
+  }
+  if (!greeted_) return refuse(message, "the first message must be a hello");
+  if (type == "open") {
+    const auto file = shelf_.find(message.value("file", nlohmann::json()));
+    if (!file) {
+      std::string names;
+      for (const auto& name : shelf_.names()) names += (names.empty() ? "" : ", ") + name;
+      return refuse(message, "no file " + message.value("file", nlohmann::json()).dump() + " is served here; the files are " + names);
+    }
+    return open(*file, "");
+  }
+  if (!session_) return refuse(message, "no file is open");
+  InputEvent event = InputEvent::fromJson(message, "message");
+  event.time = now();
+  session_->handle(event);
+  lastInput_ = event.time;
+  restsAt_ = std::holds_alternative<input::Release>(event.action) ? event.time : event.time + kIdleSeconds;
+}
+
+void ClientSession::hello(const nlohmann::json& message) {
+  const auto side = [&](const char* name) {
+    const nlohmann::json& value = message.value(name, nlohmann::json());
+    if (!value.is_number_integer() || value.get<std::int64_t>() < 16 || value.get<std::int64_t>() > limits_.maxSide)
+      throw Error(std::string("hello: \"") + name + "\" must be a whole number of pixels from 16 to " + std::to_string(limits_.maxSide));
+    return int(value.get<std::int64_t>());
+  };
+  width_ = side("width");
+  height_ = side("height");
+  const auto file = shelf_.find(message.value("file", nlohmann::json(0u)));
+  if (!file) throw Error("hello: no file " + message.value("file", nlohmann::json()).dump() + " is served here");
+  const std::string asked = message.value("session", std::string());
+  const bool returning = isSessionId(asked);
+  id_ = returning ? asked : randomHex(16);
+  greeted_ = true;
+  open(*file, returning ? "web-" + id_ : "");
+  nlohmann::json tools = nlohmann::json::array();
+  for (const auto& [name, does] : ViewerSession::toolHelp()) tools.push_back({{"name", name}, {"does", does}});
+  replies_.message(nlohmann::json{{"type", "welcome"},
+                               {"session", id_},
+                               {"files", shelf_.names()},
+                               {"file", *file},
+                               {"presets", session_->presetNames()},
+                               {"tools", tools},
+                               {"width", width_},
+                               {"height", height_}}
+                    .dump());
+}
+
+void ClientSession::open(std::size_t file, const std::string& restoreName) {
+  save();
+  const Volume& volume = shelf_.volume(file);
+  renderer_.reset();
+  session_ = std::make_unique<ViewerSession>(volume, width_, height_);
+  renderer_ = std::make_unique<FrameRenderer>(volume);
+  if (!restoreName.empty()) session_->restoreSession(shelf_.path(file), restoreName);
+  file_ = file;
+  requestedKey_.clear();
+  sentState_.clear();
+  savedKey_ = session_->viewKey();
+  requested_ = shown_ = 0;
+}
+
+void ClientSession::step() {
+  if (!session_) return;
+  const double t = now();
+  session_->advance(t);
+  if (session_->takeExportRequest()) session_->say("the browser saves the view: right-click it and save the image");
+  const bool interactive = session_->dragging() || session_->animating() || t < restsAt_;
+  const double scale = interactive ? interactiveScale(msPerPixel_, width_, height_) : 1.0;
+  // At rest the view is rendered again even when its moving frames were already at full
+  // resolution: the rest frame is the lossless one.
+  const std::string key = session_->viewKey() + std::to_string(scale) + (interactive ? " moving" : " at rest");
+  if (key != requestedKey_) {
+    requestedKey_ = key;
+    requestedAtRest_ = !interactive;
+    FrameRequest request = mainViewRequest(*session_, scale);
+    request.serial = ++requested_;
+    renderer_->request(std::move(request));
+  }
+  double ms = 0.0, frameScale = 1.0;
+  if (renderer_->take(shown_, image_, ms, frameScale)) {
+    msPerPixel_ = ms / std::max(1.0, double(image_.width) * double(image_.height));
+    sendFrame(image_, ms, frameScale, requestedAtRest_ && shown_ == requested_);
+  }
+  // "frame": the serial of the frame that shows this state (or a newer one will).
+  const std::string state = nlohmann::json{{"type", "state"},
+                                           {"state", session_->state()},
+                                           {"status", session_->status()},
+                                           {"message", session_->message()},
+                                           {"frame", requested_}}
+                                .dump();
+  if (state != sentState_) {
+    sentState_ = state;
+    replies_.state(state);
+  }
+  if (!interactive && t - lastInput_ > kSaveAfterSeconds) save();
+}
+
+void ClientSession::sendFrame(const Image& image, double ms, double scale, bool full) {
+  std::string encoded;
+  if (full) {
+    const std::vector<unsigned char> png = encodePng(image);
+    encoded.assign(png.begin(), png.end());
+  } else {
+    encoded = encodeJpeg(image, kMovingJpegQuality);
+  }
+  const std::string header = nlohmann::json{{"serial", shown_}, {"width", image.width}, {"height", image.height}, {"scale", scale},
+                                            {"ms", ms}, {"format", full ? "png" : "jpeg"}, {"full", full}}
+                                 .dump();
+  std::string message(4, '\0');
+  const auto length = std::uint32_t(header.size());
+  for (int i = 0; i < 4; ++i) message[std::size_t(i)] = char((length >> (8 * i)) & 0xff);
+  message += header;
+  message += encoded;
+  replies_.frame(std::move(message));
+}
+
+void ClientSession::save() {
+  if (!session_ || !file_ || session_->viewKey() == savedKey_) return;
+  try {
+    session_->saveSession(shelf_.path(*file_), "web-" + id_);
+  } catch (const Error& e) {
+    session_->say(e.what());
+  }
+  savedKey_ = session_->viewKey();
+}
+
+}  // namespace voxlens::serve

@@ -1,0 +1,117 @@
+/// @file ClientSession.h
+/// @brief One browser client of `voxlens serve`: its own ViewerSession and render thread, fed the
+/// client's messages and sending back its state and the newest frame. Window-free and
+/// network-free: the server hands it parsed messages and gives it two ways to answer.
+#pragma once
+
+#include "FrameRenderer.h"
+#include "Server.h"
+#include "ViewerSession.h"
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <thread>
+
+namespace voxlens::serve {
+
+/// `bytes` random bytes (std::random_device) as lowercase hex: access tokens and session ids.
+std::string randomHex(int bytes);
+
+/// The files clients may open, each read once, on first use, and shared by every client.
+class FileShelf {
+ public:
+  /// @throw Error for a missing file or a name given twice (clients name files by name).
+  explicit FileShelf(std::vector<std::filesystem::path> files);
+  const std::vector<std::string>& names() const { return names_; }
+  const std::filesystem::path& path(std::size_t index) const { return files_.at(index); }
+  /// The file a message names, by its index or its name in names(); nothing for anything else.
+  /// Never a path: what a client sends never reaches the filesystem.
+  std::optional<std::size_t> find(const nlohmann::json& file) const;
+  /// @throw Error naming the file when it cannot be read.
+  const Volume& volume(std::size_t index);
+
+ private:
+  std::vector<std::filesystem::path> files_;
+  std::vector<std::string> names_;
+  std::mutex mutex_;
+  std::map<std::size_t, std::unique_ptr<Volume>> volumes_;
+};
+
+/// How a client session answers. A message (JSON text: welcome, error) is sent in turn; a state
+/// (JSON text) and a frame (binary) each replace the one of their kind that the connection has
+/// not started sending, so that a slow client gets the newest, and no queue builds up.
+struct Replies {
+  std::function<void(std::string)> message;
+  std::function<void(std::string)> state;
+  std::function<void(std::string)> frame;
+};
+
+/// @brief The protocol, client to server (text messages, JSON objects with a "type"):
+/// - {"type":"hello","width":W,"height":H,"file":F,"session":ID}: first, once. F (index or
+///   name) and ID (the session a welcome gave) are optional; with ID, the client's saved
+///   session on F is restored. Answered by "welcome".
+/// - {"type":"open","file":F}: another of the files, by index or name.
+/// - any viewer event of an event script ("press", "move", "wheel", "key", "tool", "preset", ...;
+///   InputEvent.h) but "open", timed by the server as it arrives.
+/// - {"type":"frame-ack"} once a frame is drawn: at most two frames are on their way unacknowledged
+///   (the connection keeps only the newest of the rest), so a slow client is never sent a backlog.
+/// Server to client: "welcome" {session, files, file, presets, tools, width, height}; "state"
+/// {state, status, message, frame: the serial of the frame that shows it} whenever they change;
+/// "error" {message, request}; and binary
+/// frames: a 4-byte little-endian length, that many bytes of JSON {serial, width, height,
+/// scale, ms, format: "jpeg"|"png", full}, then the image file's bytes.
+class ClientSession {
+ public:
+  ClientSession(FileShelf& shelf, ServeLimits limits, Replies replies);
+  ~ClientSession();  // stops the worker and saves the session
+  ClientSession(const ClientSession&) = delete;
+  ClientSession& operator=(const ClientSession&) = delete;
+
+  /// A message from the client (any thread): it is handled in order on the session's worker.
+  void receive(nlohmann::json message);
+
+ private:
+  void work();
+  void handle(const nlohmann::json& message);
+  void hello(const nlohmann::json& message);
+  void open(std::size_t file, const std::string& restoreName);
+  void refuse(const nlohmann::json& message, const std::string& why);
+  void step();
+  void sendFrame(const Image& image, double ms, double scale, bool full);
+  void save();
+  double now() const;
+
+  FileShelf& shelf_;
+  ServeLimits limits_;
+  Replies replies_;
+  const std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
+
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::deque<nlohmann::json> inbox_;
+  bool stop_ = false;
+
+  // The worker's own (only it touches them).
+  bool greeted_ = false;
+  std::string id_;
+  int width_ = 0, height_ = 0;
+  std::optional<std::size_t> file_;
+  std::unique_ptr<ViewerSession> session_;
+  std::unique_ptr<FrameRenderer> renderer_;
+  std::uint64_t requested_ = 0, shown_ = 0;
+  bool requestedAtRest_ = false;  // the last request was made with the view at rest
+  std::string requestedKey_, sentState_, savedKey_;
+  double lastInput_ = 0.0, restsAt_ = 0.0, msPerPixel_ = 0.0;
+  Image image_;
+
+  std::thread worker_;  // last: it starts once everything above is made
+};
+
+}  // namespace voxlens::serve
