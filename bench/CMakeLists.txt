@@ -28,4 +28,4 @@ add_executable(voxlens_bench_render_call render_call_bench.cpp)
 target_link_libraries(voxlens_bench_render_call PRIVATE voxlens_render voxlens_warnings)
 
 add_executable(voxlens_bench_serve serve_bench.cpp)
-target_link_libraries(voxlens_bench_serve PRIVATE voxlens_serve voxlens_ingest voxlens_warnings)
+target_link_libraries(voxlens_bench_serve PRIVATE voxlens_serve voxlens_viewer_session voxlens_ingest voxlens_warnings)

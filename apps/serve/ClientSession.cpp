@@ -19,6 +19,7 @@ constexpr double kIdleSeconds = 0.15;        // after the last input, as in the 
 constexpr double kSaveAfterSeconds = 2.0;    // at rest this long, a changed session is saved
 constexpr int kMovingJpegQuality = 80;
 constexpr auto kTick = std::chrono::milliseconds(10);
+constexpr double kTickSeconds = 0.010;
 
 /// A session's name in the files beside the data: web-ID, where ID is 32 hex digits this server
 /// made. A client's id is used only when it has that form, so it never makes a path of its own.
@@ -94,10 +95,12 @@ void ClientSession::work() {
     std::deque<nlohmann::json> batch;
     {
       std::unique_lock<std::mutex> lock(mutex_);
-      wake_.wait_for(lock, kTick, [&] { return stop_ || !inbox_.empty(); });
+      wake_.wait_for(lock, kTick, [&] { return stop_ || !inbox_.empty() || frameReady_; });
       if (stop_) break;
       batch.swap(inbox_);
+      frameReady_ = false;
     }
+    inputArrived_ = inputArrived_ || !batch.empty();
     for (const nlohmann::json& message : batch) {
       try {
         handle(message);
@@ -177,7 +180,13 @@ void ClientSession::open(std::size_t file, const std::string& restoreName) {
   const Volume& volume = shelf_.volume(file);
   renderer_.reset();
   session_ = std::make_unique<ViewerSession>(volume, width_, height_);
-  renderer_ = std::make_unique<FrameRenderer>(volume);
+  renderer_ = std::make_unique<FrameRenderer>(volume, [this] {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      frameReady_ = true;
+    }
+    wake_.notify_all();
+  });
   if (!restoreName.empty()) session_->restoreSession(shelf_.path(file), restoreName);
   file_ = file;
   requestedKey_.clear();
@@ -189,6 +198,21 @@ void ClientSession::open(std::size_t file, const std::string& restoreName) {
 void ClientSession::step() {
   if (!session_) return;
   const double t = now();
+  // The view moves on input and once a tick (animations); a finished frame, which also wakes the
+  // worker, goes out at once without another frame being asked for.
+  if (inputArrived_ || t - lastAdvance_ >= kTickSeconds) {
+    inputArrived_ = false;
+    lastAdvance_ = t;
+    moveOn(t);
+  }
+  double ms = 0.0, frameScale = 1.0;
+  if (renderer_->take(shown_, image_, ms, frameScale)) {
+    msPerPixel_ = ms / std::max(1.0, double(image_.width) * double(image_.height));
+    sendFrame(image_, ms, frameScale, requestedAtRest_ && shown_ == requested_);
+  }
+}
+
+void ClientSession::moveOn(double t) {
   session_->advance(t);
   if (session_->takeExportRequest()) session_->say("the browser saves the view: right-click it and save the image");
   const bool interactive = session_->dragging() || session_->animating() || t < restsAt_;
@@ -202,11 +226,6 @@ void ClientSession::step() {
     FrameRequest request = mainViewRequest(*session_, scale);
     request.serial = ++requested_;
     renderer_->request(std::move(request));
-  }
-  double ms = 0.0, frameScale = 1.0;
-  if (renderer_->take(shown_, image_, ms, frameScale)) {
-    msPerPixel_ = ms / std::max(1.0, double(image_.width) * double(image_.height));
-    sendFrame(image_, ms, frameScale, requestedAtRest_ && shown_ == requested_);
   }
   // "frame": the serial of the frame that shows this state (or a newer one will).
   const std::string state = nlohmann::json{{"type", "state"},

@@ -84,6 +84,7 @@ class ClientSession {
   void open(std::size_t file, const std::string& restoreName);
   void refuse(const nlohmann::json& message, const std::string& why);
   void step();
+  void moveOn(double now);  // animations advanced, the frame asked for, the state sent
   void sendFrame(const Image& image, double ms, double scale, bool full);
   void save();
   double now() const;
@@ -96,6 +97,7 @@ class ClientSession {
   std::mutex mutex_;
   std::condition_variable wake_;
   std::deque<nlohmann::json> inbox_;
+  bool frameReady_ = false;  // the render thread finished a frame
   bool stop_ = false;
 
   // The worker's own (only it touches them).
@@ -108,7 +110,8 @@ class ClientSession {
   std::uint64_t requested_ = 0, shown_ = 0;
   bool requestedAtRest_ = false;  // the last request was made with the view at rest
   std::string requestedKey_, sentState_, savedKey_;
-  double lastInput_ = 0.0, restsAt_ = 0.0, msPerPixel_ = 0.0;
+  double lastInput_ = 0.0, restsAt_ = 0.0, msPerPixel_ = 0.0, lastAdvance_ = -1.0;
+  bool inputArrived_ = false;
   Image image_;
 
   std::thread worker_;  // last: it starts once everything above is made

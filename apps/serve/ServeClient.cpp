@@ -14,7 +14,6 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-constexpr auto kLongestWait = std::chrono::seconds(15);
 constexpr auto kMoveEvery = std::chrono::milliseconds(20);
 
 }  // namespace
@@ -25,8 +24,10 @@ std::uint32_t frameHeaderLength(const std::string& frame) {
   return length;
 }
 
-ServeClient::ServeClient(std::uint16_t port, const std::string& token) : ws_(ioc_) {
+ServeClient::ServeClient(std::uint16_t port, const std::string& token, std::chrono::seconds longestWait)
+    : ws_(ioc_), longestWait_(longestWait) {
   ws_.next_layer().connect({net::ip::make_address("127.0.0.1"), port});
+  ws_.next_layer().set_option(tcp::no_delay(true));  // acknowledgements go at once, as a browser's do
   ws_.handshake("127.0.0.1", "/socket?token=" + token);
 }
 
@@ -57,12 +58,12 @@ ServerMessage ServeClient::read() {
     done = true;
   });
   ioc_.restart();
-  ioc_.run_for(kLongestWait);
+  ioc_.run_for(longestWait_);
   if (!done) {  // end the read before its buffer goes
     beast::get_lowest_layer(ws_).close();
     ioc_.restart();
     ioc_.run();
-    throw std::runtime_error("no message from voxlens serve within 15 s");
+    throw std::runtime_error("no message from voxlens serve within " + std::to_string(longestWait_.count()) + " s");
   }
   if (ec) throw beast::system_error(ec);
   const std::string bytes = beast::buffers_to_string(buffer.data());
@@ -80,6 +81,7 @@ ServerMessage ServeClient::read() {
   m.json = nlohmann::json::parse(bytes.substr(4, length));
   m.image = bytes.substr(4 + length);
   send({{"type", "frame-ack"}});
+  lastFrame_ = m;
   return m;
 }
 
@@ -91,8 +93,8 @@ nlohmann::json ServeClient::until(const std::string& type) {
 }
 
 ServerMessage ServeClient::untilFullFrame(nlohmann::json* state) {
-  for (;;) {
-    ServerMessage m = read();
+  // The frame last read may be it already (the view at rest sends no more).
+  for (ServerMessage m = lastFrame_;; m = read()) {
     if (!m.text && m.json.at("full").get<bool>() && m.json.at("serial").get<std::uint64_t>() >= lastStateFrame_) {
       if (state) *state = lastState_;
       return m;
@@ -104,6 +106,17 @@ nlohmann::json ServeClient::untilState(const std::function<bool(const nlohmann::
   for (;;) {
     const ServerMessage m = read();
     if (m.text && m.json.at("type") == "state" && done(m.json.at("state"))) return m.json.at("state");
+  }
+}
+
+std::pair<double, double> ServeClient::latencyOf(const nlohmann::json& event) {
+  const std::uint64_t before = untilFullFrame().json.at("serial").get<std::uint64_t>();
+  const auto sent = Clock::now();
+  send(event);
+  for (;;) {
+    const ServerMessage m = read();
+    if (!m.text && m.json.at("serial").get<std::uint64_t>() > before)
+      return {std::chrono::duration<double>(Clock::now() - sent).count(), m.json.at("ms").get<double>()};
   }
 }
 
@@ -157,7 +170,10 @@ ServeClient::Drag ServeClient::drag(double seconds, std::chrono::milliseconds re
   };
   std::function<void()> readNext = [&] {
     ws_.async_read(buffer, [&](beast::error_code ec, std::size_t) {
-      if (ec) return void(++d.errors);
+      if (ec) {  // the socket closed under it at the end is no error
+        if (ec != net::error::operation_aborted) ++d.errors;
+        return;
+      }
       const std::string bytes = beast::buffers_to_string(buffer.data());
       buffer.consume(buffer.size());
       if (!ws_.got_text()) {
@@ -173,6 +189,7 @@ ServeClient::Drag ServeClient::drag(double seconds, std::chrono::milliseconds re
         ++d.frames;
         d.bytes += double(bytes.size() - 4 - length);
         d.renderMs.push_back(header.at("ms").get<double>());
+        d.scales.push_back(header.at("scale").get<double>());
         if (firstUnshownInput) d.latencies.push_back(std::chrono::duration<double>(now - *firstUnshownInput).count());
         firstUnshownInput.reset();
         d.longestGapSeconds = std::max(d.longestGapSeconds, std::chrono::duration<double>(now - lastFrame).count());

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace voxlens::serve {
@@ -29,9 +30,11 @@ std::uint32_t frameHeaderLength(const std::string& frame);
 
 class ServeClient {
  public:
-  /// Connects to 127.0.0.1:port and opens the socket with the token.
+  /// Connects to 127.0.0.1:port and opens the socket with the token. A read waits at most
+  /// `longestWait` for a message (a server making its first frames of a large volume, for several
+  /// clients at once, on few cores, may need more than the default).
   /// @throw boost::system::system_error when the server refuses it.
-  ServeClient(std::uint16_t port, const std::string& token);
+  ServeClient(std::uint16_t port, const std::string& token, std::chrono::seconds longestWait = std::chrono::seconds(15));
 
   void send(const nlohmann::json& message) { sendText(message.dump()); }
   void sendText(const std::string& text);
@@ -40,7 +43,7 @@ class ServeClient {
   nlohmann::json hello(int width, int height, nlohmann::json more = nlohmann::json::object());
 
   /// The next message; a frame is acknowledged, as the page does once it drew it.
-  /// @throw std::runtime_error when nothing comes within 15 s; boost::system::system_error when
+  /// @throw std::runtime_error when nothing comes within the longest wait; boost::system::system_error when
   /// the socket closes.
   ServerMessage read();
   /// Reads until a text message of this type (frames and other texts pass by).
@@ -49,6 +52,9 @@ class ServeClient {
   ServerMessage untilFullFrame(nlohmann::json* state = nullptr);
   /// Reads until a state for which `done` holds; returns it.
   nlohmann::json untilState(const std::function<bool(const nlohmann::json&)>& done);
+  /// From the view at rest: the seconds from sending `event` to the first frame after it, and
+  /// that frame's render time on the server (ms).
+  std::pair<double, double> latencyOf(const nlohmann::json& event);
   /// Whether the server closes the socket within `seconds` (messages before that pass by).
   bool closedWithin(double seconds);
 
@@ -62,6 +68,7 @@ class ServeClient {
     /// Per frame, from the first input it was the first frame after, to its arrival (seconds).
     std::vector<double> latencies;
     std::vector<double> renderMs;               ///< the server's render time of each frame
+    std::vector<double> scales;                 ///< each frame's resolution scale
   };
   /// Drags across a width x height view for `seconds` (a move every 20 ms, as a mouse sends
   /// them) while it reads what comes, pausing `readPause` before each read (a slow client).
@@ -71,8 +78,10 @@ class ServeClient {
  private:
   boost::asio::io_context ioc_;
   boost::beast::websocket::stream<boost::asio::ip::tcp::socket> ws_;
+  std::chrono::seconds longestWait_;
   nlohmann::json lastState_;          // the last state read
   std::uint64_t lastStateFrame_ = 0;  // the serial of the frame that shows it
+  ServerMessage lastFrame_{true, {}, {}};  // the last frame read (none yet: a text)
 };
 
 }  // namespace voxlens::serve

@@ -105,6 +105,13 @@ std::pair<std::string, std::string> pathAndToken(const std::string& target) {
   return {path, token};
 }
 
+/// A frame's acknowledgement: a small {"type":"frame-ack"}, told apart before the rate limit.
+bool isAcknowledgement(const std::string& text) {
+  if (text.size() > 64) return false;
+  const nlohmann::json message = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  return message.is_object() && message.value("type", std::string()) == "frame-ack";
+}
+
 /// Compares in time that does not depend on where the strings differ.
 bool sameToken(const std::string& given, const std::string& token) {
   if (given.size() != token.size()) return false;
@@ -169,6 +176,8 @@ class SocketSession : public std::enable_shared_from_this<SocketSession> {
     const ServeLimits& limits = state_->options.limits;
     if (!ws_.got_text()) {
       refuse("a binary message: the protocol's messages are JSON text");
+    } else if (isAcknowledgement(text)) {
+      acknowledged();  // never dropped, whatever the rate: a dropped one would stall the frames
     } else if (bytes > limits.messageBytes) {
       refuse("a message of " + std::to_string(bytes) + " bytes, over the limit of " + std::to_string(limits.messageBytes) + ": dropped");
     } else if (!withinRate()) {
@@ -178,8 +187,6 @@ class SocketSession : public std::enable_shared_from_this<SocketSession> {
       nlohmann::json message = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
       if (!message.is_object() || !message.contains("type") || !message["type"].is_string())
         refuse(message.is_discarded() ? "a message that is not JSON: dropped" : "a message that is not a JSON object with a \"type\": dropped");
-      else if (message["type"] == "frame-ack")
-        acknowledged();
       else
         client_->receive(std::move(message));
     }
@@ -265,7 +272,12 @@ class SocketSession : public std::enable_shared_from_this<SocketSession> {
 /// One HTTP connection: requests answered in turn until one upgrades to the socket.
 class HttpSession : public std::enable_shared_from_this<HttpSession> {
  public:
-  HttpSession(tcp::socket&& socket, std::shared_ptr<Server::State> state) : stream_(std::move(socket)), state_(std::move(state)) {}
+  HttpSession(tcp::socket&& socket, std::shared_ptr<Server::State> state) : stream_(std::move(socket)), state_(std::move(state)) {
+    // Frames follow small state messages: Nagle's algorithm would hold them for the client's
+    // delayed acknowledgement (40 ms).
+    beast::error_code ignored;
+    stream_.socket().set_option(tcp::no_delay(true), ignored);
+  }
   ~HttpSession() { state_->closed(this); }
 
   void run() {

@@ -31,7 +31,8 @@ FrameRequest mainViewRequest(const ViewerSession& session, double scale) {
   return r;
 }
 
-FrameRenderer::FrameRenderer(const Volume& volume) : raycaster_(volume), thread_([this] { loop(); }) {}
+FrameRenderer::FrameRenderer(const Volume& volume, std::function<void()> onFrame)
+    : raycaster_(volume), onFrame_(std::move(onFrame)), thread_([this] { loop(); }) {}
 
 FrameRenderer::~FrameRenderer() {
   {
@@ -98,6 +99,7 @@ void FrameRenderer::loop() {
       doneScale_ = r.settings.resolutionScale;
     }
     finished_.notify_all();
+    if (onFrame_) onFrame_();
   }
 }
 

@@ -11,6 +11,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <cstdint>
+#include <functional>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -40,7 +41,9 @@ double interactiveScale(double msPerPixel, int width, int height);
 /// Renders the latest request on its own thread with its own raycaster over the same grid.
 class FrameRenderer {
  public:
-  explicit FrameRenderer(const Volume& volume);
+  /// `onFrame` is called on the render thread after each frame is finished (a server's worker
+  /// wakes on it to send the frame at once, rather than find it at its next look).
+  explicit FrameRenderer(const Volume& volume, std::function<void()> onFrame = {});
   ~FrameRenderer();
   FrameRenderer(const FrameRenderer&) = delete;
   FrameRenderer& operator=(const FrameRenderer&) = delete;
@@ -60,6 +63,7 @@ class FrameRenderer {
   void loop();
 
   Raycaster raycaster_;
+  std::function<void()> onFrame_;
   std::optional<TransferFunction> tf_;  // the raycaster's, once it has one
   std::atomic<std::uint64_t> tfChanges_{0};
   std::mutex mutex_;
