@@ -116,6 +116,25 @@ TEST(Serve, EveryRequestNeedsTheToken) {
   EXPECT_EQ(get(server.port(), "/socket?token=" + token.substr(2), http::verb::get, true).first, 401u);
 }
 
+// The command refuses what it cannot serve in one line, before it listens.
+TEST(Serve, TheCommandRefusesMissingFilesBadAddressesAndBusyPorts) {
+  TempDir dir;
+  const fs::path bag = writeBag(dir);
+  std::string err;
+  EXPECT_EQ(test::runVoxlens("serve " + (dir / "missing.vdb").string(), nullptr, &err), 1);
+  EXPECT_EQ(err, "voxlens: " + (dir / "missing.vdb").string() + ": does not exist\n");
+  fs::create_directories(dir / "other");
+  fs::copy_file(bag, dir / "other" / "bag.vdb");
+  EXPECT_EQ(test::runVoxlens("serve " + bag.string() + " " + (dir / "other" / "bag.vdb").string(), nullptr, &err), 1);
+  EXPECT_NE(err.find("has the name of another file served ('bag.vdb'); clients open files by name"), std::string::npos) << err;
+  EXPECT_EQ(test::runVoxlens("serve " + bag.string() + " --bind 999.1.1.1", nullptr, &err), 1);
+  EXPECT_EQ(err, "voxlens: --bind 999.1.1.1: not an IP address\n");
+  RunningServer busy(serving(bag));
+  const std::string port = std::to_string(busy.port());
+  EXPECT_EQ(test::runVoxlens("serve " + bag.string() + " --port " + port, nullptr, &err), 1);
+  EXPECT_EQ(err, "voxlens: cannot listen on 127.0.0.1:" + port + ": Address already in use\n");
+}
+
 TEST(Serve, AClientDrivesItsOwnSessionAndItsFramesAreVoxlensRenders) {
   TempDir dir;
   const fs::path bag = writeBag(dir);
