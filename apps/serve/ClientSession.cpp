@@ -50,6 +50,7 @@ FileShelf::FileShelf(std::vector<fs::path> files) : files_(std::move(files)) {
     if (!seen.insert(name).second) throw errorAbout(file.string(), "has the name of another file served ('" + name + "'); clients open files by name");
     names_.push_back(name);
   }
+  for (const fs::path& file : files_) volumes_.push_back(openForViewing(file));
 }
 
 std::optional<std::size_t> FileShelf::find(const nlohmann::json& file) const {
@@ -59,13 +60,6 @@ std::optional<std::size_t> FileShelf::find(const nlohmann::json& file) const {
     if (named != names_.end()) return std::size_t(named - names_.begin());
   }
   return std::nullopt;
-}
-
-const Volume& FileShelf::volume(std::size_t index) {
-  std::lock_guard<std::mutex> lock(mutex_);
-  auto& volume = volumes_[index];
-  if (!volume) volume = std::make_unique<Volume>(openForViewing(files_.at(index)));
-  return *volume;
 }
 
 ClientSession::ClientSession(FileShelf& shelf, ServeLimits limits, Replies replies)

@@ -14,7 +14,6 @@
 #include <condition_variable>
 #include <deque>
 #include <functional>
-#include <map>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -24,24 +23,25 @@ namespace voxlens::serve {
 /// `bytes` random bytes (std::random_device) as lowercase hex: access tokens and session ids.
 std::string randomHex(int bytes);
 
-/// The files clients may open, each read once, on first use, and shared by every client.
+/// The files clients may open, each read once, when the server starts, and shared by every
+/// client. Reading them before any client's threads exist keeps the readers' forked trial
+/// parses (sparse/Sandbox.h) away from threads that hold locks.
 class FileShelf {
  public:
-  /// @throw Error for a missing file or a name given twice (clients name files by name).
+  /// @throw Error for a missing file, a name given twice (clients name files by name) or a file
+  /// that cannot be read.
   explicit FileShelf(std::vector<std::filesystem::path> files);
   const std::vector<std::string>& names() const { return names_; }
   const std::filesystem::path& path(std::size_t index) const { return files_.at(index); }
   /// The file a message names, by its index or its name in names(); nothing for anything else.
   /// Never a path: what a client sends never reaches the filesystem.
   std::optional<std::size_t> find(const nlohmann::json& file) const;
-  /// @throw Error naming the file when it cannot be read.
-  const Volume& volume(std::size_t index);
+  const Volume& volume(std::size_t index) const { return volumes_.at(index); }
 
  private:
   std::vector<std::filesystem::path> files_;
   std::vector<std::string> names_;
-  std::mutex mutex_;
-  std::map<std::size_t, std::unique_ptr<Volume>> volumes_;
+  std::vector<Volume> volumes_;
 };
 
 /// How a client session answers. A message (JSON text: welcome, error) is sent in turn; a state

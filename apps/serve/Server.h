@@ -35,8 +35,9 @@ struct ServeOptions {
 /// A server listening on its address from construction until stop() or destruction.
 class Server {
  public:
-  /// Checks the files (each must exist and be unique by name), binds and listens.
-  /// @throw Error for a missing file, a name given twice, or an address that cannot be bound.
+  /// Checks and reads the files (each must exist, be readable and be unique by name), binds and
+  /// listens.
+  /// @throw Error for a missing or unreadable file, a name given twice, or an address that cannot be bound.
   explicit Server(ServeOptions options);
   ~Server();
   Server(const Server&) = delete;

@@ -1,6 +1,7 @@
 #include <voxlens/sparse/Sandbox.h>
 
 #include <poll.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -41,6 +42,7 @@ enum class Trial { Done, Late };
 Trial runTrial(const std::string& what, const std::function<void()>& parse, int patience, int& status, std::string& message) {
   int channel[2];
   if (::pipe(channel) != 0) throw errorAbout(what, "cannot create a pipe for the trial parse");
+  const pid_t parent = ::getpid();
   const pid_t child = ::fork();
   if (child < 0) {
     ::close(channel[0]);
@@ -48,6 +50,10 @@ Trial runTrial(const std::string& what, const std::function<void()>& parse, int 
     throw errorAbout(what, "cannot fork for the trial parse");
   }
   if (child == 0) {
+    // A child left waiting (on a lock another thread held at the fork) dies with its parent,
+    // rather than outlive it holding the parent's output open.
+    ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+    if (::getppid() != parent) ::_exit(1);
     ::close(channel[0]);
     int exitStatus = 0;
     std::string error;

@@ -324,10 +324,14 @@ TEST(Serve, EightClientsDraggingAtOnceEachKeepGettingTheNewestFrame) {
   std::vector<std::thread> threads;
   for (int c = 0; c < kClients; ++c)
     threads.emplace_back([&, c] {
-      Client client(server.port(), server.token());
-      client.hello(kWidth, kHeight);
-      // The last client reads one message every 150 ms: a slow link.
-      drags[std::size_t(c)] = client.drag(seconds, std::chrono::milliseconds(c == kClients - 1 ? 150 : 0), kWidth, kHeight);
+      try {
+        Client client(server.port(), server.token());
+        client.hello(kWidth, kHeight);
+        // The last client reads one message every 150 ms: a slow link.
+        drags[std::size_t(c)] = client.drag(seconds, std::chrono::milliseconds(c == kClients - 1 ? 150 : 0), kWidth, kHeight);
+      } catch (const std::exception& e) {  // a test failure, not an end of the process
+        ADD_FAILURE() << "client " << c << ": " << e.what();
+      }
     });
   for (std::thread& t : threads) t.join();
   const double rssAfter = peakRssMib();
