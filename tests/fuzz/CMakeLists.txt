@@ -48,6 +48,10 @@ target_sources(fuzz-vdb PRIVATE ThrowingNew.cpp)
 # deflated data sets) and from its JPEG headers (ingest/src/JpegHeader.cpp); leaks on the
 # libraries' failing paths are named in lsan-suppressions.txt. Users never meet a crash of
 # theirs in-process: voxlens parses both formats in a forked child first (sparse/Sandbox.h).
+# What still breaks OpenVDB is kept in open-findings/ (a damaged tile flag that its topology read
+# takes into a bool and then hangs on), so the .vdb target runs apart, as the label
+# fuzz-dependencies, until open-findings/ is empty.
+set_tests_properties(Fuzz.vdb PROPERTIES LABELS fuzz-dependencies)
 # Series stacking (slice order, positions, spacing, orientation): three slices of the real CT head
 # in one input, in order and out of it, each file followed by a separator (fuzz_reader.cpp).
 voxlens_fuzz(dicom-series ${seeds}/ct-head-3-slices.dcmseries ${seeds}/ct-head-slices-out-of-order.dcmseries)
