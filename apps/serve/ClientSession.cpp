@@ -19,7 +19,7 @@ constexpr double kIdleSeconds = 0.15;        // after the last input, as in the 
 constexpr double kSaveAfterSeconds = 2.0;    // at rest this long, a changed session is saved
 constexpr int kMovingJpegQuality = 80;
 constexpr auto kTick = std::chrono::milliseconds(10);
-constexpr double kTickSeconds = 0.010;
+constexpr double kTickSeconds = std::chrono::duration<double>(kTick).count();
 
 /// A session's name in the files beside the data: web-ID, where ID is 32 hex digits this server
 /// made. A client's id is used only when it has that form, so it never makes a path of its own.

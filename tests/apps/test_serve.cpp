@@ -20,9 +20,7 @@
 
 #include <chrono>
 #include <cstdio>
-#include <deque>
 #include <cstdlib>
-#include <functional>
 #include <thread>
 
 namespace voxlens {
