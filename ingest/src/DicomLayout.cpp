@@ -6,6 +6,7 @@
 
 #include <voxlens/sparse/Error.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
@@ -96,16 +97,20 @@ class ElementWalk {
       meta = group == 0x0002;
     }
     bool inFragments = false;  // after an undefined-length Pixel Data: items hold bytes, not elements
-    // The data sets being walked, innermost last: the file's, then each item entered. Tags ascend
-    // within each (GDCM's look-ups go wrong otherwise); a defined-length item ends at its end. A
-    // sequence delimiter ends an undefined-length sequence of the innermost data set: GDCM
-    // asserts on one that comes while an item of that sequence is still open.
-    struct DataSet {
+    // What is being walked, innermost last: the file's data set, then each item entered and each
+    // defined-length sequence. Tags ascend within a data set (GDCM's look-ups go wrong
+    // otherwise). Whatever a level holds ends by its end, and so by every end around it: GDCM
+    // reads an item that claims more into the elements after its sequence and asserts on what it
+    // meets there (a fuzz finding). A sequence delimiter ends an undefined-length sequence of the
+    // innermost data set: GDCM asserts on one that comes while an item of that sequence is still open.
+    struct Level {
+      bool sequence;  // a defined-length sequence: it holds items only
       std::uint32_t lastTag;
-      std::uint64_t end;
+      std::uint64_t end;  // its own end or an enclosing one, whichever comes first
       int openSequences = 0;  // undefined-length sequences begun in this data set, not yet ended
     };
-    std::vector<DataSet> sets{{0, kNoEnd}};
+    std::vector<Level> sets{{false, 0, kNoEnd}};
+    const auto enter = [&](bool sequence, std::uint64_t end) { sets.push_back({sequence, 0, std::min(end, sets.back().end)}); };
     while (at + 8 <= size_) {
       if (meta && u16(at, false) != 0x0002) {  // the meta group is over: the data set's syntax now
         meta = false;
@@ -129,16 +134,19 @@ class ElementWalk {
         }
         at += 8;
         if (tag == kSequenceEnd) inFragments = false;
-        if (tag == kItemEnd && sets.size() > 1) sets.pop_back();
+        if (tag == kItemEnd && sets.size() > 1 && !sets.back().sequence) sets.pop_back();
         if (tag != kItem) continue;
-        if (length != kUndefinedLength) fits(tag, at, length);
+        if (length != kUndefinedLength) fits(tag, at, length, sets.back().end);
         if (inFragments) {  // a fragment's bytes; an item's elements are walked
           checkJpegFragment(at, length, bigEndian);
           at += length;
         }
-        else sets.push_back({0, length == kUndefinedLength ? kNoEnd : at + length});
+        else enter(false, length == kUndefinedLength ? kNoEnd : at + length);
         continue;
       }
+      if (sets.back().sequence)
+        throw errorAbout(path_.string(), "damaged DICOM: element " + tagText(tag) + " at byte " + std::to_string(at) +
+                                             " lies in a sequence outside its items");
       if (tag <= sets.back().lastTag)
         throw errorAbout(path_.string(), "damaged DICOM: element " + tagText(tag) + " at byte " + std::to_string(at) +
                                              " follows " + tagText(sets.back().lastTag) + "; a data set's tags must ascend");
@@ -174,7 +182,7 @@ class ElementWalk {
         if (!inFragments) ++sets.back().openSequences;
         continue;  // a sequence's items, or pixel data's fragments, follow
       }
-      fits(tag, at, length);
+      fits(tag, at, length, sets.back().end);
       if (tag == kTransferSyntax) transferSyntax_ = bytesAt(at, length);
       if (tag == kSamplesPerPixel && length == 2) {  // GDCM asserts on any other count (a fuzz finding)
         const std::uint16_t samples = u16(at, bigEndian);
@@ -183,7 +191,8 @@ class ElementWalk {
                                                " is not 1, 3 or 4, the counts DICOM allows");
       }
       const bool sequence = vr == "SQ" || (vr.empty() && length >= 8 && u32(at, bigEndian) == kItem);
-      if (!sequence) at += length;
+      if (sequence) enter(true, at + length);
+      else at += length;
     }
     if (at < size_)  // GDCM asserts on a partial element header, zeros included
       throw errorAbout(path_.string(), "damaged DICOM: " + std::to_string(size_ - at) + " stray bytes after the last element");
@@ -224,7 +233,14 @@ class ElementWalk {
                                            std::to_string(at) + " has " + *problem);
   }
 
-  void fits(std::uint32_t tag, std::uint64_t at, std::uint32_t length) const {
+  /// `length` bytes from `at` must end by `end` (that of the item or sequence that holds them)
+  /// and by the file's end.
+  void fits(std::uint32_t tag, std::uint64_t at, std::uint32_t length, std::uint64_t end) const {
+    if (end < size_ && at + length > end)
+      throw errorAbout(path_.string(), "damaged DICOM: " + std::string(tag == kItem ? "item " : "element ") + tagText(tag) +
+                                           " declares " + std::to_string(length) + " bytes from byte " + std::to_string(at) +
+                                           ", past the end of the item or sequence that holds it (byte " +
+                                           std::to_string(end) + ")");
     if (at + length <= size_) return;
     const std::string left = std::to_string(size_ > at ? size_ - at : 0);
     if (tag == kPixelData)

@@ -506,6 +506,33 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
     test::writeBytes(dir / "no-samples.dcm", none.data(), none.size());
     EXPECT_NE(errorOf([&] { readDicom({dir / "no-samples.dcm"}, {}); }).find("SamplesPerPixel 0 is not 1, 3 or 4"), std::string::npos);
   }
+  // What a defined-length sequence holds ends with it. The real slice's OtherPatientIDsSequence
+  // (0010,1002) holds 72 bytes from byte 994: two items of 28 bytes, the second from byte 1030.
+  // Its length damaged from 28 into 7168: GDCM read on past the sequence and asserted (a fuzz
+  // finding); an element header in its place is no item at all.
+  {
+    const auto slice = test::readBytes(sharedData("dicom/single_pydicom/CT_small.dcm"));
+    const std::string item("\xfe\xff\x00\xe0\x1c\x00\x00\x00", 8);
+    ASSERT_EQ(std::string(slice.begin() + 1030, slice.begin() + 1038), item);
+    auto longer = slice;
+    longer[1034] = '\x00';
+    longer[1035] = '\x1c';
+    test::writeBytes(dir / "item-past-its-sequence.dcm", longer.data(), longer.size());
+    EXPECT_NE(errorOf([&] { readDicom({dir / "item-past-its-sequence.dcm"}, {}); })
+                  .find("damaged DICOM: item (FFFE,E000) declares 7168 bytes from byte 1038, past the end of the item or "
+                        "sequence that holds it (byte 1066)"),
+              std::string::npos);
+    auto loose = slice;
+    const std::string element("\x10\x00\x20\x00LO\x1c\x00", 8);  // (0010,0020) LO, 28 bytes
+    std::copy(element.begin(), element.end(), loose.begin() + 1030);
+    test::writeBytes(dir / "element-outside-items.dcm", loose.data(), loose.size());
+    EXPECT_NE(errorOf([&] { readDicom({dir / "element-outside-items.dcm"}, {}); })
+                  .find("damaged DICOM: element (0010,0020) at byte 1030 lies in a sequence outside its items"),
+              std::string::npos);
+    const fs::path finding = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-item-past-its-sequence-asserts-in-gdcm.dcm";
+    EXPECT_NE(errorOf([&] { readDicom({finding}, {}); }).find("past the end of the item or sequence that holds it"),
+              std::string::npos);
+  }
   // RescaleSlope's VR damaged from DS into UL: GDCM's attribute reader asserted (a fuzz finding).
   const fs::path slope = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-rescale-slope-as-ul-asserts-in-gdcm.dcm";
   EXPECT_NE(errorOf([&] { readDicom({slope}, {}); }).find("element (0028,1053) at byte 1346 has VR UL where DICOM defines DS"),
