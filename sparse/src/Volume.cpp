@@ -1,6 +1,8 @@
 #include <voxlens/sparse/Volume.h>
 #include <voxlens/sparse/Sandbox.h>
 
+#include "VdbLayout.h"
+
 #include <openvdb/io/File.h>
 #include <openvdb/tools/Count.h>
 #include <openvdb/tools/Dense.h>
@@ -350,11 +352,17 @@ openvdb::GridPtrVecPtr readAllGrids(const fs::path& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw errorAbout(path.string(), "no such file");
   if (fs::is_directory(path, ec)) throw errorAbout(path.string(), "is a directory, not a .vdb file");
+  const auto unwalked = sparse_internal::checkVdbLayout(path);
   auto read = [&] {
     try {
       openvdb::io::File file(path.string());
       file.open(/*delayLoad=*/false);
-      auto grids = file.getGrids();
+      auto grids = std::make_shared<openvdb::GridPtrVec>();
+      const auto metas = file.readAllGridMetadata();
+      for (const auto& meta : *metas) {
+        const bool walked = std::find(unwalked.begin(), unwalked.end(), meta->getName()) == unwalked.end();
+        grids->push_back(walked ? file.readGrid(meta->getName()) : meta);  // unwalked: no tree
+      }
       file.close();
       return grids;
     } catch (const std::exception& e) {

@@ -45,13 +45,10 @@ voxlens_fuzz(vdb ${seeds}/small.vdb ${seeds}/masks.vdb)
 target_sources(fuzz-vdb PRIVATE ThrowingNew.cpp)
 # Their findings lay inside GDCM, its codecs and OpenVDB. voxlens refuses those it can tell from
 # a DICOM file's layout (ingest/src/DicomLayout.cpp: lengths, VRs, tag order, stray bytes,
-# deflated data sets) and from its JPEG headers (ingest/src/JpegHeader.cpp); leaks on the
-# libraries' failing paths are named in lsan-suppressions.txt. Users never meet a crash of
-# theirs in-process: voxlens parses both formats in a forked child first (sparse/Sandbox.h).
-# What still breaks OpenVDB is kept in open-findings/ (a damaged tile flag that its topology read
-# takes into a bool and then hangs on), so the .vdb target runs apart, as the label
-# fuzz-dependencies, until open-findings/ is empty.
-set_tests_properties(Fuzz.vdb PROPERTIES LABELS fuzz-dependencies)
+# deflated data sets) and from its JPEG headers (ingest/src/JpegHeader.cpp), and walks every .vdb
+# file before OpenVDB reads it (sparse/src/VdbLayout.cpp: lengths, counts, raw chunk sizes);
+# leaks on the libraries' failing paths are named in lsan-suppressions.txt. Users never meet a
+# crash of theirs in-process: voxlens parses both formats in a forked child first (sparse/Sandbox.h).
 # Series stacking (slice order, positions, spacing, orientation): three slices of the real CT head
 # in one input, in order and out of it, each file followed by a separator (fuzz_reader.cpp).
 voxlens_fuzz(dicom-series ${seeds}/ct-head-3-slices.dcmseries ${seeds}/ct-head-slices-out-of-order.dcmseries)

@@ -3,9 +3,13 @@
 
 #include <voxlens/sparse/Volume.h>
 
+#include <openvdb/io/File.h>
+#include <openvdb/tools/LevelSetSphere.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 namespace voxlens {
@@ -226,8 +230,96 @@ TEST(VolumeFile, BadFilesGiveOneLineErrorsNamingTheFile) {
   const auto bytes = test::readBytes(dir / "whole.vdb");
   test::writeBytes(dir / "cut.vdb", bytes.data(), bytes.size() / 2);
   expectReadError(dir / "cut.vdb", "not a readable OpenVDB file");
+  // The framing OpenVDB trusts is walked first (sparse/src/VdbLayout.cpp), on a file of one
+  // grid and one root-level tile.
+  {
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    grid->setName("density");
+    grid->tree().addTile(3, openvdb::Coord(4096, 8192, 12288), 7.0f, true);
+    openvdb::io::File((dir / "tile.vdb").string()).write({grid});
+    const auto tile = test::readBytes(dir / "tile.vdb");
+    const auto find = [&](const void* pattern, std::size_t size) {
+      const auto* begin = static_cast<const char*>(pattern);
+      const auto at = std::search(tile.begin(), tile.end(), begin, begin + size);
+      if (at == tile.end()) ADD_FAILURE() << "the pattern is not in the file";
+      return at == tile.end() ? 0 : std::size_t(at - tile.begin());
+    };
+    const auto damaged = [&](std::size_t at, std::int32_t value, const std::string& name) {
+      auto bytes = tile;
+      std::memcpy(bytes.data() + at, &value, sizeof value);
+      test::writeBytes(dir / name, bytes.data(), bytes.size());
+      return dir / name;
+    };
+    // The grid's name (first in its descriptor) damaged to claim 2 GB: OpenVDB zero-filled a
+    // string that long for a 20 KB file (a fuzz finding).
+    const std::size_t name = find("\x07\0\0\0density", 11);
+    expectReadError(damaged(name, 0x78787878, "name.vdb"), "not a readable OpenVDB file (grid 1's name at byte " +
+                                                               std::to_string(name) + " declares 2021161080 bytes; " +
+                                                               std::to_string(tile.size() - name - 4) + " are left)");
+    // The root's tile count (after its background) damaged into 2^31 - 1: its topology read
+    // loops over the count whatever the stream holds (a fuzz finding ran over 10 minutes).
+    const std::int32_t root[] = {0, 1, 0, 4096, 8192, 12288};  // background, 1 tile, 0 children, origin
+    const std::size_t tiles = find(root, sizeof root) + 4;
+    expectReadError(damaged(tiles, 0x7fffffff, "tiles.vdb"),
+                    "grid 1's root at byte " + std::to_string(tiles) + " declares 2147483647 tiles and 0 children");
+    EXPECT_EQ(readVolume(dir / "tile.vdb").grid->tree().activeTileCount(), 1u);  // the file as written reads
+  }
+  // The fuzz findings, each refused for what it damaged.
+  const std::filesystem::path findings = std::filesystem::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions";
+  expectReadError(findings / "vdb-raw-chunk-longer-than-its-node-overflows-openvdb.vdb",
+                  "grid 1's node values at byte 11139 are 256 raw bytes where the node holds 0");
+  expectReadError(findings / "vdb-root-tile-count-past-the-file-hung-openvdb.vdb",
+                  "grid 2's root at byte 11535 declares 2231369728 tiles");
+  expectReadError(findings / "vdb-damaged-topology-leaks-in-openvdb.vdb", "is 248, not one OpenVDB writes");
   // A foreign file: Houdini's point data grid holds no float volume.
   expectReadError(test::sharedData("volumes/sphere_points.vdb"), "no float grid");
+}
+
+// The walk before OpenVDB reads (VdbLayout.cpp) must pass whatever OpenVDB itself writes: every
+// value type it follows, every compression, half floats, tiles, inactive values of both signs.
+TEST(VolumeFile, FilesOpenVdbWritesPassTheWalkBeforeItReads) {
+  TempDir dir;
+  auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(6.0f, openvdb::Vec3f(1.5f, -2.0f, 3.0f), 0.5f);
+  sphere->setName("density");
+  sphere->tree().addTile(2, Coord(4096, 0, 0), 1.0f, true);  // an active tile in a child of the root
+  auto mask = openvdb::MaskGrid::create();
+  mask->setName("selection");
+  mask->topologyUnion(*sphere);
+  auto flags = openvdb::BoolGrid::create(false);
+  flags->setName("flags");
+  flags->tree().setValue(Coord(3, 4, 5), true);
+  flags->tree().setValueOn(Coord(9, 9, 9), false);
+  auto labels = openvdb::Int32Grid::create(-1);
+  labels->setName("labels");
+  labels->tree().setValue(Coord(-20, 7, 300), 4);
+  auto flow = openvdb::Vec3SGrid::create();
+  flow->setName("flow");
+  flow->tree().setValue(Coord(1, 2, 3), openvdb::Vec3s(0.5f, -1.0f, 2.0f));
+  auto wide = openvdb::DoubleGrid::create(0.25);
+  wide->setName("wide");
+  wide->tree().setValue(Coord(0, 0, 0), 1e100);
+  const std::vector<std::string> names = {"density", "flags", "flow", "labels", "selection", "wide"};  // OpenVDB lists by name
+  for (const std::uint32_t compression : std::vector<std::uint32_t>{openvdb::io::COMPRESS_NONE, openvdb::io::COMPRESS_ZIP, openvdb::io::COMPRESS_ACTIVE_MASK,
+       openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK, openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK}) {
+    for (const bool half : {false, true}) {
+      SCOPED_TRACE("compression " + std::to_string(compression) + (half ? ", half floats" : ""));
+      for (const auto& grid : std::vector<openvdb::GridBase::Ptr>{sphere, flow, wide}) grid->setSaveFloatAsHalf(half);
+      const auto path = dir / ("all-" + std::to_string(compression) + (half ? "-half" : "") + ".vdb");
+      openvdb::io::File file(path.string());
+      file.setCompression(compression);
+      file.write({sphere, mask, flags, labels, flow, wide});
+      std::vector<std::string> listed;
+      for (const auto& [name, type] : listGrids(path)) listed.push_back(name);
+      EXPECT_EQ(listed, names);
+      const Volume volume = readVolume(path);
+      EXPECT_EQ(volume.grid->activeVoxelCount(), sphere->activeVoxelCount());
+      EXPECT_EQ(volume.grid->tree().activeTileCount(), sphere->tree().activeTileCount());
+      const Coord inside(1, -2, 3), outside(1, -2, 20);
+      EXPECT_NEAR(volume.grid->tree().getValue(inside), sphere->tree().getValue(inside), 1e-3);
+      EXPECT_NEAR(volume.grid->tree().getValue(outside), sphere->tree().getValue(outside), 1e-3);  // inactive, -background
+      EXPECT_EQ(readMaskGrids(path).at("selection")->activeVoxelCount(), mask->activeVoxelCount());
+    }
+  }
 }
 
 TEST(VolumeFile, ListsGridsOfForeignFiles) {
