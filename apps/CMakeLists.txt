@@ -6,7 +6,7 @@ find_path(IMGUI_INCLUDE_DIR imgui.h PATH_SUFFIXES imgui REQUIRED)
 find_library(STB_LIBRARY stb REQUIRED)      # its font rasteriser and rectangle packer
 
 # The session model without a window (ImGui, GLFW): what the tests and the fuzz targets drive.
-add_library(voxlens_viewer_session STATIC viewer/ViewerSession.cpp viewer/ViewerEvents.cpp viewer/ViewerSessionFiles.cpp viewer/ViewerKeys.cpp viewer/ViewerMeasure.cpp viewer/FrameRenderer.cpp)
+add_library(voxlens_viewer_session STATIC viewer/ViewerSession.cpp viewer/ViewerEvents.cpp viewer/ViewerSessionFiles.cpp viewer/ViewerKeys.cpp viewer/ViewerMeasure.cpp viewer/FrameRenderer.cpp viewer/ViewPanels.cpp)
 target_include_directories(voxlens_viewer_session PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/viewer)
 target_link_libraries(voxlens_viewer_session PUBLIC voxlens_render voxlens_ingest nlohmann_json::nlohmann_json PRIVATE voxlens_warnings)
 

@@ -22,6 +22,7 @@ class SliceCommand final : public Command {
     sliceCmd->add_option("--index", sliceIndex, "slice number along the axis (default: the middle)");
     sliceCmd->add_option("--point", point, "oblique plane: a world point (mm)")->expected(3);
     sliceCmd->add_option("--normal", normal, "oblique plane: its normal")->expected(3);
+    sliceCmd->add_option("--size", planeSize, "oblique plane: the image's side in pixels")->capture_default_str()->check(CLI::Range(16, 4096));
     windowOption = sliceCmd->add_option("--window", windowLevel.window, "window width (default: 400 for CT in HU, else the 1st..99th percentile)");
     levelOption = sliceCmd->add_option("--level", windowLevel.level, "window centre (default: 40 for CT in HU, else the percentiles' middle)");
     app = sliceCmd;
@@ -32,7 +33,7 @@ class SliceCommand final : public Command {
     SliceRequest request;
     if (!point.empty() || !normal.empty()) {
       if (point.size() != 3 || normal.size() != 3) throw Error("an oblique slice needs both --point and --normal");
-      request.plane = SliceRequest::Plane{openvdb::Vec3d(point[0], point[1], point[2]), openvdb::Vec3d(normal[0], normal[1], normal[2])};
+      request.plane = SliceRequest::Plane{openvdb::Vec3d(point[0], point[1], point[2]), openvdb::Vec3d(normal[0], normal[1], normal[2]), planeSize};
     }
     request.axis = parseSliceAxis(axisName);
     if (sliceIndex >= 0) request.index = sliceIndex;
@@ -48,6 +49,7 @@ class SliceCommand final : public Command {
   std::string axisName = "axial";
   int sliceIndex = -1;
   std::vector<double> point, normal;
+  int planeSize = 512;
   WindowLevel windowLevel;
   CLI::Option* windowOption = nullptr;
   CLI::Option* levelOption = nullptr;

@@ -130,7 +130,8 @@ void ClientSession::handle(const nlohmann::json& message) {
       for (const auto& name : shelf_.names()) names += (names.empty() ? "" : ", ") + name;
       return refuse(message, "no file " + message.value("file", nlohmann::json()).dump() + " is served here; the files are " + names);
     }
-    return open(*file, "");
+    open(*file, "");
+    return announce();
   }
   if (!session_) return refuse(message, "no file is open");
   InputEvent event = InputEvent::fromJson(message, "message");
@@ -156,37 +157,54 @@ void ClientSession::hello(const nlohmann::json& message) {
   id_ = returning ? asked : randomHex(16);
   greeted_ = true;
   open(*file, returning ? "web-" + id_ : "");
-  nlohmann::json tools = nlohmann::json::array();
+  nlohmann::json tools = nlohmann::json::array(), keys = nlohmann::json::array(), mouse = nlohmann::json::array();
   for (const auto& [name, does] : ViewerSession::toolHelp()) tools.push_back({{"name", name}, {"does", does}});
+  for (const ViewerSession::KeyBinding& b : ViewerSession::keyBindings())
+    keys.push_back({{"key", std::string(b.mods & input::kCtrl ? "ctrl+" : "") + b.key}, {"does", b.does}});
+  for (const auto& [what, does] : ViewerSession::mouseHelp()) mouse.push_back({{"what", what}, {"does", does}});
   replies_.message(nlohmann::json{{"type", "welcome"},
                                {"session", id_},
                                {"files", shelf_.names()},
                                {"file", *file},
                                {"presets", session_->presetNames()},
                                {"tools", tools},
+                               {"help", {{"keys", keys}, {"mouse", mouse}}},
                                {"width", width_},
                                {"height", height_}}
                     .dump());
+  announce();
 }
 
 void ClientSession::open(std::size_t file, const std::string& restoreName) {
   save();
   const Volume& volume = shelf_.volume(file);
   renderer_.reset();
+  panels_.reset();
   session_ = std::make_unique<ViewerSession>(volume, width_, height_);
-  renderer_ = std::make_unique<FrameRenderer>(volume, [this] {
+  const auto frameDone = [this] {
     {
       std::lock_guard<std::mutex> lock(mutex_);
       frameReady_ = true;
     }
     wake_.notify_all();
-  });
+  };
+  renderer_ = std::make_unique<FrameRenderer>(volume, frameDone);
+  panels_ = std::make_unique<ViewPanels>(volume, *session_, frameDone);
   if (!restoreName.empty()) session_->restoreSession(shelf_.path(file), restoreName);
   file_ = file;
   requestedKey_.clear();
   sentState_.clear();
   savedKey_ = session_->viewKey();
-  requested_ = shown_ = 0;
+  requested_ = shown_ = secondShown_ = 0;
+}
+
+void ClientSession::announce() {
+  const Histogram& histogram = session_->info().histogram;
+  replies_.message(nlohmann::json{{"type", "volume"},
+                                  {"file", *file_},
+                                  {"histogram", {{"lo", histogram.lo}, {"hi", histogram.hi}, {"counts", histogram.counts}}}}
+                       .dump());
+  sendFrame("overview", 0, panels_->overview(), 0.0, 1.0, true);
 }
 
 void ClientSession::step() {
@@ -202,13 +220,31 @@ void ClientSession::step() {
   double ms = 0.0, frameScale = 1.0;
   if (renderer_->take(shown_, image_, ms, frameScale)) {
     msPerPixel_ = ms / std::max(1.0, double(image_.width) * double(image_.height));
-    sendFrame(image_, ms, frameScale, requestedAtRest_ && shown_ == requested_);
+    sendFrame("main", shown_, image_, ms, frameScale, requestedAtRest_ && shown_ == requested_);
+  }
+  sendPanels();
+}
+
+void ClientSession::sendPanels() {
+  if (panels_->takeSecond(secondImage_)) sendFrame("second", ++secondShown_, secondImage_, 0.0, 1.0, requestedAtRest_);
+  const ViewPanels::Changes changed = panels_->update(*session_);
+  if (changed.slice && panels_->slice().width > 0) sendFrame("slice", 0, panels_->slice(), 0.0, 1.0, true);
+  if (changed.snapshots) {
+    const auto& thumbnails = panels_->snapshots();
+    for (std::size_t i = 0; i < thumbnails.size(); ++i) sendFrame("snapshot-" + std::to_string(i), 0, thumbnails[i], 0.0, 1.0, true);
+  }
+  if (changed.instants) {
+    sendFrame("before", 0, panels_->instants().first, 0.0, 1.0, true);
+    sendFrame("after", 0, panels_->instants().second, 0.0, 1.0, true);
   }
 }
 
 void ClientSession::moveOn(double t) {
   session_->advance(t);
-  if (session_->takeExportRequest()) session_->say("the browser saves the view: right-click it and save the image");
+  if (session_->takeExportRequest()) {
+    replies_.message(nlohmann::json{{"type", "export"}}.dump());
+    session_->say("the browser saves the view as a PNG");
+  }
   const bool interactive = session_->dragging() || session_->animating() || t < restsAt_;
   const double scale = interactive ? interactiveScale(msPerPixel_, width_, height_) : 1.0;
   // At rest the view is rendered again even when its moving frames were already at full
@@ -220,13 +256,33 @@ void ClientSession::moveOn(double t) {
     FrameRequest request = mainViewRequest(*session_, scale);
     request.serial = ++requested_;
     renderer_->request(std::move(request));
+    panels_->requestSecond(*session_);
   }
   // "frame": the serial of the frame that shows this state (or a newer one will).
+  nlohmann::json snapshots = nlohmann::json::array(), transfer = nlohmann::json::array();
+  for (const Snapshot& snapshot : session_->snapshots()) snapshots.push_back(snapshot.name);
+  nlohmann::json slicePlane;  // null while the slice view is off
+  if (session_->sliceView()) {
+    const auto [point, normal] = session_->slicePlane();
+    slicePlane = {{"point", {point.x(), point.y(), point.z()}}, {"normal", {normal.x(), normal.y(), normal.z()}}};
+  }
+  const Histogram& histogram = session_->info().histogram;
+  const TransferFunction tf = session_->transferFunction();
+  constexpr int kTransferSamples = 64;
+  for (int i = 0; i < kTransferSamples; ++i) {
+    const double value = histogram.lo + (histogram.hi - histogram.lo) * (i + 0.5) / kTransferSamples;
+    const Rgba c = tf.evaluate(float(value));
+    transfer.push_back({c.r, c.g, c.b, c.a});
+  }
   const std::string state = nlohmann::json{{"type", "state"},
                                            {"state", session_->state()},
                                            {"status", session_->status()},
                                            {"message", session_->message()},
-                                           {"frame", requested_}}
+                                           {"frame", requested_},
+                                           {"snapshots", snapshots},
+                                           {"help", session_->helpShown()},
+                                           {"slice_plane", slicePlane},
+                                           {"transfer", transfer}}
                                 .dump();
   if (state != sentState_) {
     sentState_ = state;
@@ -235,7 +291,8 @@ void ClientSession::moveOn(double t) {
   if (!interactive && t - lastInput_ > kSaveAfterSeconds) save();
 }
 
-void ClientSession::sendFrame(const Image& image, double ms, double scale, bool full) {
+void ClientSession::sendFrame(const std::string& view, std::uint64_t serial, const Image& image, double ms, double scale,
+                              bool full) {
   std::string encoded;
   if (full) {
     const std::vector<unsigned char> png = encodePng(image);
@@ -243,15 +300,15 @@ void ClientSession::sendFrame(const Image& image, double ms, double scale, bool 
   } else {
     encoded = encodeJpeg(image, kMovingJpegQuality);
   }
-  const std::string header = nlohmann::json{{"serial", shown_}, {"width", image.width}, {"height", image.height}, {"scale", scale},
-                                            {"ms", ms}, {"format", full ? "png" : "jpeg"}, {"full", full}}
+  const std::string header = nlohmann::json{{"view", view}, {"serial", serial}, {"width", image.width}, {"height", image.height},
+                                            {"scale", scale}, {"ms", ms}, {"format", full ? "png" : "jpeg"}, {"full", full}}
                                  .dump();
   std::string message(4, '\0');
   const auto length = std::uint32_t(header.size());
   for (int i = 0; i < 4; ++i) message[std::size_t(i)] = char((length >> (8 * i)) & 0xff);
   message += header;
   message += encoded;
-  replies_.frame(std::move(message));
+  replies_.frame(view, std::move(message));
 }
 
 void ClientSession::save() {

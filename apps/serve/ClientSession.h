@@ -6,6 +6,7 @@
 
 #include "FrameRenderer.h"
 #include "Server.h"
+#include "ViewPanels.h"
 #include "ViewerSession.h"
 
 #include <nlohmann/json.hpp>
@@ -44,13 +45,14 @@ class FileShelf {
   std::vector<Volume> volumes_;
 };
 
-/// How a client session answers. A message (JSON text: welcome, error) is sent in turn; a state
-/// (JSON text) and a frame (binary) each replace the one of their kind that the connection has
-/// not started sending, so that a slow client gets the newest, and no queue builds up.
+/// How a client session answers. A message (JSON text: welcome, volume, error) is sent in turn;
+/// a state (JSON text) and a frame (binary) of each view replace the one of their kind that the
+/// connection has not started sending, so that a slow client gets the newest, and no queue
+/// builds up.
 struct Replies {
   std::function<void(std::string)> message;
   std::function<void(std::string)> state;
-  std::function<void(std::string)> frame;
+  std::function<void(std::string view, std::string frame)> frame;
 };
 
 /// @brief The protocol, client to server (text messages, JSON objects with a "type"):
@@ -62,11 +64,19 @@ struct Replies {
 ///   InputEvent.h) but "open", timed by the server as it arrives.
 /// - {"type":"frame-ack"} once a frame is drawn: at most two frames are on their way unacknowledged
 ///   (the connection keeps only the newest of the rest), so a slow client is never sent a backlog.
-/// Server to client: "welcome" {session, files, file, presets, tools, width, height}; "state"
-/// {state, status, message, frame: the serial of the frame that shows it} whenever they change;
-/// "error" {message, request}; and binary
-/// frames: a 4-byte little-endian length, that many bytes of JSON {serial, width, height,
-/// scale, ms, format: "jpeg"|"png", full}, then the image file's bytes.
+/// Server to client: "welcome" {session, files, file, presets, tools, help: {keys, mouse},
+/// width, height}; "volume" {file, histogram: {lo, hi, counts}} for each file opened; "state"
+/// {state, status, message, frame: the serial of the main frame that shows it, snapshots: their
+/// names, help: whether the help is shown, slice_plane: {point, normal} of the slice view (null
+/// while it is off), transfer: the transfer function as 64 [r, g, b, a]
+/// samples across the histogram's range} whenever they change; "export" when the user asks to
+/// save the view (Ctrl+S: the browser saves it); "error" {message, request}; and binary frames:
+/// a 4-byte little-endian length, that many bytes of JSON {view, serial, width, height, scale,
+/// ms, format: "jpeg"|"png", full}, then the image file's bytes. The views: "main"; "second"
+/// (the erased or selected voxels alone, a third of the main view's sides, in whose pixels
+/// pointer events with the value "second" are given); "slice" (an empty image while the slice
+/// view is off); "overview"; "snapshot-N" (thumbnails, N from 0); "before" and "after" (the last
+/// automatic transition). Every binary frame is acknowledged.
 class ClientSession {
  public:
   ClientSession(FileShelf& shelf, ServeLimits limits, Replies replies);
@@ -82,10 +92,12 @@ class ClientSession {
   void handle(const nlohmann::json& message);
   void hello(const nlohmann::json& message);
   void open(std::size_t file, const std::string& restoreName);
+  void announce();  // the open file's histogram and overview
   void refuse(const nlohmann::json& message, const std::string& why);
   void step();
   void moveOn(double now);  // animations advanced, the frame asked for, the state sent
-  void sendFrame(const Image& image, double ms, double scale, bool full);
+  void sendFrame(const std::string& view, std::uint64_t serial, const Image& image, double ms, double scale, bool full);
+  void sendPanels();  // the second view, slice and thumbnails that changed
   void save();
   double now() const;
 
@@ -107,12 +119,14 @@ class ClientSession {
   std::optional<std::size_t> file_;
   std::unique_ptr<ViewerSession> session_;
   std::unique_ptr<FrameRenderer> renderer_;
+  std::unique_ptr<ViewPanels> panels_;
+  std::uint64_t secondShown_ = 0;
   std::uint64_t requested_ = 0, shown_ = 0;
   bool requestedAtRest_ = false;  // the last request was made with the view at rest
   std::string requestedKey_, sentState_, savedKey_;
   double lastInput_ = 0.0, restsAt_ = 0.0, msPerPixel_ = 0.0, lastAdvance_ = -1.0;
   bool inputArrived_ = false;
-  Image image_;
+  Image image_, secondImage_;
 
   std::thread worker_;  // last: it starts once everything above is made
 };

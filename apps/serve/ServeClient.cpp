@@ -18,6 +18,8 @@ constexpr auto kMoveEvery = std::chrono::milliseconds(20);
 
 }  // namespace
 
+bool isMainView(const ServerMessage& m) { return !m.text && m.json.at("view") == "main"; }
+
 std::uint32_t frameHeaderLength(const std::string& frame) {
   std::uint32_t length = 0;
   for (int i = 3; i >= 0; --i) length = length << 8 | std::uint8_t(frame[std::size_t(i)]);
@@ -81,7 +83,7 @@ ServerMessage ServeClient::read() {
   m.json = nlohmann::json::parse(bytes.substr(4, length));
   m.image = bytes.substr(4 + length);
   send({{"type", "frame-ack"}});
-  lastFrame_ = m;
+  if (isMainView(m)) lastFrame_ = m;
   return m;
 }
 
@@ -95,7 +97,7 @@ nlohmann::json ServeClient::until(const std::string& type) {
 ServerMessage ServeClient::untilFullFrame(nlohmann::json* state) {
   // The frame last read may be it already (the view at rest sends no more).
   for (ServerMessage m = lastFrame_;; m = read()) {
-    if (!m.text && m.json.at("full").get<bool>() && m.json.at("serial").get<std::uint64_t>() >= lastStateFrame_) {
+    if (isMainView(m) && m.json.at("full").get<bool>() && m.json.at("serial").get<std::uint64_t>() >= lastStateFrame_) {
       if (state) *state = lastState_;
       return m;
     }
@@ -115,7 +117,7 @@ std::pair<double, double> ServeClient::latencyOf(const nlohmann::json& event) {
   send(event);
   for (;;) {
     const ServerMessage m = read();
-    if (!m.text && m.json.at("serial").get<std::uint64_t>() > before)
+    if (isMainView(m) && m.json.at("serial").get<std::uint64_t>() > before)
       return {std::chrono::duration<double>(Clock::now() - sent).count(), m.json.at("ms").get<double>()};
   }
 }
@@ -182,6 +184,7 @@ ServeClient::Drag ServeClient::drag(double seconds, std::chrono::milliseconds re
         const auto serial = header.at("serial").get<std::uint64_t>();
         outgoing.push_back(R"({"type": "frame-ack"})");
         flush();
+        if (header.at("view") != "main") return readNext();
         const auto now = Clock::now();
         d.increasing = d.increasing && serial > d.lastSerial;
         if (d.lastSerial && serial > d.lastSerial + 1) d.skipped += serial - d.lastSerial - 1;

@@ -25,6 +25,9 @@ struct ServerMessage {
   std::string image;
 };
 
+/// Whether a message is a frame of the main view (not of a panel beside it).
+bool isMainView(const ServerMessage& m);
+
 /// A frame message's first 4 bytes: the length of its JSON header, little-endian.
 std::uint32_t frameHeaderLength(const std::string& frame);
 

@@ -71,8 +71,9 @@ namespace {
 
 using Request = http::request<http::string_body>;
 
-/// What a client session sends: messages in turn; only the newest state and frame.
-enum class Outgoing { Message, State, Frame };
+/// What a client session sends: messages in turn; only the newest state, and the newest frame
+/// of each view.
+enum class Outgoing { Message, State };
 using Response = http::response<http::string_body>;
 
 Response answer(unsigned version, bool keepAlive, http::status status, std::string body, const char* type) {
@@ -162,8 +163,15 @@ class SocketSession : public std::enable_shared_from_this<SocketSession> {
         });
       };
     };
+    const auto framePoster = [weak, executor, state](std::string view, std::string frame) {
+      std::lock_guard<std::mutex> lock(state->postMutex);
+      if (!state->serving) return;
+      net::post(executor, [weak, view = std::move(view), frame = std::move(frame)]() mutable {
+        if (const auto self = weak.lock()) self->queueFrame(std::move(view), std::move(frame));
+      });
+    };
     client_ = std::make_unique<ClientSession>(state_->shelf, state_->options.limits,
-                                              Replies{poster(Outgoing::Message), poster(Outgoing::State), poster(Outgoing::Frame)});
+                                              Replies{poster(Outgoing::Message), poster(Outgoing::State), framePoster});
     read();
   }
 
@@ -214,10 +222,14 @@ class SocketSession : public std::enable_shared_from_this<SocketSession> {
     queue(nlohmann::json{{"type", "error"}, {"message", why}, {"request", ""}}.dump(), Outgoing::Message);
   }
 
+  /// The newest frame of a view: one of it not yet started is dropped.
+  void queueFrame(std::string view, std::string frame) {
+    pendingFrames_[std::move(view)] = std::move(frame);
+    if (!writing_) writeNext();
+  }
+
   void queue(std::string message, Outgoing kind) {
-    if (kind == Outgoing::Frame) {
-      pendingFrame_ = std::move(message);  // the newest: one not yet started is dropped
-    } else if (kind == Outgoing::State) {
+    if (kind == Outgoing::State) {
       pendingState_ = std::move(message);
     } else {
       messages_.push_back(std::move(message));
@@ -226,9 +238,10 @@ class SocketSession : public std::enable_shared_from_this<SocketSession> {
     if (!writing_) writeNext();
   }
 
-  /// Messages first, then the newest state, then the newest frame; states and frames only while
-  /// the client has drawn all but one of the frames sent before (states change with every step of
-  /// a drag: unchecked, they too would fill the sockets' buffers of a slow client).
+  /// Messages first, then the newest state, then the newest frames, the main view's first; states
+  /// and frames only while the client has drawn all but one of the frames sent before (states
+  /// change with every step of a drag: unchecked, they too would fill the sockets' buffers of a
+  /// slow client).
   void writeNext() {
     auto out = std::make_shared<std::string>();
     const bool clientKeepsUp = framesInFlight_ < kFramesInFlight;
@@ -240,9 +253,11 @@ class SocketSession : public std::enable_shared_from_this<SocketSession> {
       *out = std::move(*pendingState_);
       pendingState_.reset();
       ws_.text(true);
-    } else if (pendingFrame_ && clientKeepsUp) {
-      *out = std::move(*pendingFrame_);
-      pendingFrame_.reset();
+    } else if (!pendingFrames_.empty() && clientKeepsUp) {
+      const auto main = pendingFrames_.find("main");
+      const auto next = main != pendingFrames_.end() ? main : pendingFrames_.begin();
+      *out = std::move(next->second);
+      pendingFrames_.erase(next);
       ++framesInFlight_;
       ws_.binary(true);
     } else {
@@ -261,7 +276,8 @@ class SocketSession : public std::enable_shared_from_this<SocketSession> {
   beast::flat_buffer buffer_;
   std::unique_ptr<ClientSession> client_;
   std::deque<std::string> messages_;
-  std::optional<std::string> pendingState_, pendingFrame_;
+  std::optional<std::string> pendingState_;
+  std::map<std::string, std::string> pendingFrames_;  // by view
   bool writing_ = false;
   int framesInFlight_ = 0;
   std::chrono::steady_clock::time_point windowStart_{};

@@ -4,12 +4,12 @@
 #include "ViewerWindow.h"
 
 #include "FrameRenderer.h"
+#include "ViewPanels.h"
 #include "ViewerWidgets.h"
 #include "ViewerSession.h"
 
 #include <voxlens/ingest/Ingest.h>
 #include <voxlens/render/Image.h>
-#include <voxlens/render/Slice.h>
 
 #include <GLFW/glfw3.h>
 #include <imgui.h>
@@ -293,21 +293,10 @@ int runViewer(const ViewerOptions& options) {
       glfwSetWindowUserPointer(window, &input);
       installCallbacks(window);
 
-      FrameRenderer secondRenderer(volume);
+      ViewPanels pictures(volume, session);
       FrameTexture frame, overview, second, slice, beforeThumb, afterThumb;
-      int thumbsSerial = 0, snapshotsSerial = 0;
       std::vector<std::unique_ptr<FrameTexture>> snapshotThumbs;
-      Raycaster thumbCaster(volume);
-      auto thumbnail = [&](const ViewInstance& view, FrameTexture& texture) {
-        RenderSettings small = session.settings();
-        small.width = std::max(8, options.width / 8);
-        small.height = std::max(8, options.height / 8);
-        small.lens.reset();
-        thumbCaster.setTransferFunction(session.transferFunctionAt(view.preset));
-        texture.upload(thumbCaster.render(view.camera, small));
-      };
-      std::string sliceKey;
-      std::uint64_t secondRequested = 0, secondShown = 0;
+      overview.upload(pictures.overview());
       std::uint64_t requested = 0, shown = 0;
       std::string requestedKey, frameInfo = "rendering...";
       double lastMs = 0.0, lastScale = 1.0, msPerPixel = 0.0;
@@ -336,26 +325,8 @@ int runViewer(const ViewerOptions& options) {
         FrameRequest r = mainViewRequest(session, scale);
         r.serial = ++requested;
         renderer.request(std::move(r));
-        if (const auto secondSettings = session.secondSettings()) {
-          FrameRequest q;
-          q.camera = session.secondCamera();
-          q.settings = *secondSettings;
-          q.tf = session.transferFunction();
-          q.removed = session.secondMask();
-          q.serial = ++secondRequested;
-          secondRenderer.request(std::move(q));
-        }
+        pictures.requestSecond(session);
       };
-      {
-        // The overview, once: the whole volume from the opening view.
-        RenderSettings small = session.settings();
-        small.width = std::max(8, options.width / 8);
-        small.height = std::max(8, options.height / 8);
-        small.lens.reset();
-        Raycaster overviewCaster(volume);
-        overviewCaster.setTransferFunction(session.transferFunction());
-        overview.upload(overviewCaster.render(session.camera(), small));
-      }
 
       while (!glfwWindowShouldClose(window)) {
         glfwPollEvents();
@@ -378,7 +349,7 @@ int runViewer(const ViewerOptions& options) {
           session.advance(script.back().time + 5.0);
           requestFrame(1.0);
           renderer.wait(requested);
-          if (secondRequested) secondRenderer.wait(secondRequested);
+          pictures.waitSecond();
         } else {
           session.advance(input.now());
           const bool interactive = session.dragging() || session.animating() || input.now() < input.restsAt;
@@ -387,10 +358,7 @@ int runViewer(const ViewerOptions& options) {
           requestFrame(interactive ? interactiveScale(msPerPixel, options.width, options.height) : 1.0);
           if (!interactive && input.now() - input.lastInput > 2.0 && session.viewKey() != savedState) save();
         }
-        {
-          double ms = 0.0, scale = 1.0;
-          if (secondRenderer.take(secondShown, secondImage, ms, scale)) second.upload(secondImage);
-        }
+        if (pictures.takeSecond(secondImage)) second.upload(secondImage);
         if (renderer.take(shown, image, lastMs, lastScale)) {
           msPerPixel = lastMs / std::max(1.0, double(image.width) * double(image.height));
           frame.upload(image);
@@ -413,27 +381,18 @@ int runViewer(const ViewerOptions& options) {
           }
         }
 
-        if (session.sliceView()) {
-          const auto [point, normal] = session.slicePlane();
-          const std::string key = std::to_string(point.x()) + std::to_string(point.y()) + std::to_string(point.z()) +
-                                  std::to_string(normal.x()) + std::to_string(normal.y()) + std::to_string(normal.z());
-          if (key != sliceKey) {
-            slice.upload(obliqueSlice(volume, point, normal, defaultWindowLevel(session.info()), 256));
-            sliceKey = key;
-          }
-        }
-        if (session.snapshotsSerial() != snapshotsSerial) {
+        const ViewPanels::Changes changed = pictures.update(session);
+        if (changed.slice && session.sliceView()) slice.upload(pictures.slice());
+        if (changed.snapshots) {
           snapshotThumbs.clear();
-          for (const Snapshot& snap : session.snapshots()) {
+          for (const Image& thumbnail : pictures.snapshots()) {
             snapshotThumbs.push_back(std::make_unique<FrameTexture>());
-            thumbnail({snap.camera, snap.preset}, *snapshotThumbs.back());
+            snapshotThumbs.back()->upload(thumbnail);
           }
-          snapshotsSerial = session.snapshotsSerial();
         }
-        if (session.instances() && session.instancesSerial() != thumbsSerial) {
-          thumbnail(session.instances()->first, beforeThumb);
-          thumbnail(session.instances()->second, afterThumb);
-          thumbsSerial = session.instancesSerial();
+        if (changed.instants) {
+          beforeThumb.upload(pictures.instants().first);
+          afterThumb.upload(pictures.instants().second);
         }
         ImGui_ImplOpenGL3_NewFrame();
         ImGui_ImplGlfw_NewFrame();

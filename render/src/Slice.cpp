@@ -107,7 +107,7 @@ Image sliceOf(const Volume& volume, const SliceRequest& request) {
   WindowLevel wl = defaultWindowLevel(volume.info);  // a constant scan's may be 0 wide: a threshold
   if (request.window) wl.window = *request.window;
   if (request.level) wl.level = *request.level;
-  if (request.plane) return obliqueSlice(volume, request.plane->point, request.plane->normal, wl);
+  if (request.plane) return obliqueSlice(volume, request.plane->point, request.plane->normal, wl, request.plane->size);
   const int a = request.axis == SliceAxis::Axial ? 2 : request.axis == SliceAxis::Coronal ? 1 : 0;
   return axisSlice(volume, request.axis, request.index ? *request.index : volume.info.dims[a] / 2, wl);
 }

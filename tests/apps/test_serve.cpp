@@ -21,6 +21,10 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <functional>
+#include <iomanip>
+#include <optional>
+#include <sstream>
 #include <thread>
 
 namespace voxlens {
@@ -191,7 +195,7 @@ TEST(Serve, AClientDrivesItsOwnSessionAndItsFramesAreVoxlensRenders) {
       state = m.json.at("state");
       shows = m.json.at("frame").get<std::uint64_t>();
     }
-    if (m.text) continue;
+    if (!serve::isMainView(m)) continue;
     if (!m.json.at("full").get<bool>()) {
       sawMoving = true;
       EXPECT_EQ(m.json.at("format"), "jpeg");
@@ -206,6 +210,97 @@ TEST(Serve, AClientDrivesItsOwnSessionAndItsFramesAreVoxlensRenders) {
   }
   EXPECT_TRUE(sawMoving) << "no reduced frame while the view moved";
   EXPECT_TRUE(matchesRender(frame, state, "")) << "the full frame after the drag";
+}
+
+// The pictures beside the main view come as frames of views of their own, each made again when
+// what it shows changes: the overview at once, the slice as voxlens slice draws it, snapshot
+// thumbnails, and the second view of the erased voxels as voxlens render --only draws them. The
+// histogram, the transfer function, the help, the brush range and an export request reach the
+// page in messages.
+TEST(Serve, ThePanelsBesideTheMainViewComeAsViewsOfTheirOwn) {
+  TempDir dir;
+  const fs::path bag = writeBag(dir);
+  RunningServer server(serving(bag));
+  auto client = std::make_unique<Client>(server.port(), server.token());
+  const nlohmann::json welcome = client->hello(kWidth, kHeight);
+  EXPECT_FALSE(welcome.at("help").at("keys").empty());
+  EXPECT_FALSE(welcome.at("help").at("mouse").empty());
+  const nlohmann::json volume = client->until("volume");
+  EXPECT_EQ(volume.at("histogram").at("counts").get<std::vector<std::uint64_t>>(), readVolume(bag).info.histogram.counts);
+  const auto frameOf = [&](const std::string& view, bool full = true) {
+    for (;;) {
+      Message m = client->read();
+      if (!m.text && m.json.at("view") == view && (!full || m.json.at("full").get<bool>())) return m;
+    }
+  };
+  const auto stateWhere = [&](const std::function<bool(const nlohmann::json&)>& done) {
+    for (;;) {
+      const Message m = client->read();
+      if (m.text && m.json.at("type") == "state" && done(m.json)) return m.json;
+    }
+  };
+  // The first state and the overview, in either order.
+  nlohmann::json first;
+  std::optional<Message> overview;
+  while (first.is_null() || !overview) {
+    Message m = client->read();
+    if (m.text && m.json.at("type") == "state") first = m.json;
+    if (!m.text && m.json.at("view") == "overview") overview = m;
+  }
+  EXPECT_EQ(overview->json.at("width"), kWidth / 8);
+  EXPECT_EQ(overview->json.at("height"), kHeight / 8);
+  ASSERT_EQ(first.at("transfer").size(), 64u);
+  for (const auto& sample : first.at("transfer"))
+    for (const auto& channel : sample) EXPECT_TRUE(channel.get<double>() >= 0.0 && channel.get<double>() <= 1.0) << sample;
+  const auto renders = [&](const std::string& args, const std::string& image) {
+    const fs::path png = dir / "reference.png";
+    EXPECT_EQ(test::runVoxlens(args + " -o " + png.string()), 0) << args;
+    const auto bytes = test::readBytes(png);
+    return std::string(bytes.begin(), bytes.end()) == image;
+  };
+  // The slice view (s): through the camera's target across the view direction.
+  client->send({{"type", "key"}, {"value", "s"}});
+  const nlohmann::json sliced = stateWhere([](const nlohmann::json& m) { return !m.at("slice_plane").is_null(); });
+  const Message slice = frameOf("slice");
+  EXPECT_EQ(slice.json.at("width"), 256);
+  std::ostringstream plane;
+  plane << std::setprecision(17);
+  for (const char* part : {"point", "normal"}) {
+    plane << " --" << part;
+    for (const auto& v : sliced.at("slice_plane").at(part)) plane << " " << v.get<double>();
+  }
+  EXPECT_TRUE(renders("slice " + bag.string() + plane.str() + " --size 256", slice.image)) << plane.str();
+  // A snapshot (space) comes with its thumbnail; the help (F1), the brush range and Ctrl+S.
+  client->send({{"type", "key"}, {"value", "space"}});
+  EXPECT_EQ(stateWhere([](const nlohmann::json& m) { return !m.at("snapshots").empty(); }).at("snapshots").size(), 1u);
+  EXPECT_EQ(frameOf("snapshot-0").json.at("width"), kWidth / 8);
+  client->send({{"type", "key"}, {"value", "f1"}});
+  stateWhere([](const nlohmann::json& m) { return m.at("help").get<bool>(); });
+  client->send({{"type", "range"}, {"value", "100 200"}});
+  stateWhere([](const nlohmann::json& m) { return m.at("state").at("brush_range") == nlohmann::json({100.0, 200.0}); });
+  client->send({{"type", "key"}, {"value", "s"}, {"mods", 2}});
+  client->until("export");
+  // Erase the blue box, then show the erased voxels in the second view, linked to the main camera.
+  client->send({{"type", "tool"}, {"value", "eraser"}});
+  client->send({{"type", "double"}, {"x", 60}, {"y", 50}});
+  stateWhere([](const nlohmann::json& m) { return m.at("state").at("erased_voxels").get<std::uint64_t>() > 0; });
+  client->send({{"type", "second"}, {"value", "erased"}});
+  const nlohmann::json shown = stateWhere([](const nlohmann::json& m) { return m.at("state").at("second_view") == "erased"; });
+  const Message second = frameOf("second");
+  EXPECT_EQ(second.json.at("width"), kWidth / 3);
+  EXPECT_EQ(second.json.at("height"), kHeight / 3);
+  // The session is saved when the client goes: its masks file holds the erased voxels.
+  const std::string id = welcome.at("session").get<std::string>();
+  client.reset();
+  const fs::path saved = dir / ("bag.vdb.voxlens-web-" + id + ".json"), masks = dir / ("bag.vdb.voxlens-web-" + id + "-masks.vdb");
+  for (int i = 0; i < 100 && !fs::exists(saved); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  ASSERT_TRUE(fs::exists(saved));  // written after the masks
+  const fs::path camera = dir / "camera.json";
+  test::writeText(camera, shown.at("state").at("camera").dump());
+  EXPECT_TRUE(renders("render " + bag.string() + " --camera " + camera.string() + " --preset " +
+                          std::to_string(int(shown.at("state").at("preset").get<double>())) + " --size " +
+                          std::to_string(kWidth / 3) + "x" + std::to_string(kHeight / 3) + " --only " + masks.string(),
+                      second.image));
 }
 
 TEST(Serve, IllFormedMessagesAreRefusedOnTheSocketAndDropped) {

@@ -241,6 +241,57 @@ def main():
             fail("the reference frame is nearly empty")
         if worst > 2:
             fail(f"the browser's frame differs from voxlens render by up to {worst}/255")
+
+        # The panels: close the lens, erase the object, show the erased voxels in the second
+        # view, and double-click it there to move it back; the slice view, a snapshot's
+        # thumbnail, the transfer-function plot and the help.
+        def key(name, code, vk, modifiers=0):
+            page("Input.dispatchKeyEvent", type="keyDown", key=name, code=code, modifiers=modifiers, windowsVirtualKeyCode=vk)
+            page("Input.dispatchKeyEvent", type="keyUp", key=name, code=code, modifiers=modifiers, windowsVirtualKeyCode=vk)
+
+        key("Escape", "Escape", 27)
+        page.wait_for("!window.voxlens.state.lens", "the lens to close")
+        tool("eraser")
+        x, y = brightest()
+        page.click(left + x, top + y, clicks=2)
+        page.wait_for("window.voxlens.state.erased_voxels > 0", "the eraser's double-click")
+        erased = state()["erased_voxels"]
+        page.evaluate("(() => { const s = document.getElementById('secondView'); s.value = 'erased';"
+                      " s.dispatchEvent(new Event('change')); })()")
+        page.wait_for("window.voxlens.state.second_view === 'erased' && window.voxlens.views.second"
+                      " && window.voxlens.views.second.full", "the second view of the erased voxels")
+        second = json.loads(page.evaluate("""(() => {
+          const c = document.getElementById('second'), d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+          let best = 0, at = 0;
+          for (let i = 0; i < d.length; i += 4) { const v = d[i] + d[i + 1] + d[i + 2]; if (v > best) { best = v; at = i / 4; } }
+          const box = c.getBoundingClientRect();
+          return JSON.stringify({x: box.left + (at % c.width) * box.width / c.width, y: box.top + Math.floor(at / c.width) * box.height / c.height, best});
+        })()"""))
+        if second["best"] < 60:
+            fail(f"the second view shows nothing of the erased voxels (brightest {second['best']})")
+        page.click(second["x"], second["y"], clicks=2)
+        page.wait_for(f"window.voxlens.state.erased_voxels < {erased}", "the double-click in the second view to move it back")
+        key("s", "KeyS", 83)
+        page.wait_for("window.voxlens.state.slice_view && window.voxlens.views.slice", "the slice view")
+        key(" ", "Space", 32)
+        page.wait_for("document.querySelectorAll('#snapshots img').length === 1"
+                      " && document.querySelector('#snapshots img').naturalWidth > 0", "the snapshot's thumbnail")
+        lit = page.evaluate("""(() => {
+          const c = document.getElementById('transfer'), d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+          let n = 0;
+          for (let i = 0; i < d.length; i += 4) n += d[i] + d[i + 1] + d[i + 2] > 60;
+          return n;
+        })()""")
+        if lit < 500:
+            fail(f"the transfer-function plot is nearly empty ({lit} lit pixels)")
+        with open(os.path.join(out, "serve-browser-panels.png"), "wb") as f:
+            f.write(base64.b64decode(page("Page.captureScreenshot", format="png")["data"]))
+        key("F1", "F1", 112)
+        page.wait_for("getComputedStyle(document.getElementById('help')).display === 'block'"
+                      " && document.getElementById('help').innerText.includes('ctrl+z')", "the help")
+        with open(os.path.join(out, "serve-browser-help.png"), "wb") as f:
+            f.write(base64.b64decode(page("Page.captureScreenshot", format="png")["data"]))
+        print("browser panels: the second view moved the erased object back, the slice, a snapshot thumbnail and the help show")
     finally:
         if browser:
             browser.kill()

@@ -43,6 +43,7 @@ struct SliceRequest {
   std::optional<int> index;  ///< along the axis; none: the middle slice
   struct Plane {
     openvdb::Vec3d point, normal;
+    int size = 512;  ///< the image's side in pixels
   };
   std::optional<Plane> plane;
   /// Each replaces its half of the scan's default (defaultWindowLevel).
