@@ -19,9 +19,9 @@ for library in build-cov/sparse/libvoxlens_sparse.so build-cov/ingest/libvoxlens
 done
 # reader: the source files that are its own
 declare -A sources=(
-  [dicom]="ingest/src/Dicom.cpp ingest/src/DicomLayout.cpp ingest/src/DicomStack.cpp"
+  [dicom]="ingest/src/Dicom.cpp ingest/src/DicomLayout.cpp ingest/src/JpegHeader.cpp ingest/src/DicomStack.cpp"
   [dicom-series]="ingest/src/Dicom.cpp ingest/src/DicomLayout.cpp ingest/src/DicomStack.cpp"
-  [vdb]="sparse/src/Volume.cpp"
+  [vdb]="sparse/src/Volume.cpp sparse/src/VdbLayout.cpp"
   [metaimage]="ingest/src/MetaImage.cpp"
   [nrrd]="ingest/src/Nrrd.cpp"
   [nifti]="ingest/src/Nifti.cpp"

@@ -202,6 +202,7 @@ void ClientSession::announce() {
   const Histogram& histogram = session_->info().histogram;
   replies_.message(nlohmann::json{{"type", "volume"},
                                   {"file", *file_},
+                                  {"presets", session_->presetNames()},
                                   {"histogram", {{"lo", histogram.lo}, {"hi", histogram.hi}, {"counts", histogram.counts}}}}
                        .dump());
   sendFrame("overview", 0, panels_->overview(), 0.0, 1.0, true);

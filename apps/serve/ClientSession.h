@@ -65,7 +65,7 @@ struct Replies {
 /// - {"type":"frame-ack"} once a frame is drawn: at most two frames are on their way unacknowledged
 ///   (the connection keeps only the newest of the rest), so a slow client is never sent a backlog.
 /// Server to client: "welcome" {session, files, file, presets, tools, help: {keys, mouse},
-/// width, height}; "volume" {file, histogram: {lo, hi, counts}} for each file opened; "state"
+/// width, height}; "volume" {file, presets, histogram: {lo, hi, counts}} for each file opened; "state"
 /// {state, status, message, frame: the serial of the main frame that shows it, snapshots: their
 /// names, help: whether the help is shown, slice_plane: {point, normal} of the slice view (null
 /// while it is off), transfer: the transfer function as 64 [r, g, b, a]

@@ -16,7 +16,7 @@ constexpr int kSliceSide = 256;  // the slice panel's side in pixels
 
 ViewPanels::ViewPanels(const Volume& volume, const ViewerSession& session, std::function<void()> onSecondFrame)
     : volume_(volume),
-      second_(volume, std::move(onSecondFrame)),
+      onSecondFrame_(std::move(onSecondFrame)),
       thumbnails_(volume),
       thumbnailWidth_(std::max(8, session.settings().width / kThumbnailDivisor)),
       thumbnailHeight_(std::max(8, session.settings().height / kThumbnailDivisor)) {
@@ -32,16 +32,17 @@ void ViewPanels::requestSecond(const ViewerSession& session) {
   request.tf = session.transferFunction();
   request.removed = session.secondMask();
   request.serial = ++secondRequested_;
-  second_.request(std::move(request));
+  if (!second_) second_ = std::make_unique<FrameRenderer>(volume_, onSecondFrame_);
+  second_->request(std::move(request));
 }
 
 void ViewPanels::waitSecond() {
-  if (secondRequested_) second_.wait(secondRequested_);
+  if (second_) second_->wait(secondRequested_);
 }
 
 bool ViewPanels::takeSecond(Image& image) {
   double ms = 0.0, scale = 1.0;
-  return second_.take(secondShown_, image, ms, scale);
+  return second_ && second_->take(secondShown_, image, ms, scale);
 }
 
 ViewPanels::Changes ViewPanels::update(const ViewerSession& session) {

@@ -9,6 +9,7 @@
 #include "ViewerSession.h"
 
 #include <functional>
+#include <memory>
 #include <utility>
 #include <vector>
 
@@ -45,7 +46,8 @@ class ViewPanels {
   Image thumbnail(const ViewerSession& session, const ViewInstance& view);
 
   const Volume& volume_;
-  FrameRenderer second_;
+  std::function<void()> onSecondFrame_;
+  std::unique_ptr<FrameRenderer> second_;  // made when the second view is first asked for
   std::uint64_t secondRequested_ = 0, secondShown_ = 0;
   Raycaster thumbnails_;
   int thumbnailWidth_, thumbnailHeight_;

@@ -6,11 +6,11 @@
 #include <voxlens/sparse/Error.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cstdint>
 #include <fstream>
 #include <map>
 #include <optional>
-#include <regex>
 #include <string>
 #include <vector>
 
@@ -62,6 +62,16 @@ enum NodeValues : unsigned char {
   kMaskTwoInactive, kNoMaskAllValues
 };
 
+/// Whether 36 characters are a UUID as boost writes it: hex digits in groups of 8-4-4-4-12.
+bool isUuid(const std::string& text) {
+  if (text.size() != 36) return false;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const bool dash = i == 8 || i == 13 || i == 18 || i == 23;
+    if (dash ? text[i] != '-' : !std::isxdigit(static_cast<unsigned char>(text[i]))) return false;
+  }
+  return true;
+}
+
 /// A type name as a one-line message shows it: 40 characters at most, other bytes as '?'.
 std::string printable(const std::string& name) {
   std::string text = name.substr(0, 40);
@@ -86,9 +96,7 @@ class VdbWalk {
              ", the oldest voxlens reads");
     at_ += 8;  // the library's major and minor version
     const bool gridOffsets = bytes(1) != std::string(1, '\0');
-    const std::string uuid = bytes(36);
-    if (!std::regex_match(uuid, std::regex("[0-9a-fA-F]{8}(-[0-9a-fA-F]{4}){3}-[0-9a-fA-F]{12}")))
-      refuse("its header's UUID at byte " + std::to_string(at_ - 36) + " is damaged");
+    if (!isUuid(bytes(36))) refuse("its header's UUID at byte " + std::to_string(at_ - 36) + " is damaged");
     metadata("the file's metadata", size_ / kLeafTopologyBytes);
     const std::uint64_t countAt = at_;
     const auto grids = std::int32_t(u32());
@@ -132,12 +140,16 @@ class VdbWalk {
     metadata(grid + "metadata", room(end) / kLeafTopologyBytes);
     transform(grid + "transform");
     if (instance) return true;
-    std::smatch parts;
-    static const std::regex treeType("Tree_([a-z0-9]+)_5_4_3(_HalfFloat)?");
-    const auto layout = kValueLayouts.find(std::regex_match(type, parts, treeType) ? parts[1].str() : "");
+    const std::string half = "_HalfFloat", prefix = "Tree_", config = "_5_4_3";
+    const bool asHalf = type.size() > half.size() && type.compare(type.size() - half.size(), half.size(), half) == 0;
+    const std::string tree = asHalf ? type.substr(0, type.size() - half.size()) : type;
+    const bool standard = tree.size() > prefix.size() + config.size() && tree.rfind(prefix, 0) == 0 &&
+                          tree.compare(tree.size() - config.size(), config.size(), config) == 0;
+    const auto layout =
+        kValueLayouts.find(standard ? tree.substr(prefix.size(), tree.size() - prefix.size() - config.size()) : "");
     if (layout == kValueLayouts.end()) return false;
     const ValueLayout& value = layout->second;
-    const std::uint64_t bytes = parts[2].matched && value.halfBytes ? value.halfBytes : value.bytes;
+    const std::uint64_t bytes = asHalf && value.halfBytes ? value.halfBytes : value.bytes;
     at_ += 4;  // the tree's buffer count
     // RootNode::readTopology: background, tile and child counts, then tiles (origin, value,
     // active flag) and children (origin, node). It loops over the counts whatever the stream

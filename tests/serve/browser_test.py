@@ -130,8 +130,10 @@ def main():
     server = browser = None
     try:
         bag = os.path.join(work, "bag.vdb")
+        chest = os.path.join(work, "chest.vdb")
         subprocess.run([VOXLENS, "synth", "baggage", "--size", "128", "-o", bag], check=True, stdout=subprocess.DEVNULL)
-        server = subprocess.Popen([VOXLENS, "serve", bag, "--port", "0"], stdout=subprocess.PIPE, text=True)
+        subprocess.run([VOXLENS, "synth", "chest", "--size", "128", "-o", chest], check=True, stdout=subprocess.DEVNULL)
+        server = subprocess.Popen([VOXLENS, "serve", bag, chest, "--port", "0"], stdout=subprocess.PIPE, text=True)
         line = server.stdout.readline()
         if "http://" not in line:
             fail(f"voxlens serve printed no URL: {line!r}")
@@ -292,6 +294,24 @@ def main():
         with open(os.path.join(out, "serve-browser-help.png"), "wb") as f:
             f.write(base64.b64decode(page("Page.captureScreenshot", format="png")["data"]))
         print("browser panels: the second view moved the erased object back, the slice, a snapshot thumbnail and the help show")
+
+        # The other file: its frames (their serials start again) replace the bag's.
+        key("F1", "F1", 112)
+        checksum = "(() => { const d = document.getElementById('view').getContext('2d').getImageData(0, 0, %d, %d).data;" \
+                   " let s = 0; for (let i = 0; i < d.length; i += 7) s = (s * 31 + d[i]) %% 1000000007; return s; })()" % (WIDTH, HEIGHT)
+        before = page.evaluate(checksum)
+        page.evaluate("(() => { const f = document.getElementById('file'); f.value = '1'; f.dispatchEvent(new Event('change')); })()")
+        page.wait_for(f"window.voxlens.volume.file === 1 && window.voxlens.frame && window.voxlens.frame.full && {checksum} !== {before}",
+                      "the chest's frame after opening the other file")
+        presets = json.loads(page.evaluate("JSON.stringify([...document.querySelectorAll('#presets button')].map(b => b.textContent))"))
+        if presets != json.loads(page.evaluate("JSON.stringify(window.voxlens.volume.presets)")) or \
+                presets == json.loads(page.evaluate("JSON.stringify(window.voxlens.welcome.presets)")):
+            fail(f"the preset strip shows {presets}, not the chest's presets")
+        if page.evaluate("document.getElementById('before').hasAttribute('src')"):
+            fail("the bag's before/after thumbnails are still shown for the chest")
+        with open(os.path.join(out, "serve-browser-chest.png"), "wb") as f:
+            f.write(base64.b64decode(page("Page.captureScreenshot", format="png")["data"]))
+        print("browser: the other file's frames replaced the first's")
     finally:
         if browser:
             browser.kill()
