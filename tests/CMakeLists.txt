@@ -4,14 +4,20 @@ include(GoogleTest)
 # The real scans that nobody here made live beside the repository (see ../shared/data/MANIFEST.md).
 set(VOXLENS_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "shared real test data")
 
-# voxlens_test(NAME LABEL source...): one GoogleTest binary, its tests registered with ctest.
+# voxlens_test(NAME LABEL [RUN_SERIAL] source...): one GoogleTest binary, its tests registered
+# with ctest; RUN_SERIAL keeps them from running beside other tests (ones that time a server).
 function(voxlens_test name label)
-  add_executable(${name} ${ARGN})
+  cmake_parse_arguments(test "RUN_SERIAL" "" "" ${ARGN})
+  add_executable(${name} ${test_UNPARSED_ARGUMENTS})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(${name} PRIVATE voxlens_ingest voxlens_sparse GTest::gtest_main voxlens_warnings)
   target_compile_definitions(${name} PRIVATE
     VOXLENS_SHARED_DATA="${VOXLENS_SHARED_DATA}" VOXLENS_BIN="$<TARGET_FILE:voxlens>" VOXLENS_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
-  gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
+  if(test_RUN_SERIAL)
+    gtest_discover_tests(${name} PROPERTIES LABELS ${label} RUN_SERIAL TRUE DISCOVERY_TIMEOUT 60)
+  else()
+    gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
+  endif()
 endfunction()
 
 voxlens_test(test_sparse sparse sparse/test_volume.cpp sparse/test_selection.cpp)
@@ -33,8 +39,9 @@ target_link_libraries(test_viewer PRIVATE voxlens_viewer VTK::IOImage VTK::Commo
 add_dependencies(test_viewer voxlens)
 
 # voxlens serve over loopback: a WebSocket client in C++ (protocol), and Chromium headless
-# driven over the DevTools protocol (the page).
-voxlens_test(test_serve serve apps/test_serve.cpp)
+# driven over the DevTools protocol (the page). Serial: the eight-client test times the gaps
+# between frames, which another test's renders beside it stretched past its bound under ASan.
+voxlens_test(test_serve serve RUN_SERIAL apps/test_serve.cpp)
 target_link_libraries(test_serve PRIVATE voxlens_serve)
 add_dependencies(test_serve voxlens)
 if(VOXLENS_BUILD_PYTHON)  # the interpreter Debian's python3-websocket is installed for
