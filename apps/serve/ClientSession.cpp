@@ -18,6 +18,7 @@ namespace {
 constexpr double kIdleSeconds = 0.15;        // after the last input, as in the window
 constexpr double kSaveAfterSeconds = 2.0;    // at rest this long, a changed session is saved
 constexpr int kMovingJpegQuality = 80;
+constexpr int kTransferSamples = 64;  // the transfer function as the page plots it
 constexpr auto kTick = std::chrono::milliseconds(10);
 constexpr double kTickSeconds = std::chrono::duration<double>(kTick).count();
 
@@ -259,7 +260,15 @@ void ClientSession::moveOn(double t) {
     renderer_->request(std::move(request));
     panels_->requestSecond(*session_);
   }
-  // "frame": the serial of the frame that shows this state (or a newer one will).
+  const std::string state = stateMessage();
+  if (state != sentState_) {
+    sentState_ = state;
+    replies_.state(state);
+  }
+  if (!interactive && t - lastInput_ > kSaveAfterSeconds) save();
+}
+
+std::string ClientSession::stateMessage() const {
   nlohmann::json snapshots = nlohmann::json::array(), transfer = nlohmann::json::array();
   for (const Snapshot& snapshot : session_->snapshots()) snapshots.push_back(snapshot.name);
   nlohmann::json slicePlane;  // null while the slice view is off
@@ -269,27 +278,22 @@ void ClientSession::moveOn(double t) {
   }
   const Histogram& histogram = session_->info().histogram;
   const TransferFunction tf = session_->transferFunction();
-  constexpr int kTransferSamples = 64;
   for (int i = 0; i < kTransferSamples; ++i) {
     const double value = histogram.lo + (histogram.hi - histogram.lo) * (i + 0.5) / kTransferSamples;
     const Rgba c = tf.evaluate(float(value));
     transfer.push_back({c.r, c.g, c.b, c.a});
   }
-  const std::string state = nlohmann::json{{"type", "state"},
-                                           {"state", session_->state()},
-                                           {"status", session_->status()},
-                                           {"message", session_->message()},
-                                           {"frame", requested_},
-                                           {"snapshots", snapshots},
-                                           {"help", session_->helpShown()},
-                                           {"slice_plane", slicePlane},
-                                           {"transfer", transfer}}
-                                .dump();
-  if (state != sentState_) {
-    sentState_ = state;
-    replies_.state(state);
-  }
-  if (!interactive && t - lastInput_ > kSaveAfterSeconds) save();
+  // "frame": the serial of the frame that shows this state (or a newer one will).
+  return nlohmann::json{{"type", "state"},
+                        {"state", session_->state()},
+                        {"status", session_->status()},
+                        {"message", session_->message()},
+                        {"frame", requested_},
+                        {"snapshots", snapshots},
+                        {"help", session_->helpShown()},
+                        {"slice_plane", slicePlane},
+                        {"transfer", transfer}}
+      .dump();
 }
 
 void ClientSession::sendFrame(const std::string& view, std::uint64_t serial, const Image& image, double ms, double scale,

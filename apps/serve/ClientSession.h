@@ -96,6 +96,7 @@ class ClientSession {
   void refuse(const nlohmann::json& message, const std::string& why);
   void step();
   void moveOn(double now);  // animations advanced, the frame asked for, the state sent
+  std::string stateMessage() const;
   void sendFrame(const std::string& view, std::uint64_t serial, const Image& image, double ms, double scale, bool full);
   void sendPanels();  // the second view, slice and thumbnails that changed
   void save();
