@@ -41,8 +41,10 @@ printf "%-18s %-32s %8s %8s %8s\n" reader file lines missed covered
 for reader in "${readers[@]}"; do
   corpus=build-fuzz/tests/fuzz/corpus/$reader
   [ -d "$corpus" ] || { echo "$reader: no corpus in $corpus (run the fuzz label first)"; continue; }
-  LLVM_PROFILE_FILE="$profiles/$reader-%p.profraw" build-cov/tests/fuzz/fuzz-$reader -runs=0 -timeout=10 "$corpus" \
-    tests/fuzz/seeds > /dev/null 2>&1 || true
+  # Leaks do not count here (the fuzz label checks them): a leak report would end the run before
+  # its profile is written (GDCM's known leaks did, leaving DICOM at 0%).
+  ASAN_OPTIONS=detect_leaks=0:allocator_may_return_null=1 LLVM_PROFILE_FILE="$profiles/$reader-%p.profraw" \
+    build-cov/tests/fuzz/fuzz-$reader -runs=0 -timeout=10 -artifact_prefix="$profiles/" "$corpus" tests/fuzz/seeds > /dev/null 2>&1 || true
   llvm-profdata-14 merge -sparse "$profiles/$reader"-*.profraw -o "$profiles/$reader.profdata"
   for file in ${sources[$reader]}; do
     llvm-cov-14 report "build-cov/tests/fuzz/fuzz-$reader" "${objects[@]}" -instr-profile="$profiles/$reader.profdata" "$PWD/$file" 2>/dev/null |
