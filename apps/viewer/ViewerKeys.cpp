@@ -24,7 +24,7 @@ const std::vector<ViewerSession::KeyBinding>& ViewerSession::keyBindings() {
        }},
       {"l", 0, "lock the camera on the last selected object, or unlock it", [](ViewerSession& s) { s.toggleLock(); }},
       {"s", 0, "slice view through the focus on or off", [](ViewerSession& s) { s.sliceView_ = !s.sliceView_; }},
-      {"s", ctrl, "save the main view as a PNG beside the data (a new name each time)",
+      {"s", ctrl, "save the main view as a PNG (the window: beside the data, a new name each time; the browser: a download)",
        [](ViewerSession& s) { s.exportRequested_ = true; }},
       {"3", 0, "stereo pair on or off", [](ViewerSession& s) {
          s.stereo_ = !s.stereo_;
