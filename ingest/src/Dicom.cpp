@@ -216,20 +216,18 @@ std::vector<DicomSeries> findDicomSeries(const std::vector<fs::path>& inputs) {
   gdcm::Trace::SetWarning(false);
   gdcm::Trace::SetDebug(false);
   const auto files = expandInputs(inputs);
-  // GDCM trusts what a file declares (DicomLayout.h): a file given alone, or one with DICOM's
-  // preamble, is walked before GDCM reads it; any other file of a folder (notes, thumbnails)
-  // once GDCM has taken it for DICOM.
-  std::vector<bool> walked(files.size());
-  for (size_t i = 0; i < files.size(); ++i)
-    if (files.size() == 1 || hasDicomPreamble(files[i])) {
-      checkDicomLayout(files[i]);
-      walked[i] = true;
+  // GDCM trusts what a file declares (DicomLayout.h): every file is walked before GDCM reads it.
+  // A folder's files that do not start like DICOM (notes, thumbnails) are left out; a file given
+  // alone must be DICOM.
+  std::vector<std::string> walked;
+  for (const auto& file : files)
+    if (files.size() == 1 || startsLikeDicom(file)) {
+      checkDicomLayout(file);
+      walked.push_back(file);
     }
   gdcm::Scanner scanner;
   for (const auto& tag : {kSeriesUid, kSeriesDescription, kModality, kRows, kColumns}) scanner.AddTag(tag);
-  scanner.Scan(files);
-  for (size_t i = 0; i < files.size(); ++i)
-    if (!walked[i] && scanner.IsKey(files[i].c_str())) checkDicomLayout(files[i]);
+  scanner.Scan(walked);
 
   std::map<std::string, DicomSeries> byUid;
   std::vector<std::string> order;

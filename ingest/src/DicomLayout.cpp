@@ -91,7 +91,11 @@ class ElementWalk {
       meta = true;
     } else {
       const std::uint16_t group = u16(0, false);
-      if (group != 0x0002 && group != 0x0008) return;  // not DICOM as far as the walk can tell: GDCM decides
+      // GDCM reads on whatever it meets, and allocated a 1.6 GB element of a damaged preamble
+      // (a fuzz finding): what the walk cannot tell for DICOM never reaches it.
+      if (group != 0x0002 && group != 0x0008)
+        throw errorAbout(path_.string(), "not a DICOM file (no DICM after a 128-byte preamble, and no element of group "
+                                         "0002 or 0008 at its start)");
       const std::string vr = bytesAt(4, 2);
       explicit_ = isDefinedVr(vr);
       meta = group == 0x0002;
@@ -175,7 +179,8 @@ class ElementWalk {
       at += header;
       if (length == kUndefinedLength) {
         if (vr == "UN") return;  // its content is implicit VR whatever the syntax (PS3.5 6.2.2)
-        if (!vr.empty() && vr != "SQ" && vr != "OB" && vr != "OW")  // GDCM asserts on the others
+        const bool pixelData = tag == kPixelData && (vr == "OB" || vr == "OW");
+        if (!vr.empty() && vr != "SQ" && !pixelData)  // GDCM asserts on the others (OB elsewhere: a fuzz finding)
           throw errorAbout(path_.string(), "damaged DICOM: element " + tagText(tag) + " (" + vr +
                                                ") has an undefined length, which only sequences and pixel data may have");
         inFragments = tag == kPixelData;
@@ -310,11 +315,12 @@ class ElementWalk {
 
 void checkDicomLayout(const std::filesystem::path& path) { ElementWalk(path).run(); }
 
-bool hasDicomPreamble(const std::filesystem::path& path) {
+bool startsLikeDicom(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
-  char magic[4] = {};
-  in.seekg(128);
-  return in.read(magic, 4) && std::string(magic, 4) == "DICM";
+  char head[132] = {};
+  if (!in.read(head, sizeof head)) in.clear();
+  const auto group = std::uint16_t(std::uint8_t(head[0]) | std::uint8_t(head[1]) << 8);
+  return std::string(head + 128, 4) == "DICM" || group == 0x0002 || group == 0x0008;
 }
 
 }  // namespace voxlens::ingest_internal

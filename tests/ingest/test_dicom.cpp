@@ -440,6 +440,22 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
   test::writeText(dir / "noise.dcm", std::string(4000, '\x5a'));
   const std::string noise = errorOf([&] { readDicom({dir / "noise.dcm"}, {}); });
   EXPECT_NE(noise.find((dir / "noise.dcm").string() + ": not a DICOM file"), std::string::npos) << noise;
+  // A slice whose "DICM" is damaged and whose preamble is zeros: GDCM read on and allocated a
+  // 1.6 GB element (a fuzz finding). Alone it is named; in a folder it is left out, unread.
+  {
+    auto slice = test::readBytes(ctHeadSlice(1));
+    slice[128] = 'X';
+    test::writeBytes(dir / "preamble.dcm", slice.data(), slice.size());
+    EXPECT_NE(errorOf([&] { readDicom({dir / "preamble.dcm"}, {}); })
+                  .find((dir / "preamble.dcm").string() + ": not a DICOM file (no DICM after a 128-byte preamble"),
+              std::string::npos);
+    fs::create_directories(dir / "series");
+    fs::copy_file(ctHeadSlice(2), dir / "series/2.dcm");
+    fs::copy_file(dir / "preamble.dcm", dir / "series/1.dcm");
+    const auto series = findDicomSeries({dir / "series"});
+    ASSERT_EQ(series.size(), 1u);
+    EXPECT_EQ(series[0].files, std::vector<fs::path>{dir / "series/2.dcm"});
+  }
   const auto bytes = test::readBytes(sharedData("dicom/ct_philips_phantom_s2010/I10"));
   test::writeBytes(dir / "cut.dcm", bytes.data(), 3000);
   const std::string cut = errorOf([&] { readDicom({dir / "cut.dcm"}, {}); });

@@ -89,7 +89,9 @@ class DicomSeriesChoice : public Error {
   std::vector<DicomSeries> series;
 };
 
-/// DICOM files grouped by SeriesInstanceUID; folders are searched recursively.
+/// DICOM files grouped by SeriesInstanceUID; folders are searched recursively, and their files
+/// that do not start like DICOM (a preamble and "DICM", or an element of group 0002 or 0008) are
+/// left out.
 std::vector<DicomSeries> findDicomSeries(const std::vector<std::filesystem::path>& inputs);
 
 /// One series as a volume: slices ordered along the slice normal, rescale applied (HU for CT),
