@@ -87,11 +87,16 @@ find_package(ZLIB REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(hwy CONFIG REQUIRED)  # Google Highway: the raycast kernel's SIMD, dispatched at run time
+# Distributed rendering: Open MPI, and IceT from ParaView's packages (cmake/FindIceT.cmake).
+find_package(MPI REQUIRED COMPONENTS C)
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
+find_package(IceT REQUIRED)
 
 include(GNUInstallDirs)
 add_subdirectory(sparse)
 add_subdirectory(ingest)
 add_subdirectory(render)
+add_subdirectory(distributed)
 add_subdirectory(apps)
 
 # The libraries as a CMake package: find_package(voxlens) gives voxlens::sparse, voxlens::ingest

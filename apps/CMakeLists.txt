@@ -32,7 +32,7 @@ target_link_libraries(voxlens_serve PUBLIC voxlens_viewer_session PRIVATE Boost:
 add_executable(voxlens voxlens.cpp cli/CliSupport.cpp cli/IngestCommand.cpp cli/InfoCommand.cpp cli/SynthCommand.cpp
   cli/ViewCommand.cpp cli/RenderCommand.cpp cli/SliceCommand.cpp cli/MeshCommand.cpp cli/SelectCommand.cpp cli/ServeCommand.cpp)
 target_compile_definitions(voxlens PRIVATE VOXLENS_VERSION="${PROJECT_VERSION}")
-target_link_libraries(voxlens PRIVATE voxlens_viewer voxlens_serve voxlens_render voxlens_ingest voxlens_sparse CLI11::CLI11 nlohmann_json::nlohmann_json voxlens_warnings)
+target_link_libraries(voxlens PRIVATE voxlens_viewer voxlens_serve voxlens_distributed voxlens_render voxlens_ingest voxlens_sparse CLI11::CLI11 nlohmann_json::nlohmann_json voxlens_warnings)
 # Installed as PREFIX/bin/voxlens, finding its libraries in PREFIX/lib... wherever the prefix is.
 file(RELATIVE_PATH VOXLENS_LIBS_FROM_BIN /${CMAKE_INSTALL_BINDIR} /${CMAKE_INSTALL_LIBDIR})
 set_target_properties(voxlens PROPERTIES INSTALL_RPATH "$ORIGIN/${VOXLENS_LIBS_FROM_BIN}")

@@ -4,27 +4,37 @@
 
 #include <CLI/CLI.hpp>
 
+#include <voxlens/distributed/Distributed.h>
+
 #include <csignal>
 #include <iostream>
 
 int main(int argc, char** argv) {
   using namespace voxlens::cli;
+  // Under mpirun with more than one process, voxlens render runs distributed; rank 0 alone
+  // speaks for the ranks.
+  const auto ranks = voxlens::Ranks::joinIfLaunched(argc, argv);
+  const bool speaks = !ranks || ranks->rank() == 0;
   std::signal(SIGINT, onInterrupt);
   CLI::App cli{"voxlens: explore volumetric scans without being blinded by occlusion"};
   cli.require_subcommand(1);
   cli.set_version_flag("--version", std::string("voxlens ") + VOXLENS_VERSION);
   std::unique_ptr<Command> commands[] = {ingestCommand(cli), infoCommand(cli), synthCommand(cli), viewCommand(cli),
-                                         renderCommand(cli), sliceCommand(cli), meshCommand(cli), selectCommand(cli), serveCommand(cli)};
+                                         renderCommand(cli, ranks.get()), sliceCommand(cli), meshCommand(cli), selectCommand(cli), serveCommand(cli)};
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return cli.exit(e);
+    return speaks ? cli.exit(e) : 1;
   }
   try {
     for (const auto& command : commands)
-      if (*command->app) return command->run();
+      if (*command->app) {
+        if (ranks && command->app->get_name() != "render")
+          throw voxlens::Error("voxlens " + command->app->get_name() + " runs in one process: under mpirun, only render is distributed");
+        return command->run();
+      }
   } catch (const std::exception& e) {
-    std::cerr << "voxlens: " << e.what() << "\n";
+    if (speaks) std::cerr << "voxlens: " << e.what() << "\n";
     return 1;
   }
   return 0;

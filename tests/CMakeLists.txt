@@ -28,7 +28,7 @@ voxlens_test(test_robustness robustness ingest/test_robustness.cpp)
 target_link_libraries(test_robustness PRIVATE voxlens_zip)  # TRX test files are written with libzip
 voxlens_test(test_cli apps apps/test_cli.cpp)
 add_dependencies(test_cli voxlens)
-voxlens_test(test_render render render/ReferenceRenderer.cpp render/test_raycaster.cpp render/test_skipmap.cpp render/test_lens.cpp render/test_selection.cpp render/test_mesh.cpp render/test_surface.cpp render/test_slice.cpp render/test_render_job.cpp)
+voxlens_test(test_render render render/ReferenceRenderer.cpp render/test_raycaster.cpp render/test_skipmap.cpp render/test_lens.cpp render/test_selection.cpp render/test_mesh.cpp render/test_surface.cpp render/test_slice.cpp render/test_render_job.cpp render/test_bricks.cpp)
 target_link_libraries(test_render PRIVATE voxlens_render hwy::hwy
   VTK::FiltersCore VTK::IOPLY VTK::IOGeometry VTK::IOXML VTK::CommonDataModel)
 # test_skipmap.cpp reads the raycaster's skip structure directly.
@@ -37,6 +37,12 @@ target_include_directories(test_render PRIVATE ${CMAKE_SOURCE_DIR}/render/src)
 voxlens_test(test_viewer apps apps/test_viewer.cpp apps/test_viewer_measure.cpp)
 target_link_libraries(test_viewer PRIVATE voxlens_viewer VTK::IOImage VTK::CommonDataModel)
 add_dependencies(test_viewer voxlens)
+
+# voxlens render on MPI ranks (mpirun over loopback), against one process.
+voxlens_test(test_mpi mpi apps/test_mpi.cpp)
+target_link_libraries(test_mpi PRIVATE PNG::PNG)
+target_compile_definitions(test_mpi PRIVATE VOXLENS_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+add_dependencies(test_mpi voxlens)
 
 # voxlens serve over loopback: a WebSocket client in C++ (protocol), and Chromium headless
 # driven over the DevTools protocol (the page). Serial: the eight-client test times the gaps

@@ -74,16 +74,20 @@ inline std::string errorOf(const std::function<void()>& f) {
   return "no error";
 }
 
-/// Runs the voxlens CLI with arguments; returns the exit code, fills stdout and stderr.
-inline int runVoxlens(const std::string& args, std::string* out = nullptr, std::string* err = nullptr) {
+/// Runs a shell command line; returns the exit code, fills stdout and stderr.
+inline int runCommand(const std::string& command, std::string* out = nullptr, std::string* err = nullptr) {
   TempDir dir;
-  const std::string cmd = std::string(VOXLENS_BIN) + " " + args + " >" + (dir / "out").string() + " 2>" +
-                          (dir / "err").string();
+  const std::string cmd = command + " >" + (dir / "out").string() + " 2>" + (dir / "err").string();
   const int status = std::system(cmd.c_str());
   auto slurp = [](const fs::path& p) { auto b = readBytes(p); return std::string(b.begin(), b.end()); };
   if (out) *out = slurp(dir / "out");
   if (err) *err = slurp(dir / "err");
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+/// Runs the voxlens CLI with arguments; returns the exit code, fills stdout and stderr.
+inline int runVoxlens(const std::string& args, std::string* out = nullptr, std::string* err = nullptr) {
+  return runCommand(std::string(VOXLENS_BIN) + " " + args, out, err);
 }
 
 }  // namespace voxlens::test

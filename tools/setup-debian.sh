@@ -14,4 +14,5 @@ $SUDO apt-get install -y -qq --no-install-recommends \
   clang-14 clang libclang-rt-14-dev llvm-14 \
   python3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest \
   libboost-dev libturbojpeg0-dev chromium python3-websocket \
+  libopenmpi-dev openmpi-bin paraview-dev \
   >/dev/null

@@ -18,6 +18,10 @@ namespace CLI {
 class App;
 }
 
+namespace voxlens {
+class Ranks;
+}
+
 namespace voxlens::cli {
 
 /// A subcommand: made with the CLI's App (it adds itself and its options), run when parsing chose it.
@@ -33,7 +37,8 @@ std::unique_ptr<Command> ingestCommand(CLI::App& cli);
 std::unique_ptr<Command> infoCommand(CLI::App& cli);
 std::unique_ptr<Command> synthCommand(CLI::App& cli);
 std::unique_ptr<Command> viewCommand(CLI::App& cli);
-std::unique_ptr<Command> renderCommand(CLI::App& cli);
+/// `ranks`: the MPI ranks this process renders among (mpirun), or none.
+std::unique_ptr<Command> renderCommand(CLI::App& cli, const Ranks* ranks);
 std::unique_ptr<Command> sliceCommand(CLI::App& cli);
 std::unique_ptr<Command> meshCommand(CLI::App& cli);
 std::unique_ptr<Command> selectCommand(CLI::App& cli);

@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <voxlens/distributed/Distributed.h>
 #include <voxlens/render/Lens.h>
 #include <voxlens/render/RenderJob.h>
 
@@ -20,7 +21,7 @@ namespace {
 /// The options and the job of `voxlens render`.
 class RenderCommand final : public Command {
  public:
-  explicit RenderCommand(CLI::App& cli) {
+  RenderCommand(CLI::App& cli, const Ranks* ranks) : ranks_(ranks) {
     renderCmd = cli.add_subcommand("render", "Direct volume rendering of a .vdb to a PNG");
     renderCmd->add_option("input", renderIn, ".vdb volume")->required();
     renderCmd->add_option("-o,--output", renderOut, "output .png (with --turntable: a folder for the frames)")->required();
@@ -58,27 +59,13 @@ class RenderCommand final : public Command {
     renderInputs.push_back(renderIn);
     if (!bestViewOf.empty()) renderInputs.push_back(bestViewOf);
     refuseOverwritingInput(renderOut, renderInputs);
+    if (ranks_) return runOnRanks(*ranks_);
     const Volume volume = readVolume(renderIn);
     Raycaster raycaster(volume);
     raycaster.setTransferFunction(renderView.transferFunction(volume));
-
-    RenderJob job;
-    job.settings = renderView.settings();
-    job.camera = renderView.makeCamera(raycaster, volume.info);
-    job.voxels = renderView.voxels();
-    for (const auto& file : brushFiles) job.brushes.push_back(BrushStroke::load(file));
-    if (!bestViewOf.empty()) job.bestViewOf = readMask(bestViewOf);
-    if (!lensCenter.empty()) {
-      lens.center = openvdb::Vec2d(lensCenter[0], lensCenter[1]);
-      lens.localLighting = localLight == "on";
-      lens.localOpacity = localOpacity == "on";
-      job.lens = LensRequest{lens, lensAuto, turn(lensAxis), turn(lensLight), animFrame >= 0.0 ? std::optional<double>(animFrame) : std::nullopt,
-                             animDuration};
-    }
-    if (stereo) job.stereo = StereoPair{eyeSeparation};
-    if (surfaceOpt->count() > 0) job.surfaceIso = surfaceIso;
-    job.surfaceAlone = surfaceOnly;
-    RenderView view(volume, raycaster, std::move(job), progressBar("best view", false));
+    RenderJob asked = job();
+    asked.camera = renderView.makeCamera(raycaster.worldBounds(), volume.info);
+    RenderView view(volume, raycaster, std::move(asked), progressBar("best view", false));
 
     for (std::size_t k = 0; k < brushFiles.size(); ++k) {
       const BrushResult& brushed = view.brushResults()[k];
@@ -108,11 +95,50 @@ class RenderCommand final : public Command {
   }
 
  private:
+  /// The job the options ask for, but its camera (fitted to the volume's bounds).
+  RenderJob job() {
+    RenderJob job;
+    job.settings = renderView.settings();
+    job.voxels = renderView.voxels();
+    for (const auto& file : brushFiles) job.brushes.push_back(BrushStroke::load(file));
+    if (!bestViewOf.empty()) job.bestViewOf = readMask(bestViewOf);
+    if (!lensCenter.empty()) {
+      lens.center = openvdb::Vec2d(lensCenter[0], lensCenter[1]);
+      lens.localLighting = localLight == "on";
+      lens.localOpacity = localOpacity == "on";
+      job.lens = LensRequest{lens, lensAuto, turn(lensAxis), turn(lensLight), animFrame >= 0.0 ? std::optional<double>(animFrame) : std::nullopt,
+                             animDuration};
+    }
+    if (stereo) job.stereo = StereoPair{eyeSeparation};
+    if (surfaceOpt->count() > 0) job.surfaceIso = surfaceIso;
+    job.surfaceAlone = surfaceOnly;
+    return job;
+  }
+
+  /// The frame rendered on MPI's ranks, each over its brick, and written by rank 0.
+  int runOnRanks(const Ranks& ranks) {
+    RenderJob asked;
+    ranks.together([&] {
+      asked = job();
+      refuseUndistributed(asked, turntable > 0);
+    });
+    const RankBrick brick = readRankBrick(ranks, renderIn);
+    TransferFunction tf;
+    ranks.together([&] {
+      asked.camera = renderView.makeCamera(brick.worldBounds, brick.volume.info);
+      tf = renderView.transferFunction(brick.volume);
+    });
+    const std::optional<Image> frame = renderOnRanks(ranks, brick, tf, std::move(asked));
+    if (frame) writePng(*frame, renderOut);
+    return 0;
+  }
+
   /// AZIMUTH ELEVATION degrees as given, or none.
   static openvdb::Vec2d turn(const std::vector<double>& degrees) {
     return degrees.empty() ? openvdb::Vec2d(0.0) : openvdb::Vec2d(degrees[0], degrees[1]);
   }
 
+  const Ranks* ranks_;
   CLI::App* renderCmd = nullptr;
   fs::path renderIn, renderOut, bestViewOf;
   ViewOptions renderView;
@@ -135,6 +161,6 @@ class RenderCommand final : public Command {
 
 }  // namespace
 
-std::unique_ptr<Command> renderCommand(CLI::App& cli) { return std::make_unique<RenderCommand>(cli); }
+std::unique_ptr<Command> renderCommand(CLI::App& cli, const Ranks* ranks) { return std::make_unique<RenderCommand>(cli, ranks); }
 
 }  // namespace voxlens::cli

@@ -76,7 +76,7 @@ class SelectCommand final : public Command {
     Volume volume = readVolume(selectIn);
     Raycaster raycaster(volume);
     raycaster.setTransferFunction(selectView.transferFunction(volume));
-    const Camera camera = selectView.makeCamera(raycaster, volume.info);
+    const Camera camera = selectView.makeCamera(raycaster.worldBounds(), volume.info);
     const ViewedVoxels voxels = selectView.voxels();
     settings.view = voxels.view();
     GrowOptions options = GrowOptions::forValueRange(volume.info.valueMin, volume.info.valueMax);

@@ -64,12 +64,13 @@ struct ViewOptions {
     return namedTransferFunction(tf, presetOption->count() ? std::optional<double>(preset) : std::nullopt, volume.info);
   }
 
-  Camera makeCamera(const Raycaster& raycaster, const VolumeInfo& info) const {
+  /// The camera asked for, or one fitted to `worldBounds` (Raycaster::worldBounds).
+  Camera makeCamera(const openvdb::BBoxd& worldBounds, const VolumeInfo& info) const {
     if (!camera.empty()) return Camera::load(camera);
     const auto given = [](const CLI::Option* option, double value) {
       return option->count() ? std::optional<double>(value) : std::nullopt;
     };
-    return Camera::opening(raycaster.worldBounds(), info.frame, view, given(azimuthOption, azimuth),
+    return Camera::opening(worldBounds, info.frame, view, given(azimuthOption, azimuth),
                            given(elevationOption, elevation), zoom);
   }
 

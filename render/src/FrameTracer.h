@@ -211,6 +211,8 @@ class FrameTracer {
       if (std::isfinite(surfaceDepth)) f.tExit = std::min(f.tExit, (double(surfaceDepth) - f.depthOffset) / f.worldPerIndex);
       if (f.tExit < f.tEnter) continue;
       if (std::isnan(tStart)) tStart = f.tEnter + jitter * settings_.step;
+      if (settings_.brick) keepBrickLattice(f, tStart, settings_.step, *settings_.brick);
+      if (f.tExit < f.tEnter) continue;
       double b0, b1;
       if (focus_ && focusInterval(f, b0, b1)) {
         visit(false, f, f.tEnter, b0, false);

@@ -88,6 +88,38 @@ inline std::pair<long, long> latticeRange(const RayFrame& f, double tStart, doub
           long(std::floor((f.tExit - tStart) * inverseStep + 1e-6))};
 }
 
+/// Narrows frame f to the lattice points k (at t = tStart + k * step) whose points lie in the
+/// half-open brick [lo, hi) on every axis, with ends half a step from them, so that the
+/// widening of latticeRange() takes no point of a neighbour brick. Each axis' test of a point
+/// against a plane is one expression, whichever brick asks, and is monotone in the plane, so
+/// the bricks of a k-d split share out every lattice point of a ray exactly once.
+inline void keepBrickLattice(RayFrame& f, double tStart, double step, const openvdb::BBoxd& brick) {
+  const double inverseStep = 1.0 / step;
+  double first = -std::numeric_limits<double>::infinity(), end = std::numeric_limits<double>::infinity();
+  for (int a = 0; a < 3; ++a) {
+    const double lo = brick.min()[a], hi = brick.max()[a];
+    if (std::abs(f.direction[a]) < 1e-12) {  // along the planes: in or out whole
+      if (!(f.origin[a] >= lo && f.origin[a] < hi)) end = first;
+      continue;
+    }
+    // The lattice position where the ray meets each plane; a point at or past it is beyond the plane.
+    const auto at = [&](double plane) { return ((plane - f.origin[a]) * f.inverseDirection[a] - tStart) * inverseStep; };
+    if (f.direction[a] > 0.0) {  // x >= lo from k = ceil(at(lo)); x < hi before k = ceil(at(hi))
+      if (std::isfinite(lo)) first = std::max(first, std::ceil(at(lo)));
+      if (std::isfinite(hi)) end = std::min(end, std::ceil(at(hi)));
+    } else {  // x >= lo up to k = floor(at(lo)); x < hi from k = floor(at(hi)) + 1
+      if (std::isfinite(lo)) end = std::min(end, std::floor(at(lo)) + 1.0);
+      if (std::isfinite(hi)) first = std::max(first, std::floor(at(hi)) + 1.0);
+    }
+  }
+  if (end <= first) {
+    f.tExit = -std::numeric_limits<double>::infinity();
+    return;
+  }
+  if (std::isfinite(first)) f.tEnter = std::max(f.tEnter, tStart + (first - 0.5) * step);
+  if (std::isfinite(end)) f.tExit = std::min(f.tExit, tStart + (end - 0.5) * step);
+}
+
 /// A ray as the pieces render() marches: the straight ray of a pixel, or a lens ray bent at
 /// t_min. Piece i holds the world points start + direction * (t - tFrom) for world parameter t
 /// in [tFrom, tTo]; directions need not be unit.

@@ -2,8 +2,11 @@
 
 #include "FrameTracer.h"
 
+#include <openvdb/tree/LeafManager.h>
+
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 
 #include <chrono>
 #include <functional>
@@ -58,7 +61,28 @@ void validateRenderSettings(const RenderSettings& s) {
   if (!(s.earlyTermination > 0.0f) || s.earlyTermination > 1.0f) throw Error("early termination must be in (0, 1]");
 }
 
-Raycaster::Raycaster(const Volume& volume) : impl_(std::make_unique<Impl>(volume)) {
+SampledValues SampledValues::with(const SampledValues& other) const {
+  return {std::min(lo, other.lo), std::max(hi, other.hi), integral && other.integral};
+}
+
+SampledValues sampledValues(const openvdb::FloatGrid& grid) {
+  const auto only = [](float value) { return SampledValues{value, value, value == std::nearbyint(value)}; };
+  SampledValues values = only(grid.background());
+  forEachTileBlock(grid.tree(), [&](const Coord&, float value) { values = values.with(only(value)); });
+  const openvdb::tree::LeafManager<const openvdb::FloatTree> leaves(grid.tree());
+  return tbb::parallel_reduce(
+      leaves.leafRange(), values,
+      [&](const auto& range, SampledValues part) {
+        for (auto leaf = range.begin(); leaf; ++leaf)
+          for (auto v = leaf->cbeginValueAll(); v; ++v) part = part.with(only(*v));
+        return part;
+      },
+      [](const SampledValues& a, const SampledValues& b) { return a.with(b); });
+}
+
+Raycaster::Raycaster(const Volume& volume) : Raycaster(volume, sampledValues(*volume.grid)) {}
+
+Raycaster::Raycaster(const Volume& volume, const SampledValues& values) : impl_(std::make_unique<Impl>(volume, values)) {
   setTransferFunction(tf_);  // none: nothing is visible until the application picks one
 }
 
@@ -77,11 +101,15 @@ openvdb::BBoxd Raycaster::worldBounds() const {
   // The active voxels (what can be seen), or the whole volume when none is active.
   openvdb::CoordBBox active = impl_->grid->evalActiveVoxelBoundingBox();
   if (active.empty()) active = openvdb::CoordBBox(Coord(0), impl_->dims - Coord(1));
+  return worldBoxOf(*impl_->grid, active);
+}
+
+openvdb::BBoxd worldBoxOf(const openvdb::GridBase& grid, const openvdb::CoordBBox& voxels) {
   openvdb::BBoxd box;
   for (int corner = 0; corner < 8; ++corner) {
-    const Vec3d ijk(corner & 1 ? active.max().x() : active.min().x(), corner & 2 ? active.max().y() : active.min().y(),
-                    corner & 4 ? active.max().z() : active.min().z());
-    box.expand(impl_->grid->indexToWorld(ijk));
+    const Vec3d ijk(corner & 1 ? voxels.max().x() : voxels.min().x(), corner & 2 ? voxels.max().y() : voxels.min().y(),
+                    corner & 4 ? voxels.max().z() : voxels.min().z());
+    box.expand(grid.indexToWorld(ijk));
   }
   return box;
 }

@@ -51,20 +51,25 @@ void addStats(RenderStats& total, const RenderStats& eye) {
 
 }  // namespace
 
+std::pair<Camera, Camera> stereoEyes(const Camera& camera, const StereoPair& pair) {
+  const double separation = pair.eyeSeparation > 0.0 ? pair.eyeSeparation : camera.distance / 30.0;
+  return {camera.shiftedSideways(-separation / 2), camera.shiftedSideways(separation / 2)};
+}
+
 void renderFrame(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
                  const FrameLayout& layout, Image& image, const std::atomic<bool>* cancel, RenderStats* stats) {
   refuseLensWith(settings.lens.has_value(), layout.stereo.has_value(), layout.surface != nullptr);
   if (!layout.stereo) return renderView(raycaster, camera, settings, layout.surface, image, cancel, stats);
   if (settings.width < 2) throw Error("a stereo pair needs a frame at least 2 pixels wide");
   // The left eye takes the first half of the width, the right eye the rest.
-  const double separation = layout.stereo->eyeSeparation > 0.0 ? layout.stereo->eyeSeparation : camera.distance / 30.0;
+  const auto [leftCamera, rightCamera] = stereoEyes(camera, *layout.stereo);
   RenderSettings left = settings, right = settings;
   left.width = settings.width / 2;
   right.width = settings.width - left.width;
   Image leftEye, rightEye;
   RenderStats leftStats, rightStats;
-  renderView(raycaster, camera.shiftedSideways(-separation / 2), left, layout.surface, leftEye, cancel, &leftStats);
-  renderView(raycaster, camera.shiftedSideways(separation / 2), right, layout.surface, rightEye, cancel, &rightStats);
+  renderView(raycaster, leftCamera, left, layout.surface, leftEye, cancel, &leftStats);
+  renderView(raycaster, rightCamera, right, layout.surface, rightEye, cancel, &rightStats);
   image = sideBySide(leftEye, rightEye);
   if (!stats) return;
   *stats = RenderStats{};

@@ -119,24 +119,26 @@ bool claim(std::atomic<int>& state) {
 
 }  // namespace
 
-VolumeBlocks::VolumeBlocks(const Volume& volume)
-    : grid(volume.grid), dims(volume.info.dims), background(volume.grid->background()) {
-  // Value range of every stored 8^3 block (leaves and tiles).
+namespace {
+
+/// The value range of every stored 8^3 block of a grid (leaves and tiles).
+std::unordered_map<Coord, Range, CoordHash> blockRanges(const openvdb::FloatGrid& grid) {
   std::unordered_map<Coord, Range, CoordHash> blocks;
-  const auto& tree = volume.grid->tree();
-  bool integral = background == std::nearbyint(background);
+  const auto& tree = grid.tree();
   for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
     Range r;
-    for (auto v = leaf->cbeginValueAll(); v; ++v) {
-      r.add(*v);
-      integral = integral && *v == std::nearbyint(*v);
-    }
+    for (auto v = leaf->cbeginValueAll(); v; ++v) r.add(*v);
     blocks[leaf->origin()] = r;
   }
-  forEachTileBlock(tree, [&](const Coord& origin, float value) {
-    blocks[origin].add(value);
-    integral = integral && value == std::nearbyint(value);
-  });
+  forEachTileBlock(tree, [&](const Coord& origin, float value) { blocks[origin].add(value); });
+  return blocks;
+}
+
+}  // namespace
+
+VolumeBlocks::VolumeBlocks(const Volume& volume, const SampledValues& values)
+    : grid(volume.grid), dims(volume.info.dims), background(volume.grid->background()) {
+  const std::unordered_map<Coord, Range, CoordHash> blocks = blockRanges(*volume.grid);
   // A sample in block B interpolates voxels of B and of its upper neighbours; so every block
   // whose upper neighbourhood holds a stored block is a candidate, with the union of ranges.
   std::unordered_map<Coord, Range, CoordHash> hulls;
@@ -152,12 +154,9 @@ VolumeBlocks::VolumeBlocks(const Volume& volume)
           if (it != blocks.end()) hull.add(it->second);
           else hull.add(background);
         }
-  Range all;
-  all.add(background);
-  for (const auto& [origin, range] : blocks) all.add(range);
-  valueLo = all.lo;
-  valueHi = all.hi;
-  code = ValueCode::forValues(valueLo, valueHi, integral);
+  valueLo = values.lo;
+  valueHi = values.hi;
+  code = ValueCode::forValues(valueLo, valueHi, values.integral);
   // The codes keep the values' order, so a hull's decoded values span its decoded ends.
   for (auto& [origin, hull] : hulls) hull = Range{code.roundTrip(hull.lo), code.roundTrip(hull.hi)};
   candidates.assign(hulls.begin(), hulls.end());

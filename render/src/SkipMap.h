@@ -7,6 +7,8 @@
 
 #include "TransferTable.h"
 
+#include <voxlens/render/Raycaster.h>
+
 #include <voxlens/sparse/CoordHash.h>
 #include <voxlens/sparse/Volume.h>
 
@@ -174,7 +176,7 @@ struct SkipMap {
 /// first use), and the skip map of the current transfer function.
 class VolumeBlocks {
  public:
-  explicit VolumeBlocks(const Volume& volume);
+  VolumeBlocks(const Volume& volume, const SampledValues& values);
 
   openvdb::FloatGrid::ConstPtr grid;
   Coord dims;

@@ -347,7 +347,9 @@ VolumeInfo loadInfo(const openvdb::FloatGrid& grid, const fs::path& path) {
   return info;
 }
 
-openvdb::GridPtrVecPtr readAllGrids(const fs::path& path) {
+/// Every grid of a .vdb file, walked first (VdbLayout.h). Lazily: the voxel values stay in the
+/// file, mapped, until something reads them (OpenVDB's delayed loading).
+openvdb::GridPtrVecPtr readAllGrids(const fs::path& path, bool lazily = false) {
   openvdb::initialize();
   std::error_code ec;
   if (!fs::exists(path, ec)) throw errorAbout(path.string(), "no such file");
@@ -356,7 +358,7 @@ openvdb::GridPtrVecPtr readAllGrids(const fs::path& path) {
   auto read = [&] {
     try {
       openvdb::io::File file(path.string());
-      file.open(/*delayLoad=*/false);
+      file.open(/*delayLoad=*/lazily);
       auto grids = std::make_shared<openvdb::GridPtrVec>();
       const auto metas = file.readAllGridMetadata();
       for (const auto& meta : *metas) {
@@ -438,12 +440,14 @@ void writeVolume(const Volume& volume, const fs::path& path) {
   });
 }
 
-Volume readVolume(const fs::path& path) {
-  const auto grids = readAllGrids(path);
+namespace {
+
+/// The volume a .vdb's grids make: its density (or first float) grid, labels and mask.
+Volume volumeOf(const openvdb::GridPtrVec& grids, const fs::path& path) {
   Volume volume;
   openvdb::FloatGrid::Ptr firstFloat;
   std::string found;
-  for (const auto& base : *grids) {
+  for (const auto& base : grids) {
     found += (found.empty() ? "" : ", ") + base->getName() + " [" + base->type() + "]";
     if (auto f = openvdb::gridPtrCast<openvdb::FloatGrid>(base)) {
       if (!firstFloat) firstFloat = f;
@@ -463,13 +467,27 @@ Volume readVolume(const fs::path& path) {
     }
   }
   if (!volume.grid) volume.grid = firstFloat;
-  for (const auto& base : *grids)
+  for (const auto& base : grids)
     if (auto m = openvdb::gridPtrCast<openvdb::MaskGrid>(base); m && m->getName() == "mask") volume.mask = m;
   if (!volume.grid)
     throw errorAbout(path.string(), "holds no float grid to use as a volume (grids: " +
                                         (found.empty() ? std::string("none") : found) + ")");
   volume.info = loadInfo(*volume.grid, path);
   return volume;
+}
+
+}  // namespace
+
+Volume readVolume(const fs::path& path) { return volumeOf(*readAllGrids(path), path); }
+
+Volume readVolumeLazily(const fs::path& path) { return volumeOf(*readAllGrids(path, /*lazily=*/true), path); }
+
+void keepBlocksMeeting(Volume& volume, const openvdb::CoordBBox& voxels) {
+  // Whole blocks only: a block cut by the box would be loaded to be cut.
+  const openvdb::CoordBBox blocks(voxels.min() & ~7, voxels.max() | 7);
+  volume.grid->clip(blocks);
+  if (volume.labels) volume.labels->clip(blocks);
+  if (volume.mask) volume.mask->clip(blocks);
 }
 
 openvdb::MaskGrid::Ptr readMask(const fs::path& path) {

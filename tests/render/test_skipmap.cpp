@@ -55,7 +55,7 @@ bool emptyBoxAround(const VolumeBlocks& blocks, const SkipMap& map, const Coord&
 TEST(SkipMap, WhatItRulesOutShowsNothing) {
   const Volume bag = synthBaggage(96);
   const test::DenseVolume dense = test::denseCopy(bag);
-  VolumeBlocks blocks(bag);
+  VolumeBlocks blocks(bag, sampledValues(*bag.grid));
   const Vec3d top = (bag.info.dims - Coord(1)).asVec3d();
   std::mt19937 random(7);
   for (double preset : {0.0, 2.0, 5.0}) {
@@ -117,8 +117,9 @@ TEST(ValueCode, AVolumeOfIntegersIsCodedExactly) {
   // A scan of whole numbers (as CT's HU are) keeps step 1; the synthetic bag's fractions do not.
   Volume scan = synthBaggage(32);
   for (auto v = scan.grid->beginValueAll(); v; ++v) v.setValue(std::round(*v));
-  EXPECT_EQ(VolumeBlocks(scan).code.step, 1.0f);
-  const VolumeBlocks bag(synthBaggage(32));
+  EXPECT_EQ(VolumeBlocks(scan, sampledValues(*scan.grid)).code.step, 1.0f);
+  const Volume small = synthBaggage(32);
+  const VolumeBlocks bag(small, sampledValues(*small.grid));
   EXPECT_FLOAT_EQ(bag.code.step, (bag.valueHi - bag.valueLo) / 65535.0f);
 }
 

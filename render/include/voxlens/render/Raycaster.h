@@ -56,6 +56,11 @@ struct RenderSettings {
   /// Voxels drawn in grey (the viewer's selected objects): a sample whose nearest voxel is on
   /// in this mask keeps its opacity and shading, and its colour turns to kSelectionGrey.
   const openvdb::MaskGrid* grey = nullptr;
+  /// One brick of a volume split across processes (sort-last rendering), in index space: the ray
+  /// takes only the samples of its whole-volume lattice whose points lie in [min, max) on each
+  /// axis, so that the bricks' frames, composited in visibility order, make the whole frame.
+  /// Faces at +-infinity are the volume's own.
+  std::optional<openvdb::BBoxd> brick;
 };
 
 /// The colour of samples in RenderSettings::grey.
@@ -85,11 +90,29 @@ struct RenderStats {
 /// @throw Error for sizes that are zero, negative or absurd (more than 16384 on a side).
 void validateRenderSettings(const RenderSettings& settings);
 
+/// The values a raycaster codes its samples over and looks their colours up in: the range of every
+/// stored value and the background, and whether all of them are integers (kept exact).
+struct SampledValues {
+  float lo = 0.0f, hi = 0.0f;
+  bool integral = true;
+  /// Both volumes' values: a brick's raycaster codes over the whole volume's, as one made from
+  /// the whole would.
+  SampledValues with(const SampledValues& other) const;
+};
+/// The world-space bounds of a box of voxels of a grid.
+openvdb::BBoxd worldBoxOf(const openvdb::GridBase& grid, const openvdb::CoordBBox& voxels);
+
+/// The sampled values of a grid: those Raycaster(volume) codes over.
+SampledValues sampledValues(const openvdb::FloatGrid& grid);
+
 class Raycaster {
  public:
   /// Precomputes what does not depend on the transfer function (block value ranges). Nothing is
   /// visible until setTransferFunction(): the engine applies no domain's preset.
   explicit Raycaster(const Volume& volume);
+  /// The same, coding samples over `values`, which must hold the volume's (a brick's raycaster:
+  /// the whole volume's values).
+  Raycaster(const Volume& volume, const SampledValues& values);
   ~Raycaster();
 
   /// Rebuilds the skip mask for a new transfer function (milliseconds, see lastMaskBuildMs).
@@ -124,7 +147,8 @@ class Raycaster {
 
   const openvdb::FloatGrid& grid() const;
 
-  /// World-space bounds of the active voxels (for fitting cameras).
+  /// World-space bounds of the active voxels (for fitting cameras), or of the whole volume
+  /// where none is active (worldBoxOf).
   openvdb::BBoxd worldBounds() const;
   double lastMaskBuildMs() const { return maskBuildMs_; }
   std::size_t visibleBlocks() const;

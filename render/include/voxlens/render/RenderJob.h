@@ -30,6 +30,9 @@ struct StereoPair {
   double eyeSeparation = 0.0;  ///< world units (mm); 0: 1/30 of the camera's distance
 };
 
+/// The cameras of a pair's left and right eyes; the left eye takes the first width / 2 pixels.
+std::pair<Camera, Camera> stereoEyes(const Camera& camera, const StereoPair& pair);
+
 /// An isosurface the frame draws (ray-traced with Embree): the volume is drawn into it, its rays
 /// ending at the opaque surface, or the surface is drawn alone.
 struct SurfaceLayer {

@@ -118,6 +118,15 @@ void writeVolume(const Volume& volume, const std::filesystem::path& path);
 /// @throw Error naming the file for missing, corrupt or foreign files.
 Volume readVolume(const std::filesystem::path& path);
 
+/// @brief readVolume, lazily: the grids' topology now, each block's values when something first
+/// reads them (OpenVDB's delayed loading, from the file mapped into memory), so that the
+/// topology-only work (activeBlockCounts, active bounds) and keepBlocksMeeting() load nothing.
+/// The file must stay in place while the volume lives. @throw Error as readVolume.
+Volume readVolumeLazily(const std::filesystem::path& path);
+/// Drops the blocks of a volume's grids (density, labels, mask) that do not meet `voxels`: a
+/// brick of a split volume and its ghost layer. Blocks are kept or dropped whole.
+void keepBlocksMeeting(Volume& volume, const openvdb::CoordBBox& voxels);
+
 /// Names and types of every grid in a .vdb file. @throw Error for unreadable files.
 std::vector<std::pair<std::string, std::string>> listGrids(const std::filesystem::path& path);
 

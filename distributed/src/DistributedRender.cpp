@@ -1,0 +1,150 @@
+#include <voxlens/distributed/Distributed.h>
+
+#include <IceT.h>
+#include <IceTMPI.h>
+#include <mpi.h>
+
+#include <chrono>
+#include <cstring>
+
+namespace voxlens {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+double millisecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+}
+
+/// An IceT context over MPI's world, set up for ordered blending of premultiplied float RGBA
+/// frames of one size, displayed on rank 0.
+class Compositor {
+ public:
+  Compositor(int width, int height, bool displays)
+      : communicator_(icetCreateMPICommunicator(MPI_COMM_WORLD)), context_(icetCreateContext(communicator_)), displays_(displays) {
+    icetSetColorFormat(ICET_IMAGE_COLOR_RGBA_FLOAT);
+    icetSetDepthFormat(ICET_IMAGE_DEPTH_NONE);
+    icetCompositeMode(ICET_COMPOSITE_MODE_BLEND);
+    icetEnable(ICET_ORDERED_COMPOSITE);
+    icetDisable(ICET_CORRECT_COLORED_BACKGROUND);
+    icetResetTiles();
+    icetAddTile(0, 0, width, height, 0);
+    // One tile: IceT's single-image compositing, its strategy (radix-k, binary swap, tree)
+    // chosen for the rank count.
+    icetStrategy(ICET_STRATEGY_SEQUENTIAL);
+    icetSingleImageStrategy(ICET_SINGLE_IMAGE_STRATEGY_AUTOMATIC);
+  }
+  ~Compositor() {
+    icetDestroyContext(context_);
+    icetDestroyMPICommunicator(communicator_);
+  }
+  Compositor(const Compositor&) = delete;
+  Compositor& operator=(const Compositor&) = delete;
+
+  /// The ranks' frames blended front to back in `order` (ranks, nearest first); the display
+  /// rank gets the result in `frame`, the others' frames are left as they were.
+  void composite(Image& frame, const std::vector<int>& order) {
+    icetCompositeOrder(order.data());
+    const IceTInt viewport[4] = {0, 0, frame.width, frame.height};
+    const IceTDouble identity[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+    const IceTFloat clear[4] = {0, 0, 0, 0};
+    const IceTImage result = icetCompositeImage(frame.pixels.data(), nullptr, viewport, identity, identity, clear);
+    if (icetGetError() != ICET_NO_ERROR) throw Error("IceT could not composite the frame");
+    if (!displays_) return;  // the other ranks' images hold no colour
+    if (icetImageGetNumPixels(result) != IceTSizeType(frame.pixels.size()))
+      throw Error("IceT composited a frame of another size");
+    std::memcpy(frame.pixels.data(), icetImageGetColorcf(result), frame.pixels.size() * sizeof(Rgba));
+  }
+
+ private:
+  IceTCommunicator communicator_;
+  IceTContext context_;
+  bool displays_;  // this rank gets the composited frame
+};
+
+static_assert(sizeof(Rgba) == 4 * sizeof(IceTFloat), "frames go to IceT as they are");
+
+/// The bricks in the order a view's rays meet them, from its camera.
+std::vector<int> visibilityOrder(const BrickSplit& split, const openvdb::GridBase& grid, const Camera& camera) {
+  if (camera.orthographic) return split.frontToBackAlong(grid.transform().worldToIndex(camera.eye() + camera.forward()) - grid.transform().worldToIndex(camera.eye()));
+  return split.frontToBack(grid.transform().worldToIndex(camera.eye()));
+}
+
+}  // namespace
+
+void refuseUndistributed(const RenderJob& job, bool turntable) {
+  const auto refuse = [](const std::string& what) {
+    throw Error(what + " is not distributed: render it in one process (without mpirun), or leave it out");
+  };
+  if (job.lens) refuse("the lens (its bent rays cross the bricks in no single order)");
+  if (job.surfaceIso) refuse("the surface layer");
+  if (!job.brushes.empty()) refuse("a brush stroke");
+  if (job.bestViewOf) refuse("the best view");
+  if (turntable) refuse("a turntable");
+}
+
+RankBrick readRankBrick(const Ranks& ranks, const fs::path& path) {
+  RankBrick out;
+  ranks.together([&] {
+    // Every rank splits the same topology the same way, and keeps its own brick.
+    out.volume = readVolumeLazily(path);
+    const openvdb::FloatGrid& whole = *out.volume.grid;
+    out.split = splitIntoBricks(activeBlockCounts(whole), out.volume.info.dims, ranks.size());
+    out.brick = ranks.rank();
+    openvdb::CoordBBox active = whole.evalActiveVoxelBoundingBox();
+    if (active.empty()) active = openvdb::CoordBBox(openvdb::Coord(0), out.volume.info.dims - openvdb::Coord(1));
+    out.worldBounds = worldBoxOf(whole, active);
+    openvdb::CoordBBox owned = out.split.bricks[size_t(out.brick)];
+    owned.expand(1);  // the ghost voxels its samples' trilinear corners reach
+    keepBlocksMeeting(out.volume, owned);
+    out.values = sampledValues(*out.volume.grid);
+  });
+  // The whole volume's values, as one raycaster over all of it would code them.
+  float lo = out.values.lo, hi = out.values.hi;
+  int integral = out.values.integral ? 1 : 0;
+  MPI_Allreduce(MPI_IN_PLACE, &lo, 1, MPI_FLOAT, MPI_MIN, MPI_COMM_WORLD);
+  MPI_Allreduce(MPI_IN_PLACE, &hi, 1, MPI_FLOAT, MPI_MAX, MPI_COMM_WORLD);
+  MPI_Allreduce(MPI_IN_PLACE, &integral, 1, MPI_INT, MPI_LAND, MPI_COMM_WORLD);
+  out.values = SampledValues{lo, hi, integral != 0};
+  return out;
+}
+
+std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, const TransferFunction& tf, RenderJob job,
+                                   RankTimes* times) {
+  refuseUndistributed(job, false);
+  Image frame;
+  std::optional<Raycaster> raycaster;
+  const auto started = std::chrono::steady_clock::now();
+  ranks.together([&] {
+    raycaster.emplace(brick.volume, brick.values);
+    raycaster->setTransferFunction(tf);
+    job.settings.brick = brick.split.ownedBox(brick.brick);
+    frame = RenderView(brick.volume, *raycaster, job).frame();
+  });
+  if (times) times->renderMs = millisecondsSince(started);
+  const auto compositing = std::chrono::steady_clock::now();
+  const openvdb::GridBase& grid = *brick.volume.grid;
+  Compositor compositor(frame.width, frame.height, ranks.rank() == 0);
+  std::optional<Image> out;
+  ranks.together([&] {
+    if (!job.stereo) {
+      compositor.composite(frame, visibilityOrder(brick.split, grid, job.camera));
+    } else {
+      // Each eye has its own order: the pair is composited once per eye, and each keeps its half.
+      const auto [left, right] = stereoEyes(job.camera, *job.stereo);
+      Image rightFrame = frame;
+      compositor.composite(frame, visibilityOrder(brick.split, grid, left));
+      compositor.composite(rightFrame, visibilityOrder(brick.split, grid, right));
+      const int leftWidth = frame.width / 2;
+      for (int y = 0; y < frame.height; ++y)
+        for (int x = leftWidth; x < frame.width; ++x) frame.at(x, y) = rightFrame.at(x, y);
+    }
+    std::fill(frame.depth.begin(), frame.depth.end(), std::numeric_limits<float>::infinity());
+  });
+  if (times) times->compositeMs = millisecondsSince(compositing);
+  if (ranks.rank() == 0) out = std::move(frame);
+  return out;
+}
+
+}  // namespace voxlens

@@ -1,0 +1,109 @@
+// voxlens render on MPI ranks (mpirun -np N, loopback): each rank renders its brick and IceT
+// composites, against the same command in one process.
+#include "TestUtil.h"
+
+#include <png.h>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+
+using namespace voxlens;
+using namespace voxlens::test;
+
+namespace {
+
+/// An 8-bit RGB PNG's bytes (libpng's simplified reader).
+std::vector<unsigned char> pngPixels(const fs::path& path, int* width = nullptr) {
+  png_image image{};
+  image.version = PNG_IMAGE_VERSION;
+  if (!png_image_begin_read_from_file(&image, path.c_str())) return {};
+  image.format = PNG_FORMAT_RGB;
+  std::vector<unsigned char> pixels(PNG_IMAGE_SIZE(image));
+  png_image_finish_read(&image, nullptr, pixels.data(), 0, nullptr);
+  if (width) *width = int(image.width);
+  return pixels;
+}
+
+/// mpirun over `ranks` processes of the command line (one program), or of several (MPMD, "a : b").
+int mpirun(int ranks, const std::string& args, std::string* err = nullptr) {
+  const std::string root = geteuid() == 0 ? " --allow-run-as-root" : "";
+  // A rank that hangs fails the test instead of holding it.
+  return runCommand("timeout 240 " + std::string(VOXLENS_MPIEXEC) + root + " --oversubscribe -np " + std::to_string(ranks) + " " + args, nullptr, err);
+}
+
+class Mpi : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir;
+    ASSERT_EQ(runVoxlens("synth baggage --size 128 -o " + bag().string()), 0);
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  static fs::path bag() { return *dir_ / "bag.vdb"; }
+  static fs::path dir() { return dir_->path(); }
+  static TempDir* dir_;
+};
+TempDir* Mpi::dir_ = nullptr;
+
+/// The lines voxlens printed (mpirun adds its own about the exit status).
+int voxlensLines(const std::string& err) {
+  int lines = 0;
+  for (size_t at = 0; (at = err.find("voxlens: ", at)) != std::string::npos; ++at) lines += at == 0 || err[at - 1] == '\n';
+  return lines;
+}
+
+/// The largest difference of any channel between two PNGs of one size.
+int largestDifference(const std::vector<unsigned char>& a, const std::vector<unsigned char>& b) {
+  EXPECT_EQ(a.size(), b.size());
+  int worst = a.size() == b.size() ? 0 : 255;
+  for (size_t n = 0; n < std::min(a.size(), b.size()); ++n) worst = std::max(worst, std::abs(int(a[n]) - int(b[n])));
+  return worst;
+}
+
+}  // namespace
+
+TEST_F(Mpi, RanksRenderTheFrameOfOneProcess) {
+  // Views from around the bag (the bricks' order flips between them), a stereo pair (each eye
+  // in its own order) and a view with an object hidden.
+  const fs::path hidden = dir() / "mug.vdb";
+  ASSERT_EQ(runVoxlens("select " + bag().string() + " --size 161x121 --pixel 80 78 -o " + hidden.string()), 0);
+  const std::vector<std::string> views = {"--azimuth 30 --elevation 20", "--azimuth 210 --elevation -40",
+                                          "--azimuth 100 --stereo", "--hide " + hidden.string()};
+  for (size_t v = 0; v < views.size(); ++v) {
+    const std::string args = "render " + bag().string() + " --size 161x121 --step 1 " + views[v] + " -o ";
+    const fs::path single = dir() / ("single-" + std::to_string(v) + ".png");
+    ASSERT_EQ(runVoxlens(args + single.string()), 0);
+    const auto plain = pngPixels(single);
+    ASSERT_FALSE(plain.empty());
+    for (int ranks = 1; ranks <= 4; ++ranks) {
+      const fs::path out = dir() / ("ranks-" + std::to_string(ranks) + "-" + std::to_string(v) + ".png");
+      std::string err;
+      ASSERT_EQ(mpirun(ranks, std::string(VOXLENS_BIN) + " " + args + out.string(), &err), 0) << err;
+      // Each brick ends its rays at its own opacity 0.99 (early termination): a ray may get up
+      // to 0.01 of opacity from the bricks behind the one where the whole ray ended, and of
+      // colour that times the brightest light (ambient + diffuse + specular, 1.25): 3.2 levels,
+      // 4 once both PNGs are rounded (Bricks.FramesOfBricksBlendedInOrderAreTheWholeFrame).
+      EXPECT_LE(largestDifference(pngPixels(out), plain), 4) << ranks << " ranks, " << views[v];
+    }
+  }
+}
+
+TEST_F(Mpi, AFailingRankEndsEveryRankWithOneErrorAndNoFile) {
+  // Rank 1 is given a file that is not there (mpirun's several programs, one a rank).
+  const fs::path out = dir() / "failed.png";
+  const std::string render = std::string(VOXLENS_BIN) + " render ";
+  std::string err;
+  EXPECT_NE(mpirun(1, render + bag().string() + " -o " + out.string() + " : -np 1 " + render + (dir() / "gone.vdb").string() +
+                          " -o " + out.string(), &err), 0);
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_NE(err.find("voxlens: rank 1 of 2: " + (dir() / "gone.vdb").string() + ": no such file"), std::string::npos) << err;
+  EXPECT_EQ(voxlensLines(err), 1) << err;
+  // What is not distributed is refused by every rank, in one line.
+  EXPECT_NE(mpirun(2, render + bag().string() + " --lens 80 60 --auto -o " + out.string(), &err), 0);
+  EXPECT_NE(err.find("the lens (its bent rays cross the bricks in no single order) is not distributed"), std::string::npos) << err;
+  EXPECT_EQ(voxlensLines(err), 1) << err;
+  EXPECT_NE(mpirun(2, std::string(VOXLENS_BIN) + " info " + bag().string(), &err), 0);
+  EXPECT_NE(err.find("voxlens info runs in one process"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(out));
+}
