@@ -5,3 +5,6 @@ target_link_libraries(voxlens_distributed PUBLIC voxlens_render voxlens_sparse P
 add_library(voxlens::distributed ALIAS voxlens_distributed)
 # MPI's C interface only: Open MPI's mpi.h pulls its deprecated C++ bindings into C++ otherwise.
 target_compile_definitions(voxlens_distributed PRIVATE OMPI_SKIP_MPICXX MPICH_SKIP_MPICXX)
+# Installed beside the other libraries for the CLI; not part of the CMake package (its users
+# would need MPI and IceT found too).
+install(TARGETS voxlens_distributed LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})

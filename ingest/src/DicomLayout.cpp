@@ -201,6 +201,13 @@ class ElementWalk {
     }
     if (at < size_)  // GDCM asserts on a partial element header, zeros included
       throw errorAbout(path_.string(), "damaged DICOM: " + std::to_string(size_ - at) + " stray bytes after the last element");
+    // GDCM asserts on an undefined-length item, sequence or pixel data the file ends in (a fuzz finding).
+    while (sets.size() > 1 && at >= sets.back().end) sets.pop_back();
+    const bool open = inFragments || sets.size() > 1 ||
+                      std::any_of(sets.begin(), sets.end(), [](const Level& level) { return level.openSequences > 0; });
+    if (open)
+      throw errorAbout(path_.string(), "damaged DICOM: the file ends inside an item, sequence or pixel data of undefined "
+                                       "length, before its delimiter");
   }
 
  private:
