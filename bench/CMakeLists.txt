@@ -29,3 +29,7 @@ target_link_libraries(voxlens_bench_render_call PRIVATE voxlens_render voxlens_w
 
 add_executable(voxlens_bench_serve serve_bench.cpp)
 target_link_libraries(voxlens_bench_serve PRIVATE voxlens_serve voxlens_viewer_session voxlens_ingest voxlens_warnings)
+
+add_executable(voxlens_bench_distributed distributed_bench.cpp)
+target_link_libraries(voxlens_bench_distributed PRIVATE voxlens_distributed voxlens_render voxlens_warnings MPI::MPI_C TBB::tbb)
+target_compile_definitions(voxlens_bench_distributed PRIVATE OMPI_SKIP_MPICXX MPICH_SKIP_MPICXX)

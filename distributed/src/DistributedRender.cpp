@@ -5,7 +5,6 @@
 #include <mpi.h>
 
 #include <chrono>
-#include <cstring>
 
 namespace voxlens {
 
@@ -54,7 +53,8 @@ class Compositor {
     if (!displays_) return;  // the other ranks' images hold no colour
     if (icetImageGetNumPixels(result) != IceTSizeType(frame.pixels.size()))
       throw Error("IceT composited a frame of another size");
-    std::memcpy(frame.pixels.data(), icetImageGetColorcf(result), frame.pixels.size() * sizeof(Rgba));
+    const IceTFloat* colour = icetImageGetColorcf(result);
+    for (size_t n = 0; n < frame.pixels.size(); ++n, colour += 4) frame.pixels[n] = Rgba{colour[0], colour[1], colour[2], colour[3]};
   }
 
  private:
@@ -63,7 +63,7 @@ class Compositor {
   bool displays_;  // this rank gets the composited frame
 };
 
-static_assert(sizeof(Rgba) == 4 * sizeof(IceTFloat), "frames go to IceT as they are");
+static_assert(sizeof(Rgba) == 4 * sizeof(IceTFloat), "frames go to IceT as they are: RGBA floats");
 
 /// The bricks in the order a view's rays meet them, from its camera.
 std::vector<int> visibilityOrder(const BrickSplit& split, const openvdb::GridBase& grid, const Camera& camera) {
@@ -116,13 +116,19 @@ std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, c
   Image frame;
   std::optional<Raycaster> raycaster;
   const auto started = std::chrono::steady_clock::now();
+  RenderStats stats;
   ranks.together([&] {
     raycaster.emplace(brick.volume, brick.values);
     raycaster->setTransferFunction(tf);
-    job.settings.brick = brick.split.ownedBox(brick.brick);
-    frame = RenderView(brick.volume, *raycaster, job).frame();
+    RenderSettings settings = job.settings;
+    settings.brick = brick.split.ownedBox(brick.brick);
+    settings.view = job.voxels.view();
+    renderFrame(*raycaster, job.camera, settings, FrameLayout{job.stereo, nullptr}, frame, nullptr, &stats);
   });
-  if (times) times->renderMs = millisecondsSince(started);
+  if (times) {
+    times->renderMs = millisecondsSince(started);
+    times->samples = stats.samples;
+  }
   const auto compositing = std::chrono::steady_clock::now();
   const openvdb::GridBase& grid = *brick.volume.grid;
   Compositor compositor(frame.width, frame.height, ranks.rank() == 0);

@@ -18,6 +18,7 @@
 #include <voxlens/sparse/Error.h>
 #include <voxlens/sparse/Volume.h>
 
+#include <cstdint>
 #include <filesystem>
 #include <functional>
 #include <memory>
@@ -70,8 +71,9 @@ RankBrick readRankBrick(const Ranks& ranks, const std::filesystem::path& path);
 
 /// Timings of a rank's part in a distributed frame.
 struct RankTimes {
-  double renderMs = 0.0;     ///< rendering its brick
+  double renderMs = 0.0;     ///< making its raycaster and rendering its brick
   double compositeMs = 0.0;  ///< IceT's compositing, as this rank saw it
+  std::uint64_t samples = 0;  ///< the samples its rays took: its share of the frame's work
 };
 
 /// @brief Renders `job` (camera, settings, view voxels, stereo) on every rank over its brick,
