@@ -19,7 +19,7 @@ int main(int argc, char** argv) {
   CLI::App cli{"voxlens: explore volumetric scans without being blinded by occlusion"};
   cli.require_subcommand(1);
   cli.set_version_flag("--version", std::string("voxlens ") + VOXLENS_VERSION);
-  std::unique_ptr<Command> commands[] = {ingestCommand(cli), infoCommand(cli), synthCommand(cli), viewCommand(cli),
+  std::unique_ptr<Command> commands[] = {ingestCommand(cli, ranks.get()), infoCommand(cli), synthCommand(cli), viewCommand(cli),
                                          renderCommand(cli, ranks.get()), sliceCommand(cli), meshCommand(cli), selectCommand(cli), serveCommand(cli)};
   try {
     cli.parse(argc, argv);
@@ -29,8 +29,9 @@ int main(int argc, char** argv) {
   try {
     for (const auto& command : commands)
       if (*command->app) {
-        if (ranks && command->app->get_name() != "render")
-          throw voxlens::Error("voxlens " + command->app->get_name() + " runs in one process: under mpirun, only render is distributed");
+        const std::string name = command->app->get_name();
+        if (ranks && name != "render" && name != "ingest")
+          throw voxlens::Error("voxlens " + name + " runs in one process: under mpirun, only render and ingest --kde are distributed");
         return command->run();
       }
   } catch (const std::exception& e) {

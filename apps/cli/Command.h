@@ -33,11 +33,11 @@ class Command {
   CLI::App* app = nullptr;  ///< the subcommand; true when the command line chose it
 };
 
-std::unique_ptr<Command> ingestCommand(CLI::App& cli);
+/// `ranks`: the MPI ranks this process works among (mpirun), or none.
+std::unique_ptr<Command> ingestCommand(CLI::App& cli, const Ranks* ranks);
 std::unique_ptr<Command> infoCommand(CLI::App& cli);
 std::unique_ptr<Command> synthCommand(CLI::App& cli);
 std::unique_ptr<Command> viewCommand(CLI::App& cli);
-/// `ranks`: the MPI ranks this process renders among (mpirun), or none.
 std::unique_ptr<Command> renderCommand(CLI::App& cli, const Ranks* ranks);
 std::unique_ptr<Command> sliceCommand(CLI::App& cli);
 std::unique_ptr<Command> meshCommand(CLI::App& cli);

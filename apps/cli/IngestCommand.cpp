@@ -2,6 +2,7 @@
 #include "Command.h"
 
 #include <CLI/CLI.hpp>
+#include <voxlens/distributed/Distributed.h>
 #include <voxlens/ingest/Density.h>
 #include <voxlens/ingest/Ingest.h>
 #include <voxlens/ingest/Polylines.h>
@@ -89,7 +90,7 @@ struct PolylineIngestOptions {
 /// The options and the job of `voxlens ingest`.
 class IngestCommand final : public Command {
  public:
-  explicit IngestCommand(CLI::App& cli) {
+  IngestCommand(CLI::App& cli, const Ranks* ranks) : ranks_(ranks) {
     ingestCmd = cli.add_subcommand("ingest", "Turn a scan (raw, MHD, NRRD, VTK, DICOM) into a sparse .vdb");
     ingestCmd->add_option("inputs", inputs, "scan file(s) or DICOM folder(s)")->required();
     ingestCmd->add_option("-o,--output", output, "output .vdb")->required();
@@ -113,14 +114,25 @@ class IngestCommand final : public Command {
       if (inputs.size() != 1 && !plot3d)
         throw Error("ingest --kde reads one polyline file (or a PLOT3D grid and its Q file), " + std::to_string(inputs.size()) + " were given");
       refuseOverwritingInput(output, inputs);
-      PolylineReadOptions readOptions = polylines.readOptions();
-      readOptions.seeding.progress = progressBar("tracing", quiet);
-      const PolylineSet set = plot3d ? withoutOutlierPoints(readPlot3dFlow(inputs[0], inputs[1], readOptions.seeding))
-                                     : readPolylines(inputs[0], readOptions);
-      const Volume volume = densityVolume(set, polylines.filter(), polylines.kdeOptions(), progressBar("density", quiet));
-      writeVolume(volume, output);
-      if (!quiet) printInfo(output, std::cout);
+      // On MPI's ranks every rank reads the polylines, and rank 0 alone reports.
+      const bool reports = !quiet && (!ranks_ || ranks_->rank() == 0);
+      PolylineSet set;
+      const auto read = [&] {
+        PolylineReadOptions readOptions = polylines.readOptions();
+        readOptions.seeding.progress = progressBar("tracing", !reports);
+        set = plot3d ? withoutOutlierPoints(readPlot3dFlow(inputs[0], inputs[1], readOptions.seeding))
+                     : readPolylines(inputs[0], readOptions);
+      };
+      if (ranks_) ranks_->together(read);
+      else read();
+      const std::optional<Volume> volume =
+          ranks_ ? densityOnRanks(*ranks_, set, polylines.filter(), polylines.kdeOptions())
+                 : densityVolume(set, polylines.filter(), polylines.kdeOptions(), progressBar("density", quiet));
+      if (!volume) return 0;  // another rank than 0
+      writeVolume(*volume, output);
+      if (reports) printInfo(output, std::cout);
     } else {
+      if (ranks_) throw Error("ingest of a scan runs in one process: under mpirun, only ingest --kde (polylines) is distributed");
       ScanOptions options;
       options.dicom = dicom;
       options.frame = frame;
@@ -156,6 +168,7 @@ class IngestCommand final : public Command {
   }
 
  private:
+  const Ranks* ranks_;
   CLI::App* ingestCmd = nullptr;
   std::vector<fs::path> inputs;
   fs::path output;
@@ -172,6 +185,6 @@ class IngestCommand final : public Command {
 
 }  // namespace
 
-std::unique_ptr<Command> ingestCommand(CLI::App& cli) { return std::make_unique<IngestCommand>(cli); }
+std::unique_ptr<Command> ingestCommand(CLI::App& cli, const Ranks* ranks) { return std::make_unique<IngestCommand>(cli, ranks); }
 
 }  // namespace voxlens::cli

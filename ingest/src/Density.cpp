@@ -20,7 +20,7 @@ using openvdb::Vec3d;
 
 namespace {
 
-constexpr int kBrick = 64;  // voxels per brick side: eight leaves, so bricks own whole leaves
+constexpr int kBrick = kDensityBrick;
 constexpr double kMaxRadius = 64.0;
 // The convolution's budget in multiply-adds: about a minute on two cores.
 constexpr double kMaxKernelOperations = 4e11;
@@ -53,14 +53,16 @@ void inBatches(std::size_t count, int batches, const Progress& progress, double 
   }
 }
 
-/// The deposited weights: one sparse grid per thread, summed.
-openvdb::FloatGrid::Ptr accumulate(const PolylineSet& set, const KdeFrame& frame, bool weightByLength,
-                                   const Progress& progress) {
+}  // namespace
+
+openvdb::FloatGrid::Ptr depositedWeights(const PolylineSet& set, const KdeFrame& frame, const KdeOptions& options,
+                                         std::size_t first, std::size_t last, const Progress& progress) {
+  // One sparse grid per thread, summed.
   tbb::enumerable_thread_specific<openvdb::FloatGrid::Ptr> partials([] { return openvdb::FloatGrid::create(0.0f); });
-  inBatches(set.count(), 8, progress, 0.0, 0.3, [&](std::size_t first, std::size_t last) {
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(first, last, 64), [&](const auto& lines) {
+  inBatches(last - first, 8, progress, 0.0, 0.3, [&](std::size_t batchFirst, std::size_t batchLast) {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(first + batchFirst, first + batchLast, 64), [&](const auto& lines) {
       auto accessor = partials.local()->getAccessor();
-      forEachSample(set, frame, weightByLength, lines.begin(), lines.end(), [&](const Vec3d& p, double weight) {
+      forEachSample(set, frame, options.weightByLength, lines.begin(), lines.end(), [&](const Vec3d& p, double weight) {
         depositTrilinear(p, weight, [&](const Coord& c, double w) {
           accessor.modifyValue(c, [w](float& v) { v += float(w); });
         });
@@ -72,29 +74,37 @@ openvdb::FloatGrid::Ptr accumulate(const PolylineSet& set, const KdeFrame& frame
   return total;
 }
 
-/// Bricks (by their index) that some deposited voxel reaches within the kernel's half width.
-std::vector<Coord> reachedBricks(const openvdb::FloatTree& deposits, int halfWidth) {
+std::vector<Coord> bricksReachedFrom(const Coord& leafOrigin, const KdeOptions& options) {
+  const int halfWidth = kernelHalfWidth(options.radius);
+  const Coord lo = leafOrigin.offsetBy(-halfWidth), hi = leafOrigin.offsetBy(LeafT::DIM - 1 + halfWidth);
+  auto brickOf = [](int v) { return int(std::floor(double(v) / kDensityBrick)); };
+  std::vector<Coord> bricks;
+  for (int x = brickOf(lo.x()); x <= brickOf(hi.x()); ++x)
+    for (int y = brickOf(lo.y()); y <= brickOf(hi.y()); ++y)
+      for (int z = brickOf(lo.z()); z <= brickOf(hi.z()); ++z) bricks.emplace_back(x, y, z);
+  return bricks;
+}
+
+std::vector<Coord> reachedBricks(const openvdb::FloatTree& deposits, const KdeOptions& options) {
   std::vector<Coord> bricks;
   for (auto leaf = deposits.cbeginLeaf(); leaf; ++leaf) {
-    const Coord lo = leaf->origin().offsetBy(-halfWidth), hi = leaf->origin().offsetBy(LeafT::DIM - 1 + halfWidth);
-    auto brickOf = [](int v) { return int(std::floor(double(v) / kBrick)); };
-    for (int x = brickOf(lo.x()); x <= brickOf(hi.x()); ++x)
-      for (int y = brickOf(lo.y()); y <= brickOf(hi.y()); ++y)
-        for (int z = brickOf(lo.z()); z <= brickOf(hi.z()); ++z) bricks.emplace_back(x, y, z);
+    const std::vector<Coord> reached = bricksReachedFrom(leaf->origin(), options);
+    bricks.insert(bricks.end(), reached.begin(), reached.end());
   }
   std::sort(bricks.begin(), bricks.end(), [](const Coord& a, const Coord& b) { return a < b; });
   bricks.erase(std::unique(bricks.begin(), bricks.end()), bricks.end());
   return bricks;
 }
 
+namespace {
+
 /// What the set's errors name it: its source, or "polylines".
 std::string nameOf(const PolylineSet& set) { return set.source.empty() ? "polylines" : set.source; }
 
-/// @brief Refuses, before any work, a density whose deposits (one per voxel of path) or whose
-/// convolution (three 1D passes over each brick the kernel reaches, with its halo) is over
-/// budget. The bricks are estimated by walking the polylines in steps no longer than a brick's
-/// half, marking the bricks within the kernel's reach of each step.
-void refuseOverBudget(const PolylineSet& set, const KdeFrame& frame, int halfWidth) {
+}  // namespace
+
+void refuseDensityOverBudget(const PolylineSet& set, const KdeFrame& frame, const KdeOptions& options) {
+  const int halfWidth = kernelHalfWidth(options.radius);
   const std::string what = nameOf(set);
   double deposits = 0.0;
   for (std::size_t i = 0; i < set.count(); ++i) deposits += set.length(i) / frame.voxelSize + double(set.size(i));
@@ -129,6 +139,8 @@ void refuseOverBudget(const PolylineSet& set, const KdeFrame& frame, int halfWid
            " (" + std::to_string(bricks.size()) + " bricks of " + std::to_string(kBrick) + "^3 voxels, a kernel " +
                std::to_string(2 * halfWidth + 1) + " voxels wide)");
 }
+
+namespace {
 
 /// Dense scratch of one brick: the deposits with their halo, and the three 1D passes
 /// (x outermost, z fastest, as in OpenVDB leaves).
@@ -256,17 +268,20 @@ KdeFrame kdeFrame(const PolylineSet& set, const KdeOptions& options) {
 
 openvdb::FloatGrid::Ptr densityGrid(const PolylineSet& set, const KdeFrame& frame, const KdeOptions& options,
                                     const Progress& progress) {
-  const std::vector<float> weights = kernelWeights(options.kernel, options.radius);
-  refuseOverBudget(set, frame, int(weights.size() / 2));
-  const auto deposits = accumulate(set, frame, options.weightByLength, progress);
+  refuseDensityOverBudget(set, frame, options);
+  const auto deposits = depositedWeights(set, frame, options, 0, set.count(), progress);
+  return convolvedBricks(deposits->tree(), reachedBricks(deposits->tree(), options), options, progress);
+}
 
-  const std::vector<Coord> bricks = reachedBricks(deposits->tree(), int(weights.size() / 2));
+openvdb::FloatGrid::Ptr convolvedBricks(const openvdb::FloatTree& deposits, const std::vector<Coord>& bricks,
+                                        const KdeOptions& options, const Progress& progress) {
+  const std::vector<float> weights = kernelWeights(options.kernel, options.radius);
   std::vector<std::vector<LeafT*>> brickLeaves(bricks.size());
   tbb::enumerable_thread_specific<BrickScratch> scratch;
   inBatches(bricks.size(), 16, progress, 0.3, 0.95, [&](std::size_t first, std::size_t last) {
     tbb::parallel_for(tbb::blocked_range<std::size_t>(first, last, 1), [&](const auto& range) {
       for (std::size_t b = range.begin(); b < range.end(); ++b)
-        brickLeaves[b] = convolveBrick(deposits->tree(), bricks[b], weights, scratch.local());
+        brickLeaves[b] = convolveBrick(deposits, bricks[b], weights, scratch.local());
     });
   });
   auto grid = openvdb::FloatGrid::create(0.0f);
@@ -284,11 +299,17 @@ Volume densityVolume(const PolylineSet& set, const KdeOptions& options, const Pr
 
 Volume densityVolume(const PolylineSet& set, const PolylineFilter& filter, const KdeOptions& options,
                      const Progress& progress) {
-  if (filter.minLength <= 0.0 && !filter.bounds) return densityVolume(set, options, progress);
-  const PolylineSet kept = filterPolylines(set, filter);
+  if (!filters(filter)) return densityVolume(set, options, progress);
+  return densityVolume(filteredForDensity(set, filter), options, progress);
+}
+
+bool filters(const PolylineFilter& filter) { return filter.minLength > 0.0 || filter.bounds; }
+
+PolylineSet filteredForDensity(const PolylineSet& set, const PolylineFilter& filter) {
+  PolylineSet kept = filterPolylines(set, filter);
   if (kept.count() == 0)
     throw errorAbout(set.source, "no polyline is left after the minimum length and the box (--min-length, --bbox)");
-  return densityVolume(kept, options, progress);
+  return kept;
 }
 
 Volume densityVolume(openvdb::FloatGrid::Ptr grid, const KdeFrame& frame, const PolylineSet& set,

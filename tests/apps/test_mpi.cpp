@@ -2,6 +2,8 @@
 // composites, against the same command in one process.
 #include "TestUtil.h"
 
+#include <voxlens/sparse/Volume.h>
+
 #include <png.h>
 #include <unistd.h>
 
@@ -106,4 +108,42 @@ TEST_F(Mpi, AFailingRankEndsEveryRankWithOneErrorAndNoFile) {
   EXPECT_NE(mpirun(2, std::string(VOXLENS_BIN) + " info " + bag().string(), &err), 0);
   EXPECT_NE(err.find("voxlens info runs in one process"), std::string::npos) << err;
   EXPECT_FALSE(fs::exists(out));
+}
+
+TEST_F(Mpi, RanksEstimateTheDensityOfOneProcess) {
+  // A real tractogram (36,763 streamlines), whole and filtered by length.
+  const fs::path tracts = sharedData("streamlines/stroke.trk.gz");
+  for (const std::string options : {"--kde --resolution 128", "--kde --resolution 96 --radius 5 --min-length 40"}) {
+    const fs::path single = dir() / "density-1.vdb";
+    ASSERT_EQ(runVoxlens("ingest " + tracts.string() + " " + options + " -q -o " + single.string()), 0);
+    const Volume one = readVolume(single);
+    for (int ranks = 2; ranks <= 4; ++ranks) {
+      const fs::path out = dir() / ("density-" + std::to_string(ranks) + ".vdb");
+      std::string err;
+      ASSERT_EQ(mpirun(ranks, std::string(VOXLENS_BIN) + " ingest " + tracts.string() + " " + options + " -q -o " + out.string(), &err), 0)
+          << err;
+      const Volume many = readVolume(out);
+      EXPECT_EQ(many.info.dims, one.info.dims);
+      EXPECT_EQ(many.grid->activeVoxelCount(), one.grid->activeVoxelCount()) << ranks << " ranks, " << options;
+      // Voxel by voxel over both grids' voxels, and their sums.
+      double sumOne = 0.0, sumMany = 0.0, worst = 0.0;
+      const auto a = one.grid->getConstAccessor(), b = many.grid->getConstAccessor();
+      for (auto v = one.grid->cbeginValueOn(); v; ++v) {
+        sumOne += *v;
+        worst = std::max(worst, double(std::abs(*v - b.getValue(v.getCoord()))));
+      }
+      for (auto v = many.grid->cbeginValueOn(); v; ++v) {
+        sumMany += *v;
+        worst = std::max(worst, double(std::abs(*v - a.getValue(v.getCoord()))));
+      }
+      EXPECT_NEAR(sumMany, sumOne, 1e-5 * sumOne) << ranks << " ranks, " << options;
+      EXPECT_LE(worst, 1e-5 * one.info.valueMax) << ranks << " ranks, " << options;
+    }
+  }
+  // A scan is ingested in one process only.
+  std::string err;
+  EXPECT_NE(mpirun(2, std::string(VOXLENS_BIN) + " ingest " + sharedData("volumes/ironProt.vtk").string() + " -o " +
+                          (dir() / "scan.vdb").string(), &err), 0);
+  EXPECT_NE(err.find("ingest of a scan runs in one process"), std::string::npos) << err;
+  EXPECT_EQ(voxlensLines(err), 1) << err;
 }

@@ -8,11 +8,13 @@
 ///   (RenderSettings::brick), to premultiplied RGBA;
 /// - IceT blends the ranks' frames front to back in the camera's visibility order of the bricks
 ///   (icetCompositeOrder, ICET_COMPOSITE_MODE_BLEND), and rank 0 gets the frame.
+/// Density estimation of polylines is distributed too (densityOnRanks).
 /// Distributed: transfer functions and presets, shading, --hide/--only views and stereo pairs
 /// (each eye composited in its own order). Refused: the lens (its bent rays cross bricks in no
 /// single order), the surface layer, brush strokes, the best view and turntables.
 #pragma once
 
+#include <voxlens/ingest/Density.h>
 #include <voxlens/render/RenderJob.h>
 #include <voxlens/sparse/Bricks.h>
 #include <voxlens/sparse/Error.h>
@@ -84,5 +86,15 @@ std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, c
 
 /// Refuses, before any file is read, what distributed rendering does not do.
 void refuseUndistributed(const RenderJob& job, bool turntable);
+
+/// @brief `mpirun voxlens ingest --kde`: the density of the polylines the filter keeps, as
+/// densityVolume() makes it, on every rank. Each rank deposits an equal share of the points into
+/// its own sparse grid; the convolution's 64^3 bricks are shared out in runs, and each owner sums
+/// (through MPI) every rank's deposits that its bricks' halos meet, then convolves them; rank 0
+/// gathers the density. Every rank has read the whole set (the file is split by polyline, not
+/// read in parts). The volume on rank 0, none on the others.
+/// @throw Error as densityVolume(), and as Ranks::together.
+std::optional<Volume> densityOnRanks(const Ranks& ranks, const PolylineSet& set, const PolylineFilter& filter,
+                                     const KdeOptions& options);
 
 }  // namespace voxlens

@@ -55,9 +55,34 @@ template <typename Deposit>
 void forEachSample(const PolylineSet& set, const KdeFrame& frame, bool weightByLength, std::size_t first,
                    std::size_t last, Deposit&& deposit);
 
-/// The density of a set in a frame, before normalisation (weight per voxel), active above zero.
+/// The density of a set in a frame, before normalisation (weight per voxel), active above zero:
+/// the steps below, over all its polylines.
 openvdb::FloatGrid::Ptr densityGrid(const PolylineSet& set, const KdeFrame& frame, const KdeOptions& options,
                                     const Progress& progress = {});
+
+// The steps of densityGrid(), for a density split across processes (distributed/). Progress is
+// reported as densityGrid's: 0 to 0.3 depositing, 0.3 to 0.95 convolving.
+
+/// @brief Refuses, before any work, a density whose deposits (one per voxel of path) or whose
+/// convolution (three 1D passes over each brick the kernel reaches, with its halo) is over
+/// budget. The bricks are estimated by walking the polylines in steps no longer than a brick's
+/// half, marking the bricks within the kernel's reach of each step.
+/// @throw Error naming the set's source and the option to lower.
+void refuseDensityOverBudget(const PolylineSet& set, const KdeFrame& frame, const KdeOptions& options);
+/// The weights the samples of polylines [first, last) deposit (trilinearly), not yet convolved.
+openvdb::FloatGrid::Ptr depositedWeights(const PolylineSet& set, const KdeFrame& frame, const KdeOptions& options,
+                                         std::size_t first, std::size_t last, const Progress& progress = {});
+/// The convolution works in bricks of kDensityBrick^3 voxels (eight leaves a side, so that
+/// bricks own whole leaves), each read with a halo of the kernel's half width.
+constexpr int kDensityBrick = 64;
+/// The bricks (by index: voxel / kDensityBrick) whose halo meets the leaf of deposits at `leafOrigin`.
+std::vector<openvdb::Coord> bricksReachedFrom(const openvdb::Coord& leafOrigin, const KdeOptions& options);
+/// Every brick some deposited leaf reaches, sorted.
+std::vector<openvdb::Coord> reachedBricks(const openvdb::FloatTree& deposits, const KdeOptions& options);
+/// The density of `bricks`: the deposits (all that their halos meet) convolved with the kernel,
+/// active above zero.
+openvdb::FloatGrid::Ptr convolvedBricks(const openvdb::FloatTree& deposits, const std::vector<openvdb::Coord>& bricks,
+                                        const KdeOptions& options, const Progress& progress = {});
 
 /// The density volume of a set: modality "density", units after the normalisation and weight
 /// ("mm/voxel", "segments/voxel", "peak=1"), active where the density is above zero.
@@ -66,6 +91,10 @@ Volume densityVolume(const PolylineSet& set, const KdeOptions& options, const Pr
 /// a box), then their density. @throw Error naming the set's source when the filter keeps none.
 Volume densityVolume(const PolylineSet& set, const PolylineFilter& filter, const KdeOptions& options,
                      const Progress& progress = {});
+/// Whether a filter leaves any polyline out.
+bool filters(const PolylineFilter& filter);
+/// The polylines the filter keeps. @throw Error naming the set's source when it keeps none.
+PolylineSet filteredForDensity(const PolylineSet& set, const PolylineFilter& filter);
 /// The same from a density computed by densityGrid (it is normalised in place).
 Volume densityVolume(openvdb::FloatGrid::Ptr density, const KdeFrame& frame, const PolylineSet& set,
                      const KdeOptions& options);
