@@ -115,25 +115,24 @@ std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, c
   refuseUndistributed(job, false);
   Image frame;
   std::optional<Raycaster> raycaster;
-  const auto started = std::chrono::steady_clock::now();
-  RenderStats stats;
+  RankTimes took;  // this rank's own times, before the ranks agree on how the step went
   ranks.together([&] {
+    const auto started = std::chrono::steady_clock::now();
     raycaster.emplace(brick.volume, brick.values);
     raycaster->setTransferFunction(tf);
     RenderSettings settings = job.settings;
     settings.brick = brick.split.ownedBox(brick.brick);
     settings.view = job.voxels.view();
+    RenderStats stats;
     renderFrame(*raycaster, job.camera, settings, FrameLayout{job.stereo, nullptr}, frame, nullptr, &stats);
+    took.renderMs = millisecondsSince(started);
+    took.samples = stats.samples;
   });
-  if (times) {
-    times->renderMs = millisecondsSince(started);
-    times->samples = stats.samples;
-  }
-  const auto compositing = std::chrono::steady_clock::now();
   const openvdb::GridBase& grid = *brick.volume.grid;
   Compositor compositor(frame.width, frame.height, ranks.rank() == 0);
   std::optional<Image> out;
   ranks.together([&] {
+    const auto compositing = std::chrono::steady_clock::now();
     if (!job.stereo) {
       compositor.composite(frame, visibilityOrder(brick.split, grid, job.camera));
     } else {
@@ -147,8 +146,9 @@ std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, c
         for (int x = leftWidth; x < frame.width; ++x) frame.at(x, y) = rightFrame.at(x, y);
     }
     std::fill(frame.depth.begin(), frame.depth.end(), std::numeric_limits<float>::infinity());
+    took.compositeMs = millisecondsSince(compositing);
   });
-  if (times) times->compositeMs = millisecondsSince(compositing);
+  if (times) *times = took;
   if (ranks.rank() == 0) out = std::move(frame);
   return out;
 }
