@@ -19,8 +19,8 @@ class SynthCommand final : public Command {
     synthCmd = cli.add_subcommand("synth", "Make a deterministic synthetic volume with ground-truth labels");
     synthCmd->add_option("kind", synthKind, "baggage | chest (scans) | flow | flights | fibres (polyline densities)")
         ->required()->check(CLI::IsMember({"baggage", "chest", "flow", "flights", "fibres"}));
-    synthCmd->add_option("--size", synthSize, "voxels along each side (the longest side for polyline densities)")
-        ->check(CLI::IsMember({128, 256, 512, 1024}))->capture_default_str();
+    synthCmd->add_option("--size", synthSize, "voxels along each side (the longest side for polyline densities); 2048: the bag only, for distributed rendering")
+        ->check(CLI::IsMember({128, 256, 512, 1024, 2048}))->capture_default_str();
     synthCmd->add_option("-o,--output", synthOut, "output .vdb")->required();
     app = synthCmd;
   }

@@ -148,7 +148,7 @@ class BagScene {
 }  // namespace
 
 Volume synthBaggage(int size) {
-  if (size < 32 || size > 1024) throw Error("synth baggage --size " + std::to_string(size) + ": must be in 32..1024");
+  if (size < 32 || size > 2048) throw Error("synth baggage --size " + std::to_string(size) + ": must be in 32..2048");
   VolumeInfo info;
   info.modality = "baggage-CT";
   info.units = "HU";

@@ -19,7 +19,8 @@ enum BaggageLabel : int {
 /// frame, wheels and handle rods; folded clothes; three ceramic mugs with a shuriken of the same
 /// density wedged between them, touching two; a metal bottle holding liquid; an engine-like block;
 /// small scissors as a lure. The "labels" grid holds one id per object (BaggageLabel).
-/// The same size always gives the same voxels. @throw Error for size outside [32, 1024].
+/// The same size always gives the same voxels. @throw Error for size outside [32, 2048] (2048:
+/// about 4 GB on disk, for distributed rendering).
 Volume synthBaggage(int size);
 
 /// Label ids of the synthetic chest (documented in data/chest.md).
