@@ -75,7 +75,7 @@ def test_a_progress_callback_that_raises_ends_the_job_with_its_exception():
     (lambda: voxlens.open("/no/such/scan.vdb"), "/no/such/scan.vdb: no such file"),
     (lambda: voxlens.ingest(["/no/such/scan.mhd"]), "/no/such/scan.mhd"),
     (lambda: voxlens.synth("teapot", 64), "synthetic case 'teapot' is unknown"),
-    (lambda: voxlens.synth("baggage", 8), "must be in 32..1024"),
+    (lambda: voxlens.synth("baggage", 8), "must be in 32..2048"),
     (lambda: voxlens.kde([np.zeros((3, 2))]), "each polyline must be an (n, 3) array"),
 ])
 def test_bad_input_is_a_voxlens_error_with_the_clis_message(call, message):
