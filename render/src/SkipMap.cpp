@@ -163,7 +163,7 @@ VolumeBlocks::VolumeBlocks(const Volume& volume, const SampledValues& values)
   std::sort(candidates.begin(), candidates.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
   candidateValues = std::make_unique<BlockValues[]>(candidates.size());
   valueArena.reset(new std::uint16_t[candidates.size() * BlockValues::kCount]);
-  arenaIndexFits = candidates.size() * BlockValues::kCount <= std::size_t(std::numeric_limits<int>::max());
+  arenaIndexFits = arenaGathersReach(candidates.size());
 }
 
 void VolumeBlocks::setVisibility(std::unique_ptr<TransferTable> visibility) {

@@ -218,7 +218,14 @@ class VolumeBlocks {
   /// pages of blocks that rays have read take memory.
   std::unique_ptr<BlockValues[]> candidateValues;
   std::unique_ptr<std::uint16_t[]> valueArena;
-  bool arenaIndexFits = false;  // whether offsets into the arena fit 32 bits (the packet kernel's gathers)
+  bool arenaIndexFits = false;  // arenaGathersReach(candidates): the packet kernel gathers from the arena
+  /// Whether the packet kernel's gathers reach every code of an arena of `candidates` blocks:
+  /// they take 32-bit byte offsets, half the arena's 32-bit index range (counting codes instead,
+  /// a 2048^3 bag's gathers overflowed and crashed every target). Past them codes are read lane
+  /// by lane.
+  static bool arenaGathersReach(std::size_t candidates) {
+    return candidates * BlockValues::kCount * sizeof(std::uint16_t) <= std::size_t(std::numeric_limits<int>::max());
+  }
 
  private:
   /// Fills a skip map for a visibility table, over the candidate blocks that meet `within`
