@@ -123,15 +123,15 @@ TEST(ValueCode, AVolumeOfIntegersIsCodedExactly) {
   EXPECT_FLOAT_EQ(bag.code.step, (bag.valueHi - bag.valueLo) / 65535.0f);
 }
 
-}  // namespace
-}  // namespace voxlens
-
 TEST(SkipMap, ArenaGathersTakeByteOffsets) {
   // The kernel gathers 16-bit codes by 32-bit byte offsets: the last code of the last block
   // must lie within 2^31 - 1 bytes, not 2^31 - 1 codes (a 2048^3 bag crashed between the two).
-  const std::size_t bytesPerBlock = std::size_t(BlockValues::kCount) * 2;
+  const std::size_t bytesPerBlock = std::size_t(render_internal::BlockValues::kCount) * 2;
   const std::size_t reach = std::size_t(std::numeric_limits<int>::max()) / bytesPerBlock;
   EXPECT_TRUE(VolumeBlocks::arenaGathersReach(reach));
   EXPECT_FALSE(VolumeBlocks::arenaGathersReach(reach + 1));
-  EXPECT_FALSE(VolumeBlocks::arenaGathersReach(std::size_t(std::numeric_limits<int>::max()) / BlockValues::kCount));
+  EXPECT_FALSE(VolumeBlocks::arenaGathersReach(std::size_t(std::numeric_limits<int>::max()) / render_internal::BlockValues::kCount));
 }
+
+}  // namespace
+}  // namespace voxlens
