@@ -5,6 +5,7 @@
 #include <mpi.h>
 
 #include <chrono>
+#include <cmath>
 
 namespace voxlens {
 
@@ -71,6 +72,37 @@ std::vector<int> visibilityOrder(const BrickSplit& split, const openvdb::GridBas
   return split.frontToBack(grid.transform().worldToIndex(camera.eye()));
 }
 
+/// This rank's part of the surface layer (RenderJob::surfaceIso): the isosurface of the cells
+/// its brick owns (their lower corners in it; beyond the volume's faces the background closes
+/// it, as in one process), ray-traced. Depths are this rank's own until nearestOfAll().
+Image surfacePart(const RankBrick& brick, const Camera& camera, const RenderSettings& settings, float iso, const Rgba& colour,
+                  std::uint64_t& triangles) {
+  const openvdb::BBoxd owned = brick.split.ownedBox(brick.brick);
+  const openvdb::Coord dims = brick.volume.info.dims;
+  openvdb::CoordBBox cells;
+  for (int a = 0; a < 3; ++a) {
+    cells.min()[a] = std::isfinite(owned.min()[a]) ? int(owned.min()[a]) : -1;
+    cells.max()[a] = std::isfinite(owned.max()[a]) ? int(owned.max()[a]) - 1 : dims[a];
+  }
+  IsosurfaceOptions options;
+  options.region = cells;
+  const Mesh mesh = extractIsosurface(*brick.volume.grid, iso, options);
+  triangles = mesh.triangles.size();
+  if (mesh.triangles.empty()) return Image(settings.width, settings.height);
+  return SurfaceRenderer(mesh).render(camera, settings, colour);
+}
+
+/// The layer every rank's rays end in: the nearest surface any rank met, drawn by the rank whose
+/// cells it lies in, clear on the others.
+void nearestOfAll(Image& layer) {
+  std::vector<float> nearest = layer.depth;
+  MPI_Allreduce(MPI_IN_PLACE, nearest.data(), int(nearest.size()), MPI_FLOAT, MPI_MIN, MPI_COMM_WORLD);
+  for (size_t n = 0; n < nearest.size(); ++n) {
+    if (layer.depth[n] != nearest[n]) layer.pixels[n] = Rgba{};
+    layer.depth[n] = nearest[n];
+  }
+}
+
 }  // namespace
 
 void refuseUndistributed(const RenderJob& job, bool turntable) {
@@ -78,7 +110,7 @@ void refuseUndistributed(const RenderJob& job, bool turntable) {
     throw Error(what + " is not distributed: render it in one process (without mpirun), or leave it out");
   };
   if (job.lens) refuse("the lens (its bent rays cross the bricks in no single order)");
-  if (job.surfaceIso) refuse("the surface layer");
+  if (job.surfaceIso && job.stereo) refuse("the surface layer with a stereo pair");
   if (!job.brushes.empty()) refuse("a brush stroke");
   if (job.bestViewOf) refuse("the best view");
   if (turntable) refuse("a turntable");
@@ -116,17 +148,34 @@ std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, c
   Image frame;
   std::optional<Raycaster> raycaster;
   RankTimes took;  // this rank's own times, before the ranks agree on how the step went
+  RenderSettings settings = job.settings;
+  settings.brick = brick.split.ownedBox(brick.brick);
+  settings.view = job.voxels.view();
+  const auto started = std::chrono::steady_clock::now();
+  std::optional<Image> layer;  // the surface the rays end in: opaque, so it ends them on its brick
+  if (job.surfaceIso) {
+    std::uint64_t triangles = 0;
+    ranks.together([&] {
+      const Rgba colour = tf.evaluate(*job.surfaceIso);
+      layer = surfacePart(brick, job.camera, settings, *job.surfaceIso, Rgba{colour.r, colour.g, colour.b, 1.0f}, triangles);
+    });
+    nearestOfAll(*layer);
+    MPI_Allreduce(MPI_IN_PLACE, &triangles, 1, MPI_UINT64_T, MPI_SUM, MPI_COMM_WORLD);
+    if (triangles == 0) throw Error(emptySurfaceMessage(brick.volume.info, *job.surfaceIso));  // on every rank alike
+  }
   ranks.together([&] {
-    const auto started = std::chrono::steady_clock::now();
-    raycaster.emplace(brick.volume, brick.values);
-    raycaster->setTransferFunction(tf);
-    RenderSettings settings = job.settings;
-    settings.brick = brick.split.ownedBox(brick.brick);
-    settings.view = job.voxels.view();
-    RenderStats stats;
-    renderFrame(*raycaster, job.camera, settings, FrameLayout{job.stereo, nullptr}, frame, nullptr, &stats);
-    took.renderMs = millisecondsSince(started);
-    took.samples = stats.samples;
+    const auto rendering = std::chrono::steady_clock::now();
+    if (layer && job.surfaceAlone) {
+      frame = *layer;
+    } else {
+      raycaster.emplace(brick.volume, brick.values);
+      raycaster->setTransferFunction(tf);
+      settings.behind = layer ? &*layer : nullptr;
+      RenderStats stats;
+      renderFrame(*raycaster, job.camera, settings, FrameLayout{job.stereo, nullptr}, frame, nullptr, &stats);
+      took.samples = stats.samples;
+    }
+    took.renderMs = millisecondsSince(layer ? started : rendering);
   });
   const openvdb::GridBase& grid = *brick.volume.grid;
   Compositor compositor(frame.width, frame.height, ranks.rank() == 0);

@@ -9,9 +9,11 @@
 /// - IceT blends the ranks' frames front to back in the camera's visibility order of the bricks
 ///   (icetCompositeOrder, ICET_COMPOSITE_MODE_BLEND), and rank 0 gets the frame.
 /// Density estimation of polylines is distributed too (densityOnRanks).
-/// Distributed: transfer functions and presets, shading, --hide/--only views and stereo pairs
-/// (each eye composited in its own order). Refused: the lens (its bent rays cross bricks in no
-/// single order), the surface layer, brush strokes, the best view and turntables.
+/// Distributed: transfer functions and presets, shading, --hide/--only views, stereo pairs
+/// (each eye composited in its own order) and the surface layer (each rank meshes and traces the
+/// cells its brick owns; every rank's rays end at the nearest surface any rank met). Refused:
+/// the lens (its bent rays cross bricks in no single order), the surface with a stereo pair,
+/// brush strokes, the best view and turntables.
 #pragma once
 
 #include <voxlens/ingest/Density.h>
