@@ -40,7 +40,7 @@ add_dependencies(test_viewer voxlens)
 
 # voxlens render on MPI ranks (mpirun over loopback), against one process.
 voxlens_test(test_mpi mpi apps/test_mpi.cpp)
-target_link_libraries(test_mpi PRIVATE PNG::PNG)
+target_link_libraries(test_mpi PRIVATE voxlens_render PNG::PNG)
 target_compile_definitions(test_mpi PRIVATE VOXLENS_MPIEXEC="${MPIEXEC_EXECUTABLE}")
 add_dependencies(test_mpi voxlens)
 

@@ -2,6 +2,9 @@
 // composites, against the same command in one process.
 #include "TestUtil.h"
 
+#include <voxlens/render/Camera.h>
+#include <voxlens/render/Raycaster.h>
+#include <voxlens/sparse/Bricks.h>
 #include <voxlens/sparse/Volume.h>
 
 #include <png.h>
@@ -91,6 +94,35 @@ TEST_F(Mpi, RanksRenderTheFrameOfOneProcess) {
       EXPECT_LE(largestDifference(pngPixels(out), plain), 4) << ranks << " ranks, " << views[v];
     }
   }
+}
+
+TEST_F(Mpi, ViewsDownASplitPlaneAreTheFrameOfOneProcess) {
+  // An eye on the root plane of the split the ranks make, looking along it (odd frame sides put
+  // a column or row of rays in the plane), in perspective and orthographic.
+  const Volume lazy = readVolumeLazily(bag());
+  for (int ranks = 2; ranks <= 4; ++ranks)
+    for (const bool orthographic : {false, true}) {
+      const BrickSplit split = splitIntoBricks(activeBlockCounts(*lazy.grid), lazy.info.dims, ranks);
+      const int axis = split.nodes[0].axis;
+      Camera camera = Camera::fitted(worldBoxOf(*lazy.grid, lazy.grid->evalActiveVoxelBoundingBox()), 0, 0);
+      openvdb::Vec3d target = lazy.grid->worldToIndex(camera.target);
+      target[axis] = split.nodes[0].plane;
+      camera.target = lazy.grid->indexToWorld(target);
+      if (axis == 2) camera.orientation = openvdb::math::Quatd(openvdb::Vec3d(1, 0, 0), M_PI / 2);
+      camera.orthographic = orthographic;
+      camera.orthoHeight = 400.0;
+      const fs::path json = dir() / "plane.json";
+      camera.save(json);
+      const std::string args = "render " + bag().string() + " --size 161x121 --step 1 --camera " + json.string() + " -o ";
+      const fs::path single = dir() / "plane-1.png", many = dir() / "plane-n.png";
+      ASSERT_EQ(runVoxlens(args + single.string()), 0);
+      std::string err;
+      ASSERT_EQ(mpirun(ranks, std::string(VOXLENS_BIN) + " " + args + many.string(), &err), 0) << err;
+      const auto plain = pngPixels(single);
+      EXPECT_GT(std::count_if(plain.begin(), plain.end(), [](unsigned char c) { return c > 20; }), long(plain.size() / 20))
+          << "the view shows the bag";
+      EXPECT_LE(largestDifference(pngPixels(many), plain), 4) << ranks << " ranks, orthographic " << orthographic;
+    }
 }
 
 TEST_F(Mpi, AFailingRankEndsEveryRankWithOneErrorAndNoFile) {
