@@ -151,13 +151,14 @@ std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, c
   RenderSettings settings = job.settings;
   settings.brick = brick.split.ownedBox(brick.brick);
   settings.view = job.voxels.view();
-  const auto started = std::chrono::steady_clock::now();
   std::optional<Image> layer;  // the surface the rays end in: opaque, so it ends them on its brick
   if (job.surfaceIso) {
     std::uint64_t triangles = 0;
     ranks.together([&] {
+      const auto meshing = std::chrono::steady_clock::now();
       const Rgba colour = tf.evaluate(*job.surfaceIso);
       layer = surfacePart(brick, job.camera, settings, *job.surfaceIso, Rgba{colour.r, colour.g, colour.b, 1.0f}, triangles);
+      took.renderMs = millisecondsSince(meshing);
     });
     nearestOfAll(*layer);
     MPI_Allreduce(MPI_IN_PLACE, &triangles, 1, MPI_UINT64_T, MPI_SUM, MPI_COMM_WORLD);
@@ -175,7 +176,7 @@ std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, c
       renderFrame(*raycaster, job.camera, settings, FrameLayout{job.stereo, nullptr}, frame, nullptr, &stats);
       took.samples = stats.samples;
     }
-    took.renderMs = millisecondsSince(layer ? started : rendering);
+    took.renderMs += millisecondsSince(rendering);
   });
   const openvdb::GridBase& grid = *brick.volume.grid;
   Compositor compositor(frame.width, frame.height, ranks.rank() == 0);
