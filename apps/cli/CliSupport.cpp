@@ -15,19 +15,12 @@ namespace voxlens::cli {
 
 namespace fs = std::filesystem;
 
-/// Refuses an output path that is one of the inputs: voxlens never writes over a scan.
-void refuseOverwritingInput(const fs::path& output, const std::vector<fs::path>& inputs) {
+void refuseBadOutput(const fs::path& output, const std::vector<fs::path>& inputs) {
   std::error_code ec;
   for (const auto& input : inputs)
     if (fs::exists(output, ec) && fs::equivalent(output, input, ec))
       throw errorAbout(output.string(), "is an input file; voxlens never writes over its input");
-}
-
-/// For outputs written only at the end of a session (the viewer's screenshot, state and events):
-/// a folder that does not exist is said before the session starts, not after it.
-void refuseMissingFolder(const fs::path& output) {
   const fs::path folder = output.has_parent_path() ? output.parent_path() : fs::path(".");
-  std::error_code ec;
   if (!fs::is_directory(folder, ec)) throw errorAbout(output.string(), "its folder " + folder.string() + " does not exist");
 }
 

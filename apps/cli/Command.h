@@ -44,10 +44,9 @@ std::unique_ptr<Command> meshCommand(CLI::App& cli);
 std::unique_ptr<Command> selectCommand(CLI::App& cli);
 std::unique_ptr<Command> serveCommand(CLI::App& cli);
 
-/// Refuses an output path that is one of the inputs: voxlens never writes over a scan.
-void refuseOverwritingInput(const std::filesystem::path& output, const std::vector<std::filesystem::path>& inputs);
-/// For outputs written only at the end of a session: a missing folder is said before it starts.
-void refuseMissingFolder(const std::filesystem::path& output);
+/// Refuses, before any work, an output path that is one of the inputs (voxlens never writes
+/// over a scan) or whose folder does not exist (said at the start, not after the job).
+void refuseBadOutput(const std::filesystem::path& output, const std::vector<std::filesystem::path>& inputs);
 
 /// --size WIDTHxHEIGHT as (width, height). @throw Error for any other text.
 std::pair<int, int> parseImageSize(const std::string& size);

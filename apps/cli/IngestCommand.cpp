@@ -113,7 +113,7 @@ class IngestCommand final : public Command {
     if (plot3d || polylines.appliesTo(inputs)) {
       if (inputs.size() != 1 && !plot3d)
         throw Error("ingest --kde reads one polyline file (or a PLOT3D grid and its Q file), " + std::to_string(inputs.size()) + " were given");
-      refuseOverwritingInput(output, inputs);
+      refuseBadOutput(output, inputs);
       // On MPI's ranks every rank reads the polylines, and rank 0 alone reports.
       const bool reports = !quiet && (!ranks_ || ranks_->rank() == 0);
       PolylineSet set;
@@ -147,7 +147,7 @@ class IngestCommand final : public Command {
         raw.spacing = openvdb::Vec3d(spacing[0], spacing[1], spacing[2]);
         options.raw = raw;
       }
-      refuseOverwritingInput(output, inputs);
+      refuseBadOutput(output, inputs);
       Scan scan;
       try {
         scan = readScan(inputs, options);

@@ -28,7 +28,7 @@ class MeshCommand final : public Command {
   }
 
   int run() override {
-    refuseOverwritingInput(meshOut, {meshIn, meshMask});
+    refuseBadOutput(meshOut, {meshIn, meshMask});
     const Volume volume = readVolume(meshIn);
     IsosurfaceOptions options;
     openvdb::MaskGrid::Ptr mask;

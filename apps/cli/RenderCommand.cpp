@@ -58,7 +58,7 @@ class RenderCommand final : public Command {
     std::vector<fs::path> renderInputs = renderView.inputs();
     renderInputs.push_back(renderIn);
     if (!bestViewOf.empty()) renderInputs.push_back(bestViewOf);
-    refuseOverwritingInput(renderOut, renderInputs);
+    refuseBadOutput(renderOut, renderInputs);
     if (ranks_) return runOnRanks(*ranks_);
     const Volume volume = readVolume(renderIn);
     Raycaster raycaster(volume);

@@ -71,7 +71,7 @@ class SelectCommand final : public Command {
     RenderSettings settings = selectView.settings();
     std::vector<fs::path> selectInputs = selectView.inputs();
     selectInputs.push_back(selectIn);
-    refuseOverwritingInput(selectOut, selectInputs);
+    refuseBadOutput(selectOut, selectInputs);
     if (separate < 0) throw Error("--separate must be 0 or more");
     Volume volume = readVolume(selectIn);
     Raycaster raycaster(volume);

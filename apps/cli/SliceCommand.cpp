@@ -29,7 +29,7 @@ class SliceCommand final : public Command {
   }
 
   int run() override {
-    refuseOverwritingInput(sliceOut, {sliceIn});
+    refuseBadOutput(sliceOut, {sliceIn});
     SliceRequest request;
     if (!point.empty() || !normal.empty()) {
       if (point.size() != 3 || normal.size() != 3) throw Error("an oblique slice needs both --point and --normal");

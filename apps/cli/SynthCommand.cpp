@@ -26,6 +26,7 @@ class SynthCommand final : public Command {
   }
 
   int run() override {
+    refuseBadOutput(synthOut, {});
     const Volume volume = synthVolume(synthKind, synthSize, progressBar("density", false));
     writeVolume(volume, synthOut);
     std::cout << "wrote " << synthOut.string() << "\n";

@@ -38,10 +38,7 @@ class ViewCommand final : public Command {
     std::vector<fs::path> viewInputs{viewer.file};
     if (!viewer.replay.empty()) viewInputs.push_back(viewer.replay);
     for (const fs::path& out : {viewer.screenshot, viewer.stateOut, viewer.record})
-      if (!out.empty()) {
-        refuseOverwritingInput(out, viewInputs);
-        refuseMissingFolder(out);
-      }
+      if (!out.empty()) refuseBadOutput(out, viewInputs);
     return runViewer(viewer);
   }
 

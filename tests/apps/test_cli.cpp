@@ -95,7 +95,10 @@ TEST(Cli, BadInputEndsInOneLineAndNoOutput) {
   std::string err;
   EXPECT_EQ(runVoxlens("ingest " + (dir / "v.raw").string() + " --dims 10 10 10 --type u8 -o " + nowhere.string(),
                        nullptr, &err), 1);
-  EXPECT_NE(err.find(nowhere.string() + ": output directory"), std::string::npos) << err;
+  // Refused before the scan is read.
+  EXPECT_NE(err.find(nowhere.string() + ": its folder " + (dir / "no").string() + " does not exist"), std::string::npos) << err;
+  EXPECT_EQ(runVoxlens("synth baggage --size 128 -o " + nowhere.string(), nullptr, &err), 1);
+  EXPECT_NE(err.find(nowhere.string() + ": its folder " + (dir / "no").string() + " does not exist"), std::string::npos) << err;
   // The output may never be the input.
   EXPECT_EQ(runVoxlens("ingest " + (dir / "v.raw").string() + " --dims 10 10 10 --type u8 -o " +
                            (dir / "v.raw").string(), nullptr, &err), 1);
