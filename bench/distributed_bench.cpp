@@ -17,6 +17,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 #include <string>
 #include <vector>
 
@@ -25,7 +26,7 @@ using namespace voxlens;
 namespace {
 
 struct Runs {
-  std::vector<double> render, composite;
+  std::vector<double> render, cpu, composite;
   std::uint64_t samples = 0;
   static double min(std::vector<double> v) { return *std::min_element(v.begin(), v.end()); }
   static double median(std::vector<double> v) {
@@ -66,6 +67,7 @@ int main(int argc, char** argv) {
       const TransferFunction tf = namedTransferFunction("baggage", std::nullopt, volume.info);
       for (int r = 0; r < runs; ++r) {
         const auto start = std::chrono::steady_clock::now();
+        const std::clock_t cpu = std::clock();
         Raycaster raycaster(volume);
         raycaster.setTransferFunction(tf);
         const RenderJob job = benchJob(raycaster.worldBounds());
@@ -73,12 +75,14 @@ int main(int argc, char** argv) {
         Image frame;
         renderFrame(raycaster, job.camera, job.settings, FrameLayout{}, frame, nullptr, &stats);
         mine.render.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+        mine.cpu.push_back(double(std::clock() - cpu) * 1e3 / CLOCKS_PER_SEC);
         mine.composite.push_back(0.0);
         mine.samples = stats.samples;
       }
-      std::printf("| ranks | rank | render ms min | median | composite ms median | samples | peak RSS MiB |\n|---|---|---|---|---|---|---|\n");
-      std::printf("| 1 (one process) | 0 | %.0f | %.0f | - | %llu | %.0f |\n", Runs::min(mine.render), Runs::median(mine.render),
-                  static_cast<unsigned long long>(mine.samples), peakRssMiB());
+      std::printf("| ranks | rank | render ms min | median | render CPU ms median | composite ms median | samples | peak RSS MiB |\n"
+                  "|---|---|---|---|---|---|---|---|\n");
+      std::printf("| 1 (one process) | 0 | %.0f | %.0f | %.0f | - | %llu | %.0f |\n", Runs::min(mine.render), Runs::median(mine.render),
+                  Runs::median(mine.cpu), static_cast<unsigned long long>(mine.samples), peakRssMiB());
       return 0;
     }
     const RankBrick brick = readRankBrick(*ranks, argv[1]);
@@ -87,6 +91,7 @@ int main(int argc, char** argv) {
       RankTimes times;
       renderOnRanks(*ranks, brick, tf, benchJob(brick.worldBounds), &times);
       mine.render.push_back(times.renderMs);
+      mine.cpu.push_back(times.renderCpuMs);
       mine.composite.push_back(times.compositeMs);
       mine.samples = times.samples;
     }
@@ -95,20 +100,26 @@ int main(int argc, char** argv) {
     return 1;
   }
   // Rank 0 gathers every rank's row.
-  const double row[5] = {Runs::min(mine.render), Runs::median(mine.render), Runs::median(mine.composite), double(mine.samples), peakRssMiB()};
-  std::vector<double> rows(size_t(ranks->size()) * 5);
-  MPI_Gather(row, 5, MPI_DOUBLE, rows.data(), 5, MPI_DOUBLE, 0, MPI_COMM_WORLD);
+  constexpr int kColumns = 6;
+  const double row[kColumns] = {Runs::min(mine.render), Runs::median(mine.render), Runs::median(mine.cpu),
+                                Runs::median(mine.composite), double(mine.samples), peakRssMiB()};
+  std::vector<double> rows(size_t(ranks->size()) * kColumns);
+  MPI_Gather(row, kColumns, MPI_DOUBLE, rows.data(), kColumns, MPI_DOUBLE, 0, MPI_COMM_WORLD);
   if (ranks->rank() != 0) return 0;
-  double slowest = 0.0, sum = 0.0, samples = 0.0, composite = 0.0;
+  double slowest = 0.0, sum = 0.0, mostCpu = 0.0, sumCpu = 0.0, samples = 0.0, composite = 0.0;
   for (int r = 0; r < ranks->size(); ++r) {
-    const double* v = &rows[size_t(r) * 5];
-    std::printf("| %d | %d | %.0f | %.0f | %.1f | %.0f | %.0f |\n", ranks->size(), r, v[0], v[1], v[2], v[3], v[4]);
+    const double* v = &rows[size_t(r) * kColumns];
+    std::printf("| %d | %d | %.0f | %.0f | %.0f | %.1f | %.0f | %.0f |\n", ranks->size(), r, v[0], v[1], v[2], v[3], v[4], v[5]);
     slowest = std::max(slowest, v[1]);
     sum += v[1];
-    samples += v[3];
-    composite = std::max(composite, v[2]);
+    mostCpu = std::max(mostCpu, v[2]);
+    sumCpu += v[2];
+    composite = std::max(composite, v[3]);
+    samples += v[4];
   }
-  std::printf("ranks %d: slowest render / mean %.2f; compositing %.1f%% of the frame (slowest render + compositing); samples, all ranks: %.0f\n",
-              ranks->size(), slowest / (sum / ranks->size()), 100.0 * composite / (slowest + composite), samples);
+  const double n = ranks->size();
+  std::printf("ranks %d: slowest / mean render time %.2f, CPU time %.2f; compositing %.1f%% of the frame (slowest render + "
+              "compositing); samples, all ranks: %.0f\n",
+              ranks->size(), slowest / (sum / n), mostCpu / (sumCpu / n), 100.0 * composite / (slowest + composite), samples);
   return 0;
 }

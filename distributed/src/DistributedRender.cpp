@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <ctime>
 
 namespace voxlens {
 
@@ -16,6 +17,9 @@ namespace {
 double millisecondsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }
+
+/// The processor time this process has used, in milliseconds (all its threads).
+double cpuMilliseconds() { return double(std::clock()) * 1e3 / CLOCKS_PER_SEC; }
 
 /// An IceT context over MPI's world, set up for ordered blending of premultiplied float RGBA
 /// frames of one size, displayed on rank 0.
@@ -156,9 +160,11 @@ std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, c
     std::uint64_t triangles = 0;
     ranks.together([&] {
       const auto meshing = std::chrono::steady_clock::now();
+      const double cpu = cpuMilliseconds();
       const Rgba colour = tf.evaluate(*job.surfaceIso);
       layer = surfacePart(brick, job.camera, settings, *job.surfaceIso, Rgba{colour.r, colour.g, colour.b, 1.0f}, triangles);
       took.renderMs = millisecondsSince(meshing);
+      took.renderCpuMs = cpuMilliseconds() - cpu;
     });
     nearestOfAll(*layer);
     MPI_Allreduce(MPI_IN_PLACE, &triangles, 1, MPI_UINT64_T, MPI_SUM, MPI_COMM_WORLD);
@@ -166,6 +172,7 @@ std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, c
   }
   ranks.together([&] {
     const auto rendering = std::chrono::steady_clock::now();
+    const double cpu = cpuMilliseconds();
     if (layer && job.surfaceAlone) {
       frame = *layer;
     } else {
@@ -177,6 +184,7 @@ std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, c
       took.samples = stats.samples;
     }
     took.renderMs += millisecondsSince(rendering);
+    took.renderCpuMs += cpuMilliseconds() - cpu;
   });
   const openvdb::GridBase& grid = *brick.volume.grid;
   Compositor compositor(frame.width, frame.height, ranks.rank() == 0);

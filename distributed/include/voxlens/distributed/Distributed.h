@@ -76,6 +76,8 @@ RankBrick readRankBrick(const Ranks& ranks, const std::filesystem::path& path);
 /// Timings of a rank's part in a distributed frame.
 struct RankTimes {
   double renderMs = 0.0;     ///< making its raycaster and rendering its brick
+  /// The processor time its process spent on that: its work, however the ranks share cores.
+  double renderCpuMs = 0.0;
   double compositeMs = 0.0;  ///< IceT's compositing, as this rank saw it
   std::uint64_t samples = 0;  ///< the samples its rays took: its share of the frame's work
 };
