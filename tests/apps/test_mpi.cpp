@@ -42,14 +42,27 @@ class Mpi : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new TempDir;
+    // Whether this machine can start MPI processes at all (a container may forbid it): if not,
+    // every test says so and skips, with mpirun's own words.
+    mpirunFails_ = new std::string;
+    if (mpirun(2, "true", mpirunFails_) == 0) mpirunFails_->clear();
+    else if (mpirunFails_->empty()) *mpirunFails_ = "mpirun -np 2 true failed";
     ASSERT_EQ(runVoxlens("synth baggage --size 128 -o " + bag().string()), 0);
   }
-  static void TearDownTestSuite() { delete dir_; }
+  static void TearDownTestSuite() {
+    delete dir_;
+    delete mpirunFails_;
+  }
+  void SetUp() override {
+    if (!mpirunFails_->empty()) GTEST_SKIP() << "this machine cannot start MPI processes: " << *mpirunFails_;
+  }
   static fs::path bag() { return *dir_ / "bag.vdb"; }
   static fs::path dir() { return dir_->path(); }
   static TempDir* dir_;
+  static std::string* mpirunFails_;
 };
 TempDir* Mpi::dir_ = nullptr;
+std::string* Mpi::mpirunFails_ = nullptr;
 
 /// The lines voxlens printed (mpirun adds its own about the exit status).
 int voxlensLines(const std::string& err) {
