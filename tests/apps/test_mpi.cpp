@@ -34,8 +34,11 @@ std::vector<unsigned char> pngPixels(const fs::path& path, int* width = nullptr)
 /// mpirun over `ranks` processes of the command line (one program), or of several (MPMD, "a : b").
 int mpirun(int ranks, const std::string& args, std::string* err = nullptr) {
   const std::string root = geteuid() == 0 ? " --allow-run-as-root" : "";
-  // A rank that hangs fails the test instead of holding it.
-  return runCommand("timeout 240 " + std::string(VOXLENS_MPIEXEC) + root + " --oversubscribe -np " + std::to_string(ranks) + " " + args, nullptr, err);
+  // A rank that hangs fails the test instead of holding it. Shared-memory messages are copied
+  // through a buffer: containers that forbid ptrace make Open MPI's cross-memory copies fail.
+  return runCommand("timeout 240 " + std::string(VOXLENS_MPIEXEC) + root +
+                        " --oversubscribe --mca btl_vader_single_copy_mechanism none -np " + std::to_string(ranks) + " " + args,
+                    nullptr, err);
 }
 
 class Mpi : public ::testing::Test {
