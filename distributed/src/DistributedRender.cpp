@@ -4,9 +4,11 @@
 #include <IceTMPI.h>
 #include <mpi.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <ctime>
+#include <functional>
 
 namespace voxlens {
 
@@ -107,6 +109,37 @@ void nearestOfAll(Image& layer) {
   }
 }
 
+/// The opacity each of this brick's rays starts with in its second march: the opacity in front
+/// of it (the bricks before `position` in the view's order, from an exclusive product scan of
+/// the bricks' transmittances), where one ray through every brick would have ended in or before
+/// this brick (early termination at `termination`); 1 (nothing to march again) where the
+/// brick's own frame is already that ray's part.
+std::vector<float> startOpacities(const Image& image, int position, float termination) {
+  MPI_Comm ordered;
+  MPI_Comm_split(MPI_COMM_WORLD, 0, position, &ordered);
+  const size_t n = image.pixels.size();
+  std::vector<float> clear(n), front(n, 1.0f);
+  for (size_t i = 0; i < n; ++i) clear[i] = 1.0f - image.pixels[i].a;
+  MPI_Exscan(clear.data(), front.data(), int(n), MPI_FLOAT, MPI_PROD, ordered);
+  MPI_Comm_free(&ordered);
+  if (position == 0) std::fill(front.begin(), front.end(), 1.0f);  // Exscan leaves the first rank's undefined
+  std::vector<float> start(n, 1.0f);
+  for (size_t i = 0; i < n; ++i) {
+    const float a = image.pixels[i].a;
+    const bool endsBefore = front[i] <= 1.0f - termination;
+    const bool endsHere = front[i] < 1.0f && 1.0f - front[i] * (1.0f - a) >= termination;
+    if (endsBefore || endsHere) start[i] = 1.0f - front[i];
+  }
+  return start;
+}
+
+/// A pixel of a march that started at opacity `start` as the brick's own part: what it added.
+Rgba ownPart(const Rgba& p, float start) {
+  const float clear = 1.0f - start;
+  if (clear <= 0.0f || p.a <= start) return Rgba{};
+  return Rgba{p.r / clear, p.g / clear, p.b / clear, (p.a - start) / clear};
+}
+
 }  // namespace
 
 void refuseUndistributed(const RenderJob& job, bool turntable) {
@@ -149,14 +182,23 @@ RankBrick readRankBrick(const Ranks& ranks, const fs::path& path) {
 std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, const TransferFunction& tf, RenderJob job,
                                    RankTimes* times) {
   refuseUndistributed(job, false);
-  Image frame;
-  std::optional<Raycaster> raycaster;
   RankTimes took;  // this rank's own times, before the ranks agree on how the step went
   RenderSettings settings = job.settings;
   settings.brick = brick.split.ownedBox(brick.brick);
   settings.view = job.voxels.view();
+  // The views the frame is made of: itself, or a stereo pair's eyes side by side, each eye
+  // composited in its own visibility order.
+  struct View {
+    Camera camera;
+    int x0, width;
+  };
+  std::vector<View> views{{job.camera, 0, settings.width}};
+  if (job.stereo) {
+    const auto [left, right] = stereoEyes(job.camera, *job.stereo);
+    views = {{left, 0, settings.width / 2}, {right, settings.width / 2, settings.width - settings.width / 2}};
+  }
   std::optional<Image> layer;  // the surface the rays end in: opaque, so it ends them on its brick
-  if (job.surfaceIso) {
+  if (job.surfaceIso) {  // mono only (refuseUndistributed)
     std::uint64_t triangles = 0;
     ranks.together([&] {
       const auto meshing = std::chrono::steady_clock::now();
@@ -170,43 +212,65 @@ std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, c
     MPI_Allreduce(MPI_IN_PLACE, &triangles, 1, MPI_UINT64_T, MPI_SUM, MPI_COMM_WORLD);
     if (triangles == 0) throw Error(emptySurfaceMessage(brick.volume.info, *job.surfaceIso));  // on every rank alike
   }
-  ranks.together([&] {
-    const auto rendering = std::chrono::steady_clock::now();
-    const double cpu = cpuMilliseconds();
-    if (layer && job.surfaceAlone) {
-      frame = *layer;
-    } else {
+  std::optional<Raycaster> raycaster;
+  if (!(layer && job.surfaceAlone))
+    ranks.together([&] {
+      const auto making = std::chrono::steady_clock::now();
+      const double cpu = cpuMilliseconds();
       raycaster.emplace(brick.volume, brick.values);
       raycaster->setTransferFunction(tf);
-      settings.behind = layer ? &*layer : nullptr;
+      took.renderMs += millisecondsSince(making);
+      took.renderCpuMs += cpuMilliseconds() - cpu;
+    });
+  Image frame(settings.width, settings.height);
+  for (const View& view : views) {
+    RenderSettings eye = settings;
+    eye.width = view.width;
+    eye.behind = layer ? &*layer : nullptr;
+    const std::vector<int> order = visibilityOrder(brick.split, *brick.volume.grid, view.camera);
+    const int position = int(std::find(order.begin(), order.end(), brick.brick) - order.begin());
+    Image image;
+    const auto timed = [&](const std::function<void()>& step) {
+      ranks.together([&] {
+        const auto started = std::chrono::steady_clock::now();
+        const double cpu = cpuMilliseconds();
+        step();
+        took.renderMs += millisecondsSince(started);
+        took.renderCpuMs += cpuMilliseconds() - cpu;
+      });
+    };
+    timed([&] {
       RenderStats stats;
-      renderFrame(*raycaster, job.camera, settings, FrameLayout{job.stereo, nullptr}, frame, nullptr, &stats);
-      took.samples = stats.samples;
+      if (raycaster) raycaster->render(view.camera, eye, image, nullptr, &stats);
+      else image = *layer;
+      took.samples += stats.samples;
+    });
+    if (raycaster) {
+      // Each brick ended its rays at its own opacity; they end where one ray through every
+      // brick would have, once each brick knows the opacity in front of it.
+      const std::vector<float> start = startOpacities(image, position, eye.earlyTermination);
+      timed([&] {
+        if (std::none_of(start.begin(), start.end(), [](float a) { return a < 1.0f; })) return;
+        RenderSettings again = eye;
+        again.startOpacity = &start;
+        RenderStats stats;
+        Image ended;
+        raycaster->render(view.camera, again, ended, nullptr, &stats);
+        took.samples += stats.samples;
+        for (size_t n = 0; n < start.size(); ++n)
+          if (start[n] < 1.0f) image.pixels[n] = ownPart(ended.pixels[n], start[n]);
+      });
     }
-    took.renderMs += millisecondsSince(rendering);
-    took.renderCpuMs += cpuMilliseconds() - cpu;
-  });
-  const openvdb::GridBase& grid = *brick.volume.grid;
-  Compositor compositor(frame.width, frame.height, ranks.rank() == 0);
-  std::optional<Image> out;
-  ranks.together([&] {
-    const auto compositing = std::chrono::steady_clock::now();
-    if (!job.stereo) {
-      compositor.composite(frame, visibilityOrder(brick.split, grid, job.camera));
-    } else {
-      // Each eye has its own order: the pair is composited once per eye, and each keeps its half.
-      const auto [left, right] = stereoEyes(job.camera, *job.stereo);
-      Image rightFrame = frame;
-      compositor.composite(frame, visibilityOrder(brick.split, grid, left));
-      compositor.composite(rightFrame, visibilityOrder(brick.split, grid, right));
-      const int leftWidth = frame.width / 2;
-      for (int y = 0; y < frame.height; ++y)
-        for (int x = leftWidth; x < frame.width; ++x) frame.at(x, y) = rightFrame.at(x, y);
-    }
-    std::fill(frame.depth.begin(), frame.depth.end(), std::numeric_limits<float>::infinity());
-    took.compositeMs = millisecondsSince(compositing);
-  });
+    ranks.together([&] {
+      const auto compositing = std::chrono::steady_clock::now();
+      Compositor(image.width, image.height, ranks.rank() == 0).composite(image, order);
+      for (int y = 0; y < image.height; ++y)
+        for (int x = 0; x < image.width; ++x) frame.at(view.x0 + x, y) = image.at(x, y);
+      took.compositeMs += millisecondsSince(compositing);
+    });
+  }
   if (times) *times = took;
+  std::optional<Image> out;
   if (ranks.rank() == 0) out = std::move(frame);
   return out;
 }

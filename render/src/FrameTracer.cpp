@@ -51,6 +51,8 @@ FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, c
   if (settings.view.mask || settings.grey) views_ = std::make_unique<ViewMasks>(impl, settings);
   if (settings.behind && (settings.behind->width != width || settings.behind->height != height))
     throw Error("the layer behind the volume must have the frame's size");
+  if (settings.startOpacity && settings.startOpacity->size() != size_t(width) * size_t(height))
+    throw Error("the rays' start opacities must be one per pixel of the frame");
   if (!settings.lens || settings.lens->openness <= 0.0) return;
   if (settings.behind) throw Error("the lens cannot be combined with a surface layer yet");
   if (camera.orthographic) throw Error("the lens needs a perspective camera");
@@ -109,6 +111,7 @@ bool FrameTracer::packetRay(double px, double py, double jitter, PacketRay& pack
                    if (inFocus) std::tie(s.qa, s.qb, s.qc) = focus_->quadraticAlong(f);
                  });
   packet.light = shadingFrame(ray.direction, settings_.shading);
+  packet.startOpacity = settings_.startOpacity ? (*settings_.startOpacity)[size_t(py) * size_t(width) + size_t(px)] : 0.0f;
   return packet.count > 0;
 }
 

@@ -14,7 +14,8 @@ bool RayPackets::start(int lane, int rayId) {
     l.view[a][lane] = ray.light.view[a];
   }
   l.taken[lane] = -1;
-  l.r[lane] = l.g[lane] = l.b[lane] = l.a[lane] = 0.0f;
+  l.r[lane] = l.g[lane] = l.b[lane] = 0.0f;
+  l.a[lane] = ray.startOpacity;
   l.depth[lane] = std::numeric_limits<float>::infinity();
   l.samples[lane] = 0;
   ray_[lane] = rayId;

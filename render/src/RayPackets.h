@@ -45,6 +45,7 @@ struct PacketRay {
   Stretch stretches[kMostStretches];
   int count = 0;
   double tStart = 0.0;
+  float startOpacity = 0.0f;  // RenderSettings::startOpacity at its pixel
   ShadingFrame light;
 };
 

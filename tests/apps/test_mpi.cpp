@@ -103,11 +103,9 @@ TEST_F(Mpi, RanksRenderTheFrameOfOneProcess) {
       const fs::path out = dir() / ("ranks-" + std::to_string(ranks) + "-" + std::to_string(v) + ".png");
       std::string err;
       ASSERT_EQ(mpirun(ranks, std::string(VOXLENS_BIN) + " " + args + out.string(), &err), 0) << err;
-      // Each brick ends its rays at its own opacity 0.99 (early termination): a ray may get up
-      // to 0.01 of opacity from the bricks behind the one where the whole ray ended, and of
-      // colour that times the brightest light (ambient + diffuse + specular, 1.25): 3.2 levels,
-      // 4 once both PNGs are rounded (Bricks.FramesOfBricksBlendedInOrderAreTheWholeFrame).
-      EXPECT_LE(largestDifference(pngPixels(out), plain), 4) << ranks << " ranks, " << views[v];
+      // The same frame: each brick's rays end where the one-process ray ends, so only the
+      // rounding of a sum taken in another order may move a channel by one level.
+      EXPECT_LE(largestDifference(pngPixels(out), plain), 1) << ranks << " ranks, " << views[v];
     }
   }
 }
@@ -137,7 +135,7 @@ TEST_F(Mpi, ViewsDownASplitPlaneAreTheFrameOfOneProcess) {
       const auto plain = pngPixels(single);
       EXPECT_GT(std::count_if(plain.begin(), plain.end(), [](unsigned char c) { return c > 20; }), long(plain.size() / 20))
           << "the view shows the bag";
-      EXPECT_LE(largestDifference(pngPixels(many), plain), 4) << ranks << " ranks, orthographic " << orthographic;
+      EXPECT_LE(largestDifference(pngPixels(many), plain), 1) << ranks << " ranks, orthographic " << orthographic;
     }
 }
 

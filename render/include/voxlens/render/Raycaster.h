@@ -61,6 +61,11 @@ struct RenderSettings {
   /// axis, so that the bricks' frames, composited in visibility order, make the whole frame.
   /// Faces at +-infinity are the volume's own.
   std::optional<openvdb::BBoxd> brick;
+  /// Per pixel of the frame (row-major, the frame's size): the opacity each ray starts with, as
+  /// if that much lay in front of it, so that early termination ends it where a ray through
+  /// everything in front would have ended (a brick's rays, given the bricks in front). The
+  /// frame's colours and opacity then include it: colour * (1 - start), start + opacity * (1 - start).
+  const std::vector<float>* startOpacity = nullptr;
 };
 
 /// The colour of samples in RenderSettings::grey.
