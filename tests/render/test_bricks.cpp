@@ -1,6 +1,8 @@
 // Sort-last rendering without MPI: a volume split into bricks (Bricks.h), each brick's frame
 // rendered over its blocks and a ghost layer (RenderSettings::brick), blended here front to
-// back by the split's visibility order, against the frame of the whole volume.
+// back by the split's visibility order, against the frame of the whole volume: within the
+// early-termination bound, and the same frame once the rays are marched again from the opacity
+// in front of them (RenderSettings::startOpacity), as the ranks do.
 #include "RenderTestUtil.h"
 #include "TestUtil.h"
 
@@ -161,6 +163,37 @@ TEST(Bricks, FramesOfBricksBlendedInOrderAreTheWholeFrame) {
         const float bound = (1.0f - termination) * (light.ambient + light.diffuse + light.specular);
         EXPECT_LE(test::maxDifference(composed, plain), bound) << count << " bricks, eye " << camera.eye();
         EXPECT_LT(meanDifference(composed, plain), 0.05f / 255.0f) << count << " bricks, eye " << camera.eye();
+        // Marched again from the opacity in front of them (RenderSettings::startOpacity), the
+        // pixels whose ray ends in or before a brick end where the whole ray ends: the same frame.
+        std::vector<Image> ended;
+        std::vector<float> front(plain.pixels.size(), 1.0f);  // transmittance of the bricks before
+        for (const Image* frame : ordered) {
+          const int b = int(frame - frames.data());
+          std::vector<float> start(front.size(), 1.0f);
+          for (size_t n = 0; n < front.size(); ++n) {
+            const float a = frame->pixels[n].a;
+            if (front[n] < 1.0f && (1.0f - front[n] >= termination || 1.0f - front[n] * (1.0f - a) >= termination))
+              start[n] = 1.0f - front[n];
+          }
+          Raycaster part(bricks[size_t(b)], values);
+          part.setTransferFunction(tf);
+          RenderSettings again = frameSettings;
+          again.brick = split.ownedBox(b);
+          again.startOpacity = &start;
+          const Image marched = part.render(camera, again);
+          Image own = *frame;
+          for (size_t n = 0; n < front.size(); ++n) {
+            front[n] *= 1.0f - frame->pixels[n].a;
+            if (start[n] >= 1.0f) continue;
+            const Rgba& p = marched.pixels[n];
+            const float clear = 1.0f - start[n];
+            own.pixels[n] = p.a > start[n] ? Rgba{p.r / clear, p.g / clear, p.b / clear, (p.a - start[n]) / clear} : Rgba{};
+          }
+          ended.push_back(std::move(own));
+        }
+        std::vector<const Image*> endedInOrder;
+        for (const Image& frame : ended) endedInOrder.push_back(&frame);
+        EXPECT_LE(test::maxDifference(composedFrontToBack(endedInOrder), plain), 1e-5f) << count << " bricks, eye " << camera.eye();
         // In the wrong order the bricks do not make the frame where they overlap on screen.
         std::reverse(ordered.begin(), ordered.end());
         reversedDifference = std::max(reversedDifference, test::maxDifference(composedFrontToBack(ordered), plain));
