@@ -95,9 +95,11 @@ FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, c
 
 
 bool FrameTracer::packetRay(double px, double py, double jitter, PacketRay& packet) const {
+  packet.count = 0;
+  packet.startOpacity = startOpacityAt(px, py);
+  if (packet.startOpacity >= settings_.earlyTermination) return false;  // ended in front of it: nothing to march
   const Ray ray = rays_(px, py);
   const IndexPath path(lens_ ? lens_->path(ray, px, py) : RayPath::straight(ray), indexMap_, impl_.dims);
-  packet.count = 0;
   if (path.missesTheBox()) return false;
   forEachStretch(path, surfaceDepthAt(px, py), jitter, packet.tStart,
                  [&](bool inSphereMap, const RayFrame& f, double t0, double t1, bool inFocus) {
@@ -111,7 +113,6 @@ bool FrameTracer::packetRay(double px, double py, double jitter, PacketRay& pack
                    if (inFocus) std::tie(s.qa, s.qb, s.qc) = focus_->quadraticAlong(f);
                  });
   packet.light = shadingFrame(ray.direction, settings_.shading);
-  packet.startOpacity = settings_.startOpacity ? (*settings_.startOpacity)[size_t(py) * size_t(width) + size_t(px)] : 0.0f;
   return packet.count > 0;
 }
 

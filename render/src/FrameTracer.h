@@ -155,7 +155,7 @@ class FrameTracer {
           ++next;
           return true;
         }
-        write(next, overLayer(Composite{}, r.px, r.py));
+        write(next, overLayer(unstarted(r.px, r.py), r.px, r.py));
       }
       return false;
     };
@@ -183,6 +183,17 @@ class FrameTracer {
   float surfaceDepthAt(double px, double py) const {
     const bool onLayer = settings_.behind && px >= 0.0 && py >= 0.0 && px < width && py < height;
     return onLayer ? settings_.behind->depth[size_t(py) * size_t(width) + size_t(px)] : std::numeric_limits<float>::infinity();
+  }
+  /// The opacity a ray starts with (RenderSettings::startOpacity), 0 without.
+  float startOpacityAt(double px, double py) const {
+    return settings_.startOpacity ? (*settings_.startOpacity)[size_t(py) * size_t(width) + size_t(px)] : 0.0f;
+  }
+  /// The composite of a ray that takes no sample: its start opacity, ended if that ends it.
+  Composite unstarted(double px, double py) const {
+    Composite acc;
+    acc.out.a = startOpacityAt(px, py);
+    acc.done = acc.out.a >= settings_.earlyTermination;
+    return acc;
   }
   /// A ray's composite over the layer behind the volume, where the ray did not end before it.
   Composite overLayer(Composite acc, double px, double py) const {
