@@ -80,9 +80,8 @@ std::vector<int> visibilityOrder(const BrickSplit& split, const openvdb::GridBas
 
 /// This rank's part of the surface layer (RenderJob::surfaceIso): the isosurface of the cells
 /// its brick owns (their lower corners in it; beyond the volume's faces the background closes
-/// it, as in one process), ray-traced. Depths are this rank's own until nearestOfAll().
-Image surfacePart(const RankBrick& brick, const Camera& camera, const RenderSettings& settings, float iso, const Rgba& colour,
-                  std::uint64_t& triangles) {
+/// it, as in one process). Its frames' depths are this rank's own until nearestOfAll().
+Mesh surfacePart(const RankBrick& brick, float iso) {
   const openvdb::BBoxd owned = brick.split.ownedBox(brick.brick);
   const openvdb::Coord dims = brick.volume.info.dims;
   openvdb::CoordBBox cells;
@@ -92,10 +91,7 @@ Image surfacePart(const RankBrick& brick, const Camera& camera, const RenderSett
   }
   IsosurfaceOptions options;
   options.region = cells;
-  const Mesh mesh = extractIsosurface(*brick.volume.grid, iso, options);
-  triangles = mesh.triangles.size();
-  if (mesh.triangles.empty()) return Image(settings.width, settings.height);
-  return SurfaceRenderer(mesh).render(camera, settings, colour);
+  return extractIsosurface(*brick.volume.grid, iso, options);
 }
 
 /// The layer every rank's rays end in: the nearest surface any rank met, drawn by the rank whose
@@ -147,7 +143,6 @@ void refuseUndistributed(const RenderJob& job, bool turntable) {
     throw Error(what + " is not distributed: render it in one process (without mpirun), or leave it out");
   };
   if (job.lens) refuse("the lens (its bent rays cross the bricks in no single order)");
-  if (job.surfaceIso && job.stereo) refuse("the surface layer with a stereo pair");
   if (!job.brushes.empty()) refuse("a brush stroke");
   if (job.bestViewOf) refuse("the best view");
   if (turntable) refuse("a turntable");
@@ -197,23 +192,28 @@ std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, c
     const auto [left, right] = stereoEyes(job.camera, *job.stereo);
     views = {{left, 0, settings.width / 2}, {right, settings.width / 2, settings.width - settings.width / 2}};
   }
-  std::optional<Image> layer;  // the surface the rays end in: opaque, so it ends them on its brick
-  if (job.surfaceIso) {  // mono only (refuseUndistributed)
+  // The surface the rays end in: opaque, so it ends them on the brick that holds it.
+  std::optional<Mesh> mesh;
+  std::unique_ptr<SurfaceRenderer> surface;
+  Rgba surfaceColour;
+  if (job.surfaceIso) {
     std::uint64_t triangles = 0;
     ranks.together([&] {
       const auto meshing = std::chrono::steady_clock::now();
       const double cpu = cpuMilliseconds();
       const Rgba colour = tf.evaluate(*job.surfaceIso);
-      layer = surfacePart(brick, job.camera, settings, *job.surfaceIso, Rgba{colour.r, colour.g, colour.b, 1.0f}, triangles);
+      surfaceColour = Rgba{colour.r, colour.g, colour.b, 1.0f};
+      mesh = surfacePart(brick, *job.surfaceIso);
+      triangles = mesh->triangles.size();
+      if (triangles) surface = std::make_unique<SurfaceRenderer>(*mesh);
       took.renderMs = millisecondsSince(meshing);
       took.renderCpuMs = cpuMilliseconds() - cpu;
     });
-    nearestOfAll(*layer);
     MPI_Allreduce(MPI_IN_PLACE, &triangles, 1, MPI_UINT64_T, MPI_SUM, MPI_COMM_WORLD);
     if (triangles == 0) throw Error(emptySurfaceMessage(brick.volume.info, *job.surfaceIso));  // on every rank alike
   }
   std::optional<Raycaster> raycaster;
-  if (!(layer && job.surfaceAlone))
+  if (!(mesh && job.surfaceAlone))
     ranks.together([&] {
       const auto making = std::chrono::steady_clock::now();
       const double cpu = cpuMilliseconds();
@@ -226,7 +226,6 @@ std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, c
   for (const View& view : views) {
     RenderSettings eye = settings;
     eye.width = view.width;
-    eye.behind = layer ? &*layer : nullptr;
     const std::vector<int> order = visibilityOrder(brick.split, *brick.volume.grid, view.camera);
     const int position = int(std::find(order.begin(), order.end(), brick.brick) - order.begin());
     Image image;
@@ -239,6 +238,12 @@ std::optional<Image> renderOnRanks(const Ranks& ranks, const RankBrick& brick, c
         took.renderCpuMs += cpuMilliseconds() - cpu;
       });
     };
+    std::optional<Image> layer;
+    if (mesh) {
+      timed([&] { layer = surface ? surface->render(view.camera, eye, surfaceColour) : Image(eye.width, eye.height); });
+      nearestOfAll(*layer);
+      eye.behind = &*layer;
+    }
     timed([&] {
       RenderStats stats;
       if (raycaster) raycaster->render(view.camera, eye, image, nullptr, &stats);

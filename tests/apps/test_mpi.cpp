@@ -92,7 +92,7 @@ TEST_F(Mpi, RanksRenderTheFrameOfOneProcess) {
   ASSERT_EQ(runVoxlens("select " + bag().string() + " --size 161x121 --pixel 80 78 -o " + hidden.string()), 0);
   const std::vector<std::string> views = {"--azimuth 30 --elevation 20", "--azimuth 210 --elevation -40",
                                           "--azimuth 100 --stereo", "--hide " + hidden.string(), "--surface 400 --azimuth 60",
-                                          "--surface 400 --surface-only --azimuth 60"};
+                                          "--surface 400 --surface-only --azimuth 60", "--surface 400 --stereo --azimuth 200"};
   for (size_t v = 0; v < views.size(); ++v) {
     const std::string args = "render " + bag().string() + " --size 161x121 --step 1 " + views[v] + " -o ";
     const fs::path single = dir() / ("single-" + std::to_string(v) + ".png");
@@ -153,8 +153,6 @@ TEST_F(Mpi, AFailingRankEndsEveryRankWithOneErrorAndNoFile) {
   EXPECT_NE(mpirun(2, render + bag().string() + " --lens 80 60 --auto -o " + out.string(), &err), 0);
   EXPECT_NE(err.find("the lens (its bent rays cross the bricks in no single order) is not distributed"), std::string::npos) << err;
   EXPECT_EQ(voxlensLines(err), 1) << err;
-  EXPECT_NE(mpirun(2, render + bag().string() + " --surface 400 --stereo -o " + out.string(), &err), 0);
-  EXPECT_NE(err.find("the surface layer with a stereo pair is not distributed"), std::string::npos) << err;
   EXPECT_NE(mpirun(2, std::string(VOXLENS_BIN) + " info " + bag().string(), &err), 0);
   EXPECT_NE(err.find("voxlens info runs in one process"), std::string::npos) << err;
   EXPECT_FALSE(fs::exists(out));

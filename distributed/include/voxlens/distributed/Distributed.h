@@ -12,8 +12,8 @@
 /// Distributed: transfer functions and presets, shading, --hide/--only views, stereo pairs
 /// (each eye composited in its own order) and the surface layer (each rank meshes and traces the
 /// cells its brick owns; every rank's rays end at the nearest surface any rank met). Refused:
-/// the lens (its bent rays cross bricks in no single order), the surface with a stereo pair,
-/// brush strokes, the best view and turntables.
+/// the lens (its bent rays cross bricks in no single order), brush strokes, the best view and
+/// turntables.
 #pragma once
 
 #include <voxlens/ingest/Density.h>
