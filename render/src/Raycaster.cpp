@@ -65,25 +65,28 @@ SampledValues SampledValues::with(const SampledValues& other) const {
   return {std::min(lo, other.lo), std::max(hi, other.hi), integral && other.integral};
 }
 
+SampledValues SampledValues::of(float value) { return {value, value, value == std::nearbyint(value)}; }
+
 SampledValues sampledValues(const openvdb::FloatGrid& grid) {
-  const auto only = [](float value) { return SampledValues{value, value, value == std::nearbyint(value)}; };
-  SampledValues values = only(grid.background());
-  forEachTileBlock(grid.tree(), [&](const Coord&, float value) { values = values.with(only(value)); });
+  SampledValues values = SampledValues::of(grid.background());
+  forEachTileBlock(grid.tree(), [&](const Coord&, float value) { values = values.with(SampledValues::of(value)); });
   const openvdb::tree::LeafManager<const openvdb::FloatTree> leaves(grid.tree());
   return tbb::parallel_reduce(
       leaves.leafRange(), values,
       [&](const auto& range, SampledValues part) {
         for (auto leaf = range.begin(); leaf; ++leaf)
-          for (auto v = leaf->cbeginValueAll(); v; ++v) part = part.with(only(*v));
+          for (auto v = leaf->cbeginValueAll(); v; ++v) part = part.with(SampledValues::of(*v));
         return part;
       },
       [](const SampledValues& a, const SampledValues& b) { return a.with(b); });
 }
 
-Raycaster::Raycaster(const Volume& volume) : Raycaster(volume, sampledValues(*volume.grid)) {}
+Raycaster::Raycaster(const Volume& volume) : impl_(std::make_unique<Impl>(volume, std::nullopt)) {
+  setTransferFunction(tf_);  // none: nothing is visible until the application picks one
+}
 
 Raycaster::Raycaster(const Volume& volume, const SampledValues& values) : impl_(std::make_unique<Impl>(volume, values)) {
-  setTransferFunction(tf_);  // none: nothing is visible until the application picks one
+  setTransferFunction(tf_);
 }
 
 Raycaster::~Raycaster() = default;

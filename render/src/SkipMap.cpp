@@ -121,24 +121,34 @@ bool claim(std::atomic<int>& state) {
 
 namespace {
 
-/// The value range of every stored 8^3 block of a grid (leaves and tiles).
-std::unordered_map<Coord, Range, CoordHash> blockRanges(const openvdb::FloatGrid& grid) {
+/// The value range of every stored 8^3 block of a grid (leaves and tiles), and in the same pass
+/// the grid's sampled values (sampledValues()).
+std::unordered_map<Coord, Range, CoordHash> blockRanges(const openvdb::FloatGrid& grid, SampledValues& values) {
   std::unordered_map<Coord, Range, CoordHash> blocks;
   const auto& tree = grid.tree();
+  values = SampledValues::of(grid.background());
   for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
     Range r;
-    for (auto v = leaf->cbeginValueAll(); v; ++v) r.add(*v);
+    for (auto v = leaf->cbeginValueAll(); v; ++v) {
+      r.add(*v);
+      values = values.with(SampledValues::of(*v));
+    }
     blocks[leaf->origin()] = r;
   }
-  forEachTileBlock(tree, [&](const Coord& origin, float value) { blocks[origin].add(value); });
+  forEachTileBlock(tree, [&](const Coord& origin, float value) {
+    blocks[origin].add(value);
+    values = values.with(SampledValues::of(value));
+  });
   return blocks;
 }
 
 }  // namespace
 
-VolumeBlocks::VolumeBlocks(const Volume& volume, const SampledValues& values)
+VolumeBlocks::VolumeBlocks(const Volume& volume, const std::optional<SampledValues>& given)
     : grid(volume.grid), dims(volume.info.dims), background(volume.grid->background()) {
-  const std::unordered_map<Coord, Range, CoordHash> blocks = blockRanges(*volume.grid);
+  SampledValues own;
+  const std::unordered_map<Coord, Range, CoordHash> blocks = blockRanges(*volume.grid, own);
+  const SampledValues values = given ? *given : own;
   // A sample in block B interpolates voxels of B and of its upper neighbours; so every block
   // whose upper neighbourhood holds a stored block is a candidate, with the union of ranges.
   std::unordered_map<Coord, Range, CoordHash> hulls;

@@ -176,7 +176,8 @@ struct SkipMap {
 /// first use), and the skip map of the current transfer function.
 class VolumeBlocks {
  public:
-  VolumeBlocks(const Volume& volume, const SampledValues& values);
+  /// `values`: what samples are coded over (a brick's: the whole volume's); none: the volume's own.
+  VolumeBlocks(const Volume& volume, const std::optional<SampledValues>& values);
 
   openvdb::FloatGrid::ConstPtr grid;
   Coord dims;

@@ -100,6 +100,8 @@ void validateRenderSettings(const RenderSettings& settings);
 struct SampledValues {
   float lo = 0.0f, hi = 0.0f;
   bool integral = true;
+  /// One value's.
+  static SampledValues of(float value);
   /// Both volumes' values: a brick's raycaster codes over the whole volume's, as one made from
   /// the whole would.
   SampledValues with(const SampledValues& other) const;
