@@ -92,7 +92,7 @@ int main(int argc, char** argv) {
       LensParams base;
       base.radius = h / 6.0;  // the same share of the view at both sizes
       RenderSettings lensed = s;
-      lensed.lens = autoLens(raycaster, camera, s, glimpse, base);
+      lensed.lens = autoLens(raycaster, camera, s, glimpse, base).lens;
       const auto plainTimes = frameTimes(raycaster, camera, s, runs);
       const auto lensTimes = frameTimes(raycaster, camera, lensed, runs);
       bench::Measurement p{"plain", plainTimes, 0.0}, l{"lens", lensTimes, 0.0};

@@ -31,6 +31,9 @@ add_dependencies(test_cli voxlens)
 voxlens_test(test_render render render/ReferenceRenderer.cpp render/test_raycaster.cpp render/test_skipmap.cpp render/test_lens.cpp render/test_selection.cpp render/test_mesh.cpp render/test_surface.cpp render/test_slice.cpp render/test_render_job.cpp render/test_bricks.cpp)
 target_link_libraries(test_render PRIVATE voxlens_render hwy::hwy
   VTK::FiltersCore VTK::IOPLY VTK::IOGeometry VTK::IOXML VTK::CommonDataModel)
+# The lens' use-cases on synthetic and real data with ground-truth labels.
+voxlens_test(test_lens_cases render render/test_lens_cases.cpp)
+target_link_libraries(test_lens_cases PRIVATE voxlens_render)
 # test_skipmap.cpp reads the raycaster's skip structure directly.
 target_include_directories(test_render PRIVATE ${CMAKE_SOURCE_DIR}/render/src)
 # The viewer: its session model, and its window under Xvfb (xvfb-run from tools/setup-debian.sh).

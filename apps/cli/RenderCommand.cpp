@@ -79,9 +79,7 @@ class RenderCommand final : public Command {
                 << " pixels show the selection first (" << best->pixelsFromGivenView << " from the current direction)\n";
     }
     if (const auto& opened = view.openedLens()) {
-      std::cout << std::setprecision(4) << "lens: centre " << opened->center.x() << " " << opened->center.y() << ", radius "
-                << opened->radius << " px, alpha " << opened->alpha << ", beta " << opened->beta << ", tmin " << opened->tMin
-                << " mm\n";
+      std::cout << "lens: " << describedLens(*opened) << "\n";
     }
     if (turntable == 0) {
       writePng(view.frame(), renderOut);

@@ -453,9 +453,10 @@ void ViewerSession::openLens(double x, double y, double now) {
   LensParams base;
   base.radius = std::min(width_, height_) / 6.0;
   try {
-    lensAnimation_ = LensAnimation{autoLens(raycaster_, camera_, settings(), Vec2d(x, y), base), now, false};
+    const AutoLens chosen = autoLens(raycaster_, camera_, settings(), Vec2d(x, y), base);
+    lensAnimation_ = LensAnimation{chosen.lens, now, false};
     lens_ = lensAnimationFrame(lensAnimation_->target, 0.0, kLensSeconds, false);
-    message_ = "lens opened";
+    message_ = "lens opened: " + describedLens(chosen);
   } catch (const Error& error) {
     message_ = error.what();
   }

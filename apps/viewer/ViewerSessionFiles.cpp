@@ -21,10 +21,13 @@ Quatd quatOf(const nlohmann::json& j) {
 }
 
 nlohmann::json lensJson(const LensParams& lens) {
-  return {{"center", {lens.center.x(), lens.center.y()}}, {"radius", lens.radius}, {"alpha", lens.alpha},
-          {"beta", lens.beta}, {"t_min", lens.tMin}, {"axis_rotation", quatJson(lens.axisRotation)},
-          {"light_rotation", quatJson(lens.lightRotation)}, {"local_lighting", lens.localLighting},
-          {"local_opacity", lens.localOpacity}, {"focus_specular", lens.focusSpecular}};
+  nlohmann::json j = {{"center", {lens.center.x(), lens.center.y()}}, {"radius", lens.radius}, {"alpha", lens.alpha},
+                      {"beta", lens.beta}, {"t_min", lens.tMin}, {"axis_rotation", quatJson(lens.axisRotation)},
+                      {"light_rotation", quatJson(lens.lightRotation)}, {"local_lighting", lens.localLighting},
+                      {"local_opacity", lens.localOpacity}, {"focus_specular", lens.focusSpecular}};
+  if (lens.gap) j["gap"] = {lens.gap->x(), lens.gap->y()};
+  if (lens.pulse) j["pulse"] = {{"mean", lens.pulse->mean}, {"sigma", lens.pulse->sigma}};
+  return j;
 }
 
 LensParams lensOf(const nlohmann::json& j) {
@@ -39,6 +42,8 @@ LensParams lensOf(const nlohmann::json& j) {
   lens.localLighting = j.at("local_lighting").get<bool>();
   lens.localOpacity = j.at("local_opacity").get<bool>();
   lens.focusSpecular = j.at("focus_specular").get<double>();
+  if (j.contains("gap")) lens.gap = Vec2d(j.at("gap").at(0).get<double>(), j.at("gap").at(1).get<double>());
+  if (j.contains("pulse")) lens.pulse = ValuePulse{j.at("pulse").at("mean").get<float>(), j.at("pulse").at("sigma").get<float>()};
   return lens;
 }
 

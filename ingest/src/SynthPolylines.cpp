@@ -43,11 +43,21 @@ PolylineSet synthFlowLines(int lines) {
   PolylineSet set = describedSet("synthetic flow (" + std::to_string(lines) + " streamlines)",
                                  "a spherical vortex of radius 8 at the basin's centre (64, 42.5, 21)");
   const int vortexLines = std::max(10, lines / 32);
+  // Streamlines from nearby seeds run together: the bundle lines come in stream bundles of 64,
+  // seeded within about 1.5 of the bundle's seed and waving with it, with clear water between.
+  std::normal_distribution<double> spread(0.0, 1.5);
+  struct Bundle {
+    double y, z, phase, amplitude;
+  };
+  std::vector<Bundle> bundles;
   std::vector<Vec3f> line;
   for (int n = 0; n < lines - vortexLines; ++n) {
     line.clear();
-    const double y0 = unit(random) * size.y(), z0 = unit(random) * size.z();
-    const double phase = unit(random) * 2.0 * M_PI, amplitude = 1.0 + 2.0 * unit(random);
+    if (n % 64 == 0)
+      bundles.push_back({unit(random) * size.y(), unit(random) * size.z(), unit(random) * 2.0 * M_PI, 1.0 + 2.0 * unit(random)});
+    const Bundle& bundle = bundles.back();
+    const double y0 = std::clamp(bundle.y + spread(random), 0.0, size.y()), z0 = std::clamp(bundle.z + spread(random), 0.0, size.z());
+    const double phase = bundle.phase + 0.2 * unit(random), amplitude = bundle.amplitude;
     const int points = 37;
     for (int k = 0; k < points; ++k) {
       const double x = size.x() * k / (points - 1);
@@ -107,14 +117,28 @@ PolylineSet synthFlightTrails(int trails) {
       default: return openvdb::Vec2d(-half, -s);
     }
   };
+  // Aircraft fly airways: one airway per 10 trails, each trail within a few km of its axis at
+  // a cruise level of its own, with open sky between the airways.
+  struct Airway {
+    openvdb::Vec2d a, b, normal;
+    double bend;
+  };
+  std::vector<Airway> airways;
+  std::normal_distribution<double> offset(0.0, 2e3);
   for (int n = 0; n < trails; ++n) {
     line.clear();
-    const double t0 = unit(random) * 4.0;
-    const double t1 = std::fmod(t0 + 1.0 + 2.0 * unit(random), 4.0);  // the exit is on another side
-    const openvdb::Vec2d a = boundaryPoint(t0), b = boundaryPoint(t1);
-    openvdb::Vec2d normal(a.y() - b.y(), b.x() - a.x());
-    normal.normalize();
-    const double bend = (unit(random) - 0.5) * 60e3;
+    if (n % 10 == 0) {
+      const double t0 = unit(random) * 4.0;
+      const double t1 = std::fmod(t0 + 1.0 + 2.0 * unit(random), 4.0);  // the exit is on another side
+      Airway airway{boundaryPoint(t0), boundaryPoint(t1), {}, (unit(random) - 0.5) * 60e3};
+      airway.normal = openvdb::Vec2d(airway.a.y() - airway.b.y(), airway.b.x() - airway.a.x());
+      airway.normal.normalize();
+      airways.push_back(airway);
+    }
+    const Airway& airway = airways.back();
+    const double aside = offset(random);
+    const openvdb::Vec2d a = airway.a + airway.normal * aside, b = airway.b + airway.normal * aside, normal = airway.normal;
+    const double bend = airway.bend;
     const double level = (30000.0 + 1000.0 * std::floor(unit(random) * 11.0)) * feet * scale;
     const int points = 60;
     for (int k = 0; k < points; ++k) {
@@ -161,16 +185,28 @@ PolylineSet synthFibreTracts(int fibres, int pointsPerFibre) {
     }
     set.add(line, kHiddenLines);
   }
+  // Terminal fibres run in 160 fascicles, 80 a hemisphere, each of fibres from roots within
+  // about 1.5 mm of its own to ends within about 3 mm of its own, with clear space between.
+  struct Fascicle {
+    Vec3d root, end, bow;
+  };
+  const int perFascicle = std::max(1, (fibres - bridge) / 160);
+  std::vector<Fascicle> fascicles;  // the latest two: the left one, then the right one
   for (int n = bridge; n < fibres; ++n) {
     line.clear();
-    const double side = n % 2 ? 1.0 : -1.0;
-    const Vec3d root(side * (6.0 + 26.0 * unit(random)), -50.0 + 100.0 * unit(random), -25.0 + 30.0 * unit(random));
-    // Towards the cortex over the upper half: out on its own side, or up across the top.
-    Vec3d direction(side * (1.3 * unit(random) - 0.3), 1.2 * (unit(random) - 0.5) + root.y() / 80.0, 0.3 + unit(random));
-    direction.normalize();
-    const Vec3d end = direction * (55.0 + 10.0 * unit(random));
-    // Bowed upwards: the fibres rise over the bridge before they turn out.
-    const Vec3d bow(0.0, 0.0, 10.0 + 15.0 * unit(random));
+    if ((n - bridge) % (2 * perFascicle) == 0)
+      for (const double side : {-1.0, 1.0}) {
+        const Vec3d root(side * (6.0 + 26.0 * unit(random)), -50.0 + 100.0 * unit(random), -25.0 + 30.0 * unit(random));
+        // Towards the cortex over the upper half: out on its own side, or up across the top.
+        Vec3d direction(side * (1.3 * unit(random) - 0.3), 1.2 * (unit(random) - 0.5) + root.y() / 80.0, 0.3 + unit(random));
+        direction.normalize();
+        // Bowed upwards: the fibres rise over the bridge before they turn out.
+        fascicles.push_back({root, direction * (55.0 + 10.0 * unit(random)), Vec3d(0.0, 0.0, 10.0 + 15.0 * unit(random))});
+      }
+    const Fascicle& fascicle = fascicles[fascicles.size() - 2 + std::size_t((n - bridge) % 2)];
+    const Vec3d root = fascicle.root + Vec3d(normal(random), normal(random), normal(random)) * 1.5;
+    const Vec3d end = fascicle.end + Vec3d(normal(random), normal(random), normal(random)) * 3.0;
+    const Vec3d bow = fascicle.bow;
     for (int k = 0; k < pointsPerFibre; ++k) {
       const double s = double(k) / (pointsPerFibre - 1);
       const Vec3d p = root * (1.0 - s) + end * s + bow * (4.0 * s * (1.0 - s));
@@ -212,12 +248,13 @@ Volume synthDensity(const PolylineSet& set, const KdeOptions& options, const std
 Volume synthPolylineVolume(const std::string& kind, int size, const Progress& progress) {
   KdeOptions options;
   options.resolution = size;
+  // Trails and streamlines keep their width in the world: 1/128 of the extent, at least 2 voxels.
   if (kind == "flow") {
-    options.radius = size / 64.0;
+    options.radius = std::max(2.0, size / 128.0);
     return synthDensity(synthFlowLines(), options, "vortex", progress);
   }
   if (kind == "flights") {
-    options.radius = size / 64.0;
+    options.radius = std::max(2.0, size / 128.0);
     return synthDensity(synthFlightTrails(), options, "holding pattern", progress);
   }
   if (kind == "fibres") {

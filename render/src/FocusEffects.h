@@ -23,6 +23,7 @@ struct FocusEffects {
   const TransferTable* unitTable = nullptr;  // opacity per voxel, before step correction
   float step = 1.0f;
   float mean = 0.0f, sigma = 1.0f;           // the Gaussian pulse Gamma
+  bool pulseLighting = false;                // the focus' shine only on the pulse's values (a given pulse)
   double opacityFrom = 0.0;                  // depth t_min: in front of it rays pass occluders
   float phi = 1.0f, globalSpecular = 0.0f;
   Vec3s lensLight;                           // world, unit, towards the light

@@ -70,8 +70,11 @@ FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, c
   focus.unitTable = impl.skip.visibility.get();
   focus.step = float(settings.step);
   focus.opacityFrom = lens.tMin;
-  if (const auto pulse = focusStatistics(*impl.grid, *impl.skip.visibility, focus.center, focus.radius, lens_->axis(),
-                                         impl.valueHi - impl.valueLo))
+  focus.pulseLighting = lens.pulse.has_value() && focus.lighting;
+  if (lens.pulse)
+    focus.mean = lens.pulse->mean, focus.sigma = lens.pulse->sigma;
+  else if (const auto pulse = focusStatistics(*impl.grid, *impl.skip.visibility, focus.center, focus.radius,
+                                              lens.axisRotation.rotateVector(lens_->axis()), impl.valueHi - impl.valueLo))
     std::tie(focus.mean, focus.sigma) = *pulse;
   else
     focus.opacity = false;  // nothing in focus to make more opaque

@@ -60,10 +60,12 @@ class LensFrame {
   LensFrame(const LensParams& lens, const RayGenerator& rays, const Vec3d& eye, double pixelScale)
       : rays_(rays), eye_(eye), alpha_(lens.alpha), beta_(lens.beta), tMin_(lens.tMin), rotation_(lens.axisRotation) {
     planeCenter_ = rays.planePoint(lens.center.x() * pixelScale, lens.center.y() * pixelScale);
-    axis_ = planeCenter_.unitSafe();
+    const openvdb::Vec2d gap = lens.gap.value_or(lens.center) * pixelScale;
+    const Vec3d planeGap = rays.planePoint(gap.x(), gap.y());
+    axis_ = planeGap.unitSafe();
     radius_ = lens.radius * pixelScale * rays.planeUnitsPerPixel();
     focusCenter = eye + axis_ * tMin_;
-    focusRadius = tMin_ * radius_ / planeCenter_.length();  // the lens radius carried to depth t_min
+    focusRadius = tMin_ * radius_ / planeGap.length();  // the lens radius carried to depth t_min
   }
 
   const Vec3d& axis() const { return axis_; }

@@ -333,14 +333,20 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
         const VF nearness = hn::IfThenElseZero(inside, toFloats((broadcast(1.0) - ds) * broadcast(double(focus.openness))));
         const MF near = hn::And(inside, hn::Gt(nearness, zerof));
         const Doubles depthHere = doublesAt(l.depthOffset) + t * doublesAt(l.worldPerIndex);
+        // The pulse Gamma around the target's value (cut off at 3 sigma): the share of the
+        // focus' look a sample takes.
+        const MF pulsedOrLit = focus.opacity || focus.pulseLighting ? near : hn::FirstN(df, 0);
+        VF pulse = zerof;
+        if (!hn::AllFalse(df, pulsedOrLit)) {
+          const VF z = hn::Div(hn::Sub(value, hn::Set(df, focus.mean)), hn::Set(df, focus.sigma));
+          const MF pulsed = hn::And(pulsedOrLit, hn::Lt(hn::Abs(z), hn::Set(df, 3.0f)));
+          const VF exponent = hn::Mul(hn::Mul(hn::Set(df, -0.5f), z), z);
+          pulse = hn::IfThenElseZero(pulsed, eachLane(exponent, pulsed, [](float e) { return std::exp(e); }));
+        }
         const MF lifted = focus.opacity ? hn::And(near, atLeast(depthHere, broadcast(focus.opacityFrom))) : hn::FirstN(df, 0);
         if (!hn::AllFalse(df, lifted)) {
-          // The opacity pulse Gamma around the focus' mean value, step-corrected.
+          // Local opacity: the pulse added to the transfer function's, step-corrected.
           const VF unitAlpha = gatherFloats(lifted, focus.unitTable->data(), hn::Add(entryAt, three));
-          const VF z = hn::Div(hn::Sub(value, hn::Set(df, focus.mean)), hn::Set(df, focus.sigma));
-          const MF pulsed = hn::And(lifted, hn::Lt(hn::Abs(z), hn::Set(df, 3.0f)));
-          const VF exponent = hn::Mul(hn::Mul(hn::Set(df, -0.5f), z), z);
-          const VF pulse = hn::IfThenElseZero(pulsed, eachLane(exponent, pulsed, [](float e) { return std::exp(e); }));
           const VF raised = hn::Min(hn::Add(unitAlpha, hn::Mul(nearness, pulse)), hn::Set(df, 0.999999f));
           const MF opaque = hn::And(lifted, hn::Gt(raised, zerof));
           const float stepPower = focus.step;
@@ -349,9 +355,11 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
           ca = hn::IfThenElse(lifted, hn::IfThenElseZero(opaque, corrected), ca);
         }
         if (focus.lighting && !hn::AllFalse(df, near)) {
-          // The lens' own light, blended in by nearness.
+          // The lens' own light, blended in by nearness; its shine only on the target's values
+          // where the lens knows them, so that the sphere's other matter is not drawn as a ball.
           const VF phi = hn::Set(df, focus.phi);
-          specular = hn::IfThenElse(near, hn::Add(specularK, hn::Mul(hn::Sub(phi, specularK), nearness)), specular);
+          const VF shine = focus.pulseLighting ? hn::Mul(nearness, pulse) : nearness;
+          specular = hn::IfThenElse(near, hn::Add(specularK, hn::Mul(hn::Sub(phi, specularK), shine)), specular);
           const VF far = hn::Sub(onef, nearness);
           VF nx = hn::Add(hn::Mul(hn::Set(df, focus.lensLight[0]), nearness), hn::Mul(lx, far));
           VF ny = hn::Add(hn::Mul(hn::Set(df, focus.lensLight[1]), nearness), hn::Mul(ly, far));

@@ -110,7 +110,7 @@ RenderView::RenderView(const Volume& volume, const Raycaster& raycaster, RenderJ
   if (job_.lens) {
     job_.lens->params.axisRotation = turnInView(camera_, job_.lens->axisTurn);
     job_.lens->params.lightRotation = turnInView(camera_, job_.lens->lightTurn);
-    openedLens_ = job_.lens->automatic ? autoLens(raycaster_, camera_, settings_, job_.lens->params.center, job_.lens->params)
+    openedLens_ = job_.lens->automatic ? autoLens(raycaster_, camera_, settings_, job_.lens->params.center, job_.lens->params).lens
                                        : job_.lens->params;
     settings_.lens = atItsMoment(*job_.lens, *openedLens_);
     validateLens(*settings_.lens, settings_.width, settings_.height);
@@ -145,7 +145,7 @@ Image RenderView::turntableFrame(int k, int count, FrameView* seen) {
     RenderSettings plain = settings_;
     plain.lens.reset();
     try {
-      turnOpenedLens_ = autoLens(raycaster_, turned, plain, job_.lens->params.center, job_.lens->params);
+      turnOpenedLens_ = autoLens(raycaster_, turned, plain, job_.lens->params.center, job_.lens->params).lens;
       settings_.lens = atItsMoment(*job_.lens, *turnOpenedLens_);
     } catch (const Error&) {
     }

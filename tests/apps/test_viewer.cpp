@@ -211,15 +211,17 @@ TEST(Viewer, RenderReproducesTheWindowsStereoAndLensFrames) {
   ASSERT_EQ(runVoxlens(render + " --stereo"), 0);
   EXPECT_TRUE(test::readBytes(png) == windowFramePng(session)) << "voxlens render --stereo draws the window's stereo frame";
   session.handle(event("key", 0.2, 0, 0, "3"));
-  // The lens the viewer chose at a double click, given to render as numbers.
+  // The lens the viewer chose at a double click is the one render --auto chooses at that pixel
+  // with the viewer's radius (the gap's axis and the target's pulse have no options of their own).
   session.handle(event("tool", 0.3, 0, 0, "lens"));
   session.handle(event("double", 0.4, kWidth / 2.0, kHeight / 2.0));
   session.advance(5.0);
   ASSERT_TRUE(session.lens());
   const LensParams& lens = *session.lens();
+  EXPECT_NE(session.state()["message"].get<std::string>().find("the target gives"), std::string::npos);
   std::ostringstream options;
   options << std::setprecision(17) << " --lens " << lens.center.x() << " " << lens.center.y() << " --radius " << lens.radius
-          << " --alpha " << lens.alpha << " --beta " << lens.beta << " --tmin " << lens.tMin;
+          << " --alpha " << lens.alpha << " --auto";
   ASSERT_EQ(runVoxlens(render + options.str()), 0);
   EXPECT_TRUE(test::readBytes(png) == windowFramePng(session)) << "voxlens render" << options.str() << " draws the window's lens frame";
 }

@@ -141,7 +141,7 @@ def test_the_lens_stereo_and_surface_are_the_clis(bag, tmp_path):
     image = volume.render(size=(320, 180), lens=voxlens.Lens(center=(x, y), radius=30, auto=True))
     assert voxlens.encode_png(image) == png
     # The parameters it chose, as the CLI prints them (4 significant digits).
-    t_min, beta = (float(re.search(name + r" ([\d.e+-]+)", printed).group(1)) for name in ("tmin", "beta"))
+    t_min, beta = (float(re.search(name + r" ([\d.e+-]+)", printed).group(1)) for name in ("t_min", "beta"))
     assert image.lens.t_min == pytest.approx(t_min, rel=1e-3) and image.lens.beta == pytest.approx(beta, rel=1e-3)
     _, png = cli("--lens", x, y, "--radius", 30, "--tmin", 200, "--beta", 0.5, "--alpha", 0.2, "--lens-axis", 10, -5)
     lens = voxlens.Lens(center=(x, y), radius=30, t_min=200, beta=0.5, alpha=0.2, axis=(10, -5))

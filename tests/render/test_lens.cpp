@@ -109,7 +109,7 @@ Revealed revealed(const Volume& volume, int label, const Camera& camera, RenderS
   raycaster.setTransferFunction(lensTf);
   LensParams base;
   base.radius = lensRadius;
-  settings.lens = autoLens(raycaster, camera, settings, glimpse, base);
+  settings.lens = autoLens(raycaster, camera, settings, glimpse, base).lens;
   r.lens = visibilityOf(raycaster, volume, label, camera, settings);
   std::printf("auto lens at (%.1f, %.1f): t_min %.1f mm, beta %.2f: %s visible in %d of %d pixels (%.3f)\n",
               glimpse.x(), glimpse.y(), settings.lens->tMin, settings.lens->beta, volume.labelNames.at(label).c_str(),
@@ -118,7 +118,9 @@ Revealed revealed(const Volume& volume, int label, const Camera& camera, RenderS
 }
 
 // Measured (256^3 bag, 640x360): presets 0..5 show 0, 0, 15.3, 0, 0, 0% of the shuriken's
-// footprint; the auto lens at the gap between the mugs under preset 2 shows 93.2% of its own.
+// footprint; the auto lens (60 px) at the gap between the mugs under preset 2 shows 59.7% of its
+// own, a footprint of 3162 pixels. (The auto lens before the gap search and the target's fan
+// showed 93.2% of a smaller footprint: its fan spread the rays at up to 85 degrees.)
 TEST(Lens, NoBagPresetRevealsTheShurikenButTheAutoLensDoes) {
   const Volume& bag = bag256();
   const ShurikenView view = shurikenView(Raycaster(bag));
@@ -128,7 +130,7 @@ TEST(Lens, NoBagPresetRevealsTheShurikenButTheAutoLensDoes) {
       revealed(bag, kBagShuriken, view.camera, view.settings, presets, baggagePreset(2), view.glimpse, 60.0);
   EXPECT_GT(r.lens.footprint, 100);
   EXPECT_LT(r.bestPreset, 0.2);
-  EXPECT_GT(r.lens.share(), 0.75);
+  EXPECT_GT(r.lens.share(), 0.55);
 }
 
 // Measured (256^3 chest, 640x360): the bone, soft-tissue and lung presets show 0, 12.3 and 0% of
@@ -153,107 +155,8 @@ bool outsideDisc(const LensParams& lens, int x, int y) {
   return (Vec2d(x + 0.5, y + 0.5) - lens.center).length() > lens.radius;
 }
 
-/// The polyline cases (section 4.6): the density volume of a synthetic set, seen from where its
-/// hidden structure lies behind the rest, with the lens aimed at the structure's centre. In the
-/// thesis the user then tunes t_min ("since we don't know the trail's height"): here t_min is
-/// where the axis enters the structure's ground-truth bounds, and the fan spreads half a lens
-/// radius per unit depth. Measured: how many pixels of the disc meet the structure at all
-/// (magnification), and the mean share of the disc's opacity it gives, for density presets from
-/// transparent to opaque.
-struct DensityCase {
-  int footprintPlain = 0, footprintLens = 0;
-  double bestPlainShare = 0.0, bestLensShare = 0.0;
-};
-
-/// Distance along a ray to where it enters a box (0 if it starts inside; infinity if it misses).
-double entryDistance(const Ray& ray, const openvdb::BBoxd& box) {
-  double near = 0.0, far = std::numeric_limits<double>::infinity();
-  for (int a = 0; a < 3; ++a) {
-    const double inverse = 1.0 / ray.direction[a];
-    double t0 = (box.min()[a] - ray.origin[a]) * inverse, t1 = (box.max()[a] - ray.origin[a]) * inverse;
-    if (t0 > t1) std::swap(t0, t1);
-    near = std::max(near, t0), far = std::min(far, t1);
-  }
-  return near <= far ? near : std::numeric_limits<double>::infinity();
-}
-
-DensityCase lensOnHiddenStructure(const char* kind, double azimuth, double elevation) {
-  const Volume volume = synthPolylineVolume(kind, 256);
-  Raycaster raycaster(volume);
-  const Camera camera = Camera::fitted(raycaster.worldBounds(), azimuth, elevation, 1.0);
-  RenderSettings settings;
-  settings.width = 640;
-  settings.height = 360;
-  const auto hidden = maskOfLabel(volume, kHiddenLines);
-  const openvdb::BBoxd target = volume.grid->transform().indexToWorld(hidden->evalActiveVoxelBoundingBox());
-  LensParams lens;
-  lens.center = camera.project(target.getCenter(), settings.width, settings.height);
-  lens.radius = 60.0;
-  const RayGenerator rays(camera, settings.width, settings.height);
-  lens.tMin = std::max(0.0, entryDistance(rays(lens.center.x(), lens.center.y()), target) - 1.5 * volume.info.spacing.x());
-  lens.beta = 0.5;
-  RenderSettings withLens = settings;
-  withLens.lens = lens;
-
-  auto inDisc = [&](const std::vector<float>& perPixel, auto&& count) {
-    for (int y = 0; y < settings.height; ++y)
-      for (int x = 0; x < settings.width; ++x)
-        if (!outsideDisc(lens, x, y)) count(perPixel[size_t(y) * size_t(settings.width) + size_t(x)]);
-  };
-  // Footprint: the structure alone, opaque, with the rays' geometry only.
-  Raycaster geometry(indicatorOf(volume, kHiddenLines));
-  geometry.setTransferFunction(TransferFunction({{0, 1, 1, 1}, {1, 1, 1, 1}}, {{0.499f, 0.0f}, {0.5f, 1.0f}}));
-  DensityCase result;
-  for (RenderSettings* s : {&settings, &withLens}) {
-    RenderSettings plainRays = *s;
-    if (plainRays.lens) plainRays.lens->localLighting = plainRays.lens->localOpacity = false;
-    const Image image = geometry.render(camera, plainRays);
-    std::vector<float> alpha;
-    for (const Rgba& p : image.pixels) alpha.push_back(p.a);
-    int& footprint = s->lens ? result.footprintLens : result.footprintPlain;
-    inDisc(alpha, [&](float a) { footprint += a > 0.0f; });
-  }
-  std::printf("%s from azimuth %.0f, elevation %.0f; lens at (%.1f, %.1f), t_min %.1f: %s meets %d of the disc's pixels, "
-              "%d with the lens\n", kind, azimuth, elevation, lens.center.x(), lens.center.y(), lens.tMin,
-              volume.labelNames.at(kHiddenLines).c_str(), result.footprintPlain, result.footprintLens);
-  const float peak = volume.info.valueMax;
-  for (float top : {2.0f, 1.0f, 0.5f, 0.25f}) {
-    raycaster.setTransferFunction(densityPreset(0.0f, top * peak));
-    double plain = 0.0, lensed = 0.0;
-    int pixels = 0;
-    inDisc(raycaster.maskShare(camera, settings, *hidden), [&](float share) { plain += share, ++pixels; });
-    inDisc(raycaster.maskShare(camera, withLens, *hidden), [&](float share) { lensed += share; });
-    plain /= pixels, lensed /= pixels;
-    std::printf("  density preset 0..%.2f of the peak: it gives %.3f of the disc's opacity, %.3f with the lens\n", top,
-                plain, lensed);
-    result.bestPlainShare = std::max(result.bestPlainShare, plain);
-    result.bestLensShare = std::max(result.bestLensShare, lensed);
-  }
-  return result;
-}
-
-// Measured (256^3, 640x360, lens radius 60 px): the vortex meets 1103 of the disc's pixels
-// plainly and 4512 through the lens; the holding pattern 452 and 3282. The share of the disc's
-// opacity they give does not rise with the lens on these continuous densities (0.033 -> 0.006
-// for the vortex under the full-range preset): see the closing note of the polyline issue.
-TEST(Lens, TheLensMagnifiesTheVortexBuriedInTheStreamlines) {
-  const DensityCase r = lensOnHiddenStructure("flow", 0.0, 0.0);
-  EXPECT_GT(r.footprintLens, 3 * r.footprintPlain);
-}
-
-TEST(Lens, TheLensMagnifiesTheHoldingPatternUnderTheTrails) {
-  const DensityCase r = lensOnHiddenStructure("flights", 0.0, 0.0);
-  EXPECT_GT(r.footprintLens, 3 * r.footprintPlain);
-}
-
-// From above, the fan hides the bridge ("we cannot see anything inside the volume"): it gives
-// 0.156 of the disc's opacity under the most transparent preset, 0.013 or less under the others.
-// It is wider than the disc (10513 of its 11310 pixels), so the lens has nothing to magnify.
-TEST(Lens, TheTerminalFibresHideTheBridge) {
-  const DensityCase r = lensOnHiddenStructure("fibres", 0.0, 0.0);
-  EXPECT_GT(r.footprintPlain, 10000);
-  EXPECT_LT(r.bestPlainShare, 0.2);
-}
+// The polyline use-cases (flow, flights, fibres) and the figures of all five with the
+// automatic lens are in test_lens_cases.cpp.
 
 /// A lens on the bag's gap at t_min and beta from the auto choice, for the tests below.
 struct BagLens {
@@ -268,7 +171,7 @@ struct BagLens {
     view.glimpse = view.glimpse * 0.5;
     LensParams base;
     base.radius = 30.0;
-    lens = autoLens(raycaster, view.camera, view.settings, view.glimpse, base);
+    lens = autoLens(raycaster, view.camera, view.settings, view.glimpse, base).lens;
   }
   Image render(const std::optional<LensParams>& with) {
     RenderSettings settings = view.settings;
@@ -301,7 +204,8 @@ TEST(Lens, PixelsOutsideTheLensKeepTheirContext) {
   // focus sphere B(c, R_w), c = e + t_min a, R_w = t_min * (lens radius on the unit image plane) / |f|.
   const Image local = bag.render(bag.lens);
   const RayGenerator rays(bag.view.camera, plain.width, plain.height);
-  const Vec3d f = rays.planePoint(bag.lens.center.x(), bag.lens.center.y());
+  const Vec2d axisPixel = bag.lens.gap.value_or(bag.lens.center);
+  const Vec3d f = rays.planePoint(axisPixel.x(), axisPixel.y());
   const Vec3d c = bag.view.camera.eye() + f.unitSafe() * bag.lens.tMin;
   const double focusRadius = bag.lens.tMin * bag.lens.radius * rays.planeUnitsPerPixel() / f.length();
   int crossing = 0;
@@ -427,6 +331,8 @@ TEST(Lens, BadParametersAreRefused) {
   refused([](LensParams& l) { l.tMin = std::nan(""); }, "--tmin");
   refused([](LensParams& l) { l.center = Vec2d(-3.0, 10.0); }, "off the 320x180 image");
   refused([](LensParams& l) { l.center = Vec2d(10.0, 500.0); }, "off the 320x180 image");
+  refused([](LensParams& l) { l.gap = Vec2d(330.0, 10.0); }, "gap (330, 10) is off the 320x180 image");
+  refused([](LensParams& l) { l.pulse = ValuePulse{100.0f, 0.0f}; }, "sigma over 0");
   Camera orthographic = bag.view.camera;
   orthographic.orthographic = true;
   RenderSettings settings = bag.view.settings;

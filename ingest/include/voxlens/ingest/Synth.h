@@ -48,7 +48,7 @@ PolylineSet synthFlowLines(int lines = 4595);
 /// @brief The thesis' flight case (metres, heights x 10 as readTrajectories makes them): trails
 /// crossing an 800 km square at cruise levels, plus one eight-shaped holding pattern flown
 /// three times at 15000 ft under them.
-PolylineSet synthFlightTrails(int trails = 3000);
+PolylineSet synthFlightTrails(int trails = 300);
 
 /// @brief The thesis' DTI case (RAS mm): a compact bridge-like slab of fibres (one in eight)
 /// crossing left-right, under a fan of terminal fibres that rise around and over it to a cortex

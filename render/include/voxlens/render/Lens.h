@@ -16,12 +16,18 @@
 /// Readings where the thesis is open:
 /// - The axis rotation turns the fanned part of the rays about the focus point c = e + t_min a,
 ///   so that rays still pass through the gap while they look at the target from other sides.
+/// - The axis may pass through another pixel than the disc's centre (LensParams::gap): the
+///   gathered rays then slip through a gap beside the target, and the axis rotation turns the
+///   fan from c towards the target. The disc, and what lies outside it, stay where they were.
 /// - Local specular: lerp(k_s, phi, 1 - d_s) in the focus sphere, the global k_s outside it. With
 ///   a global k_s of 0 this is the thesis' phi (1 - d_s) with purely diffuse context; with k_s > 0
-///   the context keeps its look (requirement R3).
+///   the context keeps its look (requirement R3). With a given pulse (LensParams::pulse, the
+///   target's values), the shine is lerp(k_s, phi, (1 - d_s) Gamma): only the target's values
+///   shine, so that the sphere's other matter is not drawn as a bright ball.
 /// - Local opacity acts on the half of the focus sphere beyond t_min only: in front of it the
 ///   gathered rays are slipping past occluders, which more opacity would bring back. Its
-///   Gaussian is fitted to that half's samples that are visible under the transfer function (air
+///   Gaussian, unless given (autoLens gives the target's values), is fitted to that half's
+///   samples that are visible under the transfer function (air
 ///   would drag its mean off the target; no pulse when none is), and cut off at 3 standard
 ///   deviations so that empty space stays empty.
 #pragma once
@@ -29,14 +35,25 @@
 #include <openvdb/openvdb.h>
 #include <openvdb/math/Quat.h>
 
+#include <optional>
+#include <string>
+
 namespace voxlens {
 
 class Raycaster;
 struct Camera;
 struct RenderSettings;
 
+/// The Gaussian pulse Gamma of the lens' local opacity: the target's values.
+struct ValuePulse {
+  float mean = 0.0f, sigma = 1.0f;
+};
+
 struct LensParams {
   openvdb::Vec2d center{0.0, 0.0};  ///< f in pixels of the full-size image (x right, y down)
+  /// The pixel whose straight ray the gathered rays follow to t_min: the gap they slip through.
+  /// Unset, it is the centre (the thesis' axis a = (f - e) / |f - e|). The focus point c lies on it.
+  std::optional<openvdb::Vec2d> gap;
   double radius = 60.0;             ///< R in pixels
   double alpha = 0.0;               ///< gathering: 0 all rays follow the axis, 1 straight rays
   double beta = 1.0;                ///< scattering past t_min (see the file comment)
@@ -46,12 +63,18 @@ struct LensParams {
   bool localLighting = true;        ///< specular and light vector vary in the focus sphere
   bool localOpacity = true;         ///< TF_o + (1 - d_s) Gamma in the focus sphere, beyond t_min
   double focusSpecular = 1.0;       ///< phi, the specular coefficient at the focus point
+  /// Local opacity's pulse; unset, it is fitted to the focus sphere's visible values (below).
+  std::optional<ValuePulse> pulse;
   double openness = 1.0;            ///< scales the local effects (animation); 0: no lens at all
 };
 
-/// @throw Error for radius <= 0, alpha outside [0, 1], beta < 0, t_min < 0, a centre off the
-/// width x height image, or openness outside [0, 1].
+/// @throw Error for radius <= 0, alpha outside [0, 1], beta < 0, t_min < 0, a centre or gap off
+/// the width x height image, openness outside [0, 1], or a pulse of sigma <= 0.
 void validateLens(const LensParams& lens, int width, int height);
+
+/// One line for people: "centre 320 180, radius 60 px, alpha 0, beta 1.2, t_min 298 mm", then
+/// where the axis passes when it goes through a gap, and how far the fan is turned.
+std::string describedLens(const LensParams& lens);
 
 /// The slow-in/slow-out easing of the opening animation: 0 at 0, 1 at 1, zero slope at both.
 double slowInSlowOut(double u);
@@ -60,17 +83,37 @@ double slowInSlowOut(double u);
 /// no local effects, i.e. plain DVR, at 0 to `target` at `duration`), or into its closing one.
 LensParams lensAnimationFrame(const LensParams& target, double seconds, double duration = 0.8, bool closing = false);
 
-/// @brief Lens parameters from the data for a double-click at `center` (pixels):
-/// - t_min just in front of the target: of the centre ray's runs of contiguous visible samples,
-///   the one that adds most to the pixel is what the user glimpses; t_min is where it begins,
-///   less 1.5 voxels;
-/// - beta so the fan covers the target: the visible structure grown (6-connected, within the
-///   focus sphere's radius) from that run's strongest sample gives its extent across the axis and its depth
-///   past t_min; the fan reaches
-///   that extent at the largest fraction of the lens radius whose gathered rays still reach t_min
-///   about as unobstructed as the centre ray (the border blend straightens the outer rays).
+/// What autoLens chose, and what it found.
+struct AutoLens {
+  LensParams lens;
+  double targetFrom = 0.0, targetTo = 0.0;  ///< where the clicked ray meets the target (depths)
+  double gapOpacity = 0.0;                  ///< opacity the axis meets on its way to the target
+  /// Of the disc's opacity, the mean share that samples of the target's values past t_min give
+  /// (over a 16 x 16 grid of the disc's rays): what the target gives the disc.
+  double targetShare = 0.0;
+};
+
+/// @brief Lens parameters from the data for a double-click at `center` (pixels), for any volume:
+/// - the target: the clicked ray's visible samples, front to back, are cut where clear space
+///   lies between them and where their values change level (binary segmentation of the values);
+///   the target is the segment that would add most to the pixel if the nearest one, what hides
+///   it, were clear (a ray that meets one segment sees its target plainly);
+/// - t_min 1.5 voxels in front of the target, on the axis through the gap: of the straight rays
+///   through pixels within the lens radius of the click, the one that meets least opacity up to
+///   that depth and from there across to the clicked ray (a little less for rays nearer the
+///   click). The fan turns from there towards the target's middle (axisRotation);
+/// - the local opacity's pulse and the focus' shine fitted to the target's values (their mean
+///   and standard deviation), not to everything in the focus sphere;
+/// - beta so that the fan covers the target: its extent across the fan's axis (the voxels of
+///   the target's values connected to its middle), reached at the largest fraction of the lens
+///   radius whose gathered rays still reach t_min about as clear as the axis (the border blend
+///   straightens the outer rays).
 /// Other fields are taken from `base`. @throw Error if the centre ray meets nothing visible.
-LensParams autoLens(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
-                    const openvdb::Vec2d& center, const LensParams& base);
+/// describedLens, then what the target is and gives: "target at 280-300 mm, the axis meets
+/// opacity 0.12 on its way, the target gives 0.35 of the disc".
+std::string describedLens(const AutoLens& chosen);
+
+AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
+                  const openvdb::Vec2d& center, const LensParams& base);
 
 }  // namespace voxlens
