@@ -1,7 +1,9 @@
 // bench/lens: the cost of the obstruction-free lens, with all its local effects on, against the
-// plain frame of the same view, measured in the same run: the 512^3 bag (shuriken between the
-// mugs), the synthetic chest (tumour behind the ribs) and a real CT from ../shared/data, at
-// 1280x720 and 640x360. Saves the before/after images of each case.
+// plain frame of the same view, measured in the same run, and the time autoLens takes to choose
+// its parameters: the 512^3 bag (shuriken between the mugs), the synthetic chest (tumour behind
+// the ribs), the polyline densities at the bag's size (flow, flights, fibres: the lens at the
+// centre of their hidden structure) and a real CT from ../shared/data, at 1280x720 and 640x360.
+// Saves the before/after images of each case.
 // Usage: voxlens_bench_lens [bag size=512] [runs=5] [outdir=bench-out]
 #include "BenchUtil.h"
 
@@ -74,11 +76,18 @@ int main(int argc, char** argv) {
     cases.push_back({"chest256", std::move(chest), ctPreset("soft-tissue"), 0, 0,
                      openvdb::Vec3d(135.0, 232.5, 296.0) - openvdb::Vec3d(halfVoxel)});
   }
+  for (const char* kind : {"flow", "flights", "fibres"}) {
+    Volume density = synthPolylineVolume(kind, bagSize);
+    const openvdb::Vec3d hidden =
+        density.grid->transform().indexToWorld(labelMask(density, kHiddenLines)->evalActiveVoxelBoundingBox()).getCenter();
+    const TransferFunction tf = densityPreset(0.0f, density.info.valueMax);
+    cases.push_back({std::string(kind) + std::to_string(bagSize), std::move(density), tf, 0, 0, hidden});
+  }
   const fs::path ct = fs::path(VOXLENS_SHARED_DATA) / "dicom/ct_philips_phantom_s2010";
   if (fs::exists(ct)) cases.push_back({"ct_philips", ingest(readDicom({ct}, {})), ctPreset("bone"), 0, 70, std::nullopt});
 
-  std::printf("%-12s %-9s %11s %11s %11s %11s %11s\n", "volume", "size", "plain min", "plain med", "lens min",
-              "lens med", "lens/plain");
+  std::printf("%-12s %-9s %11s %11s %11s %11s %11s %11s %11s\n", "volume", "size", "plain min", "plain med", "lens min",
+              "lens med", "lens/plain", "auto min", "auto med");
   for (const Case& c : cases) {
     Raycaster raycaster(c.volume);
     raycaster.setTransferFunction(c.tf);
@@ -92,14 +101,20 @@ int main(int argc, char** argv) {
       LensParams base;
       base.radius = h / 6.0;  // the same share of the view at both sizes
       RenderSettings lensed = s;
-      lensed.lens = autoLens(raycaster, camera, s, glimpse, base).lens;
+      std::vector<double> autoTimes;
+      for (int r = 0; r < runs; ++r) {
+        const auto start = std::chrono::steady_clock::now();
+        lensed.lens = autoLens(raycaster, camera, s, glimpse, base).lens;
+        autoTimes.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+      }
       const auto plainTimes = frameTimes(raycaster, camera, s, runs);
       const auto lensTimes = frameTimes(raycaster, camera, lensed, runs);
-      bench::Measurement p{"plain", plainTimes, 0.0}, l{"lens", lensTimes, 0.0};
+      bench::Measurement p{"plain", plainTimes, 0.0}, l{"lens", lensTimes, 0.0}, a{"auto", autoTimes, 0.0};
       const std::string size = std::to_string(w) + "x" + std::to_string(h);
-      std::printf("%-12s %-9s %9.1f ms %8.1f ms %8.1f ms %8.1f ms %11.2f   (lens at %.0f,%.0f r %.0f: t_min %.1f mm, beta %.2f)\n",
+      std::printf("%-12s %-9s %9.1f ms %8.1f ms %8.1f ms %8.1f ms %11.2f %8.1f ms %8.1f ms   (lens at %.0f,%.0f r %.0f: %s)\n",
                   c.name.c_str(), size.c_str(), p.min() * 1e3, p.median() * 1e3, l.min() * 1e3, l.median() * 1e3,
-                  l.median() / p.median(), glimpse.x(), glimpse.y(), base.radius, lensed.lens->tMin, lensed.lens->beta);
+                  l.median() / p.median(), a.min() * 1e3, a.median() * 1e3, glimpse.x(), glimpse.y(), base.radius,
+                  describedLens(*lensed.lens).c_str());
       std::fflush(stdout);
       if (w == 1280) {
         writePng(plain, out / (c.name + "-plain.png"));
@@ -107,6 +122,6 @@ int main(int argc, char** argv) {
       }
     }
   }
-  std::printf("target: a lens frame (all local effects on) at most 1.25x the plain frame\n");
+  std::printf("targets: a lens frame (all local effects on) at most 1.25x the plain frame; autoLens at most 100 ms at 1280x720\n");
   return 0;
 }

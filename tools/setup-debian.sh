@@ -12,7 +12,7 @@ $SUDO apt-get install -y -qq --no-install-recommends \
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libpng-dev \
   libembree-dev libhwy-dev libglfw3-dev libimgui-dev libstb-dev libgl-dev xvfb xauth mesa-utils libgl1-mesa-dri \
   clang-14 clang libclang-rt-14-dev llvm-14 \
-  python3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest \
+  python3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest python3-pil \
   libboost-dev libturbojpeg0-dev chromium python3-websocket \
   libopenmpi-dev openmpi-bin paraview-dev \
   >/dev/null

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The README's lens gallery (docs/use-cases/): the thesis' five use-cases (section 4.6), each
-# rendered plainly and with the automatic lens at the pixel a user would double-click, from the
+# The README's lens gallery (docs/use-cases/NAME.png): the thesis' five use-cases (section 4.6),
+# each rendered plainly (left) and with the automatic lens (right) at the pixel a user would double-click, from the
 # same view as tests/render/test_lens_cases.cpp (640x360, azimuth 0, elevation 0). The click
 # pixels are where each hidden structure shows most in the plain image (that test's glimpse()),
 # or the lens-gap glimpse of the bag and chest tests.
@@ -17,13 +17,25 @@ cases=(
   "chest chest 270.3 155.1 30"
   "flow flow 319.5 191.5 45"
   "flights flights 326.5 184.5 30"
-  "fibres fibres 266.5 212.5 60"
+  "fibres fibres 266.5 212.5 30"
 )
 for entry in "${cases[@]}"; do
   read -r name kind x y radius <<<"$entry"
   "$voxlens" synth "$kind" --size 256 -o "$work/$name.vdb" >/dev/null
   view=(--size 640x360 --azimuth 0 --elevation 0)
-  "$voxlens" render "$work/$name.vdb" "${view[@]}" -o "$out/$name-plain.png"
-  "$voxlens" render "$work/$name.vdb" "${view[@]}" --lens "$x" "$y" --radius "$radius" --auto -o "$out/$name-lens.png" |
+  "$voxlens" render "$work/$name.vdb" "${view[@]}" -o "$work/$name-plain.png"
+  "$voxlens" render "$work/$name.vdb" "${view[@]}" --lens "$x" "$y" --radius "$radius" --auto -o "$work/$name-lens.png" |
     sed "s/^/$name: /"
+  # Side by side, the 240 x 180 pixels about the lens of each, at twice their size.
+  /usr/bin/python3 - "$work/$name-plain.png" "$work/$name-lens.png" "$x" "$y" "$out/$name.png" <<'PY'
+import sys
+from PIL import Image
+plain, lens, x, y, out = sys.argv[1], sys.argv[2], float(sys.argv[3]), float(sys.argv[4]), sys.argv[5]
+left = int(min(max(x - 120, 0), 640 - 240)); top = int(min(max(y - 90, 0), 360 - 180))
+pair = Image.new("RGB", (960 + 8, 360), (255, 255, 255))
+for k, path in enumerate((plain, lens)):
+    crop = Image.open(path).convert("RGB").crop((left, top, left + 240, top + 180)).resize((480, 360), Image.NEAREST)
+    pair.paste(crop, (k * (480 + 8), 0))
+pair.save(out, optimize=True)
+PY
 done

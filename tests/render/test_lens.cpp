@@ -274,11 +274,13 @@ TEST(Lens, TheOpeningAnimationRunsFromPlainToTheLens) {
 }
 
 TEST(Lens, StraightLensRaysEqualPlainRays) {
-  // alpha = 1, beta = 0: every ray is its straight ray, marched in two pieces across t_min.
+  // alpha = 1, beta = 0 and no turn: every ray is its straight ray, marched in two pieces
+  // across t_min.
   BagLens bag;
   LensParams straight = bag.lens;
   straight.alpha = 1.0;
   straight.beta = 0.0;
+  straight.axisRotation = openvdb::math::Quatd::identity();
   straight.localLighting = straight.localOpacity = false;
   EXPECT_LE(maxDifference(bag.render(straight), bag.render(std::nullopt)), 1.0f / 255.0f);
 }
