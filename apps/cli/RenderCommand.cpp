@@ -39,7 +39,13 @@ class RenderCommand final : public Command {
     betaOpt = renderCmd->add_option("--beta", lens.beta, "scattering past t_min: rim rays spread beta per unit depth")->capture_default_str()->group(lensGroup);
     tminOpt = renderCmd->add_option("--tmin", lens.tMin, "depth (mm from the eye along the lens axis) where rays fan out")->group(lensGroup);
     renderCmd->add_flag("--auto", lensAuto, "choose t_min and beta from the data at the lens centre")->excludes(betaOpt, tminOpt)->group(lensGroup);
-    renderCmd->add_option("--lens-axis", lensAxis, "turn the fan about the focus point: AZIMUTH ELEVATION degrees")->expected(2)->group(lensGroup);
+    auto* axisOpt = renderCmd->add_option("--lens-axis", lensAxis, "turn the fan about the focus point: AZIMUTH ELEVATION degrees")->expected(2)->group(lensGroup);
+    renderCmd->add_option("--lens-rotation", lensRotation, "the fan's turn as a rotation X Y Z W (the viewer's axis_rotation)")
+        ->expected(4)->excludes(axisOpt)->excludes("--auto")->group(lensGroup);
+    renderCmd->add_option("--lens-gap", lensGap, "the pixel GX GY whose ray the gathered rays follow (default: the lens centre)")
+        ->expected(2)->excludes("--auto")->group(lensGroup);
+    renderCmd->add_option("--lens-pulse", lensPulse, "local opacity's pulse MEAN SIGMA (default: fitted to the focus sphere)")
+        ->expected(2)->excludes("--auto")->group(lensGroup);
     renderCmd->add_option("--lens-light", lensLight, "turn the local light: AZIMUTH ELEVATION degrees")->expected(2)->group(lensGroup);
     renderCmd->add_option("--local-light", localLight, "on|off: specular and light vector vary in the focus sphere")->check(CLI::IsMember({"on", "off"}))->capture_default_str()->group(lensGroup);
     renderCmd->add_option("--local-opacity", localOpacity, "on|off: a Gaussian opacity pulse at the focus density")->check(CLI::IsMember({"on", "off"}))->capture_default_str()->group(lensGroup);
@@ -104,8 +110,13 @@ class RenderCommand final : public Command {
       lens.center = openvdb::Vec2d(lensCenter[0], lensCenter[1]);
       lens.localLighting = localLight == "on";
       lens.localOpacity = localOpacity == "on";
+      if (!lensGap.empty()) lens.gap = openvdb::Vec2d(lensGap[0], lensGap[1]);
+      if (!lensPulse.empty()) lens.pulse = ValuePulse{float(lensPulse[0]), float(lensPulse[1])};
       job.lens = LensRequest{lens, lensAuto, turn(lensAxis), turn(lensLight), animFrame >= 0.0 ? std::optional<double>(animFrame) : std::nullopt,
                              animDuration};
+      if (!lensRotation.empty())
+        job.lens->axisRotation = savedRotation(openvdb::math::Quatd(lensRotation[0], lensRotation[1], lensRotation[2], lensRotation[3]),
+                                               "--lens-rotation");
     }
     if (stereo) job.stereo = StereoPair{eyeSeparation};
     if (surfaceOpt->count() > 0) job.surfaceIso = surfaceIso;
@@ -144,7 +155,7 @@ class RenderCommand final : public Command {
   bool stereo = false;
   std::vector<fs::path> brushFiles;
   int turntable = 0;
-  std::vector<double> lensCenter, lensAxis, lensLight;
+  std::vector<double> lensCenter, lensAxis, lensLight, lensRotation, lensGap, lensPulse;
   LensParams lens;
   bool lensAuto = false;
   std::string localLight = "on", localOpacity = "on";

@@ -108,7 +108,7 @@ RenderView::RenderView(const Volume& volume, const Raycaster& raycaster, RenderJ
   }
 
   if (job_.lens) {
-    job_.lens->params.axisRotation = turnInView(camera_, job_.lens->axisTurn);
+    job_.lens->params.axisRotation = job_.lens->axisRotation.value_or(turnInView(camera_, job_.lens->axisTurn));
     job_.lens->params.lightRotation = turnInView(camera_, job_.lens->lightTurn);
     openedLens_ = job_.lens->automatic ? autoLens(raycaster_, camera_, settings_, job_.lens->params.center, job_.lens->params).lens
                                        : job_.lens->params;

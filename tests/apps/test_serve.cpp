@@ -165,8 +165,7 @@ TEST(Serve, AClientDrivesItsOwnSessionAndItsFramesAreVoxlensRenders) {
   };
   EXPECT_TRUE(matchesRender(frame, state, ""));
   const nlohmann::json opening = state.at("camera");
-  // The lens, opened by a double-click with the lens tool, renders as voxlens render's lens
-  // chosen at the same pixel (--auto: the gap's axis and the target's pulse have no options).
+  // The lens, opened by a double-click with the lens tool, renders as voxlens render's lens.
   client.send({{"type", "tool"}, {"value", "lens"}});
   client.send({{"type", "double"}, {"x", 60}, {"y", 50}});  // on the blue box
   state = client.untilState([](const nlohmann::json& s) { return s.contains("lens") || !s.at("message").get<std::string>().empty(); });
@@ -175,7 +174,12 @@ TEST(Serve, AClientDrivesItsOwnSessionAndItsFramesAreVoxlensRenders) {
   const nlohmann::json& lens = state.at("lens");
   std::ostringstream options;
   options << std::setprecision(17) << " --lens " << lens.at("center").at(0).get<double>() << " " << lens.at("center").at(1).get<double>()
-          << " --radius " << lens.at("radius").get<double>() << " --alpha " << lens.at("alpha").get<double>() << " --auto";
+          << " --radius " << lens.at("radius").get<double>() << " --alpha " << lens.at("alpha").get<double>() << " --beta "
+          << lens.at("beta").get<double>() << " --tmin " << lens.at("t_min").get<double>() << " --lens-rotation";
+  for (const auto& c : lens.at("axis_rotation")) options << " " << c.get<double>();
+  if (lens.contains("gap")) options << " --lens-gap " << lens.at("gap").at(0).get<double>() << " " << lens.at("gap").at(1).get<double>();
+  if (lens.contains("pulse"))
+    options << " --lens-pulse " << lens.at("pulse").at("mean").get<double>() << " " << lens.at("pulse").at("sigma").get<double>();
   EXPECT_TRUE(matchesRender(frame, state, options.str())) << options.str();
   client.send({{"type", "key"}, {"value", "escape"}});
   client.send({{"type", "tool"}, {"value", "navigate"}});

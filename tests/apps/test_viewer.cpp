@@ -211,8 +211,7 @@ TEST(Viewer, RenderReproducesTheWindowsStereoAndLensFrames) {
   ASSERT_EQ(runVoxlens(render + " --stereo"), 0);
   EXPECT_TRUE(test::readBytes(png) == windowFramePng(session)) << "voxlens render --stereo draws the window's stereo frame";
   session.handle(event("key", 0.2, 0, 0, "3"));
-  // The lens the viewer chose at a double click is the one render --auto chooses at that pixel
-  // with the viewer's radius (the gap's axis and the target's pulse have no options of their own).
+  // The lens the viewer chose at a double click, given to render as numbers.
   session.handle(event("tool", 0.3, 0, 0, "lens"));
   session.handle(event("double", 0.4, kWidth / 2.0, kHeight / 2.0));
   session.advance(5.0);
@@ -221,7 +220,11 @@ TEST(Viewer, RenderReproducesTheWindowsStereoAndLensFrames) {
   EXPECT_NE(session.state()["message"].get<std::string>().find("the target gives"), std::string::npos);
   std::ostringstream options;
   options << std::setprecision(17) << " --lens " << lens.center.x() << " " << lens.center.y() << " --radius " << lens.radius
-          << " --alpha " << lens.alpha << " --auto";
+          << " --alpha " << lens.alpha << " --beta " << lens.beta << " --tmin " << lens.tMin;
+  const openvdb::math::Quatd& q = lens.axisRotation;
+  options << " --lens-rotation " << q.x() << " " << q.y() << " " << q.z() << " " << q.w();
+  if (lens.gap) options << " --lens-gap " << lens.gap->x() << " " << lens.gap->y();
+  if (lens.pulse) options << " --lens-pulse " << lens.pulse->mean << " " << lens.pulse->sigma;
   ASSERT_EQ(runVoxlens(render + options.str()), 0);
   EXPECT_TRUE(test::readBytes(png) == windowFramePng(session)) << "voxlens render" << options.str() << " draws the window's lens frame";
 }

@@ -232,7 +232,10 @@ def main():
         subprocess.run([VOXLENS, "render", bag, "--camera", camera, "--preset", str(int(final["preset"])),
                         "--size", f"{WIDTH}x{HEIGHT}", "--lens", repr(lens["center"][0]), repr(lens["center"][1]),
                         "--radius", repr(lens["radius"]), "--alpha", repr(lens["alpha"]), "--beta", repr(lens["beta"]),
-                        "--tmin", repr(lens["t_min"]), "-o", reference], check=True, stdout=subprocess.DEVNULL)
+                        "--tmin", repr(lens["t_min"]), "--lens-rotation", *map(repr, lens["axis_rotation"]),
+                        *(["--lens-gap", *map(repr, lens["gap"])] if "gap" in lens else []),
+                        *(["--lens-pulse", repr(lens["pulse"]["mean"]), repr(lens["pulse"]["sigma"])] if "pulse" in lens else []),
+                        "-o", reference], check=True, stdout=subprocess.DEVNULL)
         ours, theirs = read_png(screenshot), read_png(open(reference, "rb").read())
         if len(ours) != len(theirs) or len(ours[0]) != len(theirs[0]):
             fail(f"the canvas is {len(ours[0])}x{len(ours)}, the render {len(theirs[0])}x{len(theirs)}")

@@ -66,6 +66,8 @@ struct LensRequest {
   openvdb::Vec2d axisTurn{0.0, 0.0}, lightTurn{0.0, 0.0};
   std::optional<double> animationSeconds;  ///< render the lens this far into its opening animation
   double animationDuration = 0.8;          ///< seconds the opening animation lasts
+  /// The fan's turn as a rotation (a viewer's LensParams::axisRotation), in place of axisTurn.
+  std::optional<openvdb::math::Quatd> axisRotation;
 };
 
 /// Everything `voxlens render` is asked for.
