@@ -278,7 +278,7 @@ AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const Render
   const double lensAtTarget = lens.radius * rays.planeUnitsPerPixel() * middle.depth / rays.planePoint(center.x(), center.y()).length();
   const double reach = std::min({clear, 0.95 * std::cbrt(targetRadius / lensAtTarget), 1.0 / std::sqrt(3.0)});
   const double behind = std::max((middle.world - focus).length(), voxelSize);
-  lens.beta = std::clamp((targetRadius - std::pow(reach, 3) * lensAtTarget) / ((1.0 - reach * reach) * reach * behind), 0.0, 2.0);
+  lens.beta = std::clamp((targetRadius - std::pow(reach, 3) * lensAtTarget) / ((1.0 - reach * reach) * reach * behind), 0.0, 50.0);
 
   // What the target gives the disc: of the opacity of rays over the disc (a 16 x 16 grid), the
   // share from samples of the target's values past t_min.

@@ -118,9 +118,9 @@ Revealed revealed(const Volume& volume, int label, const Camera& camera, RenderS
 }
 
 // Measured (256^3 bag, 640x360): presets 0..5 show 0, 0, 15.3, 0, 0, 0% of the shuriken's
-// footprint; the auto lens (60 px) at the gap between the mugs under preset 2 shows 59.7% of its
-// own, a footprint of 3162 pixels. (The auto lens before the gap search and the target's fan
-// showed 93.2% of a smaller footprint: its fan spread the rays at up to 85 degrees.)
+// footprint; the auto lens (60 px) at the gap between the mugs under preset 2 shows 79.8% of its
+// own (669 pixels; 93.2% before the target was found by change points and its fan fitted to the
+// target's screen radius).
 TEST(Lens, NoBagPresetRevealsTheShurikenButTheAutoLensDoes) {
   const Volume& bag = bag256();
   const ShurikenView view = shurikenView(Raycaster(bag));
@@ -130,7 +130,7 @@ TEST(Lens, NoBagPresetRevealsTheShurikenButTheAutoLensDoes) {
       revealed(bag, kBagShuriken, view.camera, view.settings, presets, baggagePreset(2), view.glimpse, 60.0);
   EXPECT_GT(r.lens.footprint, 100);
   EXPECT_LT(r.bestPreset, 0.2);
-  EXPECT_GT(r.lens.share(), 0.55);
+  EXPECT_GT(r.lens.share(), 0.75);
 }
 
 // Measured (256^3 chest, 640x360): the bone, soft-tissue and lung presets show 0, 12.3 and 0% of

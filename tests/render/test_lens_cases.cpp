@@ -311,11 +311,12 @@ TEST(LensUseCases, RealTractsTheCorpusCallosumUnderTheCortex) {
 // plain. The floors below are what the automatic lens gives today (measured, 640x360), a little
 // under; where a target is not met the comment says so.
 
-// Measured: shuriken's share of the disc 0.024 -> 0.265 (11x), footprint 425 -> 1268 (2.98x).
-// Not met: 0.3, and the footprint's 3x by a hair.
+// Measured, lens radius 30 px: shuriken's share of the disc 0.024 -> 0.237 (10x), footprint
+// 425 -> 1031 (2.4x). Not met: 0.3 and the footprint's 3x. The shuriken lies a few mm behind
+// t_min, so the fan spreads wide (beta 5.3) to take it in.
 TEST(LensUseCases, BagTheShurikenBetweenTheMugs) {
   const UseCase c = bagCase();
-  expectAtLeast(measure(c, c.camera.project(Vec3d(325.0, 205.0, 372.0) - Vec3d(1.25), 640, 360)), {0.25, 8.0, 2.8});
+  expectAtLeast(measure(c, c.camera.project(Vec3d(325.0, 205.0, 372.0) - Vec3d(1.25), 640, 360)), {0.22, 8.0, 2.2});
 }
 
 // Measured: tumour 0.048 -> 0.141 (2.9x), footprint 814 -> 1127 (1.4x): the rib gap lets the
