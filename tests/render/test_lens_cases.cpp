@@ -319,14 +319,14 @@ TEST(LensUseCases, BagTheShurikenBetweenTheMugs) {
   expectAtLeast(measure(c, c.camera.project(Vec3d(325.0, 205.0, 372.0) - Vec3d(1.25), 640, 360)), {0.22, 8.0, 2.2});
 }
 
-// Measured: tumour 0.048 -> 0.141 (2.9x), footprint 814 -> 1127 (1.4x): the rib gap lets the
+// Measured: tumour 0.048 -> 0.138 (2.9x), footprint 814 -> 1099 (1.35x): the rib gap lets the
 // axis through with opacity 0.37 of the chest wall still in front. Not met: 0.3 and 3x.
 TEST(LensUseCases, ChestTheTumourBehindTheRibs) {
   const UseCase c = chestCase();
   expectAtLeast(measure(c, c.camera.project(Vec3d(135.0, 232.5, 296.0) - Vec3d(200.0 / 256.0), 640, 360)), {0.13, 2.6, 1.3});
 }
 
-// Measured, lens radius 45 px: vortex 0.104 -> 0.309 (2.97x) at 256^3, 0.096 -> 0.325 (3.4x)
+// Measured, lens radius 45 px: vortex 0.104 -> 0.304 (2.9x) at 256^3, 0.096 -> 0.316 (3.3x)
 // at 512^3; footprint 2.2x and 2.3x. Not met: the footprint's 3x (the vortex already fills a
 // fifth of the disc).
 TEST(LensUseCases, FlowTheVortexAmongTheStreamBundles) {
@@ -337,8 +337,8 @@ TEST(LensUseCases, FlowTheVortexAmongTheStreamBundles) {
   }
 }
 
-// Measured, lens radius 30 px: holding pattern 0.051 -> 0.303 (5.9x) at 256^3, 0.044 -> 0.255
-// (5.8x) at 512^3; footprint 3.2x at both. Met at 256^3; at 512^3 the share is 0.255.
+// Measured, lens radius 30 px: holding pattern 0.051 -> 0.303 (5.9x) at 256^3, 0.044 -> 0.250
+// (5.7x) at 512^3; footprint 3.2x at both. Met at 256^3; at 512^3 the share is 0.250.
 TEST(LensUseCases, FlightsTheHoldingPatternUnderTheAirways) {
   for (int size : {256, 512}) {
     UseCase c = polylineCase("flights", size, 0.0, 0.0);
@@ -347,8 +347,8 @@ TEST(LensUseCases, FlightsTheHoldingPatternUnderTheAirways) {
   }
 }
 
-// Measured, lens radius 30 px: bridge 0.068 -> 0.330 (4.9x) at 256^3, 0.038 -> 0.293 (7.7x) at
-// 512^3; footprint 1.5x. Met at 256^3: 0.3 and 3x the share; not met: 0.3 at 512^3, and the
+// Measured, lens radius 30 px: bridge 0.068 -> 0.310 (4.6x) at 256^3, 0.038 -> 0.287 (7.6x) at
+// 512^3; footprint 1.4x and 1.5x. Met at 256^3: 0.3 and 3x the share; not met: 0.3 at 512^3, and the
 // footprint's 3x (the bridge, 70 x 60 mm, is wider than the disc: little to magnify).
 TEST(LensUseCases, FibresTheBridgeUnderTheFascicles) {
   for (int size : {256, 512}) {
