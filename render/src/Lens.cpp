@@ -40,10 +40,18 @@ std::string describedLens(const LensParams& lens) {
 }
 
 std::string describedLens(const AutoLens& chosen) {
+  const LensParams& lens = chosen.lens;
   std::ostringstream out;
-  out << describedLens(chosen.lens) << std::setprecision(4) << "; target at " << chosen.targetFrom << "-"
-      << chosen.targetTo << " mm, the axis meets opacity " << std::setprecision(2) << chosen.gapOpacity
-      << " on its way, the target gives " << chosen.targetShare << " of the disc";
+  out << std::setprecision(4) << "target at " << chosen.targetFrom << "-" << chosen.targetTo << " mm gives "
+      << std::setprecision(2) << chosen.targetShare << " of the disc; t_min " << std::setprecision(4) << lens.tMin
+      << " mm, beta " << std::setprecision(3) << lens.beta << ", axis through ";
+  if (lens.gap)
+    out << "the gap at " << std::setprecision(4) << lens.gap->x() << " " << lens.gap->y();
+  else
+    out << "the click";
+  const double turned = 2.0 * std::acos(std::clamp(std::abs(lens.axisRotation.w()), 0.0, 1.0)) * 180.0 / M_PI;
+  if (turned >= 0.05) out << std::setprecision(3) << " (fan turned " << turned << " deg)";
+  out << std::setprecision(2) << ", meeting opacity " << chosen.gapOpacity;
   return out.str();
 }
 

@@ -217,7 +217,7 @@ TEST(Viewer, RenderReproducesTheWindowsStereoAndLensFrames) {
   session.advance(5.0);
   ASSERT_TRUE(session.lens());
   const LensParams& lens = *session.lens();
-  EXPECT_NE(session.state()["message"].get<std::string>().find("the target gives"), std::string::npos);
+  EXPECT_NE(session.state()["message"].get<std::string>().find("of the disc; t_min"), std::string::npos);
   std::ostringstream options;
   options << std::setprecision(17) << " --lens " << lens.center.x() << " " << lens.center.y() << " --radius " << lens.radius
           << " --alpha " << lens.alpha << " --beta " << lens.beta << " --tmin " << lens.tMin;

@@ -109,8 +109,9 @@ struct AutoLens {
 ///   radius whose gathered rays still reach t_min about as clear as the axis (the border blend
 ///   straightens the outer rays).
 /// Other fields are taken from `base`. @throw Error if the centre ray meets nothing visible.
-/// describedLens, then what the target is and gives: "target at 280-300 mm, the axis meets
-/// opacity 0.12 on its way, the target gives 0.35 of the disc".
+/// What autoLens found and chose, the most telling first (a status line may cut the end):
+/// "target at 280-300 mm gives 0.35 of the disc; t_min 278 mm, beta 1.2, axis through the gap
+/// at 330 200 (fan turned 12 deg), meeting opacity 0.03".
 std::string describedLens(const AutoLens& chosen);
 
 AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
