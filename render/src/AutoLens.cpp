@@ -230,7 +230,10 @@ AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const Render
   std::size_t best = 0;
   double bestCost = 2.0;
   for (std::size_t k = 0; k < around.size(); ++k) {
-    const Vec3d c = eye + rays.planePoint(around[k].x(), around[k].y()).unitSafe() * approach;
+    const Vec3d axis = rays.planePoint(around[k].x(), around[k].y()).unitSafe(), c = eye + axis * approach;
+    // A gap the fan would have to turn more than 45 degrees from, to face the target, would show
+    // it edge-on.
+    if (k > 0 && axis.dot((middle.world - c).unitSafe()) < std::cos(M_PI / 4.0)) continue;
     const double opacity = 1.0 - clearTo[k] * (1.0 - opacityAlong(grid, tf, c, approachPoint, settings.step));
     const double cost = opacity + 0.05 * ringOf[k] / kRings;
     if (cost < bestCost) bestCost = cost, best = k, choice.gapOpacity = opacity;

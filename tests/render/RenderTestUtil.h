@@ -6,6 +6,7 @@
 #include <voxlens/sparse/Volume.h>
 
 #include <gtest/gtest.h>
+#include <openvdb/tools/Morphology.h>
 
 #include <algorithm>
 #include <cmath>
@@ -47,6 +48,26 @@ inline float maxDifference(const Image& a, const Image& b) {
     worst = std::max({worst, std::abs(p.r - q.r), std::abs(p.g - q.g), std::abs(p.b - q.b), std::abs(p.a - q.a)});
   }
   return worst;
+}
+
+/// A label's voxels and the one-voxel rim around them: samples on its partial-volume edge count
+/// for it (a very opaque transfer function stops rays right there).
+inline openvdb::MaskGrid::Ptr maskOfLabel(const Volume& volume, int label) {
+  auto mask = labelMask(volume, label);
+  openvdb::tools::dilateActiveValues(mask->tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX);
+  return mask;
+}
+
+/// A volume that is 1 on a label's voxels and 0 elsewhere: where rays meet the object at all.
+inline Volume indicatorOf(const Volume& volume, int label) {
+  Volume indicator;
+  indicator.info = volume.info;
+  indicator.grid = openvdb::FloatGrid::create(0.0f);
+  indicator.grid->setTransform(volume.grid->transform().copy());
+  auto acc = indicator.grid->getAccessor();
+  const auto object = labelMask(volume, label);
+  for (auto v = object->cbeginValueOn(); v; ++v) acc.setValueOn(v.getCoord(), 1.0f);
+  return indicator;
 }
 
 /// |A and B| / |A or B| of two masks' active voxels.

@@ -8,8 +8,6 @@
 #include <voxlens/render/Lens.h>
 #include <voxlens/render/Raycaster.h>
 
-#include <openvdb/tools/Morphology.h>
-
 #include <cmath>
 
 namespace voxlens {
@@ -25,25 +23,8 @@ const Volume& bag256() {
   return bag;
 }
 
-/// The object's voxels and the one-voxel rim around them: samples on its partial-volume edge
-/// count for it (a very opaque transfer function stops rays right there).
-openvdb::MaskGrid::Ptr maskOfLabel(const Volume& volume, int label) {
-  auto mask = labelMask(volume, label);
-  openvdb::tools::dilateActiveValues(mask->tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX);
-  return mask;
-}
-
-/// A volume that is 1 on the object's voxels and 0 elsewhere, for the object's footprint.
-Volume indicatorOf(const Volume& volume, int label) {
-  Volume indicator;
-  indicator.info = volume.info;
-  indicator.grid = openvdb::FloatGrid::create(0.0f);
-  indicator.grid->setTransform(volume.grid->transform().copy());
-  auto acc = indicator.grid->getAccessor();
-  const auto object = labelMask(volume, label);
-  for (auto v = object->cbeginValueOn(); v; ++v) acc.setValueOn(v.getCoord(), 1.0f);
-  return indicator;
-}
+using test::indicatorOf;
+using test::maskOfLabel;
 
 /// R4's measure: of the pixels whose rays meet the object at all, the share where the object
 /// contributes at least half of the pixel's opacity.
