@@ -139,6 +139,85 @@ openvdb::math::Quatd turning(const Vec3d& a, const Vec3d& b) {
   return openvdb::math::Quatd(axis.unitSafe(), angle);
 }
 
+/// Pixels on rings about a centre, out to a radius (ring k of kCount at k / kCount of it, 8k
+/// pixels each), the centre first; those off the image are left out.
+struct Rings {
+  static constexpr int kCount = 8;
+  std::vector<Vec2d> pixels;
+  std::vector<int> ringOf;
+};
+
+Rings ringsAbout(const Vec2d& center, double radius, int width, int height) {
+  Rings rings{{center}, {0}};
+  for (int ring = 1; ring <= Rings::kCount; ++ring)
+    for (int k = 0; k < 8 * ring; ++k) {
+      const double angle = 2.0 * M_PI * k / (8 * ring);
+      const Vec2d at = center + Vec2d(std::cos(angle), std::sin(angle)) * (radius * ring / Rings::kCount);
+      if (at.x() < 0.0 || at.x() > width || at.y() < 0.0 || at.y() > height) continue;
+      rings.pixels.push_back(at);
+      rings.ringOf.push_back(ring);
+    }
+  return rings;
+}
+
+/// The largest fraction of the lens radius (in 16ths, at least a quarter) out to which the
+/// lens' gathered rays (no fan, no local effects; 8 directions per radius) reach t_min about as
+/// clear as its axis: with at most 30% of the axis' transmittance more opacity on the way.
+double clearReach(const Raycaster& raycaster, const Camera& camera, const RenderSettings& plain, const LensParams& lens,
+                  double axisOpacity) {
+  LensParams gathered = lens;
+  gathered.beta = 0.0;
+  gathered.localLighting = gathered.localOpacity = false;
+  RenderSettings probing = plain;
+  probing.lens = gathered;
+  std::vector<Vec2d> rim;
+  for (int k = 1; k <= 16; ++k)
+    for (int direction = 0; direction < 8; ++direction) {
+      const double angle = direction * M_PI / 4.0;
+      rim.push_back(lens.center + Vec2d(std::cos(angle), std::sin(angle)) * (k / 16.0 * lens.radius * 0.999));
+    }
+  std::vector<double> rimClear(rim.size(), 1.0);
+  raycaster.traceRays(camera, probing, rim, [&](std::size_t ray, const RaySample& s, const Coord&) {
+    if (s.depth >= lens.tMin) return SampleUse::Stop;
+    rimClear[ray] *= 1.0 - double(s.alpha);
+    return SampleUse::Pass;
+  });
+  double clear = 0.25;
+  for (int k = 1; k <= 16; ++k) {
+    double blocked = 0.0;
+    for (int direction = 0; direction < 8; ++direction) blocked += (1.0 - rimClear[std::size_t(k - 1) * 8 + direction]) / 8.0;
+    if (blocked > axisOpacity + 0.3 * (1.0 - axisOpacity)) break;
+    clear = std::max(clear, k / 16.0);
+  }
+  return clear;
+}
+
+/// Over a 16 x 16 grid of the lens' disc, the mean share of each ray's opacity that the samples
+/// `counts` takes give.
+template <typename Counts>
+double shareInDisc(const Raycaster& raycaster, const Camera& camera, const RenderSettings& plain, const LensParams& lens,
+                   const Counts& counts) {
+  std::vector<Vec2d> disc;
+  for (int j = 0; j < 16; ++j)
+    for (int i = 0; i < 16; ++i) {
+      const Vec2d at = lens.center + Vec2d(i - 7.5, j - 7.5) * (lens.radius / 8.0);
+      if ((at - lens.center).length() <= lens.radius && at.x() >= 0.0 && at.x() <= plain.width && at.y() >= 0.0 &&
+          at.y() <= plain.height)
+        disc.push_back(at);
+    }
+  std::vector<double> counted(disc.size(), 0.0), opacity(disc.size(), 0.0);
+  RenderSettings lensed = plain;
+  lensed.lens = lens;
+  raycaster.traceRays(camera, lensed, disc, [&](std::size_t ray, const RaySample& s, const Coord&) {
+    opacity[ray] += s.weight;
+    if (counts(s)) counted[ray] += s.weight;
+    return SampleUse::Composite;
+  });
+  double shares = 0.0;
+  for (std::size_t k = 0; k < disc.size(); ++k) shares += opacity[k] > 0.0 ? counted[k] / opacity[k] : 0.0;
+  return disc.empty() ? 0.0 : shares / double(disc.size());
+}
+
 }  // namespace
 
 AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
@@ -189,17 +268,9 @@ AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const Render
   // target's depth, and whether it meets the target's values there.
   const RayGenerator rays(camera, settings.width, settings.height);
   const Vec3d eye = camera.eye();
-  constexpr int kRings = 8;
-  std::vector<Vec2d> around{center};
-  std::vector<int> ringOf{0};
-  for (int ring = 1; ring <= kRings; ++ring)
-    for (int k = 0; k < 8 * ring; ++k) {
-      const double angle = 2.0 * M_PI * k / (8 * ring);
-      const Vec2d at = center + Vec2d(std::cos(angle), std::sin(angle)) * (lens.radius * ring / kRings);
-      if (at.x() < 0.0 || at.x() > settings.width || at.y() < 0.0 || at.y() > settings.height) continue;
-      around.push_back(at);
-      ringOf.push_back(ring);
-    }
+  const Rings rings = ringsAbout(center, lens.radius, settings.width, settings.height);
+  const std::vector<Vec2d>& around = rings.pixels;
+  const std::vector<int>& ringOf = rings.ringOf;
   std::vector<std::vector<std::pair<double, float>>> seen(around.size());  // (depth, alpha) in front of the target
   std::vector<char> meetsTarget(around.size(), 0);
   raycaster.traceRays(camera, plain, around, [&](std::size_t ray, const RaySample& s, const Coord&) {
@@ -209,11 +280,12 @@ AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const Render
     return SampleUse::Pass;
   });
   // The target's radius across the view: out to the last ring that mostly meets it.
-  std::vector<int> meeting(kRings + 1, 0), ringSize(kRings + 1, 0);
+  std::vector<int> meeting(Rings::kCount + 1, 0), ringSize(Rings::kCount + 1, 0);
   for (std::size_t k = 0; k < around.size(); ++k) ++ringSize[ringOf[k]], meeting[ringOf[k]] += meetsTarget[k];
   int lastRing = 0;
-  while (lastRing < kRings && 2 * meeting[lastRing + 1] >= ringSize[lastRing + 1] && ringSize[lastRing + 1] > 0) ++lastRing;
-  const double radiusPixels = lens.radius * (lastRing + 0.5) / kRings;
+  while (lastRing < Rings::kCount && 2 * meeting[lastRing + 1] >= ringSize[lastRing + 1] && ringSize[lastRing + 1] > 0)
+    ++lastRing;
+  const double radiusPixels = lens.radius * (lastRing + 0.5) / Rings::kCount;
   const double targetRadius = radiusPixels * rays.planeUnitsPerPixel() * middle.depth /
                               rays.planePoint(center.x(), center.y()).length();
 
@@ -235,7 +307,7 @@ AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const Render
     // it edge-on.
     if (k > 0 && axis.dot((middle.world - c).unitSafe()) < std::cos(M_PI / 4.0)) continue;
     const double opacity = 1.0 - clearTo[k] * (1.0 - opacityAlong(grid, tf, c, approachPoint, settings.step));
-    const double cost = opacity + 0.05 * ringOf[k] / kRings;
+    const double cost = opacity + 0.05 * ringOf[k] / Rings::kCount;
     if (cost < bestCost) bestCost = cost, best = k, choice.gapOpacity = opacity;
   }
   lens.tMin = approach;
@@ -249,30 +321,7 @@ AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const Render
   // The fan covers the target: its radius across the view, carried to its depth, reached at
   // the largest fraction of the lens radius whose gathered rays still reach t_min about as
   // clear as the axis.
-  LensParams gathered = lens;
-  gathered.beta = 0.0;
-  gathered.localLighting = gathered.localOpacity = false;
-  RenderSettings probing = plain;
-  probing.lens = gathered;
-  std::vector<Vec2d> rim;
-  for (int k = 1; k <= 16; ++k)
-    for (int direction = 0; direction < 8; ++direction) {
-      const double angle = direction * M_PI / 4.0;
-      rim.push_back(center + Vec2d(std::cos(angle), std::sin(angle)) * (k / 16.0 * lens.radius * 0.999));
-    }
-  std::vector<double> rimClear(rim.size(), 1.0);
-  raycaster.traceRays(camera, probing, rim, [&](std::size_t ray, const RaySample& s, const Coord&) {
-    if (s.depth >= lens.tMin) return SampleUse::Stop;
-    rimClear[ray] *= 1.0 - double(s.alpha);
-    return SampleUse::Pass;
-  });
-  double clear = 0.25;
-  for (int k = 1; k <= 16; ++k) {
-    double blocked = 0.0;
-    for (int direction = 0; direction < 8; ++direction) blocked += (1.0 - rimClear[std::size_t(k - 1) * 8 + direction]) / 8.0;
-    if (blocked > choice.gapOpacity + 0.3 * (1.0 - choice.gapOpacity)) break;
-    clear = std::max(clear, k / 16.0);
-  }
+  const double clear = clearReach(raycaster, camera, plain, lens, choice.gapOpacity);
   // The ray at s (of the lens radius) reaches (1 - s^2) s beta D + s^3 W sideways at the depth
   // D past t_min of the target's middle, W the lens radius carried there: the fan, and the
   // straight ray the border blend takes in. The fan's part peaks at s = 1/sqrt(3); the straight
@@ -283,27 +332,9 @@ AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const Render
   const double behind = std::max((middle.world - focus).length(), voxelSize);
   lens.beta = std::clamp((targetRadius - std::pow(reach, 3) * lensAtTarget) / ((1.0 - reach * reach) * reach * behind), 0.0, 50.0);
 
-  // What the target gives the disc: of the opacity of rays over the disc (a 16 x 16 grid), the
-  // share from samples of the target's values past t_min.
-  std::vector<Vec2d> disc;
-  for (int j = 0; j < 16; ++j)
-    for (int i = 0; i < 16; ++i) {
-      const Vec2d at = center + Vec2d(i - 7.5, j - 7.5) * (lens.radius / 8.0);
-      if ((at - center).length() <= lens.radius && at.x() >= 0.0 && at.x() <= settings.width && at.y() >= 0.0 &&
-          at.y() <= settings.height)
-        disc.push_back(at);
-    }
-  std::vector<double> fromTarget(disc.size(), 0.0), opacity(disc.size(), 0.0);
-  RenderSettings lensed = plain;
-  lensed.lens = lens;
-  raycaster.traceRays(camera, lensed, disc, [&](std::size_t ray, const RaySample& s, const Coord&) {
-    opacity[ray] += s.weight;
-    if (s.depth >= lens.tMin && ofTargetValue(s.value)) fromTarget[ray] += s.weight;
-    return SampleUse::Composite;
+  choice.targetShare = shareInDisc(raycaster, camera, plain, lens, [&](const RaySample& s) {
+    return s.depth >= lens.tMin && ofTargetValue(s.value);
   });
-  double shares = 0.0;
-  for (std::size_t k = 0; k < disc.size(); ++k) shares += opacity[k] > 0.0 ? fromTarget[k] / opacity[k] : 0.0;
-  choice.targetShare = disc.empty() ? 0.0 : shares / double(disc.size());
   return choice;
 }
 

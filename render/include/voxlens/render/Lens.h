@@ -95,25 +95,21 @@ struct AutoLens {
 
 /// @brief Lens parameters from the data for a double-click at `center` (pixels), for any volume:
 /// - the target: the clicked ray's visible samples, front to back, are cut where clear space
-///   lies between them and where their values change level (binary segmentation of the values);
-///   the target is the segment that would add most to the pixel if the nearest one, what hides
-///   it, were clear (a ray that meets one segment sees its target plainly);
-/// - t_min 1.5 voxels in front of the target, on the axis through the gap: of the straight rays
-///   through pixels within the lens radius of the click, the one that meets least opacity up to
-///   that depth and from there across to the clicked ray (a little less for rays nearer the
-///   click). The fan turns from there towards the target's middle (axisRotation);
+///   lies between them and, within each stretch, where their values change level (into two or
+///   three parts by least squares); the target is the segment that would add most to the pixel
+///   if the nearest segment that hides anything (opacity 0.02 or more) were clear;
+/// - t_min 1.5 voxels in front of the target, on the axis through the gap: of the plain rays on
+///   rings out to the lens radius, the one that meets least opacity up to t_min and from there
+///   across to the clicked ray (a little less for rays nearer the click), leaving out rays the
+///   fan would have to turn more than 45 degrees from to face the target. The fan turns from
+///   the gap towards the target's middle (axisRotation);
 /// - the local opacity's pulse and the focus' shine fitted to the target's values (their mean
 ///   and standard deviation), not to everything in the focus sphere;
-/// - beta so that the fan covers the target: its extent across the fan's axis (the voxels of
-///   the target's values connected to its middle), reached at the largest fraction of the lens
-///   radius whose gathered rays still reach t_min about as clear as the axis (the border blend
-///   straightens the outer rays).
-/// Other fields are taken from `base`. @throw Error if the centre ray meets nothing visible.
-/// What autoLens found and chose, the most telling first (a status line may cut the end):
-/// "target at 280-300 mm gives 0.35 of the disc; t_min 278 mm, beta 1.2, axis through the gap
-/// at 330 200 (fan turned 12 deg), meeting opacity 0.03".
-std::string describedLens(const AutoLens& chosen);
-
+/// - beta from the target's radius on screen (the last ring most of whose rays meet the
+///   target's values at its depth), so that the target fills the disc as far out as the border
+///   blend lets it (see the comment in AutoLens.cpp) and the gathered rays get through clear.
+/// Other fields are taken from `base`. A few milliseconds (voxlens_bench_lens).
+/// @throw Error if the centre ray meets nothing visible.
 AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
                   const openvdb::Vec2d& center, const LensParams& base);
 
