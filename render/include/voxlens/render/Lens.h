@@ -113,4 +113,9 @@ struct AutoLens {
 AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const RenderSettings& settings,
                   const openvdb::Vec2d& center, const LensParams& base);
 
+/// What autoLens found and chose, the most telling first (a status line may cut the end):
+/// "target at 280-300 mm gives 0.35 of the disc; t_min 278 mm, beta 1.2, axis through the gap
+/// at 330 200 (fan turned 12 deg), meeting opacity 0.03".
+std::string describedLens(const AutoLens& chosen);
+
 }  // namespace voxlens
