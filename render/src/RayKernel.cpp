@@ -333,9 +333,10 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
         const VF nearness = hn::IfThenElseZero(inside, toFloats((broadcast(1.0) - ds) * broadcast(double(focus.openness))));
         const MF near = hn::And(inside, hn::Gt(nearness, zerof));
         const Doubles depthHere = doublesAt(l.depthOffset) + t * doublesAt(l.worldPerIndex);
-        // The pulse Gamma around the target's value (cut off at 3 sigma): the share of the
-        // focus' look a sample takes.
-        const MF pulsedOrLit = focus.opacity || focus.pulseLighting ? near : hn::FirstN(df, 0);
+        // The pulse Gamma around the target's value (cut off at 3 sigma), beyond t_min: the
+        // share of the focus' look a sample takes.
+        const MF beyond = hn::And(near, atLeast(depthHere, broadcast(focus.opacityFrom)));
+        const MF pulsedOrLit = focus.opacity || focus.pulseLighting ? beyond : hn::FirstN(df, 0);
         VF pulse = zerof;
         if (!hn::AllFalse(df, pulsedOrLit)) {
           const VF z = hn::Div(hn::Sub(value, hn::Set(df, focus.mean)), hn::Set(df, focus.sigma));
@@ -343,7 +344,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
           const VF exponent = hn::Mul(hn::Mul(hn::Set(df, -0.5f), z), z);
           pulse = hn::IfThenElseZero(pulsed, eachLane(exponent, pulsed, [](float e) { return std::exp(e); }));
         }
-        const MF lifted = focus.opacity ? hn::And(near, atLeast(depthHere, broadcast(focus.opacityFrom))) : hn::FirstN(df, 0);
+        const MF lifted = focus.opacity ? beyond : hn::FirstN(df, 0);
         if (!hn::AllFalse(df, lifted)) {
           // Local opacity: the pulse added to the transfer function's, step-corrected.
           const VF unitAlpha = gatherFloats(lifted, focus.unitTable->data(), hn::Add(entryAt, three));
