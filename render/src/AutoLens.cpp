@@ -286,8 +286,9 @@ AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const Render
   while (lastRing < Rings::kCount && 2 * meeting[lastRing + 1] >= ringSize[lastRing + 1] && ringSize[lastRing + 1] > 0)
     ++lastRing;
   const double radiusPixels = lens.radius * (lastRing + 0.5) / Rings::kCount;
-  const double targetRadius = radiusPixels * rays.planeUnitsPerPixel() * middle.depth /
-                              rays.planePoint(center.x(), center.y()).length();
+  const Vec3d planeCenter = rays.planePoint(center.x(), center.y());
+  const double worldPerPixelAtTarget = rays.planeUnitsPerPixel() * middle.depth / planeCenter.length();
+  const double targetRadius = radiusPixels * worldPerPixelAtTarget;
 
   const double approach = std::max(0.0, front.depth - 1.5 * voxelSize);  // t_min, just in front of the target
   std::vector<double> clearTo(around.size(), 1.0);  // transmittance up to t_min
@@ -298,7 +299,7 @@ AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const Render
   // The gap: of those rays, the one whose way to the target, up to its depth and from there
   // across to the clicked ray, is clearest (nearer the click by a little when they tie).
   const TransferFunction& tf = raycaster.transferFunction();
-  const Vec3d approachPoint = eye + rays.planePoint(center.x(), center.y()).unitSafe() * approach;
+  const Vec3d approachPoint = eye + planeCenter.unitSafe() * approach;
   std::size_t best = 0;
   double bestCost = 2.0;
   for (std::size_t k = 0; k < around.size(); ++k) {
@@ -327,7 +328,7 @@ AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const Render
   // straight ray the border blend takes in. The fan's part peaks at s = 1/sqrt(3); the straight
   // part alone reaches the target's edge at s = (radius / W)^(1/3). The target fills the disc
   // out to the reach s*: beta makes the ray at s* meet its edge.
-  const double lensAtTarget = lens.radius * rays.planeUnitsPerPixel() * middle.depth / rays.planePoint(center.x(), center.y()).length();
+  const double lensAtTarget = lens.radius * worldPerPixelAtTarget;
   const double reach = std::min({clear, 0.95 * std::cbrt(targetRadius / lensAtTarget), 1.0 / std::sqrt(3.0)});
   const double behind = std::max((middle.world - focus).length(), voxelSize);
   lens.beta = std::clamp((targetRadius - std::pow(reach, 3) * lensAtTarget) / ((1.0 - reach * reach) * reach * behind), 0.0, 50.0);

@@ -29,12 +29,21 @@ void validateLens(const LensParams& lens, int width, int height) {
   if (lens.gap) refuseOff("gap", *lens.gap);
 }
 
+namespace {
+
+/// How far the axis rotation turns the fan, in degrees.
+double fanTurnDegrees(const LensParams& lens) {
+  return 2.0 * std::acos(std::clamp(std::abs(lens.axisRotation.w()), 0.0, 1.0)) * 180.0 / M_PI;
+}
+
+}  // namespace
+
 std::string describedLens(const LensParams& lens) {
   std::ostringstream out;
   out << std::setprecision(4) << "centre " << lens.center.x() << " " << lens.center.y() << ", radius " << lens.radius
       << " px, alpha " << lens.alpha << ", beta " << lens.beta << ", t_min " << lens.tMin << " mm";
   if (lens.gap) out << ", axis through the gap at " << lens.gap->x() << " " << lens.gap->y();
-  const double turned = 2.0 * std::acos(std::clamp(std::abs(lens.axisRotation.w()), 0.0, 1.0)) * 180.0 / M_PI;
+  const double turned = fanTurnDegrees(lens);
   if (turned >= 0.05) out << std::setprecision(3) << ", fan turned " << turned << " deg";
   return out.str();
 }
@@ -49,7 +58,7 @@ std::string describedLens(const AutoLens& chosen) {
     out << "the gap at " << std::setprecision(4) << lens.gap->x() << " " << lens.gap->y();
   else
     out << "the click";
-  const double turned = 2.0 * std::acos(std::clamp(std::abs(lens.axisRotation.w()), 0.0, 1.0)) * 180.0 / M_PI;
+  const double turned = fanTurnDegrees(lens);
   if (turned >= 0.05) out << std::setprecision(3) << " (fan turned " << turned << " deg)";
   out << std::setprecision(2) << ", meeting opacity " << chosen.gapOpacity;
   return out.str();
