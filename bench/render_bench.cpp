@@ -8,6 +8,7 @@
 // its time over the plain frame's on the same target.
 // Needs a display: run through tools/bench-render.sh (xvfb-run). Saves both images of each case.
 // Usage: voxlens_bench_render [bag sizes, e.g. 256,512] [runs=5] [outdir=bench-out] [no-vtk] [no-shading]
+//        [only=TARGET] (one SIMD target's rows, e.g. only=avx2, for quick loops and profiles)
 #include "BenchUtil.h"
 
 #include <voxlens/ingest/Ingest.h>
@@ -229,9 +230,20 @@ int main(int argc, char** argv) {
   const int runs = argc > 2 ? std::atoi(argv[2]) : 5;
   const fs::path out = argc > 3 ? fs::path(argv[3]) : fs::path("bench-out");
   bool withVtk = true, shading = true;
+  std::string onlyTarget;
   for (int a = 4; a < argc; ++a) {
-    withVtk = withVtk && std::string(argv[a]) != "no-vtk";  // quick loops on voxlens alone
-    shading = shading && std::string(argv[a]) != "no-shading";  // the two images compared without lighting
+    const std::string option = argv[a];
+    withVtk = withVtk && option != "no-vtk";  // quick loops on voxlens alone
+    shading = shading && option != "no-shading";  // the two images compared without lighting
+    if (option.rfind("only=", 0) == 0) onlyTarget = option.substr(5);
+  }
+  std::vector<std::string> targets = simdTargets();
+  if (!onlyTarget.empty()) {
+    if (std::find(targets.begin(), targets.end(), onlyTarget) == targets.end()) {
+      std::fprintf(stderr, "voxlens_bench_render: only=%s is not a SIMD target of this machine\n", onlyTarget.c_str());
+      return 2;
+    }
+    targets = {onlyTarget};
   }
   fs::create_directories(out);
 
@@ -273,7 +285,6 @@ int main(int argc, char** argv) {
         return row;
       };
       const openvdb::MaskGrid::Ptr mug = w == 1280 ? firstLabelNamed(c.volume, "mug") : nullptr;
-      const std::vector<std::string> targets = simdTargets();
       for (const std::string& target : targets)
         for (double step : {1.0, 0.5}) {
           if (step != 1.0 && target != targets.front()) continue;

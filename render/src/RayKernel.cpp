@@ -48,7 +48,11 @@ struct Cells {
   MF hasBlock, visible;
 };
 
-LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
+/// The march. kPlain: compiled for the common frame, without a view or grey mask, the focus'
+/// effects or sphere map, an observer, the every-cell map or a wide arena (RayPackets::march
+/// says when it applies); the other one does everything.
+template <bool kPlain>
+HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
   // A VisibleBlock's fields as 32-bit words from the start of slot s's record, s * stride.
   constexpr int kWord = 4;
   static_assert(sizeof(VisibleBlock) % kWord == 0);
@@ -60,7 +64,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
   const VI emptyRadiusWord = hn::Set(di, int(offsetof(VisibleBlock, emptyRadius) / kWord));
   const VI valuesWord = hn::Set(di, int(offsetof(VisibleBlock, valuesAt) / kWord));
   const VI candidateWord = hn::Set(di, int(offsetof(VisibleBlock, candidate) / kWord));
-  const ViewMasks* views = packets.views_;
+  const ViewMasks* views = kPlain ? nullptr : packets.views_;
   const int32_t* viewStates = views ? reinterpret_cast<const int32_t*>(views->stateData()) : nullptr;
   const int32_t* viewBits = views ? reinterpret_cast<const int32_t*>(views->bitData()) : nullptr;
   const bool greyMask = packets.settings_.grey != nullptr, cutAway = packets.settings_.view.mask && packets.settings_.view.cutAway;
@@ -109,16 +113,16 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
   VI k = hn::Load(di, l.k), taken = hn::Load(di, l.taken), samples = hn::Load(di, l.samples);
   VF r = hn::Load(df, l.r), g = hn::Load(df, l.g), b = hn::Load(df, l.b), a = hn::Load(df, l.a);
   VF depth = hn::Load(df, l.depth);
-  const MF sphereLanes = maskOf(packets.sphereLanes_);
+  const MF sphereLanes = maskOf(kPlain ? 0 : packets.sphereLanes_);
   // Lanes over the every-cell map, which sample the background where no block is.
   const PacketMaps& maps = packets.maps_;
-  const bool everyCell = maps.frameEveryCell || maps.sphereEveryCell;
+  const bool everyCell = !kPlain && (maps.frameEveryCell || maps.sphereEveryCell);
   const MF everyCellLanes = maskOf((maps.sphereEveryCell ? packets.sphereLanes_ : 0) |
                                    (maps.frameEveryCell ? ~packets.sphereLanes_ : 0));
   const bool backgroundShown = !(packets.settings_.view.mask && packets.settings_.view.only);
   // Arenas past 32-bit offsets are read lane by lane (VolumeBlocks::arenaIndexFits).
-  const bool wideArena = !packets.blocks_.arenaIndexFits;
-  const MF focusLanes = maskOf(packets.focus_ ? packets.focusLanes_ : 0);
+  const bool wideArena = !kPlain && !packets.blocks_.arenaIndexFits;
+  const MF focusLanes = maskOf(!kPlain && packets.focus_ ? packets.focusLanes_ : 0);
   const size_t refillAt = (hn::Lanes(df) + 1) / 2;
 
   MF live = maskOf(liveBits);
@@ -188,7 +192,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
     };
     Cells cells = cellsIn(*packets.maps_.frame, frameMap, hn::AndNot(sphereLanes, live));
     const MF inSphere = hn::And(live, sphereLanes);
-    if (!hn::AllFalse(df, inSphere)) {
+    if (!kPlain && !hn::AllFalse(df, inSphere)) {
       const Cells sphere = cellsIn(*packets.maps_.sphere, sphereMap, inSphere);
       const hn::Mask<DI> in = hn::RebindMask(di, inSphere);
       cells.entry = hn::IfThenElse(in, sphere.entry, cells.entry);
@@ -323,7 +327,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
       VF hx = hn::Load(df, l.halfway[0]), hy = hn::Load(df, l.halfway[1]), hz = hn::Load(df, l.halfway[2]);
       VF specular = specularK;
       const MF focused = hn::And(sampled, focusLanes);
-      if (!hn::AllFalse(df, focused)) {
+      if (!kPlain && !hn::AllFalse(df, focused)) {
         // FocusEffects: (1 - d_s) * openness of the sphere's look, by the distance to its centre.
         const FocusEffects& focus = *packets.focus_;
         const Doubles t = rayT();
@@ -408,7 +412,7 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
       }
       const VF w = hn::Mul(hn::Sub(onef, a), ca);
       MF composited = seen;
-      if (packets.observer_ && !hn::AllFalse(df, seen)) {
+      if (!kPlain && packets.observer_ && !hn::AllFalse(df, seen)) {
         // The observer sees each sample before it counts, lane by lane.
         alignas(64) double tLanes[RayPackets::kMostLanes];
         alignas(64) float values[RayPackets::kMostLanes], alphas[RayPackets::kMostLanes], weights[RayPackets::kMostLanes];
@@ -494,6 +498,9 @@ LaneBits MarchPackets(RayPackets& packets, LaneBits liveBits) {
   return bitsOf(ended);
 }
 
+LaneBits MarchPlainPackets(RayPackets& packets, LaneBits live) { return March<true>(packets, live); }
+LaneBits MarchPackets(RayPackets& packets, LaneBits live) { return March<false>(packets, live); }
+
 int PacketLanes() { return int(hn::Lanes(df)); }
 int64_t PacketTarget() { return HWY_TARGET; }
 
@@ -506,13 +513,16 @@ HWY_AFTER_NAMESPACE();
 
 namespace voxlens::render_internal {
 
+HWY_EXPORT(MarchPlainPackets);
 HWY_EXPORT(MarchPackets);
 HWY_EXPORT(PacketLanes);
 HWY_EXPORT(PacketTarget);
 
 LaneBits RayPackets::march(LaneBits live) {
   // The target was chosen when laneCount() made these packets.
-  return HWY_DYNAMIC_DISPATCH(MarchPackets)(*this, live);
+  const bool plain = !views_ && !(focus_ && focusLanes_) && !sphereLanes_ && !observer_ && !maps_.frameEveryCell &&
+                     blocks_.arenaIndexFits;
+  return plain ? HWY_DYNAMIC_DISPATCH(MarchPlainPackets)(*this, live) : HWY_DYNAMIC_DISPATCH(MarchPackets)(*this, live);
 }
 
 int RayPackets::laneCount() {
