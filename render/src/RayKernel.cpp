@@ -4,6 +4,7 @@
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "src/RayKernel.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/contrib/math/math-inl.h>
 #include <hwy/highway.h>
 
 #include "RayKernelVectors-inl.h"
@@ -331,8 +332,8 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
         // FocusEffects: (1 - d_s) * openness of the sphere's look, by the distance to its centre.
         const FocusEffects& focus = *packets.focus_;
         const Doubles t = rayT();
-        const Doubles ds = sqrt(max((doublesAt(l.qa) * t + doublesAt(l.qb)) * t + doublesAt(l.qc), broadcast(0.0))) /
-                           broadcast(focus.radius);
+        const Doubles ds = sqrt(max((doublesAt(l.qa) * t + doublesAt(l.qb)) * t + doublesAt(l.qc), broadcast(0.0))) *
+                           broadcast(1.0 / focus.radius);
         const MF inside = hn::And(focused, lessThan(ds, broadcast(1.0)));
         const VF nearness = hn::IfThenElseZero(inside, toFloats((broadcast(1.0) - ds) * broadcast(double(focus.openness))));
         const MF near = hn::And(inside, hn::Gt(nearness, zerof));
@@ -343,10 +344,10 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
         const MF pulsedOrLit = focus.opacity || focus.pulseLighting ? beyond : hn::FirstN(df, 0);
         VF pulse = zerof;
         if (!hn::AllFalse(df, pulsedOrLit)) {
-          const VF z = hn::Div(hn::Sub(value, hn::Set(df, focus.mean)), hn::Set(df, focus.sigma));
+          const VF z = hn::Mul(hn::Sub(value, hn::Set(df, focus.mean)), hn::Set(df, 1.0f / focus.sigma));
           const MF pulsed = hn::And(pulsedOrLit, hn::Lt(hn::Abs(z), hn::Set(df, 3.0f)));
           const VF exponent = hn::Mul(hn::Mul(hn::Set(df, -0.5f), z), z);
-          pulse = hn::IfThenElseZero(pulsed, eachLane(exponent, pulsed, [](float e) { return std::exp(e); }));
+          pulse = hn::IfThenElseZero(pulsed, hn::Exp(df, exponent));
         }
         const MF lifted = focus.opacity ? beyond : hn::FirstN(df, 0);
         if (!hn::AllFalse(df, lifted)) {
@@ -354,9 +355,10 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
           const VF unitAlpha = gatherFloats(lifted, focus.unitTable->data(), hn::Add(entryAt, three));
           const VF raised = hn::Min(hn::Add(unitAlpha, hn::Mul(nearness, pulse)), hn::Set(df, 0.999999f));
           const MF opaque = hn::And(lifted, hn::Gt(raised, zerof));
-          const float stepPower = focus.step;
+          // 1 - (1 - raised)^step; (1 - raised) >= 1e-6 has a logarithm.
+          const VF clear = hn::Sub(onef, raised);
           const VF corrected =
-              hn::Sub(onef, eachLane(hn::Sub(onef, raised), opaque, [stepPower](float x) { return std::pow(x, stepPower); }));
+              hn::Sub(onef, focus.step == 1.0f ? clear : hn::Exp(df, hn::Mul(hn::Log(df, clear), hn::Set(df, focus.step))));
           ca = hn::IfThenElse(lifted, hn::IfThenElseZero(opaque, corrected), ca);
         }
         if (focus.lighting && !hn::AllFalse(df, near)) {

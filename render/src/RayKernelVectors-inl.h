@@ -138,20 +138,10 @@ HWY_INLINE VF dot(VF a0, VF a1, VF a2, VF b0, VF b1, VF b2) {
 HWY_INLINE void unitOrX(VF& x, VF& y, VF& z) {
   const VF lengthSquared = dot(x, y, z, x, y, z);
   const MF zero = hn::Eq(lengthSquared, hn::Zero(df));
-  const VF length = hn::Sqrt(lengthSquared);
-  x = hn::IfThenElse(zero, hn::Set(df, 1.0f), hn::Div(x, length));
-  y = hn::IfThenZeroElse(zero, hn::Div(y, length));
-  z = hn::IfThenZeroElse(zero, hn::Div(z, length));
-}
-/// f(x) for the lanes `lanes` of x, by the library call the single-ray march makes.
-template <typename F>
-HWY_NOINLINE VF eachLane(VF x, MF lanes, F f) {
-  alignas(64) float v[RayPackets::kMostLanes];
-  hn::Store(x, df, v);
-  const LaneBits bits = bitsOf(lanes);
-  for (size_t lane = 0; lane < hn::Lanes(df); ++lane)
-    if ((bits >> lane) & 1u) v[lane] = f(v[lane]);
-  return hn::Load(df, v);
+  const VF inverseLength = hn::Div(hn::Set(df, 1.0f), hn::Sqrt(lengthSquared));
+  x = hn::IfThenElse(zero, hn::Set(df, 1.0f), hn::Mul(x, inverseLength));
+  y = hn::IfThenZeroElse(zero, hn::Mul(y, inverseLength));
+  z = hn::IfThenZeroElse(zero, hn::Mul(z, inverseLength));
 }
 /// Gathers 32-bit words base[index] for the lanes `lanes` (the others read base[0], which exists,
 /// and get 0).
