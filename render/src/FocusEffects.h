@@ -6,8 +6,8 @@
 #include "RayGeometry.h"
 #include "TransferTable.h"
 
+#include <algorithm>
 #include <cmath>
-#include <tuple>
 
 namespace voxlens::render_internal {
 
@@ -28,12 +28,24 @@ struct FocusEffects {
   float phi = 1.0f, globalSpecular = 0.0f;
   Vec3s lensLight;                           // world, unit, towards the light
 
-  /// Along a frame's line: |world(origin + direction t) - center|^2 = qa t^2 + qb t + qc, so that
-  /// a sample's distance to the centre costs a quadratic instead of a transform.
-  std::tuple<double, double, double> quadraticAlong(const RayFrame& f) const {
-    const Vec3d origin = indexToWorld.transform(f.origin) - center;
-    const Vec3d direction = indexToWorld.transform3x3(f.direction);
-    return {direction.lengthSqr(), 2.0 * origin.dot(direction), origin.lengthSqr()};
+  /// The focus along a march's lattice points k (at t = tStart + k * step) of a frame's line:
+  /// the squared distance to the centre over the squared radius, a (k - k0)^2 + nearest, so
+  /// that a sample's costs a quadratic in floats instead of a transform (centred on the nearest
+  /// point, it keeps its precision far along the ray), and the first point at depth t_min or
+  /// beyond, where local opacity acts.
+  struct Along {
+    float a = 0.0f, k0 = 0.0f, nearest = 0.0f;
+    int opacityFrom = 0;
+  };
+  Along along(const RayFrame& f, double tStart, double step) const {
+    const Vec3d origin = indexToWorld.transform(f.origin + f.direction * tStart) - center;
+    const Vec3d direction = indexToWorld.transform3x3(f.direction * step);
+    const double a = direction.lengthSqr(), k0 = -origin.dot(direction) / a;
+    const double inverseRadius2 = 1.0 / (radius * radius);
+    // Depth offset + t * worldPerIndex >= t_min from lattice point `from` on.
+    const double from = std::ceil(((opacityFrom - f.depthOffset) / f.worldPerIndex - tStart) / step);
+    return {float(a * inverseRadius2), float(k0), float((origin + direction * k0).lengthSqr() * inverseRadius2),
+            int(std::clamp(from, -1e9, 1e9))};
   }
 };
 

@@ -113,7 +113,7 @@ bool FrameTracer::packetRay(double px, double py, double jitter, PacketRay& pack
                    s.frame = piece;
                    s.sphereMap = inSphereMap;
                    s.focus = inFocus;
-                   if (inFocus) std::tie(s.qa, s.qb, s.qc) = focus_->quadraticAlong(f);
+                   if (inFocus) s.focusAlong = focus_->along(f, packet.tStart, settings_.step);
                  });
   packet.light = shadingFrame(ray.direction, settings_.shading);
   return packet.count > 0;

@@ -331,16 +331,14 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
       if (!kPlain && !hn::AllFalse(df, focused)) {
         // FocusEffects: (1 - d_s) * openness of the sphere's look, by the distance to its centre.
         const FocusEffects& focus = *packets.focus_;
-        const Doubles t = rayT();
-        const Doubles ds = sqrt(max((doublesAt(l.qa) * t + doublesAt(l.qb)) * t + doublesAt(l.qc), broadcast(0.0))) *
-                           broadcast(1.0 / focus.radius);
-        const MF inside = hn::And(focused, lessThan(ds, broadcast(1.0)));
-        const VF nearness = hn::IfThenElseZero(inside, toFloats((broadcast(1.0) - ds) * broadcast(double(focus.openness))));
+        const VF fromNearest = hn::Sub(hn::ConvertTo(df, k), hn::Load(df, l.focusK0));
+        const VF ds2 = hn::Add(hn::Mul(hn::Mul(hn::Load(df, l.focusA), fromNearest), fromNearest), hn::Load(df, l.focusNearest));
+        const MF inside = hn::And(focused, hn::Lt(ds2, onef));
+        const VF nearness = hn::IfThenElseZero(inside, hn::Mul(hn::Sub(onef, hn::Sqrt(ds2)), hn::Set(df, focus.openness)));
         const MF near = hn::And(inside, hn::Gt(nearness, zerof));
-        const Doubles depthHere = doublesAt(l.depthOffset) + t * doublesAt(l.worldPerIndex);
         // The pulse Gamma around the target's value (cut off at 3 sigma), beyond t_min: the
         // share of the focus' look a sample takes.
-        const MF beyond = hn::And(near, atLeast(depthHere, broadcast(focus.opacityFrom)));
+        const MF beyond = hn::AndNot(hn::RebindMask(df, hn::Lt(k, hn::Load(di, l.opacityFrom))), near);
         const MF pulsedOrLit = focus.opacity || focus.pulseLighting ? beyond : hn::FirstN(df, 0);
         VF pulse = zerof;
         if (!hn::AllFalse(df, pulsedOrLit)) {

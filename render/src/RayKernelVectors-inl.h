@@ -85,25 +85,11 @@ HWY_INLINE Doubles each(F f) {
 HWY_INLINE Doubles doublesAt(const double* at) { return each([&](int p) { return hn::Load(dd, at + p * hn::Lanes(dd)); }); }
 HWY_INLINE Doubles broadcast(double v) { return each([&](int) { return hn::Set(dd, v); }); }
 HWY_INLINE Doubles operator+(Doubles a, Doubles b) { return each([&](int p) { return hn::Add(a.part[p], b.part[p]); }); }
-HWY_INLINE Doubles operator-(Doubles a, Doubles b) { return each([&](int p) { return hn::Sub(a.part[p], b.part[p]); }); }
 HWY_INLINE Doubles operator*(Doubles a, Doubles b) { return each([&](int p) { return hn::Mul(a.part[p], b.part[p]); }); }
-HWY_INLINE Doubles operator/(Doubles a, Doubles b) { return each([&](int p) { return hn::Div(a.part[p], b.part[p]); }); }
-HWY_INLINE Doubles max(Doubles a, Doubles b) { return each([&](int p) { return hn::Max(a.part[p], b.part[p]); }); }
-HWY_INLINE Doubles sqrt(Doubles a) { return each([&](int p) { return hn::Sqrt(a.part[p]); }); }
 HWY_INLINE Doubles toDoubles(VI v) { return each([&](int p) { return hn::PromoteTo(dd, partOf(diPart, v, p)); }); }
 /// Doubles to floats (rounding to nearest).
 HWY_INLINE VF toFloats(Doubles a) {
   return joinParts(df, hn::DemoteTo(dfPart, a.part[0]), hn::DemoteTo(dfPart, a.part[kParts - 1]));
-}
-/// A comparison of doubles, per part.
-struct DoubleMask {
-  MD part[kParts];
-};
-template <typename Compare>
-HWY_INLINE DoubleMask compare(Doubles a, Doubles b, Compare c) {
-  DoubleMask m;
-  for (int p = 0; p < kParts; ++p) m.part[p] = c(a.part[p], b.part[p]);
-  return m;
 }
 
 /// Lane masks to and from bits (bit i: lane i).
@@ -116,18 +102,6 @@ HWY_INLINE MF maskOf(LaneBits lanes) {
   const uint8_t bits[8] = {uint8_t(lanes & 0xff), uint8_t(lanes >> 8)};
   return hn::LoadMaskBits(df, bits);
 }
-/// The lane mask of a comparison of doubles.
-HWY_INLINE MF maskOf(DoubleMask m) {
-  LaneBits lanes = 0;
-  for (int p = 0; p < kParts; ++p) {
-    uint8_t bits[8] = {};
-    hn::StoreMaskBits(dd, m.part[p], bits);
-    lanes |= LaneBits(bits[0]) << (p * hn::Lanes(dd));
-  }
-  return maskOf(lanes);
-}
-HWY_INLINE MF lessThan(Doubles a, Doubles b) { return maskOf(compare(a, b, [](VD x, VD y) { return hn::Lt(x, y); })); }
-HWY_INLINE MF atLeast(Doubles a, Doubles b) { return maskOf(compare(a, b, [](VD x, VD y) { return hn::Ge(x, y); })); }
 
 HWY_INLINE VF lerp(VF a, VF b, VF t) { return hn::Add(a, hn::Mul(hn::Sub(b, a), t)); }
 /// a0 * b0 + a1 * b1 + a2 * b2, in that order.

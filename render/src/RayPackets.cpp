@@ -47,9 +47,10 @@ bool RayPackets::resume(int lane) {
     l.tStart[lane] = ray.tStart;
     l.depthOffset[lane] = f.depthOffset;
     l.worldPerIndex[lane] = f.worldPerIndex;
-    l.qa[lane] = s.qa;
-    l.qb[lane] = s.qb;
-    l.qc[lane] = s.qc;
+    l.focusA[lane] = s.focusAlong.a;
+    l.focusK0[lane] = s.focusAlong.k0;
+    l.focusNearest[lane] = s.focusAlong.nearest;
+    l.opacityFrom[lane] = s.focusAlong.opacityFrom;
     l.k[lane] = int(first);
     l.last[lane] = int(last);
     const LaneBits bit = LaneBits(1) << lane;

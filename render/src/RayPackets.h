@@ -39,7 +39,7 @@ struct PacketRay {
     RayFrame frame;
     bool sphereMap = false;    // marched with the focus sphere's skip map, not the frame's
     bool focus = false;        // the lens' focus effects act on it
-    double qa = 0, qb = 0, qc = 0;  // FocusEffects::along(): the squared distance to the centre
+    FocusEffects::Along focusAlong;  // with `focus`
   };
   static constexpr int kMostStretches = 8;  // two pieces, each split into four by the sphere
   Stretch stretches[kMostStretches];
@@ -114,7 +114,8 @@ class RayPackets {
     /// the stretch's point at tStart; 1 / heading bounded, so that exits stay finite.
     float start[3][kMostLanes], heading[3][kMostLanes], inverseHeading[3][kMostLanes];
     double tStart[kMostLanes], depthOffset[kMostLanes], worldPerIndex[kMostLanes];
-    double qa[kMostLanes], qb[kMostLanes], qc[kMostLanes];
+    float focusA[kMostLanes], focusK0[kMostLanes], focusNearest[kMostLanes];  // FocusEffects::Along
+    int opacityFrom[kMostLanes];
     float light[3][kMostLanes], halfway[3][kMostLanes], view[3][kMostLanes];  // ShadingFrame
     int k[kMostLanes], last[kMostLanes];  // the lattice point to take, and the stretch's last one
     int taken[kMostLanes];                // the last lattice point taken: the next stretch resumes after it
