@@ -345,7 +345,7 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
           const VF z = hn::Mul(hn::Sub(value, hn::Set(df, focus.mean)), hn::Set(df, 1.0f / focus.sigma));
           const MF pulsed = hn::And(pulsedOrLit, hn::Lt(hn::Abs(z), hn::Set(df, 3.0f)));
           const VF exponent = hn::Mul(hn::Mul(hn::Set(df, -0.5f), z), z);
-          pulse = hn::IfThenElseZero(pulsed, hn::Exp(df, exponent));
+          pulse = hn::IfThenElseZero(pulsed, hn::CallExp(df, exponent));
         }
         const MF lifted = focus.opacity ? beyond : hn::FirstN(df, 0);
         if (!hn::AllFalse(df, lifted)) {
@@ -356,7 +356,7 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
           // 1 - (1 - raised)^step; (1 - raised) >= 1e-6 has a logarithm.
           const VF clear = hn::Sub(onef, raised);
           const VF corrected =
-              hn::Sub(onef, focus.step == 1.0f ? clear : hn::Exp(df, hn::Mul(hn::Log(df, clear), hn::Set(df, focus.step))));
+              hn::Sub(onef, focus.step == 1.0f ? clear : hn::CallExp(df, hn::Mul(hn::CallLog(df, clear), hn::Set(df, focus.step))));
           ca = hn::IfThenElse(lifted, hn::IfThenElseZero(opaque, corrected), ca);
         }
         if (focus.lighting && !hn::AllFalse(df, near)) {
