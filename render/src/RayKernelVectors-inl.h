@@ -46,7 +46,6 @@ using DFPart = hn::Half<DF>;
 using DIPart = hn::RebindToSigned<DFPart>;
 using DD = hn::Rebind<double, DFPart>;
 using VD = hn::Vec<DD>;
-using MD = hn::Mask<DD>;
 constexpr DFPart dfPart;
 constexpr DIPart diPart;
 constexpr DD dd;
