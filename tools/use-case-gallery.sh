@@ -14,7 +14,7 @@ trap 'rm -rf "$work"' EXIT
 # name, synth kind, click x y, lens radius (px)
 cases=(
   "bag baggage 322.5 226.8 60"
-  "chest chest 270.3 155.1 30"
+  "chest chest 270.3 155.1 40"
   "flow flow 319.5 191.5 45"
   "flights flights 326.5 184.5 30"
   "fibres fibres 266.5 212.5 30"

@@ -46,6 +46,8 @@ class RenderCommand final : public Command {
         ->expected(2)->excludes("--auto")->group(lensGroup);
     renderCmd->add_option("--lens-pulse", lensPulse, "local opacity's pulse MEAN SIGMA (default: fitted to the focus sphere)")
         ->expected(2)->excludes("--auto")->group(lensGroup);
+    renderCmd->add_option("--lens-blend", lens.blendPower, "the border blend's power K (rays go straight by (r/R)^K; --auto chooses 8)")
+        ->capture_default_str()->excludes("--auto")->group(lensGroup);
     renderCmd->add_option("--lens-light", lensLight, "turn the local light: AZIMUTH ELEVATION degrees")->expected(2)->group(lensGroup);
     renderCmd->add_option("--local-light", localLight, "on|off: specular and light vector vary in the focus sphere")->check(CLI::IsMember({"on", "off"}))->capture_default_str()->group(lensGroup);
     renderCmd->add_option("--local-opacity", localOpacity, "on|off: a Gaussian opacity pulse at the focus density")->check(CLI::IsMember({"on", "off"}))->capture_default_str()->group(lensGroup);

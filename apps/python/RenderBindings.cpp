@@ -304,6 +304,7 @@ void bindRendering(py::module_& m) {
       .def_readonly("alpha", &LensParams::alpha)
       .def_readonly("beta", &LensParams::beta)
       .def_readonly("t_min", &LensParams::tMin)
+      .def_readonly("blend", &LensParams::blendPower)
       .def_property_readonly("gap", [](const LensParams& l) -> py::object {
         return l.gap ? py::object(py::make_tuple(l.gap->x(), l.gap->y())) : py::object(py::none());
       })
@@ -317,7 +318,7 @@ void bindRendering(py::module_& m) {
       .def("__repr__", [](const LensParams& l) {
         std::ostringstream out;
         out << "LensParams(center=(" << l.center.x() << ", " << l.center.y() << "), radius=" << l.radius << ", alpha=" << l.alpha
-            << ", beta=" << l.beta << ", t_min=" << l.tMin;
+            << ", beta=" << l.beta << ", t_min=" << l.tMin << ", blend=" << l.blendPower;
         if (l.gap) out << ", gap=(" << l.gap->x() << ", " << l.gap->y() << ")";
         if (l.pulse) out << ", pulse=(" << l.pulse->mean << ", " << l.pulse->sigma << ")";
         const openvdb::math::Quatd& q = l.axisRotation;
@@ -329,10 +330,10 @@ void bindRendering(py::module_& m) {
                        std::optional<double> tMin, bool automatic, std::pair<double, double> axis, std::pair<double, double> light,
                        bool localLight, bool localOpacity, std::optional<double> animationSeconds, double animationDuration,
                        std::optional<std::pair<double, double>> gap, std::optional<std::pair<double, double>> pulse,
-                       std::optional<std::array<double, 4>> rotation) {
+                       std::optional<std::array<double, 4>> rotation, std::optional<double> blend) {
              if (automatic && (beta || tMin)) throw Error("Lens: auto=True chooses t_min and beta; give them or auto, not both");
-             if (automatic && (gap || pulse || rotation))
-               throw Error("Lens: auto=True chooses the gap, pulse and rotation; give them or auto, not both");
+             if (automatic && (gap || pulse || rotation || blend))
+               throw Error("Lens: auto=True chooses the gap, pulse, rotation and blend; give them or auto, not both");
              if (rotation && (axis.first != 0.0 || axis.second != 0.0))
                throw Error("Lens: rotation turns the fan as axis does; give one of them");
              if (!automatic && !tMin) throw Error("Lens: give t_min (mm from the eye along the lens axis), or auto=True to choose it from the data");
@@ -346,6 +347,7 @@ void bindRendering(py::module_& m) {
              lens.params.localOpacity = localOpacity;
              if (gap) lens.params.gap = openvdb::Vec2d(gap->first, gap->second);
              if (pulse) lens.params.pulse = ValuePulse{float(pulse->first), float(pulse->second)};
+             if (blend) lens.params.blendPower = *blend;
              validateLens(lens.params, std::numeric_limits<int>::max(), std::numeric_limits<int>::max());
              lens.automatic = automatic;
              lens.axisTurn = openvdb::Vec2d(axis.first, axis.second);
@@ -361,11 +363,12 @@ void bindRendering(py::module_& m) {
            py::arg("t_min") = std::nullopt, py::arg("auto") = false, py::arg("axis") = std::pair<double, double>(0.0, 0.0),
            py::arg("light") = std::pair<double, double>(0.0, 0.0), py::arg("local_light") = true, py::arg("local_opacity") = true,
            py::arg("animation_seconds") = std::nullopt, py::arg("animation_duration") = 0.8, py::arg("gap") = std::nullopt,
-           py::arg("pulse") = std::nullopt, py::arg("rotation") = std::nullopt,
+           py::arg("pulse") = std::nullopt, py::arg("rotation") = std::nullopt, py::arg("blend") = std::nullopt,
            "center (x, y) px, radius px, alpha (gathering), beta (scattering) and t_min (mm), or auto=True; axis and light "
            "turn the fan and the local light (azimuth, elevation degrees); animation_seconds renders the opening animation. "
-           "gap (x, y) px, pulse (mean, sigma) and rotation (x, y, z, w) give what auto chose (an image's lens has them), "
-           "as `voxlens render --lens-gap --lens-pulse --lens-rotation` takes them");
+           "gap (x, y) px, pulse (mean, sigma), rotation (x, y, z, w) and blend (the border blend's power, 2 by default) "
+           "give what auto chose (an image's lens has them), as `voxlens render --lens-gap --lens-pulse --lens-rotation "
+           "--lens-blend` takes them");
 
   volume.def("render", &render, py::kw_only(), py::arg("camera") = std::nullopt, py::arg("tf") = std::nullopt,
              py::arg("size") = std::pair<int, int>(1280, 720), py::arg("step") = 0.5, py::arg("shading") = true,

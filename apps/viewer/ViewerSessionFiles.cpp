@@ -22,7 +22,7 @@ Quatd quatOf(const nlohmann::json& j) {
 
 nlohmann::json lensJson(const LensParams& lens) {
   nlohmann::json j = {{"center", {lens.center.x(), lens.center.y()}}, {"radius", lens.radius}, {"alpha", lens.alpha},
-                      {"beta", lens.beta}, {"t_min", lens.tMin}, {"axis_rotation", quatJson(lens.axisRotation)},
+                      {"beta", lens.beta}, {"t_min", lens.tMin}, {"blend_power", lens.blendPower}, {"axis_rotation", quatJson(lens.axisRotation)},
                       {"light_rotation", quatJson(lens.lightRotation)}, {"local_lighting", lens.localLighting},
                       {"local_opacity", lens.localOpacity}, {"focus_specular", lens.focusSpecular}};
   if (lens.gap) j["gap"] = {lens.gap->x(), lens.gap->y()};
@@ -37,6 +37,7 @@ LensParams lensOf(const nlohmann::json& j) {
   lens.alpha = j.at("alpha").get<double>();
   lens.beta = j.at("beta").get<double>();
   lens.tMin = j.at("t_min").get<double>();
+  lens.blendPower = j.value("blend_power", 2.0);  // sessions saved before the power existed had the thesis' 2
   lens.axisRotation = quatOf(j.at("axis_rotation"));
   lens.lightRotation = quatOf(j.at("light_rotation"));
   lens.localLighting = j.at("local_lighting").get<bool>();

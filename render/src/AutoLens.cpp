@@ -18,6 +18,10 @@ using openvdb::Vec3d;
 
 namespace {
 
+/// The border blend's power autoLens gives: the fan's reach peaks at 0.76 of the lens radius,
+/// leaving the outer quarter of the disc to the pushed-away occluders (Lens.h).
+constexpr double kAutoBlendPower = 8.0;
+
 /// A visible sample of a ray, whatever lies in front of it.
 struct ProfileSample {
   Vec3d world;
@@ -259,9 +263,9 @@ AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const Render
       std::minmax_element(profile.begin(), profile.end(), [](const auto& a, const auto& b) { return a.value < b.value; });
   const double span = std::max(1e-6, double(highest->value) - double(lowest->value));
   const ValuePulse pulse{float(mean), float(std::max(std::sqrt(std::max(0.0, squares / count - mean * mean)), 0.02 * span))};
-  const auto ofTargetValue = [&](float value) { return std::abs(value - pulse.mean) <= 1.5f * pulse.sigma; };
   const auto ofTarget = [&](const RaySample& s) {
-    return s.depth >= front.depth - voxelSize && s.depth <= back.depth + voxelSize && ofTargetValue(s.value);
+    return s.depth >= front.depth - voxelSize && s.depth <= back.depth + voxelSize &&
+           std::abs(s.value - pulse.mean) <= 1.5f * pulse.sigma;
   };
 
   // Rings of plain rays about the click, out to the lens radius: how clear each is up to the
@@ -318,23 +322,32 @@ AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const Render
   // The fan turns from the gap towards the target's middle.
   lens.axisRotation = turning(planeGap.unitSafe(), (middle.world - focus).unitSafe()) * base.axisRotation;
   if (lens.localOpacity || lens.localLighting) lens.pulse = pulse;
+  lens.blendPower = kAutoBlendPower;
 
   // The fan covers the target: its radius across the view, carried to its depth, reached at
   // the largest fraction of the lens radius whose gathered rays still reach t_min about as
   // clear as the axis.
   const double clear = clearReach(raycaster, camera, plain, lens, choice.gapOpacity);
-  // The ray at s (of the lens radius) reaches (1 - s^2) s beta D + s^3 W sideways at the depth
-  // D past t_min of the target's middle, W the lens radius carried there: the fan, and the
-  // straight ray the border blend takes in. The fan's part peaks at s = 1/sqrt(3); the straight
-  // part alone reaches the target's edge at s = (radius / W)^(1/3). The target fills the disc
-  // out to the reach s*: beta makes the ray at s* meet its edge.
-  const double lensAtTarget = lens.radius * worldPerPixelAtTarget;
-  const double reach = std::min({clear, 0.95 * std::cbrt(targetRadius / lensAtTarget), 1.0 / std::sqrt(3.0)});
+  // The ray at s (of the lens radius) reaches (1 - s^k) s beta D + s^(k+1) W sideways at the
+  // depth D past t_min of the target's middle, W the lens radius carried there, k the blend
+  // power: the fan, and the straight ray the border blend takes in. The fan's part peaks at
+  // s = (k + 1)^(-1/k); the straight part alone reaches the target's edge at
+  // s = (radius / W)^(1/(k+1)). The target fills the disc out to the reach s*: beta makes the
+  // ray at s* meet its edge.
+  const double k = lens.blendPower, lensAtTarget = lens.radius * worldPerPixelAtTarget;
+  const double reach = std::min({clear, 0.95 * std::pow(targetRadius / lensAtTarget, 1.0 / (k + 1.0)), std::pow(k + 1.0, -1.0 / k)});
   const double behind = std::max((middle.world - focus).length(), voxelSize);
-  lens.beta = std::clamp((targetRadius - std::pow(reach, 3) * lensAtTarget) / ((1.0 - reach * reach) * reach * behind), 0.0, 50.0);
+  lens.beta = std::clamp((targetRadius - std::pow(reach, k + 1.0) * lensAtTarget) / ((1.0 - std::pow(reach, k)) * reach * behind),
+                         0.0, 50.0);
 
+  // What the target gives the disc: the samples past t_min that lie behind its front, within
+  // its radius of the clicked ray (values would miss a target whose density varies).
+  const Vec3d clicked = planeCenter.unitSafe();
+  const double margin = 2.0 * voxelSize;
   choice.targetShare = shareInDisc(raycaster, camera, plain, lens, [&](const RaySample& s) {
-    return s.depth >= lens.tMin && ofTargetValue(s.value);
+    const Vec3d fromEye = s.world - eye;
+    const double along = fromEye.dot(clicked), across = (fromEye - clicked * along).length();
+    return s.depth >= lens.tMin && along >= front.depth - margin && across <= targetRadius + margin;
   });
   return choice;
 }

@@ -16,6 +16,7 @@
 #include <tbb/parallel_for.h>
 
 #include <atomic>
+#include <cmath>
 #include <memory>
 #include <optional>
 #include <type_traits>
@@ -58,7 +59,13 @@ inline int scaled(int size, double scale) { return std::max(1, int(std::lround(s
 class LensFrame {
  public:
   LensFrame(const LensParams& lens, const RayGenerator& rays, const Vec3d& eye, double pixelScale)
-      : rays_(rays), eye_(eye), alpha_(lens.alpha), beta_(lens.beta), tMin_(lens.tMin), rotation_(lens.axisRotation) {
+      : rays_(rays),
+        eye_(eye),
+        alpha_(lens.alpha),
+        beta_(lens.beta),
+        tMin_(lens.tMin),
+        halfBlendPower_(lens.blendPower / 2.0),
+        rotation_(lens.axisRotation) {
     planeCenter_ = rays.planePoint(lens.center.x() * pixelScale, lens.center.y() * pixelScale);
     const openvdb::Vec2d gap = lens.gap.value_or(lens.center) * pixelScale;
     const Vec3d planeGap = rays.planePoint(gap.x(), gap.y());
@@ -75,8 +82,9 @@ class LensFrame {
 
   RayPath path(const Ray& straight, double px, double py) const {
     const Vec3d w = discOffset(px, py);
-    const double g = w.lengthSqr();  // s^2, the border blend
-    if (g >= 1.0) return RayPath::straight(straight);
+    const double s2 = w.lengthSqr();
+    if (s2 >= 1.0) return RayPath::straight(straight);
+    const double g = std::pow(s2, halfBlendPower_);  // s^k, the border blend
     const Vec3d& d = straight.direction;
     const Vec3d gathered = axis_ * (1.0 - alpha_) + d * alpha_;
     const Vec3d before = gathered * (1.0 - g) + d * g;
@@ -99,7 +107,7 @@ class LensFrame {
   const RayGenerator& rays_;
   Vec3d eye_, planeCenter_, axis_;
   double radius_ = 0.0;  // on the image plane at unit distance
-  double alpha_, beta_, tMin_;
+  double alpha_, beta_, tMin_, halfBlendPower_;
   openvdb::math::Quatd rotation_;
 };
 

@@ -15,6 +15,7 @@ void validateLens(const LensParams& lens, int width, int height) {
   if (!(lens.alpha >= 0.0 && lens.alpha <= 1.0)) refuse("--alpha (gathering) must be in [0, 1]");
   if (!(lens.beta >= 0.0) || !std::isfinite(lens.beta)) refuse("--beta (scattering) must be 0 or more");
   if (!(lens.tMin >= 0.0) || !std::isfinite(lens.tMin)) refuse("--tmin must be a depth of 0 or more");
+  if (!(lens.blendPower >= 1.0 && lens.blendPower <= 64.0)) refuse("--lens-blend (the border blend's power) must be in [1, 64]");
   if (!(lens.focusSpecular >= 0.0) || !std::isfinite(lens.focusSpecular)) refuse("focus specular must be 0 or more");
   if (!(lens.openness >= 0.0 && lens.openness <= 1.0)) refuse("openness must be in [0, 1]");
   if (lens.pulse && !(lens.pulse->sigma > 0.0f && std::isfinite(lens.pulse->sigma) && std::isfinite(lens.pulse->mean)))
@@ -42,6 +43,7 @@ std::string describedLens(const LensParams& lens) {
   std::ostringstream out;
   out << std::setprecision(4) << "centre " << lens.center.x() << " " << lens.center.y() << ", radius " << lens.radius
       << " px, alpha " << lens.alpha << ", beta " << lens.beta << ", t_min " << lens.tMin << " mm";
+  if (lens.blendPower != 2.0) out << ", border blend s^" << lens.blendPower;
   if (lens.gap) out << ", axis through the gap at " << lens.gap->x() << " " << lens.gap->y();
   const double turned = fanTurnDegrees(lens);
   if (turned >= 0.05) out << std::setprecision(3) << ", fan turned " << turned << " deg";

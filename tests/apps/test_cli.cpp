@@ -229,11 +229,12 @@ TEST(Cli, RenderWithTheLensAndRefuseBadLensParameters) {
   expectCleanFailure(render + " --lens 67 39", "--lens needs --tmin (or --auto", png);
   expectCleanFailure(render + " --auto", "lens options need --lens FX FY", png);
   expectCleanFailure(render + " --lens 2 2 --auto", "meets nothing visible", png);
-  // A lens given as numbers, as the viewer chose it: gap, pulse and the fan's rotation.
-  ASSERT_EQ(runVoxlens(render + " --lens 67 39 --tmin 900 --lens-gap 70 40 --lens-pulse 40 20 --lens-rotation 0 0.1 0 0.995"), 0);
+  // A lens given as numbers, as the viewer chose it: gap, pulse, the fan's rotation and the blend.
+  ASSERT_EQ(runVoxlens(render + " --lens 67 39 --tmin 900 --lens-gap 70 40 --lens-pulse 40 20 --lens-rotation 0 0.1 0 0.995 --lens-blend 8"), 0);
   fs::remove(png);
   expectCleanFailure(render + " --lens 67 39 --tmin 900 --lens-gap 170 40", "gap (170, 40) is off the 160x90 image", png);
   expectCleanFailure(render + " --lens 67 39 --tmin 900 --lens-pulse 40 0", "sigma over 0", png);
+  expectCleanFailure(render + " --lens 67 39 --tmin 900 --lens-blend 0.5", "--lens-blend (the border blend's power) must be in [1, 64]", png);
   expectCleanFailure(render + " --lens 67 39 --tmin 900 --lens-rotation 0 0 0 0", "--lens-rotation", png);
   // Numbers autoLens would choose are not taken beside --auto (CLI11's usage error).
   std::string err;

@@ -175,7 +175,8 @@ TEST(Serve, AClientDrivesItsOwnSessionAndItsFramesAreVoxlensRenders) {
   std::ostringstream options;
   options << std::setprecision(17) << " --lens " << lens.at("center").at(0).get<double>() << " " << lens.at("center").at(1).get<double>()
           << " --radius " << lens.at("radius").get<double>() << " --alpha " << lens.at("alpha").get<double>() << " --beta "
-          << lens.at("beta").get<double>() << " --tmin " << lens.at("t_min").get<double>() << " --lens-rotation";
+          << lens.at("beta").get<double>() << " --tmin " << lens.at("t_min").get<double>() << " --lens-blend "
+          << lens.at("blend_power").get<double>() << " --lens-rotation";
   for (const auto& c : lens.at("axis_rotation")) options << " " << c.get<double>();
   if (lens.contains("gap")) options << " --lens-gap " << lens.at("gap").at(0).get<double>() << " " << lens.at("gap").at(1).get<double>();
   if (lens.contains("pulse"))

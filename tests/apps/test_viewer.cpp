@@ -220,7 +220,7 @@ TEST(Viewer, RenderReproducesTheWindowsStereoAndLensFrames) {
   EXPECT_NE(session.state()["message"].get<std::string>().find("of the disc; t_min"), std::string::npos);
   std::ostringstream options;
   options << std::setprecision(17) << " --lens " << lens.center.x() << " " << lens.center.y() << " --radius " << lens.radius
-          << " --alpha " << lens.alpha << " --beta " << lens.beta << " --tmin " << lens.tMin;
+          << " --alpha " << lens.alpha << " --beta " << lens.beta << " --tmin " << lens.tMin << " --lens-blend " << lens.blendPower;
   const openvdb::math::Quatd& q = lens.axisRotation;
   options << " --lens-rotation " << q.x() << " " << q.y() << " " << q.z() << " " << q.w();
   if (lens.gap) options << " --lens-gap " << lens.gap->x() << " " << lens.gap->y();

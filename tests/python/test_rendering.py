@@ -146,8 +146,9 @@ def test_the_lens_stereo_and_surface_are_the_clis(bag, tmp_path):
     # What auto chose, given back as numbers (as the viewer hands its lens to the CLI), is the same lens.
     chosen = image.lens
     again = voxlens.Lens(center=chosen.center, radius=chosen.radius, alpha=chosen.alpha, beta=chosen.beta,
-                         t_min=chosen.t_min, gap=chosen.gap, pulse=chosen.pulse, rotation=chosen.rotation)
-    assert chosen.pulse is not None and len(chosen.rotation) == 4
+                         t_min=chosen.t_min, gap=chosen.gap, pulse=chosen.pulse, rotation=chosen.rotation,
+                         blend=chosen.blend)
+    assert chosen.pulse is not None and len(chosen.rotation) == 4 and chosen.blend == 8
     assert voxlens.encode_png(volume.render(size=(320, 180), lens=again)) == png
     _, png = cli("--lens", x, y, "--radius", 30, "--tmin", 200, "--beta", 0.5, "--alpha", 0.2, "--lens-axis", 10, -5)
     lens = voxlens.Lens(center=(x, y), radius=30, t_min=200, beta=0.5, alpha=0.2, axis=(10, -5))
@@ -199,8 +200,12 @@ def test_bad_render_options_raise_the_clis_errors(bag):
         voxlens.Lens(center=(10, 10))
     with pytest.raises(voxlens.Error, match="not both"):
         voxlens.Lens(center=(10, 10), auto=True, t_min=3.0)
-    with pytest.raises(voxlens.Error, match="auto=True chooses the gap, pulse and rotation"):
+    with pytest.raises(voxlens.Error, match="auto=True chooses the gap, pulse, rotation and blend"):
         voxlens.Lens(center=(10, 10), auto=True, pulse=(1.0, 0.5))
+    with pytest.raises(voxlens.Error, match="not both"):
+        voxlens.Lens(center=(10, 10), auto=True, blend=4)
+    with pytest.raises(voxlens.Error, match="border blend's power"):
+        voxlens.Lens(center=(10, 10), t_min=3.0, blend=0.5)
     with pytest.raises(voxlens.Error, match="rotation turns the fan as axis does"):
         voxlens.Lens(center=(10, 10), t_min=3.0, axis=(5, 0), rotation=(0, 0, 0, 1))
     with pytest.raises(voxlens.Error, match="Lens: rotation is not a rotation"):

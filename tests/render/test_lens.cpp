@@ -316,6 +316,8 @@ TEST(Lens, BadParametersAreRefused) {
   refused([](LensParams& l) { l.center = Vec2d(10.0, 500.0); }, "off the 320x180 image");
   refused([](LensParams& l) { l.gap = Vec2d(330.0, 10.0); }, "gap (330, 10) is off the 320x180 image");
   refused([](LensParams& l) { l.pulse = ValuePulse{100.0f, 0.0f}; }, "sigma over 0");
+  refused([](LensParams& l) { l.blendPower = 0.5; }, "border blend's power");
+  refused([](LensParams& l) { l.blendPower = std::nan(""); }, "border blend's power");
   Camera orthographic = bag.view.camera;
   orthographic.orthographic = true;
   RenderSettings settings = bag.view.settings;

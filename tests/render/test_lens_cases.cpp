@@ -137,7 +137,7 @@ UseCase polylineCase(const char* kind, int size, double radius) {
 }
 
 UseCase bagCase() { return frontView("bag 256^3", synthBaggage(256), baggagePreset(2), kBagShuriken, 30.0); }
-UseCase chestCase() { return frontView("chest 256^3", synthChest(256), ctPreset("soft-tissue"), kChestTumour, 30.0); }
+UseCase chestCase() { return frontView("chest 256^3", synthChest(256), ctPreset("soft-tissue"), kChestTumour, 40.0); }
 
 /// What a use-case must keep: the lens' share of the disc's opacity, its ratio to the plain
 /// share, and the ratio of the footprints.
@@ -146,9 +146,9 @@ struct Floors {
 };
 
 void expectAtLeast(const Measured& m, const Floors& floors) {
-  // The share autoLens reports knows only the target's values, not the ground truth: measured,
-  // it is 0.01 to 0.25 off the ground truth's (0.07 against 0.32 on the real tracts, whose
-  // callosal fibres' density varies more across the disc than along the clicked ray).
+  // The share autoLens reports knows only where the clicked ray meets the target, not the ground
+  // truth: measured, it is 0.01 to 0.23 off the ground truth's (0.39 against 0.63 on the real
+  // tracts, whose corpus callosum arches up towards the eye away from the clicked ray).
   EXPECT_NEAR(m.chosen.targetShare, m.lens.share, 0.27);
   EXPECT_GE(m.lens.share, floors.share);
   EXPECT_GE(m.lens.share, floors.shareGain * m.plain.share);
@@ -258,60 +258,59 @@ UseCase realCorpusCallosum() {
   options.radius = 7.5;
   Volume volume = synthDensity(tagged, options, "corpus callosum");
   const TransferFunction tf = densityPreset(0.0f, volume.info.valueMax);
-  return frontView("stroke.trk.gz 256^3", std::move(volume), tf, kHiddenLines, 60.0);  // from above (+z, superior)
+  return frontView("stroke.trk.gz 256^3", std::move(volume), tf, kHiddenLines, 75.0);  // from above (+z, superior)
 }
 
-// Measured, lens radius 60 px: corpus callosum 0.075 -> 0.325 (4.3x), footprint 2995 -> 6140
-// (2.0x). Met: 0.3 and 3x the share; not met: the footprint's 3x.
+// Measured, lens radius 75 px: corpus callosum 0.057 -> 0.625 (11x), footprint 3588 -> 13324
+// (3.7x). All three targets met.
 TEST(LensUseCases, RealTractsTheCorpusCallosumUnderTheCortex) {
-  expectAtLeast(measure(realCorpusCallosum(), std::nullopt), {0.32, 4.0, 2.0});
+  expectAtLeast(measure(realCorpusCallosum(), std::nullopt), {0.6, 9.0, 3.5});
 }
 
 // The targets for every use-case: share >= 0.3, share >= 3x plain, footprint >= 3x
 // plain. The floors below are what the automatic lens gives today (measured, 640x360), a little
 // under; where a target is not met the comment says so.
 
-// Measured, lens radius 30 px: shuriken's share of the disc 0.024 -> 0.237 (10x), footprint
-// 425 -> 1031 (2.4x). Not met: 0.3 and the footprint's 3x. The shuriken lies a few mm behind
-// t_min, so the fan spreads wide (beta 5.3) to take it in.
+// Measured, lens radius 30 px: shuriken's share of the disc 0.024 -> 0.596 (25x), footprint
+// 425 -> 2000 (4.7x). All three met.
 TEST(LensUseCases, BagTheShurikenBetweenTheMugs) {
   const UseCase c = bagCase();
-  expectAtLeast(measure(c, c.camera.project(Vec3d(325.0, 205.0, 372.0) - Vec3d(1.25), 640, 360)), {0.22, 8.0, 2.2});
+  expectAtLeast(measure(c, c.camera.project(Vec3d(325.0, 205.0, 372.0) - Vec3d(1.25), 640, 360)), {0.57, 20.0, 4.4});
 }
 
-// Measured: tumour 0.048 -> 0.138 (2.9x), footprint 814 -> 1099 (1.35x): the rib gap lets the
-// axis through with opacity 0.37 of the chest wall still in front. Not met: 0.3 and 3x.
+// Measured, lens radius 40 px: tumour 0.027 -> 0.315 (12x), footprint 814 -> 3166 (3.9x),
+// through the rib gap with opacity 0.3 of the chest wall still in front. All three met.
 TEST(LensUseCases, ChestTheTumourBehindTheRibs) {
   const UseCase c = chestCase();
-  expectAtLeast(measure(c, c.camera.project(Vec3d(135.0, 232.5, 296.0) - Vec3d(200.0 / 256.0), 640, 360)), {0.13, 2.6, 1.3});
+  expectAtLeast(measure(c, c.camera.project(Vec3d(135.0, 232.5, 296.0) - Vec3d(200.0 / 256.0), 640, 360)), {0.3, 10.0, 3.6});
 }
 
-// Measured, lens radius 45 px: vortex 0.104 -> 0.304 (2.9x) at 256^3, 0.096 -> 0.316 (3.3x)
-// at 512^3; footprint 2.2x and 2.3x. Not met: the footprint's 3x (the vortex already fills a
-// fifth of the disc).
+// Measured, lens radius 45 px: vortex 0.104 -> 0.609 (5.9x) at 256^3, 0.096 -> 0.646 (6.7x)
+// at 512^3; footprint 4.0x and 4.1x. All three met.
 TEST(LensUseCases, FlowTheVortexAmongTheStreamBundles) {
   for (int size : {256, 512}) {
     const UseCase c = polylineCase("flow", size, 45.0);
-    expectAtLeast(measure(c, std::nullopt), {0.29, 2.8, 2.1});
+    expectAtLeast(measure(c, std::nullopt), {0.58, 5.5, 3.8});
   }
 }
 
-// Measured, lens radius 30 px: holding pattern 0.051 -> 0.303 (5.9x) at 256^3, 0.044 -> 0.250
-// (5.7x) at 512^3; footprint 3.2x at both. Met at 256^3; at 512^3 the share is 0.250.
+// Measured, lens radius 30 px: holding pattern 0.051 -> 0.500 (9.8x) at 256^3, 0.044 -> 0.497
+// (11x) at 512^3; footprint 5.1x and 5.8x. All three met.
 TEST(LensUseCases, FlightsTheHoldingPatternUnderTheAirways) {
   for (int size : {256, 512}) {
     const UseCase c = polylineCase("flights", size, 30.0);
-    expectAtLeast(measure(c, std::nullopt), {size == 256 ? 0.29 : 0.24, 5.0, 3.0});
+    expectAtLeast(measure(c, std::nullopt), {0.47, 9.0, 4.9});
   }
 }
 
-// Measured, lens radius 30 px: bridge 0.068 -> 0.310 (4.6x) at 256^3, 0.038 -> 0.287 (7.6x) at
-// 512^3; footprint 1.4x and 1.5x. Met at 256^3: 0.3 and 3x the share; not met: 0.3 at 512^3, and the
-// footprint's 3x (the bridge, 70 x 60 mm, is wider than the disc: little to magnify).
+// Measured, lens radius 30 px: bridge 0.068 -> 0.644 (9.5x) at 256^3, 0.038 -> 0.649 (17x) at
+// 512^3; footprint 2.0x and 2.1x. Not met: the footprint's 3x. The bridge, 70 x 60 mm, is wider
+// than the disc, and plain rays between its fascicles already meet it in 40% of the disc's
+// pixels (34% at 60 px), so no lens can triple that.
 TEST(LensUseCases, FibresTheBridgeUnderTheFascicles) {
   for (int size : {256, 512}) {
     const UseCase c = polylineCase("fibres", size, 30.0);
-    expectAtLeast(measure(c, std::nullopt), {size == 256 ? 0.3 : 0.28, 4.0, 1.4});
+    expectAtLeast(measure(c, std::nullopt), {0.62, 9.0, 1.9});
   }
 }
 

@@ -232,7 +232,8 @@ def main():
         subprocess.run([VOXLENS, "render", bag, "--camera", camera, "--preset", str(int(final["preset"])),
                         "--size", f"{WIDTH}x{HEIGHT}", "--lens", repr(lens["center"][0]), repr(lens["center"][1]),
                         "--radius", repr(lens["radius"]), "--alpha", repr(lens["alpha"]), "--beta", repr(lens["beta"]),
-                        "--tmin", repr(lens["t_min"]), "--lens-rotation", *map(repr, lens["axis_rotation"]),
+                        "--tmin", repr(lens["t_min"]), "--lens-blend", repr(lens["blend_power"]),
+                        "--lens-rotation", *map(repr, lens["axis_rotation"]),
                         *(["--lens-gap", *map(repr, lens["gap"])] if "gap" in lens else []),
                         *(["--lens-pulse", repr(lens["pulse"]["mean"]), repr(lens["pulse"]["sigma"])] if "pulse" in lens else []),
                         "-o", reference], check=True, stdout=subprocess.DEVNULL)

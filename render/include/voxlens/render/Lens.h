@@ -8,10 +8,17 @@
 /// at unit distance from the eye e, d the pixel's straight direction and a the axis through f:
 ///   r(x) = (1 - alpha) a + alpha d                                   (gathering)
 ///   p(x,t) = e + r t + beta w (t - t_min) for t >= t_min, w = (x - f) / R   (scattering)
-///   marched ray = (1 - g) p + g (e + d t), g = (|x - f| / R)^2       (smooth border)
+///   marched ray = (1 - g) p + g (e + d t), g = (|x - f| / R)^k       (smooth border)
 /// With w in units of the lens radius, beta is how far rim rays spread sideways per unit depth
 /// past t_min (beta = 1: 45 degrees), and enlarging R magnifies the target as in the thesis'
 /// Figure 4.7i. Each marched ray is two straight pieces with a kink at t_min.
+///
+/// The border blend's power k (LensParams::blendPower) is the thesis' f(d) = d^2 at k = 2. The
+/// fan's sideways reach, (1 - s^k) s beta, peaks at s = (k + 1)^(-1/k) of the radius (0.58 at
+/// k = 2, 0.76 at k = 8): inside that the target is magnified, outside it the pushed-away
+/// occluders are compressed into a band that meets the plain image at the rim. A higher k
+/// gives more of the disc to the target and narrows that band (the thesis' section 4.7 notes
+/// the compression).
 ///
 /// Readings where the thesis is open:
 /// - The axis rotation turns the fanned part of the rays about the focus point c = e + t_min a,
@@ -58,6 +65,7 @@ struct LensParams {
   double alpha = 0.0;               ///< gathering: 0 all rays follow the axis, 1 straight rays
   double beta = 1.0;                ///< scattering past t_min (see the file comment)
   double tMin = 0.0;                ///< world distance from the eye along the axis
+  double blendPower = 2.0;          ///< k of the border blend g = s^k, in [1, 64] (see the file comment)
   openvdb::math::Quatd axisRotation = openvdb::math::Quatd::identity();   ///< turns the fan about c
   openvdb::math::Quatd lightRotation = openvdb::math::Quatd::identity();  ///< turns l_lens from -a
   bool localLighting = true;        ///< specular and light vector vary in the focus sphere
@@ -68,8 +76,9 @@ struct LensParams {
   double openness = 1.0;            ///< scales the local effects (animation); 0: no lens at all
 };
 
-/// @throw Error for radius <= 0, alpha outside [0, 1], beta < 0, t_min < 0, a centre or gap off
-/// the width x height image, openness outside [0, 1], or a pulse of sigma <= 0.
+/// @throw Error for radius <= 0, alpha outside [0, 1], beta < 0, t_min < 0, a blend power outside
+/// [1, 64], a centre or gap off the width x height image, openness outside [0, 1], or a pulse of
+/// sigma <= 0.
 void validateLens(const LensParams& lens, int width, int height);
 
 /// One line for people: "centre 320 180, radius 60 px, alpha 0, beta 1.2, t_min 298 mm", then
@@ -88,8 +97,9 @@ struct AutoLens {
   LensParams lens;
   double targetFrom = 0.0, targetTo = 0.0;  ///< where the clicked ray meets the target (depths)
   double gapOpacity = 0.0;                  ///< opacity the axis meets on its way to the target
-  /// Of the disc's opacity, the mean share that samples of the target's values past t_min give
-  /// (over a 16 x 16 grid of the disc's rays): what the target gives the disc.
+  /// Of the disc's opacity, the mean share that samples past t_min in the target's place give
+  /// (behind its front, within its radius of the clicked ray; over a 16 x 16 grid of the disc's
+  /// rays): what the target gives the disc.
   double targetShare = 0.0;
 };
 
@@ -105,6 +115,9 @@ struct AutoLens {
 ///   the gap towards the target's middle (axisRotation);
 /// - the local opacity's pulse and the focus' shine fitted to the target's values (their mean
 ///   and standard deviation), not to everything in the focus sphere;
+/// - the border blend's power 8 (the fan's reach peaks at 0.76 of the radius), which left the
+///   targets of the use-cases (tests/render/test_lens_cases.cpp) 1.7x to 2.2x the share of the
+///   disc that the thesis' 2 gave them;
 /// - beta from the target's radius on screen (the last ring most of whose rays meet the
 ///   target's values at its depth), so that the target fills the disc as far out as the border
 ///   blend lets it (see the comment in AutoLens.cpp) and the gathered rays get through clear.
