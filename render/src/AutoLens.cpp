@@ -262,7 +262,15 @@ AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const Render
   const auto [lowest, highest] =
       std::minmax_element(profile.begin(), profile.end(), [](const auto& a, const auto& b) { return a.value < b.value; });
   const double span = std::max(1e-6, double(highest->value) - double(lowest->value));
-  const ValuePulse pulse{float(mean), float(std::max(std::sqrt(std::max(0.0, squares / count - mean * mean)), 0.02 * span))};
+  double sigma = std::max(std::sqrt(std::max(0.0, squares / count - mean * mean)), 0.02 * span);
+  // The pulse lifts only values the transfer function shows (its 3 sigma, where local opacity
+  // cuts it off, a little inside them): the hidden ones about them are empty space (air, a
+  // density's faint tails), which it would fill with fog, and which the focus sphere would then
+  // have to march.
+  const TransferFunction& tf = raycaster.transferFunction();
+  for (const auto& [lo, hi] : tf.visibleValues().intervals)
+    if (mean >= lo && mean <= hi) sigma = std::min({sigma, 0.33 * (mean - lo), 0.33 * (double(hi) - mean)});
+  const ValuePulse pulse{float(mean), float(sigma)};
   const auto ofTarget = [&](const RaySample& s) {
     return s.depth >= front.depth - voxelSize && s.depth <= back.depth + voxelSize &&
            std::abs(s.value - pulse.mean) <= 1.5f * pulse.sigma;
@@ -302,7 +310,6 @@ AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const Render
 
   // The gap: of those rays, the one whose way to the target, up to its depth and from there
   // across to the clicked ray, is clearest (nearer the click by a little when they tie).
-  const TransferFunction& tf = raycaster.transferFunction();
   const Vec3d approachPoint = eye + planeCenter.unitSafe() * approach;
   std::size_t best = 0;
   double bestCost = 2.0;

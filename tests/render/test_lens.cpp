@@ -99,9 +99,9 @@ Revealed revealed(const Volume& volume, int label, const Camera& camera, RenderS
 }
 
 // Measured (256^3 bag, 640x360): presets 0..5 show 0, 0, 15.3, 0, 0, 0% of the shuriken's
-// footprint; the auto lens (60 px) at the gap between the mugs under preset 2 shows 79.8% of its
-// own (669 pixels; 93.2% before the target was found by change points and its fan fitted to the
-// target's screen radius).
+// footprint; the auto lens (60 px) at the gap between the mugs under preset 2 shows 71.2% of its
+// own, 1751 of 2459 pixels (79.8% of 669 with the thesis' border blend, before the pulse was kept
+// to values the preset shows).
 TEST(Lens, NoBagPresetRevealsTheShurikenButTheAutoLensDoes) {
   const Volume& bag = bag256();
   const ShurikenView view = shurikenView(Raycaster(bag));
@@ -111,7 +111,7 @@ TEST(Lens, NoBagPresetRevealsTheShurikenButTheAutoLensDoes) {
       revealed(bag, kBagShuriken, view.camera, view.settings, presets, baggagePreset(2), view.glimpse, 60.0);
   EXPECT_GT(r.lens.footprint, 100);
   EXPECT_LT(r.bestPreset, 0.2);
-  EXPECT_GT(r.lens.share(), 0.75);
+  EXPECT_GT(r.lens.share(), 0.7);
 }
 
 // Measured (256^3 chest, 640x360): the bone, soft-tissue and lung presets show 0, 12.3 and 0% of
@@ -266,13 +266,20 @@ TEST(Lens, StraightLensRaysEqualPlainRays) {
   EXPECT_LE(maxDifference(bag.render(straight), bag.render(std::nullopt)), 1.0f / 255.0f);
 }
 
+/// The bag's auto lens with an opacity pulse twice as wide, which reaches below the preset's
+/// threshold (into air): the focus sphere is then marched with a skip map of its own.
+LensParams liftingHiddenValues(const BagLens& bag) {
+  LensParams lens = bag.lens;
+  lens.pulse->sigma *= 2.0f;
+  EXPECT_FALSE(bag.raycaster.transferFunction().visibleValues().contains(lens.pulse->mean - 3.0f * lens.pulse->sigma));
+  return lens;
+}
+
 TEST(Lens, SkippingStaysExactWithTheLens) {
-  // The auto lens' opacity pulse here reaches below the preset's threshold (into the clothes'
-  // densities): the focus sphere is marched with its own skip map, which must drop only samples
-  // of zero opacity too.
+  // The sphere's own skip map must drop only samples of zero opacity too.
   BagLens bag;
   RenderSettings settings = bag.view.settings;
-  settings.lens = bag.lens;
+  settings.lens = liftingHiddenValues(bag);
   settings.lens->axisRotation = openvdb::math::Quatd(Vec3d(0, 1, 0), 0.3);
   settings.lens->lightRotation = openvdb::math::Quatd(Vec3d(1, 0, 0), 0.5);
   const Image skipped = bag.raycaster.render(bag.view.camera, settings);
@@ -286,7 +293,7 @@ TEST(Lens, TheSphereSkipMapIsKeptOnlyForTheSameSphere) {
   // kept one.
   BagLens bag;
   RenderSettings settings = bag.view.settings;
-  settings.lens = bag.lens;
+  settings.lens = liftingHiddenValues(bag);
   const Image first = bag.raycaster.render(bag.view.camera, settings);
   EXPECT_EQ(maxDifference(first, bag.raycaster.render(bag.view.camera, settings)), 0.0f);
   bag.raycaster.setTransferFunction(baggagePreset(3.0));

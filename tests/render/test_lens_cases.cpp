@@ -271,7 +271,7 @@ TEST(LensUseCases, RealTractsTheCorpusCallosumUnderTheCortex) {
 // plain. The floors below are what the automatic lens gives today (measured, 640x360), a little
 // under; where a target is not met the comment says so.
 
-// Measured, lens radius 30 px: shuriken's share of the disc 0.024 -> 0.596 (25x), footprint
+// Measured, lens radius 30 px: shuriken's share of the disc 0.024 -> 0.587 (24x), footprint
 // 425 -> 2000 (4.7x). All three met.
 TEST(LensUseCases, BagTheShurikenBetweenTheMugs) {
   const UseCase c = bagCase();
@@ -294,7 +294,7 @@ TEST(LensUseCases, FlowTheVortexAmongTheStreamBundles) {
   }
 }
 
-// Measured, lens radius 30 px: holding pattern 0.051 -> 0.500 (9.8x) at 256^3, 0.044 -> 0.497
+// Measured, lens radius 30 px: holding pattern 0.051 -> 0.521 (10x) at 256^3, 0.044 -> 0.498
 // (11x) at 512^3; footprint 5.1x and 5.8x. All three met.
 TEST(LensUseCases, FlightsTheHoldingPatternUnderTheAirways) {
   for (int size : {256, 512}) {

@@ -114,7 +114,8 @@ struct AutoLens {
 ///   fan would have to turn more than 45 degrees from to face the target. The fan turns from
 ///   the gap towards the target's middle (axisRotation);
 /// - the local opacity's pulse and the focus' shine fitted to the target's values (their mean
-///   and standard deviation), not to everything in the focus sphere;
+///   and standard deviation), not to everything in the focus sphere, the pulse narrowed so that
+///   its 3 sigma stay within the values the transfer function shows: it lifts no empty space;
 /// - the border blend's power 8 (the fan's reach peaks at 0.76 of the radius), which left the
 ///   targets of the use-cases (tests/render/test_lens_cases.cpp) 1.7x to 2.2x the share of the
 ///   disc that the thesis' 2 gave them;
