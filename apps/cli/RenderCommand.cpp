@@ -114,11 +114,12 @@ class RenderCommand final : public Command {
       lens.localOpacity = localOpacity == "on";
       if (!lensGap.empty()) lens.gap = openvdb::Vec2d(lensGap[0], lensGap[1]);
       if (!lensPulse.empty()) lens.pulse = ValuePulse{float(lensPulse[0]), float(lensPulse[1])};
-      job.lens = LensRequest{lens, lensAuto, turn(lensAxis), turn(lensLight), animFrame >= 0.0 ? std::optional<double>(animFrame) : std::nullopt,
-                             animDuration};
+      std::optional<openvdb::math::Quatd> rotation;
       if (!lensRotation.empty())
-        job.lens->axisRotation = savedRotation(openvdb::math::Quatd(lensRotation[0], lensRotation[1], lensRotation[2], lensRotation[3]),
-                                               "--lens-rotation");
+        rotation = savedRotation(openvdb::math::Quatd(lensRotation[0], lensRotation[1], lensRotation[2], lensRotation[3]),
+                                 "--lens-rotation");
+      job.lens = LensRequest{lens, lensAuto, turn(lensAxis), turn(lensLight), animFrame >= 0.0 ? std::optional<double>(animFrame) : std::nullopt,
+                             animDuration, rotation};
     }
     if (stereo) job.stereo = StereoPair{eyeSeparation};
     if (surfaceOpt->count() > 0) job.surfaceIso = surfaceIso;
