@@ -53,6 +53,7 @@ FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, c
     throw Error("the layer behind the volume must have the frame's size");
   if (settings.startOpacity && settings.startOpacity->size() != size_t(width) * size_t(height))
     throw Error("the rays' start opacities must be one per pixel of the frame");
+  boxOnImage_ = outlineOnImage(camera);
   if (!settings.lens || settings.lens->openness <= 0.0) return;
   if (settings.behind) throw Error("the lens cannot be combined with a surface layer yet");
   if (camera.orthographic) throw Error("the lens needs a perspective camera");
@@ -96,6 +97,22 @@ FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, c
   focus.lensLight = Vec3s(lens.lightRotation.rotateVector(lensLight).unitSafe());
 }
 
+openvdb::BBoxd FrameTracer::outlineOnImage(const Camera& camera) const {
+  const openvdb::BBoxd everything(Vec3d(-1e300), Vec3d(1e300));
+  if (settings_.lens && settings_.lens->openness > 0.0) return everything;
+  // The sampled box of IndexPath, [0, dims - 1] in index space.
+  const Vec3d hi = (impl_.dims - Coord(1)).asVec3d();
+  openvdb::BBoxd outline;
+  for (int corner = 0; corner < 8; ++corner) {
+    const Vec3d index((corner & 1) ? hi.x() : 0.0, (corner & 2) ? hi.y() : 0.0, (corner & 4) ? hi.z() : 0.0);
+    const Vec3d world = impl_.grid->transform().indexToWorld(index);
+    if (!camera.orthographic && (world - camera.eye()).dot(camera.forward()) <= 0.0) return everything;
+    const openvdb::Vec2d at = camera.project(world, width, height);
+    outline.expand(Vec3d(at.x(), at.y(), 0.0));
+  }
+  outline.expand(1.0);  // a pixel to spare (and z in [-1, 1])
+  return outline;
+}
 
 bool FrameTracer::packetRay(double px, double py, double jitter, PacketRay& packet) const {
   packet.count = 0;

@@ -161,7 +161,7 @@ class FrameTracer {
     const auto refill = [&](int lane) {
       for (; next < count; ++next) {
         const RayAt r = rayAt(next);
-        if (packetRay(r.px, r.py, r.jitter, packets->ray(lane)) && packets->start(lane, next)) {
+        if (mayMeetVolume(r.px, r.py) && packetRay(r.px, r.py, r.jitter, packets->ray(lane)) && packets->start(lane, next)) {
           ++next;
           return true;
         }
@@ -188,6 +188,13 @@ class FrameTracer {
  private:
   /// The ray through (px, py) as a PacketRay; false when it has no stretch to march.
   bool packetRay(double px, double py, double jitter, PacketRay& packet) const;
+
+  /// False where a straight ray cannot meet the sampled box: outside the box's outline on the
+  /// image (the bounds of its corners, with a pixel to spare), so that such pixels cost no ray.
+  bool mayMeetVolume(double px, double py) const { return boxOnImage_.isInside(openvdb::Vec3d(px, py, 0.0)); }
+  /// The image rectangle (z = 0) mayMeetVolume keeps: everything when a corner of the box lies
+  /// behind the eye, or the lens bends rays.
+  openvdb::BBoxd outlineOnImage(const Camera& camera) const;
 
   /// The depth of the layer behind the volume at a pixel (infinite where it shows nothing).
   float surfaceDepthAt(double px, double py) const {
@@ -276,6 +283,7 @@ class FrameTracer {
   std::optional<LensFrame> lens_;
   std::optional<FocusEffects> focus_;
   bool focusLifts_ = false;  // the opacity pulse lifts values the transfer function hides
+  openvdb::BBoxd boxOnImage_;  // mayMeetVolume
   std::shared_ptr<SkipMap> focusSkip_;
   /// The skip maps the rays are marched over: the frame's (its transfer function's, or the
   /// every-cell map where skipping is off or would not be exact) and the focus sphere's.

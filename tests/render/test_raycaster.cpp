@@ -351,6 +351,20 @@ TEST_P(OnEachTarget, AVisibleBackgroundIsSampledEverywhere) {
   int hazy = 0;  // pixels that see only air still get its colour
   for (const Rgba& p : fast.pixels) hazy += p.a > 0.05f;
   EXPECT_GT(hazy, 2000);
+  // Pixels outside the box's outline on the image are not traced: from afar (most pixels), from
+  // inside the box (corners behind the eye: every pixel traced) and orthographically, the hazy
+  // box still ends where the reference's does.
+  Camera far = camera, inside = camera, orthographic = camera;
+  far.distance *= 4.0;
+  inside.distance = 0.1 * (raycaster.worldBounds().max() - raycaster.worldBounds().min()).length();
+  ASSERT_TRUE(raycaster.worldBounds().isInside(inside.eye()));
+  orthographic.orthographic = true;
+  for (const Camera* view : {&far, &inside, &orthographic}) {
+    const Image shot = raycaster.render(*view, settings);
+    const test::ImageDifference e = test::compareImages(shot, test::referenceRender(dense, haze, *view, settings));
+    EXPECT_LE(e.mean, 0.1 / 255.0);
+    EXPECT_LE(e.largest, 2.0 / 255.0);
+  }
 }
 
 TEST_P(OnEachTarget, RaysMarchedInPacketsComposeAsRaysMarchedAlone) {
