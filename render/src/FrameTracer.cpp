@@ -99,7 +99,6 @@ FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, c
 
 openvdb::BBoxd FrameTracer::outlineOnImage(const Camera& camera) const {
   const openvdb::BBoxd everything(Vec3d(-1e300), Vec3d(1e300));
-  if (settings_.lens && settings_.lens->openness > 0.0) return everything;
   // The sampled box of IndexPath, [0, dims - 1] in index space.
   const Vec3d hi = (impl_.dims - Coord(1)).asVec3d();
   openvdb::BBoxd outline;

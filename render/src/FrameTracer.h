@@ -189,11 +189,14 @@ class FrameTracer {
   /// The ray through (px, py) as a PacketRay; false when it has no stretch to march.
   bool packetRay(double px, double py, double jitter, PacketRay& packet) const;
 
-  /// False where a straight ray cannot meet the sampled box: outside the box's outline on the
-  /// image (the bounds of its corners, with a pixel to spare), so that such pixels cost no ray.
-  bool mayMeetVolume(double px, double py) const { return boxOnImage_.isInside(openvdb::Vec3d(px, py, 0.0)); }
-  /// The image rectangle (z = 0) mayMeetVolume keeps: everything when a corner of the box lies
-  /// behind the eye, or the lens bends rays.
+  /// False where the ray cannot meet the sampled box: a straight ray (not in the lens' disc)
+  /// outside the box's outline on the image (the bounds of its corners, with a pixel to spare),
+  /// so that such pixels cost no ray.
+  bool mayMeetVolume(double px, double py) const {
+    return boxOnImage_.isInside(openvdb::Vec3d(px, py, 0.0)) || (lens_ && lens_->bends(px, py));
+  }
+  /// The image rectangle (z = 0) of mayMeetVolume: everything when a corner of the box lies
+  /// behind the eye.
   openvdb::BBoxd outlineOnImage(const Camera& camera) const;
 
   /// The depth of the layer behind the volume at a pixel (infinite where it shows nothing).

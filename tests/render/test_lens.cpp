@@ -254,6 +254,39 @@ TEST(Lens, TheOpeningAnimationRunsFromPlainToTheLens) {
   EXPECT_DOUBLE_EQ(half.beta, bag.lens.beta * 0.5);
 }
 
+TEST(Lens, ADiscOutsideTheVolumesOutlineStillBendsItsRaysIntoIt) {
+  // Pixels outside the volume box's outline get no ray, but not those the lens bends: a disc in
+  // the empty corner of the image whose axis goes through a gap at the image's centre shows,
+  // at its centre pixel, what the centre sees (its ray is the gap's, in two pieces; unshaded,
+  // as the light follows each pixel's own view).
+  Raycaster raycaster(bag256());
+  raycaster.setTransferFunction(baggagePreset(2));
+  const Camera camera = Camera::fitted(raycaster.worldBounds(), 0.0, 0.0, 0.5);
+  RenderSettings settings;
+  settings.width = 320;
+  settings.height = 180;
+  settings.shading.enabled = false;
+  const Image plain = raycaster.render(camera, settings);
+  const Vec2d corner(10.5, 10.5), middle(160.5, 90.5);
+  for (const Vec3d& p : {raycaster.worldBounds().min(), raycaster.worldBounds().max()})
+    EXPECT_GT(camera.project(p, 320, 180).x(), 40.0) << "the box must leave the disc outside its outline";
+  ASSERT_EQ(plain.at(10, 10).a, 0.0f);
+  ASSERT_GT(plain.at(160, 90).a, 0.05f);
+  LensParams lens;
+  lens.center = corner;
+  lens.gap = middle;
+  lens.radius = 20.0;
+  lens.alpha = lens.beta = 0.0;
+  lens.tMin = 1.0;
+  lens.localLighting = lens.localOpacity = false;
+  settings.lens = lens;
+  const Image bent = raycaster.render(camera, settings);
+  const Rgba &seen = bent.at(10, 10), &there = plain.at(160, 90);
+  EXPECT_NEAR(seen.a, there.a, 1.0f / 255.0f);
+  EXPECT_NEAR(seen.r, there.r, 1.0f / 255.0f);
+  EXPECT_NEAR(seen.g, there.g, 1.0f / 255.0f);
+}
+
 TEST(Lens, StraightLensRaysEqualPlainRays) {
   // alpha = 1, beta = 0 and no turn: every ray is its straight ray, marched in two pieces
   // across t_min.
