@@ -59,7 +59,10 @@ FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, c
   if (camera.orthographic) throw Error("the lens needs a perspective camera");
   validateLens(*settings.lens, settings.width, settings.height);
   const LensParams& lens = *settings.lens;
-  lens_.emplace(lens, rays_, camera.eye(), double(width) / double(settings.width));
+  const double pixelScale = double(width) / double(settings.width);
+  lens_.emplace(lens, rays_, camera.eye(), pixelScale);
+  const Vec3d discCenter(lens.center.x() * pixelScale, lens.center.y() * pixelScale, 0.0);
+  discOnImage_ = openvdb::BBoxd(discCenter - Vec3d(lens.radius * pixelScale + 1.0), discCenter + Vec3d(lens.radius * pixelScale + 1.0));
   if (lens_->focusRadius <= 0.0 || !(lens.localLighting || lens.localOpacity)) return;
   FocusEffects& focus = focus_.emplace();
   focus.indexToWorld = impl.grid->transform().baseMap()->getAffineMap()->getMat4();

@@ -193,7 +193,8 @@ class FrameTracer {
   /// outside the box's outline on the image (the bounds of its corners, with a pixel to spare),
   /// so that such pixels cost no ray.
   bool mayMeetVolume(double px, double py) const {
-    return boxOnImage_.isInside(openvdb::Vec3d(px, py, 0.0)) || (lens_ && lens_->bends(px, py));
+    const openvdb::Vec3d at(px, py, 0.0);
+    return boxOnImage_.isInside(at) || (discOnImage_.isInside(at) && lens_->bends(px, py));
   }
   /// The image rectangle (z = 0) of mayMeetVolume: everything when a corner of the box lies
   /// behind the eye.
@@ -286,7 +287,8 @@ class FrameTracer {
   std::optional<LensFrame> lens_;
   std::optional<FocusEffects> focus_;
   bool focusLifts_ = false;  // the opacity pulse lifts values the transfer function hides
-  openvdb::BBoxd boxOnImage_;  // mayMeetVolume
+  openvdb::BBoxd boxOnImage_;   // mayMeetVolume
+  openvdb::BBoxd discOnImage_;  // the square about the lens' disc, empty without a lens
   std::shared_ptr<SkipMap> focusSkip_;
   /// The skip maps the rays are marched over: the frame's (its transfer function's, or the
   /// every-cell map where skipping is off or would not be exact) and the focus sphere's.
