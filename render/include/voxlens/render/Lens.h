@@ -117,8 +117,8 @@ struct AutoLens {
 ///   and standard deviation), not to everything in the focus sphere, the pulse narrowed so that
 ///   its 3 sigma stay within the values the transfer function shows: it lifts no empty space;
 /// - the border blend's power 8 (the fan's reach peaks at 0.76 of the radius), which left the
-///   targets of the use-cases (tests/render/test_lens_cases.cpp) 1.7x to 2.2x the share of the
-///   disc that the thesis' 2 gave them;
+///   targets of the use-cases (tests/render/test_lens_cases.cpp) 1.6x to 2.5x the share of the
+///   disc that the thesis' 2 gave them at the same radii;
 /// - beta from the target's radius on screen (the last ring most of whose rays meet the
 ///   target's values at its depth), so that the target fills the disc as far out as the border
 ///   blend lets it (see the comment in AutoLens.cpp) and the gathered rays get through clear.
