@@ -103,32 +103,72 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
   for (int i = 0; i < 9; ++i) m[i] = hn::Set(df, packets.toWorld_(i / 3, i % 3));
 
   RayPackets::Lanes& l = packets.state_;
-  // Lattice point k lies at start + heading * (k * step) (RayPackets::Lanes).
-  const VF ox = hn::Load(df, l.start[0]), oy = hn::Load(df, l.start[1]), oz = hn::Load(df, l.start[2]);
-  const VF dx = hn::Load(df, l.heading[0]), dy = hn::Load(df, l.heading[1]), dz = hn::Load(df, l.heading[2]);
-  const Doubles tStart = doublesAt(l.tStart);
-  // Axes along which a ray moves (the others have no exit plane) and those it climbs.
-  const MF movesX = hn::Ne(dx, zerof), movesY = hn::Ne(dy, zerof), movesZ = hn::Ne(dz, zerof);
-  const MF upX = hn::Gt(dx, zerof), upY = hn::Gt(dy, zerof), upZ = hn::Gt(dz, zerof);
-  const VI last = hn::Load(di, l.last);
-  VI k = hn::Load(di, l.k), taken = hn::Load(di, l.taken), samples = hn::Load(di, l.samples);
-  VF r = hn::Load(df, l.r), g = hn::Load(df, l.g), b = hn::Load(df, l.b), a = hn::Load(df, l.a);
-  VF depth = hn::Load(df, l.depth);
-  const MF sphereLanes = maskOf(kPlain ? 0 : packets.sphereLanes_);
-  // Lanes over the every-cell map, which sample the background where no block is.
   const PacketMaps& maps = packets.maps_;
   const bool everyCell = !kPlain && (maps.frameEveryCell || maps.sphereEveryCell);
-  const MF everyCellLanes = maskOf((maps.sphereEveryCell ? packets.sphereLanes_ : 0) |
-                                   (maps.frameEveryCell ? ~packets.sphereLanes_ : 0));
   const bool backgroundShown = !(packets.settings_.view.mask && packets.settings_.view.only);
   // Arenas past 32-bit offsets are read lane by lane (VolumeBlocks::arenaIndexFits).
   const bool wideArena = !kPlain && !packets.blocks_.arenaIndexFits;
-  const MF focusLanes = maskOf(!kPlain && packets.focus_ ? packets.focusLanes_ : 0);
-  const size_t refillAt = (hn::Lanes(df) + 1) / 2;
 
-  MF live = maskOf(liveBits);
-  MF ended = hn::FirstN(df, 0);
-  while (!hn::AllFalse(df, live) && hn::CountTrue(df, ended) < refillAt) {
+  /// One vector of the packet's lanes, from lane `base` on: what its rays' stretches fix, and
+  /// what the march carries from one lattice point to the next.
+  struct Vector {
+    size_t base;
+    // Lattice point k lies at start + heading * (k * step) (RayPackets::Lanes).
+    VF ox, oy, oz, dx, dy, dz;
+    Doubles tStart;
+    // Axes along which a ray moves (the others have no exit plane) and those it climbs.
+    MF movesX, movesY, movesZ, upX, upY, upZ;
+    VI last, k, taken, samples;
+    VF r, g, b, a, depth;
+    // Lanes over the sphere's map, over the every-cell map (which sample the background where
+    // no block is), and under the focus' effects.
+    MF sphereLanes, everyCellLanes, focusLanes;
+    MF live, ended;
+  };
+  const auto loaded = [&](size_t base) VOXLENS_KERNEL_INLINE {
+    Vector v;
+    v.base = base;
+    v.ox = hn::Load(df, l.start[0] + base), v.oy = hn::Load(df, l.start[1] + base), v.oz = hn::Load(df, l.start[2] + base);
+    v.dx = hn::Load(df, l.heading[0] + base), v.dy = hn::Load(df, l.heading[1] + base), v.dz = hn::Load(df, l.heading[2] + base);
+    v.tStart = doublesAt(l.tStart + base);
+    v.movesX = hn::Ne(v.dx, zerof), v.movesY = hn::Ne(v.dy, zerof), v.movesZ = hn::Ne(v.dz, zerof);
+    v.upX = hn::Gt(v.dx, zerof), v.upY = hn::Gt(v.dy, zerof), v.upZ = hn::Gt(v.dz, zerof);
+    v.last = hn::Load(di, l.last + base);
+    v.k = hn::Load(di, l.k + base), v.taken = hn::Load(di, l.taken + base), v.samples = hn::Load(di, l.samples + base);
+    v.r = hn::Load(df, l.r + base), v.g = hn::Load(df, l.g + base), v.b = hn::Load(df, l.b + base), v.a = hn::Load(df, l.a + base);
+    v.depth = hn::Load(df, l.depth + base);
+    const LaneBits sphere = kPlain ? 0 : packets.sphereLanes_ >> base;
+    v.sphereLanes = maskOf(sphere);
+    v.everyCellLanes = maskOf((maps.sphereEveryCell ? sphere : 0) | (maps.frameEveryCell ? ~sphere : 0));
+    v.focusLanes = maskOf(!kPlain && packets.focus_ ? packets.focusLanes_ >> base : 0);
+    v.live = maskOf(liveBits >> base);
+    v.ended = hn::FirstN(df, 0);
+    return v;
+  };
+  const auto stored = [&](const Vector& v) VOXLENS_KERNEL_INLINE {
+    hn::Store(v.k, di, l.k + v.base);
+    hn::Store(v.taken, di, l.taken + v.base);
+    hn::Store(v.samples, di, l.samples + v.base);
+    hn::Store(v.r, df, l.r + v.base);
+    hn::Store(v.g, df, l.g + v.base);
+    hn::Store(v.b, df, l.b + v.base);
+    hn::Store(v.a, df, l.a + v.base);
+    hn::Store(v.depth, df, l.depth + v.base);
+    return bitsOf(v.ended) << v.base;
+  };
+
+  // Takes one lattice point of every live lane of a vector.
+  const auto advance = [&](Vector& vector) VOXLENS_KERNEL_INLINE {
+    const size_t base = vector.base;
+    const VF ox = vector.ox, oy = vector.oy, oz = vector.oz, dx = vector.dx, dy = vector.dy, dz = vector.dz;
+    const Doubles tStart = vector.tStart;
+    const MF movesX = vector.movesX, movesY = vector.movesY, movesZ = vector.movesZ;
+    const MF upX = vector.upX, upY = vector.upY, upZ = vector.upZ;
+    const VI last = vector.last;
+    VI &k = vector.k, &taken = vector.taken, &samples = vector.samples;
+    VF &r = vector.r, &g = vector.g, &b = vector.b, &a = vector.a, &depth = vector.depth;
+    const MF sphereLanes = vector.sphereLanes, everyCellLanes = vector.everyCellLanes, focusLanes = vector.focusLanes;
+    MF &live = vector.live, &ended = vector.ended;
     // The lattice point, its cell and the cell's block.
     const VF along = hn::Mul(hn::ConvertTo(df, k), stepF);  // t - tStart
     const VF px = hn::Add(ox, hn::Mul(dx, along)), py = hn::Add(oy, hn::Mul(dy, along)), pz = hn::Add(oz, hn::Mul(dz, along));
@@ -142,8 +182,8 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
       Cells c;
       if (view.field->sparse()) {
         // A table of slots, not a field: looked up lane by lane.
-        alignas(64) int32_t x[RayPackets::kMostLanes], y[RayPackets::kMostLanes], z[RayPackets::kMostLanes],
-            entries[RayPackets::kMostLanes];
+        alignas(64) int32_t x[RayPackets::kMostVectorLanes], y[RayPackets::kMostVectorLanes], z[RayPackets::kMostVectorLanes],
+            entries[RayPackets::kMostVectorLanes];
         hn::Store(cx, di, x);
         hn::Store(cy, di, y);
         hn::Store(cz, di, z);
@@ -164,7 +204,7 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
       const VI state = gatherWords(c.hasBlock, view.blocks, hn::Add(record, stateWord));
       const MF unmade = hn::And(c.hasBlock, hn::RebindMask(df, hn::Ne(state, hn::Set(di, 2))));
       if (!hn::AllFalse(df, unmade)) {
-        alignas(64) int slots[RayPackets::kMostLanes];
+        alignas(64) int slots[RayPackets::kMostVectorLanes];
         hn::Store(c.entry, di, slots);
         packets.makeBlocks(map, slots, bitsOf(unmade));
       }
@@ -225,7 +265,7 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
       VI state = gatherWords(visible, viewStates, candidate);
       const MF unmade = hn::And(visible, hn::RebindMask(df, hn::Lt(state, hn::Set(di, ViewMasks::kPlain))));
       if (!hn::AllFalse(df, unmade)) {
-        alignas(64) int candidates[RayPackets::kMostLanes];
+        alignas(64) int candidates[RayPackets::kMostVectorLanes];
         hn::Store(candidate, di, candidates);
         const LaneBits lanes = bitsOf(unmade);
         for (size_t lane = 0; lane < hn::Lanes(df); ++lane)
@@ -261,8 +301,8 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
       const MF fromBlocks = hn::AndNot(backgroundCells, sampled);
       VF v[8];
       if (wideArena) {
-        alignas(64) int32_t candidates[RayPackets::kMostLanes], cellOffsets[RayPackets::kMostLanes];
-        alignas(64) float corners[8][RayPackets::kMostLanes] = {};
+        alignas(64) int32_t candidates[RayPackets::kMostVectorLanes], cellOffsets[RayPackets::kMostVectorLanes];
+        alignas(64) float corners[8][RayPackets::kMostVectorLanes] = {};
         hn::Store(cells.candidate, di, candidates);
         hn::Store(hn::Sub(cellAt, cells.valuesAt), di, cellOffsets);
         const LaneBits lanes = bitsOf(fromBlocks);
@@ -324,21 +364,21 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
         cg = hn::IfThenElse(greySamples, selectionGrey, cg);
         cb = hn::IfThenElse(greySamples, selectionGrey, cb);
       }
-      VF lx = hn::Load(df, l.light[0]), ly = hn::Load(df, l.light[1]), lz = hn::Load(df, l.light[2]);
-      VF hx = hn::Load(df, l.halfway[0]), hy = hn::Load(df, l.halfway[1]), hz = hn::Load(df, l.halfway[2]);
+      VF lx = hn::Load(df, l.light[0] + base), ly = hn::Load(df, l.light[1] + base), lz = hn::Load(df, l.light[2] + base);
+      VF hx = hn::Load(df, l.halfway[0] + base), hy = hn::Load(df, l.halfway[1] + base), hz = hn::Load(df, l.halfway[2] + base);
       VF specular = specularK;
       const MF focused = hn::And(sampled, focusLanes);
       if (!kPlain && !hn::AllFalse(df, focused)) {
         // FocusEffects: (1 - d_s) * openness of the sphere's look, by the distance to its centre.
         const FocusEffects& focus = *packets.focus_;
-        const VF fromNearest = hn::Sub(hn::ConvertTo(df, k), hn::Load(df, l.focusK0));
-        const VF ds2 = hn::Add(hn::Mul(hn::Mul(hn::Load(df, l.focusA), fromNearest), fromNearest), hn::Load(df, l.focusNearest));
+        const VF fromNearest = hn::Sub(hn::ConvertTo(df, k), hn::Load(df, l.focusK0 + base));
+        const VF ds2 = hn::Add(hn::Mul(hn::Mul(hn::Load(df, l.focusA + base), fromNearest), fromNearest), hn::Load(df, l.focusNearest + base));
         const MF inside = hn::And(focused, hn::Lt(ds2, onef));
         const VF nearness = hn::IfThenElseZero(inside, hn::Mul(hn::Sub(onef, hn::Sqrt(ds2)), hn::Set(df, focus.openness)));
         const MF near = hn::And(inside, hn::Gt(nearness, zerof));
         // The pulse Gamma around the target's value (cut off at 3 sigma), beyond t_min: the
         // share of the focus' look a sample takes.
-        const MF beyond = hn::AndNot(hn::RebindMask(df, hn::Lt(k, hn::Load(di, l.opacityFrom))), near);
+        const MF beyond = hn::AndNot(hn::RebindMask(df, hn::Lt(k, hn::Load(di, l.opacityFrom + base))), near);
         const MF pulsedOrLit = focus.opacity || focus.pulseLighting ? beyond : hn::FirstN(df, 0);
         VF pulse = zerof;
         if (!hn::AllFalse(df, pulsedOrLit)) {
@@ -370,9 +410,9 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
           VF ny = hn::Add(hn::Mul(hn::Set(df, focus.lensLight[1]), nearness), hn::Mul(ly, far));
           VF nz = hn::Add(hn::Mul(hn::Set(df, focus.lensLight[2]), nearness), hn::Mul(lz, far));
           unitOrX(nx, ny, nz);
-          VF mx = hn::Add(nx, hn::Load(df, l.view[0]));
-          VF my = hn::Add(ny, hn::Load(df, l.view[1]));
-          VF mz = hn::Add(nz, hn::Load(df, l.view[2]));
+          VF mx = hn::Add(nx, hn::Load(df, l.view[0] + base));
+          VF my = hn::Add(ny, hn::Load(df, l.view[1] + base));
+          VF mz = hn::Add(nz, hn::Load(df, l.view[2] + base));
           unitOrX(mx, my, mz);
           lx = hn::IfThenElse(near, nx, lx);
           ly = hn::IfThenElse(near, ny, ly);
@@ -385,7 +425,7 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
       const MF seen = hn::And(sampled, hn::Gt(ca, zerof));
       const MF firstSeen = hn::And(seen, hn::Eq(depth, hn::Set(df, std::numeric_limits<float>::infinity())));
       if (!hn::AllFalse(df, firstSeen))
-        depth = hn::IfThenElse(firstSeen, toFloats(doublesAt(l.depthOffset) + rayT() * doublesAt(l.worldPerIndex)), depth);
+        depth = hn::IfThenElse(firstSeen, toFloats(doublesAt(l.depthOffset + base) + rayT() * doublesAt(l.worldPerIndex + base)), depth);
       if (shading.enabled && !hn::AllFalse(df, seen)) {
         const VF gx = lerp(lerp(hn::Sub(v[1], v[0]), hn::Sub(v[3], v[2]), uy), lerp(hn::Sub(v[5], v[4]), hn::Sub(v[7], v[6]), uy), uz);
         const VF gy = lerp(hn::Sub(c10, c00), hn::Sub(c11, c01), uz);
@@ -414,8 +454,8 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
       MF composited = seen;
       if (!kPlain && packets.observer_ && !hn::AllFalse(df, seen)) {
         // The observer sees each sample before it counts, lane by lane.
-        alignas(64) double tLanes[RayPackets::kMostLanes];
-        alignas(64) float values[RayPackets::kMostLanes], alphas[RayPackets::kMostLanes], weights[RayPackets::kMostLanes];
+        alignas(64) double tLanes[RayPackets::kMostVectorLanes];
+        alignas(64) float values[RayPackets::kMostVectorLanes], alphas[RayPackets::kMostVectorLanes], weights[RayPackets::kMostVectorLanes];
         const Doubles t = rayT();
         for (int p = 0; p < kParts; ++p) hn::Store(t.part[p], dd, tLanes + p * hn::Lanes(dd));
         hn::Store(value, df, values);
@@ -426,16 +466,16 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
         for (size_t lane = 0; lane < hn::Lanes(df); ++lane) {
           if (!((seenBits >> lane) & 1u)) continue;
           const double tl = tLanes[lane];
-          const Vec3d at(l.origin[0][lane] + l.direction[0][lane] * tl, l.origin[1][lane] + l.direction[1][lane] * tl,
-                         l.origin[2][lane] + l.direction[2][lane] * tl);
-          const SampleUse use = packets.observer_->visit(packets.observer_->context, packets.rayOf(int(lane)), at,
-                                                         l.depthOffset[lane] + tl * l.worldPerIndex[lane], values[lane],
+          const Vec3d at(l.origin[0][base + lane] + l.direction[0][base + lane] * tl, l.origin[1][base + lane] + l.direction[1][base + lane] * tl,
+                         l.origin[2][base + lane] + l.direction[2][base + lane] * tl);
+          const SampleUse use = packets.observer_->visit(packets.observer_->context, packets.rayOf(int(base + lane)), at,
+                                                         l.depthOffset[base + lane] + tl * l.worldPerIndex[base + lane], values[lane],
                                                          alphas[lane], weights[lane]);
           if (use == SampleUse::Pass) passed |= LaneBits(1) << lane;
           if (use == SampleUse::Stop) stopped |= LaneBits(1) << lane;
         }
         composited = hn::AndNot(maskOf(passed | stopped), seen);
-        packets.stoppedLanes_ |= stopped;
+        packets.stoppedLanes_ |= stopped << base;
         stoppedNow = hn::Or(stoppedNow, maskOf(stopped));
       }
       r = hn::IfThenElse(composited, hn::Add(r, hn::Mul(w, cr)), r);
@@ -472,9 +512,9 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
           return hn::IfThenElse(axisMoves, hn::Mul(hn::Sub(plane, origin), hn::Load(df, inverse)), infinity);
         };
         // The exit, as the ray parameter t - tStart.
-        const VF exit = hn::Min(hn::Min(axisExit(ix, cx, upX, movesX, ox, l.inverseHeading[0]),
-                                        axisExit(iy, cy, upY, movesY, oy, l.inverseHeading[1])),
-                                axisExit(iz, cz, upZ, movesZ, oz, l.inverseHeading[2]));
+        const VF exit = hn::Min(hn::Min(axisExit(ix, cx, upX, movesX, ox, l.inverseHeading[0] + base),
+                                        axisExit(iy, cy, upY, movesY, oy, l.inverseHeading[1] + base)),
+                                axisExit(iz, cz, upZ, movesZ, oz, l.inverseHeading[2] + base));
         // The first lattice point past the exit; past the stretch's last one is as good as any.
         const VF beyond = hn::Min(hn::Ceil(hn::Mul(hn::Mul(exit, leapSlack), inverseStepF)), hn::ConvertTo(df, hn::Add(last, one)));
         const MF ahead = hn::And(leaps, hn::Gt(exit, along));
@@ -486,16 +526,28 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
         hn::And(live, hn::Or(stoppedNow, hn::Or(hn::RebindMask(df, hn::Gt(k, last)), hn::Ge(a, earlyTermination))));
     ended = hn::Or(ended, ending);
     live = hn::AndNot(ending, live);
+  };
+
+  // The packet's vectors take their lattice points in turn: their chains of dependent loads
+  // are independent, so the processor overlaps them.
+  Vector vectors[RayPackets::kVectors];
+  const size_t lanes = hn::Lanes(df);
+  for (size_t v = 0; v < RayPackets::kVectors; ++v) vectors[v] = loaded(v * lanes);
+  const size_t refillAt = (RayPackets::kVectors * lanes + 1) / 2;
+  for (;;) {
+    size_t endedLanes = 0;
+    bool anyLive = false;
+    for (const Vector& vector : vectors) {
+      endedLanes += hn::CountTrue(df, vector.ended);
+      anyLive = anyLive || !hn::AllFalse(df, vector.live);
+    }
+    if (!anyLive || endedLanes >= refillAt) break;
+    for (Vector& vector : vectors)
+      if (!hn::AllFalse(df, vector.live)) advance(vector);
   }
-  hn::Store(k, di, l.k);
-  hn::Store(taken, di, l.taken);
-  hn::Store(samples, di, l.samples);
-  hn::Store(r, df, l.r);
-  hn::Store(g, df, l.g);
-  hn::Store(b, df, l.b);
-  hn::Store(a, df, l.a);
-  hn::Store(depth, df, l.depth);
-  return bitsOf(ended);
+  LaneBits endedBits = 0;
+  for (const Vector& vector : vectors) endedBits |= stored(vector);
+  return endedBits;
 }
 
 LaneBits MarchPlainPackets(RayPackets& packets, LaneBits live) { return March<true>(packets, live); }
@@ -525,10 +577,12 @@ LaneBits RayPackets::march(LaneBits live) {
   return plain ? HWY_DYNAMIC_DISPATCH(MarchPlainPackets)(*this, live) : HWY_DYNAMIC_DISPATCH(MarchPackets)(*this, live);
 }
 
-int RayPackets::laneCount() {
+int RayPackets::vectorLanes() {
   chooseSimdTarget();
   return HWY_DYNAMIC_DISPATCH(PacketLanes)();
 }
+
+int RayPackets::laneCount() { return kVectors * vectorLanes(); }
 
 std::int64_t kernelTarget() {
   chooseSimdTarget();

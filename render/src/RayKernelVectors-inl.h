@@ -23,7 +23,7 @@ namespace voxlens::render_internal {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
-using DF = hn::CappedTag<float, RayPackets::kMostLanes>;  // one lane per ray
+using DF = hn::CappedTag<float, RayPackets::kMostVectorLanes>;  // one lane per ray
 using DI = hn::RebindToSigned<DF>;
 using DU = hn::RebindToUnsigned<DF>;
 using VF = hn::Vec<DF>;

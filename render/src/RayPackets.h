@@ -74,7 +74,11 @@ struct PacketObserver {
 /// one-lane target.
 class RayPackets {
  public:
-  static constexpr int kMostLanes = 16;
+  /// A packet marches kVectors vectors of rays in turn (RayKernel.cpp): their loads' latencies
+  /// overlap.
+  static constexpr int kVectors = 2;
+  static constexpr int kMostVectorLanes = 16;
+  static constexpr int kMostLanes = kVectors * kMostVectorLanes;
 
   /// `views`: the frame's view and grey mask (settings.view.mask or settings.grey), or none.
   RayPackets(const VolumeBlocks& blocks, const PacketMaps& maps, const TransferTable& table, const SpecularPower& power,
@@ -83,8 +87,9 @@ class RayPackets {
       : blocks_(blocks), maps_(maps), table_(table), power_(power), settings_(settings), toWorld_(gradientToWorld),
         focus_(focus), views_(views), lanes_(laneCount()) {}
 
-  /// The lanes of the SIMD target in use (SimdTarget.h).
+  /// The lanes of a packet, and of one vector, on the SIMD target in use (SimdTarget.h).
   static int laneCount();
+  static int vectorLanes();
   int lanes() const { return lanes_; }
 
   /// Where a free lane's next ray is made (kept, so that rays need no fresh memory).

@@ -53,7 +53,7 @@ std::string simdTarget() {
   return hwy::TargetName(target);
 }
 
-int simdLanes() { return render_internal::RayPackets::laneCount(); }
+int simdLanes() { return render_internal::RayPackets::vectorLanes(); }
 
 namespace {
 
