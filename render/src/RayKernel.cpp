@@ -41,11 +41,10 @@ struct MapView {
 };
 
 /// What lanes found of their cells in a skip map: the field entry of the cell's block (-1
-/// outside the field), whether it is a slot, the cell's visibility, and, where asked, the
-/// block's visible cells and the empty radius around an invisible cell (VisibleBlock), and where
-/// its values lie in the arena.
+/// outside the field), whether it is a slot, the cell's visibility, the empty radius around an
+/// invisible cell (VisibleBlock::cellCodes), and where the block's values lie in the arena.
 struct Cells {
-  VI entry, visibleCells, emptyRadius, valuesAt, candidate;  // candidate: VisibleBlock::candidate, with a view
+  VI entry, emptyRadius, valuesAt, candidate;  // candidate: VisibleBlock::candidate, with a view
   MF hasBlock, visible;
 };
 
@@ -59,10 +58,7 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
   static_assert(sizeof(VisibleBlock) % kWord == 0);
   static_assert(sizeof(std::atomic<int>) == kWord);
   const VI recordStride = hn::Set(di, int(sizeof(VisibleBlock) / kWord));
-  const VI stateWord = hn::Set(di, int(offsetof(VisibleBlock, state) / kWord));
-  const VI bitsWord = hn::Set(di, int(offsetof(VisibleBlock, bits) / kWord));
-  const VI visibleCellsWord = hn::Set(di, int(offsetof(VisibleBlock, visibleCells) / kWord));
-  const VI emptyRadiusWord = hn::Set(di, int(offsetof(VisibleBlock, emptyRadius) / kWord));
+  const VI cellCodesWord = hn::Set(di, int(offsetof(VisibleBlock, cellCodes) / kWord));
   const VI valuesWord = hn::Set(di, int(offsetof(VisibleBlock, valuesAt) / kWord));
   const VI candidateWord = hn::Set(di, int(offsetof(VisibleBlock, candidate) / kWord));
   const ViewMasks* views = kPlain ? nullptr : packets.views_;
@@ -201,34 +197,28 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
       }
       c.hasBlock = hn::And(lanes, hn::RebindMask(df, hn::Gt(c.entry, minusOne)));
       const VI record = hn::Mul(c.entry, recordStride);
-      const VI state = gatherWords(c.hasBlock, view.blocks, hn::Add(record, stateWord));
-      const MF unmade = hn::And(c.hasBlock, hn::RebindMask(df, hn::Ne(state, hn::Set(di, 2))));
+      // A block's valuesAt is -1 until its record is made, and published last.
+      const VI valuesAt = hn::Add(record, valuesWord);
+      c.valuesAt = gatherWords(c.hasBlock, view.blocks, valuesAt);
+      const MF unmade = hn::And(c.hasBlock, hn::RebindMask(df, hn::Lt(c.valuesAt, zero)));
       if (!hn::AllFalse(df, unmade)) {
         alignas(64) int slots[RayPackets::kMostVectorLanes];
         hn::Store(c.entry, di, slots);
         packets.makeBlocks(map, slots, bitsOf(unmade));
+        c.valuesAt = gatherWords(c.hasBlock, view.blocks, valuesAt);
       }
-      std::atomic_thread_fence(std::memory_order_acquire);  // a block's fields after its state
-      // Cell (x, y, z) of a block is bit ((y & 3) << 3) | z of word 2x + y / 4 of its bits.
-      const VI cellWord = hn::Add(hn::Add(record, bitsWord), hn::Add(hn::ShiftLeft<1>(bx), hn::ShiftRight<2>(by)));
-      const VI cellBits = gatherWords(c.hasBlock, view.blocks, cellWord);
-      const VI cellBit = hn::Or(hn::ShiftLeft<3>(hn::And(by, three)), bz);
-      const VI shifted = hn::BitCast(di, (hn::BitCast(du, cellBits) >> hn::BitCast(du, cellBit)));
-      c.visible = hn::And(c.hasBlock, hn::RebindMask(df, hn::Ne(hn::And(shifted, one), zero)));
-      c.valuesAt = hn::AllFalse(df, c.visible) ? zero : gatherWords(c.visible, view.blocks, hn::Add(record, valuesWord));
+      std::atomic_thread_fence(std::memory_order_acquire);  // a block's fields after its valuesAt
+      // Cell c = (x << 6) | (y << 3) | z has 4 bits at 4 (c % 8) of word c / 8: 0 where it can be
+      // visible, else 1 + its empty radius.
+      const VI cell = hn::Or(hn::ShiftLeft<6>(bx), hn::Or(hn::ShiftLeft<3>(by), bz));
+      const VI codes = gatherWords(c.hasBlock, view.blocks, hn::Add(hn::Add(record, cellCodesWord), hn::ShiftRight<3>(cell)));
+      const VU shift = hn::BitCast(du, hn::ShiftLeft<2>(hn::And(cell, seven)));
+      const VI code = hn::And(hn::BitCast(di, hn::BitCast(du, codes) >> shift), hn::Set(di, 15));
+      c.visible = hn::And(c.hasBlock, hn::RebindMask(df, hn::Eq(code, zero)));
+      c.emptyRadius = hn::Sub(code, one);
       c.candidate = (views || wideArena) && !hn::AllFalse(df, c.visible)
                         ? gatherWords(c.visible, view.blocks, hn::Add(record, candidateWord))
                         : zero;
-      const MF blankBlocks = hn::AndNot(c.visible, c.hasBlock);
-      c.visibleCells = c.emptyRadius = zero;
-      if (!hn::AllFalse(df, blankBlocks)) {
-        c.visibleCells = gatherWords(blankBlocks, view.blocks, hn::Add(record, visibleCellsWord));
-        // VisibleBlock::emptyRadius: 2 bits of cell (x << 6) | (y << 3) | z.
-        const VI cell = hn::Or(hn::ShiftLeft<6>(bx), hn::Or(hn::ShiftLeft<3>(by), bz));
-        const VI radii = gatherWords(blankBlocks, view.blocks, hn::Add(hn::Add(record, emptyRadiusWord), hn::ShiftRight<4>(cell)));
-        const VU shift = hn::BitCast(du, hn::ShiftLeft<1>(hn::And(cell, hn::Set(di, 15))));
-        c.emptyRadius = hn::And(hn::BitCast(di, hn::BitCast(du, radii) >> shift), three);
-      }
       return c;
     };
     Cells cells = cellsIn(*packets.maps_.frame, frameMap, hn::AndNot(sphereLanes, live));
@@ -237,7 +227,6 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
       const Cells sphere = cellsIn(*packets.maps_.sphere, sphereMap, inSphere);
       const hn::Mask<DI> in = hn::RebindMask(di, inSphere);
       cells.entry = hn::IfThenElse(in, sphere.entry, cells.entry);
-      cells.visibleCells = hn::IfThenElse(in, sphere.visibleCells, cells.visibleCells);
       cells.emptyRadius = hn::IfThenElse(in, sphere.emptyRadius, cells.emptyRadius);
       cells.valuesAt = hn::IfThenElse(in, sphere.valuesAt, cells.valuesAt);
       cells.candidate = hn::IfThenElse(in, sphere.candidate, cells.candidate);
@@ -486,18 +475,16 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
     }
 
     // Lanes in an invisible cell leap out of its empty region: the empty cube of blocks around
-    // a block without a slot, a block found empty or hidden by the view, or the empty cells
-    // around the cell in its block.
+    // a block without a slot, a block hidden by the view, or the empty cells around the cell in
+    // its block (a block found empty: the whole block).
     const MF blank = hn::AndNot(hn::Or(visible, backgroundCells), live);
     if (!hn::AllFalse(df, hn::Or(blank, hiddenBlocks))) {
       const MF noBlock = hn::AndNot(hasBlock, blank);
-      const MF blankInBlock = hn::And(blank, hasBlock);
-      const MF emptyBlock = hn::And(blankInBlock, hn::RebindMask(df, hn::Eq(cells.visibleCells, zero)));
       const MF leaps = hn::Or(blank, hiddenBlocks);
       {
-        // Boxes [lo, hi) (exitOfBox): cubes of 2R + 1 blocks, blocks, and the empty cells around
-        // a cell, clipped to its block (VisibleBlock::emptyBox).
-        const hn::Mask<DI> ofBlocks = hn::RebindMask(di, hn::Or(hn::Or(noBlock, hiddenBlocks), emptyBlock));
+        // Boxes [lo, hi): cubes of 2R + 1 blocks, blocks, and the empty cells around a cell,
+        // clipped to its block.
+        const hn::Mask<DI> ofBlocks = hn::RebindMask(di, hn::Or(noBlock, hiddenBlocks));
         const VI blocks = hn::IfThenElseZero(hn::RebindMask(di, noBlock), hn::Max(hn::Sub(minusOne, cells.entry), zero));
         const VI blocksSize = hn::ShiftLeft<3>(hn::Add(hn::ShiftLeft<1>(blocks), one));
         const VI cellsRadius = cells.emptyRadius;

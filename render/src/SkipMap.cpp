@@ -92,20 +92,19 @@ std::array<std::uint64_t, 8> dilated(const std::array<std::uint64_t, 8>& cells) 
   return out;
 }
 
-/// VisibleBlock::emptyRadius from its cells: r is the number of dilations of the visible cells
-/// (up to 3) that leave the cell out.
-void emptyRadii(VisibleBlock& block) {
-  std::array<std::uint64_t, 8> near;
-  std::copy(std::begin(block.bits), std::end(block.bits), near.begin());
-  for (int r = 1; r <= 3; ++r) {
+/// VisibleBlock::cellCodes from its visible cells: an invisible cell's radius is the number of
+/// dilations of the visible cells (up to kMostRadius) that leave it out.
+void cellCodes(VisibleBlock& block, const std::array<std::uint64_t, 8>& visible) {
+  std::uint8_t code[512];
+  for (int c = 0; c < 512; ++c) code[c] = ((visible[size_t(c >> 6)] >> (c & 63)) & 1u) ? 0 : 1;
+  std::array<std::uint64_t, 8> near = visible;
+  for (int r = 1; r <= VisibleBlock::kMostRadius; ++r) {
     near = dilated(near);
-    for (int x = 0; x < 8; ++x)
-      for (int yz = 0; yz < 64; ++yz)
-        if (!((near[size_t(x)] >> yz) & 1u)) {
-          const int c = (x << 6) | yz;
-          block.emptyRadius[c >> 4] = (block.emptyRadius[c >> 4] & ~(3u << ((c & 15) * 2))) | (std::uint32_t(r) << ((c & 15) * 2));
-        }
+    for (int c = 0; c < 512; ++c)
+      if (!((near[size_t(c >> 6)] >> (c & 63)) & 1u)) code[c] = std::uint8_t(1 + r);
   }
+  std::fill(std::begin(block.cellCodes), std::end(block.cellCodes), 0u);
+  for (int c = 0; c < 512; ++c) block.cellCodes[c >> 3] |= std::uint32_t(code[c]) << ((c & 7) * 4);
 }
 
 /// Waits for or claims the making of a lazily made record: true if the caller makes it.
@@ -206,8 +205,7 @@ void VolumeBlocks::buildSkipMap(SkipMap& map, std::unique_ptr<TransferTable> vis
     VisibleBlock& block = map.visibleBlocks[slot];
     block.state.store(0, std::memory_order_relaxed);
     block.candidate = visible[slot];
-    std::fill(std::begin(block.bits), std::end(block.bits), 0);
-    std::fill(std::begin(block.emptyRadius), std::end(block.emptyRadius), 0u);
+    block.valuesAt.store(-1, std::memory_order_relaxed);
     block.visibleCells = 0;
     block.values = nullptr;
   }
@@ -252,12 +250,12 @@ void VolumeBlocks::make(VisibleBlock& block, const SkipMap& map) const {
   const TransferTable& visibility = *map.visibility;
   constexpr int n = VisibleBlock::kSide;
   block.values = valuesOf(block.candidate);
-  if (arenaIndexFits) block.valuesAt = int(block.values - valueArena.get());
   // Corner ranges of the 8^3 cells, one axis at a time (a cell's range is that of its 2^3
   // corners), over the values as the kernel decodes them.
   float v[BlockValues::kCount];
   for (int i = 0; i < BlockValues::kCount; ++i) v[i] = code.decode(block.values[i]);
   float lo[8 * 9 * 9], hi[8 * 9 * 9];  // reduced along x: index (x * 9 + y) * 9 + z
+  std::array<std::uint64_t, 8> visible{};  // cell (x, y, z) at bit (y << 3) | z of word x
   for (int x = 0; x < 8; ++x)
     for (int yz = 0; yz < n * n; ++yz) {
       const float a = v[x * n * n + yz], b = v[(x + 1) * n * n + yz];
@@ -271,11 +269,12 @@ void VolumeBlocks::make(VisibleBlock& block, const SkipMap& map) const {
         const float cellLo = std::min({lo[at], lo[at + 1], lo[at + n], lo[at + n + 1]});
         const float cellHi = std::max({hi[at], hi[at + 1], hi[at + n], hi[at + n + 1]});
         if (visibility.maxOpacity(cellLo, cellHi) > 0.0f) {
-          block.bits[x] |= std::uint64_t(1) << ((y << 3) | z);
+          visible[size_t(x)] |= std::uint64_t(1) << ((y << 3) | z);
           ++block.visibleCells;
         }
       }
-  emptyRadii(block);
+  cellCodes(block, visible);
+  block.valuesAt.store(arenaIndexFits ? int(block.values - valueArena.get()) : 0, std::memory_order_release);
   block.state.store(2, std::memory_order_release);
   if (block.empty()) {
     map.field.markEmpty(blockOf(candidates[size_t(block.candidate)].first));

@@ -70,21 +70,29 @@ struct BlockValues {
 };
 
 /// What rays need of a visible 8^3 block under the current transfer function, made on first
-/// use: which of its 512 cells can be visible (bit y*8 + z of word x), how far the empty space
-/// around each invisible cell reaches inside the block, and its values. The packet kernel
-/// gathers its fields as 32-bit words.
+/// use: which of its 512 cells can be visible, how far the empty space around each invisible
+/// cell reaches inside the block, and its values. The packet kernel gathers two 32-bit words of it
+/// per lattice point: valuesAt, then the cell's code.
 struct VisibleBlock {
   static constexpr int kSide = BlockValues::kSide;
-  std::atomic<int> state{0};  // 0 empty, 1 being filled, 2 ready
+  static constexpr int kMostRadius = 7;  // reaches across the block from any cell
+  std::atomic<int> state{0};  // who makes it: 0 nobody yet, 1 being made, 2 made
   int candidate = -1;         // which candidate block (VolumeBlocks::candidates) it is
-  std::uint64_t bits[8] = {};
-  /// Per cell c = (x << 6) | (y << 3) | z, 2 bits at bit 2 (c % 16) of word c / 16: the radius r
-  /// (0 to 3) of the cube of cells around it, clipped to the block, that holds no visible cell.
-  std::uint32_t emptyRadius[32] = {};
+  /// Per cell c = (x << 6) | (y << 3) | z, 4 bits at bit 4 (c % 8) of word c / 8: 0 where the
+  /// cell can be visible, else 1 + r, r (0 to 7) the radius of the cube of cells around it,
+  /// clipped to the block, that holds no visible cell. An empty block's cells have 7: the block.
+  std::uint32_t cellCodes[64] = {};
   const std::uint16_t* values = nullptr;  // codes (ValueCode)
-  int valuesAt = 0;  // values - VolumeBlocks::valueArena
+  /// values - VolumeBlocks::valueArena (0 for arenas past the kernel's gathers), and -1 until
+  /// the block is made: stored last, with release, so that the kernel reads it as the state.
+  std::atomic<int> valuesAt{-1};
   int visibleCells = 0;
   bool empty() const { return visibleCells == 0; }
+  /// The code of cell (x, y, z) of the block (cellCodes).
+  int cellCode(const Coord& cell) const {
+    const int c = (cell.x() << 6) | (cell.y() << 3) | cell.z();
+    return int((cellCodes[c >> 3] >> ((c & 7) * 4)) & 15u);
+  }
   /// Offsets of a cell's corners (bit 0: +x, 1: +y, 2: +z) in the 9^3 values.
   static constexpr int kCorner[8] = {0, 81, 9, 90, 1, 82, 10, 91};
 };

@@ -39,14 +39,9 @@ bool emptyBoxAround(const VolumeBlocks& blocks, const SkipMap& map, const Coord&
   }
   const VisibleBlock& visible = blocks.visibleBlock(map, entry);
   const Coord cell(ijk.x() & 7, ijk.y() & 7, ijk.z() & 7), blockLo = voxelOf(block);
-  if (visible.empty()) {
-    lo = blockLo;
-    hi = blockLo + Coord(8);
-    return true;
-  }
-  if ((visible.bits[cell.x()] >> ((cell.y() << 3) | cell.z())) & 1u) return false;
-  const int c = (cell.x() << 6) | (cell.y() << 3) | cell.z();
-  const int r = int((visible.emptyRadius[c >> 4] >> ((c & 15) * 2)) & 3u);
+  const int code = visible.cellCode(cell);
+  if (code == 0) return false;
+  const int r = code - 1;
   lo = Coord::maxComponent(blockLo, ijk - Coord(r));
   hi = Coord::minComponent(blockLo + Coord(8), ijk + Coord(r + 1));
   return true;
