@@ -61,12 +61,14 @@ struct PacketObserver {
 };
 
 /// Rays marched one per lane of the processor's vectors (16 floats with AVX-512, 8 with AVX2, 4
-/// with SSE4 or the portable baseline). Each iteration takes one lattice point of every live
-/// lane: the lanes whose cell is visible sample, shade and composite it, the others leap out of
-/// their empty region, all under masks. One ray's march is a chain of dependent, unpredictable
-/// steps that leaves the processor mostly idle; here each load is a gather over the lanes. A lane
-/// whose stretch ends takes the ray's next stretch, and then the tile's next ray, so lanes do not
-/// wait for the longest ray of a packet.
+/// with SSE4 or the portable baseline), kVectors vectors a packet. Each iteration takes one
+/// lattice point of every live lane: the lanes whose cell is visible sample, shade and composite
+/// it, the others leap out of their empty region, all under masks. One ray's march is a chain of
+/// dependent, unpredictable steps that leaves the processor mostly idle; here each load is a
+/// gather over the lanes, and the vectors' chains are independent, so the processor overlaps
+/// them (two vectors against one: 3 to 18% faster frames on every target here; three were no
+/// faster on AVX2). A lane whose stretch ends takes the ray's next stretch, and then the tile's
+/// next ray, so lanes do not wait for the longest ray of a packet.
 ///
 /// Each lane computes its ray's positions and leaps in double precision and its samples and
 /// shading in single, in the same order on every target, and the kernel is compiled without
@@ -74,8 +76,6 @@ struct PacketObserver {
 /// one-lane target.
 class RayPackets {
  public:
-  /// A packet marches kVectors vectors of rays in turn (RayKernel.cpp): their loads' latencies
-  /// overlap.
   static constexpr int kVectors = 2;
   static constexpr int kMostVectorLanes = 16;
   static constexpr int kMostLanes = kVectors * kMostVectorLanes;
@@ -108,8 +108,8 @@ class RayPackets {
 
   /// Marches the `live` lanes until the stretches of half of the lanes (or of all live ones)
   /// end; returns those. Lanes that end before wait idle: refilling one at a time, the calls
-  /// cost more than the idle lanes (AVX-512, 1280x720: 185-189 ms with 8 at a time, 195-210
-  /// with one).
+  /// cost more than the idle lanes (measured with one vector a packet, AVX-512, 1280x720:
+  /// 185-189 ms with 8 at a time, 195-210 with one).
   LaneBits march(LaneBits live);
 
   /// The lanes' state, a vector per quantity (the first lanes() entries of each).
