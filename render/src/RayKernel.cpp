@@ -48,11 +48,14 @@ struct Cells {
   MF hasBlock, visible;
 };
 
-/// The march. kPlain: compiled for the common frame, without a view or grey mask, the focus'
-/// effects or sphere map, an observer, the every-cell map or a wide arena (RayPackets::march
-/// says when it applies); the other one does everything.
-template <bool kPlain>
+/// What a march is compiled for: the common frame has none of these (RayPackets::march says
+/// which applies); kViews: a view or grey mask; kRest: the focus' effects or sphere map, an
+/// observer, the every-cell map or a wide arena.
+enum Features : int { kViews = 1, kRest = 2 };
+
+template <int kFeatures>
 HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
+  constexpr bool kRestCompiled = (kFeatures & kRest) != 0;
   // A VisibleBlock's fields as 32-bit words from the start of slot s's record, s * stride.
   constexpr int kWord = 4;
   static_assert(sizeof(VisibleBlock) % kWord == 0);
@@ -61,7 +64,7 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
   const VI cellCodesWord = hn::Set(di, int(offsetof(VisibleBlock, cellCodes) / kWord));
   const VI valuesWord = hn::Set(di, int(offsetof(VisibleBlock, valuesAt) / kWord));
   const VI candidateWord = hn::Set(di, int(offsetof(VisibleBlock, candidate) / kWord));
-  const ViewMasks* views = kPlain ? nullptr : packets.views_;
+  const ViewMasks* views = (kFeatures & kViews) ? packets.views_ : nullptr;
   const int32_t* viewStates = views ? reinterpret_cast<const int32_t*>(views->stateData()) : nullptr;
   const int32_t* viewBits = views ? reinterpret_cast<const int32_t*>(views->bitData()) : nullptr;
   const bool greyMask = packets.settings_.grey != nullptr, cutAway = packets.settings_.view.mask && packets.settings_.view.cutAway;
@@ -100,10 +103,10 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
 
   RayPackets::Lanes& l = packets.state_;
   const PacketMaps& maps = packets.maps_;
-  const bool everyCell = !kPlain && (maps.frameEveryCell || maps.sphereEveryCell);
+  const bool everyCell = kRestCompiled && (maps.frameEveryCell || maps.sphereEveryCell);
   const bool backgroundShown = !(packets.settings_.view.mask && packets.settings_.view.only);
   // Arenas past 32-bit offsets are read lane by lane (VolumeBlocks::arenaIndexFits).
-  const bool wideArena = !kPlain && !packets.blocks_.arenaIndexFits;
+  const bool wideArena = kRestCompiled && !packets.blocks_.arenaIndexFits;
 
   /// One vector of the packet's lanes, from lane `base` on: what its rays' stretches fix, and
   /// what the march carries from one lattice point to the next.
@@ -133,10 +136,10 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
     v.k = hn::Load(di, l.k + base), v.taken = hn::Load(di, l.taken + base), v.samples = hn::Load(di, l.samples + base);
     v.r = hn::Load(df, l.r + base), v.g = hn::Load(df, l.g + base), v.b = hn::Load(df, l.b + base), v.a = hn::Load(df, l.a + base);
     v.depth = hn::Load(df, l.depth + base);
-    const LaneBits sphere = kPlain ? 0 : packets.sphereLanes_ >> base;
+    const LaneBits sphere = kRestCompiled ? packets.sphereLanes_ >> base : 0;
     v.sphereLanes = maskOf(sphere);
     v.everyCellLanes = maskOf((maps.sphereEveryCell ? sphere : 0) | (maps.frameEveryCell ? ~sphere : 0));
-    v.focusLanes = maskOf(!kPlain && packets.focus_ ? packets.focusLanes_ >> base : 0);
+    v.focusLanes = maskOf(kRestCompiled && packets.focus_ ? packets.focusLanes_ >> base : 0);
     v.live = maskOf(liveBits >> base);
     v.ended = hn::FirstN(df, 0);
     return v;
@@ -223,7 +226,7 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
     };
     Cells cells = cellsIn(*packets.maps_.frame, frameMap, hn::AndNot(sphereLanes, live));
     const MF inSphere = hn::And(live, sphereLanes);
-    if (!kPlain && !hn::AllFalse(df, inSphere)) {
+    if (kRestCompiled && !hn::AllFalse(df, inSphere)) {
       const Cells sphere = cellsIn(*packets.maps_.sphere, sphereMap, inSphere);
       const hn::Mask<DI> in = hn::RebindMask(di, inSphere);
       cells.entry = hn::IfThenElse(in, sphere.entry, cells.entry);
@@ -357,7 +360,7 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
       VF hx = hn::Load(df, l.halfway[0] + base), hy = hn::Load(df, l.halfway[1] + base), hz = hn::Load(df, l.halfway[2] + base);
       VF specular = specularK;
       const MF focused = hn::And(sampled, focusLanes);
-      if (!kPlain && !hn::AllFalse(df, focused)) {
+      if (kRestCompiled && !hn::AllFalse(df, focused)) {
         // FocusEffects: (1 - d_s) * openness of the sphere's look, by the distance to its centre.
         const FocusEffects& focus = *packets.focus_;
         const VF fromNearest = hn::Sub(hn::ConvertTo(df, k), hn::Load(df, l.focusK0 + base));
@@ -441,7 +444,7 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
       }
       const VF w = hn::Mul(hn::Sub(onef, a), ca);
       MF composited = seen;
-      if (!kPlain && packets.observer_ && !hn::AllFalse(df, seen)) {
+      if (kRestCompiled && packets.observer_ && !hn::AllFalse(df, seen)) {
         // The observer sees each sample before it counts, lane by lane.
         alignas(64) double tLanes[RayPackets::kMostVectorLanes];
         alignas(64) float values[RayPackets::kMostVectorLanes], alphas[RayPackets::kMostVectorLanes], weights[RayPackets::kMostVectorLanes];
@@ -537,8 +540,9 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
   return endedBits;
 }
 
-LaneBits MarchPlainPackets(RayPackets& packets, LaneBits live) { return March<true>(packets, live); }
-LaneBits MarchPackets(RayPackets& packets, LaneBits live) { return March<false>(packets, live); }
+LaneBits MarchPlainPackets(RayPackets& packets, LaneBits live) { return March<0>(packets, live); }
+LaneBits MarchViewPackets(RayPackets& packets, LaneBits live) { return March<kViews>(packets, live); }
+LaneBits MarchPackets(RayPackets& packets, LaneBits live) { return March<kViews | kRest>(packets, live); }
 
 int PacketLanes() { return int(hn::Lanes(df)); }
 int64_t PacketTarget() { return HWY_TARGET; }
@@ -553,15 +557,16 @@ HWY_AFTER_NAMESPACE();
 namespace voxlens::render_internal {
 
 HWY_EXPORT(MarchPlainPackets);
+HWY_EXPORT(MarchViewPackets);
 HWY_EXPORT(MarchPackets);
 HWY_EXPORT(PacketLanes);
 HWY_EXPORT(PacketTarget);
 
 LaneBits RayPackets::march(LaneBits live) {
   // The target was chosen when laneCount() made these packets.
-  const bool plain = !views_ && !(focus_ && focusLanes_) && !sphereLanes_ && !observer_ && !maps_.frameEveryCell &&
-                     blocks_.arenaIndexFits;
-  return plain ? HWY_DYNAMIC_DISPATCH(MarchPlainPackets)(*this, live) : HWY_DYNAMIC_DISPATCH(MarchPackets)(*this, live);
+  const bool rest = (focus_ && focusLanes_) || sphereLanes_ || observer_ || maps_.frameEveryCell || !blocks_.arenaIndexFits;
+  if (rest) return HWY_DYNAMIC_DISPATCH(MarchPackets)(*this, live);
+  return views_ ? HWY_DYNAMIC_DISPATCH(MarchViewPackets)(*this, live) : HWY_DYNAMIC_DISPATCH(MarchPlainPackets)(*this, live);
 }
 
 int RayPackets::vectorLanes() {
