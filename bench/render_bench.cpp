@@ -229,6 +229,12 @@ int main(int argc, char** argv) {
   }
   const int runs = argc > 2 ? std::atoi(argv[2]) : 5;
   const fs::path out = argc > 3 ? fs::path(argv[3]) : fs::path("bench-out");
+  const std::string outName = out.string();
+  if (outName == "no-vtk" || outName == "no-shading" || outName.rfind("only=", 0) == 0) {
+    std::fprintf(stderr, "voxlens_bench_render: the third argument is the output folder, and '%s' is an option: put the folder first\n",
+                 outName.c_str());
+    return 2;
+  }
   bool withVtk = true, shading = true;
   std::string onlyTarget;
   for (int a = 4; a < argc; ++a) {
