@@ -121,11 +121,9 @@ bool FrameTracer::packetRay(double px, double py, double jitter, PacketRay& pack
   packet.startOpacity = startOpacityAt(px, py);
   if (packet.startOpacity >= settings_.earlyTermination) return false;  // ended in front of it: nothing to march
   const Ray ray = rays_(px, py);
-  const RayPath pieces = lens_ ? lens_->path(ray, px, py) : RayPath::straight(ray);
-  const IndexPath path(pieces, indexMap_, impl_.dims);
+  const IndexPath path(lens_ ? lens_->path(ray, px, py) : RayPath::straight(ray), indexMap_, impl_.dims);
   if (path.missesTheBox()) return false;
-  const bool mayMeetFocus = focus_ && (pieces.count > 1 || lineMayMeetFocus(ray));
-  forEachStretch(path, mayMeetFocus, surfaceDepthAt(px, py), jitter, packet.tStart,
+  forEachStretch(path, surfaceDepthAt(px, py), jitter, packet.tStart,
                  [&](bool inSphereMap, const RayFrame& f, double t0, double t1, bool inFocus) {
                    const RayFrame piece = inSphereMap ? stretch(f, t0, t1, *maps_.sphere, maps_.sphereEveryCell)
                                                       : stretch(f, t0, t1, *maps_.frame, maps_.frameEveryCell);
@@ -138,14 +136,6 @@ bool FrameTracer::packetRay(double px, double py, double jitter, PacketRay& pack
                  });
   packet.light = shadingFrame(ray.direction, settings_.shading);
   return packet.count > 0;
-}
-
-bool FrameTracer::lineMayMeetFocus(const Ray& ray) const {
-  const Vec3d toCenter = focus_->center - ray.origin;
-  const double along = toCenter.dot(ray.direction);
-  // Squared distance of the centre from the line, with a margin for its rounding: lines this
-  // near are left to focusInterval.
-  return toCenter.lengthSqr() - along * along <= focus_->radius * focus_->radius * (1.0 + 1e-6);
 }
 
 bool FrameTracer::focusInterval(const RayFrame& f, double& b0, double& b1) const {

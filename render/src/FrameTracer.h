@@ -229,18 +229,14 @@ class FrameTracer {
 
   /// Where the frame's line crosses the focus sphere (world space), within the frame.
   bool focusInterval(const RayFrame& f, double& b0, double& b1) const;
-  /// False where a straight ray's line passes the focus sphere by (so that most rays of a lens
-  /// frame skip focusInterval).
-  bool lineMayMeetFocus(const Ray& ray) const;
 
   /// Calls visit(inSphereMap, f, t0, t1, inFocus) for the stretches of a ray, in order: each
   /// piece, ended at a layer behind the volume (surfaceDepth), and split where it crosses the
-  /// lens' focus sphere (where it may: mayMeetFocus). A stretch [t0, t1] of frame f is marched with the sphere's skip map or
+  /// lens' focus sphere. A stretch [t0, t1] of frame f is marched with the sphere's skip map or
   /// the frame's, and with or without the focus effects. Sets tStart, where the lattice starts:
   /// where the ray enters, plus its jitter.
   template <typename Visit>
-  void forEachStretch(const IndexPath& path, bool mayMeetFocus, float surfaceDepth, double jitter, double& tStart,
-                      const Visit& visit) const {
+  void forEachStretch(const IndexPath& path, float surfaceDepth, double jitter, double& tStart, const Visit& visit) const {
     tStart = std::numeric_limits<double>::quiet_NaN();
     for (int i = 0; i < path.count; ++i) {
       RayFrame f = path.frames[i];
@@ -250,7 +246,7 @@ class FrameTracer {
       if (settings_.brick) keepBrickLattice(f, tStart, settings_.step, *settings_.brick);
       if (f.tExit < f.tEnter) continue;
       double b0, b1;
-      if (mayMeetFocus && focusInterval(f, b0, b1)) {
+      if (focus_ && focusInterval(f, b0, b1)) {
         visit(false, f, f.tEnter, b0, false);
         // Local opacity acts from t_min on; where it can lift cells the skip masks rule out,
         // that part of the sphere is marched with the sphere's own skip map.
