@@ -24,12 +24,19 @@ struct MapView {
   const BlockField* field = nullptr;  // looked up lane by lane where it is sparse (no entries)
   const int32_t* entries = nullptr;   // BlockField::entryData()
   const int32_t* blocks = nullptr;    // SkipMap::visibleBlocks
+  const SkipMap* map = nullptr;
+  const int32_t* codes = nullptr;     // SkipMap::cellCodes
+  VI octantWords = hn::Zero(di);      // between two octants' codes: slots * 64
   VI lo[3] = {hn::Zero(di), hn::Zero(di), hn::Zero(di)}, size[3] = {hn::Zero(di), hn::Zero(di), hn::Zero(di)};
   VI strideX = hn::Zero(di), strideY = hn::Zero(di);
   MapView() = default;  // no map: never read
   explicit MapView(const SkipMap& map)
       : field(&map.field), entries(reinterpret_cast<const int32_t*>(map.field.entryData())),
-        blocks(reinterpret_cast<const int32_t*>(map.visibleBlocks.get())) {
+        blocks(reinterpret_cast<const int32_t*>(map.visibleBlocks.get())), map(&map),
+        codes(reinterpret_cast<const int32_t*>(map.cellCodes.get())) {
+    // Codes are gathered only where the arena's byte offsets fit (not wideArena), and then so
+    // do their word indices: fewer slots than candidates, 512 code words to 1,458 arena bytes.
+    octantWords = hn::Set(di, int(std::min(map.slots * SkipMap::kCodeWords, std::size_t(std::numeric_limits<int>::max()))));
     const Coord fieldLo = map.field.blockLo(), fieldSize = map.field.blockSize();
     for (int a = 0; a < 3; ++a) {
       lo[a] = hn::Set(di, fieldLo[a]);
@@ -41,10 +48,11 @@ struct MapView {
 };
 
 /// What lanes found of their cells in a skip map: the field entry of the cell's block (-1
-/// outside the field), whether it is a slot, the cell's visibility, the empty radius around an
-/// invisible cell (VisibleBlock::cellCodes), and where the block's values lie in the arena.
+/// outside the field), whether it is a slot, the cell's visibility, the side of the empty cube
+/// ahead of an invisible cell (SkipMap::cellCodes), and where the block's values lie in the
+/// arena.
 struct Cells {
-  VI entry, emptyRadius, valuesAt, candidate;  // candidate: VisibleBlock::candidate, with a view
+  VI entry, emptySide, valuesAt, candidate;  // candidate: VisibleBlock::candidate, with a view
   MF hasBlock, visible;
 };
 
@@ -61,7 +69,6 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
   static_assert(sizeof(VisibleBlock) % kWord == 0);
   static_assert(sizeof(std::atomic<int>) == kWord);
   const VI recordStride = hn::Set(di, int(sizeof(VisibleBlock) / kWord));
-  const VI cellCodesWord = hn::Set(di, int(offsetof(VisibleBlock, cellCodes) / kWord));
   const VI valuesWord = hn::Set(di, int(offsetof(VisibleBlock, valuesAt) / kWord));
   const VI candidateWord = hn::Set(di, int(offsetof(VisibleBlock, candidate) / kWord));
   const ViewMasks* views = (kFeatures & kViews) ? packets.views_ : nullptr;
@@ -117,6 +124,7 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
     Doubles tStart;
     // Axes along which a ray moves (the others have no exit plane) and those it climbs.
     MF movesX, movesY, movesZ, upX, upY, upZ;
+    VI octant;  // the octant its rays head into (SkipMap::cellCodes)
     VI last, k, taken, samples;
     VF r, g, b, a, depth;
     // Lanes over the sphere's map, over the every-cell map (which sample the background where
@@ -132,6 +140,8 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
     v.tStart = doublesAt(l.tStart + base);
     v.movesX = hn::Ne(v.dx, zerof), v.movesY = hn::Ne(v.dy, zerof), v.movesZ = hn::Ne(v.dz, zerof);
     v.upX = hn::Gt(v.dx, zerof), v.upY = hn::Gt(v.dy, zerof), v.upZ = hn::Gt(v.dz, zerof);
+    const auto bit = [&](MF up, int value) VOXLENS_KERNEL_INLINE { return hn::IfThenElseZero(hn::RebindMask(di, up), hn::Set(di, value)); };
+    v.octant = hn::Or(bit(v.upX, 1), hn::Or(bit(v.upY, 2), bit(v.upZ, 4)));
     v.last = hn::Load(di, l.last + base);
     v.k = hn::Load(di, l.k + base), v.taken = hn::Load(di, l.taken + base), v.samples = hn::Load(di, l.samples + base);
     v.r = hn::Load(df, l.r + base), v.g = hn::Load(df, l.g + base), v.b = hn::Load(df, l.b + base), v.a = hn::Load(df, l.a + base);
@@ -211,14 +221,28 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
         c.valuesAt = gatherWords(c.hasBlock, view.blocks, valuesAt);
       }
       std::atomic_thread_fence(std::memory_order_acquire);  // a block's fields after its valuesAt
-      // Cell c = (x << 6) | (y << 3) | z has 4 bits at 4 (c % 8) of word c / 8: 0 where it can be
-      // visible, else 1 + its empty radius.
+      // Cell c = (x << 6) | (y << 3) | z has 4 bits at 4 (c % 8) of word c / 8 of the octant's
+      // codes: 0 where it can be visible, else the side of the empty cube ahead of it.
       const VI cell = hn::Or(hn::ShiftLeft<6>(bx), hn::Or(hn::ShiftLeft<3>(by), bz));
-      const VI codes = gatherWords(c.hasBlock, view.blocks, hn::Add(hn::Add(record, cellCodesWord), hn::ShiftRight<3>(cell)));
+      VI codes;
+      if (wideArena) {
+        alignas(64) int32_t slots[RayPackets::kMostVectorLanes], octants[RayPackets::kMostVectorLanes],
+            words[RayPackets::kMostVectorLanes];
+        hn::Store(c.entry, di, slots);
+        hn::Store(vector.octant, di, octants);
+        hn::Store(hn::ShiftRight<3>(cell), di, words);
+        const LaneBits in = bitsOf(c.hasBlock);
+        for (size_t lane = 0; lane < hn::Lanes(df); ++lane)
+          words[lane] = ((in >> lane) & 1u) ? int32_t(view.map->codesOf(size_t(slots[lane]), octants[lane])[words[lane]]) : 0;
+        codes = hn::Load(di, words);
+      } else {
+        const VI codeWord = hn::Add(hn::Mul(vector.octant, view.octantWords), hn::Add(hn::ShiftLeft<6>(c.entry), hn::ShiftRight<3>(cell)));
+        codes = gatherWords(c.hasBlock, view.codes, codeWord);
+      }
       const VU shift = hn::BitCast(du, hn::ShiftLeft<2>(hn::And(cell, seven)));
       const VI code = hn::And(hn::BitCast(di, hn::BitCast(du, codes) >> shift), hn::Set(di, 15));
       c.visible = hn::And(c.hasBlock, hn::RebindMask(df, hn::Eq(code, zero)));
-      c.emptyRadius = hn::Sub(code, one);
+      c.emptySide = code;
       c.candidate = (views || wideArena) && !hn::AllFalse(df, c.visible)
                         ? gatherWords(c.visible, view.blocks, hn::Add(record, candidateWord))
                         : zero;
@@ -230,7 +254,7 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
       const Cells sphere = cellsIn(*packets.maps_.sphere, sphereMap, inSphere);
       const hn::Mask<DI> in = hn::RebindMask(di, inSphere);
       cells.entry = hn::IfThenElse(in, sphere.entry, cells.entry);
-      cells.emptyRadius = hn::IfThenElse(in, sphere.emptyRadius, cells.emptyRadius);
+      cells.emptySide = hn::IfThenElse(in, sphere.emptySide, cells.emptySide);
       cells.valuesAt = hn::IfThenElse(in, sphere.valuesAt, cells.valuesAt);
       cells.candidate = hn::IfThenElse(in, sphere.candidate, cells.candidate);
       cells.hasBlock = hn::Or(hn::AndNot(inSphere, cells.hasBlock), sphere.hasBlock);
@@ -478,25 +502,25 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
     }
 
     // Lanes in an invisible cell leap out of its empty region: the empty cube of blocks around
-    // a block without a slot, a block hidden by the view, or the empty cells around the cell in
-    // its block (a block found empty: the whole block).
+    // a block without a slot, a block hidden by the view, or the empty cube of cells ahead of the
+    // cell in its block (a block found empty: the whole block).
     const MF blank = hn::AndNot(hn::Or(visible, backgroundCells), live);
     if (!hn::AllFalse(df, hn::Or(blank, hiddenBlocks))) {
       const MF noBlock = hn::AndNot(hasBlock, blank);
       const MF leaps = hn::Or(blank, hiddenBlocks);
       {
-        // Boxes [lo, hi): cubes of 2R + 1 blocks, blocks, and the empty cells around a cell,
-        // clipped to its block.
+        // Boxes [lo, hi): cubes of 2R + 1 blocks, blocks, and the empty cube of cells ahead of a
+        // cell, which opens towards the ray's octant, clipped to its block.
         const hn::Mask<DI> ofBlocks = hn::RebindMask(di, hn::Or(noBlock, hiddenBlocks));
         const VI blocks = hn::IfThenElseZero(hn::RebindMask(di, noBlock), hn::Max(hn::Sub(minusOne, cells.entry), zero));
         const VI blocksSize = hn::ShiftLeft<3>(hn::Add(hn::ShiftLeft<1>(blocks), one));
-        const VI cellsRadius = cells.emptyRadius;
+        const VI cellsSide = cells.emptySide;
         const auto axisExit = [&](VI i, VI c, MF up, MF axisMoves, VF origin, const float* inverse) VOXLENS_KERNEL_INLINE {
-          const VI blockLo = hn::ShiftLeft<3>(c);
           const VI cubeLo = hn::ShiftLeft<3>(hn::Sub(c, blocks));
-          const VI lo = hn::IfThenElse(ofBlocks, cubeLo, hn::Max(blockLo, hn::Sub(i, cellsRadius)));
+          const VI blockLo = hn::ShiftLeft<3>(c);
+          const VI lo = hn::IfThenElse(ofBlocks, cubeLo, hn::Max(blockLo, hn::Add(hn::Sub(i, cellsSide), one)));
           const VI hi = hn::IfThenElse(ofBlocks, hn::Add(cubeLo, blocksSize),
-                                       hn::Min(hn::Add(blockLo, hn::Set(di, kBlock)), hn::Add(i, hn::Add(cellsRadius, one))));
+                                       hn::Min(hn::Add(blockLo, hn::Set(di, kBlock)), hn::Add(i, cellsSide)));
           // The plane ahead: hi where the ray climbs, lo where it falls.
           const VF plane = hn::ConvertTo(df, hn::IfThenElse(hn::RebindMask(di, up), hi, lo));
           return hn::IfThenElse(axisMoves, hn::Mul(hn::Sub(plane, origin), hn::Load(df, inverse)), infinity);

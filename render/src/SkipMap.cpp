@@ -77,34 +77,33 @@ void BlockField::chessboardDistances() {
 
 namespace {
 
-/// The cells within Chebyshev distance 1 of a set of cells in an 8^3 block (word x, bit y * 8 + z).
-std::array<std::uint64_t, 8> dilated(const std::array<std::uint64_t, 8>& cells) {
-  constexpr std::uint64_t zFirst = 0x0101010101010101ull, zLast = zFirst << 7;  // z = 0 and z = 7 of every row
-  std::array<std::uint64_t, 8> rows;
-  for (int x = 0; x < 8; ++x) {
-    std::uint64_t w = cells[size_t(x)];
-    w |= ((w << 1) & ~zFirst) | ((w >> 1) & ~zLast);  // along z, within each row
-    rows[size_t(x)] = w | (w << 8) | (w >> 8);         // along y
+/// SkipMap::cellCodes of a slot from its visible cells (word x, bit (y << 3) | z). Per octant, with
+/// the axes turned so that the cube opens upwards, an invisible cell's cube side is one more than
+/// the least of its 7 upper neighbours' (the cube at a cell is the cell and the cubes at those
+/// neighbours), at most 8. Cells outside the block count as 8: the cube is clipped to the block,
+/// so a cell at a face still reaches across the block along the face.
+void writeCellCodes(const SkipMap& map, std::size_t slot, const std::array<std::uint64_t, 8>& visible) {
+  for (int octant = 0; octant < SkipMap::kOctants; ++octant) {
+    const auto turned = [octant](int axis, int u) { return (octant >> axis) & 1 ? u : 7 - u; };
+    std::uint8_t side[9][9][9];  // turned coordinates; 8 lies outside the block
+    std::fill(&side[0][0][0], &side[0][0][0] + 9 * 9 * 9, std::uint8_t(8));
+    std::uint32_t* codes = map.codesOf(slot, octant);
+    std::fill(codes, codes + SkipMap::kCodeWords, 0u);
+    for (int u = 7; u >= 0; --u)
+      for (int v = 7; v >= 0; --v)
+        for (int w = 7; w >= 0; --w) {
+          const int x = turned(0, u), y = turned(1, v), z = turned(2, w);
+          if ((visible[size_t(x)] >> ((y << 3) | z)) & 1u) {
+            side[u][v][w] = 0;
+            continue;
+          }
+          const int least = std::min({side[u + 1][v][w], side[u][v + 1][w], side[u][v][w + 1], side[u + 1][v + 1][w],
+                                      side[u + 1][v][w + 1], side[u][v + 1][w + 1], side[u + 1][v + 1][w + 1]});
+          side[u][v][w] = std::uint8_t(std::min(least + 1, 8));
+          const int c = (x << 6) | (y << 3) | z;
+          codes[c >> 3] |= std::uint32_t(side[u][v][w]) << ((c & 7) * 4);
+        }
   }
-  std::array<std::uint64_t, 8> out;
-  for (int x = 0; x < 8; ++x)
-    out[size_t(x)] = rows[size_t(x)] | (x > 0 ? rows[size_t(x - 1)] : 0) | (x < 7 ? rows[size_t(x + 1)] : 0);
-  return out;
-}
-
-/// VisibleBlock::cellCodes from its visible cells: an invisible cell's radius is the number of
-/// dilations of the visible cells (up to kMostRadius) that leave it out.
-void cellCodes(VisibleBlock& block, const std::array<std::uint64_t, 8>& visible) {
-  std::uint8_t code[512];
-  for (int c = 0; c < 512; ++c) code[c] = ((visible[size_t(c >> 6)] >> (c & 63)) & 1u) ? 0 : 1;
-  std::array<std::uint64_t, 8> near = visible;
-  for (int r = 1; r <= VisibleBlock::kMostRadius; ++r) {
-    near = dilated(near);
-    for (int c = 0; c < 512; ++c)
-      if (!((near[size_t(c >> 6)] >> (c & 63)) & 1u)) code[c] = std::uint8_t(1 + r);
-  }
-  std::fill(std::begin(block.cellCodes), std::end(block.cellCodes), 0u);
-  for (int c = 0; c < 512; ++c) block.cellCodes[c >> 3] |= std::uint32_t(code[c]) << ((c & 7) * 4);
 }
 
 /// Waits for or claims the making of a lazily made record: true if the caller makes it.
@@ -199,6 +198,8 @@ void VolumeBlocks::buildSkipMap(SkipMap& map, std::unique_ptr<TransferTable> vis
   map.field.build(visibleBlocks);
   if (visible.size() > map.visibleCapacity) {
     map.visibleBlocks = std::make_unique<VisibleBlock[]>(visible.size());
+    // Left uninitialised: only the pages of blocks that rays have made take memory.
+    map.cellCodes.reset(new std::uint32_t[visible.size() * SkipMap::kOctants * SkipMap::kCodeWords]);
     map.visibleCapacity = visible.size();
   }
   for (size_t slot = 0; slot < visible.size(); ++slot) {
@@ -273,7 +274,7 @@ void VolumeBlocks::make(VisibleBlock& block, const SkipMap& map) const {
           ++block.visibleCells;
         }
       }
-  cellCodes(block, visible);
+  writeCellCodes(map, std::size_t(&block - map.visibleBlocks.get()), visible);
   block.valuesAt.store(arenaIndexFits ? int(block.values - valueArena.get()) : 0, std::memory_order_release);
   block.state.store(2, std::memory_order_release);
   if (block.empty()) {

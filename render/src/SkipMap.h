@@ -70,29 +70,19 @@ struct BlockValues {
 };
 
 /// What rays need of a visible 8^3 block under the current transfer function, made on first
-/// use: which of its 512 cells can be visible, how far the empty space around each invisible
-/// cell reaches inside the block, and its values. The packet kernel gathers two 32-bit words of it
-/// per lattice point: valuesAt, then the cell's code.
+/// use: which of its 512 cells can be visible and how far the empty space ahead of each
+/// invisible cell reaches inside the block (its codes, SkipMap::cellCodes), and its values. The
+/// packet kernel gathers two 32-bit words per lattice point: valuesAt, then the cell's code.
 struct VisibleBlock {
   static constexpr int kSide = BlockValues::kSide;
-  static constexpr int kMostRadius = 7;  // reaches across the block from any cell
   std::atomic<int> state{0};  // who makes it: 0 nobody yet, 1 being made, 2 made
   int candidate = -1;         // which candidate block (VolumeBlocks::candidates) it is
-  /// Per cell c = (x << 6) | (y << 3) | z, 4 bits at bit 4 (c % 8) of word c / 8: 0 where the
-  /// cell can be visible, else 1 + r, r (0 to 7) the radius of the cube of cells around it,
-  /// clipped to the block, that holds no visible cell. An empty block's cells have 7: the block.
-  std::uint32_t cellCodes[64] = {};
   const std::uint16_t* values = nullptr;  // codes (ValueCode)
   /// values - VolumeBlocks::valueArena (0 for arenas past the kernel's gathers), and -1 until
   /// the block is made: stored last, with release, so that the kernel reads it as the state.
   std::atomic<int> valuesAt{-1};
   int visibleCells = 0;
   bool empty() const { return visibleCells == 0; }
-  /// The code of cell (x, y, z) of the block (cellCodes).
-  int cellCode(const Coord& cell) const {
-    const int c = (cell.x() << 6) | (cell.y() << 3) | cell.z();
-    return int((cellCodes[c >> 3] >> ((c & 7) * 4)) & 15u);
-  }
   /// Offsets of a cell's corners (bit 0: +x, 1: +y, 2: +z) in the 9^3 values.
   static constexpr int kCorner[8] = {0, 81, 9, 90, 1, 82, 10, 91};
 };
@@ -165,8 +155,19 @@ struct SkipMap {
   std::unique_ptr<TransferTable> visibility;  // step 1: whether an opacity is zero does not depend on the step
   BlockField field;
   std::unique_ptr<VisibleBlock[]> visibleBlocks;
+  /// The visible blocks' cell codes, written when a block is made, per octant o of ray
+  /// directions (bit 0: x climbs, 1: y climbs, 2: z climbs), 64 words a block: slot s's at
+  /// (o * slots + s) * 64, so that the rays of a view, which head into one or a few octants,
+  /// read as compact a table as one code per cell would be. Cell c = (x << 6) | (y << 3) | z
+  /// has 4 bits at bit 4 (c % 8) of word c / 8: 0 where it can be visible, else the side (1 to 8)
+  /// of the largest cube of cells with the cell at its corner, opening towards o, that holds no
+  /// visible cell of the block. A ray in the cell heading into o crosses no visible cell until it
+  /// leaves that cube clipped to the block: from a cell next to visible ones behind it, it leaps
+  /// as far as from one amid empty space (the last codes, cubes centred on the cell, counted
+  /// 4.5M leaps out of cells in a 1280x720 frame of the CT phantom, these 3.0M).
+  std::unique_ptr<std::uint32_t[]> cellCodes;
   std::size_t slots = 0;            // visible blocks: the first `slots` of visibleBlocks
-  std::size_t visibleCapacity = 0;  // size of visibleBlocks' allocation, reused while it suffices
+  std::size_t visibleCapacity = 0;  // size of visibleBlocks' and cellCodes' allocations, reused while they suffice
   mutable std::atomic<int> foundEmpty{0};  // masks made that have no visible cell
   bool skipAll = false;   // nothing visible at all
   bool skipNone = false;  // the background itself is visible: march everything
@@ -177,6 +178,17 @@ struct SkipMap {
   /// Whether skipping what it rules out is exact for a frame whose view is set (view.mask) and
   /// cuts hidden voxels away.
   bool exactFor(bool viewCutsAway) const { return !skipNone && (!viewCutsAway || exactUnderViews); }
+
+  static constexpr int kOctants = 8, kCodeWords = 64;
+  /// The first of slot's code words for rays heading into `octant` (cellCodes).
+  std::uint32_t* codesOf(std::size_t slot, int octant) const {
+    return cellCodes.get() + (std::size_t(octant) * slots + slot) * kCodeWords;
+  }
+  /// The code of cell (x, y, z) of a made block for rays heading into `octant` (cellCodes).
+  int cellCode(std::size_t slot, const Coord& cell, int octant) const {
+    const int c = (cell.x() << 6) | (cell.y() << 3) | cell.z();
+    return int((codesOf(slot, octant)[c >> 3] >> ((c & 7) * 4)) & 15u);
+  }
 };
 
 /// The volume as the raycaster reads it: every 8^3 block whose samples can see a stored value,

@@ -1,15 +1,18 @@
 // The raycaster's empty-space structure on its own (render/src/SkipMap.h): whatever it says is
-// empty, the block field's cubes of blocks, empty blocks and the empty cubes of cells around
-// invisible cells, holds no value the transfer function shows. Skipping that changes nothing and
+// empty, the block field's cubes of blocks, empty blocks and the empty cubes of cells ahead of
+// invisible cells in each octant of directions, holds no value the transfer function shows, and
+// those cubes are the largest there are. Skipping that changes nothing and
 // skipping that really skips are checked through frames (test_raycaster.cpp).
 #include "ReferenceRenderer.h"
 
+#include "FrameTracer.h"
 #include "SkipMap.h"
 
 #include <voxlens/ingest/Synth.h>
 
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <random>
 
 namespace voxlens {
@@ -17,6 +20,9 @@ namespace {
 
 using openvdb::Coord;
 using openvdb::Vec3d;
+using render_internal::Composite;
+using render_internal::FrameTracer;
+using render_internal::NoSampleObserver;
 using render_internal::SkipMap;
 using render_internal::TransferTable;
 using render_internal::ValueCode;
@@ -26,9 +32,9 @@ using render_internal::VolumeBlocks;
 /// The first voxel of block b.
 Coord voxelOf(const Coord& b) { return Coord(b.x() * 8, b.y() * 8, b.z() * 8); }
 
-/// The box [lo, hi) of voxels around the cell at ijk that the map says holds no visible value, or
-/// false where the cell can be visible.
-bool emptyBoxAround(const VolumeBlocks& blocks, const SkipMap& map, const Coord& ijk, Coord& lo, Coord& hi) {
+/// The box [lo, hi) of voxels about the cell at ijk that the map says holds no visible value for
+/// rays heading into `octant` (bit a: axis a climbs), or false where the cell can be visible.
+bool emptyBoxAround(const VolumeBlocks& blocks, const SkipMap& map, const Coord& ijk, int octant, Coord& lo, Coord& hi) {
   const Coord block(ijk.x() >> 3, ijk.y() >> 3, ijk.z() >> 3);
   const int entry = map.field.entry(block);
   if (entry < 0) {  // no visible block within Chebyshev distance -entry - 1
@@ -37,13 +43,15 @@ bool emptyBoxAround(const VolumeBlocks& blocks, const SkipMap& map, const Coord&
     hi = voxelOf(block + Coord(r + 1));
     return true;
   }
-  const VisibleBlock& visible = blocks.visibleBlock(map, entry);
+  blocks.visibleBlock(map, entry);
   const Coord cell(ijk.x() & 7, ijk.y() & 7, ijk.z() & 7), blockLo = voxelOf(block);
-  const int code = visible.cellCode(cell);
-  if (code == 0) return false;
-  const int r = code - 1;
-  lo = Coord::maxComponent(blockLo, ijk - Coord(r));
-  hi = Coord::minComponent(blockLo + Coord(8), ijk + Coord(r + 1));
+  const int side = map.cellCode(size_t(entry), cell, octant);
+  if (side == 0) return false;
+  for (int a = 0; a < 3; ++a) {
+    const bool climbs = (octant >> a) & 1;
+    lo[a] = std::max(blockLo[a], climbs ? ijk[a] : ijk[a] - side + 1);
+    hi[a] = std::min(blockLo[a] + 8, climbs ? ijk[a] + side : ijk[a] + 1);
+  }
   return true;
 }
 
@@ -61,7 +69,7 @@ TEST(SkipMap, WhatItRulesOutShowsNothing) {
     for (int n = 0; n < 20000; ++n) {
       const Vec3d p(inVolume(random) * top.x(), inVolume(random) * top.y(), inVolume(random) * top.z());
       Coord lo, hi;
-      if (!emptyBoxAround(blocks, blocks.skip, Coord::floor(p), lo, hi)) {
+      if (!emptyBoxAround(blocks, blocks.skip, Coord::floor(p), n % 8, lo, hi)) {
         shownSampled += visibility(float(test::valueAt(dense, p))).a > 0.0f;
         continue;
       }
@@ -81,6 +89,52 @@ TEST(SkipMap, WhatItRulesOutShowsNothing) {
     EXPECT_GT(wide, 500) << "preset " << preset << ": leaps wider than a cell";
     EXPECT_GT(shownSampled, 20) << "preset " << preset << ": cells it keeps show something";
   }
+}
+
+TEST(SkipMap, CellCubesAreTheLargestEmptyOnesInEveryOctant) {
+  // Checked by brute force against the cells the codes mark visible, which must be the same in
+  // every octant: each invisible cell's cube, clipped to its block, holds no visible cell, and
+  // one more cell of side would take one in (or leave the block along every axis).
+  const Volume bag = synthBaggage(96);
+  VolumeBlocks blocks(bag, sampledValues(*bag.grid));
+  blocks.setVisibility(std::make_unique<TransferTable>(baggagePreset(2.0), blocks.valueLo, blocks.valueHi, 1.0));
+  const SkipMap& map = blocks.skip;
+  int checked = 0, beyondOne = 0;
+  for (size_t slot = 0; slot < map.slots; slot += 7) {
+    blocks.visibleBlock(map, int(slot));
+    bool visible[8][8][8];
+    for (int x = 0; x < 8; ++x)
+      for (int y = 0; y < 8; ++y)
+        for (int z = 0; z < 8; ++z) visible[x][y][z] = map.cellCode(slot, Coord(x, y, z), 0) == 0;
+    const auto anyVisible = [&](const Coord& cell, int octant, int side) {
+      Coord lo, hi;
+      for (int a = 0; a < 3; ++a) {
+        const bool climbs = (octant >> a) & 1;
+        lo[a] = std::max(0, climbs ? cell[a] : cell[a] - side + 1);
+        hi[a] = std::min(8, climbs ? cell[a] + side : cell[a] + 1);
+      }
+      for (int x = lo.x(); x < hi.x(); ++x)
+        for (int y = lo.y(); y < hi.y(); ++y)
+          for (int z = lo.z(); z < hi.z(); ++z)
+            if (visible[x][y][z]) return true;
+      return false;
+    };
+    for (int octant = 0; octant < SkipMap::kOctants; ++octant)
+      for (int c = 0; c < 512; c += 3) {
+        const Coord cell(c >> 6, (c >> 3) & 7, c & 7);
+        const int side = map.cellCode(slot, cell, octant);
+        ASSERT_EQ(side == 0, visible[cell.x()][cell.y()][cell.z()]) << "slot " << slot << " octant " << octant;
+        if (side == 0) continue;
+        ASSERT_LE(side, 8);
+        ASSERT_FALSE(anyVisible(cell, octant, side)) << "slot " << slot << " octant " << octant << " cell " << cell;
+        if (side < 8)
+          ASSERT_TRUE(anyVisible(cell, octant, side + 1)) << "slot " << slot << " octant " << octant << " cell " << cell << ": side " << side << " is not the largest";
+        ++checked;
+        beyondOne += side > 1;
+      }
+  }
+  EXPECT_GT(checked, 10000);
+  EXPECT_GT(beyondOne, checked / 4);
 }
 
 TEST(ValueCode, IntegersOverSixteenBitsStayExactAndOthersRoundWithinHalfAStep) {
@@ -126,6 +180,39 @@ TEST(SkipMap, ArenaGathersTakeByteOffsets) {
   EXPECT_TRUE(VolumeBlocks::arenaGathersReach(reach));
   EXPECT_FALSE(VolumeBlocks::arenaGathersReach(reach + 1));
   EXPECT_FALSE(VolumeBlocks::arenaGathersReach(std::size_t(std::numeric_limits<int>::max()) / render_internal::BlockValues::kCount));
+}
+
+TEST(SkipMap, ArenasPastTheGathersReachRenderAsGatheredOnes) {
+  // An arena past the gathers' 32-bit offsets (a 2048^3 bag's) has its values and cell codes
+  // read lane by lane; pretending a small bag's is that wide must give the same frame, bit for bit.
+  const Volume bag = synthBaggage(64);
+  const TransferFunction tf = baggagePreset(2.0);
+  RenderSettings settings;
+  settings.width = 96;
+  settings.height = 64;
+  std::vector<Composite> frames[2];
+  for (int wide = 0; wide < 2; ++wide) {
+    VolumeBlocks blocks(bag, sampledValues(*bag.grid));
+    blocks.arenaIndexFits = !wide;
+    blocks.setVisibility(std::make_unique<TransferTable>(tf, blocks.valueLo, blocks.valueHi, 1.0));
+    const Raycaster raycaster(bag);
+    const Camera camera = Camera::fitted(raycaster.worldBounds(), 30.0, 20.0, 1.3);
+    const FrameTracer tracer(blocks, tf, camera, settings);
+    std::vector<Composite>& frame = frames[wide];
+    frame.resize(size_t(settings.width * settings.height));
+    NoSampleObserver none;
+    tracer.traceRays(
+        int(frame.size()), [&](int i) { return FrameTracer::RayAt{i % settings.width + 0.5, i / settings.width + 0.5, 0.0}; }, none,
+        [&](int i, const Composite& acc) { frame[size_t(i)] = acc; });
+  }
+  std::uint64_t samples = 0;
+  for (size_t i = 0; i < frames[0].size(); ++i) {
+    const Composite &gathered = frames[0][i], &wide = frames[1][i];
+    ASSERT_EQ(std::memcmp(&gathered.out, &wide.out, sizeof(gathered.out)), 0) << "pixel " << i;
+    ASSERT_EQ(gathered.samples, wide.samples) << "pixel " << i;
+    samples += gathered.samples;
+  }
+  EXPECT_GT(samples, 10000u);
 }
 
 }  // namespace
