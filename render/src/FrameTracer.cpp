@@ -48,6 +48,7 @@ FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, c
   const bool skip = settings.skipEmptySpace && impl.skip.exactFor(viewCutsAway(settings));
   maps_.frame = skip ? &impl.skip : &impl.everyCellMap();
   maps_.frameEveryCell = !skip;
+  maps_.frame->leaveOutFoundEmpty();
   if (settings.view.mask || settings.grey) views_ = std::make_unique<ViewMasks>(impl, settings);
   if (settings.behind && (settings.behind->width != width || settings.behind->height != height))
     throw Error("the layer behind the volume must have the frame's size");
@@ -92,6 +93,7 @@ FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, c
     const bool sphereSkip = skip && focusSkip_->exactFor(viewCutsAway(settings));
     maps_.sphere = sphereSkip ? focusSkip_.get() : &impl.everyCellMap();
     maps_.sphereEveryCell = !sphereSkip;
+    maps_.sphere->leaveOutFoundEmpty();
   }
   focus.phi = float(lens.focusSpecular);
   focus.globalSpecular = settings.shading.specular;

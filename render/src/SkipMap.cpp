@@ -24,6 +24,7 @@ void BlockField::build(const std::vector<Coord>& blocks) {
     for (std::size_t slot = 0; slot < blocks.size(); ++slot) sparseSlots_.emplace(blocks[slot], int(slot));
     return;
   }
+  foundEmptyLeftOut_ = 0;
   distance_.assign(count, std::numeric_limits<int>::max() / 2);
   for (const Coord& b : blocks) distance_[index(b)] = 0;
   chessboardDistances();
@@ -41,9 +42,22 @@ int BlockField::sparseEntry(const Coord& block) const {
   return it == sparseSlots_.end() ? -1 : it->second;
 }
 
+void BlockField::leaveOutFoundEmpty(int found) const {
+  if (sparse_) return;
+  const std::size_t count = distance_.size();
+  const std::lock_guard<std::mutex> lock(distanceMutex_);
+  if (found - foundEmptyLeftOut_ < std::max(1, int(count / 4096))) return;
+  foundEmptyLeftOut_ = found;
+  for (std::size_t i = 0; i < count; ++i)
+    distance_[i] = entries_[i].load(std::memory_order_relaxed) >= 0 ? 0 : std::numeric_limits<int>::max() / 2;
+  chessboardDistances();
+  for (std::size_t i = 0; i < count; ++i)
+    if (distance_[i] > 0) entries_[i].store(-distance_[i], std::memory_order_relaxed);
+}
+
 // Each pass takes a row's 9 neighbours in the previous rows at once (independent, so
 // vectorised), then sweeps the row for its own neighbour.
-void BlockField::chessboardDistances() {
+void BlockField::chessboardDistances() const {
   const int nx = size_.x(), ny = size_.y(), nz = size_.z();
   int* d = distance_.data();
   const auto relaxFrom = [nz](int* row, const int* from) {

@@ -92,8 +92,9 @@ struct VisibleBlock {
 /// distance d - 1 of this one, so a ray in it can leap to the exit of that cube of blocks. Dense
 /// over the box of the visible blocks: 4 bytes per 512 voxels. A block later found empty
 /// becomes -1 in place; the distances around it then understate the empty space, which stays
-/// exact. Visible blocks spread over a box of more than kMostEntries blocks (a 2048^3 voxel
-/// cube) get only a table of their slots, and rays step block by block between them.
+/// exact, until leaveOutFoundEmpty() computes them anew. Visible blocks spread over a box of more
+/// than kMostEntries blocks (a 2048^3 voxel cube) get only a table of their slots, and rays step
+/// block by block between them.
 class BlockField {
  public:
   static constexpr std::size_t kMostEntries = std::size_t(1) << 24;
@@ -111,6 +112,11 @@ class BlockField {
   void markEmpty(const Coord& block) const {
     if (!sparse()) entries_[index(block)].store(-1, std::memory_order_relaxed);
   }
+  /// Computes the distances anew around the blocks marked empty, once `found` of them are
+  /// (SkipMap::foundEmpty), when they are enough to pay for it: at least one per 4,096 entries
+  /// since the last time (a 64^3 field takes 0.2 to 0.7 ms here). Frames in flight may read
+  /// the entries meanwhile: old and new distances alike hold, since marked blocks are empty.
+  void leaveOutFoundEmpty(int found) const;
 
   /// The box in index space: [lo, hi) voxels.
   Vec3d voxelLo() const { return Vec3d(lo_.asVec3d()) * double(kBlock); }
@@ -136,14 +142,17 @@ class BlockField {
     const Coord at = block - lo_;
     return (std::size_t(at.x()) * std::size_t(size_.y()) + std::size_t(at.y())) * std::size_t(size_.z()) + std::size_t(at.z());
   }
-  void chessboardDistances();
+  /// distance_ from 0 at slots: the Chebyshev distance to the nearest.
+  void chessboardDistances() const;
 
   Coord lo_{0}, size_{0};
   bool sparse_ = false;  // the box is too large: sparseSlots_ instead of the entries
   std::unordered_map<Coord, int, CoordHash> sparseSlots_;
-  std::vector<int> distance_;  // scratch of build(), kept for its memory
+  mutable std::vector<int> distance_;  // scratch of build() and leaveOutFoundEmpty(), kept for its memory
   std::unique_ptr<std::atomic<int>[]> entries_;
   std::size_t capacity_ = 0;
+  mutable std::mutex distanceMutex_;  // leaveOutFoundEmpty() from frames at once
+  mutable int foundEmptyLeftOut_ = 0;  // SkipMap::foundEmpty when the distances were computed
 };
 
 /// Empty-space skipping under one visibility table: the 8^3 blocks that can be visible (their
@@ -178,6 +187,11 @@ struct SkipMap {
   /// Whether skipping what it rules out is exact for a frame whose view is set (view.mask) and
   /// cuts hidden voxels away.
   bool exactFor(bool viewCutsAway) const { return !skipNone && (!viewCutsAway || exactUnderViews); }
+
+  /// Before a frame: the blocks found empty by the frames before leave the field's distances
+  /// (BlockField::leaveOutFoundEmpty). A third of the bag's blocks are; leaving them out took
+  /// 5% of its lattice points and 6% of the time off the next 1280x720 frame.
+  void leaveOutFoundEmpty() const { field.leaveOutFoundEmpty(foundEmpty.load(std::memory_order_relaxed)); }
 
   static constexpr int kOctants = 8, kCodeWords = 64;
   /// The first of slot's code words for rays heading into `octant` (cellCodes).

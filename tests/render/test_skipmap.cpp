@@ -137,6 +137,46 @@ TEST(SkipMap, CellCubesAreTheLargestEmptyOnesInEveryOctant) {
   EXPECT_GT(beyondOne, checked / 4);
 }
 
+TEST(SkipMap, BlocksFoundEmptyLeaveTheFieldsDistances) {
+  // Once every block's mask is made, each entry that is no slot must hold the Chebyshev
+  // distance to the nearest block with a visible cell, found by brute force.
+  const Volume bag = synthBaggage(96);
+  VolumeBlocks blocks(bag, sampledValues(*bag.grid));
+  blocks.setVisibility(std::make_unique<TransferTable>(baggagePreset(2.0), blocks.valueLo, blocks.valueHi, 1.0));
+  const SkipMap& map = blocks.skip;
+  std::vector<Coord> shown;  // blocks with a visible cell
+  for (size_t slot = 0; slot < map.slots; ++slot)
+    if (!blocks.visibleBlock(map, int(slot)).empty())
+      shown.push_back(VolumeBlocks::blockOf(blocks.candidates[size_t(map.visibleBlocks[slot].candidate)].first));
+  ASSERT_GT(map.foundEmpty.load(), 10);
+  const Coord lo = map.field.blockLo(), size = map.field.blockSize();
+  const auto entries = [&] {
+    std::vector<int> all;
+    for (int x = 0; x < size.x(); ++x)
+      for (int y = 0; y < size.y(); ++y)
+        for (int z = 0; z < size.z(); ++z) all.push_back(map.field.entry(lo + Coord(x, y, z)));
+    return all;
+  };
+  const std::vector<int> before = entries();
+  map.leaveOutFoundEmpty();
+  const std::vector<int> after = entries();
+  int farther = 0;
+  for (size_t i = 0; i < after.size(); ++i) {
+    const Coord block = lo + Coord(int(i) / (size.y() * size.z()), (int(i) / size.z()) % size.y(), int(i) % size.z());
+    if (after[i] >= 0) {
+      ASSERT_EQ(after[i], before[i]);
+      ASSERT_FALSE(blocks.visibleBlock(map, after[i]).empty()) << block << ": a block found empty is still a slot";
+      continue;
+    }
+    int nearest = std::numeric_limits<int>::max();
+    for (const Coord& b : shown)
+      nearest = std::min(nearest, std::max({std::abs(b.x() - block.x()), std::abs(b.y() - block.y()), std::abs(b.z() - block.z())}));
+    ASSERT_EQ(-after[i], nearest) << block;
+    farther += after[i] < before[i];
+  }
+  EXPECT_GT(farther, 10) << "blocks whose distance grew";
+}
+
 TEST(ValueCode, IntegersOverSixteenBitsStayExactAndOthersRoundWithinHalfAStep) {
   // HU of a CT: integers over 4,000 values keep every value.
   const ValueCode hu = ValueCode::forValues(-1024.0f, 3071.0f, true);
