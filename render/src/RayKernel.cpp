@@ -124,7 +124,8 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
     Doubles tStart;
     // Axes along which a ray moves (the others have no exit plane) and those it climbs.
     MF movesX, movesY, movesZ, upX, upY, upZ;
-    VI octant;  // the octant its rays head into (SkipMap::cellCodes)
+    VI octant;      // the octant its rays head into (SkipMap::cellCodes, BlockField)
+    VI octantBits;  // where its code lies in a block field entry: 3 octant
     VI last, k, taken, samples;
     VF r, g, b, a, depth;
     // Lanes over the sphere's map, over the every-cell map (which sample the background where
@@ -142,6 +143,7 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
     v.upX = hn::Gt(v.dx, zerof), v.upY = hn::Gt(v.dy, zerof), v.upZ = hn::Gt(v.dz, zerof);
     const auto bit = [&](MF up, int value) VOXLENS_KERNEL_INLINE { return hn::IfThenElseZero(hn::RebindMask(di, up), hn::Set(di, value)); };
     v.octant = hn::Or(bit(v.upX, 1), hn::Or(bit(v.upY, 2), bit(v.upZ, 4)));
+    v.octantBits = hn::Mul(v.octant, three);
     v.last = hn::Load(di, l.last + base);
     v.k = hn::Load(di, l.k + base), v.taken = hn::Load(di, l.taken + base), v.samples = hn::Load(di, l.samples + base);
     v.r = hn::Load(df, l.r + base), v.g = hn::Load(df, l.g + base), v.b = hn::Load(df, l.b + base), v.a = hn::Load(df, l.a + base);
@@ -501,7 +503,7 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
       samples = hn::IfThenElse(hn::RebindMask(di, sampled), hn::Add(samples, one), samples);
     }
 
-    // Lanes in an invisible cell leap out of its empty region: the empty cube of blocks around
+    // Lanes in an invisible cell leap out of its empty region: the empty cube of blocks ahead of
     // a block without a slot, a block hidden by the view, or the empty cube of cells ahead of the
     // cell in its block (a block found empty: the whole block).
     const MF blank = hn::AndNot(hn::Or(visible, backgroundCells), live);
@@ -509,17 +511,23 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
       const MF noBlock = hn::AndNot(hasBlock, blank);
       const MF leaps = hn::Or(blank, hiddenBlocks);
       {
-        // Boxes [lo, hi): cubes of 2R + 1 blocks, blocks, and the empty cube of cells ahead of a
-        // cell, which opens towards the ray's octant, clipped to its block.
+        // Boxes [lo, hi): the empty cubes ahead, which open towards the ray's octant, of blocks
+        // and of cells (clipped to their block).
         const hn::Mask<DI> ofBlocks = hn::RebindMask(di, hn::Or(noBlock, hiddenBlocks));
-        const VI blocks = hn::IfThenElseZero(hn::RebindMask(di, noBlock), hn::Max(hn::Sub(minusOne, cells.entry), zero));
-        const VI blocksSize = hn::ShiftLeft<3>(hn::Add(hn::ShiftLeft<1>(blocks), one));
+        // The side of the empty cube of blocks ahead, coded in the entry (BlockField::kSides:
+        // 1 to 4, then 6, 8, 12, 16); a block hidden by the view is its own.
+        const VI sideCode = hn::And(hn::BitCast(di, hn::BitCast(du, hn::Not(cells.entry)) >> hn::BitCast(du, vector.octantBits)), seven);
+        const VI doubling = hn::ShiftRight<1>(hn::Max(hn::Sub(sideCode, hn::Set(di, 4)), zero));
+        const VI largeSide = hn::BitCast(di, hn::BitCast(du, hn::Add(hn::Set(di, 6), hn::ShiftLeft<1>(hn::And(sideCode, one))))
+                                                 << hn::BitCast(du, doubling));
+        const VI codedSide = hn::IfThenElse(hn::Lt(sideCode, hn::Set(di, 4)), hn::Add(sideCode, one), largeSide);
+        const VI blocksSide = hn::IfThenElse(hn::RebindMask(di, noBlock), codedSide, one);
         const VI cellsSide = cells.emptySide;
         const auto axisExit = [&](VI i, VI c, MF up, MF axisMoves, VF origin, const float* inverse) VOXLENS_KERNEL_INLINE {
-          const VI cubeLo = hn::ShiftLeft<3>(hn::Sub(c, blocks));
           const VI blockLo = hn::ShiftLeft<3>(c);
-          const VI lo = hn::IfThenElse(ofBlocks, cubeLo, hn::Max(blockLo, hn::Add(hn::Sub(i, cellsSide), one)));
-          const VI hi = hn::IfThenElse(ofBlocks, hn::Add(cubeLo, blocksSize),
+          const VI lo = hn::IfThenElse(ofBlocks, hn::ShiftLeft<3>(hn::Add(hn::Sub(c, blocksSide), one)),
+                                       hn::Max(blockLo, hn::Add(hn::Sub(i, cellsSide), one)));
+          const VI hi = hn::IfThenElse(ofBlocks, hn::ShiftLeft<3>(hn::Add(c, blocksSide)),
                                        hn::Min(hn::Add(blockLo, hn::Set(di, kBlock)), hn::Add(i, cellsSide)));
           // The plane ahead: hi where the ray climbs, lo where it falls.
           const VF plane = hn::ConvertTo(df, hn::IfThenElse(hn::RebindMask(di, up), hi, lo));

@@ -25,14 +25,13 @@ void BlockField::build(const std::vector<Coord>& blocks) {
     return;
   }
   foundEmptyLeftOut_ = 0;
-  distance_.assign(count, std::numeric_limits<int>::max() / 2);
-  for (const Coord& b : blocks) distance_[index(b)] = 0;
-  chessboardDistances();
   if (count > capacity_) {  // reused: fresh memory costs page faults on every transfer function
     entries_ = std::make_unique<std::atomic<int>[]>(count);
     capacity_ = count;
   }
-  for (std::size_t i = 0; i < count; ++i) entries_[i].store(-distance_[i], std::memory_order_relaxed);
+  isSlot_.assign(count, 0);
+  for (const Coord& b : blocks) isSlot_[index(b)] = 1;
+  emptyCubes();
   for (std::size_t slot = 0; slot < blocks.size(); ++slot)
     entries_[index(blocks[slot])].store(int(slot), std::memory_order_relaxed);
 }
@@ -44,49 +43,56 @@ int BlockField::sparseEntry(const Coord& block) const {
 
 void BlockField::leaveOutFoundEmpty(int found) const {
   if (sparse_) return;
-  const std::size_t count = distance_.size();
-  const std::lock_guard<std::mutex> lock(distanceMutex_);
+  const std::size_t count = isSlot_.size();
+  const std::lock_guard<std::mutex> lock(cubesMutex_);
   if (found - foundEmptyLeftOut_ < std::max(1, int(count / 4096))) return;
   foundEmptyLeftOut_ = found;
-  for (std::size_t i = 0; i < count; ++i)
-    distance_[i] = entries_[i].load(std::memory_order_relaxed) >= 0 ? 0 : std::numeric_limits<int>::max() / 2;
-  chessboardDistances();
-  for (std::size_t i = 0; i < count; ++i)
-    if (distance_[i] > 0) entries_[i].store(-distance_[i], std::memory_order_relaxed);
+  for (std::size_t i = 0; i < count; ++i) isSlot_[i] = entries_[i].load(std::memory_order_relaxed) >= 0;
+  emptyCubes();
 }
 
-// Each pass takes a row's 9 neighbours in the previous rows at once (independent, so
-// vectorised), then sweeps the row for its own neighbour.
-void BlockField::chessboardDistances() const {
+// Per octant, with the axes turned so that cubes open upwards, a block's side is one more than
+// the least of its 7 upper neighbours' (0 at slots, the most outside the box, where nothing is
+// visible): the cube at a block is the block and the cubes at those neighbours. Each row first
+// takes the least of its neighbours in the rows before at once (independent, so vectorised),
+// then sweeps itself for its own neighbour.
+void BlockField::emptyCubes() const {
+  constexpr int kMost = kSides[7];
+  // The code of each side: the largest of kSides it reaches.
+  std::array<std::uint8_t, kMost + 1> codeOf{};
+  for (int side = 1, code = 0; side <= kMost; ++side) {
+    while (code < 7 && kSides[code + 1] <= side) ++code;
+    codeOf[size_t(side)] = std::uint8_t(code);
+  }
   const int nx = size_.x(), ny = size_.y(), nz = size_.z();
-  int* d = distance_.data();
-  const auto relaxFrom = [nz](int* row, const int* from) {
-    for (int z = 0; z < nz; ++z) {
-      int nearest = from[z];
-      if (z > 0) nearest = std::min(nearest, from[z - 1]);
-      if (z + 1 < nz) nearest = std::min(nearest, from[z + 1]);
-      row[z] = std::min(row[z], nearest + 1);
-    }
-  };
-  const auto rowAt = [&](int x, int y) { return d + (std::size_t(x) * std::size_t(ny) + std::size_t(y)) * std::size_t(nz); };
-  for (int x = 0; x < nx; ++x)
-    for (int y = 0; y < ny; ++y) {
-      int* row = rowAt(x, y);
-      if (x > 0)
-        for (int dy = -1; dy <= 1; ++dy)
-          if (y + dy >= 0 && y + dy < ny) relaxFrom(row, rowAt(x - 1, y + dy));
-      if (y > 0) relaxFrom(row, rowAt(x, y - 1));
-      for (int z = 1; z < nz; ++z) row[z] = std::min(row[z], row[z - 1] + 1);
-    }
-  for (int x = nx - 1; x >= 0; --x)
-    for (int y = ny - 1; y >= 0; --y) {
-      int* row = rowAt(x, y);
-      if (x + 1 < nx)
-        for (int dy = -1; dy <= 1; ++dy)
-          if (y + dy >= 0 && y + dy < ny) relaxFrom(row, rowAt(x + 1, y + dy));
-      if (y + 1 < ny) relaxFrom(row, rowAt(x, y + 1));
-      for (int z = nz - 2; z >= 0; --z) row[z] = std::min(row[z], row[z + 1] + 1);
-    }
+  const std::size_t count = isSlot_.size();
+  // sides_ over the box and a layer around it: block (x, y, z) at padded (x + 1, y + 1, z + 1).
+  const std::size_t strideY = std::size_t(nz + 2), strideX = std::size_t(ny + 2) * strideY;
+  sides_.assign(std::size_t(nx + 2) * strideX, std::uint8_t(kMost));
+  codes_.assign(count, 0u);
+  std::vector<std::uint8_t> least(static_cast<std::size_t>(nz));
+  for (int octant = 0; octant < 8; ++octant) {
+    const bool climbsX = octant & 1, climbsY = octant & 2, climbsZ = octant & 4;
+    const std::ptrdiff_t aheadX = climbsX ? std::ptrdiff_t(strideX) : -std::ptrdiff_t(strideX);
+    const std::ptrdiff_t aheadY = climbsY ? std::ptrdiff_t(strideY) : -std::ptrdiff_t(strideY), aheadZ = climbsZ ? 1 : -1;
+    for (int xi = 0; xi < nx; ++xi)
+      for (int yi = 0; yi < ny; ++yi) {
+        const int x = climbsX ? nx - 1 - xi : xi, y = climbsY ? ny - 1 - yi : yi;
+        std::uint8_t* row = sides_.data() + std::size_t(x + 1) * strideX + std::size_t(y + 1) * strideY + 1;
+        const std::uint8_t *nextX = row + aheadX, *nextY = row + aheadY, *nextXY = row + aheadX + aheadY;
+        for (int z = 0; z < nz; ++z)
+          least[size_t(z)] = std::min({nextX[z], nextY[z], nextXY[z], nextX[z + aheadZ], nextY[z + aheadZ], nextXY[z + aheadZ]});
+        const std::size_t rowAt = (std::size_t(x) * std::size_t(ny) + std::size_t(y)) * std::size_t(nz);
+        for (int zi = 0; zi < nz; ++zi) {
+          const int z = climbsZ ? nz - 1 - zi : zi;
+          const int side = isSlot_[rowAt + size_t(z)] ? 0 : std::min(kMost, 1 + std::min<int>(least[size_t(z)], row[z + aheadZ]));
+          row[z] = std::uint8_t(side);
+          codes_[rowAt + size_t(z)] |= std::uint32_t(codeOf[size_t(side)]) << (3 * octant);
+        }
+      }
+  }
+  for (std::size_t i = 0; i < count; ++i)
+    if (!isSlot_[i]) entries_[i].store(int(~codes_[i]), std::memory_order_relaxed);
 }
 
 namespace {

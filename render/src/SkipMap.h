@@ -1,8 +1,8 @@
 /// @file SkipMap.h
 /// @brief The raycaster's empty-space structure: the volume's 8^3 blocks with the value ranges
 /// their samples interpolate, copies of their values, and, under one visibility table, the
-/// blocks that can be visible (a field of chessboard distances rays leap through) with per-cell
-/// masks made on first use.
+/// blocks that can be visible (a field of the empty cubes of blocks rays leap through) with
+/// per-cell codes made on first use.
 #pragma once
 
 #include "TransferTable.h"
@@ -88,16 +88,26 @@ struct VisibleBlock {
 };
 
 /// The 8^3 blocks of a skip map's box, which rays leap through. Entry e >= 0 is the slot of a
-/// block that can be visible. Entry -d (d >= 1) says that no such block lies within Chebyshev
-/// distance d - 1 of this one, so a ray in it can leap to the exit of that cube of blocks. Dense
-/// over the box of the visible blocks: 4 bytes per 512 voxels. A block later found empty
-/// becomes -1 in place; the distances around it then understate the empty space, which stays
-/// exact, until leaveOutFoundEmpty() computes them anew. Visible blocks spread over a box of more
-/// than kMostEntries blocks (a 2048^3 voxel cube) get only a table of their slots, and rays step
+/// block that can be visible. Any other entry codes, per octant o of ray directions (as
+/// SkipMap::cellCodes), the side of the largest cube of blocks with this one at its corner,
+/// opening towards o, that holds no such block: code (~e >> 3 o) & 7, side kSides[code]. A ray
+/// in the block heading into o leaps to that cube's far faces. Dense over the box of the
+/// visible blocks: 4 bytes per 512 voxels. A block later found empty becomes -1 in place (side
+/// 1); the cubes around it then understate the empty space, which stays exact, until
+/// leaveOutFoundEmpty() computes them anew. Visible blocks spread over a box of more than
+/// kMostEntries blocks (a 2048^3 voxel cube) get only a table of their slots, and rays step
 /// block by block between them.
 class BlockField {
  public:
   static constexpr std::size_t kMostEntries = std::size_t(1) << 24;
+  /// The sides of empty cubes of blocks that entries code, 3 bits an octant: a cube is coded as
+  /// the largest of these it reaches (the cubes of the last field, centred on a block, reached
+  /// as far ahead and rarely farther than 16 blocks).
+  static constexpr int kSides[8] = {1, 2, 3, 4, 6, 8, 12, 16};
+
+  /// The side of the empty cube ahead of rays heading into `octant` in a block whose entry is no
+  /// slot (kSides).
+  static int emptySide(int entry, int octant) { return kSides[(~unsigned(entry) >> (3 * octant)) & 7u]; }
 
   /// The field of `blocks` (block coordinates: voxel / 8), block i holding slot i.
   void build(const std::vector<Coord>& blocks);
@@ -112,10 +122,10 @@ class BlockField {
   void markEmpty(const Coord& block) const {
     if (!sparse()) entries_[index(block)].store(-1, std::memory_order_relaxed);
   }
-  /// Computes the distances anew around the blocks marked empty, once `found` of them are
+  /// Computes the cubes anew around the blocks marked empty, once `found` of them are
   /// (SkipMap::foundEmpty), when they are enough to pay for it: at least one per 4,096 entries
-  /// since the last time (a 64^3 field takes 0.2 to 0.7 ms here). Frames in flight may read
-  /// the entries meanwhile: old and new distances alike hold, since marked blocks are empty.
+  /// since the last time. Frames in flight may read the entries meanwhile: old and new cubes
+  /// alike hold, since marked blocks are empty.
   void leaveOutFoundEmpty(int found) const;
 
   /// The box in index space: [lo, hi) voxels.
@@ -142,17 +152,20 @@ class BlockField {
     const Coord at = block - lo_;
     return (std::size_t(at.x()) * std::size_t(size_.y()) + std::size_t(at.y())) * std::size_t(size_.z()) + std::size_t(at.z());
   }
-  /// distance_ from 0 at slots: the Chebyshev distance to the nearest.
-  void chessboardDistances() const;
+  /// The entries of every block that is no slot, from isSlot_.
+  void emptyCubes() const;
 
   Coord lo_{0}, size_{0};
   bool sparse_ = false;  // the box is too large: sparseSlots_ instead of the entries
   std::unordered_map<Coord, int, CoordHash> sparseSlots_;
-  mutable std::vector<int> distance_;  // scratch of build() and leaveOutFoundEmpty(), kept for its memory
+  // Scratch of emptyCubes(), kept for its memory: which entries are slots, the cubes' sides of
+  // one octant over the box with a layer around it, and the entries' codes.
+  mutable std::vector<std::uint8_t> isSlot_, sides_;
+  mutable std::vector<std::uint32_t> codes_;
   std::unique_ptr<std::atomic<int>[]> entries_;
   std::size_t capacity_ = 0;
-  mutable std::mutex distanceMutex_;  // leaveOutFoundEmpty() from frames at once
-  mutable int foundEmptyLeftOut_ = 0;  // SkipMap::foundEmpty when the distances were computed
+  mutable std::mutex cubesMutex_;      // leaveOutFoundEmpty() from frames at once
+  mutable int foundEmptyLeftOut_ = 0;  // SkipMap::foundEmpty when the cubes were computed
 };
 
 /// Empty-space skipping under one visibility table: the 8^3 blocks that can be visible (their
@@ -188,7 +201,7 @@ struct SkipMap {
   /// cuts hidden voxels away.
   bool exactFor(bool viewCutsAway) const { return !skipNone && (!viewCutsAway || exactUnderViews); }
 
-  /// Before a frame: the blocks found empty by the frames before leave the field's distances
+  /// Before a frame: the blocks found empty by the frames before leave the field's cubes
   /// (BlockField::leaveOutFoundEmpty). A third of the bag's blocks are; leaving them out took
   /// 5% of its lattice points and 6% of the time off the next 1280x720 frame.
   void leaveOutFoundEmpty() const { field.leaveOutFoundEmpty(foundEmpty.load(std::memory_order_relaxed)); }

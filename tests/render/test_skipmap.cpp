@@ -1,7 +1,7 @@
 // The raycaster's empty-space structure on its own (render/src/SkipMap.h): whatever it says is
-// empty, the block field's cubes of blocks, empty blocks and the empty cubes of cells ahead of
-// invisible cells in each octant of directions, holds no value the transfer function shows, and
-// those cubes are the largest there are. Skipping that changes nothing and
+// empty in each octant of ray directions, the block field's cubes of blocks, empty blocks and
+// the cubes of cells ahead of invisible cells, holds no value the transfer function shows, and
+// those cubes are the largest there are (of the sides the block field codes). Skipping that changes nothing and
 // skipping that really skips are checked through frames (test_raycaster.cpp).
 #include "ReferenceRenderer.h"
 
@@ -20,6 +20,7 @@ namespace {
 
 using openvdb::Coord;
 using openvdb::Vec3d;
+using render_internal::BlockField;
 using render_internal::Composite;
 using render_internal::FrameTracer;
 using render_internal::NoSampleObserver;
@@ -37,10 +38,13 @@ Coord voxelOf(const Coord& b) { return Coord(b.x() * 8, b.y() * 8, b.z() * 8); }
 bool emptyBoxAround(const VolumeBlocks& blocks, const SkipMap& map, const Coord& ijk, int octant, Coord& lo, Coord& hi) {
   const Coord block(ijk.x() >> 3, ijk.y() >> 3, ijk.z() >> 3);
   const int entry = map.field.entry(block);
-  if (entry < 0) {  // no visible block within Chebyshev distance -entry - 1
-    const int r = -entry - 1;
-    lo = voxelOf(block - Coord(r));
-    hi = voxelOf(block + Coord(r + 1));
+  if (entry < 0) {  // the empty cube of blocks ahead
+    const int side = BlockField::emptySide(entry, octant);
+    for (int a = 0; a < 3; ++a) {
+      const bool climbs = (octant >> a) & 1;
+      lo[a] = 8 * (climbs ? block[a] : block[a] - side + 1);
+      hi[a] = 8 * (climbs ? block[a] + side : block[a] + 1);
+    }
     return true;
   }
   blocks.visibleBlock(map, entry);
@@ -137,9 +141,10 @@ TEST(SkipMap, CellCubesAreTheLargestEmptyOnesInEveryOctant) {
   EXPECT_GT(beyondOne, checked / 4);
 }
 
-TEST(SkipMap, BlocksFoundEmptyLeaveTheFieldsDistances) {
-  // Once every block's mask is made, each entry that is no slot must hold the Chebyshev
-  // distance to the nearest block with a visible cell, found by brute force.
+TEST(SkipMap, BlocksFoundEmptyLeaveTheFieldsCubes) {
+  // Once every block's mask is made, each entry that is no slot must code, in each octant, the
+  // largest side of BlockField::kSides whose cube holds no block with a visible cell, found by
+  // brute force (the box's outside holds none).
   const Volume bag = synthBaggage(96);
   VolumeBlocks blocks(bag, sampledValues(*bag.grid));
   blocks.setVisibility(std::make_unique<TransferTable>(baggagePreset(2.0), blocks.valueLo, blocks.valueHi, 1.0));
@@ -160,7 +165,18 @@ TEST(SkipMap, BlocksFoundEmptyLeaveTheFieldsDistances) {
   const std::vector<int> before = entries();
   map.leaveOutFoundEmpty();
   const std::vector<int> after = entries();
-  int farther = 0;
+  const auto holdsShown = [&](const Coord& block, int octant, int side) {
+    for (const Coord& b : shown) {
+      bool inside = true;
+      for (int a = 0; a < 3; ++a) {
+        const int ahead = (octant >> a) & 1 ? b[a] - block[a] : block[a] - b[a];
+        inside = inside && ahead >= 0 && ahead < side;
+      }
+      if (inside) return true;
+    }
+    return false;
+  };
+  int wider = 0, wide = 0;
   for (size_t i = 0; i < after.size(); ++i) {
     const Coord block = lo + Coord(int(i) / (size.y() * size.z()), (int(i) / size.z()) % size.y(), int(i) % size.z());
     if (after[i] >= 0) {
@@ -168,13 +184,18 @@ TEST(SkipMap, BlocksFoundEmptyLeaveTheFieldsDistances) {
       ASSERT_FALSE(blocks.visibleBlock(map, after[i]).empty()) << block << ": a block found empty is still a slot";
       continue;
     }
-    int nearest = std::numeric_limits<int>::max();
-    for (const Coord& b : shown)
-      nearest = std::min(nearest, std::max({std::abs(b.x() - block.x()), std::abs(b.y() - block.y()), std::abs(b.z() - block.z())}));
-    ASSERT_EQ(-after[i], nearest) << block;
-    farther += after[i] < before[i];
+    for (int octant = 0; octant < SkipMap::kOctants; ++octant) {
+      const int side = BlockField::emptySide(after[i], octant);
+      ASSERT_FALSE(holdsShown(block, octant, side)) << block << " octant " << octant << " side " << side;
+      const int* next = std::upper_bound(std::begin(BlockField::kSides), std::end(BlockField::kSides), side);
+      if (next != std::end(BlockField::kSides))
+        ASSERT_TRUE(holdsShown(block, octant, *next)) << block << " octant " << octant << ": side " << side << " is not the largest";
+      wider += before[i] < 0 && side > BlockField::emptySide(before[i], octant);
+      wide += side > 1;
+    }
   }
-  EXPECT_GT(farther, 10) << "blocks whose distance grew";
+  EXPECT_GT(wider, 10) << "cubes that grew";
+  EXPECT_GT(wide, 100) << "cubes of more than a block";
 }
 
 TEST(ValueCode, IntegersOverSixteenBitsStayExactAndOthersRoundWithinHalfAStep) {
