@@ -250,9 +250,11 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
                         : zero;
       return c;
     };
-    Cells cells = cellsIn(*packets.maps_.frame, frameMap, hn::AndNot(sphereLanes, live));
-    const MF inSphere = hn::And(live, sphereLanes);
-    if (kRestCompiled && !hn::AllFalse(df, inSphere)) {
+    const MF inFrame = hn::AndNot(sphereLanes, live), inSphere = hn::And(live, sphereLanes);
+    const bool anySphere = kRestCompiled && !hn::AllFalse(df, inSphere), onlySphere = anySphere && hn::AllFalse(df, inFrame);
+    // Lanes over one map read only that one.
+    Cells cells = onlySphere ? cellsIn(*packets.maps_.sphere, sphereMap, inSphere) : cellsIn(*packets.maps_.frame, frameMap, inFrame);
+    if (anySphere && !onlySphere) {
       const Cells sphere = cellsIn(*packets.maps_.sphere, sphereMap, inSphere);
       const hn::Mask<DI> in = hn::RebindMask(di, inSphere);
       cells.entry = hn::IfThenElse(in, sphere.entry, cells.entry);
@@ -411,10 +413,12 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
           const VF unitAlpha = gatherFloats(lifted, focus.unitTable->data(), hn::Add(entryAt, three));
           const VF raised = hn::Min(hn::Add(unitAlpha, hn::Mul(nearness, pulse)), hn::Set(df, 0.999999f));
           const MF opaque = hn::And(lifted, hn::Gt(raised, zerof));
-          // 1 - (1 - raised)^step; (1 - raised) >= 1e-6 has a logarithm.
+          // 1 - (1 - raised)^step; (1 - raised) >= 1e-6 has a logarithm. The default step, 0.5,
+          // takes a square root instead (exp and log were 2% of a lens frame of the flights).
           const VF clear = hn::Sub(onef, raised);
-          const VF corrected =
-              hn::Sub(onef, focus.step == 1.0f ? clear : hn::CallExp(df, hn::Mul(hn::CallLog(df, clear), hn::Set(df, focus.step))));
+          const VF corrected = hn::Sub(onef, focus.step == 1.0f   ? clear
+                                             : focus.step == 0.5f ? hn::Sqrt(clear)
+                                                                  : hn::CallExp(df, hn::Mul(hn::CallLog(df, clear), hn::Set(df, focus.step))));
           ca = hn::IfThenElse(lifted, hn::IfThenElseZero(opaque, corrected), ca);
         }
         if (focus.lighting && !hn::AllFalse(df, near)) {
