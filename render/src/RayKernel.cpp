@@ -375,10 +375,10 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
           hn::Max(hn::ConvertTo(di, hn::Add(hn::Mul(hn::Sub(value, tableLo), tableScale), hn::Set(df, 0.5f))), zero),
           tableLast);
       const VI entryAt = hn::ShiftLeft<2>(entryIndex);
-      VF cr = gatherFloats(sampled, tableData, entryAt);
-      VF cg = gatherFloats(sampled, tableData, hn::Add(entryAt, one));
-      VF cb = gatherFloats(sampled, tableData, hn::Add(entryAt, hn::Set(di, 2)));
-      VF ca = gatherFloats(sampled, tableData, hn::Add(entryAt, three));
+      VF cr, cg, cb, ca;
+      const VI entryBytes = hn::ShiftLeft<2>(entryAt);
+      gatherPairs(sampled, tableData, entryBytes, cr, cg);
+      gatherPairs(sampled, tableData, hn::Add(entryBytes, hn::Set(di, 8)), cb, ca);
       if (!hn::AllFalse(df, greySamples)) {
         cr = hn::IfThenElse(greySamples, selectionGrey, cr);
         cg = hn::IfThenElse(greySamples, selectionGrey, cg);
@@ -463,8 +463,8 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
         const VF powerAt = hn::Mul(hn::Min(hn::Max(cosine, zerof), onef), powerIntervals);
         // Clamped: lanes without a shaded sample may hold NaN.
         const VI powerIndex = hn::Min(hn::Max(hn::ConvertTo(di, powerAt), zero), powerLast);
-        const VF p0 = gatherFloats(shaded, powerTable, powerIndex);
-        const VF p1 = gatherFloats(shaded, powerTable, hn::Add(powerIndex, one));
+        VF p0, p1;
+        gatherPairs(shaded, powerTable, hn::ShiftLeft<2>(powerIndex), p0, p1);
         const VF power = hn::Add(p0, hn::Mul(hn::Sub(p1, p0), hn::Sub(powerAt, hn::ConvertTo(df, powerIndex))));
         const VF highlight = hn::Mul(specular, power);
         const VF lit = hn::Add(ambient, hn::Mul(diffuseK, diffuse));
