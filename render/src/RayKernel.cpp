@@ -23,20 +23,19 @@ namespace hn = hwy::HWY_NAMESPACE;
 struct MapView {
   const BlockField* field = nullptr;  // looked up lane by lane where it is sparse (no entries)
   const int32_t* entries = nullptr;   // BlockField::entryData()
-  const int32_t* blocks = nullptr;    // SkipMap::visibleBlocks
   const SkipMap* map = nullptr;
   const int32_t* codes = nullptr;     // SkipMap::cellCodes
-  VI octantWords = hn::Zero(di);      // between two octants' codes: slots * 64
+  VI octantWords = hn::Zero(di);      // between two octants' codes: candidates * 64
   VI lo[3] = {hn::Zero(di), hn::Zero(di), hn::Zero(di)}, size[3] = {hn::Zero(di), hn::Zero(di), hn::Zero(di)};
   VI strideX = hn::Zero(di), strideY = hn::Zero(di);
   MapView() = default;  // no map: never read
   explicit MapView(const SkipMap& map)
       : field(&map.field), entries(reinterpret_cast<const int32_t*>(map.field.entryData())),
-        blocks(reinterpret_cast<const int32_t*>(map.visibleBlocks.get())), map(&map),
+        map(&map),
         codes(reinterpret_cast<const int32_t*>(map.cellCodes.get())) {
     // Codes are gathered only where the arena's byte offsets fit (not wideArena), and then so
-    // do their word indices: fewer slots than candidates, 512 code words to 1,458 arena bytes.
-    octantWords = hn::Set(di, int(std::min(map.slots * SkipMap::kCodeWords, std::size_t(std::numeric_limits<int>::max()))));
+    // do their word indices: 512 code words a candidate to its 1,458 arena bytes.
+    octantWords = hn::Set(di, int(std::min(map.candidates * SkipMap::kCodeWords, std::size_t(std::numeric_limits<int>::max()))));
     const Coord fieldLo = map.field.blockLo(), fieldSize = map.field.blockSize();
     for (int a = 0; a < 3; ++a) {
       lo[a] = hn::Set(di, fieldLo[a]);
@@ -52,7 +51,7 @@ struct MapView {
 /// ahead of an invisible cell (SkipMap::cellCodes), and where the block's values lie in the
 /// arena.
 struct Cells {
-  VI entry, emptySide, valuesAt, candidate;  // candidate: VisibleBlock::candidate, with a view
+  VI entry, emptySide, valuesAt, candidate;  // candidate: of a block (BlockField::kMade), else 0
   MF hasBlock, visible;
 };
 
@@ -64,13 +63,8 @@ enum Features : int { kViews = 1, kRest = 2 };
 template <int kFeatures>
 HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
   constexpr bool kRestCompiled = (kFeatures & kRest) != 0;
-  // A VisibleBlock's fields as 32-bit words from the start of slot s's record, s * stride.
-  constexpr int kWord = 4;
-  static_assert(sizeof(VisibleBlock) % kWord == 0);
-  static_assert(sizeof(std::atomic<int>) == kWord);
-  const VI recordStride = hn::Set(di, int(sizeof(VisibleBlock) / kWord));
-  const VI valuesWord = hn::Set(di, int(offsetof(VisibleBlock, valuesAt) / kWord));
-  const VI candidateWord = hn::Set(di, int(offsetof(VisibleBlock, candidate) / kWord));
+  static_assert(sizeof(std::atomic<int>) == 4);  // the field's entries, gathered as words
+  const VI made = hn::Set(di, BlockField::kMade);
   const ViewMasks* views = (kFeatures & kViews) ? packets.views_ : nullptr;
   const int32_t* viewStates = views ? reinterpret_cast<const int32_t*>(views->stateData()) : nullptr;
   const int32_t* viewBits = views ? reinterpret_cast<const int32_t*>(views->bitData()) : nullptr;
@@ -191,63 +185,62 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
     const VI bx = hn::And(ix, seven), by = hn::And(iy, seven), bz = hn::And(iz, seven);
     const auto cellsIn = [&](const SkipMap& map, const MapView& view, MF lanes) VOXLENS_KERNEL_INLINE {
       Cells c;
-      if (view.field->sparse()) {
-        // A table of slots, not a field: looked up lane by lane.
-        alignas(64) int32_t x[RayPackets::kMostVectorLanes], y[RayPackets::kMostVectorLanes], z[RayPackets::kMostVectorLanes],
-            entries[RayPackets::kMostVectorLanes];
-        hn::Store(cx, di, x);
-        hn::Store(cy, di, y);
-        hn::Store(cz, di, z);
-        const LaneBits in = bitsOf(lanes);
-        for (size_t lane = 0; lane < hn::Lanes(df); ++lane)
-          entries[lane] = ((in >> lane) & 1u) ? view.field->entry(Coord(x[lane], y[lane], z[lane])) : -1;
-        c.entry = hn::Load(di, entries);
-      } else {
+      // The field entries of the lanes' blocks: kMade | the candidate for made blocks.
+      const auto entries = [&]() VOXLENS_KERNEL_INLINE {
+        if (view.field->sparse()) {
+          // A table of slots, not a field: looked up lane by lane.
+          alignas(64) int32_t x[RayPackets::kMostVectorLanes], y[RayPackets::kMostVectorLanes], z[RayPackets::kMostVectorLanes],
+              found[RayPackets::kMostVectorLanes];
+          hn::Store(cx, di, x);
+          hn::Store(cy, di, y);
+          hn::Store(cz, di, z);
+          const LaneBits in = bitsOf(lanes);
+          for (size_t lane = 0; lane < hn::Lanes(df); ++lane)
+            found[lane] = ((in >> lane) & 1u) ? VolumeBlocks::madeEntry(map, view.field->entry(Coord(x[lane], y[lane], z[lane]))) : -1;
+          return hn::Load(di, found);
+        }
         const VI ax = hn::Sub(cx, view.lo[0]), ay = hn::Sub(cy, view.lo[1]), az = hn::Sub(cz, view.lo[2]);
         const auto below = [](VI v, VI size) { return hn::RebindMask(df, hn::Lt(hn::BitCast(du, v), hn::BitCast(du, size))); };
         const MF inField =
             hn::And(lanes, hn::And(below(ax, view.size[0]), hn::And(below(ay, view.size[1]), below(az, view.size[2]))));
         const VI fieldIndex = hn::Add(hn::Mul(ax, view.strideX), hn::Add(hn::Mul(ay, view.strideY), az));
-        c.entry = hn::IfThenElse(hn::RebindMask(di, inField), gatherWords(inField, view.entries, fieldIndex), minusOne);
-      }
-      c.hasBlock = hn::And(lanes, hn::RebindMask(df, hn::Gt(c.entry, minusOne)));
-      const VI record = hn::Mul(c.entry, recordStride);
-      // A block's valuesAt is -1 until its record is made, and published last.
-      const VI valuesAt = hn::Add(record, valuesWord);
-      c.valuesAt = gatherWords(c.hasBlock, view.blocks, valuesAt);
-      const MF unmade = hn::And(c.hasBlock, hn::RebindMask(df, hn::Lt(c.valuesAt, zero)));
+        return hn::IfThenElse(hn::RebindMask(di, inField), gatherWords(inField, view.entries, fieldIndex), minusOne);
+      };
+      c.entry = entries();
+      const MF unmade = hn::And(lanes, hn::RebindMask(df, hn::And(hn::Gt(c.entry, minusOne), hn::Eq(hn::And(c.entry, made), zero))));
       if (!hn::AllFalse(df, unmade)) {
+        // Slots: made now (or found empty), their entries say so.
         alignas(64) int slots[RayPackets::kMostVectorLanes];
         hn::Store(c.entry, di, slots);
         packets.makeBlocks(map, slots, bitsOf(unmade));
-        c.valuesAt = gatherWords(c.hasBlock, view.blocks, valuesAt);
+        c.entry = entries();
       }
-      std::atomic_thread_fence(std::memory_order_acquire);  // a block's fields after its valuesAt
+      std::atomic_thread_fence(std::memory_order_acquire);  // a block's codes after its entry
+      c.hasBlock = hn::And(lanes, hn::RebindMask(df, hn::Gt(c.entry, minusOne)));
+      c.candidate = hn::IfThenElseZero(hn::RebindMask(di, c.hasBlock), hn::AndNot(made, c.entry));
+      c.valuesAt = wideArena ? zero : hn::Mul(c.candidate, hn::Set(di, BlockValues::kCount));
       // Cell c = (x << 6) | (y << 3) | z has 4 bits at 4 (c % 8) of word c / 8 of the octant's
       // codes: 0 where it can be visible, else the side of the empty cube ahead of it.
       const VI cell = hn::Or(hn::ShiftLeft<6>(bx), hn::Or(hn::ShiftLeft<3>(by), bz));
       VI codes;
       if (wideArena) {
-        alignas(64) int32_t slots[RayPackets::kMostVectorLanes], octants[RayPackets::kMostVectorLanes],
+        alignas(64) int32_t candidates[RayPackets::kMostVectorLanes], octants[RayPackets::kMostVectorLanes],
             words[RayPackets::kMostVectorLanes];
-        hn::Store(c.entry, di, slots);
+        hn::Store(c.candidate, di, candidates);
         hn::Store(vector.octant, di, octants);
         hn::Store(hn::ShiftRight<3>(cell), di, words);
         const LaneBits in = bitsOf(c.hasBlock);
         for (size_t lane = 0; lane < hn::Lanes(df); ++lane)
-          words[lane] = ((in >> lane) & 1u) ? int32_t(view.map->codesOf(size_t(slots[lane]), octants[lane])[words[lane]]) : 0;
+          words[lane] = ((in >> lane) & 1u) ? int32_t(view.map->codesOf(size_t(candidates[lane]), octants[lane])[words[lane]]) : 0;
         codes = hn::Load(di, words);
       } else {
-        const VI codeWord = hn::Add(hn::Mul(vector.octant, view.octantWords), hn::Add(hn::ShiftLeft<6>(c.entry), hn::ShiftRight<3>(cell)));
+        const VI codeWord = hn::Add(hn::Mul(vector.octant, view.octantWords), hn::Add(hn::ShiftLeft<6>(c.candidate), hn::ShiftRight<3>(cell)));
         codes = gatherWords(c.hasBlock, view.codes, codeWord);
       }
       const VU shift = hn::BitCast(du, hn::ShiftLeft<2>(hn::And(cell, seven)));
       const VI code = hn::And(hn::BitCast(di, hn::BitCast(du, codes) >> shift), hn::Set(di, 15));
       c.visible = hn::And(c.hasBlock, hn::RebindMask(df, hn::Eq(code, zero)));
       c.emptySide = code;
-      c.candidate = (views || wideArena) && !hn::AllFalse(df, c.visible)
-                        ? gatherWords(c.visible, view.blocks, hn::Add(record, candidateWord))
-                        : zero;
       return c;
     };
     const MF inFrame = hn::AndNot(sphereLanes, live), inSphere = hn::And(live, sphereLanes);

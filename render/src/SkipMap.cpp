@@ -97,17 +97,17 @@ void BlockField::emptyCubes() const {
 
 namespace {
 
-/// SkipMap::cellCodes of a slot from its visible cells (word x, bit (y << 3) | z). Per octant, with
+/// SkipMap::cellCodes of a candidate from its visible cells (word x, bit (y << 3) | z). Per octant, with
 /// the axes turned so that the cube opens upwards, an invisible cell's cube side is one more than
 /// the least of its 7 upper neighbours' (the cube at a cell is the cell and the cubes at those
 /// neighbours), at most 8. Cells outside the block count as 8: the cube is clipped to the block,
 /// so a cell at a face still reaches across the block along the face.
-void writeCellCodes(const SkipMap& map, std::size_t slot, const std::array<std::uint64_t, 8>& visible) {
+void writeCellCodes(const SkipMap& map, std::size_t candidate, const std::array<std::uint64_t, 8>& visible) {
   for (int octant = 0; octant < SkipMap::kOctants; ++octant) {
     const auto turned = [octant](int axis, int u) { return (octant >> axis) & 1 ? u : 7 - u; };
     std::uint8_t side[9][9][9];  // turned coordinates; 8 lies outside the block
     std::fill(&side[0][0][0], &side[0][0][0] + 9 * 9 * 9, std::uint8_t(8));
-    std::uint32_t* codes = map.codesOf(slot, octant);
+    std::uint32_t* codes = map.codesOf(candidate, octant);
     std::fill(codes, codes + SkipMap::kCodeWords, 0u);
     for (int u = 7; u >= 0; --u)
       for (int v = 7; v >= 0; --v)
@@ -218,17 +218,17 @@ void VolumeBlocks::buildSkipMap(SkipMap& map, std::unique_ptr<TransferTable> vis
   map.field.build(visibleBlocks);
   if (visible.size() > map.visibleCapacity) {
     map.visibleBlocks = std::make_unique<VisibleBlock[]>(visible.size());
-    // Left uninitialised: only the pages of blocks that rays have made take memory.
-    map.cellCodes.reset(new std::uint32_t[visible.size() * SkipMap::kOctants * SkipMap::kCodeWords]);
     map.visibleCapacity = visible.size();
+  }
+  if (!map.cellCodes) {  // left uninitialised: only the pages of blocks that rays have made take memory
+    map.candidates = candidates.size();
+    map.cellCodes.reset(new std::uint32_t[candidates.size() * SkipMap::kOctants * SkipMap::kCodeWords]);
   }
   for (size_t slot = 0; slot < visible.size(); ++slot) {
     VisibleBlock& block = map.visibleBlocks[slot];
     block.state.store(0, std::memory_order_relaxed);
     block.candidate = visible[slot];
-    block.valuesAt.store(-1, std::memory_order_relaxed);
     block.visibleCells = 0;
-    block.values = nullptr;
   }
   map.slots = visible.size();
   map.skipAll = !map.skipNone && visible.empty();
@@ -270,11 +270,11 @@ void VolumeBlocks::make(VisibleBlock& block, const SkipMap& map) const {
   if (!claim(block.state)) return;
   const TransferTable& visibility = *map.visibility;
   constexpr int n = VisibleBlock::kSide;
-  block.values = valuesOf(block.candidate);
+  const std::uint16_t* values = valuesOf(block.candidate);
   // Corner ranges of the 8^3 cells, one axis at a time (a cell's range is that of its 2^3
   // corners), over the values as the kernel decodes them.
   float v[BlockValues::kCount];
-  for (int i = 0; i < BlockValues::kCount; ++i) v[i] = code.decode(block.values[i]);
+  for (int i = 0; i < BlockValues::kCount; ++i) v[i] = code.decode(values[i]);
   float lo[8 * 9 * 9], hi[8 * 9 * 9];  // reduced along x: index (x * 9 + y) * 9 + z
   std::array<std::uint64_t, 8> visible{};  // cell (x, y, z) at bit (y << 3) | z of word x
   for (int x = 0; x < 8; ++x)
@@ -294,13 +294,16 @@ void VolumeBlocks::make(VisibleBlock& block, const SkipMap& map) const {
           ++block.visibleCells;
         }
       }
-  writeCellCodes(map, std::size_t(&block - map.visibleBlocks.get()), visible);
-  block.valuesAt.store(arenaIndexFits ? int(block.values - valueArena.get()) : 0, std::memory_order_release);
-  block.state.store(2, std::memory_order_release);
+  writeCellCodes(map, std::size_t(block.candidate), visible);
+  // The entry before the state: a ray that waited for the block reads the entry next.
+  const Coord at = blockOf(candidates[size_t(block.candidate)].first);
   if (block.empty()) {
-    map.field.markEmpty(blockOf(candidates[size_t(block.candidate)].first));
+    map.field.markEmpty(at);
     map.foundEmpty.fetch_add(1, std::memory_order_relaxed);
+  } else {
+    map.field.markMade(at, block.candidate);
   }
+  block.state.store(2, std::memory_order_release);
 }
 
 void VolumeBlocks::copyValues(const Coord& origin, float* values) const {

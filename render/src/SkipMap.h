@@ -71,24 +71,22 @@ struct BlockValues {
 
 /// What rays need of a visible 8^3 block under the current transfer function, made on first
 /// use: which of its 512 cells can be visible and how far the empty space ahead of each
-/// invisible cell reaches inside the block (its codes, SkipMap::cellCodes), and its values. The
-/// packet kernel gathers two 32-bit words per lattice point: valuesAt, then the cell's code.
+/// invisible cell reaches inside the block (its codes, SkipMap::cellCodes), and its values. Once
+/// made, its field entry names its candidate (BlockField::kMade), so that the packet kernel
+/// gathers two 32-bit words per lattice point: the entry, then the cell's code.
 struct VisibleBlock {
   static constexpr int kSide = BlockValues::kSide;
   std::atomic<int> state{0};  // who makes it: 0 nobody yet, 1 being made, 2 made
   int candidate = -1;         // which candidate block (VolumeBlocks::candidates) it is
-  const std::uint16_t* values = nullptr;  // codes (ValueCode)
-  /// values - VolumeBlocks::valueArena (0 for arenas past the kernel's gathers), and -1 until
-  /// the block is made: stored last, with release, so that the kernel reads it as the state.
-  std::atomic<int> valuesAt{-1};
   int visibleCells = 0;
   bool empty() const { return visibleCells == 0; }
   /// Offsets of a cell's corners (bit 0: +x, 1: +y, 2: +z) in the 9^3 values.
   static constexpr int kCorner[8] = {0, 81, 9, 90, 1, 82, 10, 91};
 };
 
-/// The 8^3 blocks of a skip map's box, which rays leap through. Entry e >= 0 is the slot of a
-/// block that can be visible. Any other entry codes, per octant o of ray directions (as
+/// The 8^3 blocks of a skip map's box, which rays leap through. Entry e >= 0 is a block that can
+/// be visible: its slot until it is made, then kMade | its candidate (its values, at candidate *
+/// BlockValues::kCount of the value arena, and its cell codes). Any other entry codes, per octant o of ray directions (as
 /// SkipMap::cellCodes), the side of the largest cube of blocks with this one at its corner,
 /// opening towards o, that holds no such block: code (~e >> 3 o) & 7, side kSides[code]. A ray
 /// in the block heading into o leaps to that cube's far faces. Dense over the box of the
@@ -100,6 +98,7 @@ struct VisibleBlock {
 class BlockField {
  public:
   static constexpr std::size_t kMostEntries = std::size_t(1) << 24;
+  static constexpr int kMade = 1 << 30;
   /// The sides of empty cubes of blocks that entries code, 3 bits an octant: a cube is coded as
   /// the largest of these it reaches (the cubes of the last field, centred on a block, reached
   /// as far ahead and rarely farther than 16 blocks).
@@ -118,9 +117,14 @@ class BlockField {
     if (__builtin_expect(sparse_, false)) return sparseEntry(block);
     return entries_[index(block)].load(std::memory_order_relaxed);
   }
-  /// Const: frames change what rays leap over, not what they show.
+  /// Const: frames change what rays leap over, not what they show. A made block's entry is
+  /// stored with release, after its codes. A sparse field keeps its slots: lookups there ask
+  /// the slot's record (VolumeBlocks::madeEntry).
   void markEmpty(const Coord& block) const {
     if (!sparse()) entries_[index(block)].store(-1, std::memory_order_relaxed);
+  }
+  void markMade(const Coord& block, int candidate) const {
+    if (!sparse()) entries_[index(block)].store(kMade | candidate, std::memory_order_release);
   }
   /// Computes the cubes anew around the blocks marked empty, once `found` of them are
   /// (SkipMap::foundEmpty), when they are enough to pay for it: at least one per 4,096 entries
@@ -178,8 +182,8 @@ struct SkipMap {
   BlockField field;
   std::unique_ptr<VisibleBlock[]> visibleBlocks;
   /// The visible blocks' cell codes, written when a block is made, per octant o of ray
-  /// directions (bit 0: x climbs, 1: y climbs, 2: z climbs), 64 words a block: slot s's at
-  /// (o * slots + s) * 64, so that the rays of a view, which head into one or a few octants,
+  /// directions (bit 0: x climbs, 1: y climbs, 2: z climbs), 64 words a block: candidate c's at
+  /// (o * candidates + c) * 64 (left uninitialised: only made blocks' pages take memory), so that the rays of a view, which head into one or a few octants,
   /// read as compact a table as one code per cell would be. Cell c = (x << 6) | (y << 3) | z
   /// has 4 bits at bit 4 (c % 8) of word c / 8: 0 where it can be visible, else the side (1 to 8)
   /// of the largest cube of cells with the cell at its corner, opening towards o, that holds no
@@ -189,7 +193,8 @@ struct SkipMap {
   /// 4.5M leaps out of cells in a 1280x720 frame of the CT phantom, these 3.0M).
   std::unique_ptr<std::uint32_t[]> cellCodes;
   std::size_t slots = 0;            // visible blocks: the first `slots` of visibleBlocks
-  std::size_t visibleCapacity = 0;  // size of visibleBlocks' and cellCodes' allocations, reused while they suffice
+  std::size_t candidates = 0;       // VolumeBlocks::candidates, which cellCodes is laid out by
+  std::size_t visibleCapacity = 0;  // size of visibleBlocks' allocation, reused while it suffices
   mutable std::atomic<int> foundEmpty{0};  // masks made that have no visible cell
   bool skipAll = false;   // nothing visible at all
   bool skipNone = false;  // the background itself is visible: march everything
@@ -207,14 +212,14 @@ struct SkipMap {
   void leaveOutFoundEmpty() const { field.leaveOutFoundEmpty(foundEmpty.load(std::memory_order_relaxed)); }
 
   static constexpr int kOctants = 8, kCodeWords = 64;
-  /// The first of slot's code words for rays heading into `octant` (cellCodes).
-  std::uint32_t* codesOf(std::size_t slot, int octant) const {
-    return cellCodes.get() + (std::size_t(octant) * slots + slot) * kCodeWords;
+  /// The first of a candidate's code words for rays heading into `octant` (cellCodes).
+  std::uint32_t* codesOf(std::size_t candidate, int octant) const {
+    return cellCodes.get() + (std::size_t(octant) * candidates + candidate) * kCodeWords;
   }
   /// The code of cell (x, y, z) of a made block for rays heading into `octant` (cellCodes).
-  int cellCode(std::size_t slot, const Coord& cell, int octant) const {
+  int cellCode(std::size_t candidate, const Coord& cell, int octant) const {
     const int c = (cell.x() << 6) | (cell.y() << 3) | cell.z();
-    return int((codesOf(slot, octant)[c >> 3] >> ((c & 7) * 4)) & 15u);
+    return int((codesOf(candidate, octant)[c >> 3] >> ((c & 7) * 4)) & 15u);
   }
 };
 
@@ -256,6 +261,14 @@ class VolumeBlocks {
     VisibleBlock& block = map.visibleBlocks[size_t(slot)];
     if (block.state.load(std::memory_order_acquire) != 2) make(block, map);
     return block;
+  }
+  /// The entry of a slot of a sparse field as a dense field holds it: kMade | its candidate once
+  /// the block is made (-1 if it was found empty), else the slot.
+  static int madeEntry(const SkipMap& map, int slot) {
+    if (slot < 0) return slot;
+    const VisibleBlock& block = map.visibleBlocks[size_t(slot)];
+    if (block.state.load(std::memory_order_acquire) != 2) return slot;
+    return block.empty() ? -1 : BlockField::kMade | block.candidate;
   }
 
   /// The block (voxel / 8) a voxel lies in.

@@ -13,7 +13,9 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <optional>
 #include <random>
+#include <set>
 
 namespace voxlens {
 namespace {
@@ -47,9 +49,10 @@ bool emptyBoxAround(const VolumeBlocks& blocks, const SkipMap& map, const Coord&
     }
     return true;
   }
-  blocks.visibleBlock(map, entry);
+  // A slot until its block is made, then its candidate.
+  const int candidate = entry & BlockField::kMade ? entry & ~BlockField::kMade : blocks.visibleBlock(map, entry).candidate;
   const Coord cell(ijk.x() & 7, ijk.y() & 7, ijk.z() & 7), blockLo = voxelOf(block);
-  const int side = map.cellCode(size_t(entry), cell, octant);
+  const int side = map.cellCode(size_t(candidate), cell, octant);
   if (side == 0) return false;
   for (int a = 0; a < 3; ++a) {
     const bool climbs = (octant >> a) & 1;
@@ -105,11 +108,11 @@ TEST(SkipMap, CellCubesAreTheLargestEmptyOnesInEveryOctant) {
   const SkipMap& map = blocks.skip;
   int checked = 0, beyondOne = 0;
   for (size_t slot = 0; slot < map.slots; slot += 7) {
-    blocks.visibleBlock(map, int(slot));
+    const size_t candidate = size_t(blocks.visibleBlock(map, int(slot)).candidate);
     bool visible[8][8][8];
     for (int x = 0; x < 8; ++x)
       for (int y = 0; y < 8; ++y)
-        for (int z = 0; z < 8; ++z) visible[x][y][z] = map.cellCode(slot, Coord(x, y, z), 0) == 0;
+        for (int z = 0; z < 8; ++z) visible[x][y][z] = map.cellCode(candidate, Coord(x, y, z), 0) == 0;
     const auto anyVisible = [&](const Coord& cell, int octant, int side) {
       Coord lo, hi;
       for (int a = 0; a < 3; ++a) {
@@ -126,7 +129,7 @@ TEST(SkipMap, CellCubesAreTheLargestEmptyOnesInEveryOctant) {
     for (int octant = 0; octant < SkipMap::kOctants; ++octant)
       for (int c = 0; c < 512; c += 3) {
         const Coord cell(c >> 6, (c >> 3) & 7, c & 7);
-        const int side = map.cellCode(slot, cell, octant);
+        const int side = map.cellCode(candidate, cell, octant);
         ASSERT_EQ(side == 0, visible[cell.x()][cell.y()][cell.z()]) << "slot " << slot << " octant " << octant;
         if (side == 0) continue;
         ASSERT_LE(side, 8);
@@ -150,9 +153,13 @@ TEST(SkipMap, BlocksFoundEmptyLeaveTheFieldsCubes) {
   blocks.setVisibility(std::make_unique<TransferTable>(baggagePreset(2.0), blocks.valueLo, blocks.valueHi, 1.0));
   const SkipMap& map = blocks.skip;
   std::vector<Coord> shown;  // blocks with a visible cell
-  for (size_t slot = 0; slot < map.slots; ++slot)
-    if (!blocks.visibleBlock(map, int(slot)).empty())
-      shown.push_back(VolumeBlocks::blockOf(blocks.candidates[size_t(map.visibleBlocks[slot].candidate)].first));
+  std::set<int> shownCandidates;
+  for (size_t slot = 0; slot < map.slots; ++slot) {
+    const VisibleBlock& visible = blocks.visibleBlock(map, int(slot));
+    if (visible.empty()) continue;
+    shown.push_back(VolumeBlocks::blockOf(blocks.candidates[size_t(visible.candidate)].first));
+    shownCandidates.insert(visible.candidate);
+  }
   ASSERT_GT(map.foundEmpty.load(), 10);
   const Coord lo = map.field.blockLo(), size = map.field.blockSize();
   const auto entries = [&] {
@@ -181,7 +188,9 @@ TEST(SkipMap, BlocksFoundEmptyLeaveTheFieldsCubes) {
     const Coord block = lo + Coord(int(i) / (size.y() * size.z()), (int(i) / size.z()) % size.y(), int(i) % size.z());
     if (after[i] >= 0) {
       ASSERT_EQ(after[i], before[i]);
-      ASSERT_FALSE(blocks.visibleBlock(map, after[i]).empty()) << block << ": a block found empty is still a slot";
+      ASSERT_TRUE(after[i] & BlockField::kMade) << block << ": made, it names its candidate";
+      ASSERT_TRUE(shownCandidates.count(after[i] & ~BlockField::kMade)) << block << ": a block found empty is still in the field";
+      ASSERT_EQ(VolumeBlocks::blockOf(blocks.candidates[size_t(after[i] & ~BlockField::kMade)].first), block);
       continue;
     }
     for (int octant = 0; octant < SkipMap::kOctants; ++octant) {
@@ -274,6 +283,59 @@ TEST(SkipMap, ArenasPastTheGathersReachRenderAsGatheredOnes) {
     samples += gathered.samples;
   }
   EXPECT_GT(samples, 10000u);
+}
+
+/// A bag's voxels copied to each of `offsets` (index space), in a volume that holds them all.
+Volume bagsAt(const std::vector<Coord>& offsets) {
+  const Volume bag = synthBaggage(32);
+  Volume copies = synthBaggage(32);
+  copies.grid = openvdb::FloatGrid::create(bag.grid->background());
+  copies.grid->setTransform(bag.grid->transform().copy());
+  auto accessor = copies.grid->getAccessor();
+  for (const Coord& offset : offsets) {
+    for (auto leaf = bag.grid->tree().cbeginLeaf(); leaf; ++leaf)
+      for (auto v = leaf->cbeginValueAll(); v; ++v) accessor.setValue(v.getCoord() + offset, *v);
+    copies.info.dims = Coord::maxComponent(copies.info.dims, bag.info.dims + offset);
+  }
+  return copies;
+}
+
+TEST(SkipMap, AFieldTooWideForEntriesRendersAsADenseOne) {
+  // A bag at the far corner of a 2112^3 box, alone and with three more copies at the box's
+  // other corners: these spread the visible blocks over 264^3 blocks, too many for the dense
+  // field, and lookups go lane by lane through a table of slots. Seen from outside the far
+  // corner (the other copies out of view), the frames must be the same.
+  const Coord far(2080);
+  const Volume alone = bagsAt({far}), spread = bagsAt({far, Coord(0, 2080, 2080), Coord(2080, 0, 2080), Coord(2080, 2080, 0)});
+  ASSERT_EQ(alone.info.dims, spread.info.dims);
+  VolumeBlocks blocks(spread, sampledValues(*spread.grid));
+  blocks.setVisibility(std::make_unique<TransferTable>(baggagePreset(2.0), blocks.valueLo, blocks.valueHi, 1.0));
+  ASSERT_TRUE(blocks.skip.field.sparse());
+  Raycaster dense(alone), sparse(spread);
+  dense.setTransferFunction(baggagePreset(2.0));
+  sparse.setTransferFunction(baggagePreset(2.0));
+  const openvdb::BBoxd bag = alone.grid->transform().indexToWorld(openvdb::CoordBBox(far, far + Coord(31)));
+  std::optional<Camera> camera;  // a view from outside the far corner
+  for (double azimuth = 0.0; azimuth < 360.0 && !camera; azimuth += 15.0)
+    for (double elevation = -60.0; elevation <= 60.0 && !camera; elevation += 15.0) {
+      const Camera c = Camera::fitted(bag, azimuth, elevation, 1.3);
+      if ((c.eye() - c.target).unit().dot(Vec3d(1.0).unit()) > 0.9) camera = c;
+    }
+  ASSERT_TRUE(camera.has_value());
+  RenderSettings settings;
+  settings.width = 96;
+  settings.height = 64;
+  for (int frame = 0; frame < 2; ++frame) {  // the first makes the blocks, the second reads them made
+    Image denseImage, sparseImage;
+    RenderStats denseStats, sparseStats;
+    dense.render(*camera, settings, denseImage, nullptr, &denseStats);
+    sparse.render(*camera, settings, sparseImage, nullptr, &sparseStats);
+    ASSERT_EQ(denseStats.samples, sparseStats.samples) << "frame " << frame;
+    EXPECT_GT(denseStats.samples, 3000u);
+    for (size_t i = 0; i < denseImage.pixels.size(); ++i)
+      ASSERT_EQ(std::memcmp(&denseImage.pixels[i], &sparseImage.pixels[i], sizeof(denseImage.pixels[i])), 0)
+          << "frame " << frame << " pixel " << i;
+  }
 }
 
 }  // namespace
