@@ -1,6 +1,6 @@
 // Highway vectors for the packet kernel (RayKernel.cpp): one lane per ray, doubles in one or two
-// vectors per packet, lane masks as bits, gathers that read only valid addresses, and a few
-// vector formulas. Re-included for each SIMD target.
+// vectors per packet, lane masks as bits, gathers that read only valid addresses, a few vector
+// formulas, and skip maps as the gathers read them. Re-included for each SIMD target.
 #if defined(VOXLENS_RAY_KERNEL_VECTORS_INL_H_) == defined(HWY_TARGET_TOGGLE)
 #ifdef VOXLENS_RAY_KERNEL_VECTORS_INL_H_
 #undef VOXLENS_RAY_KERNEL_VECTORS_INL_H_
@@ -144,6 +144,41 @@ HWY_INLINE void gatherPairs(MF lanes, const float* base, VI bytes, VF& first, VF
   second = hn::IfThenElseZero(lanes, hn::ConcatOdd(df, upper, lower));
 #endif
 }
+
+/// A skip map as gathers read it.
+struct MapView {
+  const BlockField* field = nullptr;  // looked up lane by lane where it is sparse (no entries)
+  const int32_t* entries = nullptr;   // BlockField::entryData()
+  const SkipMap* map = nullptr;
+  const int32_t* codes = nullptr;     // SkipMap::cellCodes
+  VI octantWords = hn::Zero(di);      // between two octants' codes: candidates * 64
+  VI lo[3] = {hn::Zero(di), hn::Zero(di), hn::Zero(di)}, size[3] = {hn::Zero(di), hn::Zero(di), hn::Zero(di)};
+  VI strideX = hn::Zero(di), strideY = hn::Zero(di);
+  MapView() = default;  // no map: never read
+  explicit MapView(const SkipMap& map)
+      : field(&map.field), entries(reinterpret_cast<const int32_t*>(map.field.entryData())), map(&map),
+        codes(reinterpret_cast<const int32_t*>(map.cellCodes.get())) {
+    // Codes are gathered only where the arena's byte offsets fit (not wideArena), and then so
+    // do their word indices: 512 code words a candidate to its 1,458 arena bytes.
+    octantWords = hn::Set(di, int(std::min(map.candidates * SkipMap::kCodeWords, std::size_t(std::numeric_limits<int>::max()))));
+    const Coord fieldLo = map.field.blockLo(), fieldSize = map.field.blockSize();
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = hn::Set(di, fieldLo[a]);
+      size[a] = hn::Set(di, fieldSize[a]);
+    }
+    strideX = hn::Set(di, fieldSize.y() * fieldSize.z());
+    strideY = hn::Set(di, fieldSize.z());
+  }
+};
+
+/// What lanes found of their cells in a skip map: the field entry of the cell's block (-1
+/// outside the field), whether it is a slot, the cell's visibility, the side of the empty cube
+/// ahead of an invisible cell (SkipMap::cellCodes), and where the block's values lie in the
+/// arena.
+struct Cells {
+  VI entry, emptySide, valuesAt, candidate;  // candidate: of a block (BlockField::kMade), else 0
+  MF hasBlock, visible;
+};
 
 }  // namespace HWY_NAMESPACE
 }  // namespace voxlens::render_internal
