@@ -97,32 +97,58 @@ void BlockField::emptyCubes() const {
 
 namespace {
 
-/// SkipMap::cellCodes of a candidate from its visible cells (word x, bit (y << 3) | z). Per octant, with
-/// the axes turned so that the cube opens upwards, an invisible cell's cube side is one more than
-/// the least of its 7 upper neighbours' (the cube at a cell is the cell and the cubes at those
-/// neighbours), at most 8. Cells outside the block count as 8: the cube is clipped to the block,
+/// Cells of an 8^3 block as bits: cell (x, y, z) at bit (y << 3) | z of word x.
+using CellBits = std::array<std::uint64_t, 8>;
+
+/// The cells whose unit cube towards `octant` (the cell and its neighbours ahead along each
+/// axis, cells outside the block left out) holds a cell of `cells`: one dilation, axis by axis.
+CellBits grownBack(const CellBits& cells, int octant) {
+  constexpr std::uint64_t zFirst = 0x0101010101010101ull, zLast = zFirst << 7;  // z = 0 and z = 7 of every row
+  const bool climbsX = octant & 1, climbsY = octant & 2, climbsZ = octant & 4;
+  CellBits out;
+  for (int x = 0; x < 8; ++x) {
+    const int ahead = climbsX ? x + 1 : x - 1;
+    std::uint64_t w = cells[size_t(x)] | (ahead >= 0 && ahead < 8 ? cells[size_t(ahead)] : 0);
+    w |= climbsY ? w >> 8 : w << 8;
+    w |= climbsZ ? (w >> 1) & ~zLast : (w << 1) & ~zFirst;
+    out[size_t(x)] = w;
+  }
+  return out;
+}
+
+/// SkipMap::cellCodes of a candidate from its visible cells. Per octant, the cube of side k at a
+/// cell holds a visible cell iff the cell is among the visible cells grown back k - 1 times
+/// (grownBack); so the cells outside the k-th growth are those whose side is at least k, and
+/// a cell's side, up to 8, is the number of growths it stays outside, bit-sliced 64 cells at a
+/// time (an eighth of the time of the recursion over single cells, which made a cold 512^3 bag
+/// frame 80% slower). Cells outside the block never grow in: the cube is clipped to the block,
 /// so a cell at a face still reaches across the block along the face.
-void writeCellCodes(const SkipMap& map, std::size_t candidate, const std::array<std::uint64_t, 8>& visible) {
+void writeCellCodes(const SkipMap& map, std::size_t candidate, const CellBits& visible) {
+  // Bit i of a byte at bit 4 i of a word: a row's 8 cells as the first bits of their nibbles.
+  static const std::array<std::uint32_t, 256> spread = [] {
+    std::array<std::uint32_t, 256> s{};
+    for (int b = 0; b < 256; ++b)
+      for (int i = 0; i < 8; ++i) s[size_t(b)] |= std::uint32_t((b >> i) & 1) << (4 * i);
+    return s;
+  }();
   for (int octant = 0; octant < SkipMap::kOctants; ++octant) {
-    const auto turned = [octant](int axis, int u) { return (octant >> axis) & 1 ? u : 7 - u; };
-    std::uint8_t side[9][9][9];  // turned coordinates; 8 lies outside the block
-    std::fill(&side[0][0][0], &side[0][0][0] + 9 * 9 * 9, std::uint8_t(8));
+    CellBits atLeast[9];  // atLeast[k]: cells whose cube of side k holds no visible cell
+    CellBits reach = visible;
+    for (int k = 1; k <= 8; ++k) {
+      for (int x = 0; x < 8; ++x) atLeast[k][size_t(x)] = ~reach[size_t(x)];
+      if (k < 8) reach = grownBack(reach, octant);
+    }
     std::uint32_t* codes = map.codesOf(candidate, octant);
-    std::fill(codes, codes + SkipMap::kCodeWords, 0u);
-    for (int u = 7; u >= 0; --u)
-      for (int v = 7; v >= 0; --v)
-        for (int w = 7; w >= 0; --w) {
-          const int x = turned(0, u), y = turned(1, v), z = turned(2, w);
-          if ((visible[size_t(x)] >> ((y << 3) | z)) & 1u) {
-            side[u][v][w] = 0;
-            continue;
-          }
-          const int least = std::min({side[u + 1][v][w], side[u][v + 1][w], side[u][v][w + 1], side[u + 1][v + 1][w],
-                                      side[u + 1][v][w + 1], side[u][v + 1][w + 1], side[u + 1][v + 1][w + 1]});
-          side[u][v][w] = std::uint8_t(std::min(least + 1, 8));
-          const int c = (x << 6) | (y << 3) | z;
-          codes[c >> 3] |= std::uint32_t(side[u][v][w]) << ((c & 7) * 4);
-        }
+    for (int x = 0; x < 8; ++x) {
+      // The sides 0 to 8 from the thermometer atLeast[1..8], as binary bit planes.
+      const auto t = [&](int k) { return atLeast[k][size_t(x)]; };
+      const std::uint64_t b3 = t(8), b2 = t(4) & ~t(8), b1 = (t(2) & ~t(4)) | (t(6) & ~t(8));
+      const std::uint64_t b0 = (t(1) & ~t(2)) | (t(3) & ~t(4)) | (t(5) & ~t(6)) | (t(7) & ~t(8));
+      for (int y = 0; y < 8; ++y) {
+        const auto row = [y](std::uint64_t plane) { return std::size_t((plane >> (8 * y)) & 0xffu); };
+        codes[(x << 3) | y] = spread[row(b0)] | spread[row(b1)] << 1 | spread[row(b2)] << 2 | spread[row(b3)] << 3;
+      }
+    }
   }
 }
 
