@@ -302,7 +302,7 @@ void VolumeBlocks::make(VisibleBlock& block, const SkipMap& map) const {
   float v[BlockValues::kCount];
   for (int i = 0; i < BlockValues::kCount; ++i) v[i] = code.decode(values[i]);
   float lo[8 * 9 * 9], hi[8 * 9 * 9];  // reduced along x: index (x * 9 + y) * 9 + z
-  std::array<std::uint64_t, 8> visible{};  // cell (x, y, z) at bit (y << 3) | z of word x
+  CellBits visible{};
   for (int x = 0; x < 8; ++x)
     for (int yz = 0; yz < n * n; ++yz) {
       const float a = v[x * n * n + yz], b = v[(x + 1) * n * n + yz];

@@ -288,7 +288,7 @@ TEST(SkipMap, ArenasPastTheGathersReachRenderAsGatheredOnes) {
 /// A bag's voxels copied to each of `offsets` (index space), in a volume that holds them all.
 Volume bagsAt(const std::vector<Coord>& offsets) {
   const Volume bag = synthBaggage(32);
-  Volume copies = synthBaggage(32);
+  Volume copies = bag;  // its facts; the grid is made anew
   copies.grid = openvdb::FloatGrid::create(bag.grid->background());
   copies.grid->setTransform(bag.grid->transform().copy());
   auto accessor = copies.grid->getAccessor();
