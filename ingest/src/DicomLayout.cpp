@@ -25,6 +25,7 @@ constexpr std::uint32_t kUndefinedLength = 0xffffffff;
 constexpr std::uint32_t kPixelData = 0x7fe00010;
 constexpr std::uint32_t kTransferSyntax = 0x00020010;
 constexpr std::uint32_t kSamplesPerPixel = 0x00280002;
+constexpr std::uint32_t kBitsAllocated = 0x00280100;
 constexpr std::uint32_t kItem = 0xfffee000, kItemEnd = 0xfffee00d, kSequenceEnd = 0xfffee0dd;
 constexpr std::uint64_t kNoEnd = ~std::uint64_t(0);
 constexpr std::size_t kMaxInflatedBytes = std::size_t(1) << 30;
@@ -195,6 +196,11 @@ class ElementWalk {
           throw errorAbout(path_.string(), "damaged DICOM: SamplesPerPixel " + std::to_string(samples) +
                                                " is not 1, 3 or 4, the counts DICOM allows");
       }
+      // GDCM's JPEG codecs decode 8, 12 and 16 bits: it sets up none for more and asserts
+      // (a fuzz finding: 24 bits allocated in JPEG lossless).
+      if (tag == kBitsAllocated && length == 2 && jpegProcess_ && u16(at, bigEndian) > 16)
+        throw errorAbout(path_.string(), "damaged DICOM: BitsAllocated " + std::to_string(u16(at, bigEndian)) +
+                                             " in a JPEG transfer syntax, whose samples have at most 16 bits");
       const bool sequence = vr == "SQ" || (vr.empty() && length >= 8 && u32(at, bigEndian) == kItem);
       if (sequence) enter(true, at + length);
       else at += length;

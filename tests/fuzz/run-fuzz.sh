@@ -3,7 +3,10 @@
 # seeds (files) into a fresh CORPUS folder, each input limited to 10 s (a hang fails), the same
 # mutations every time (-seed=1). Exits non-zero on any finding. The input that found it
 # (crash-*, timeout-*, leak-*, oom-*) goes to the fresh folder CORPUS-findings and is printed in
-# base64 with the exit status: a CI log is then enough to add it to regressions/.
+# base64 with the exit status: a CI log is then enough to add it to regressions/. The readers
+# point stderr at a temporary file while GDCM reads (ingest/src/StderrCapture.h), where a report
+# of a crash inside GDCM was lost: libFuzzer and the sanitizers report to a copy of stderr, and
+# the target's own stderr is discarded (-close_fd_mask=2).
 set -euo pipefail
 target=$1 runs=$2 corpus=$3
 shift 3
@@ -11,7 +14,7 @@ findings=$corpus-findings
 rm -rf "$corpus" "$findings" && mkdir -p "$corpus" "$findings"
 seeds=$(IFS=,; echo "$*")
 status=0
-"$target" -runs="$runs" -timeout=10 -rss_limit_mb=2048 -max_len=65536 -seed=1 -print_final_stats=1 \
+"$target" -runs="$runs" -timeout=10 -rss_limit_mb=2048 -max_len=65536 -seed=1 -close_fd_mask=2 -print_final_stats=1 \
   -artifact_prefix="$findings/" -seed_inputs="$seeds" "$corpus" || status=$?
 if (( status != 0 )); then
   signal=""

@@ -522,6 +522,21 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
     test::writeBytes(dir / "no-samples.dcm", none.data(), none.size());
     EXPECT_NE(errorOf([&] { readDicom({dir / "no-samples.dcm"}, {}); }).find("SamplesPerPixel 0 is not 1, 3 or 4"), std::string::npos);
   }
+  // The real JPEG (extended, 12-bit) slice's BitsAllocated (0028,0100) US 16 damaged into 24:
+  // GDCM sets up no JPEG codec for more than 16 bits and asserted (a fuzz finding).
+  {
+    auto slice = test::readBytes(sharedData("dicom/single_pydicom/JPEG-lossy.dcm"));
+    const std::string bits("\x28\x00\x00\x01US\x02\x00\x10\x00", 10);
+    const auto element = std::search(slice.begin(), slice.end(), bits.begin(), bits.end());
+    ASSERT_NE(element, slice.end());
+    element[8] = '\x18';
+    test::writeBytes(dir / "jpeg-24-bits.dcm", slice.data(), slice.size());
+    EXPECT_NE(errorOf([&] { readDicom({dir / "jpeg-24-bits.dcm"}, {}); })
+                  .find("jpeg-24-bits.dcm: damaged DICOM: BitsAllocated 24 in a JPEG transfer syntax, whose samples have at most 16 bits"),
+              std::string::npos);
+    const fs::path finding = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-jpeg-24-bits-allocated-asserts-in-gdcm.dcm";
+    EXPECT_NE(errorOf([&] { readDicom({finding}, {}); }).find("BitsAllocated 24 in a JPEG transfer syntax"), std::string::npos);
+  }
   // What a defined-length sequence holds ends with it. The real slice's OtherPatientIDsSequence
   // (0010,1002) holds 72 bytes from byte 994: two items of 28 bytes, the second from byte 1030.
   // Its length damaged from 28 into 7168: GDCM read on past the sequence and asserted (a fuzz
