@@ -26,6 +26,9 @@ constexpr std::uint32_t kPixelData = 0x7fe00010;
 constexpr std::uint32_t kTransferSyntax = 0x00020010;
 constexpr std::uint32_t kSamplesPerPixel = 0x00280002;
 constexpr std::uint32_t kBitsAllocated = 0x00280100;
+constexpr std::uint32_t kMediaStorageSopClass = 0x00020002, kSopClass = 0x00080016;
+constexpr std::uint32_t kGridFrameOffsets = 0x3004000C;
+constexpr const char* kRtDoseStorage = "1.2.840.10008.5.1.4.1.1.481.2";
 constexpr std::uint32_t kItem = 0xfffee000, kItemEnd = 0xfffee00d, kSequenceEnd = 0xfffee0dd;
 constexpr std::uint64_t kNoEnd = ~std::uint64_t(0);
 constexpr std::size_t kMaxInflatedBytes = std::size_t(1) << 30;
@@ -196,6 +199,8 @@ class ElementWalk {
           throw errorAbout(path_.string(), "damaged DICOM: SamplesPerPixel " + std::to_string(samples) +
                                                " is not 1, 3 or 4, the counts DICOM allows");
       }
+      if (tag == kMediaStorageSopClass || tag == kSopClass) rtDose_ = rtDose_ || trimmed(bytesAt(at, length)) == kRtDoseStorage;
+      checkImageNumbers(tag, at, length);
       // GDCM's JPEG codecs decode 8, 12 and 16 bits: it sets up none for more and asserts
       // (a fuzz finding: 24 bits allocated in JPEG lossless).
       if (tag == kBitsAllocated && length == 2 && jpegProcess_ && u16(at, bigEndian) > 16)
@@ -220,8 +225,7 @@ class ElementWalk {
   /// Sets the data set's encoding from the meta group, which ends at `at` (for a deflated data
   /// set, 0 afterwards: its walk starts in the inflated bytes).
   void useTransferSyntax(std::uint64_t& at) {
-    std::string uid = transferSyntax_;
-    while (!uid.empty() && (uid.back() == '\0' || uid.back() == ' ')) uid.pop_back();
+    const std::string uid = trimmed(transferSyntax_);
     if (uid == "1.2.840.10008.1.2.1.99") {  // deflated explicit VR little endian: walked inflated
       inflateDataSet(at);
       at = 0;
@@ -238,6 +242,31 @@ class ElementWalk {
     if (uid.rfind(prefix, 0) != 0 || uid.size() != prefix.size() + 2) return false;
     const std::string process = uid.substr(prefix.size());
     return process >= "50" && process <= "70";
+  }
+
+  /// The decimal and integer strings (DS, IS) GDCM parses to describe an image hold the
+  /// characters DICOM allows them (PS3.5 6.2), NUL padding included: a value that does not parse
+  /// leaves GDCM fewer numbers than it reads (a fuzz finding: an RT dose's first frame offset
+  /// damaged, and GDCM asserted). An RT dose's spacing between frames is its first two offsets.
+  void checkImageNumbers(std::uint32_t tag, std::uint64_t at, std::uint32_t length) {
+    const auto image = kImageElementVrs.find(tag);
+    if (image == kImageElementVrs.end()) return;
+    const std::string vr = image->second;
+    if (vr != "DS" && vr != "IS") return;
+    const std::string value = bytesAt(at, length);
+    // The decimal repertoire for IS too: "1.0" for an instance number is seen in real files.
+    const std::string allowed("0123456789+-.Ee \\\0", 18);
+    if (value.find_first_not_of(allowed) != std::string::npos)
+      throw errorAbout(path_.string(), "damaged DICOM: element " + tagText(tag) + " (" + vr + ") at byte " + std::to_string(at) +
+                                           " holds '" + printable(value.substr(0, 64)) + "', which is no list of numbers");
+    if (tag == kGridFrameOffsets && rtDose_ && std::count(value.begin(), value.end(), '\\') == 0)
+      throw errorAbout(path_.string(), "damaged DICOM: the RT dose's GridFrameOffsetVector (3004,000C) at byte " + std::to_string(at) +
+                                           " holds one offset; GDCM reads the spacing between frames from the first two");
+  }
+
+  static std::string trimmed(std::string uid) {
+    while (!uid.empty() && (uid.back() == '\0' || uid.back() == ' ')) uid.pop_back();
+    return uid;
   }
 
   /// A fragment that starts a JPEG frame (with its start-of-image) has its header walked: GDCM's
@@ -320,6 +349,7 @@ class ElementWalk {
   std::uint64_t size_ = 0;
   bool explicit_ = true, bigEndian_ = false;
   bool jpegProcess_ = false;  // the data set's pixel data is in a JPEG process libjpeg decodes
+  bool rtDose_ = false;       // an RT dose, by its meta group's or its data set's SOP class
   std::string transferSyntax_;
   std::optional<std::string> memory_;  // an inflated data set, walked in place of the file
 };

@@ -537,6 +537,27 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
     const fs::path finding = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-jpeg-24-bits-allocated-asserts-in-gdcm.dcm";
     EXPECT_NE(errorOf([&] { readDicom({finding}, {}); }).find("BitsAllocated 24 in a JPEG transfer syntax"), std::string::npos);
   }
+  // The real RT dose's GridFrameOffsetVector (3004,000C, from byte 1142: "0.0\\5.00...", 15
+  // offsets) with its first digit damaged, or its offsets run together into one: GDCM read no
+  // second offset and asserted (a fuzz finding).
+  {
+    const auto dose = test::readBytes(sharedData("dicom/single_pydicom/rtdose.dcm"));
+    ASSERT_EQ(std::string(dose.begin() + 1142, dose.begin() + 1146), "0.0\\");
+    auto damaged = dose;
+    damaged[1142] = '\xee';
+    test::writeBytes(dir / "dose-offset.dcm", damaged.data(), damaged.size());
+    EXPECT_NE(errorOf([&] { readDicom({dir / "dose-offset.dcm"}, {}); })
+                  .find("damaged DICOM: element (3004,000C) (DS) at byte 1142 holds '\\xEE.0\\5.0"),
+              std::string::npos);
+    auto one = dose;
+    std::replace(one.begin() + 1142, one.begin() + 1142 + 242, '\\', ' ');
+    test::writeBytes(dir / "dose-one-offset.dcm", one.data(), one.size());
+    EXPECT_NE(errorOf([&] { readDicom({dir / "dose-one-offset.dcm"}, {}); })
+                  .find("GridFrameOffsetVector (3004,000C) at byte 1142 holds one offset"),
+              std::string::npos);
+    const fs::path finding = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-rt-dose-frame-offset-not-a-number-asserts-in-gdcm.dcm";
+    EXPECT_NE(errorOf([&] { readDicom({finding}, {}); }).find("(3004,000C) (DS) at byte 1142 holds"), std::string::npos);
+  }
   // What a defined-length sequence holds ends with it. The real slice's OtherPatientIDsSequence
   // (0010,1002) holds 72 bytes from byte 994: two items of 28 bytes, the second from byte 1030.
   // Its length damaged from 28 into 7168: GDCM read on past the sequence and asserted (a fuzz
