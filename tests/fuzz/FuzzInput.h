@@ -10,14 +10,13 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
-#include <unistd.h>
 
 namespace voxlens::fuzz {
 
-/// The input written to this process's own temporary file with the given extension (the
-/// readers choose by it); the same name is reused for every input.
-inline std::filesystem::path asFile(const std::uint8_t* data, std::size_t size, const std::string& extension) {
-  const auto path = std::filesystem::temp_directory_path() / ("voxlens-fuzz-" + std::to_string(::getpid()) + extension);
+/// The input written to the temporary file `name`, one per fuzz target (two may run at once),
+/// reused for every input and by every run; the readers choose by its extension.
+inline std::filesystem::path asFile(const std::uint8_t* data, std::size_t size, const std::string& name) {
+  const auto path = std::filesystem::temp_directory_path() / name;
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   out.write(reinterpret_cast<const char*>(data), std::streamsize(size));
   return path;

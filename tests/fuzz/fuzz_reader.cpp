@@ -67,12 +67,12 @@ void restoreSession(const std::uint8_t* data, std::size_t size) {
 }
 
 /// A DICOM series as one input: its files one after another, each followed by kSliceEnd (at most
-/// 64), written into this process's own folder, which the reader walks and stacks as it does a
+/// 64), written into a folder of its own, which the reader walks and stacks as it does a
 /// user's series folder.
 constexpr std::string_view kSliceEnd = "\nVOXLENS-SLICE-END\n";
 
 std::filesystem::path asSeriesFolder(const std::uint8_t* data, std::size_t size) {
-  const auto folder = std::filesystem::temp_directory_path() / ("voxlens-fuzz-series-" + std::to_string(::getpid()));
+  const auto folder = std::filesystem::temp_directory_path() / "voxlens-fuzz-dicom-series";
   std::filesystem::remove_all(folder);
   std::filesystem::create_directories(folder);
   const std::string_view input(reinterpret_cast<const char*>(data), size);
@@ -88,7 +88,7 @@ std::filesystem::path asSeriesFolder(const std::uint8_t* data, std::size_t size)
 
 void read(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
-  const auto file = [&](const char* extension) { return asFile(data, size, extension); };
+  const auto file = [&](const char* extension) { return asFile(data, size, "voxlens-fuzz-" + std::string(kReader) + extension); };
   if (kReader == "dicom") ingest(readDicom({file(".dcm")}, DicomOptions{}));
   else if (kReader == "dicom-series") ingest(readDicom({asSeriesFolder(data, size)}, DicomOptions{}));
   else if (kReader == "vdb") readVolume(file(".vdb"));
