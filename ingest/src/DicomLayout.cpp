@@ -147,6 +147,7 @@ class ElementWalk {
         if (length != kUndefinedLength) fits(tag, at, length, sets.back().end);
         if (inFragments) {  // a fragment's bytes; an item's elements are walked
           checkJpegFragment(at, length, bigEndian);
+          if (fragmentsSeen_++ > 0) checkRleFrame(at, length);  // after the basic offset table
           at += length;
         }
         else enter(false, length == kUndefinedLength ? kNoEnd : at + length);
@@ -188,6 +189,7 @@ class ElementWalk {
           throw errorAbout(path_.string(), "damaged DICOM: element " + tagText(tag) + " (" + vr +
                                                ") has an undefined length, which only sequences and pixel data may have");
         inFragments = tag == kPixelData;
+        fragmentsSeen_ = 0;
         if (!inFragments) ++sets.back().openSequences;
         continue;  // a sequence's items, or pixel data's fragments, follow
       }
@@ -198,6 +200,14 @@ class ElementWalk {
         if (samples != 1 && samples != 3 && samples != 4)
           throw errorAbout(path_.string(), "damaged DICOM: SamplesPerPixel " + std::to_string(samples) +
                                                " is not 1, 3 or 4, the counts DICOM allows");
+        if (rle_ && samples == 4)  // GDCM's RLE decoder asserts on it
+          throw errorAbout(path_.string(), "damaged DICOM: SamplesPerPixel 4 in RLE Lossless, which GDCM decodes for 1 or 3");
+      }
+      if (tag == kBitsAllocated && length == 2 && rle_) {  // GDCM's RLE decoder asserts on others
+        const std::uint16_t bits = u16(at, bigEndian);
+        if (bits != 8 && bits != 16 && bits != 32)
+          throw errorAbout(path_.string(), "damaged DICOM: BitsAllocated " + std::to_string(bits) +
+                                               " in RLE Lossless, which GDCM decodes for 8, 16 or 32");
       }
       if (tag == kMediaStorageSopClass || tag == kSopClass) rtDose_ = rtDose_ || trimmed(bytesAt(at, length)) == kRtDoseStorage;
       checkImageNumbers(tag, at, length);
@@ -210,6 +220,10 @@ class ElementWalk {
       if (sequence) enter(true, at + length);
       else at += length;
     }
+    // GDCM reads a meta group on to the next group, and asserts where the file ends first (a
+    // fuzz finding: a file cut after its meta group's third element).
+    if (meta)
+      throw errorAbout(path_.string(), "damaged DICOM: the file ends inside its meta group (0002), before any data set");
     if (at < size_)  // GDCM asserts on a partial element header, zeros included
       throw errorAbout(path_.string(), "damaged DICOM: " + std::to_string(size_ - at) + " stray bytes after the last element");
     // GDCM asserts on an undefined-length item, sequence or pixel data the file ends in (a fuzz finding).
@@ -233,6 +247,7 @@ class ElementWalk {
     explicit_ = uid != "1.2.840.10008.1.2";
     bigEndian_ = uid == "1.2.840.10008.1.2.2";
     jpegProcess_ = isJpegProcessSyntax(uid);
+    rle_ = uid == "1.2.840.10008.1.2.5";
   }
 
   /// The JPEG processes' syntaxes (1.2.840.10008.1.2.4.50 to .70), whose frames GDCM reads with
@@ -278,6 +293,27 @@ class ElementWalk {
     if (problem)
       throw errorAbout(path_.string(), "damaged DICOM: the JPEG stream of the pixel data fragment at byte " +
                                            std::to_string(at) + " has " + *problem);
+  }
+
+  /// An RLE Lossless frame starts with a header of 16 little-endian words (PS3.5 G.5): 1 to 15
+  /// segments, then their offsets, the first 64, ascending within the frame. GDCM indexes and
+  /// divides by the count unchecked (a fuzz finding: a count of 65538, and GDCM crashed).
+  void checkRleFrame(std::uint64_t at, std::uint32_t length) {
+    if (!rle_) return;
+    const auto refuse = [&](const std::string& what) {
+      return errorAbout(path_.string(), "damaged DICOM: the RLE frame at byte " + std::to_string(at) + " has " + what);
+    };
+    if (length < 64) throw refuse("a header of " + std::to_string(length) + " bytes, not 64");
+    const std::uint32_t segments = u32(at, false);
+    if (segments < 1 || segments > 15) throw refuse(std::to_string(segments) + " segments (RLE has 1 to 15)");
+    std::uint32_t previous = 0;
+    for (std::uint32_t i = 0; i < segments; ++i) {
+      const std::uint32_t offset = u32(at + 4 + 4 * i, false);
+      if ((i == 0 && offset != 64) || offset <= previous || offset >= length)
+        throw refuse("segment " + std::to_string(i + 1) + " at offset " + std::to_string(offset) +
+                     " (the first at 64, each after the one before, within the frame's " + std::to_string(length) + " bytes)");
+      previous = offset;
+    }
   }
 
   /// `length` bytes from `at` must end by `end` (that of the item or sequence that holds them)
@@ -350,6 +386,8 @@ class ElementWalk {
   bool explicit_ = true, bigEndian_ = false;
   bool jpegProcess_ = false;  // the data set's pixel data is in a JPEG process libjpeg decodes
   bool rtDose_ = false;       // an RT dose, by its meta group's or its data set's SOP class
+  bool rle_ = false;          // the data set's pixel data is RLE Lossless
+  int fragmentsSeen_ = 0;     // of the pixel data being walked, the basic offset table first
   std::string transferSyntax_;
   std::optional<std::string> memory_;  // an inflated data set, walked in place of the file
 };

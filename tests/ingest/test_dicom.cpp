@@ -558,6 +558,36 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
     const fs::path finding = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-rt-dose-frame-offset-not-a-number-asserts-in-gdcm.dcm";
     EXPECT_NE(errorOf([&] { readDicom({finding}, {}); }).find("(3004,000C) (DS) at byte 1142 holds"), std::string::npos);
   }
+  // The real slice cut where its meta group ends (its group length, from byte 140, counts from
+  // byte 144): GDCM read on for more of the group and asserted (a fuzz finding).
+  {
+    const auto slice = test::readBytes(sharedData("dicom/single_pydicom/CT_small.dcm"));
+    const std::size_t metaEnd = 144 + std::size_t(std::uint8_t(slice[140])) + (std::size_t(std::uint8_t(slice[141])) << 8);
+    test::writeBytes(dir / "meta-only.dcm", slice.data(), metaEnd);
+    EXPECT_NE(errorOf([&] { readDicom({dir / "meta-only.dcm"}, {}); })
+                  .find("meta-only.dcm: damaged DICOM: the file ends inside its meta group (0002), before any data set"),
+              std::string::npos);
+  }
+  // The real RLE slice's one frame (from byte 1536: a header of 2 segments, at 64 and 1948) with
+  // its segment count damaged into 65538: GDCM crashed (a fuzz finding); or its second segment
+  // moved before its first.
+  {
+    const auto slice = test::readBytes(sharedData("dicom/single_pydicom/MR_small_RLE.dcm"));
+    ASSERT_EQ(std::string(slice.begin() + 1536, slice.begin() + 1544), std::string("\x02\0\0\0\x40\0\0\0", 8));
+    auto count = slice;
+    count[1538] = '\x01';
+    test::writeBytes(dir / "rle-count.dcm", count.data(), count.size());
+    EXPECT_NE(errorOf([&] { readDicom({dir / "rle-count.dcm"}, {}); })
+                  .find("rle-count.dcm: damaged DICOM: the RLE frame at byte 1536 has 65538 segments (RLE has 1 to 15)"),
+              std::string::npos);
+    auto order = slice;
+    order[1544] = '\x20';
+    order[1545] = '\0';
+    test::writeBytes(dir / "rle-order.dcm", order.data(), order.size());
+    EXPECT_NE(errorOf([&] { readDicom({dir / "rle-order.dcm"}, {}); }).find("has segment 2 at offset 32"), std::string::npos);
+    const fs::path finding = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-rle-segment-count-crashes-gdcm.dcm";
+    EXPECT_NE(errorOf([&] { readDicom({finding}, {}); }).find("65538 segments"), std::string::npos);
+  }
   // What a defined-length sequence holds ends with it. The real slice's OtherPatientIDsSequence
   // (0010,1002) holds 72 bytes from byte 994: two items of 28 bytes, the second from byte 1030.
   // Its length damaged from 28 into 7168: GDCM read on past the sequence and asserted (a fuzz
