@@ -260,12 +260,18 @@ void ClientSession::moveOn(double t) {
     renderer_->request(std::move(request));
     panels_->requestSecond(*session_);
   }
-  const std::string state = stateMessage();
-  if (state != sentState_) {
-    sentState_ = state;
-    replies_.state(state);
-  }
+  // While a frame is in the works, the state goes out with it (sendFrame()). Sent on every move,
+  // the states of a slow first frame filled the sockets' buffers, and a slow client read them
+  // all before that frame (18 of them: 2.7 s on a link that reads a message every 150 ms).
+  if (shown_ == requested_) sendState();
   if (!interactive && t - lastInput_ > kSaveAfterSeconds) save();
+}
+
+void ClientSession::sendState() {
+  std::string state = stateMessage();
+  if (state == sentState_) return;
+  sentState_ = state;
+  replies_.state(std::move(state));
 }
 
 std::string ClientSession::stateMessage() const {
@@ -298,6 +304,7 @@ std::string ClientSession::stateMessage() const {
 
 void ClientSession::sendFrame(const std::string& view, std::uint64_t serial, const Image& image, double ms, double scale,
                               bool full) {
+  sendState();  // the state a frame shows comes before it
   std::string encoded;
   if (full) {
     const std::vector<unsigned char> png = encodePng(image);

@@ -97,6 +97,8 @@ class ClientSession {
   void step();
   void moveOn(double now);  // animations advanced, the frame asked for, the state sent
   std::string stateMessage() const;
+  /// The session's state, when it changed since the last one sent.
+  void sendState();
   void sendFrame(const std::string& view, std::uint64_t serial, const Image& image, double ms, double scale, bool full);
   void sendPanels();  // the second view, slice and thumbnails that changed
   void save();
