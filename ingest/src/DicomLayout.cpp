@@ -203,19 +203,9 @@ class ElementWalk {
         if (rle_ && samples == 4)  // GDCM's RLE decoder asserts on it
           throw errorAbout(path_.string(), "damaged DICOM: SamplesPerPixel 4 in RLE Lossless, which GDCM decodes for 1 or 3");
       }
-      if (tag == kBitsAllocated && length == 2 && rle_) {  // GDCM's RLE decoder asserts on others
-        const std::uint16_t bits = u16(at, bigEndian);
-        if (bits != 8 && bits != 16 && bits != 32)
-          throw errorAbout(path_.string(), "damaged DICOM: BitsAllocated " + std::to_string(bits) +
-                                               " in RLE Lossless, which GDCM decodes for 8, 16 or 32");
-      }
+      if (tag == kBitsAllocated && length == 2) checkCodecBits(u16(at, bigEndian));
       if (tag == kMediaStorageSopClass || tag == kSopClass) rtDose_ = rtDose_ || trimmed(bytesAt(at, length)) == kRtDoseStorage;
       checkImageNumbers(tag, at, length);
-      // GDCM's JPEG codecs decode 8, 12 and 16 bits: it sets up none for more and asserts
-      // (a fuzz finding: 24 bits allocated in JPEG lossless).
-      if (tag == kBitsAllocated && length == 2 && jpegProcess_ && u16(at, bigEndian) > 16)
-        throw errorAbout(path_.string(), "damaged DICOM: BitsAllocated " + std::to_string(u16(at, bigEndian)) +
-                                             " in a JPEG transfer syntax, whose samples have at most 16 bits");
       const bool sequence = vr == "SQ" || (vr.empty() && length >= 8 && u32(at, bigEndian) == kItem);
       if (sequence) enter(true, at + length);
       else at += length;
@@ -257,6 +247,18 @@ class ElementWalk {
     if (uid.rfind(prefix, 0) != 0 || uid.size() != prefix.size() + 2) return false;
     const std::string process = uid.substr(prefix.size());
     return process >= "50" && process <= "70";
+  }
+
+  /// The sample sizes GDCM's codecs decode: its JPEG codecs 8, 12 and 16 bits (it sets up none for
+  /// more and asserts: a fuzz finding, 24 bits in JPEG lossless); its RLE decoder asserts on
+  /// other than 8, 16 or 32.
+  void checkCodecBits(std::uint16_t bits) const {
+    if (jpegProcess_ && bits > 16)
+      throw errorAbout(path_.string(), "damaged DICOM: BitsAllocated " + std::to_string(bits) +
+                                           " in a JPEG transfer syntax, whose samples have at most 16 bits");
+    if (rle_ && bits != 8 && bits != 16 && bits != 32)
+      throw errorAbout(path_.string(), "damaged DICOM: BitsAllocated " + std::to_string(bits) +
+                                           " in RLE Lossless, which GDCM decodes for 8, 16 or 32");
   }
 
   /// The decimal and integer strings (DS, IS) GDCM parses to describe an image hold the

@@ -522,6 +522,14 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
     test::writeBytes(dir / "no-samples.dcm", none.data(), none.size());
     EXPECT_NE(errorOf([&] { readDicom({dir / "no-samples.dcm"}, {}); }).find("SamplesPerPixel 0 is not 1, 3 or 4"), std::string::npos);
   }
+  // What reading a damaged copy of a real file (written as `name`), or a fuzz finding, says.
+  const auto errorReading = [&](const std::vector<char>& bytes, const std::string& name) {
+    test::writeBytes(dir / name, bytes.data(), bytes.size());
+    return errorOf([&] { readDicom({dir / name}, {}); });
+  };
+  const auto errorReadingFinding = [](const std::string& name) {
+    return errorOf([&] { readDicom({fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions" / name}, {}); });
+  };
   // The real JPEG (extended, 12-bit) slice's BitsAllocated (0028,0100) US 16 damaged into 24:
   // GDCM sets up no JPEG codec for more than 16 bits and asserted (a fuzz finding).
   {
@@ -530,12 +538,11 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
     const auto element = std::search(slice.begin(), slice.end(), bits.begin(), bits.end());
     ASSERT_NE(element, slice.end());
     element[8] = '\x18';
-    test::writeBytes(dir / "jpeg-24-bits.dcm", slice.data(), slice.size());
-    EXPECT_NE(errorOf([&] { readDicom({dir / "jpeg-24-bits.dcm"}, {}); })
+    EXPECT_NE(errorReading(slice, "jpeg-24-bits.dcm")
                   .find("jpeg-24-bits.dcm: damaged DICOM: BitsAllocated 24 in a JPEG transfer syntax, whose samples have at most 16 bits"),
               std::string::npos);
-    const fs::path finding = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-jpeg-24-bits-allocated-asserts-in-gdcm.dcm";
-    EXPECT_NE(errorOf([&] { readDicom({finding}, {}); }).find("BitsAllocated 24 in a JPEG transfer syntax"), std::string::npos);
+    EXPECT_NE(errorReadingFinding("dicom-jpeg-24-bits-allocated-asserts-in-gdcm.dcm").find("BitsAllocated 24 in a JPEG transfer syntax"),
+              std::string::npos);
   }
   // The real RT dose's GridFrameOffsetVector (3004,000C, from byte 1142: "0.0\\5.00...", 15
   // offsets) with its first digit damaged, or its offsets run together into one: GDCM read no
@@ -545,27 +552,24 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
     ASSERT_EQ(std::string(dose.begin() + 1142, dose.begin() + 1146), "0.0\\");
     auto damaged = dose;
     damaged[1142] = '\xee';
-    test::writeBytes(dir / "dose-offset.dcm", damaged.data(), damaged.size());
-    EXPECT_NE(errorOf([&] { readDicom({dir / "dose-offset.dcm"}, {}); })
-                  .find("damaged DICOM: element (3004,000C) (DS) at byte 1142 holds '\\xEE.0\\5.0"),
+    EXPECT_NE(errorReading(damaged, "dose-offset.dcm").find("damaged DICOM: element (3004,000C) (DS) at byte 1142 holds '\\xEE.0\\5.0"),
               std::string::npos);
     auto one = dose;
     std::replace(one.begin() + 1142, one.begin() + 1142 + 242, '\\', ' ');
-    test::writeBytes(dir / "dose-one-offset.dcm", one.data(), one.size());
-    EXPECT_NE(errorOf([&] { readDicom({dir / "dose-one-offset.dcm"}, {}); })
-                  .find("GridFrameOffsetVector (3004,000C) at byte 1142 holds one offset"),
+    EXPECT_NE(errorReading(one, "dose-one-offset.dcm").find("GridFrameOffsetVector (3004,000C) at byte 1142 holds one offset"),
               std::string::npos);
-    const fs::path finding = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-rt-dose-frame-offset-not-a-number-asserts-in-gdcm.dcm";
-    EXPECT_NE(errorOf([&] { readDicom({finding}, {}); }).find("(3004,000C) (DS) at byte 1142 holds"), std::string::npos);
+    EXPECT_NE(errorReadingFinding("dicom-rt-dose-frame-offset-not-a-number-asserts-in-gdcm.dcm").find("(3004,000C) (DS) at byte 1142 holds"),
+              std::string::npos);
   }
   // The real slice cut where its meta group ends (its group length, from byte 140, counts from
   // byte 144): GDCM read on for more of the group and asserted (a fuzz finding).
   {
-    const auto slice = test::readBytes(sharedData("dicom/single_pydicom/CT_small.dcm"));
-    const std::size_t metaEnd = 144 + std::size_t(std::uint8_t(slice[140])) + (std::size_t(std::uint8_t(slice[141])) << 8);
-    test::writeBytes(dir / "meta-only.dcm", slice.data(), metaEnd);
-    EXPECT_NE(errorOf([&] { readDicom({dir / "meta-only.dcm"}, {}); })
+    auto slice = test::readBytes(sharedData("dicom/single_pydicom/CT_small.dcm"));
+    slice.resize(144 + std::size_t(std::uint8_t(slice[140])) + (std::size_t(std::uint8_t(slice[141])) << 8));
+    EXPECT_NE(errorReading(slice, "meta-only.dcm")
                   .find("meta-only.dcm: damaged DICOM: the file ends inside its meta group (0002), before any data set"),
+              std::string::npos);
+    EXPECT_NE(errorReadingFinding("dicom-ends-in-its-meta-group-asserts-in-gdcm.dcm").find("ends inside its meta group"),
               std::string::npos);
   }
   // The real RLE slice's one frame (from byte 1536: a header of 2 segments, at 64 and 1948) with
@@ -576,17 +580,14 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
     ASSERT_EQ(std::string(slice.begin() + 1536, slice.begin() + 1544), std::string("\x02\0\0\0\x40\0\0\0", 8));
     auto count = slice;
     count[1538] = '\x01';
-    test::writeBytes(dir / "rle-count.dcm", count.data(), count.size());
-    EXPECT_NE(errorOf([&] { readDicom({dir / "rle-count.dcm"}, {}); })
+    EXPECT_NE(errorReading(count, "rle-count.dcm")
                   .find("rle-count.dcm: damaged DICOM: the RLE frame at byte 1536 has 65538 segments (RLE has 1 to 15)"),
               std::string::npos);
     auto order = slice;
     order[1544] = '\x20';
     order[1545] = '\0';
-    test::writeBytes(dir / "rle-order.dcm", order.data(), order.size());
-    EXPECT_NE(errorOf([&] { readDicom({dir / "rle-order.dcm"}, {}); }).find("has segment 2 at offset 32"), std::string::npos);
-    const fs::path finding = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/dicom-rle-segment-count-crashes-gdcm.dcm";
-    EXPECT_NE(errorOf([&] { readDicom({finding}, {}); }).find("65538 segments"), std::string::npos);
+    EXPECT_NE(errorReading(order, "rle-order.dcm").find("has segment 2 at offset 32"), std::string::npos);
+    EXPECT_NE(errorReadingFinding("dicom-rle-segment-count-crashes-gdcm.dcm").find("65538 segments"), std::string::npos);
   }
   // What a defined-length sequence holds ends with it. The real slice's OtherPatientIDsSequence
   // (0010,1002) holds 72 bytes from byte 994: two items of 28 bytes, the second from byte 1030.
