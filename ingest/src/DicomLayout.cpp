@@ -2,6 +2,7 @@
 // so the walk costs a few reads per element whatever the size of the pixel data.
 #include "DicomLayout.h"
 
+#include "J2kHeader.h"
 #include "JpegHeader.h"
 
 #include <voxlens/sparse/Error.h>
@@ -238,6 +239,7 @@ class ElementWalk {
     bigEndian_ = uid == "1.2.840.10008.1.2.2";
     jpegProcess_ = isJpegProcessSyntax(uid);
     rle_ = uid == "1.2.840.10008.1.2.5";
+    j2k_ = uid.size() == 22 && uid.rfind("1.2.840.10008.1.2.4.9", 0) == 0;  // .90 to .93, JPEG 2000
   }
 
   /// The JPEG processes' syntaxes (1.2.840.10008.1.2.4.50 to .70), whose frames GDCM reads with
@@ -288,13 +290,18 @@ class ElementWalk {
 
   /// A fragment that starts a JPEG frame (with its start-of-image) has its header walked: GDCM's
   /// codecs assert on what libjpeg only warns about (JpegHeader.h).
+  /// So is one that starts a JPEG 2000 stream: GDCM walks its lengths unchecked (J2kHeader.h).
   void checkJpegFragment(std::uint64_t at, std::uint32_t length, bool bigEndian) {
-    if (!jpegProcess_ || length < 2 || bytesAt(at, 2) != "\xff\xd8") return;
-    const std::uint32_t next = std::uint32_t(u16(at + length, bigEndian)) << 16 | u16(at + length + 2, bigEndian);
-    const auto problem = jpegHeaderProblem(bytesAt(at, length), next != kItem);
+    std::optional<std::string> problem;
+    if (jpegProcess_ && length >= 2 && bytesAt(at, 2) == "\xff\xd8") {
+      const std::uint32_t next = std::uint32_t(u16(at + length, bigEndian)) << 16 | u16(at + length + 2, bigEndian);
+      problem = jpegHeaderProblem(bytesAt(at, length), next != kItem);
+    } else if (j2k_ && startsJ2kStream(bytesAt(at, std::min<std::uint32_t>(length, 12)))) {
+      problem = j2kHeaderProblem(bytesAt(at, length));
+    }
     if (problem)
-      throw errorAbout(path_.string(), "damaged DICOM: the JPEG stream of the pixel data fragment at byte " +
-                                           std::to_string(at) + " has " + *problem);
+      throw errorAbout(path_.string(), "damaged DICOM: the JPEG" + std::string(jpegProcess_ ? "" : " 2000") +
+                                           " stream of the pixel data fragment at byte " + std::to_string(at) + " has " + *problem);
   }
 
   /// An RLE Lossless frame starts with a header of 16 little-endian words (PS3.5 G.5): 1 to 15
@@ -389,6 +396,7 @@ class ElementWalk {
   bool jpegProcess_ = false;  // the data set's pixel data is in a JPEG process libjpeg decodes
   bool rtDose_ = false;       // an RT dose, by its meta group's or its data set's SOP class
   bool rle_ = false;          // the data set's pixel data is RLE Lossless
+  bool j2k_ = false;          // or JPEG 2000
   int fragmentsSeen_ = 0;     // of the pixel data being walked, the basic offset table first
   std::string transferSyntax_;
   std::optional<std::string> memory_;  // an inflated data set, walked in place of the file

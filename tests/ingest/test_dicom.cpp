@@ -589,6 +589,25 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
     EXPECT_NE(errorReading(order, "rle-order.dcm").find("has segment 2 at offset 32"), std::string::npos);
     EXPECT_NE(errorReadingFinding("dicom-rle-segment-count-crashes-gdcm.dcm").find("65538 segments"), std::string::npos);
   }
+  // The real JPEG 2000 slice's codestream (from byte 1548, 4314 bytes) with the length of its
+  // comment (COM, at codestream byte 80, after the coding style) damaged into 65535: GDCM walked
+  // on past the stream to the first tile and crashed (a fuzz finding).
+  {
+    auto slice = test::readBytes(sharedData("dicom/single_pydicom/MR_small_jp2klossless.dcm"));
+    ASSERT_EQ(std::string(slice.begin() + 1628, slice.begin() + 1632), std::string("\xff\x64\x00\x28", 4));
+    slice[1630] = slice[1631] = '\xff';
+    EXPECT_NE(errorReading(slice, "j2k-length.dcm")
+                  .find("j2k-length.dcm: damaged DICOM: the JPEG 2000 stream of the pixel data fragment at byte 1548 has a marker "
+                        "segment FF64 of 65535 bytes, past the stream's end (4230 left) at byte 80"),
+              std::string::npos);
+    EXPECT_NE(errorReadingFinding("dicom-j2k-segment-length-past-the-stream-crashes-gdcm.dcm").find("past the stream's end"),
+              std::string::npos);
+    // The stream as a JP2 file whose second box's length (4) is shorter than its own header:
+    // GDCM's box walk would step back and read on unbounded.
+    const std::string jp2("\0\0\0\x0c" "jP  \r\n\x87\n" "\0\0\0\x04" "ftyp", 20);
+    std::copy(jp2.begin(), jp2.end(), slice.begin() + 1548);
+    EXPECT_NE(errorReading(slice, "jp2-box.dcm").find("has a box of 4 bytes, shorter than its header at byte 12"), std::string::npos);
+  }
   // What a defined-length sequence holds ends with it. The real slice's OtherPatientIDsSequence
   // (0010,1002) holds 72 bytes from byte 994: two items of 28 bytes, the second from byte 1030.
   // Its length damaged from 28 into 7168: GDCM read on past the sequence and asserted (a fuzz
