@@ -72,7 +72,7 @@ void restoreSession(const std::uint8_t* data, std::size_t size) {
 constexpr std::string_view kSliceEnd = "\nVOXLENS-SLICE-END\n";
 
 std::filesystem::path asSeriesFolder(const std::uint8_t* data, std::size_t size) {
-  const auto folder = std::filesystem::temp_directory_path() / "voxlens-fuzz-dicom-series";
+  const auto folder = ownTemporary("voxlens-fuzz-series");
   std::filesystem::remove_all(folder);
   std::filesystem::create_directories(folder);
   const std::string_view input(reinterpret_cast<const char*>(data), size);
@@ -88,7 +88,7 @@ std::filesystem::path asSeriesFolder(const std::uint8_t* data, std::size_t size)
 
 void read(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
-  const auto file = [&](const char* extension) { return asFile(data, size, "voxlens-fuzz-" + std::string(kReader) + extension); };
+  const auto file = [&](const char* extension) { return asFile(data, size, "voxlens-fuzz", extension); };
   if (kReader == "dicom") ingest(readDicom({file(".dcm")}, DicomOptions{}));
   else if (kReader == "dicom-series") ingest(readDicom({asSeriesFolder(data, size)}, DicomOptions{}));
   else if (kReader == "vdb") readVolume(file(".vdb"));
