@@ -27,6 +27,7 @@ constexpr std::uint32_t kPixelData = 0x7fe00010;
 constexpr std::uint32_t kTransferSyntax = 0x00020010;
 constexpr std::uint32_t kSamplesPerPixel = 0x00280002;
 constexpr std::uint32_t kBitsAllocated = 0x00280100;
+constexpr std::uint32_t kRows = 0x00280010, kColumns = 0x00280011;
 constexpr std::uint32_t kMediaStorageSopClass = 0x00020002, kSopClass = 0x00080016;
 constexpr std::uint32_t kGridFrameOffsets = 0x3004000C;
 constexpr const char* kRtDoseStorage = "1.2.840.10008.5.1.4.1.1.481.2";
@@ -191,6 +192,7 @@ class ElementWalk {
                                                ") has an undefined length, which only sequences and pixel data may have");
         inFragments = tag == kPixelData;
         fragmentsSeen_ = 0;
+        imagePixels_ = sets.size() == 1;
         if (!inFragments) ++sets.back().openSequences;
         continue;  // a sequence's items, or pixel data's fragments, follow
       }
@@ -205,6 +207,7 @@ class ElementWalk {
           throw errorAbout(path_.string(), "damaged DICOM: SamplesPerPixel 4 in RLE Lossless, which GDCM decodes for 1 or 3");
       }
       if (tag == kBitsAllocated && length == 2) checkCodecBits(u16(at, bigEndian));
+      if ((tag == kRows || tag == kColumns) && length == 2 && sets.size() == 1) (tag == kRows ? rows_ : columns_) = u16(at, bigEndian);
       if (tag == kMediaStorageSopClass || tag == kSopClass) rtDose_ = rtDose_ || trimmed(bytesAt(at, length)) == kRtDoseStorage;
       checkImageNumbers(tag, at, length);
       const bool sequence = vr == "SQ" || (vr.empty() && length >= 8 && u32(at, bigEndian) == kItem);
@@ -297,7 +300,13 @@ class ElementWalk {
       const std::uint32_t next = std::uint32_t(u16(at + length, bigEndian)) << 16 | u16(at + length + 2, bigEndian);
       problem = jpegHeaderProblem(bytesAt(at, length), next != kItem);
     } else if (j2k_ && startsJ2kStream(bytesAt(at, std::min<std::uint32_t>(length, 12)))) {
-      problem = j2kHeaderProblem(bytesAt(at, length));
+      std::optional<J2kSize> size;
+      problem = j2kHeaderProblem(bytesAt(at, length), size);
+      // GDCM decodes a frame of another size than the image's into its buffer, and frees what it
+      // did not allocate (a fuzz finding: the stream's width damaged from 64 into 320).
+      if (!problem && size && imagePixels_ && rows_ && columns_ && (size->width != *columns_ || size->height != *rows_))
+        problem = "a frame of " + std::to_string(size->width) + " x " + std::to_string(size->height) + " where Columns x Rows say " +
+                  std::to_string(*columns_) + " x " + std::to_string(*rows_);
     }
     if (problem)
       throw errorAbout(path_.string(), "damaged DICOM: the JPEG" + std::string(jpegProcess_ ? "" : " 2000") +
@@ -397,6 +406,8 @@ class ElementWalk {
   bool rtDose_ = false;       // an RT dose, by its meta group's or its data set's SOP class
   bool rle_ = false;          // the data set's pixel data is RLE Lossless
   bool j2k_ = false;          // or JPEG 2000
+  bool imagePixels_ = false;  // the pixel data being walked is the image's, not an icon's
+  std::optional<std::uint16_t> rows_, columns_;  // the image's, from the data set (not its items)
   int fragmentsSeen_ = 0;     // of the pixel data being walked, the basic offset table first
   std::string transferSyntax_;
   std::optional<std::string> memory_;  // an inflated data set, walked in place of the file

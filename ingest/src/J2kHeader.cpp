@@ -2,6 +2,7 @@
 // checks it leaves out.
 #include "J2kHeader.h"
 
+#include <algorithm>
 #include <cstdint>
 #include <cstdio>
 
@@ -28,7 +29,7 @@ std::string hex(unsigned marker) {
 }
 
 /// The codestream in [at, end), up to the first tile's data.
-std::optional<std::string> codestreamProblem(std::string_view s, std::size_t at, std::size_t end) {
+std::optional<std::string> codestreamProblem(std::string_view s, std::size_t at, std::size_t end, std::optional<J2kSize>& size) {
   while (at + 2 <= end) {
     const auto marker = unsigned(bigEndian(s, at, 2));
     const std::size_t segment = at;
@@ -44,6 +45,9 @@ std::optional<std::string> codestreamProblem(std::string_view s, std::size_t at,
       const auto transforms = std::uint8_t(s[at + 4]), wavelet = std::uint8_t(s[at + 9]);
       if (transforms > 1 || wavelet != 1) return std::nullopt;  // GDCM stops: not lossless, or not a value it knows
     }
+    if (marker == kSiz && length >= 20 && length - 2 <= end - at)  // Rsiz, then Xsiz, Ysiz, XOsiz, YOsiz
+      size = J2kSize{bigEndian(s, at + 2, 4) - std::min(bigEndian(s, at + 10, 4), bigEndian(s, at + 2, 4)),
+                     bigEndian(s, at + 6, 4) - std::min(bigEndian(s, at + 14, 4), bigEndian(s, at + 6, 4))};
     if (length - 2 > end - at)
       return problem(segment, "a marker segment " + hex(marker) + " of " + std::to_string(length) + " bytes, past the stream's end (" +
                                   std::to_string(end - at) + " left)");
@@ -59,8 +63,8 @@ bool startsJ2kStream(std::string_view fragment) {
          fragment.substr(0, kJp2Signature.size()) == kJp2Signature;
 }
 
-std::optional<std::string> j2kHeaderProblem(std::string_view s) {
-  if (s.substr(0, kJp2Signature.size()) != kJp2Signature) return codestreamProblem(s, 0, s.size());
+std::optional<std::string> j2kHeaderProblem(std::string_view s, std::optional<J2kSize>& size) {
+  if (s.substr(0, kJp2Signature.size()) != kJp2Signature) return codestreamProblem(s, 0, s.size(), size);
   for (std::size_t at = 0; at + 8 <= s.size();) {
     const std::size_t box = at;
     std::uint64_t length = bigEndian(s, at, 4);
@@ -71,10 +75,10 @@ std::optional<std::string> j2kHeaderProblem(std::string_view s) {
       length = bigEndian(s, at, 8) - 8;
       at += 8;
     }
-    if (type == kContiguousCodestream && length == 0) return codestreamProblem(s, at, s.size());  // to the end
+    if (type == kContiguousCodestream && length == 0) return codestreamProblem(s, at, s.size(), size);  // to the end
     if (length < 8) return problem(box, "a box of " + std::to_string(length) + " bytes, shorter than its header");
     if (length - 8 > s.size() - at) return problem(box, "a box of " + std::to_string(length) + " bytes, past the stream's end");
-    if (type == kContiguousCodestream) return codestreamProblem(s, at, at + std::size_t(length - 8));
+    if (type == kContiguousCodestream) return codestreamProblem(s, at, at + std::size_t(length - 8), size);
     at += std::size_t(length - 8);
   }
   // GDCM reads on past the stream for the codestream box (it does not count the boxes it skips).

@@ -602,6 +602,14 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
               std::string::npos);
     EXPECT_NE(errorReadingFinding("dicom-j2k-segment-length-past-the-stream-crashes-gdcm.dcm").find("past the stream's end"),
               std::string::npos);
+    // Its width (Xsiz, at codestream byte 8) damaged from 64 into 320: GDCM decoded the frame
+    // into the image's buffer and freed what it had not allocated (a fuzz finding).
+    auto wide = test::readBytes(sharedData("dicom/single_pydicom/MR_small_jp2klossless.dcm"));
+    ASSERT_EQ(std::string(wide.begin() + 1556, wide.begin() + 1560), std::string("\0\0\0\x40", 4));
+    wide[1558] = '\x01';
+    EXPECT_NE(errorReading(wide, "j2k-wide.dcm").find("has a frame of 320 x 64 where Columns x Rows say 64 x 64"), std::string::npos);
+    EXPECT_NE(errorReadingFinding("dicom-j2k-frame-wider-than-the-image-bad-free-in-gdcm.dcm").find("where Columns x Rows say 64 x 64"),
+              std::string::npos);
     // The stream as a JP2 file whose second box's length (4) is shorter than its own header:
     // GDCM's box walk would step back and read on unbounded.
     const std::string jp2("\0\0\0\x0c" "jP  \r\n\x87\n" "\0\0\0\x04" "ftyp", 20);
