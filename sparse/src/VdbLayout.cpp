@@ -233,7 +233,8 @@ class VdbWalk {
     }
     const std::uint64_t chunkAt = at_;
     const std::int64_t chunk = i64();
-    const std::uint64_t length = chunk < 0 ? std::uint64_t(-chunk) : std::uint64_t(chunk);
+    // Negated as unsigned: -2^63 (a fuzz finding) has no positive int64.
+    const std::uint64_t length = chunk < 0 ? std::uint64_t(0) - std::uint64_t(chunk) : std::uint64_t(chunk);
     if (chunk <= 0 && length != expected)
       refuse(what + " values at byte " + std::to_string(chunkAt) + " are " + std::to_string(length) +
              " raw bytes where the node holds " + std::to_string(expected));
