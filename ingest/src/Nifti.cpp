@@ -13,6 +13,7 @@ extern "C" {
 }
 
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <memory>
 #include <sstream>
@@ -29,13 +30,26 @@ struct NiftiFree {
 };
 using NiftiPtr = std::unique_ptr<nifti_image, NiftiFree>;
 
-/// The NIfTI version of the file's header (1 or 2). @throw Error where it has neither.
+/// The NIfTI version of the file's header (1 or 2). @throw Error where it has neither, or where
+/// its dim[0] (the number of dimensions, in either byte order) is not 0 to 7: nifti_image_read
+/// mends dim[2..dim[0]] in place, past the header's 8 dims for more (a fuzz finding: a stack
+/// overflow in nifti_convert_n2hdr2nim). The library swaps a NIfTI-1 header whose dim[0] is out
+/// of range, and a NIfTI-2 header whose size reads swapped.
 int niftiVersion(const fs::path& path) {
   int version = 0;
-  void* header = nifti_read_header(path.c_str(), &version, /*check=*/1);
-  std::free(header);
+  const std::unique_ptr<void, decltype(&std::free)> header(nifti_read_header(path.c_str(), &version, /*check=*/0), &std::free);
   if (!header || (version != 1 && version != 2))
     throw errorAbout(path.string(), "not a NIfTI file (no valid NIfTI-1 or NIfTI-2 header)");
+  std::int64_t dims = 0;
+  if (version == 1) {
+    const std::int16_t dim0 = static_cast<const nifti_1_header*>(header.get())->dim[0];
+    dims = dim0 >= 0 && dim0 <= 7 ? dim0 : std::int16_t(__builtin_bswap16(std::uint16_t(dim0)));
+  } else {
+    const auto* h = static_cast<const nifti_2_header*>(header.get());
+    dims = h->sizeof_hdr == int(sizeof(nifti_2_header)) ? h->dim[0] : std::int64_t(__builtin_bswap64(std::uint64_t(h->dim[0])));
+  }
+  if (dims < 0 || dims > 7)
+    throw errorAbout(path.string(), "damaged NIfTI header: " + std::to_string(dims) + " dimensions, where NIfTI has at most 7");
   return version;
 }
 

@@ -196,6 +196,15 @@ TEST(Nifti, DamagedFilesAreRefusedWithTheFileNamed) {
   fiveD.dims[5] = 3;
   fiveD.write(dir / "vectors.nii");
   EXPECT_NE(errorOf([&] { readNifti(dir / "vectors.nii"); }).find("5-dimensional data"), std::string::npos);
+  // A dim[0] of 32639 (0x7F7F, the same in both byte orders): nifti_image_read mends the dims up
+  // to dim[0] in place, past the header's 8; a NIfTI-2 fuzz finding overflowed the stack so.
+  HandWritten manyDims;
+  manyDims.dims[0] = 32639;
+  manyDims.write(dir / "many-dims.nii");
+  EXPECT_EQ(errorOf([&] { readNifti(dir / "many-dims.nii"); }),
+            (dir / "many-dims.nii").string() + ": damaged NIfTI header: 32639 dimensions, where NIfTI has at most 7");
+  const fs::path finding = fs::path(VOXLENS_SOURCE_DIR) / "tests/fuzz/regressions/nifti-2-dim0-past-the-header-overflows-nifticlib.nii.gz";
+  EXPECT_NE(errorOf([&] { readNifti(finding); }).find("damaged NIfTI header: 262160 dimensions"), std::string::npos);
   // 4 GB of voxels claimed by a header with none: refused from the file's size, not allocated.
   HandWritten claims;
   claims.dims[1] = claims.dims[2] = 2000;
