@@ -2,9 +2,10 @@
 # run-fuzz.sh TARGET RUNS CORPUS SEED...: runs a libFuzzer target for RUNS executions from its
 # seeds (files) into a fresh CORPUS folder, each input limited to 10 s (a hang fails), from
 # -seed=1 (or FUZZ_SEED from the environment: FUZZ_SEED=2 ctest -L fuzz explores elsewhere; runs
-# are not repeatable even so, since coverage varies with the threads' timing). Exits non-zero on any finding. The input that found it
-# (crash-*, timeout-*, leak-*, oom-*) goes to the fresh folder CORPUS-findings and is printed in
-# base64 with the exit status: a CI log is then enough to add it to regressions/. The readers
+# are not repeatable even so, since coverage varies with the threads' timing). Exits non-zero on
+# any finding. The input that found it (crash-*, timeout-*, leak-*, oom-*) goes to the fresh
+# folder CORPUS-findings and is printed in base64 with the exit status: a CI log is then enough
+# to add it to regressions/. The readers
 # point stderr at a temporary file while GDCM reads (ingest/src/StderrCapture.h), where a report
 # of a crash inside GDCM was lost: libFuzzer and the sanitizers report to a copy of stderr, and
 # the target's own stderr is discarded (-close_fd_mask=2).
