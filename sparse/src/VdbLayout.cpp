@@ -281,7 +281,17 @@ class VdbWalk {
         if (type == "bool" && static_cast<unsigned char>(value[0]) > 1)
           refuse(what + " value at byte " + std::to_string(valueAt + 4) + " is a bool neither 0 nor 1");
       } else if (type == kDelayedLoad) {
-        if (size != 0) delayedLoad(what, leaves);
+        if (size == 0) continue;
+        const std::uint64_t start = at_;
+        delayedLoad(what, leaves);
+        // OpenVDB then skips what it did not read of the declared size (forward compatibility):
+        // unfollowed, the walk had read on from elsewhere than OpenVDB (a fuzz finding).
+        if (at_ - start < size) {
+          if (start + size > size_)
+            refuse(what + " value at byte " + std::to_string(valueAt) + " declares " + std::to_string(size) + " bytes; " +
+                   std::to_string(size_ - start) + " are left");
+          at_ = start + size;
+        }
       } else {  // a string, or bytes OpenVDB keeps as they are
         at_ = valueAt;
         sized(what + " value");

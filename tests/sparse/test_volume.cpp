@@ -271,6 +271,10 @@ TEST(VolumeFile, BadFilesGiveOneLineErrorsNamingTheFile) {
   expectReadError(findings / "vdb-root-tile-count-past-the-file-hung-openvdb.vdb",
                   "grid 2's root at byte 11535 declares 2231369728 tiles");
   expectReadError(findings / "vdb-damaged-topology-leaks-in-openvdb.vdb", "is 248, not one OpenVDB writes");
+  // A delayed-load value shorter than its declared size, the rest of which OpenVDB skips: the
+  // walk, which did not, passed a file whose next "string" OpenVDB read as 1 GB, twice.
+  expectReadError(findings / "vdb-delayed-load-size-unskipped-allocates-2-gb.vdb",
+                  "grid 1's metadata type at byte 510 declares 1072693248 bytes; 10846 are left");
   // A raw chunk's length of -2^63, whose negation the walk once overflowed (UBSan).
   expectReadError(findings / "vdb-raw-chunk-length-minus-2-to-the-63.vdb",
                   "grid 1's node values at byte 10802 are 9223372036854775808 raw bytes where the node holds 2");
