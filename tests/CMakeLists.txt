@@ -65,6 +65,12 @@ if(VOXLENS_BUILD_PYTHON)
     "PYTHONPATH=${CMAKE_BINARY_DIR}/python;VOXLENS_BIN=$<TARGET_FILE:voxlens>;VOXLENS_SHARED_DATA=${VOXLENS_SHARED_DATA}")
 endif()
 
+# The fuzz label's judge of which crashes voxlens contains (tests/fuzz/contained.py), on real
+# sanitizer reports: it runs here, where no fuzz build is needed.
+if(VOXLENS_BUILD_PYTHON)
+  add_test(NAME Fuzz.containedJudge COMMAND ${VOXLENS_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/test_contained.py)
+endif()
+
 # The installed package: a consumer's CMake project finds it and builds and runs against it.
 # The installed CLI runs, and the installed Python module (where built) renders its frame.
 if(VOXLENS_BUILD_PYTHON)
