@@ -1,4 +1,4 @@
-add_library(voxlens_render SHARED src/Raycaster.cpp src/FrameTracer.cpp src/RayKernel.cpp src/RayPackets.cpp src/SkipMap.cpp src/ViewMasks.cpp src/SimdTarget.cpp src/Editing.cpp src/Lens.cpp src/AutoLens.cpp src/Mesh.cpp src/MeshIO.cpp src/Surface.cpp src/TransferFunction.cpp src/Camera.cpp src/Image.cpp src/Slice.cpp src/RenderJob.cpp)
+add_library(voxlens_render SHARED src/Raycaster.cpp src/FrameTracer.cpp src/Footprint.cpp src/RayKernel.cpp src/RayPackets.cpp src/SkipMap.cpp src/ViewMasks.cpp src/SimdTarget.cpp src/Editing.cpp src/Lens.cpp src/AutoLens.cpp src/Mesh.cpp src/MeshIO.cpp src/Surface.cpp src/TransferFunction.cpp src/Camera.cpp src/Image.cpp src/Slice.cpp src/RenderJob.cpp)
 target_include_directories(voxlens_render PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})  # Highway's foreach_target re-includes "src/RayKernel.cpp"
 target_link_libraries(voxlens_render PUBLIC voxlens_sparse PRIVATE voxlens_warnings hwy::hwy PNG::PNG nlohmann_json::nlohmann_json embree

@@ -55,6 +55,7 @@ FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, c
   if (settings.startOpacity && settings.startOpacity->size() != size_t(width) * size_t(height))
     throw Error("the rays' start opacities must be one per pixel of the frame");
   boxOnImage_ = outlineOnImage(camera);
+  if (skip) footprint_.emplace(camera, width, height).cover(impl, impl.skip);
   if (!settings.lens || settings.lens->openness <= 0.0) return;
   if (settings.behind) throw Error("the lens cannot be combined with a surface layer yet");
   if (camera.orthographic) throw Error("the lens needs a perspective camera");
@@ -91,6 +92,11 @@ FrameTracer::FrameTracer(const VolumeBlocks& impl, const TransferFunction& tf, c
   if (focusLifts_) {
     focusSkip_ = impl.sphereSkipMap(pulseLo, pulseHi, focusBlocks());
     const bool sphereSkip = skip && focusSkip_->exactFor(viewCutsAway(settings));
+    // Straight rays through the sphere may see what it lifts.
+    if (sphereSkip && footprint_)
+      footprint_->cover(impl, *focusSkip_);
+    else
+      footprint_.reset();
     maps_.sphere = sphereSkip ? focusSkip_.get() : &impl.everyCellMap();
     maps_.sphereEveryCell = !sphereSkip;
     maps_.sphere->leaveOutFoundEmpty();

@@ -4,6 +4,7 @@
 #pragma once
 
 #include "FocusEffects.h"
+#include "Footprint.h"
 #include "RayGeometry.h"
 #include "RayPackets.h"
 #include "Shading.h"
@@ -189,12 +190,14 @@ class FrameTracer {
   /// The ray through (px, py) as a PacketRay; false when it has no stretch to march.
   bool packetRay(double px, double py, double jitter, PacketRay& packet) const;
 
-  /// False where the ray cannot meet the sampled box: a straight ray (not in the lens' disc)
-  /// outside the box's outline on the image (the bounds of its corners, with a pixel to spare),
-  /// so that such pixels cost no ray.
+  /// False where the ray cannot meet a cell that can be visible: a straight ray (not in the
+  /// lens' disc) outside the box's outline on the image (the bounds of its corners, with a pixel
+  /// to spare) or outside the footprint of the blocks that can be visible, so that such pixels
+  /// cost no ray.
   bool mayMeetVolume(double px, double py) const {
     const openvdb::Vec3d at(px, py, 0.0);
-    return boxOnImage_.isInside(at) || (discOnImage_.isInside(at) && lens_->bends(px, py));
+    if (discOnImage_.isInside(at) && lens_->bends(px, py)) return true;
+    return boxOnImage_.isInside(at) && (!footprint_ || footprint_->covers(px, py));
   }
   /// The image rectangle (z = 0) of mayMeetVolume: everything when a corner of the box lies
   /// behind the eye.
@@ -288,6 +291,9 @@ class FrameTracer {
   std::optional<FocusEffects> focus_;
   bool focusLifts_ = false;  // the opacity pulse lifts values the transfer function hides
   openvdb::BBoxd boxOnImage_;   // mayMeetVolume
+  /// mayMeetVolume's footprint of the frame's skip map, where skipping is exact and nothing
+  /// else (the focus sphere's lifted values) can be visible.
+  std::optional<Footprint> footprint_;
   openvdb::BBoxd discOnImage_;  // the square about the lens' disc, empty without a lens
   std::shared_ptr<SkipMap> focusSkip_;
   /// The skip maps the rays are marched over: the frame's (its transfer function's, or the

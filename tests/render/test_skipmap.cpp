@@ -5,6 +5,7 @@
 // skipping that really skips are checked through frames (test_raycaster.cpp).
 #include "ReferenceRenderer.h"
 
+#include "Footprint.h"
 #include "FrameTracer.h"
 #include "SkipMap.h"
 
@@ -16,6 +17,7 @@
 #include <optional>
 #include <random>
 #include <set>
+#include <tuple>
 
 namespace voxlens {
 namespace {
@@ -24,6 +26,7 @@ using openvdb::Coord;
 using openvdb::Vec3d;
 using render_internal::BlockField;
 using render_internal::Composite;
+using render_internal::Footprint;
 using render_internal::FrameTracer;
 using render_internal::NoSampleObserver;
 using render_internal::SkipMap;
@@ -283,6 +286,53 @@ TEST(SkipMap, ArenasPastTheGathersReachRenderAsGatheredOnes) {
     samples += gathered.samples;
   }
   EXPECT_GT(samples, 10000u);
+}
+
+TEST(Footprint, CoversEveryPixelWhoseRayShowsSomethingAndLeavesOutTheRest) {
+  // Three small cubes in a box of voxels four times as deep as wide (as a CT's slices are
+  // thick): under cameras from several sides, zoomed in past the image's edges and
+  // orthographic, every pixel the independent reference shows anything at is covered, and
+  // most of the box's outline is not.
+  Volume cubes;
+  cubes.grid = openvdb::FloatGrid::create(0.0f);
+  cubes.grid->setTransform(openvdb::math::Transform::createLinearTransform(openvdb::Mat4d(
+      openvdb::Vec4d(0.5, 0, 0, 0), openvdb::Vec4d(0, 0.5, 0, 0), openvdb::Vec4d(0, 0, 2.0, 0), openvdb::Vec4d(3, -2, 1, 1))));
+  for (const Coord& corner : {Coord(6, 50, 3), Coord(60, 20, 14), Coord(100, 100, 26)})
+    cubes.grid->tree().fill(openvdb::CoordBBox(corner, corner.offsetBy(5)), 1.0f, true);
+  cubes.info.dims = Coord(112, 112, 32);
+  cubes.info.valueMax = 1.0f;
+  const TransferFunction tf({{0, 1, 1, 1}, {1, 1, 1, 1}}, {{0.4f, 0.0f}, {0.5f, 0.5f}});
+  const test::DenseVolume dense = test::denseCopy(cubes);
+  VolumeBlocks blocks(cubes, sampledValues(*cubes.grid));
+  blocks.setVisibility(std::make_unique<TransferTable>(tf, blocks.valueLo, blocks.valueHi, 1.0));
+  const Raycaster raycaster(cubes);
+  RenderSettings settings;
+  settings.width = 120;
+  settings.height = 80;
+  settings.shading.enabled = false;
+  std::vector<Camera> cameras;
+  for (const auto& [azimuth, elevation, zoom] : {std::tuple{0.0, 0.0, 1.0}, {35.0, 70.0, 1.0}, {200.0, -30.0, 1.2}, {90.0, 10.0, 3.0}})
+    cameras.push_back(Camera::fitted(raycaster.worldBounds(), azimuth, elevation, zoom));
+  Camera orthographic = cameras[1];
+  orthographic.orthographic = true;
+  orthographic.orthoHeight = 60.0;
+  cameras.push_back(orthographic);
+  for (const Camera& camera : cameras) {
+    Footprint footprint(camera, settings.width, settings.height);
+    footprint.cover(blocks, blocks.skip);
+    const Image reference = test::referenceRender(dense, tf, camera, settings);
+    int shown = 0, covered = 0;
+    for (int y = 0; y < settings.height; ++y)
+      for (int x = 0; x < settings.width; ++x) {
+        const bool covers = footprint.covers(x + 0.5, y + 0.5);
+        covered += covers;
+        if (reference.pixels[size_t(y) * size_t(settings.width) + size_t(x)].a <= 0.0f) continue;
+        ++shown;
+        ASSERT_TRUE(covers) << "pixel " << x << ", " << y << " shows a cube, seen from " << camera.eye();
+      }
+    EXPECT_GT(shown, 20) << "seen from " << camera.eye();
+    EXPECT_LT(covered, settings.width * settings.height / 2) << "seen from " << camera.eye();
+  }
 }
 
 /// A bag's voxels copied to each of `offsets` (index space), in a volume that holds them all.
