@@ -101,27 +101,6 @@ RayGenerator::RayGenerator(const Camera& camera, int width, int height)
   scaleY_ = half;
 }
 
-Vec3d RayGenerator::planeOffset(double x, double y) const {
-  // Image-plane coordinates in [-1, 1]^2, y up.
-  const double u = x * twoOverWidth_ - 1.0, v = 1.0 - y * twoOverHeight_;
-  return right_ * (u * scaleX_) + up_ * (v * scaleY_);
-}
-
-Ray RayGenerator::operator()(double x, double y) const {
-  Ray ray;
-  if (orthographic_) {
-    ray.origin = eye_ + planeOffset(x, y);
-    ray.direction = forward_;
-  } else {
-    ray.origin = eye_;
-    const Vec3d p = planePoint(x, y);
-    ray.direction = p * (1.0 / p.length());  // one division where unitSafe() takes three (p is never 0)
-  }
-  return ray;
-}
-
-Vec3d RayGenerator::planePoint(double x, double y) const { return forward_ + planeOffset(x, y); }
-
 void Camera::orbit(double azimuthDeg, double elevationDeg) {
   const Quatd yaw(Vec3d(0, 1, 0), radians(azimuthDeg));
   const Quatd pitch(yaw.rotateVector(right()), -radians(elevationDeg));  // about the turned camera's x

@@ -85,14 +85,31 @@ openvdb::math::Quatd savedRotation(const openvdb::math::Quatd& raw, const std::s
 class RayGenerator {
  public:
   RayGenerator(const Camera& camera, int width, int height);
-  Ray operator()(double x, double y) const;
+  /// Inline: a frame asks for a ray per pixel (a call into the library cost 2% of a CT frame).
+  Ray operator()(double x, double y) const {
+    Ray ray;
+    if (orthographic_) {
+      ray.origin = eye_ + planeOffset(x, y);
+      ray.direction = forward_;
+    } else {
+      ray.origin = eye_;
+      const openvdb::Vec3d p = planePoint(x, y);
+      ray.direction = p * (1.0 / p.length());  // one division where unitSafe() takes three (p is never 0)
+    }
+    return ray;
+  }
   /// Perspective: the point of the image plane at unit distance through (x, y), from the eye.
-  openvdb::Vec3d planePoint(double x, double y) const;
+  openvdb::Vec3d planePoint(double x, double y) const { return forward_ + planeOffset(x, y); }
   /// Perspective: the image plane's units (at unit distance) per pixel.
   double planeUnitsPerPixel() const { return 2.0 * scaleY_ / height_; }
 
  private:
-  openvdb::Vec3d planeOffset(double x, double y) const;  ///< from the image centre, along right and up
+  /// From the image centre, along right and up.
+  openvdb::Vec3d planeOffset(double x, double y) const {
+    // Image-plane coordinates in [-1, 1]^2, y up.
+    const double u = x * twoOverWidth_ - 1.0, v = 1.0 - y * twoOverHeight_;
+    return right_ * (u * scaleX_) + up_ * (v * scaleY_);
+  }
   openvdb::Vec3d eye_, forward_, right_, up_;
   double scaleX_, scaleY_;  // image-plane half extents at unit distance (or in world units, orthographic)
   double width_, height_;
