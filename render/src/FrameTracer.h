@@ -291,8 +291,8 @@ class FrameTracer {
   std::optional<FocusEffects> focus_;
   bool focusLifts_ = false;  // the opacity pulse lifts values the transfer function hides
   openvdb::BBoxd boxOnImage_;   // mayMeetVolume
-  /// mayMeetVolume's footprint of the frame's skip map, where skipping is exact and nothing
-  /// else (the focus sphere's lifted values) can be visible.
+  /// mayMeetVolume's footprint of the frame's skip map, and of the focus sphere's where it lifts
+  /// values the transfer function hides; none where skipping is not exact.
   std::optional<Footprint> footprint_;
   openvdb::BBoxd discOnImage_;  // the square about the lens' disc, empty without a lens
   std::shared_ptr<SkipMap> focusSkip_;
