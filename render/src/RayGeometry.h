@@ -130,9 +130,11 @@ struct RayPath {
   };
   Piece pieces[2];
   int count = 1;
+  bool unitDirections = false;  // every piece's direction has length 1
   static RayPath straight(const Ray& ray) {
     RayPath path;
     path.pieces[0] = {ray.origin, ray.direction, 0.0, std::numeric_limits<double>::infinity()};
+    path.unitDirections = true;  // a Ray's direction is a unit vector
     return path;
   }
 };
@@ -152,8 +154,10 @@ struct IndexPath {
     for (int i = 0; i < count; ++i) {
       const RayPath::Piece& piece = path.pieces[i];
       const Vec3d start = map.worldToIndex.transform(piece.start);
-      const double length = piece.direction.length() * map.unitsPerWorld;  // the parameter per unit of the piece's t
-      const double inverseLength = 1.0 / length;
+      // The parameter per unit of the piece's t; known for unit directions (a square root and a
+      // division on each ray's chain of dependent steps: 1 to 3% of a CT frame).
+      const double length = path.unitDirections ? map.unitsPerWorld : piece.direction.length() * map.unitsPerWorld;
+      const double inverseLength = path.unitDirections ? map.unitWorld : 1.0 / length;
       const Vec3d heading = map.worldToIndex.transform3x3(piece.direction) * inverseLength;
       const double arcEnd = arc + (piece.tTo - piece.tFrom) * length;
       frames[i] = clippedFrame(start - heading * arc, heading, arc, arcEnd, dims);
