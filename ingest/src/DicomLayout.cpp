@@ -136,6 +136,12 @@ class ElementWalk {
         if (tag != kItem && tag != kItemEnd && tag != kSequenceEnd)  // GDCM asserts on what follows
           throw errorAbout(path_.string(), "damaged DICOM: " + tagText(tag) + " at byte " + std::to_string(at) +
                                                " is neither an item nor a delimiter");
+        // A delimiter's length is 0 (PS3.5 7.5). GDCM allocates what one claims after pixel data's
+        // fragments as a fragment of its own (a fuzz finding: 4 GB for a 6 KB file).
+        if (tag != kItem && length != 0)
+          throw errorAbout(path_.string(), std::string("damaged DICOM: the ") + (tag == kItemEnd ? "item" : "sequence") +
+                                               " delimiter at byte " + std::to_string(at) + " has length " +
+                                               std::to_string(length) + ", where a delimiter's is 0");
         if (tag == kSequenceEnd && !inFragments) {
           if (sets.back().openSequences == 0)
             throw errorAbout(path_.string(), "damaged DICOM: a sequence delimiter at byte " + std::to_string(at) +

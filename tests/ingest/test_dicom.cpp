@@ -572,6 +572,20 @@ TEST(Dicom, CorruptAndUnsupportedFilesAreNamed) {
     EXPECT_NE(errorReadingFinding("dicom-ends-in-its-meta-group-asserts-in-gdcm.dcm").find("ends inside its meta group"),
               std::string::npos);
   }
+  // The real JPEG-LS slice's sequence delimiter after its fragments (at byte 5978) with its
+  // length damaged from 0 into 0xFC000000: GDCM allocated it, 4 GB, as one more fragment (a fuzz
+  // finding).
+  {
+    auto slice = test::readBytes(sharedData("dicom/single_pydicom/MR_small_jpeg_ls_lossless.dcm"));
+    ASSERT_EQ(std::string(slice.begin() + 5978, slice.begin() + 5986), std::string("\xfe\xff\xdd\xe0\0\0\0\0", 8));
+    slice[5985] = '\xfc';
+    EXPECT_NE(errorReading(slice, "delimiter-length.dcm")
+                  .find("delimiter-length.dcm: damaged DICOM: the sequence delimiter at byte 5978 has length 4227858432, where a "
+                        "delimiter's is 0"),
+              std::string::npos);
+    EXPECT_NE(errorReadingFinding("dicom-sequence-delimiter-length-gdcm-allocates-4-gb.dcm").find("has length 4227858432"),
+              std::string::npos);
+  }
   // The real RLE slice's one frame (from byte 1536: a header of 2 segments, at 64 and 1948) with
   // its segment count damaged into 65538: GDCM crashed (a fuzz finding); or its second segment
   // moved before its first.
