@@ -67,8 +67,8 @@ struct PacketObserver {
 /// dependent, unpredictable steps that leaves the processor mostly idle; here each load is a
 /// gather over the lanes, and the vectors' chains are independent, so the processor overlaps
 /// them (two vectors against one: 3 to 18% faster frames on every target here; three were no
-/// faster on AVX2). A lane whose stretch ends takes the ray's next stretch, and then the tile's
-/// next ray, so lanes do not wait for the longest ray of a packet.
+/// faster on AVX2). A march returns once every lane has ended; then each lane takes its ray's
+/// next stretch, or the tile's next ray, so that neighbouring rays march in step.
 ///
 /// Each lane computes its ray's positions and leaps in double precision and its samples and
 /// shading in single, in the same order on every target, and the kernel is compiled without
@@ -106,10 +106,10 @@ class RayPackets {
   Composite result(int lane) const;
   int rayOf(int lane) const { return ray_[lane]; }
 
-  /// Marches the `live` lanes until the stretches of half of the lanes (or of all live ones)
-  /// end; returns those. Lanes that end before wait idle: refilling one at a time, the calls
-  /// cost more than the idle lanes (measured with one vector a packet, AVX-512, 1280x720:
-  /// 185-189 ms with 8 at a time, 195-210 with one).
+  /// Marches the `live` lanes until all of their stretches end; returns them. Lanes that end
+  /// first wait idle: refilling them while the others march costs more than their idle steps
+  /// (measured on AVX2, 1280x720: the CT phantom 49 ms against 59 when half of the lanes were
+  /// refilled, the bag 512^3 105 against 129).
   LaneBits march(LaneBits live);
 
   /// The lanes' state, a vector per quantity (the first lanes() entries of each).
