@@ -43,9 +43,13 @@ openvdb::Vec2d nearestVisiblePixel(const Image& plain) {
   return best;
 }
 
-std::vector<double> frameTimes(const Raycaster& raycaster, const Camera& camera, const RenderSettings& s, int runs) {
+/// The frame's render times, and its samples (RenderStats).
+std::vector<double> frameTimes(const Raycaster& raycaster, const Camera& camera, const RenderSettings& s, int runs,
+                               std::uint64_t& samples) {
   Image frame;  // reused, as a viewer does
-  raycaster.render(camera, s, frame);  // warm-up: visible blocks are filled on first use
+  RenderStats stats;
+  raycaster.render(camera, s, frame, nullptr, &stats);  // warm-up: visible blocks are filled on first use
+  samples = stats.samples;
   std::vector<double> times;
   for (int r = 0; r < runs; ++r) {
     const auto start = std::chrono::steady_clock::now();
@@ -86,8 +90,9 @@ int main(int argc, char** argv) {
   const fs::path ct = fs::path(VOXLENS_SHARED_DATA) / "dicom/ct_philips_phantom_s2010";
   if (fs::exists(ct)) cases.push_back({"ct_philips", ingest(readDicom({ct}, {})), ctPreset("bone"), 0, 70, std::nullopt});
 
-  std::printf("%-12s %-9s %11s %11s %11s %11s %11s %11s %11s\n", "volume", "size", "plain min", "plain med", "lens min",
-              "lens med", "lens/plain", "auto min", "auto med");
+  // Samples lens/plain: how much more the lens' rays sample, which bounds the frames' ratio.
+  std::printf("%-12s %-9s %11s %11s %11s %11s %11s %11s %11s %11s\n", "volume", "size", "plain min", "plain med", "lens min",
+              "lens med", "lens/plain", "samples l/p", "auto min", "auto med");
   for (const Case& c : cases) {
     Raycaster raycaster(c.volume);
     raycaster.setTransferFunction(c.tf);
@@ -107,13 +112,15 @@ int main(int argc, char** argv) {
         lensed.lens = autoLens(raycaster, camera, s, glimpse, base).lens;
         autoTimes.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
       }
-      const auto plainTimes = frameTimes(raycaster, camera, s, runs);
-      const auto lensTimes = frameTimes(raycaster, camera, lensed, runs);
+      std::uint64_t plainSamples = 0, lensSamples = 0;
+      const auto plainTimes = frameTimes(raycaster, camera, s, runs, plainSamples);
+      const auto lensTimes = frameTimes(raycaster, camera, lensed, runs, lensSamples);
       bench::Measurement p{"plain", plainTimes, 0.0}, l{"lens", lensTimes, 0.0}, a{"auto", autoTimes, 0.0};
       const std::string size = std::to_string(w) + "x" + std::to_string(h);
-      std::printf("%-12s %-9s %9.1f ms %8.1f ms %8.1f ms %8.1f ms %11.2f %8.1f ms %8.1f ms   (lens at %.0f,%.0f r %.0f: %s)\n",
+      std::printf("%-12s %-9s %9.1f ms %8.1f ms %8.1f ms %8.1f ms %11.2f %11.2f %8.1f ms %8.1f ms   (lens at %.0f,%.0f r %.0f: %s)\n",
                   c.name.c_str(), size.c_str(), p.min() * 1e3, p.median() * 1e3, l.min() * 1e3, l.median() * 1e3,
-                  l.median() / p.median(), a.min() * 1e3, a.median() * 1e3, glimpse.x(), glimpse.y(), base.radius,
+                  l.median() / p.median(), double(lensSamples) / double(std::max<std::uint64_t>(plainSamples, 1)),
+                  a.min() * 1e3, a.median() * 1e3, glimpse.x(), glimpse.y(), base.radius,
                   describedLens(*lensed.lens).c_str());
       std::fflush(stdout);
       if (w == 1280) {

@@ -120,9 +120,9 @@ std::optional<std::pair<float, float>> focusStatistics(const openvdb::FloatGrid&
                                                        float valueSpan);
 
 /// Everything one frame's rays share, and the tracing of its rays in packets (RayPackets): each
-/// ray's pieces (bent inside the lens), each split where it crosses the lens' focus sphere, whose
-/// part beyond t_min is marched over a skip map of its own when local opacity can make cells the
-/// frame's map rules out visible.
+/// ray's pieces (bent inside the lens), under the focus effects where they meet the lens' focus
+/// sphere, whose part beyond t_min is marched over a skip map of its own when local opacity can
+/// make cells the frame's map rules out visible.
 class FrameTracer {
  public:
   const int width, height;  // of the image, after the resolution scale
@@ -234,10 +234,10 @@ class FrameTracer {
   bool focusInterval(const RayFrame& f, double& b0, double& b1) const;
 
   /// Calls visit(inSphereMap, f, t0, t1, inFocus) for the stretches of a ray, in order: each
-  /// piece, ended at a layer behind the volume (surfaceDepth), and split where it crosses the
-  /// lens' focus sphere. A stretch [t0, t1] of frame f is marched with the sphere's skip map or
-  /// the frame's, and with or without the focus effects. Sets tStart, where the lattice starts:
-  /// where the ray enters, plus its jitter.
+  /// piece, ended at a layer behind the volume (surfaceDepth), and split where the sphere's own
+  /// skip map takes over. A stretch [t0, t1] of frame f is marched with the sphere's skip map
+  /// or the frame's, and with or without the focus effects. Sets tStart, where the lattice
+  /// starts: where the ray enters, plus its jitter.
   template <typename Visit>
   void forEachStretch(const IndexPath& path, float surfaceDepth, double jitter, double& tStart, const Visit& visit) const {
     tStart = std::numeric_limits<double>::quiet_NaN();
@@ -250,13 +250,18 @@ class FrameTracer {
       if (f.tExit < f.tEnter) continue;
       double b0, b1;
       if (focus_ && focusInterval(f, b0, b1)) {
-        visit(false, f, f.tEnter, b0, false);
-        // Local opacity acts from t_min on; where it can lift cells the skip masks rule out,
-        // that part of the sphere is marched with the sphere's own skip map.
+        // The focus effects cover the whole piece (samples outside the sphere take none), so
+        // that its rays end their stretches with their neighbours. Local opacity acts from
+        // t_min on; where it can lift cells the skip masks rule out, that part of the sphere is
+        // marched with the sphere's own skip map.
         const double opacityFrom = focusLifts_ ? (focus_->opacityFrom - f.depthOffset) / f.worldPerIndex : b1;
-        visit(false, f, b0, std::min(b1, opacityFrom), true);
-        if (opacityFrom < b1) visit(true, f, std::max(b0, opacityFrom), b1, true);
-        visit(false, f, b1, f.tExit, false);
+        if (opacityFrom < b1) {
+          visit(false, f, f.tEnter, std::max(b0, opacityFrom), true);
+          visit(true, f, std::max(b0, opacityFrom), b1, true);
+          visit(false, f, b1, f.tExit, true);
+        } else {
+          visit(false, f, f.tEnter, f.tExit, true);
+        }
       } else {
         visit(false, f, f.tEnter, f.tExit, false);
       }
