@@ -18,6 +18,7 @@ cases=(
   "flow flow 319.5 191.5 45"
   "flights flights 326.5 184.5 30"
   "fibres fibres 266.5 212.5 30"
+  "fibres-whole fibres 266.5 212.5 135"
 )
 for entry in "${cases[@]}"; do
   read -r name kind x y radius <<<"$entry"
@@ -26,15 +27,20 @@ for entry in "${cases[@]}"; do
   "$voxlens" render "$work/$name.vdb" "${view[@]}" -o "$work/$name-plain.png"
   "$voxlens" render "$work/$name.vdb" "${view[@]}" --lens "$x" "$y" --radius "$radius" --auto -o "$work/$name-lens.png" |
     sed "s/^/$name: /"
-  # Side by side, the 240 x 180 pixels about the lens of each, at twice their size.
-  /usr/bin/python3 - "$work/$name-plain.png" "$work/$name-lens.png" "$x" "$y" "$out/$name.png" <<'PY'
+  # Side by side, the 240 x 180 pixels about the lens of each at twice their size, or the whole
+  # 640 x 360 frames where the disc is larger than that.
+  /usr/bin/python3 - "$work/$name-plain.png" "$work/$name-lens.png" "$x" "$y" "$radius" "$out/$name.png" <<'PY'
 import sys
 from PIL import Image
-plain, lens, x, y, out = sys.argv[1], sys.argv[2], float(sys.argv[3]), float(sys.argv[4]), sys.argv[5]
-left = int(min(max(x - 120, 0), 640 - 240)); top = int(min(max(y - 90, 0), 360 - 180))
-pair = Image.new("RGB", (960 + 8, 360), (255, 255, 255))
+plain, lens, out = sys.argv[1], sys.argv[2], sys.argv[6]
+x, y, radius = (float(v) for v in sys.argv[3:6])
+whole = radius > 90
+width, height = (640, 360) if whole else (240, 180)
+left = int(min(max(x - width / 2, 0), 640 - width)); top = int(min(max(y - height / 2, 0), 360 - height))
+pair = Image.new("RGB", (960 + 8, 270 if whole else 360), (255, 255, 255))
 for k, path in enumerate((plain, lens)):
-    crop = Image.open(path).convert("RGB").crop((left, top, left + 240, top + 180)).resize((480, 360), Image.NEAREST)
+    crop = Image.open(path).convert("RGB").crop((left, top, left + width, top + height))
+    crop = crop.resize((480, 270), Image.LANCZOS) if whole else crop.resize((480, 360), Image.NEAREST)
     pair.paste(crop, (k * (480 + 8), 0))
 pair.save(out, optimize=True)
 PY

@@ -304,13 +304,16 @@ TEST(LensUseCases, FlightsTheHoldingPatternUnderTheAirways) {
 }
 
 // Measured, lens radius 30 px: bridge 0.068 -> 0.644 (9.5x) at 256^3, 0.038 -> 0.649 (17x) at
-// 512^3; footprint 2.0x and 2.1x. Not met: the footprint's 3x. The bridge, 70 x 60 mm, is wider
-// than the disc, and plain rays between its fascicles already meet it in 40% of the disc's
-// pixels (34% at 60 px), so no lens can triple that.
+// 512^3; footprint 2.0x and 2.1x. Not met there: the footprint's 3x. The bridge, 70 x 60 mm, is
+// wider than that disc, and plain rays between its fascicles already meet it in 40% of the
+// disc's pixels, so no lens of that size can triple it.
+// A lens that holds the bridge's whole projection (135 px: its plain footprint is the same at
+// 150 px) meets all three: 0.031 -> 0.468 (15x) at 256^3, 0.014 -> 0.457 (33x) at 512^3;
+// footprint 10566 -> 36696 (3.5x) and 10442 -> 36552 (3.5x).
 TEST(LensUseCases, FibresTheBridgeUnderTheFascicles) {
   for (int size : {256, 512}) {
-    const UseCase c = polylineCase("fibres", size, 30.0);
-    expectAtLeast(measure(c, std::nullopt), {0.62, 9.0, 1.9});
+    expectAtLeast(measure(polylineCase("fibres", size, 30.0), std::nullopt), {0.62, 9.0, 1.9});
+    expectAtLeast(measure(polylineCase("fibres", size, 135.0), std::nullopt), {0.44, 13.0, 3.3});
   }
 }
 
