@@ -514,8 +514,9 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
   // The packet's vectors take their lattice points in turn: their chains of dependent loads
   // are independent, so the processor overlaps them. The march returns once every lane has
   // ended, so that the packet's neighbouring rays start together and stay in step: refilling
-  // lanes while others still marched put lanes that leap beside lanes that sample, and spread
-  // the gathers over more blocks (CT frame 59 -> 49 ms on AVX2, bag 512^3 129 -> 105 ms).
+  // lanes while others still marched put lanes that leap beside lanes that sample (on the CT
+  // phantom 40% of a vector's iterations did both, 16% now; AVX2 frames 59 -> 49 ms, and the
+  // bag 512^3 129 -> 105 ms).
   Vector vectors[RayPackets::kVectors];
   const size_t lanes = hn::Lanes(df);
   for (size_t v = 0; v < RayPackets::kVectors; ++v) vectors[v] = loaded(v * lanes);
