@@ -144,7 +144,8 @@ class FrameTracer {
 
   /// Traces rays 0 .. count - 1, ray i through rayAt(i), handing each composite to write(i, acc);
   /// observe(i, p, depth, value, alpha, weight) sees each visible sample of ray i (index position
-  /// p) and says what to do with it. The rays, in order, go to the packet's lanes each time the packet has ended them all.
+  /// p) and says what to do with it. The rays, in order, go to the packet's lanes each time the
+  /// packet has ended all of its rays.
   template <typename RayAtOf, typename Observer, typename Write>
   void traceRays(int count, const RayAtOf& rayAt, Observer& observe, const Write& write) const {
     std::unique_ptr<RayPackets>& packets = packets_.local();  // a thread's, for its tiles
