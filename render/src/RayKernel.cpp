@@ -361,8 +361,7 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
         if (!hn::AllFalse(df, pulsedOrLit)) {
           const VF z = hn::Mul(hn::Sub(value, hn::Set(df, focus.mean)), hn::Set(df, 1.0f / focus.sigma));
           const MF pulsed = hn::And(pulsedOrLit, hn::Lt(hn::Abs(z), hn::Set(df, 3.0f)));
-          const VF exponent = hn::Mul(hn::Mul(hn::Set(df, -0.5f), z), z);
-          pulse = hn::IfThenElseZero(pulsed, hn::CallExp(df, exponent));
+          if (!hn::AllFalse(df, pulsed)) pulse = hn::IfThenElseZero(pulsed, hn::CallExp(df, hn::Mul(hn::Mul(hn::Set(df, -0.5f), z), z)));
         }
         const MF lifted = focus.opacity ? beyond : hn::FirstN(df, 0);
         if (!hn::AllFalse(df, lifted)) {
@@ -378,12 +377,14 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
                                                                   : hn::CallExp(df, hn::Mul(hn::CallLog(df, clear), hn::Set(df, focus.step))));
           ca = hn::IfThenElse(lifted, hn::IfThenElseZero(opaque, corrected), ca);
         }
-        if (focus.lighting && !hn::AllFalse(df, near)) {
+        // Only samples that show are lit: a clear one adds nothing.
+        const MF lit = hn::And(near, hn::Gt(ca, zerof));
+        if (focus.lighting && !hn::AllFalse(df, lit)) {
           // The lens' own light, blended in by nearness; its shine only on the target's values
           // where the lens knows them, so that the sphere's other matter is not drawn as a ball.
           const VF phi = hn::Set(df, focus.phi);
           const VF shine = focus.pulseLighting ? hn::Mul(nearness, pulse) : nearness;
-          specular = hn::IfThenElse(near, hn::Add(specularK, hn::Mul(hn::Sub(phi, specularK), shine)), specular);
+          specular = hn::IfThenElse(lit, hn::Add(specularK, hn::Mul(hn::Sub(phi, specularK), shine)), specular);
           const VF far = hn::Sub(onef, nearness);
           VF nx = hn::Add(hn::Mul(hn::Set(df, focus.lensLight[0]), nearness), hn::Mul(lx, far));
           VF ny = hn::Add(hn::Mul(hn::Set(df, focus.lensLight[1]), nearness), hn::Mul(ly, far));
@@ -393,12 +394,12 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
           VF my = hn::Add(ny, hn::Load(df, l.view[1] + base));
           VF mz = hn::Add(nz, hn::Load(df, l.view[2] + base));
           unitOrX(mx, my, mz);
-          lx = hn::IfThenElse(near, nx, lx);
-          ly = hn::IfThenElse(near, ny, ly);
-          lz = hn::IfThenElse(near, nz, lz);
-          hx = hn::IfThenElse(near, mx, hx);
-          hy = hn::IfThenElse(near, my, hy);
-          hz = hn::IfThenElse(near, mz, hz);
+          lx = hn::IfThenElse(lit, nx, lx);
+          ly = hn::IfThenElse(lit, ny, ly);
+          lz = hn::IfThenElse(lit, nz, lz);
+          hx = hn::IfThenElse(lit, mx, hx);
+          hy = hn::IfThenElse(lit, my, hy);
+          hz = hn::IfThenElse(lit, mz, hz);
         }
       }
       const MF seen = hn::And(sampled, hn::Gt(ca, zerof));
