@@ -377,8 +377,9 @@ HWY_INLINE LaneBits March(RayPackets& packets, LaneBits liveBits) {
                                                                   : hn::CallExp(df, hn::Mul(hn::CallLog(df, clear), hn::Set(df, focus.step))));
           ca = hn::IfThenElse(lifted, hn::IfThenElseZero(opaque, corrected), ca);
         }
-        // Only samples that show are lit: a clear one adds nothing.
-        const MF lit = hn::And(near, hn::Gt(ca, zerof));
+        // Only samples that show are lit (a clear one adds nothing); with the target's pulse,
+        // only beyond t_min, where the target lies.
+        const MF lit = hn::And(focus.pulseLighting ? beyond : near, hn::Gt(ca, zerof));
         if (focus.lighting && !hn::AllFalse(df, lit)) {
           // The lens' own light, blended in by nearness; its shine only on the target's values
           // where the lens knows them, so that the sphere's other matter is not drawn as a ball.

@@ -30,7 +30,10 @@
 ///   a global k_s of 0 this is the thesis' phi (1 - d_s) with purely diffuse context; with k_s > 0
 ///   the context keeps its look (requirement R3). With a given pulse (LensParams::pulse, the
 ///   target's values), the shine is lerp(k_s, phi, (1 - d_s) Gamma) beyond t_min: only the
-///   target's values shine, so that the sphere's other matter is not drawn as a bright ball.
+///   target's values shine, so that the sphere's other matter is not drawn as a bright ball, and
+///   the lens' light turns the light of samples beyond t_min only, as local opacity acts: in
+///   front of it lie the occluders the gathered rays slip past (lit in the sphere's front half,
+///   they made the fibres' lens frame 1.24x the plain one on scalar, 1.10x now).
 /// - Local opacity acts on the half of the focus sphere beyond t_min only: in front of it the
 ///   gathered rays are slipping past occluders, which more opacity would bring back. Its
 ///   Gaussian, unless given (autoLens gives the target's values), is fitted to that half's
