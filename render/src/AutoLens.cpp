@@ -302,61 +302,82 @@ AutoLens autoLens(const Raycaster& raycaster, const Camera& camera, const Render
   const double worldPerPixelAtTarget = rays.planeUnitsPerPixel() * middle.depth / planeCenter.length();
   const double targetRadius = radiusPixels * worldPerPixelAtTarget;
 
-  const double approach = std::max(0.0, front.depth - 1.5 * voxelSize);  // t_min, just in front of the target
-  std::vector<double> clearTo(around.size(), 1.0);  // transmittance up to t_min
-  for (std::size_t k = 0; k < around.size(); ++k)
-    for (const auto& [depth, alpha] : seen[k])
-      if (depth < approach) clearTo[k] *= 1.0 - double(alpha);
+  const double approach = std::max(0.0, front.depth - 1.5 * voxelSize);  // t_min on the clicked ray
 
-  // The gap: of those rays, the one whose way to the target, up to its depth and from there
-  // across to the clicked ray, is clearest (nearer the click by a little when they tie).
-  const Vec3d approachPoint = eye + planeCenter.unitSafe() * approach;
-  std::size_t best = 0;
-  double bestCost = 2.0;
+  // The gap: of those rays, the one whose way to the target, up to where its rays are gathered
+  // and from there across to the clicked ray's t_min, is clearest (nearer the click by a little
+  // when they tie). A gap's rays are gathered to just in front of the target, or less deep where
+  // the fan would otherwise turn more than 45 degrees to face it and show it edge-on: beside a
+  // thin target they fan out from a little higher up.
+  struct Gap {
+    std::size_t ray = 0;
+    double gathered = 0.0, opacity = 1.0, cost = 2.0;
+  };
+  Gap atTarget, higher;  // the best gathered to just in front of the target, and less deep
+  const Vec3d approachPoint = eye + planeCenter.unitSafe() * approach, toMiddle = middle.world - eye;
   for (std::size_t k = 0; k < around.size(); ++k) {
-    const Vec3d axis = rays.planePoint(around[k].x(), around[k].y()).unitSafe(), c = eye + axis * approach;
-    // A gap the fan would have to turn more than 45 degrees from, to face the target, would show
-    // it edge-on.
-    if (k > 0 && axis.dot((middle.world - c).unitSafe()) < std::cos(M_PI / 4.0)) continue;
-    const double opacity = 1.0 - clearTo[k] * (1.0 - opacityAlong(grid, tf, c, approachPoint, settings.step));
-    const double cost = opacity + 0.05 * ringOf[k] / Rings::kCount;
-    if (cost < bestCost) bestCost = cost, best = k, choice.gapOpacity = opacity;
+    const Vec3d axis = rays.planePoint(around[k].x(), around[k].y()).unitSafe();
+    const double along = toMiddle.dot(axis), across = (toMiddle - axis * along).length();
+    const double gathered = k == 0 ? approach : std::min(approach, along - across);
+    if (k > 0 && !(gathered > 0.0)) continue;
+    double clear = 1.0;  // transmittance up to where the rays are gathered
+    for (const auto& [depth, alpha] : seen[k])
+      if (depth < gathered) clear *= 1.0 - double(alpha);
+    const double opacity = 1.0 - clear * (1.0 - opacityAlong(grid, tf, eye + axis * gathered, approachPoint, settings.step));
+    const Gap gap{k, gathered, opacity, opacity + 0.05 * ringOf[k] / Rings::kCount};
+    Gap& best = gathered < approach ? higher : atTarget;
+    if (gap.cost < best.cost) best = gap;
   }
-  lens.tMin = approach;
-  if (best != 0) lens.gap = around[best];
-  const Vec3d planeGap = rays.planePoint(around[best].x(), around[best].y());
-  const Vec3d focus = eye + planeGap.unitSafe() * lens.tMin;
-  // The fan turns from the gap towards the target's middle.
-  lens.axisRotation = turning(planeGap.unitSafe(), (middle.world - focus).unitSafe()) * base.axisRotation;
-  if (lens.localOpacity || lens.localLighting) lens.pulse = pulse;
-  lens.blendPower = kAutoBlendPower;
 
-  // The fan covers the target: its radius across the view, carried to its depth, reached at
-  // the largest fraction of the lens radius whose gathered rays still reach t_min about as
-  // clear as the axis.
-  const double clear = clearReach(raycaster, camera, plain, lens, choice.gapOpacity);
-  // The ray at s (of the lens radius) reaches (1 - s^k) s beta D + s^(k+1) W sideways at the
-  // depth D past t_min of the target's middle, W the lens radius carried there, k the blend
-  // power: the fan, and the straight ray the border blend takes in. The fan's part peaks at
-  // s = (k + 1)^(-1/k); the straight part alone reaches the target's edge at
-  // s = (radius / W)^(1/(k+1)). The target fills the disc out to the reach s*: beta makes the
-  // ray at s* meet its edge.
-  const double k = lens.blendPower, lensAtTarget = lens.radius * worldPerPixelAtTarget;
-  const double reach = std::min({clear, 0.95 * std::pow(targetRadius / lensAtTarget, 1.0 / (k + 1.0)), std::pow(k + 1.0, -1.0 / k)});
-  const double behind = std::max((middle.world - focus).length(), voxelSize);
-  lens.beta = std::clamp((targetRadius - std::pow(reach, k + 1.0) * lensAtTarget) / ((1.0 - std::pow(reach, k)) * reach * behind),
-                         0.0, 50.0);
-
-  // What the target gives the disc: the samples past t_min that lie behind its front, within
-  // its radius of the clicked ray (values would miss a target whose density varies).
   const Vec3d clicked = planeCenter.unitSafe();
-  const double margin = 2.0 * voxelSize;
-  choice.targetShare = shareInDisc(raycaster, camera, plain, lens, [&](const RaySample& s) {
-    const Vec3d fromEye = s.world - eye;
-    const double along = fromEye.dot(clicked), across = (fromEye - clicked * along).length();
-    return s.depth >= lens.tMin && along >= front.depth - margin && across <= targetRadius + margin;
-  });
-  return choice;
+  const auto lensThrough = [&](const Gap& gap) {
+    AutoLens chosen = choice;
+    LensParams& lens = chosen.lens;
+    chosen.gapOpacity = gap.opacity;
+    lens.tMin = gap.gathered;
+    if (gap.ray != 0) lens.gap = around[gap.ray];
+    const Vec3d planeGap = rays.planePoint(around[gap.ray].x(), around[gap.ray].y());
+    const Vec3d focus = eye + planeGap.unitSafe() * lens.tMin;
+    // The fan turns from the gap towards the target's middle.
+    lens.axisRotation = turning(planeGap.unitSafe(), (middle.world - focus).unitSafe()) * base.axisRotation;
+    if (lens.localOpacity || lens.localLighting) lens.pulse = pulse;
+    lens.blendPower = kAutoBlendPower;
+
+    // The fan covers the target: its radius across the view, carried to its depth, reached at
+    // the largest fraction of the lens radius whose gathered rays still reach t_min about as
+    // clear as the axis.
+    const double clear = clearReach(raycaster, camera, plain, lens, gap.opacity);
+    // The ray at s (of the lens radius) reaches (1 - s^k) s beta D + s^(k+1) W sideways at the
+    // depth D past t_min of the target's middle, W the lens radius carried there, k the blend
+    // power: the fan, and the straight ray the border blend takes in. The fan's part peaks at
+    // s = (k + 1)^(-1/k); the straight part alone reaches the target's edge at
+    // s = (radius / W)^(1/(k+1)). The target fills the disc out to the reach s*: beta makes the
+    // ray at s* meet its edge.
+    const double k = lens.blendPower, lensAtTarget = lens.radius * worldPerPixelAtTarget;
+    const double reach = std::min({clear, 0.95 * std::pow(targetRadius / lensAtTarget, 1.0 / (k + 1.0)), std::pow(k + 1.0, -1.0 / k)});
+    const double behind = std::max((middle.world - focus).length(), voxelSize);
+    lens.beta = std::clamp((targetRadius - std::pow(reach, k + 1.0) * lensAtTarget) / ((1.0 - std::pow(reach, k)) * reach * behind),
+                           0.0, 50.0);
+
+    // What the target gives the disc: the samples past t_min that lie behind its front, within
+    // its radius of the clicked ray (values would miss a target whose density varies).
+    const double margin = 2.0 * voxelSize;
+    chosen.targetShare = shareInDisc(raycaster, camera, plain, lens, [&](const RaySample& s) {
+      const Vec3d fromEye = s.world - eye;
+      const double along = fromEye.dot(clicked), across = (fromEye - clicked * along).length();
+      return s.depth >= lens.tMin && along >= front.depth - margin && across <= targetRadius + margin;
+    });
+    return chosen;
+  };
+  AutoLens chosen = lensThrough(atTarget);
+  // A gap gathered less deep is kept only where its disc shows more of the target: its fan
+  // starts further from the target and may meet more on its way than the one line its cost
+  // follows (from a gap between the fibres' fascicles, 0.13 of the disc against 0.36).
+  if (higher.cost < atTarget.cost) {
+    AutoLens other = lensThrough(higher);
+    if (other.targetShare > chosen.targetShare) chosen = std::move(other);
+  }
+  return chosen;
 }
 
 }  // namespace voxlens

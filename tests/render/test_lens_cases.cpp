@@ -161,21 +161,56 @@ Measured measure(const UseCase& c, const std::optional<Vec2d>& click) {
 }
 
 /// A 64^3 volume of 1 mm voxels seen from +z (frontCamera): a veil of 0.3 for z in [44, 48]
-/// with a clear hole of radius 4 about (40, 32), over a solid ball of 1.0, radius 8, about
-/// (31.5, 31.5, 24).
-Volume veiledBall() {
-  DenseSource source{openvdb::Coord(64), [](int z0, int z1, float* out) {
+/// with a clear hole of radius 4 about (40, 32), over a target of 1.0 where `inTarget(x, y, z)`.
+Volume veiled(bool (*inTarget)(double, double, double)) {
+  DenseSource source{openvdb::Coord(64), [inTarget](int z0, int z1, float* out) {
                        size_t n = 0;
                        for (int z = z0; z < z1; ++z)
                          for (int y = 0; y < 64; ++y)
                            for (int x = 0; x < 64; ++x) {
                              const bool veil = z >= 44 && z <= 48 && Vec3d(x - 40.0, y - 32.0, 0.0).length() > 4.0;
-                             const bool ball = Vec3d(x - 31.5, y - 31.5, z - 24.0).length() <= 8.0;
-                             out[n++] = ball ? 1.0f : veil ? 0.3f : 0.0f;
+                             out[n++] = inTarget(x, y, z) ? 1.0f : veil ? 0.3f : 0.0f;
                            }
                      }};
   const float threshold = 0.1f;
   return makeVolume(source, VolumeInfo{}, &threshold);
+}
+
+/// The veil over a solid ball of radius 8 about (31.5, 31.5, 24).
+Volume veiledBall() {
+  return veiled([](double x, double y, double z) { return Vec3d(x - 31.5, y - 31.5, z - 24.0).length() <= 8.0; });
+}
+
+/// The veil over a plate 3 voxels thick, z in [30, 32], of radius 8 about (31.5, 31.5).
+Volume veiledPlate() {
+  return veiled([](double x, double y, double z) { return z >= 30.0 && z <= 32.0 && std::hypot(x - 31.5, y - 31.5) <= 8.0; });
+}
+
+/// The veil's transfer function, and the view of it at 320x180.
+TransferFunction veilLook() { return TransferFunction({{0, 1, 1, 1}, {1, 1, 1, 1}}, {{0.1f, 0.0f}, {0.3f, 0.35f}, {1.0f, 0.9f}}); }
+
+/// Where the straight ray of a pixel crosses the veil's middle plane, z = 46, from the hole's
+/// centre (on the plane).
+double offHole(const Camera& camera, const Vec2d& pixel) {
+  const Ray through = RayGenerator(camera, 320, 180)(pixel.x(), pixel.y());
+  const Vec3d atVeil = through.origin + through.direction * ((46.0 - through.origin.z()) / through.direction.z());
+  return Vec3d(atVeil.x() - 40.0, atVeil.y() - 32.0, 0.0).length();
+}
+
+/// The weight the centre pixel's ray composites in front of t_min, plainly and through the lens
+/// (without its local effects, which act beyond t_min).
+std::pair<double, double> inFrontOfTMin(const Raycaster& raycaster, const Camera& camera, const RenderSettings& plain,
+                                        const LensParams& lens) {
+  RenderSettings lensed = plain;
+  lensed.lens = lens;
+  lensed.lens->localOpacity = lensed.lens->localLighting = false;
+  const auto weightInFront = [&](const RenderSettings& s) {
+    double weight = 0.0;
+    for (const RaySample& sample : raycaster.probe(camera, s, lens.center.x(), lens.center.y()))
+      if (sample.depth < lens.tMin) weight += sample.weight;
+    return weight;
+  };
+  return {weightInFront(plain), weightInFront(lensed)};
 }
 
 // The click sees the ball through the veil (opacity about 0.8 in front of it). autoLens finds
@@ -185,7 +220,7 @@ Volume veiledBall() {
 TEST(LensUseCases, TheAxisSlipsThroughTheGapBesideTheClick) {
   const Volume volume = veiledBall();
   Raycaster raycaster(volume);
-  raycaster.setTransferFunction(TransferFunction({{0, 1, 1, 1}, {1, 1, 1, 1}}, {{0.1f, 0.0f}, {0.3f, 0.35f}, {1.0f, 0.9f}}));
+  raycaster.setTransferFunction(veilLook());
   const Camera camera = test::frontCamera();
   RenderSettings settings;
   settings.width = 320;
@@ -198,25 +233,15 @@ TEST(LensUseCases, TheAxisSlipsThroughTheGapBesideTheClick) {
   const double ballFront = (camera.eye() - Vec3d(31.5, 31.5, 32.0)).length();
   EXPECT_NEAR(chosen.targetFrom, ballFront, 1.5);
   ASSERT_TRUE(chosen.lens.gap);
-  const Vec2d hole = camera.project(Vec3d(40.0, 32.0, 46.0), 320, 180);
-  const RayGenerator rays(camera, 320, 180);
-  const Ray through = rays(chosen.lens.gap->x(), chosen.lens.gap->y());
-  const Vec3d atVeil = through.origin + through.direction * ((46.0 - through.origin.z()) / through.direction.z());
-  EXPECT_LT(Vec3d(atVeil.x() - 40.0, atVeil.y() - 32.0, 0.0).length(), 4.0) << "the gap's ray misses the hole "
-                                                                           << hole.x() << ", " << hole.y();
+  EXPECT_LT(offHole(camera, *chosen.lens.gap), 4.0) << "the gap's ray misses the hole";
   EXPECT_LT(chosen.gapOpacity, 0.05);
   // The centre pixel of the disc: through the veil plainly, clear with the lens.
-  RenderSettings lensed = settings;
-  lensed.lens = chosen.lens;
-  lensed.lens->localOpacity = lensed.lens->localLighting = false;
-  double plainInFront = 0.0, lensInFront = 0.0;
-  for (const RaySample& s : raycaster.probe(camera, settings, click.x(), click.y()))
-    if (s.depth < chosen.lens.tMin) plainInFront += s.weight;
-  for (const RaySample& s : raycaster.probe(camera, lensed, click.x(), click.y()))
-    if (s.depth < chosen.lens.tMin) lensInFront += s.weight;
+  const auto [plainInFront, lensInFront] = inFrontOfTMin(raycaster, camera, settings, chosen.lens);
   EXPECT_GT(plainInFront, 0.7);
   EXPECT_LT(lensInFront, 0.05);
   // The gap moves no pixel outside the disc (R3).
+  RenderSettings lensed = settings;
+  lensed.lens = chosen.lens;
   const Image plain = raycaster.render(camera, settings), bent = raycaster.render(camera, lensed);
   for (int y = 0; y < 180; ++y)
     for (int x = 0; x < 320; ++x) {
@@ -224,6 +249,37 @@ TEST(LensUseCases, TheAxisSlipsThroughTheGapBesideTheClick) {
       const Rgba &p = plain.at(x, y), &q = bent.at(x, y);
       ASSERT_TRUE(p.r == q.r && p.g == q.g && p.b == q.b && p.a == q.a) << "pixel " << x << ", " << y;
     }
+}
+
+// The same veil over a plate 3 voxels thick: from the hole's ray at the plate's depth the fan
+// would turn about 70 degrees to face the plate's middle, 8.5 voxels across, and show it
+// edge-on. autoLens gathers the rays down the hole to where the turn is 45 degrees, 8.5 voxels
+// above the plate and still under the veil, and the disc sees the plate clear.
+TEST(LensUseCases, BesideAThinTargetTheGapsRaysFanOutHigherUp) {
+  const Volume volume = veiledPlate();
+  Raycaster raycaster(volume);
+  raycaster.setTransferFunction(veilLook());
+  const Camera camera = test::frontCamera();
+  RenderSettings settings;
+  settings.width = 320;
+  settings.height = 180;
+  const Vec2d click = camera.project(Vec3d(31.5, 31.5, 32.0), 320, 180);
+  LensParams base;
+  base.radius = 40.0;
+  const AutoLens chosen = autoLens(raycaster, camera, settings, click, base);
+  std::printf("%s\n", describedLens(chosen).c_str());
+  const double plateFront = camera.eye().z() - 32.5;  // the plate's top voxels, z = 32, end at 32.5
+  EXPECT_NEAR(chosen.targetFrom, plateFront, 1.5);
+  ASSERT_TRUE(chosen.lens.gap);
+  EXPECT_LT(offHole(camera, *chosen.lens.gap), 4.0) << "the gap's ray misses the hole";
+  EXPECT_LT(chosen.gapOpacity, 0.05);
+  // Gathered to higher up than just in front of the plate, but under the veil (z = 44 .. 48).
+  EXPECT_LT(chosen.lens.tMin, chosen.targetFrom - 4.0);
+  EXPECT_GT(chosen.lens.tMin, camera.eye().z() - 43.5);
+  const auto [plainInFront, lensInFront] = inFrontOfTMin(raycaster, camera, settings, chosen.lens);
+  EXPECT_GT(plainInFront, 0.7);
+  EXPECT_LT(lensInFront, 0.05);
+  EXPECT_GT(chosen.targetShare, 0.3);
 }
 
 /// The thesis' DTI case on a real whole-brain tractogram (../shared/data/streamlines/stroke.trk.gz,
@@ -261,8 +317,9 @@ UseCase realCorpusCallosum() {
   return frontView("stroke.trk.gz 256^3", std::move(volume), tf, kHiddenLines, 75.0);  // from above (+z, superior)
 }
 
-// Measured, lens radius 75 px: corpus callosum 0.057 -> 0.625 (11x), footprint 3588 -> 13324
-// (3.7x). All three targets met.
+// Measured, lens radius 75 px: corpus callosum 0.057 -> 0.641 (11x), footprint 3588 -> 13449
+// (3.7x), through a gap whose rays fan out at 544 mm, 4.3 mm in front of the target. All
+// three targets met.
 TEST(LensUseCases, RealTractsTheCorpusCallosumUnderTheCortex) {
   expectAtLeast(measure(realCorpusCallosum(), std::nullopt), {0.6, 9.0, 3.5});
 }

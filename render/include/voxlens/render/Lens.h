@@ -111,11 +111,13 @@ struct AutoLens {
 ///   lies between them and, within each stretch, where their values change level (into two or
 ///   three parts by least squares); the target is the segment that would add most to the pixel
 ///   if the nearest segment that hides anything (opacity 0.02 or more) were clear;
-/// - t_min 1.5 voxels in front of the target, on the axis through the gap: of the plain rays on
-///   rings out to the lens radius, the one that meets least opacity up to t_min and from there
-///   across to the clicked ray (a little less for rays nearer the click), leaving out rays the
-///   fan would have to turn more than 45 degrees from to face the target. The fan turns from
-///   the gap towards the target's middle (axisRotation);
+/// - the axis through the gap: of the plain rays on rings out to the lens radius, the one that
+///   meets least opacity up to t_min and from there across to the clicked ray's t_min (a little
+///   less for rays nearer the click). t_min lies 1.5 voxels in front of the target, or higher
+///   up on a gap's ray where the fan would otherwise turn more than 45 degrees to face the
+///   target (beside a thin target); a gap gathered higher up is taken only where its disc shows
+///   more of the target (targetShare) than the best gathered to the target's depth. The fan
+///   turns from the gap towards the target's middle (axisRotation);
 /// - the local opacity's pulse and the focus' shine fitted to the target's values (their mean
 ///   and standard deviation), not to everything in the focus sphere, the pulse narrowed so that
 ///   its 3 sigma stay within the values the transfer function shows: it lifts no empty space;
