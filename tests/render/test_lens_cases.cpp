@@ -186,66 +186,63 @@ Volume veiledPlate() {
   return veiled([](double x, double y, double z) { return z >= 30.0 && z <= 32.0 && std::hypot(x - 31.5, y - 31.5) <= 8.0; });
 }
 
-/// The veil's transfer function, and the view of it at 320x180.
-TransferFunction veilLook() { return TransferFunction({{0, 1, 1, 1}, {1, 1, 1, 1}}, {{0.1f, 0.0f}, {0.3f, 0.35f}, {1.0f, 0.9f}}); }
+/// A veiled target seen from +z (frontCamera, 320x180) with the lens autoLens chooses at the
+/// target's top centre, (31.5, 31.5, 32), lens radius 40 px.
+struct VeiledCase {
+  explicit VeiledCase(Volume veiled) : volume(std::move(veiled)), raycaster(volume) {
+    raycaster.setTransferFunction(TransferFunction({{0, 1, 1, 1}, {1, 1, 1, 1}}, {{0.1f, 0.0f}, {0.3f, 0.35f}, {1.0f, 0.9f}}));
+    settings.width = 320;
+    settings.height = 180;
+    LensParams base;
+    base.radius = 40.0;
+    chosen = autoLens(raycaster, camera, settings, camera.project(Vec3d(31.5, 31.5, 32.0), 320, 180), base);
+    std::printf("%s\n", describedLens(chosen).c_str());
+  }
 
-/// Where the straight ray of a pixel crosses the veil's middle plane, z = 46, from the hole's
-/// centre (on the plane).
-double offHole(const Camera& camera, const Vec2d& pixel) {
-  const Ray through = RayGenerator(camera, 320, 180)(pixel.x(), pixel.y());
+  Volume volume;
+  Raycaster raycaster;
+  Camera camera = test::frontCamera();
+  RenderSettings settings;
+  AutoLens chosen;
+};
+
+/// The lens' axis goes through the veil's hole and meets nothing on its way, and the centre
+/// pixel's ray, which plainly meets the veil (opacity about 0.8) in front of t_min, meets
+/// nothing there through the lens (without its local effects, which act beyond t_min).
+void expectTheAxisThroughTheHole(const VeiledCase& c) {
+  ASSERT_TRUE(c.chosen.lens.gap);
+  const Ray through = RayGenerator(c.camera, 320, 180)(c.chosen.lens.gap->x(), c.chosen.lens.gap->y());
   const Vec3d atVeil = through.origin + through.direction * ((46.0 - through.origin.z()) / through.direction.z());
-  return Vec3d(atVeil.x() - 40.0, atVeil.y() - 32.0, 0.0).length();
-}
-
-/// The weight the centre pixel's ray composites in front of t_min, plainly and through the lens
-/// (without its local effects, which act beyond t_min).
-std::pair<double, double> inFrontOfTMin(const Raycaster& raycaster, const Camera& camera, const RenderSettings& plain,
-                                        const LensParams& lens) {
-  RenderSettings lensed = plain;
-  lensed.lens = lens;
+  EXPECT_LT(Vec3d(atVeil.x() - 40.0, atVeil.y() - 32.0, 0.0).length(), 4.0) << "the gap's ray misses the hole";
+  EXPECT_LT(c.chosen.gapOpacity, 0.05);
+  RenderSettings lensed = c.settings;
+  lensed.lens = c.chosen.lens;
   lensed.lens->localOpacity = lensed.lens->localLighting = false;
   const auto weightInFront = [&](const RenderSettings& s) {
     double weight = 0.0;
-    for (const RaySample& sample : raycaster.probe(camera, s, lens.center.x(), lens.center.y()))
-      if (sample.depth < lens.tMin) weight += sample.weight;
+    for (const RaySample& sample : c.raycaster.probe(c.camera, s, c.chosen.lens.center.x(), c.chosen.lens.center.y()))
+      if (sample.depth < c.chosen.lens.tMin) weight += sample.weight;
     return weight;
   };
-  return {weightInFront(plain), weightInFront(lensed)};
+  EXPECT_GT(weightInFront(c.settings), 0.7);
+  EXPECT_LT(weightInFront(lensed), 0.05);
 }
 
-// The click sees the ball through the veil (opacity about 0.8 in front of it). autoLens finds
-// the ball's front (z = 32, depth 200 - 8 - 0.5 from the eye at z = 231.5) as the target, and
-// the hole beside the click as the gap: the gathered rays follow the hole's ray and turn to the
-// ball, so that the disc sees it clear.
+// The click sees the ball through the veil. autoLens finds the ball's front (z = 32, depth
+// 200 - 8 - 0.5 from the eye at z = 231.5) as the target, and the hole beside the click as the
+// gap: the gathered rays follow the hole's ray and turn to the ball, so that the disc sees it
+// clear.
 TEST(LensUseCases, TheAxisSlipsThroughTheGapBesideTheClick) {
-  const Volume volume = veiledBall();
-  Raycaster raycaster(volume);
-  raycaster.setTransferFunction(veilLook());
-  const Camera camera = test::frontCamera();
-  RenderSettings settings;
-  settings.width = 320;
-  settings.height = 180;
-  const Vec2d click = camera.project(Vec3d(31.5, 31.5, 32.0), 320, 180);
-  LensParams base;
-  base.radius = 40.0;
-  const AutoLens chosen = autoLens(raycaster, camera, settings, click, base);
-  std::printf("%s\n", describedLens(chosen).c_str());
-  const double ballFront = (camera.eye() - Vec3d(31.5, 31.5, 32.0)).length();
-  EXPECT_NEAR(chosen.targetFrom, ballFront, 1.5);
-  ASSERT_TRUE(chosen.lens.gap);
-  EXPECT_LT(offHole(camera, *chosen.lens.gap), 4.0) << "the gap's ray misses the hole";
-  EXPECT_LT(chosen.gapOpacity, 0.05);
-  // The centre pixel of the disc: through the veil plainly, clear with the lens.
-  const auto [plainInFront, lensInFront] = inFrontOfTMin(raycaster, camera, settings, chosen.lens);
-  EXPECT_GT(plainInFront, 0.7);
-  EXPECT_LT(lensInFront, 0.05);
+  const VeiledCase c(veiledBall());
+  EXPECT_NEAR(c.chosen.targetFrom, (c.camera.eye() - Vec3d(31.5, 31.5, 32.0)).length(), 1.5);
+  expectTheAxisThroughTheHole(c);
   // The gap moves no pixel outside the disc (R3).
-  RenderSettings lensed = settings;
-  lensed.lens = chosen.lens;
-  const Image plain = raycaster.render(camera, settings), bent = raycaster.render(camera, lensed);
+  RenderSettings lensed = c.settings;
+  lensed.lens = c.chosen.lens;
+  const Image plain = c.raycaster.render(c.camera, c.settings), bent = c.raycaster.render(c.camera, lensed);
   for (int y = 0; y < 180; ++y)
     for (int x = 0; x < 320; ++x) {
-      if ((Vec2d(x + 0.5, y + 0.5) - click).length() <= base.radius) continue;
+      if ((Vec2d(x + 0.5, y + 0.5) - c.chosen.lens.center).length() <= c.chosen.lens.radius) continue;
       const Rgba &p = plain.at(x, y), &q = bent.at(x, y);
       ASSERT_TRUE(p.r == q.r && p.g == q.g && p.b == q.b && p.a == q.a) << "pixel " << x << ", " << y;
     }
@@ -253,33 +250,17 @@ TEST(LensUseCases, TheAxisSlipsThroughTheGapBesideTheClick) {
 
 // The same veil over a plate 3 voxels thick: from the hole's ray at the plate's depth the fan
 // would turn about 70 degrees to face the plate's middle, 8.5 voxels across, and show it
-// edge-on. autoLens gathers the rays down the hole to where the turn is 45 degrees, 8.5 voxels
-// above the plate and still under the veil, and the disc sees the plate clear.
+// edge-on. autoLens gathers the rays down the hole to where the turn is 45 degrees, above the
+// plate and still under the veil, and the disc sees the plate clear (through the click, as
+// before, it gave 0.095 of the disc).
 TEST(LensUseCases, BesideAThinTargetTheGapsRaysFanOutHigherUp) {
-  const Volume volume = veiledPlate();
-  Raycaster raycaster(volume);
-  raycaster.setTransferFunction(veilLook());
-  const Camera camera = test::frontCamera();
-  RenderSettings settings;
-  settings.width = 320;
-  settings.height = 180;
-  const Vec2d click = camera.project(Vec3d(31.5, 31.5, 32.0), 320, 180);
-  LensParams base;
-  base.radius = 40.0;
-  const AutoLens chosen = autoLens(raycaster, camera, settings, click, base);
-  std::printf("%s\n", describedLens(chosen).c_str());
-  const double plateFront = camera.eye().z() - 32.5;  // the plate's top voxels, z = 32, end at 32.5
-  EXPECT_NEAR(chosen.targetFrom, plateFront, 1.5);
-  ASSERT_TRUE(chosen.lens.gap);
-  EXPECT_LT(offHole(camera, *chosen.lens.gap), 4.0) << "the gap's ray misses the hole";
-  EXPECT_LT(chosen.gapOpacity, 0.05);
+  const VeiledCase c(veiledPlate());
+  EXPECT_NEAR(c.chosen.targetFrom, c.camera.eye().z() - 32.5, 1.5);  // the plate's top voxels end at z = 32.5
+  expectTheAxisThroughTheHole(c);
   // Gathered to higher up than just in front of the plate, but under the veil (z = 44 .. 48).
-  EXPECT_LT(chosen.lens.tMin, chosen.targetFrom - 4.0);
-  EXPECT_GT(chosen.lens.tMin, camera.eye().z() - 43.5);
-  const auto [plainInFront, lensInFront] = inFrontOfTMin(raycaster, camera, settings, chosen.lens);
-  EXPECT_GT(plainInFront, 0.7);
-  EXPECT_LT(lensInFront, 0.05);
-  EXPECT_GT(chosen.targetShare, 0.3);
+  EXPECT_LT(c.chosen.lens.tMin, c.chosen.targetFrom - 4.0);
+  EXPECT_GT(c.chosen.lens.tMin, c.camera.eye().z() - 43.5);
+  EXPECT_GT(c.chosen.targetShare, 0.3);
 }
 
 /// The thesis' DTI case on a real whole-brain tractogram (../shared/data/streamlines/stroke.trk.gz,
